@@ -1,0 +1,108 @@
+"""Comparison of an estimated camera model with a ground truth (both in the camera.json schema).
+
+Per parameter: error = estimate - truth and error / std, the error in units of the estimate's standard
+deviation (|error/std| < 3 for a consistent estimate, if corner noise is the only error source). Per view:
+rotation error = angle of R_est R_true^T, translation error = |t_est - t_true|, views matched by name.
+
+Single-parameter errors can mislead: fx, cx and k1..k3 are correlated, and a 1 px error in fx can be offset
+by distortion over most of the image. ``projection_rms`` compares what matters, where each model sends the
+same rays over the whole image.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import cv2
+import numpy as np
+
+from .camera_model import CameraModel
+from .geometric import INTRINSIC_NAMES, GeometricResult, intrinsic_vector
+
+UNITS = {"fx": "px", "fy": "px", "cx": "px", "cy": "px", "k1": "", "k2": "", "p1": "", "p2": "", "k3": ""}
+# Iterate the undistortion to convergence (OpenCV's default is a fixed 5 steps, inexact for strong distortion).
+_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+
+
+@dataclass(frozen=True)
+class Row:
+    """One compared quantity. ``std`` and ``error_over_std`` are NaN where no std is known."""
+
+    parameter: str
+    truth: float
+    estimate: float
+    error: float
+    std: float
+    error_over_std: float
+    unit: str
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def compare(estimate: CameraModel | GeometricResult, truth: CameraModel) -> list[Row]:
+    """Rows for fx, fy, cx, cy, k1, k2, p1, p2, k3, then the mean and max rotation (deg) and translation (mm)
+    errors over the views whose names appear in both (none if no name matches)."""
+    if isinstance(estimate, GeometricResult):
+        std = estimate.std_intrinsics
+        model = estimate.to_camera_model()
+    else:
+        std = np.full(len(INTRINSIC_NAMES), np.nan)
+        model = estimate
+    est = intrinsic_vector(model.K, model.dist)
+    tru = intrinsic_vector(truth.K, truth.dist)
+    rows = [_row(name, t, e, s, UNITS[name]) for name, t, e, s in zip(INTRINSIC_NAMES, tru, est, std)]
+
+    truth_views = {v.name: v for v in truth.views}
+    pairs = [(v, truth_views[v.name]) for v in model.views if v.name in truth_views]
+    if pairs:
+        rot_deg = np.array([np.degrees(np.linalg.norm(cv2.Rodrigues(e.R @ t.R.T)[0])) for e, t in pairs])
+        trans_mm = np.array([np.linalg.norm(e.t - t.t) * 1e3 for e, t in pairs])
+        for label, values, unit in (("rotation error", rot_deg, "deg"), ("translation error", trans_mm, "mm")):
+            rows.append(_row(f"{label} mean ({len(pairs)} views)", 0.0, values.mean(), np.nan, unit))
+            rows.append(_row(f"{label} max", 0.0, values.max(), np.nan, unit))
+    return rows
+
+
+def _row(name: str, truth: float, estimate: float, std: float, unit: str) -> Row:
+    error = float(estimate - truth)
+    z = error / std if np.isfinite(std) and std > 0 else np.nan
+    return Row(name, float(truth), float(estimate), error, float(std), float(z), unit)
+
+
+def projection_rms(estimate: CameraModel | GeometricResult, truth: CameraModel, n_grid: int = 32) -> float:
+    """RMS pixel distance between where ``estimate`` and ``truth`` image the same rays, over an n_grid x n_grid
+    grid of pixels spanning the truth's image (corner pixels included).
+
+    Each grid pixel is undistorted with the truth into a normalized ray (x, y, 1); both models project it,
+    so the result is exactly 0 for identical models whatever the undistortion's residual. No rotation is
+    fitted between the two camera frames: a principal-point error that the calibration offset by tilting
+    every pose counts here in full, so expect about the std of fx, cx, cy even for a consistent estimate.
+    """
+    if isinstance(estimate, GeometricResult):
+        estimate = estimate.to_camera_model()
+    w, h = truth.image_size
+    u, v = np.meshgrid(np.linspace(0, w - 1, n_grid), np.linspace(0, h - 1, n_grid))
+    pixels = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
+    xy = cv2.undistortPoints(pixels, truth.K, truth.dist, criteria=_UNDISTORT_CRITERIA).reshape(-1, 2)
+    rays = np.concatenate([xy, np.ones((len(xy), 1))], axis=1).reshape(-1, 1, 3)
+    zero = np.zeros(3)
+    uv_est = cv2.projectPoints(rays, zero, zero, estimate.K, estimate.dist)[0].reshape(-1, 2)
+    uv_true = cv2.projectPoints(rays, zero, zero, truth.K, truth.dist)[0].reshape(-1, 2)
+    return float(np.sqrt(np.mean(np.sum((uv_est - uv_true) ** 2, axis=1))))
+
+
+def format_table(rows: list[Row]) -> str:
+    """Aligned plain-text table: parameter [unit] | truth | estimate | error | std | error/std."""
+    header = ("parameter", "truth", "estimate", "error", "std", "error/std")
+    cells = [header] + [(f"{r.parameter} [{r.unit}]" if r.unit else r.parameter,
+                         _num(r.truth), _num(r.estimate), _num(r.error), _num(r.std), _num(r.error_over_std, 3))
+                        for r in rows]
+    widths = [max(len(c[i]) for c in cells) for i in range(len(header))]
+    lines = [" | ".join(c[0].ljust(widths[0]) if i == 0 else c[i].rjust(widths[i])
+                        for i in range(len(header))) for c in cells]
+    lines.insert(1, "-+-".join("-" * w for w in widths))
+    return "\n".join(line.rstrip() for line in lines)
+
+
+def _num(x: float, digits: int = 6) -> str:
+    return "-" if not np.isfinite(x) else f"{x:.{digits}g}"

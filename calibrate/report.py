@@ -1,0 +1,55 @@
+"""Result files of a geometric calibration, each written to a temporary name and renamed (never half-written).
+
+- geometric.json: the estimate with its standard deviations, per-view errors and outlier flags, and, when a
+  truth was given, the comparison rows (error and error/std per parameter) and the projection RMS.
+- camera.yml: OpenCV FileStorage, the node names of OpenCV's calibration sample.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from .camera_model import write_json_atomic
+from .compare import Row
+from .geometric import GeometricResult
+
+
+def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
+                   projection_rms_px: float | None = None) -> dict:
+    d = {
+        "image_size": list(result.image_size),
+        "pattern": list(result.pattern),
+        "square_m": result.square_m,
+        "flags": result.flags,
+        "images": list(result.names),
+        "K": result.K,
+        "dist": result.dist,
+        "estimate": result.values,
+        "std": result.std,
+        "rms_px": result.rms_px,
+        "outliers": [n for n, o in zip(result.names, result.outliers) if o],
+        "views": [
+            {"name": n, "rms_px": e, "outlier": o, "rvec": r, "t": t, "std_rvec": sr, "std_t": st}
+            for n, e, o, r, t, sr, st in zip(result.names, result.per_view_rms_px, result.outliers,
+                                             result.rvecs, result.t, result.std_rvecs, result.std_t)
+        ],
+    }
+    if rows is not None:
+        d["comparison"] = [r.to_dict() for r in rows]
+    if projection_rms_px is not None:
+        d["projection_rms_px"] = projection_rms_px
+    return d
+
+
+def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list[Row] | None = None,
+                 projection_rms_px: float | None = None) -> dict[str, Path]:
+    """Write geometric.json and camera.yml into ``out_dir``; return their paths by name."""
+    out = Path(out_dir)
+    paths = {"geometric.json": out / "geometric.json", "camera.yml": out / "camera.yml"}
+    write_json_atomic(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px))
+    result.to_camera_model().write_opencv_yaml(paths["camera.yml"], extra={
+        "flags": result.flags,
+        "avg_reprojection_error": result.rms_px,
+        "per_view_reprojection_errors": result.per_view_rms_px.reshape(-1, 1),
+    })
+    return paths

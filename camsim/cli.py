@@ -1,0 +1,126 @@
+"""The ``camsim`` command line: run, calibrate, validate, schema."""
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+USAGE_ERROR = 2
+
+
+def _board(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"(\d+)[xX](\d+)", text)
+    if not m or min(int(m.group(1)), int(m.group(2))) < 2:
+        raise argparse.ArgumentTypeError(f"--board must be COLSxROWS of inner corners, e.g. 9x6; got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="camsim", description="Physically based camera simulator.")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    r = sub.add_parser("run", help="render, simulate the sensor, write images, calibrate, compare with truth")
+    r.add_argument("config", type=Path)
+    r.add_argument("--out", type=Path, required=True, help="output folder (replaced when the run succeeds)")
+    r.add_argument("--seed", type=int, help="override the config's seed")
+    r.add_argument("--quiet", action="store_true", help="no progress bars")
+
+    c = sub.add_parser("calibrate", help="calibrate a camera from checkerboard photos (no renderer needed)")
+    c.add_argument("images", nargs="+", type=Path, help="JPEG/PNG/TIFF or camera raw files")
+    c.add_argument("--board", type=_board, default=(9, 6), help="inner corners COLSxROWS (default 9x6)")
+    c.add_argument("--square-mm", type=float, default=25.0, help="square size in mm (default 25)")
+    c.add_argument("--out", type=Path, default=Path("calibration"), help="output folder (default ./calibration)")
+    c.add_argument("--truth", type=Path, help="camera.json to compare the estimate with")
+    c.add_argument("--fix-aspect-ratio", action="store_true", help="constrain fx/fy (OpenCV FIX_ASPECT_RATIO)")
+    c.add_argument("--detector", choices=("sb", "classic"), default="sb")
+    c.add_argument("--quiet", action="store_true")
+
+    v = sub.add_parser("validate", help="check a config without running it")
+    v.add_argument("config", type=Path)
+
+    sub.add_parser("schema", help="print the JSON Schema of the config (for editors)")
+    return p
+
+
+def _fail(message: str, status: int = USAGE_ERROR) -> int:
+    print(f"camsim: error: {message}", file=sys.stderr)
+    return status
+
+
+def _cmd_run(args) -> int:
+    from . import config
+    from .report import run_summary
+    from .run import resolve_views, lens_of, run
+
+    cfg = config.load(args.config)
+    if args.seed is not None:
+        if args.seed < 0:
+            return _fail(f"--seed must be >= 0; got {args.seed}")
+        cfg = config.parse({**cfg.model_dump(mode="json"), "seed": args.seed}, str(args.config), cfg._lines)
+    resolve_views(cfg, lens_of(cfg))  # geometry errors before anything is rendered or written
+    result = run(cfg, args.out, progress=not args.quiet)
+    print(run_summary(cfg, result))
+    return 0
+
+
+def _cmd_calibrate(args) -> int:
+    from calibrate import pipeline
+
+    if args.square_mm <= 0:
+        return _fail(f"--square-mm must be > 0; got {args.square_mm}")
+    for path in list(args.images) + ([args.truth] if args.truth else []):
+        if not path.is_file():
+            return _fail(f"{path}: no such file")
+    result = pipeline.calibrate_images(args.images, pattern=args.board, square_mm=args.square_mm, out_dir=args.out,
+                                       truth_path=args.truth, fix_aspect_ratio=args.fix_aspect_ratio,
+                                       detector=args.detector, progress=not args.quiet)
+    print(result.summary())
+    print(f"results written to {args.out}/")
+    return 0
+
+
+def _cmd_validate(args) -> int:
+    from . import config
+    from .run import lens_of, resolve_views
+
+    cfg = config.load(args.config)
+    views = resolve_views(cfg, lens_of(cfg))
+    print(f"{args.config}: valid ({len(cfg.targets)} target(s), {len(views)} view(s), "
+          f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px)")
+    return 0
+
+
+def _cmd_schema(args) -> int:
+    from . import config
+
+    print(json.dumps(config.json_schema(), indent=2))
+    return 0
+
+
+def main(argv=None) -> int:
+    from .config import ConfigError
+
+    args = _parser().parse_args(argv)
+    handler = {"run": _cmd_run, "calibrate": _cmd_calibrate, "validate": _cmd_validate, "schema": _cmd_schema}
+    try:
+        return handler[args.command](args)
+    except ConfigError as exc:
+        return _fail(str(exc))
+    except (ValueError, FileNotFoundError) as exc:
+        if args.command != "calibrate":
+            raise
+        return _fail(str(exc))
+    except KeyboardInterrupt:
+        return _fail("interrupted; nothing was written", 130)
+    except Exception as exc:  # noqa: BLE001 - the renderer's own failure modes
+        from renderer.variant import RendererUnavailable
+
+        if isinstance(exc, RendererUnavailable):
+            return _fail(str(exc), 1)
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,368 @@
+"""The scene configuration: pydantic models (defaults and units documented in the JSON Schema), loading from
+YAML with errors that name the key path and line, and the physical checks a schema cannot express."""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+
+from . import yamlio
+
+BAYER = ("RGGB", "BGGR", "GRBG", "GBRG")
+Vec3 = tuple[float, float, float]
+Positive = Annotated[float, Field(gt=0)]
+
+
+class ConfigError(ValueError):
+    """A config that cannot be used; ``str()`` is the one-line message shown to the user."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class CameraConfig(_Strict):
+    """Thin-lens camera. Defaults: a 1/3-inch 1280x960 machine-vision camera with 3.75 um pixels (the pixel
+    format of onsemi's AR0134 and Sony's ICX445) behind an 8 mm C-mount lens at f/4 focused at 0.6 m."""
+
+    resolution: tuple[Annotated[int, Field(ge=16)], Annotated[int, Field(ge=16)]] = Field(
+        (1280, 960), description="Image size [width, height] in pixels.")
+    pixel_pitch_um: Positive | tuple[Positive, Positive] = Field(
+        3.75, description="Pixel pitch in micrometres; [x, y] for non-square pixels.")
+    focal_length_mm: Positive = Field(8.0, description="Focal length f in millimetres.")
+    f_number: Positive = Field(4.0, description="f-number N; aperture diameter A = f / N.")
+    focus_distance_m: Positive = Field(0.6, description="Object distance s in focus, metres from the lens; "
+                                                        "must exceed the focal length.")
+    pinhole: bool = Field(False, description="Point aperture: everything sharp, same geometry as the thin lens.")
+    principal_point_offset_px: tuple[float, float] = Field(
+        (0.0, 0.0), description="Optical axis offset from the sensor centre ((W-1)/2, (H-1)/2), pixels.")
+    circle_of_confusion_um: Positive = Field(7.5, description="Acceptable circle of confusion for the depth of "
+                                                              "field in the ground truth, micrometres.")
+
+    @property
+    def pitch_um(self) -> tuple[float, float]:
+        p = self.pixel_pitch_um
+        return (p, p) if isinstance(p, (int, float)) else tuple(p)
+
+    @field_validator("focus_distance_m")
+    @classmethod
+    def _focus_beyond_focal_length(cls, s, info):
+        f_mm = info.data.get("focal_length_mm")
+        if f_mm is not None and s * 1e3 <= f_mm:
+            raise ValueError(f"must be beyond the focal length ({f_mm} mm = {f_mm / 1e3} m)")
+        return s
+
+
+class SensorConfig(_Strict):
+    """Image sensor. Default values are representative of a 3.75 um global-shutter CMOS pixel of the
+    AR0134 class (12-bit ADC); they are typical magnitudes for this pixel size, not one datasheet's figures."""
+
+    sensitivities: Literal["Nikon 5100 (NPL)", "Sigma SDMerill (NPL)"] = Field(
+        "Nikon 5100 (NPL)", description="Measured camera spectral sensitivities from colour-science (relative).")
+    peak_qe: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="Quantum efficiency at the peak of "
+                                                                          "the most sensitive channel (e-/photon).")
+    cfa: Literal["RGGB", "BGGR", "GRBG", "GBRG"] = Field("RGGB", description="Bayer colour filter array order.")
+    exposure_time_s: Positive = Field(0.01, description="Exposure time, seconds.")
+    iso: Positive = Field(100, description="ISO setting; analog gain = iso / base_iso.")
+    base_iso: Positive = Field(100, description="ISO at unity analog gain.")
+    base_gain_dn_per_e: Positive = Field(0.39, description="Conversion gain at base ISO, DN per electron.")
+    full_well_e: Positive = Field(10000, description="Full-well capacity, electrons.")
+    read_noise_e: Annotated[float, Field(ge=0)] = Field(4.0, description="Read noise (Gaussian), electrons rms.")
+    dark_current_e_per_s: Annotated[float, Field(ge=0)] = Field(10.0, description="Dark current, e-/s/pixel.")
+    adc_bits: Annotated[int, Field(ge=8, le=16)] = Field(12, description="ADC bit depth.")
+    black_level_dn: Annotated[int, Field(ge=0)] = Field(64, description="Black level offset, DN.")
+    shot_noise: bool = Field(True, description="Poisson photon (and dark-current) shot noise.")
+    read_noise: bool = Field(True, description="Gaussian read noise.")
+    dark_noise: bool = Field(True, description="Dark current.")
+
+    @field_validator("black_level_dn")
+    @classmethod
+    def _black_below_white(cls, black, info):
+        white = 2 ** info.data.get("adc_bits", 16) - 1
+        if black >= white:
+            raise ValueError(f"must be below the white level 2^adc_bits - 1 = {white}")
+        return black
+
+
+class IlluminationConfig(_Strict):
+    """A distant light (directional emitter) with a colour-science illuminant spectrum."""
+
+    illuminant: str = Field("D65", description="colour-science illuminant name (D65, A, D50, FL2, ...).")
+    illuminance_lux: Annotated[float, Field(ge=0)] = Field(500.0, description="Illuminance on a surface facing "
+                                                                              "the light, lux (0: no light).")
+    direction: Vec3 = Field((0.0, 0.0, 1.0), description="Direction the light travels, world frame (+z hits "
+                                                         "targets that face -z).")
+
+    @field_validator("illuminant")
+    @classmethod
+    def _known_illuminant(cls, name):
+        import colour
+
+        if name not in colour.SDS_ILLUMINANTS:
+            raise ValueError(f"unknown illuminant {name!r}; allowed: colour-science names such as D65, A, D50, "
+                             "E, FL2, FL11, LED-B1")
+        return name
+
+
+class _Placed(_Strict):
+    position_m: Vec3 = Field((0.0, 0.0, 0.0), description="Origin of the target frame in the world, metres.")
+    rotation_deg: Vec3 = Field((0.0, 0.0, 0.0), description="Rotation about world x, y, z (applied x first), deg.")
+
+
+class CheckerboardTarget(_Placed):
+    """Printed checkerboard; inner corner (i, j) at (i, j) * square in its frame, face towards -z."""
+
+    type: Literal["checkerboard"]
+    inner_corners: tuple[Annotated[int, Field(ge=2)], Annotated[int, Field(ge=2)]] = Field(
+        (9, 6), description="Inner corners [columns, rows]; one even and one odd make the orientation unique.")
+    square_mm: Positive = Field(25.0, description="Square size, millimetres.")
+    margin_squares: Annotated[int, Field(ge=1)] = Field(1, description="White border width, in squares.")
+    white_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.85, description="Diffuse reflectance of the "
+                                                                                     "white squares (flat).")
+    black_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.04, description="Diffuse reflectance of the "
+                                                                                     "black squares (flat).")
+
+
+class EmitterTarget(_Placed):
+    """A uniform Lambertian emitter (flat field, light box) facing -z of its frame."""
+
+    type: Literal["emitter"]
+    size_m: tuple[Positive, Positive] = Field((1.0, 1.0), description="Width and height, metres.")
+    illuminant: str = Field("D65", description="colour-science illuminant giving the spectrum.")
+    luminance_cd_m2: Positive = Field(100.0, description="Luminance, cd/m^2.")
+
+    _known_illuminant = field_validator("illuminant")(IlluminationConfig._known_illuminant.__func__)
+
+
+Target = Annotated[Union[CheckerboardTarget, EmitterTarget], Field(discriminator="type")]
+
+
+class PoseConfig(_Strict):
+    """One camera pose: a position and either a point to look at or yaw/pitch/roll."""
+
+    name: str | None = Field(None, description="View name (default view_NNN).")
+    position_m: Vec3 = Field(description="Camera (lens) position in the world, metres.")
+    look_at_m: Vec3 | None = Field(None, description="Point the optical axis passes through.")
+    up: Vec3 = Field((0.0, -1.0, 0.0), description="World direction that appears up in the image (look_at).")
+    yaw_pitch_roll_deg: Vec3 | None = Field(None, description="Yaw about camera y, pitch about x, roll about z, "
+                                                              "degrees, from axes aligned with the world.")
+
+    @model_validator(mode="after")
+    def _one_orientation(self):
+        if (self.look_at_m is None) == (self.yaw_pitch_roll_deg is None):
+            raise ValueError("give exactly one of look_at_m or yaw_pitch_roll_deg")
+        if self.look_at_m is not None and math.dist(self.look_at_m, self.position_m) == 0:
+            raise ValueError("look_at_m equals position_m")
+        return self
+
+
+class GenerateViews(_Strict):
+    """Random views around the first target, reproducible from the run seed."""
+
+    count: Annotated[int, Field(ge=1, le=500)] = Field(12, description="Number of views.")
+    distance_m: tuple[Positive, Positive] = Field((0.45, 0.75), description="Camera distance range, metres.")
+    max_tilt_deg: Annotated[float, Field(ge=0, lt=80)] = Field(40.0, description="Largest angle between the "
+                                                                                  "view axis and the target normal.")
+    max_roll_deg: Annotated[float, Field(ge=0, le=180)] = Field(15.0, description="Largest roll, degrees.")
+    look_at_jitter_m: Annotated[float, Field(ge=0)] = Field(0.02, description="Aim point jitter, metres.")
+    margin_px: Annotated[float, Field(ge=0)] = Field(20.0, description="Keep the whole target this far inside "
+                                                                       "the image, pixels.")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.distance_m[0] > self.distance_m[1]:
+            raise ValueError(f"distance_m must be [min, max]; got {list(self.distance_m)}")
+        return self
+
+
+class ViewsConfig(_Strict):
+    poses: list[PoseConfig] | None = Field(None, description="Explicit camera poses.")
+    generate: GenerateViews | None = Field(None, description="Generated poses (used when poses is absent).")
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.poses is None) == (self.generate is None):
+            raise ValueError("give exactly one of views.poses or views.generate")
+        if self.poses is not None and not self.poses:
+            raise ValueError("views.poses is empty")
+        return self
+
+
+class SpectralCubeConfig(_Strict):
+    bands: Annotated[int, Field(ge=1, le=200)] = Field(30, description="Number of equal-width bands.")
+    range_nm: tuple[Annotated[float, Field(ge=360)], Annotated[float, Field(le=830)]] = Field(
+        (400.0, 700.0), description="Wavelength range, nm (within Mitsuba's 360-830 nm).")
+    spp: Annotated[int, Field(ge=1)] = Field(64, description="Samples per pixel for the cube (it needs more).")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.range_nm[0] >= self.range_nm[1]:
+            raise ValueError(f"range_nm must be [low, high]; got {list(self.range_nm)}")
+        return self
+
+
+class RenderConfig(_Strict):
+    spp: Annotated[int, Field(ge=1, le=65536)] = Field(16, description="Samples per pixel for the channel "
+                                                                       "integrals.")
+    sampler: Literal["independent", "stratified", "multijitter", "ldsampler"] = Field(
+        "stratified", description="Mitsuba sampler.")
+    variant: Literal["auto", "llvm_ad_spectral", "cuda_ad_spectral"] = Field(
+        "auto", description="Mitsuba variant; auto picks CUDA when a GPU is usable.")
+    wavelength_step_nm: Annotated[float, Field(gt=0, le=20)] = Field(5.0, description="Tabulation step of spectra.")
+    spectral_cube: SpectralCubeConfig | None = Field(None, description="Also write an N-band spectral radiance "
+                                                                       "cube (OpenEXR, Fichet et al. 2021 layout).")
+
+
+class OutputConfig(_Strict):
+    radiance_exr: bool = Field(True, description="Write the rendered channel integrals as OpenEXR.")
+    raw_png: bool = Field(True, description="Write the raw mosaic as 16-bit PNG (the sRGB PNG is always written).")
+
+
+class CalibrationConfig(_Strict):
+    enabled: bool = Field(True, description="Calibrate the camera from the rendered checkerboard views.")
+    detector: Literal["sb", "classic"] = Field("sb", description="Corner detector.")
+    fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
+
+
+class Config(_Strict):
+    name: str = Field("camsim", description="Run name.")
+    seed: Annotated[int, Field(ge=0)] = Field(0, description="Master seed; every stage derives its own stream.")
+    camera: CameraConfig = CameraConfig()
+    sensor: SensorConfig = SensorConfig()
+    illumination: IlluminationConfig = IlluminationConfig()
+    targets: list[Target] = Field(min_length=1, description="Targets in the scene.")
+    views: ViewsConfig
+    render: RenderConfig = RenderConfig()
+    output: OutputConfig = OutputConfig()
+    calibration: CalibrationConfig = CalibrationConfig()
+    _source: str = PrivateAttr("<config>")
+    _lines: dict = PrivateAttr(default_factory=dict)
+
+    def error(self, path: tuple, message: str) -> ConfigError:
+        """A ConfigError for a problem found after validation (physics, geometry) at key ``path``."""
+        line = yamlio.line_of(self._lines, path)
+        where = f"{self._source}:{line}" if line else self._source
+        return ConfigError(f"{where}: {_format_loc(path)}: {message}")
+
+    @model_validator(mode="after")
+    def _generate_needs_target(self):
+        if self.views.generate is not None and not any(t.type == "checkerboard" for t in self.targets):
+            raise ValueError("views.generate aims at the first checkerboard target; none is configured")
+        return self
+
+
+def _format_loc(loc: tuple) -> str:
+    out = ""
+    for part in loc:
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out or "(top level)"
+
+
+def _data_path(loc: tuple, data) -> tuple:
+    """Drop pydantic's union tags (e.g. 'checkerboard') that are not keys in the document."""
+    path, node = [], data
+    for part in loc:
+        if isinstance(node, dict) and part in node:
+            node = node[part]
+            path.append(part)
+        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+            node = node[part]
+            path.append(part)
+        elif isinstance(node, dict) and part not in node and isinstance(part, str) and part in (
+                "checkerboard", "emitter", "function-after", "tagged-union", "float", "tuple[float, float]"):
+            continue
+        else:
+            path.append(part)
+            node = None
+    return tuple(path)
+
+
+def _message(err: dict) -> str:
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if err["type"] == "extra_forbidden":
+        return "unknown key"
+    if err["type"] == "missing":
+        return "required key is missing"
+    if err["type"] == "literal_error":
+        return msg.replace("Input should be", "must be one of") + f"; got {err.get('input')!r}"
+    if "input" in err and err["type"] not in ("model_type",) and not isinstance(err["input"], (dict, list)):
+        msg += f"; got {err['input']!r}"
+    return msg
+
+
+def _allowed_keys(loc: tuple) -> str:
+    """For an unknown key at pydantic location ``loc``: the keys allowed at that place."""
+    model = Config
+    tags = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget}
+    for part in loc[:-1]:
+        if part in tags:
+            model = tags[part]
+            continue
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part)
+        if field is None:
+            return ""
+        stack, found = [field.annotation], None
+        while stack and found is None:
+            ann = stack.pop()
+            if isinstance(ann, type) and issubclass(ann, BaseModel):
+                found = ann
+            stack.extend(getattr(ann, "__args__", ()))
+        if found is None:
+            return ""
+        model = found
+    return ", ".join(model.model_fields)
+
+
+def parse(data, source: str = "<config>", lines: dict | None = None) -> Config:
+    """Validate plain data; raise ConfigError with 'source:line: key.path: what is wrong' for the first problem."""
+    lines = lines or {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the config must be a YAML mapping of keys (name, seed, camera, sensor, "
+                          "illumination, targets, views, render, output, calibration)")
+    try:
+        config = Config.model_validate(data)
+        config._source, config._lines = source, lines
+        return config
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        path = _data_path(tuple(err["loc"]), data)
+        line = yamlio.line_of(lines, path)
+        where = f"{source}:{line}" if line else source
+        msg = _message(err)
+        if err["type"] == "extra_forbidden":
+            allowed = _allowed_keys(tuple(err["loc"]))
+            msg += f" (allowed here: {allowed})" if allowed else ""
+        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
+        raise ConfigError(f"{where}: {_format_loc(path)}: {msg}{more}") from None
+
+
+def load(path: str | Path) -> Config:
+    """Read and validate a scene config file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read the config ({exc.strerror})") from None
+    try:
+        data, lines = yamlio.load_with_lines(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark else str(path)
+        raise ConfigError(f"{where}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
+    return parse(data, str(path), lines)
+
+
+def resolved_yaml(config: Config) -> str:
+    """The config with every default filled in, as YAML (saved with each run)."""
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
+
+
+def json_schema() -> dict:
+    return Config.model_json_schema()

@@ -1,0 +1,180 @@
+"""One run: config -> views -> render -> sensor -> images -> ground truth -> calibration -> report."""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from calibrate import camera_model, pipeline
+from renderer import exr, optics, pose, render, spectra
+from renderer import scene as scene_builder
+from sensor import io as sensor_io
+from sensor import isp
+from sensor.model import SensorModel
+
+from . import config as cfgmod
+from . import fsutil, seeds
+
+
+@dataclass
+class RunResult:
+    out_dir: Path
+    views: list[str]
+    timings_s: dict = field(default_factory=dict)
+    calibration: object | None = None
+
+
+def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
+    cam = cfg.camera
+    px, py = cam.pitch_um
+    return optics.ThinLensCamera(
+        focal_length_m=cam.focal_length_mm * 1e-3, f_number=cam.f_number, focus_distance_m=cam.focus_distance_m,
+        pixel_pitch_m=(px * 1e-6, py * 1e-6), resolution=tuple(cam.resolution),
+        principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole)
+
+
+def sensor_of(cfg: cfgmod.Config) -> SensorModel:
+    s, cam = cfg.sensor, cfg.camera
+    px, py = cam.pitch_um
+    return SensorModel(
+        resolution=tuple(cam.resolution), pixel_pitch_m=(px * 1e-6, py * 1e-6), sensitivities=s.sensitivities,
+        peak_qe=s.peak_qe, cfa_pattern=s.cfa, full_well_e=s.full_well_e, read_noise_e=s.read_noise_e,
+        dark_current_e_per_s=s.dark_current_e_per_s, base_gain_dn_per_e=s.base_gain_dn_per_e, base_iso=s.base_iso,
+        iso=s.iso, adc_bits=s.adc_bits, black_level_dn=s.black_level_dn, shot_noise=s.shot_noise,
+        read_noise=s.read_noise, dark_noise=s.dark_noise)
+
+
+def _project(lens: optics.ThinLensCamera, R, t, points_world):
+    cam = points_world @ R.T + t
+    uv = cam[:, :2] / cam[:, 2:3]
+    K = lens.K
+    return np.stack([K[0, 0] * uv[:, 0] + K[0, 2], K[1, 1] * uv[:, 1] + K[1, 2]], axis=1), cam[:, 2]
+
+
+def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """(name, R, t) per view, with the physical checks: every target in front of the lens."""
+    targets = [t.model_dump() for t in cfg.targets]
+    outlines = [scene_builder.target_outline_world(t) for t in targets]
+    views = []
+    if cfg.views.poses is not None:
+        for i, p in enumerate(cfg.views.poses):
+            R, t = (pose.look_at(p.position_m, p.look_at_m, p.up) if p.look_at_m is not None
+                    else pose.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg))
+            for k, outline in enumerate(outlines):
+                depth = (outline @ R.T + t)[:, 2]
+                if depth.max() <= lens.focal_length_m:
+                    raise cfg.error(("views", "poses", i), f"target {k} ({targets[k]['type']}) is behind the "
+                                    f"camera (nearest point at z = {depth.max():.3f} m in the camera frame)")
+                if depth.min() <= lens.focal_length_m:
+                    raise cfg.error(("views", "poses", i), f"target {k} ({targets[k]['type']}) reaches behind "
+                                    f"the lens (z = {depth.min():.3f} m); move the camera back")
+            views.append((p.name or f"view_{i:03d}", R, t))
+        return views
+    gen = cfg.views.generate
+    board_index = next(i for i, t in enumerate(targets) if t["type"] == "checkerboard")
+    outline = outlines[board_index]
+    centre = outline.mean(axis=0)
+    (w, h), m = lens.resolution, gen.margin_px
+
+    def accept(R, t):
+        uv, z = _project(lens, R, t, outline)
+        return bool(np.all(z > lens.focal_length_m) and np.all((uv >= m) & (uv <= [w - 1 - m, h - 1 - m])))
+
+    rng = seeds.stage_rng(cfg.seed, "views")
+    try:
+        poses = pose.generate_views(gen.count, centre, gen.distance_m, gen.max_tilt_deg, gen.max_roll_deg,
+                                    gen.look_at_jitter_m, rng, accept)
+    except ValueError as exc:
+        raise cfg.error(("views", "generate"), str(exc)) from None
+    return [(f"view_{i:03d}", R, t) for i, (R, t) in enumerate(poses)]
+
+
+def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camera_model.CameraModel:
+    board = next((t for t in cfg.targets if t.type == "checkerboard"), None)
+    return camera_model.CameraModel(
+        image_size=tuple(lens.resolution), K=lens.K, dist=np.zeros(5),
+        views=[camera_model.View(name=n, R=R, t=t) for n, R, t in views],
+        lens=lens.lens_record(), pixel_pitch_um=[p * 1e6 for p in lens.pixel_pitch_m], fov_deg=lens.fov_deg(),
+        depth_of_field=lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6),
+        board=None if board is None else {"inner_corners": list(board.inner_corners), "square_mm": board.square_mm,
+                                          "position_m": list(board.position_m),
+                                          "rotation_deg": list(board.rotation_deg)})
+
+
+def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, log=print) -> RunResult:
+    """Execute a validated config; all outputs appear in ``out_dir`` at once when the run succeeds."""
+    from renderer import variant
+
+    t_start = time.perf_counter()
+    lens = lens_of(cfg)
+    sensor = sensor_of(cfg)
+    views = resolve_views(cfg, lens)
+    mi = variant.select(cfg.render.variant)
+    wavelengths = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
+    weights, band_scale = sensor.bands(wavelengths)
+    bands = [(wavelengths, weights[:, c]) for c in range(weights.shape[1])]
+    scene_dict = {"illumination": cfg.illumination.model_dump(), "targets": [t.model_dump() for t in cfg.targets]}
+    scene = scene_builder.build(mi, scene_dict, wavelengths)
+    illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
+    qe = sensor.quantum_efficiency(wavelengths)[0]
+    wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor.channel_names)
+    ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
+    cube = cfg.render.spectral_cube
+    timings = {"render_s": 0.0, "sensor_s": 0.0}
+    result = RunResult(out_dir=Path(out_dir), views=[v[0] for v in views])
+
+    with fsutil.staged_directory(Path(out_dir)) as staging:
+        for sub in ("truth", "render", "raw", "images"):
+            (staging / sub).mkdir()
+        fsutil.write_text(staging / "config.resolved.yaml", cfgmod.resolved_yaml(cfg))
+        truth = truth_model(cfg, lens, views)
+        truth.write_json(staging / "truth" / "camera.json")
+        truth.write_opencv_yaml(staging / "truth" / "camera.yml")
+        image_paths = []
+        bar = tqdm(views, desc=f"render {mi.variant()}", unit="view", disable=not progress, file=sys.stderr)
+        for i, (name, R, t) in enumerate(bar):
+            t0 = time.perf_counter()
+            cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
+            integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, i))
+            if cube is not None:
+                centres, cube_bands = render.spectral_cube_bands(cube.range_nm, cube.bands)
+                cube_cam = render.make_sensor(mi, lens, R, t, cube_bands, cube.spp, cfg.render.sampler,
+                                              irradiance_weight=False)
+                radiance = render.render(mi, scene, cube_cam, seeds.render_seed(cfg.seed, i) ^ 0x5A5A5A5)
+                exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, centres)
+            t1 = time.perf_counter()
+            frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
+                                  cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
+                                  keep_electrons_mean=False)
+            linear = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
+                                 wb_gains=wb, ccm=ccm, channel_names=frame.channel_names)
+            if cfg.output.radiance_exr:
+                sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(band_scale),
+                                    list(sensor.channel_names))
+            if cfg.output.raw_png:
+                sensor_io.write_png16(staging / "raw" / f"{name}.png", frame.dn)
+            png = staging / "images" / f"{name}.png"
+            sensor_io.write_srgb_png(png, isp.to_srgb8(linear))
+            image_paths.append(png)
+            timings["render_s"] += t1 - t0
+            timings["sensor_s"] += time.perf_counter() - t1
+        bar.close()
+
+        boards = [t for t in cfg.targets if t.type == "checkerboard"]
+        if cfg.calibration.enabled and boards:
+            t0 = time.perf_counter()
+            board = boards[0]
+            result.calibration = pipeline.calibrate_images(
+                image_paths, pattern=tuple(board.inner_corners), square_mm=board.square_mm,
+                out_dir=staging / "calibration", truth_path=staging / "truth" / "camera.json",
+                fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, detector=cfg.calibration.detector,
+                progress=progress)
+            timings["calibrate_s"] = time.perf_counter() - t0
+            fsutil.write_text(staging / "calibration" / "summary.txt", result.calibration.summary() + "\n")
+    timings["total_s"] = time.perf_counter() - t_start
+    result.timings_s = timings
+    return result

@@ -1,0 +1,20 @@
+"""Per-stage random streams derived from the one config seed (numpy SeedSequence), so that changing how many
+draws one stage makes never shifts another stage's numbers."""
+from __future__ import annotations
+
+import numpy as np
+
+STAGES = {"views": 1, "render": 2, "sensor": 3}
+
+
+def stage_sequence(seed: int, stage: str, *keys: int) -> np.random.SeedSequence:
+    return np.random.SeedSequence([seed, STAGES[stage], *keys])
+
+
+def stage_rng(seed: int, stage: str, *keys: int) -> np.random.Generator:
+    return np.random.default_rng(stage_sequence(seed, stage, *keys))
+
+
+def render_seed(seed: int, view_index: int) -> int:
+    """A 31-bit Mitsuba sampler seed for one view."""
+    return int(stage_sequence(seed, "render", view_index).generate_state(1)[0] & 0x7FFFFFFF)

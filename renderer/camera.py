@@ -1,0 +1,82 @@
+"""The physical camera as a Mitsuba sensor plugin: an ideal thin lens (or a pinhole) in front of a pixel grid.
+
+Geometry, in the OpenCV camera frame (x right, y down, z forward) with the lens at the origin:
+
+* a film position (u, v) in OpenCV pixels maps to the chief-ray direction ((u - c_x) p_x, (v - c_y) p_y, d_1),
+  where p is the pixel pitch and d_1 = f s / (s - f) the image distance of the thin lens focused at s
+  (Gaussian lens equation 1/f = 1/s + 1/d_1), so f_x = d_1 / p_x: focusing changes the field of view;
+* every ray from that film point through a point on the aperture disc (radius A/2, A = f / N) passes through the
+  point of the focus plane z = s that the chief ray reaches (the thin lens images that plane sharply);
+* the ray weight is cos^4(theta) of the chief ray (film point through the lens centre), so the film records the
+  pupil-averaged radiance times the natural vignetting, <L> cos^4(theta), and the sensor applies the paraxial
+  camera equation E = pi / (4 N^2) (f / d_1)^2 <L> cos^4(theta) (DESIGN.md). Weighting each ray by its own
+  cos^4 instead would give the irradiance behind a flat disc aperture, which on axis is smaller by
+  1 / (1 + (A / 2 d_1)^2) (1.5 % at f/4, 11 % at f/1.4): real lenses obey the sine condition, not that.
+
+Mitsuba's sensor frame has x left and y up; ``to_world`` follows that convention (see ``renderer.pose``), and the
+OpenCV film coordinates are flipped to it here, in one place. Every number that can change between renders is
+held as an opaque Dr.Jit value so a new camera setting reuses the compiled kernel.
+"""
+from __future__ import annotations
+
+import drjit as dr
+import mitsuba as mi
+
+PLUGIN_NAME = "camsim_camera"
+
+
+class PhysicalCamera(mi.Sensor):
+    """Thin-lens (``aperture_radius_m`` > 0) or pinhole camera with principal-point offset and non-square pixels.
+
+    Properties: ``image_distance_m``, ``focus_distance_m``, ``aperture_radius_m`` (0: pinhole),
+    ``pitch_x_m``, ``pitch_y_m``, ``cx_px``, ``cy_px`` (OpenCV convention), ``irradiance_weight`` (apply cos^4;
+    off for a plain radiance image), ``to_world``, ``film``, ``sampler``.
+    """
+
+    def __init__(self, props: mi.Properties):
+        super().__init__(props)
+        self.image_distance = dr.opaque(mi.Float, props.get("image_distance_m"))
+        self.focus_distance = dr.opaque(mi.Float, props.get("focus_distance_m"))
+        self.aperture_radius = dr.opaque(mi.Float, props.get("aperture_radius_m", 0.0))
+        self.pitch = dr.opaque(mi.Vector2f, [props.get("pitch_x_m"), props.get("pitch_y_m")])
+        self.principal_point = dr.opaque(mi.Vector2f, [props.get("cx_px"), props.get("cy_px")])
+        self.irradiance_weight = props.get("irradiance_weight", True)
+        self.m_needs_sample_3 = True
+
+    def _local_ray(self, position_sample, aperture_sample):
+        film = self.film()
+        # Mitsuba film coordinates put the first pixel centre at 0.5; OpenCV's at 0.
+        pixel = position_sample * mi.Vector2f(film.crop_size()) + mi.Vector2f(film.crop_offset()) - 0.5
+        film_xy = (pixel - self.principal_point) * self.pitch  # OpenCV x right, y down, on the virtual image plane
+        d1 = self.image_distance
+        focus_point = mi.Vector3f(film_xy.x, film_xy.y, d1) * (self.focus_distance / d1)
+        lens = mi.warp.square_to_uniform_disk_concentric(aperture_sample) * self.aperture_radius
+        lens_point = mi.Point3f(lens.x, lens.y, 0.0)
+        direction = dr.normalize(focus_point - lens_point)
+        # cos(theta) of the chief ray, film point to lens centre.
+        cos_theta = d1 * dr.rsqrt(dr.squared_norm(film_xy) + d1 * d1)
+        # OpenCV (x right, y down) -> Mitsuba sensor frame (x left, y up).
+        flip = mi.Vector3f(-1.0, -1.0, 1.0)
+        return mi.Point3f(lens_point * flip), mi.Vector3f(direction * flip), dr.square(dr.square(cos_theta))
+
+    def sample_ray(self, time, sample1, sample2, sample3, active=True):
+        wavelengths, wav_weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+        origin, direction, cos4 = self._local_ray(sample2, sample3)
+        to_world = self.world_transform()
+        ray = mi.Ray3f(to_world @ origin, dr.normalize(to_world @ direction), time, wavelengths)
+        return ray, (wav_weight * cos4) if self.irradiance_weight else wav_weight
+
+    def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
+        ray, weight = self.sample_ray(time, sample1, sample2, sample3, active)
+        return mi.RayDifferential3f(ray), weight
+
+    def bbox(self):
+        return mi.ScalarBoundingBox3f(self.world_transform().translation())
+
+    def to_string(self):
+        return f"PhysicalCamera[film={self.film()}]"
+
+
+def register() -> None:
+    """Make ``type: camsim_camera`` available to ``mi.load_dict`` (idempotent)."""
+    mi.register_sensor(PLUGIN_NAME, lambda props: PhysicalCamera(props))

@@ -1,0 +1,95 @@
+"""Thin-lens geometry of the simulated camera: image distance, intrinsic matrix, field of view, depth of field.
+
+All lengths in metres, angles in radians unless a name says otherwise. Formulas (Gaussian thin lens):
+
+* image distance        d_1 = f s / (s - f)                     (1/f = 1/s + 1/d_1, s the focus distance)
+* focal length in px    f_x = d_1 / p_x, f_y = d_1 / p_y       (the image distance, not f: focus breathing)
+* aperture diameter     A = f / N
+* field of view         FOV = 2 atan(d / (2 d_1)), d the sensor width, height or diagonal
+* blur circle           c(z) = A d_1 |1/z - 1/s|
+* hyperfocal distance   H = f^2 / (N c) + f
+* depth-of-field limits z_near = s (H - f) / (H + s - 2 f),  z_far = s (H - f) / (H - s)  (infinite for s >= H)
+
+Reference: E. Hecht, Optics, 5th ed., ch. 5; S. F. Ray, Applied Photographic Optics, 3rd ed., ch. 6-7.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ThinLensCamera:
+    """A thin lens focused at ``focus_distance_m`` in front of a ``resolution`` = (W, H) pixel grid.
+
+    ``principal_point_offset_px`` shifts the optical axis from the sensor centre ((W-1)/2, (H-1)/2) in OpenCV
+    pixels. ``pinhole`` keeps the geometry of the focused thin lens (same d_1, same K) but a point aperture.
+    """
+
+    focal_length_m: float
+    f_number: float
+    focus_distance_m: float
+    pixel_pitch_m: tuple[float, float]
+    resolution: tuple[int, int]
+    principal_point_offset_px: tuple[float, float] = (0.0, 0.0)
+    pinhole: bool = False
+
+    @property
+    def image_distance_m(self) -> float:
+        f, s = self.focal_length_m, self.focus_distance_m
+        return f * s / (s - f)
+
+    @property
+    def aperture_diameter_m(self) -> float:
+        return self.focal_length_m / self.f_number
+
+    @property
+    def aperture_radius_m(self) -> float:
+        """Radius of the entrance pupil that rays are sampled over (0 for a pinhole)."""
+        return 0.0 if self.pinhole else 0.5 * self.aperture_diameter_m
+
+    @property
+    def principal_point_px(self) -> tuple[float, float]:
+        w, h = self.resolution
+        return (0.5 * (w - 1) + self.principal_point_offset_px[0], 0.5 * (h - 1) + self.principal_point_offset_px[1])
+
+    @property
+    def K(self) -> np.ndarray:
+        """Intrinsic matrix in OpenCV's pixel convention."""
+        d1 = self.image_distance_m
+        cx, cy = self.principal_point_px
+        return np.array([[d1 / self.pixel_pitch_m[0], 0.0, cx], [0.0, d1 / self.pixel_pitch_m[1], cy], [0, 0, 1.0]])
+
+    @property
+    def sensor_size_m(self) -> tuple[float, float]:
+        return (self.resolution[0] * self.pixel_pitch_m[0], self.resolution[1] * self.pixel_pitch_m[1])
+
+    def fov_deg(self) -> dict[str, float]:
+        """Horizontal, vertical and diagonal field of view, 2 atan(d / 2 d_1), in degrees."""
+        w, h = self.sensor_size_m
+        d1 = self.image_distance_m
+        fov = lambda d: math.degrees(2.0 * math.atan(d / (2.0 * d1)))  # noqa: E731
+        return {"horizontal": fov(w), "vertical": fov(h), "diagonal": fov(math.hypot(w, h))}
+
+    def blur_diameter_m(self, object_distance_m) -> np.ndarray:
+        """Blur-circle diameter on the sensor, c = A d_1 |1/z - 1/s| (0 for a pinhole)."""
+        z = np.asarray(object_distance_m, dtype=float)
+        a = 0.0 if self.pinhole else self.aperture_diameter_m
+        return a * self.image_distance_m * np.abs(1.0 / z - 1.0 / self.focus_distance_m)
+
+    def depth_of_field(self, circle_of_confusion_m: float) -> dict[str, float]:
+        """Hyperfocal distance and near/far limits of acceptable sharpness for circle of confusion c."""
+        f, n, s = self.focal_length_m, self.f_number, self.focus_distance_m
+        hyperfocal = f * f / (n * circle_of_confusion_m) + f
+        near = s * (hyperfocal - f) / (hyperfocal + s - 2.0 * f)
+        far = s * (hyperfocal - f) / (hyperfocal - s) if s < hyperfocal else math.inf
+        return {"circle_of_confusion_um": circle_of_confusion_m * 1e6, "hyperfocal_m": hyperfocal,
+                "near_m": near, "far_m": far, "total_m": far - near}
+
+    def lens_record(self) -> dict[str, float | bool]:
+        """The physical lens as written into camera.json."""
+        return {"focal_length_mm": self.focal_length_m * 1e3, "f_number": self.f_number,
+                "focus_distance_m": self.focus_distance_m, "image_distance_mm": self.image_distance_m * 1e3,
+                "aperture_diameter_mm": self.aperture_diameter_m * 1e3, "pinhole": self.pinhole}

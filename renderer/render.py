@@ -1,0 +1,53 @@
+"""Rendering one view to channel integrals (specfilm bands) or to a spectral radiance cube."""
+from __future__ import annotations
+
+import numpy as np
+
+from . import pose, spectra
+from .optics import ThinLensCamera
+
+
+def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: list[tuple[np.ndarray, np.ndarray]],
+                spp: int, sampler: str = "stratified", irradiance_weight: bool = True):
+    """The camsim camera for one view, its film recording one specfilm band per (wavelengths_nm, weights) pair in
+    ``bands``: band c stores integral L(lambda) w_c(lambda) dlambda per pixel, box-filtered.
+    ``irradiance_weight`` applies the cos^4 factor (sensor irradiance); off, the film records plain radiance."""
+    from . import camera  # defines a Mitsuba class: needs the variant chosen first (renderer.variant.select)
+
+    camera.register()
+    w, h = lens.resolution
+    film = {"type": "specfilm", "width": w, "height": h, "rfilter": {"type": "box"}, "component_format": "float32"}
+    for c, (wavelengths_nm, weights) in enumerate(bands):
+        # Zero-padded names keep Mitsuba's channel order equal to the list order.
+        film[f"band_{c:03d}"] = spectra.to_mitsuba(wavelengths_nm, weights)
+    cx, cy = lens.principal_point_px
+    return mi.load_dict({
+        "type": camera.PLUGIN_NAME,
+        "image_distance_m": lens.image_distance_m,
+        "focus_distance_m": lens.focus_distance_m,
+        "aperture_radius_m": lens.aperture_radius_m,
+        "pitch_x_m": lens.pixel_pitch_m[0], "pitch_y_m": lens.pixel_pitch_m[1],
+        "cx_px": cx, "cy_px": cy,
+        "irradiance_weight": irradiance_weight,
+        "to_world": mi.ScalarTransform4f(pose.mitsuba_to_world(R, t)),
+        "film": film,
+        "sampler": {"type": sampler, "sample_count": spp},
+    })
+
+
+def render(mi, scene, sensor, seed: int) -> np.ndarray:
+    """Render ``sensor`` and return the film as float32 [H, W, C]."""
+    image = mi.render(scene, sensor=sensor, seed=seed)
+    return np.array(image, dtype=np.float32)
+
+
+def spectral_cube_bands(range_nm, count: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
+    """Box bands of weight 1/width, so a band value is the mean spectral radiance over the band in
+    W m^-2 sr^-1 nm^-1; returns (band centres, bands for ``make_sensor``)."""
+    centres, edges = spectra.box_bands(range_nm, count)
+    eps = 1e-3 * (edges[1] - edges[0])
+    bands = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        wl = np.array([lo - eps, lo, hi, hi + eps])
+        bands.append((wl, np.array([0.0, 1.0, 1.0, 0.0]) / (hi - lo)))
+    return centres, bands

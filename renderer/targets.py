@@ -1,0 +1,78 @@
+"""Planar calibration targets and emitters as Mitsuba shapes.
+
+Target (board) frame: x along the board's columns, y down its rows, z into the board; the printed face looks
+towards -z, where the camera is. Inner corner (i, j) of a checkerboard sits at (i s, j s, 0) for square size s,
+the convention of OpenCV's object points. The pattern is a bitmap with one texel per square and nearest-neighbour
+lookup, so edges are exact at any resolution; it blends two diffuse materials of spectral reflectance.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import spectra
+
+
+def checkerboard_mask(inner_corners: tuple[int, int], margin_squares: int) -> np.ndarray:
+    """1 where the board is white, one entry per square, row 0 at the board's top (smallest y).
+
+    The square left of and above the first inner corner is black; the margin is white."""
+    nx, ny = inner_corners
+    m = margin_squares
+    a = np.arange(-1 - m, nx + m)[None, :]
+    b = np.arange(-1 - m, ny + m)[:, None]
+    white = ((a + b) % 2 == 1).astype(np.float32)
+    inside = (a >= -1) & (a <= nx - 1) & (b >= -1) & (b <= ny - 1)
+    return np.where(inside, white, 1.0).astype(np.float32)
+
+
+def checkerboard_extent_m(inner_corners, square_m: float, margin_squares: int) -> tuple[float, float, float, float]:
+    """(x_min, x_max, y_min, y_max) of the printed board in its own frame."""
+    nx, ny = inner_corners
+    m = margin_squares
+    return (-(1 + m) * square_m, (nx + m) * square_m, -(1 + m) * square_m, (ny + m) * square_m)
+
+
+def object_points(inner_corners, square_m: float) -> np.ndarray:
+    """Inner corners in the board frame, row-major (x fastest), shape (nx*ny, 3)."""
+    nx, ny = inner_corners
+    j, i = np.mgrid[0:ny, 0:nx]
+    return np.stack([i.ravel() * square_m, j.ravel() * square_m, np.zeros(nx * ny)], axis=1)
+
+
+def _rectangle_to_world(extent, board_to_world: np.ndarray) -> np.ndarray:
+    """Map Mitsuba's rectangle ([-1, 1]^2 in local xy, normal +z, uv = (x+1)/2, (1-y)/2... see below) onto the
+    board extent so that its normal faces -z of the board and texel row 0 lands at the board's top."""
+    x0, x1, y0, y1 = extent
+    # local (x, y, z) -> board (cx + hx x, cy + hy y, -z): a reflection in z plus scale keeps +local y -> +board y
+    # (Mitsuba's uv.y grows with local y, and bitmap row 0 sits at uv.y = 0: the top, smallest board y).
+    local = np.diag([0.5 * (x1 - x0), 0.5 * (y1 - y0), -1.0, 1.0])
+    local[:2, 3] = [0.5 * (x0 + x1), 0.5 * (y0 + y1)]
+    return board_to_world @ local
+
+
+def checkerboard_shape(mi, inner_corners, square_m: float, margin_squares: int, white_reflectance: float,
+                       black_reflectance: float, board_to_world: np.ndarray, wavelengths_nm) -> dict:
+    mask = checkerboard_mask(inner_corners, margin_squares)
+    texture = {"type": "bitmap", "bitmap": mi.Bitmap(mask[:, :, None]), "raw": True,
+               "filter_type": "nearest", "wrap_mode": "clamp"}
+    return {
+        "type": "rectangle",
+        "to_world": mi.ScalarTransform4f(_rectangle_to_world(
+            checkerboard_extent_m(inner_corners, square_m, margin_squares), board_to_world)),
+        "bsdf": {"type": "blendbsdf", "weight": texture,
+                 "bsdf_0": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, black_reflectance)},
+                 "bsdf_1": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, white_reflectance)}},
+    }
+
+
+def emitter_shape(mi, size_m: tuple[float, float], radiance_spd: np.ndarray, board_to_world: np.ndarray,
+                  wavelengths_nm) -> dict:
+    """A uniform Lambertian emitter of spectral radiance ``radiance_spd`` (W m^-2 sr^-1 nm^-1), centred on the
+    origin of its frame and facing -z."""
+    w, h = size_m
+    return {
+        "type": "rectangle",
+        "to_world": mi.ScalarTransform4f(_rectangle_to_world((-w / 2, w / 2, -h / 2, h / 2), board_to_world)),
+        "bsdf": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, 0.0)},
+        "emitter": {"type": "area", "radiance": spectra.to_mitsuba(wavelengths_nm, radiance_spd)},
+    }

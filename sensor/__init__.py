@@ -1,0 +1,4 @@
+"""Sensor stage of camsim: band integrals -> irradiance -> electrons -> DN mosaic, and the image pipeline.
+
+Works on numpy arrays and small dataclasses only; never imports the renderer, calibrate or camsim.
+"""

@@ -1,0 +1,66 @@
+"""Writers for raw mosaics and developed images: 16-bit PNG, 8-bit sRGB PNG, float32 OpenEXR.
+
+Every writer is atomic (DESIGN.md): it writes a temporary file with the same extension in the destination folder
+(so the encoder picked by extension is the right one and the rename stays on one file system), then
+``os.replace``s it over the destination. Encoders run with fixed settings and no timestamps, so the same input
+gives identical bytes.
+"""
+
+import os
+import uuid
+from pathlib import Path
+
+import cv2
+import numpy as np
+import OpenEXR
+
+PNG_COMPRESSION = 6  # zlib level; fixed so the bytes do not depend on OpenCV's default
+
+
+def _write_atomic(path, write):
+    """Call write(temporary_path) and rename the result to ``path``; nothing is left behind on failure."""
+    path = Path(path)
+    temporary = path.with_name(f".{path.stem}.{uuid.uuid4().hex}.tmp{path.suffix}")
+    try:
+        write(str(temporary))
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+    return path
+
+
+def _imwrite(path, image):
+    if not cv2.imwrite(path, image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION]):
+        raise OSError(f"OpenCV could not write {path}")
+
+
+def write_png16(path, mosaic_uint16):
+    """Raw mosaic (uint16 [H, W], DN as they are: no scaling) as a 16-bit greyscale PNG."""
+    mosaic_uint16 = np.asarray(mosaic_uint16)
+    if mosaic_uint16.dtype != np.uint16 or mosaic_uint16.ndim != 2:
+        raise ValueError(f"write_png16: expected uint16 [H, W], got {mosaic_uint16.dtype} {mosaic_uint16.shape}")
+    return _write_atomic(path, lambda tmp: _imwrite(tmp, mosaic_uint16))
+
+
+def write_srgb_png(path, rgb8):
+    """Encoded sRGB, uint8 [H, W, 3] in R, G, B order (or [H, W] grey), as an 8-bit PNG (OpenCV stores BGR)."""
+    rgb8 = np.asarray(rgb8)
+    if rgb8.dtype != np.uint8 or not (rgb8.ndim == 2 or (rgb8.ndim == 3 and rgb8.shape[2] == 3)):
+        raise ValueError(f"write_srgb_png: expected uint8 [H, W, 3] or [H, W], got {rgb8.dtype} {rgb8.shape}")
+    image = rgb8 if rgb8.ndim == 2 else cv2.cvtColor(rgb8, cv2.COLOR_RGB2BGR)
+    return _write_atomic(path, lambda tmp: _imwrite(tmp, image))
+
+
+def write_exr(path, image, channel_names=("R", "G", "B")):
+    """Float32 scanline OpenEXR, ZIP compression (lossless), one named channel per plane of [H, W, C] ([H, W]: one).
+
+    OpenEXR 3.x API: OpenEXR.File(header, {name: [H, W] float32 array}).write(path).
+    """
+    image = np.asarray(image, dtype=np.float32)
+    planes = image[..., None] if image.ndim == 2 else image
+    if planes.ndim != 3 or planes.shape[2] != len(channel_names):
+        raise ValueError(f"write_exr: image {image.shape} does not match channel names {tuple(channel_names)}")
+    channels = {name: np.ascontiguousarray(planes[..., c]) for c, name in enumerate(channel_names)}
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    return _write_atomic(path, lambda tmp: OpenEXR.File(header, channels).write(tmp))

@@ -1,0 +1,160 @@
+"""Image signal processing: raw DN -> linear sRGB -> encoded sRGB. Each step is a small function; ``develop``
+chains them.
+
+Order (Ramanath et al., "Color image processing pipeline", IEEE Signal Processing Magazine 22(1), 2005):
+black-level subtraction and normalisation, white balance on the mosaic, demosaicing, colour correction
+(camera RGB -> linear sRGB), brightness, sRGB encoding (IEC 61966-2-1).
+"""
+
+import colour
+import numpy as np
+
+from .cfa import channel_index_map
+from .demosaic import RGB, demosaic
+from .spectral import channel_response
+
+SRGB = colour.RGB_COLOURSPACES["sRGB"]
+D65_XYZ = colour.xy_to_XYZ(SRGB.whitepoint)  # Y = 1
+CMFS = "CIE 1931 2 Degree Standard Observer"
+MIDDLE_GREY = 0.18
+
+
+def normalise_raw(dn, black_level_dn, white_level_dn):
+    """x = (DN - black) / (white - black), float32. Negatives (read noise below black) are kept: clipping them
+    would bias dark means."""
+    return ((np.asarray(dn, dtype=np.float32) - np.float32(black_level_dn))
+            / np.float32(white_level_dn - black_level_dn))
+
+
+def illuminant_white_balance_gains(wavelengths_nm, qe, illuminant, channel_names=RGB):
+    """g_c = R_G / R_c with R_c = integral E(lambda) w_c(lambda) dlambda: a white lit by E becomes R = G = B."""
+    response = channel_response(wavelengths_nm, qe, illuminant)
+    return (response[channel_names.index("G")] / response).astype(np.float32)
+
+
+def gray_world_gains(raw, pattern=None, channel_names=RGB):
+    """g_c = mean_G / mean_c over the frame (Buchsbaum 1980, "A spatial processor model for object colour
+    perception"); on a mosaic each mean is over that channel's photosites."""
+    raw = np.asarray(raw, dtype=np.float32)
+    if pattern is None:
+        means = raw.reshape(-1, raw.shape[-1]).mean(axis=0, dtype=np.float64)
+    else:
+        index = channel_index_map(pattern, raw.shape, channel_names).ravel()
+        means = (np.bincount(index, weights=raw.ravel(), minlength=len(channel_names))
+                 / np.bincount(index, minlength=len(channel_names)))
+    return (means[channel_names.index("G")] / means).astype(np.float32)
+
+
+def apply_white_balance(raw, gains, pattern=None, channel_names=RGB):
+    """x'_c = g_c x_c: per photosite on a mosaic (``pattern`` given), per channel on a [H, W, C] image."""
+    gains = np.asarray(gains, dtype=np.float32)
+    if pattern is None:
+        return raw * gains
+    return raw * gains[channel_index_map(pattern, raw.shape, channel_names)]
+
+
+def chart_colours(wavelengths_nm, qe, illuminant, chart="ColorChecker N Ohta", cat="Bradford"):
+    """Camera RGB and linear-sRGB targets of a colour chart's patches under ``illuminant``.
+
+    Camera: R_kc = integral E rho_k w_c dlambda, white-balanced by ``illuminant_white_balance_gains`` and divided
+    by the perfect white's response, so a perfect white reads (1, 1, 1).
+    Target: X_k = integral E rho_k xbar dlambda / integral E ybar dlambda (CIE 1931 2 deg, so the perfect white
+    has Y = 1), adapted from the illuminant's white to D65 with a von Kries transform in the ``cat`` cone space
+    (Bradford, as ICC profiles do), then XYZ -> linear sRGB. White-balancing the camera and adapting the targets
+    to D65 together make the CCM a pure colour transform that sends the perfect white to sRGB (1, 1, 1).
+    Spectra are integrated with the trapezoid rule on ``wavelengths_nm`` (the renderer's grid).
+
+    Returns (camera_rgb [K, 3], target_linear_srgb [K, 3], target_XYZ_D65 [K, 3], patch names).
+    """
+    wavelengths_nm = np.asarray(wavelengths_nm, dtype=np.float64)
+    patches = colour.SDS_COLOURCHECKERS[chart]
+    reflectance = np.stack([patches[name][wavelengths_nm] for name in patches], axis=1)  # [n_wl, K]
+    radiance = illuminant[:, None] * reflectance
+    gains = illuminant_white_balance_gains(wavelengths_nm, qe, illuminant).astype(np.float64)
+    camera = channel_response(wavelengths_nm, qe, radiance) * gains
+    camera /= channel_response(wavelengths_nm, qe, illuminant)[RGB.index("G")]
+    cmfs = colour.MSDS_CMFS[CMFS][wavelengths_nm]  # [n_wl, 3]
+    y_white = np.trapezoid(illuminant * cmfs[:, 1], wavelengths_nm)
+    xyz = np.trapezoid(radiance[:, :, None] * cmfs[:, None, :], wavelengths_nm, axis=0) / y_white
+    xyz_white = np.trapezoid(illuminant[:, None] * cmfs, wavelengths_nm, axis=0) / y_white
+    xyz_d65 = colour.adaptation.chromatic_adaptation_VonKries(xyz, xyz_white, D65_XYZ, transform=cat)
+    return camera, colour.XYZ_to_RGB(xyz_d65, SRGB), xyz_d65, tuple(patches)
+
+
+def fit_ccm(camera_rgb, target_rgb, preserve_white=True):
+    """3x3 M minimising sum_k ||M cam_k - target_k||^2 (linear least squares), so rgb_out = rgb_cam @ M.T.
+
+    ``preserve_white``: subject to M (1, 1, 1)^T = (1, 1, 1)^T (each row sums to 1; Finlayson & Drew 1996,
+    "Constrained least-squares regression in color spaces"), so white-balanced neutrals stay exactly neutral.
+    Solved in closed form from the KKT system [[A^T A, 1], [1^T, 0]] [m; l] = [A^T t; 1].
+    """
+    a = np.asarray(camera_rgb, dtype=np.float64)
+    t = np.asarray(target_rgb, dtype=np.float64)
+    if not preserve_white:
+        return np.linalg.lstsq(a, t, rcond=None)[0].T
+    kkt = np.block([[a.T @ a, np.ones((3, 1))], [np.ones((1, 3)), np.zeros((1, 1))]])
+    rhs = np.vstack([a.T @ t, np.ones((1, 3))])
+    return np.linalg.solve(kkt, rhs)[:3].T
+
+
+def apply_ccm(rgb, ccm):
+    """rgb_out = rgb @ M.T per pixel (float32)."""
+    return rgb @ np.asarray(ccm, dtype=np.float32).T
+
+
+def to_gray_linear(linear_rgb):
+    """Relative luminance Y = 0.2126 R + 0.7152 G + 0.0722 B of linear sRGB (the Y row of sRGB's RGB -> XYZ)."""
+    return linear_rgb @ SRGB.matrix_RGB_to_XYZ[1].astype(np.float32)
+
+
+def brightness_scale(linear, method="none"):
+    """Scalar exposure normalisation s (multiply the image by it).
+
+    "none": 1; "mean": the mean luminance becomes middle grey 0.18 (the photographic key, ISO 2720's K = 12.5
+    calibration); "percentile": the 99th percentile of luminance becomes 1 (whites just below clipping).
+    """
+    if method == "none":
+        return 1.0
+    luminance = linear if linear.ndim == 2 else to_gray_linear(linear)
+    if method == "mean":
+        level, target = float(np.mean(luminance)), MIDDLE_GREY
+    elif method == "percentile":
+        level, target = float(np.percentile(luminance, 99)), 1.0
+    else:
+        raise ValueError(f"brightness: unknown method {method!r}; allowed: 'none', 'mean', 'percentile'")
+    return target / level if level > 0 else 1.0
+
+
+def encode_srgb(linear):
+    """sRGB encoding of values clipped to [0, 1] (IEC 61966-2-1 via colour.cctf_encoding), float32."""
+    return colour.cctf_encoding(np.clip(linear, 0.0, 1.0), function="sRGB").astype(np.float32)
+
+
+def to_srgb8(linear_rgb):
+    """Linear sRGB -> 8-bit encoded sRGB, uint8 (round to nearest)."""
+    return np.rint(encode_srgb(linear_rgb) * 255).astype(np.uint8)
+
+
+def develop(dn, pattern, black_level_dn, white_level_dn, *, wb_gains=None, ccm=None, demosaic_method="opencv",
+            brightness="none", channel_names=RGB):
+    """Raw DN -> linear image, float32: [H, W, 3] linear sRGB (colour) or [H, W] relative luminance (mono).
+
+    dn: [H, W] mosaic (``pattern`` a CFA tile) or [H, W, C] without a CFA (``pattern=None``; C = 1 is mono).
+    wb_gains: per-channel gains, "gray_world", or None (no white balance). ccm: 3x3 camera RGB -> linear sRGB
+    (e.g. ``fit_ccm(*chart_colours(...)[:2])``) or None (camera RGB passes through). Values are not clipped:
+    ``to_srgb8`` clips when encoding.
+    """
+    raw = normalise_raw(dn, black_level_dn, white_level_dn)
+    if raw.ndim == 3 and raw.shape[2] == 1:
+        mono = raw[..., 0]
+        return mono * np.float32(brightness_scale(mono, brightness))
+    if isinstance(wb_gains, str):
+        if wb_gains != "gray_world":
+            raise ValueError(f"wb_gains: unknown {wb_gains!r}; allowed: gains array, 'gray_world', None")
+        wb_gains = gray_world_gains(raw, pattern, channel_names)
+    if wb_gains is not None:
+        raw = apply_white_balance(raw, wb_gains, pattern, channel_names)
+    rgb = raw if pattern is None else demosaic(raw, pattern, demosaic_method)
+    if ccm is not None:
+        rgb = apply_ccm(rgb, ccm)
+    return rgb * np.float32(brightness_scale(rgb, brightness))

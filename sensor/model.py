@@ -1,0 +1,119 @@
+"""The sensor as one object: its parameters, the film bands it gives the renderer, and exposure to a RawFrame.
+
+expose(): mean electrons mu = G B_c band_scale A_pix t (radiometry) -> CFA sampling -> + dark mean I_d t
+-> Poisson -> min(., full well) -> + N(0, sigma_r^2) -> DN = clip(round(K n) + black) (EMVA 1288 model).
+The mosaic is sampled before the noise, so each pixel draws noise only for the one channel it records.
+"""
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from . import adc, noise, radiometry
+from .cfa import mosaic, pattern_array
+from .spectral import electrons_per_joule, quantum_efficiency
+
+
+@dataclass
+class RawFrame:
+    """One exposure. dn: uint16 [H, W] mosaic, or [H, W, C] without a CFA (C = 1 for mono).
+
+    electrons_mean: float32 [H, W, C] mean signal electrons of every channel at every pixel, before dark current
+    and noise (the ground truth behind ``dn``), or None. metadata: exposure settings and the sensor parameters.
+    """
+
+    dn: np.ndarray
+    cfa_pattern: str | None
+    channel_names: tuple
+    black_level_dn: int
+    white_level_dn: int
+    gain_dn_per_e: float
+    electrons_mean: np.ndarray | None = None
+    metadata: dict = field(default_factory=dict)
+
+
+@dataclass
+class SensorModel:
+    """Sensor parameters (SI units). Defaults are illustrative, roughly a 3.45 um global-shutter CMOS at 12 bit:
+    the full well lands at round(0.37 x 10500) + 64 = 3949 DN, below the white level 4095, at base ISO.
+    The noise switches remove a noise, not a signal: with dark_noise=False the dark mean I_d t is still added."""
+
+    resolution: tuple = (1280, 960)  # (W, H) pixels
+    pixel_pitch_m: tuple = (3.45e-6, 3.45e-6)  # (x, y)
+    sensitivities: str = "Nikon 5100 (NPL)"  # a colour.MSDS_CAMERA_SENSITIVITIES key, or "mono"
+    peak_qe: float = 0.5
+    cfa_pattern: str | None = "RGGB"  # a Bayer name or 2-D tile of channel letters; None: every channel everywhere
+    full_well_e: float = 10500.0
+    read_noise_e: float = 2.5
+    dark_current_e_per_s: float = 5.0
+    base_gain_dn_per_e: float = 0.37
+    base_iso: float = 100.0
+    iso: float = 100.0
+    adc_bits: int = 12
+    black_level_dn: int = 64
+    shot_noise: bool = True
+    read_noise: bool = True
+    dark_noise: bool = True
+
+    def __post_init__(self):
+        if not 0 <= self.black_level_dn < self.white_level_dn:
+            raise ValueError(f"black_level_dn: {self.black_level_dn} not in [0, {self.white_level_dn})")
+        if self.cfa_pattern is not None:
+            unknown = set(pattern_array(self.cfa_pattern).ravel()) - set(self.channel_names)
+            if unknown:
+                raise ValueError(f"cfa_pattern: channels {sorted(unknown)} not among the sensitivities' "
+                                 f"{self.channel_names}")
+
+    @property
+    def channel_names(self):
+        return quantum_efficiency([550.0], self.sensitivities)[1]
+
+    @property
+    def white_level_dn(self):
+        return adc.white_level_dn(self.adc_bits)
+
+    @property
+    def gain_dn_per_e(self):
+        return adc.conversion_gain(self.base_gain_dn_per_e, self.iso, self.base_iso)
+
+    @property
+    def full_well_dn(self):
+        return adc.full_well_dn(self.full_well_e, self.gain_dn_per_e, self.black_level_dn, self.adc_bits)
+
+    def quantum_efficiency(self, wavelengths_nm):
+        """(QE [n_wl, C] electrons per photon, channel names)."""
+        return quantum_efficiency(wavelengths_nm, self.sensitivities, self.peak_qe)
+
+    def bands(self, wavelengths_nm):
+        """Film bands for the renderer: (w [n_wl, C] = QE lambda / (h c) / band_scale, max 1; band_scale [e-/J])."""
+        weights = electrons_per_joule(wavelengths_nm, self.quantum_efficiency(wavelengths_nm)[0])
+        band_scale = float(weights.max())
+        return weights / band_scale, band_scale
+
+    def expose(self, band_integrals, band_scale, f_number, focal_length_m, image_distance_m, exposure_time_s, rng,
+               keep_electrons_mean=True):
+        """Band integrals [H, W, C] (as rendered with ``bands``) -> RawFrame; all draws from ``rng``."""
+        width, height = self.resolution
+        expected = (height, width, len(self.channel_names))
+        if np.shape(band_integrals) != expected:
+            raise ValueError(f"band_integrals: shape {np.shape(band_integrals)}, expected (H, W, C) = {expected}")
+        electrons_mean = radiometry.mean_electrons(
+            band_integrals, band_scale, f_number, focal_length_m, image_distance_m,
+            radiometry.pixel_area_m2(*self.pixel_pitch_m), exposure_time_s)
+        signal = electrons_mean if self.cfa_pattern is None else mosaic(electrons_mean, self.cfa_pattern,
+                                                                        self.channel_names)
+        dark_mean_e = noise.dark_electrons_mean(self.dark_current_e_per_s, exposure_time_s)
+        # One child stream per noise source: switching one off leaves the other's draws unchanged.
+        shot_rng, read_rng = rng.spawn(2)
+        electrons = noise.collect_electrons(signal, dark_mean_e, shot_rng, self.shot_noise, self.dark_noise)
+        electrons = noise.clip_full_well(electrons, self.full_well_e)
+        if self.read_noise:
+            electrons = noise.add_read_noise(electrons, self.read_noise_e, read_rng)
+        dn = adc.digitise(electrons, self.gain_dn_per_e, self.black_level_dn, self.adc_bits)
+        metadata = {"exposure_time_s": exposure_time_s, "iso": self.iso, "f_number": f_number,
+                    "focal_length_m": focal_length_m, "image_distance_m": image_distance_m, "band_scale": band_scale,
+                    "dark_mean_e": dark_mean_e, "full_well_dn": self.full_well_dn, "sensor": asdict(self)}
+        return RawFrame(dn=dn, cfa_pattern=self.cfa_pattern, channel_names=self.channel_names,
+                        black_level_dn=self.black_level_dn, white_level_dn=self.white_level_dn,
+                        gain_dn_per_e=self.gain_dn_per_e,
+                        electrons_mean=electrons_mean if keep_electrons_mean else None, metadata=metadata)

@@ -1,0 +1,34 @@
+"""Radiometry from rendered band integrals to mean collected electrons.
+
+Camera equation (thin lens, paraxial; DESIGN.md, and e.g. Ray, "Applied Photographic Optics", ch. 9):
+E(lambda) = pi L(lambda) / (4 N^2) (f / d1)^2 cos^4(theta). The cos^4 factor is already inside the rendered
+band integrals (interfaces.md), so only the on-axis factor is applied here.
+"""
+
+import numpy as np
+
+
+def irradiance_factor(f_number, focal_length_m, image_distance_m):
+    """G = pi / (4 N^2) (f / d1)^2 [sr]: sensor irradiance per unit scene radiance on axis.
+
+    (f / d1)^2 corrects the working f-number N d1 / f for a lens focused closer than infinity.
+    """
+    return np.pi / (4.0 * f_number**2) * (focal_length_m / image_distance_m) ** 2
+
+
+def pixel_area_m2(pitch_x_m, pitch_y_m):
+    """A_pix = p_x p_y [m^2] (100 % fill factor; microlens losses belong in QE)."""
+    return pitch_x_m * pitch_y_m
+
+
+def mean_electrons(band_integrals, band_scale, f_number, focal_length_m, image_distance_m, pixel_area_m2,
+                   exposure_time_s):
+    """Mean signal electrons mu_c = G * (B_c band_scale) * A_pix * t, before dark current and noise.
+
+    ``band_integrals`` [H, W, C] as rendered (B_c / band_scale, see interfaces.md); true B_c is in
+    electrons s^-1 m^-2 sr^-1, so mu_c is in electrons. The scalar is formed in float64 (it spans ~1e-20..1e20)
+    and applied once in float32.
+    """
+    scale = (irradiance_factor(f_number, focal_length_m, image_distance_m) * band_scale * pixel_area_m2
+             * exposure_time_s)
+    return np.asarray(band_integrals, dtype=np.float32) * np.float32(scale)

@@ -1,0 +1,50 @@
+"""Shared fixtures: small, fast versions of the shipped scenes, so the suite stays within CI's budget."""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = ROOT.parent / "shared"
+
+
+def small_calibration_config(**overrides) -> dict:
+    """The default calibration scene at 640x480 with 7.5 um pixels (same field of view), 8 views."""
+    cfg = yaml.safe_load((ROOT / "scenes" / "calibration_checkerboard.yaml").read_text())
+    cfg["name"] = "ci_calibration"
+    cfg["camera"]["resolution"] = [640, 480]
+    cfg["camera"]["pixel_pitch_um"] = 7.5
+    cfg["views"]["generate"]["count"] = 8
+    for dotted, value in overrides.items():
+        node = cfg
+        *head, last = dotted.split(".")
+        for key in head:
+            node = node.setdefault(key, {})
+        node[last] = value
+    return cfg
+
+
+def write_config(path: Path, cfg: dict) -> Path:
+    path.write_text(yaml.safe_dump(copy.deepcopy(cfg), sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope="session")
+def mi():
+    from renderer import variant
+
+    return variant.select()
+
+
+@pytest.fixture(scope="session")
+def small_run(tmp_path_factory):
+    """One CI-sized end-to-end run, shared by the calibration and reproducibility tests."""
+    from camsim.cli import main
+
+    work = tmp_path_factory.mktemp("small_run")
+    config = write_config(work / "scene.yaml", small_calibration_config())
+    assert main(["run", str(config), "--out", str(work / "out"), "--quiet"]) == 0
+    return work

@@ -1,0 +1,98 @@
+"""Broken configs: one clear line naming the key (and line), exit status 2, nothing written; plus validate/schema."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from camsim.cli import main
+from conftest import small_calibration_config, write_config
+
+BROKEN = [
+    # (override, expected text in the message)
+    ({"camera.focus_distance_m": 0.005}, "camera.focus_distance_m: must be beyond the focal length"),
+    ({"camera.f_number": 0}, "camera.f_number: Input should be greater than 0"),
+    ({"camera.f_number": -2.8}, "camera.f_number: Input should be greater than 0"),
+    ({"camera.pixel_pitch_um": 0}, "camera.pixel_pitch_um"),
+    ({"camera.resolution": [640]}, "camera.resolution"),
+    ({"camera.zoom_mm": 50}, "camera.zoom_mm: unknown key (allowed here: resolution"),
+    ({"sensor.cfa": "RGBX"}, "sensor.cfa: must be one of 'RGGB', 'BGGR', 'GRBG' or 'GBRG'"),
+    ({"sensor.peak_qe": 1.5}, "sensor.peak_qe: Input should be less than or equal to 1"),
+    ({"sensor.black_level_dn": 5000}, "sensor.black_level_dn: must be below the white level"),
+    ({"sensor.exposure_time_s": "long"}, "sensor.exposure_time_s: Input should be a valid number"),
+    ({"illumination.illuminant": "D66"}, "illumination.illuminant: unknown illuminant 'D66'"),
+    ({"targets": [{"type": "sphere"}]}, "targets[0]: Input tag 'sphere'"),
+    ({"targets": [{"type": "checkerboard", "square_mm": -25}]}, "targets[0].square_mm: Input should be greater"),
+    ({"views": {"poses": [{"position_m": [0, 0, 0.5], "look_at_m": [0, 0, 1]}]}}, "is behind the camera"),
+    ({"views": {"poses": [{"position_m": [0, 0, -0.5]}]}}, "give exactly one of look_at_m or yaw_pitch_roll_deg"),
+    ({"views": {"generate": {"count": 4, "distance_m": [0.05, 0.06]}}}, "views.generate: could only generate"),
+    ({"render.spp": 0}, "render.spp: Input should be greater than or equal to 1"),
+    ({"seed": -1}, "seed: Input should be greater than or equal to 0"),
+]
+
+
+@pytest.mark.parametrize("override,expected", BROKEN, ids=[e[1][:40] for e in BROKEN])
+def test_broken_config_is_refused_cleanly(tmp_path, capsys, override, expected):
+    cfg = small_calibration_config(**override)
+    path = write_config(tmp_path / "scene.yaml", cfg)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err, err
+    assert expected in err, err
+    assert err.startswith(f"camsim: error: {path}"), err
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["scene.yaml"]
+
+
+def test_error_names_the_line(tmp_path, capsys):
+    path = tmp_path / "scene.yaml"
+    path.write_text("targets:\n  - type: checkerboard\nviews:\n  generate: {}\ncamera:\n  f_number: 0\n")
+    assert main(["validate", str(path)]) == 2
+    assert f"{path}:6: camera.f_number" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("text,expected", [
+    ("camera: [1, 2\n", "not valid YAML"),
+    ("- 1\n- 2\n", "must be a YAML mapping"),
+    ("views: {generate: {}}\n", "targets: required key is missing"),
+    ("!!python/object/apply:os.system ['echo unsafe']\n", "not valid YAML"),
+])
+def test_unreadable_documents(tmp_path, capsys, text, expected):
+    path = tmp_path / "scene.yaml"
+    path.write_text(text)
+    assert main(["validate", str(path)]) == 2
+    assert expected in capsys.readouterr().err
+
+
+def test_missing_file(tmp_path, capsys):
+    assert main(["validate", str(tmp_path / "nope.yaml")]) == 2
+    assert "cannot read the config" in capsys.readouterr().err
+
+
+def test_validate_and_schema(tmp_path, capsys):
+    path = write_config(tmp_path / "scene.yaml", small_calibration_config())
+    assert main(["validate", str(path)]) == 0
+    assert "valid (1 target(s), 8 view(s), 640x480 px)" in capsys.readouterr().out
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    camera = schema["$defs"]["CameraConfig"]["properties"]
+    assert camera["focal_length_mm"]["default"] == 8.0 and "millimetres" in camera["focal_length_mm"]["description"]
+
+
+def test_shipped_scenes_validate(capsys):
+    from conftest import ROOT
+
+    for scene in sorted((ROOT / "scenes").glob("*.yaml")):
+        assert main(["validate", str(scene)]) == 0, capsys.readouterr().err
+
+
+def test_calibrate_cli_bad_input(tmp_path, capsys):
+    assert main(["calibrate", str(tmp_path / "missing.png")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    bogus = tmp_path / "bogus.png"
+    bogus.write_bytes(b"not an image")
+    assert main(["calibrate", str(bogus), "--out", str(tmp_path / "cal")]) == 2
+    assert "bogus.png" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["calibrate", str(bogus), "--board", "9by6"])
+    assert exc.value.code == 2

@@ -1,0 +1,60 @@
+"""A CI-sized run of the default scene, end to end: calibration against the truth, and reproducibility."""
+from __future__ import annotations
+
+import filecmp
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from camsim.cli import main
+
+
+def _rows(run_dir: Path) -> dict:
+    data = json.loads((run_dir / "out" / "calibration" / "geometric.json").read_text())
+    return {row["parameter"]: row for row in data["comparison"]}
+
+
+def test_run_writes_every_output(small_run):
+    out = small_run / "out"
+    for rel in ["config.resolved.yaml", "truth/camera.json", "truth/camera.yml", "calibration/geometric.json",
+                "calibration/camera.yml", "calibration/camera.json", "images/view_000.png", "raw/view_000.png",
+                "render/view_000.exr"]:
+        assert (out / rel).is_file(), rel
+    assert not [p for p in small_run.iterdir() if p.name.startswith(".")]  # no staging left behind
+    truth = json.loads((out / "truth" / "camera.json").read_text())
+    assert truth["image_size"] == [640, 480] and len(truth["views"]) == 8
+    assert truth["depth_of_field"]["near_m"] < 0.6 < truth["depth_of_field"]["far_m"]
+
+
+def test_calibration_recovers_the_camera(small_run):
+    rows = _rows(small_run)
+    truth = {k: rows[k]["truth"] for k in ("fx [px]", "fy [px]", "cx [px]", "cy [px]")}
+    assert abs(rows["fx [px]"]["error"]) < 0.002 * truth["fx [px]"]
+    assert abs(rows["fy [px]"]["error"]) < 0.002 * truth["fy [px]"]
+    assert abs(rows["cx [px]"]["error"]) < 1.0 and abs(rows["cy [px]"]["error"]) < 1.0
+    for name in ("fx [px]", "fy [px]", "cx [px]", "cy [px]", "k1", "k2", "p1", "p2", "k3"):
+        assert abs(rows[name]["error_over_std"]) < 3.0, (name, rows[name])
+    data = json.loads((small_run / "out" / "calibration" / "geometric.json").read_text())
+    assert data["rms_px"] < 0.2
+
+
+def test_same_seed_gives_identical_bytes(small_run, tmp_path):
+    config = small_run / "scene.yaml"
+    assert main(["run", str(config), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    first, second = small_run / "out", tmp_path / "again"
+    files = sorted(p.relative_to(first) for p in first.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(second) for p in second.rglob("*") if p.is_file())
+    different = [str(f) for f in files if not filecmp.cmp(first / f, second / f, shallow=False)]
+    assert not different
+
+
+def test_another_seed_changes_the_images(small_run, tmp_path):
+    import cv2
+
+    assert main(["run", str(small_run / "scene.yaml"), "--out", str(tmp_path / "other"), "--seed", "8",
+                 "--quiet"]) == 0
+    a = cv2.imread(str(small_run / "out" / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
+    b = cv2.imread(str(tmp_path / "other" / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
+    assert a.shape == b.shape and not np.array_equal(a, b)

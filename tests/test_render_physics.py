@@ -1,0 +1,194 @@
+"""The renderer against analytic answers: field of view (focus breathing), the camera equation with cos^4
+falloff, ground-truth projection of board corners onto detected corners, the spectral cube, kernel reuse."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.constants as const
+
+from renderer import optics, pose, render, scene, spectra
+
+
+def _lens(focus_m, resolution=(320, 240), pitch=15e-6, **kw):
+    return optics.ThinLensCamera(0.008, 4.0, focus_m, (pitch, pitch), resolution, **kw)
+
+
+def _emitter(width_m, height_m, distance_m, luminance=100.0, illuminant="D65"):
+    return {"type": "emitter", "size_m": (width_m, height_m), "illuminant": illuminant,
+            "luminance_cd_m2": luminance, "position_m": (0.0, 0.0, distance_m), "rotation_deg": (0.0, 0.0, 0.0)}
+
+
+def _scene(mi, targets, lux=0.0):
+    return scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": lux, "direction": (0, 0, 1)},
+                            "targets": targets}, spectra.wavelength_grid())
+
+
+def _flat_band():
+    wl = spectra.wavelength_grid()
+    return [(wl, np.ones_like(wl))]
+
+
+def _edges(profile):
+    """Sub-pixel left/right edge of a bright bar in a box-filtered row (OpenCV pixel centres at integers):
+    the partially covered pixel's value over the neighbouring plateau is the covered fraction."""
+    inside = np.nonzero(profile > 0.5 * profile.max())[0]
+    left, right = inside[0], inside[-1]
+    plateau_l = profile[left + 2:left + 6].mean()
+    plateau_r = profile[right - 5:right - 1].mean()
+    # Pixel i spans [i - 0.5, i + 0.5]; include the partial pixel outside the 50% run when there is one.
+    frac_l = profile[left - 1] / plateau_l
+    frac_r = profile[right + 1] / plateau_r
+    cover_l = profile[left] / plateau_l
+    cover_r = profile[right] / plateau_r
+    x_left = left - 0.5 + (1 - cover_l) - frac_l
+    x_right = right + 0.5 - (1 - cover_r) + frac_r
+    return x_left, x_right
+
+
+@pytest.mark.parametrize("focus_m", [0.25, 3.0])
+def test_field_of_view_measured_matches_thin_lens(mi, focus_m):
+    lens = _lens(focus_m)
+    sensor_w, _ = lens.sensor_size_m
+    field_w = focus_m * sensor_w / lens.image_distance_m
+    width, height = 0.5 * field_w, 0.3 * field_w
+    sc = _scene(mi, [_emitter(width, height, focus_m)])
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=64), seed=3)[..., 0]
+    rows = img[100:140]
+    widths = np.array([np.subtract(*_edges(r)[::-1]) for r in rows])
+    width_px = widths.mean()
+    d1_measured = width_px * lens.pixel_pitch_m[0] * focus_m / width
+    fov_measured = math.degrees(2 * math.atan(sensor_w / (2 * d1_measured)))
+    assert fov_measured == pytest.approx(lens.fov_deg()["horizontal"], rel=2e-4)
+    # The breathing between the two focus settings is ~2 %, two orders above this tolerance.
+    assert abs(lens.image_distance_m / optics.ThinLensCamera(0.008, 4, 1e9, (1, 1), (1, 1)).image_distance_m - 1) > \
+        (0.02 if focus_m < 1 else 0.002)
+
+
+def _analytic_electrons(lens, wavelengths, radiance, qe, exposure_s):
+    """pi/(4 N^2) (f/d1)^2 t A_pix integral L(lambda) QE(lambda) lambda/(h c) dlambda, per channel."""
+    photons_per_joule = wavelengths * 1e-9 / (const.h * const.c)
+    integral = np.trapezoid(radiance[:, None] * qe * photons_per_joule[:, None], wavelengths, axis=0)
+    g = math.pi / (4 * lens.f_number ** 2) * (lens.focal_length_m / lens.image_distance_m) ** 2
+    return g * exposure_s * lens.pixel_pitch_m[0] * lens.pixel_pitch_m[1] * integral
+
+
+def test_uniform_emitter_gives_camera_equation_electrons_and_cos4(mi):
+    import colour
+    from sensor.model import SensorModel
+
+    lens = _lens(0.5, resolution=(160, 120), pitch=30e-6)
+    wl = spectra.wavelength_grid()
+    sensor = SensorModel(resolution=lens.resolution, pixel_pitch_m=lens.pixel_pitch_m, cfa_pattern=None,
+                         shot_noise=False, read_noise=False, dark_noise=False)
+    weights, band_scale = sensor.bands(wl)
+    sc = _scene(mi, [_emitter(10.0, 10.0, 0.5, luminance=100.0)])
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    cam = render.make_sensor(mi, lens, R, t, [(wl, weights[:, c]) for c in range(3)], spp=512)
+    integrals = render.render(mi, sc, cam, seed=11)
+    frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m, 0.01,
+                          np.random.default_rng(0))
+    e = frame.electrons_mean
+
+    # The expected value from colour-science's data directly, not from the sensor module.
+    radiance = spectra.illuminant_spd("D65", wl, 100.0)
+    assert spectra.photometric(wl, radiance) == pytest.approx(100.0)
+    sens = colour.MSDS_CAMERA_SENSITIVITIES["Nikon 5100 (NPL)"].copy().align(
+        colour.SpectralShape(wl[0], wl[-1], 5.0), extrapolator_kwargs={"method": "Constant", "left": 0, "right": 0})
+    qe = sens.values / sens.values.max() * sensor.peak_qe
+    expected = _analytic_electrons(lens, wl, radiance, qe, 0.01)
+    centre = e[56:64, 76:84].reshape(-1, 3).mean(axis=0)  # pixels within 0.08 deg of the axis: cos^4 > 0.99999
+    np.testing.assert_allclose(centre, expected, rtol=0.01)
+
+    # cos^4 falloff: corner pixels against the centre, theta from the corner pixel's chief ray.
+    K = lens.K
+    for (v, u) in [(0, 0), (0, 159), (119, 0), (119, 159)]:
+        r = math.hypot((u - K[0, 2]) * lens.pixel_pitch_m[0], (v - K[1, 2]) * lens.pixel_pitch_m[1])
+        cos4 = (lens.image_distance_m / math.hypot(r, lens.image_distance_m)) ** 4
+        corner = e[max(v - 1, 0):v + 2, max(u - 1, 0):u + 2].reshape(-1, 3).mean(axis=0)
+        np.testing.assert_allclose(corner / centre, cos4, rtol=0.01)
+    assert cos4 < 0.8  # a 22 % falloff, so a 1 % tolerance is sensitive to it
+
+
+def test_truth_projection_lands_on_detected_corners(mi):
+    """Pins the half-pixel convention: renders of the board, detected, against K [R|t] projection."""
+    import cv2
+    from calibrate.detect import detect_checkerboard
+
+    board = {"type": "checkerboard", "inner_corners": (9, 6), "square_mm": 25.0, "margin_squares": 1,
+             "white_reflectance": 0.85, "black_reflectance": 0.04, "position_m": (0, 0, 0),
+             "rotation_deg": (0, 0, 0)}
+    lens = _lens(0.6, resolution=(1280, 960), pitch=3.75e-6)
+    sc = _scene(mi, [board], lux=500)
+    wl = spectra.wavelength_grid()
+    pts = scene.target_points_world(board)
+    centre = pts.mean(axis=0)
+    residuals = []
+    for position in [(0.1, 0.0625, -0.6), (0.33, 0.2, -0.5), (-0.15, -0.05, -0.55)]:
+        R, t = pose.look_at(position, centre)
+        img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, [(wl, np.ones_like(wl))], spp=16), seed=5)
+        gray = np.clip(img[..., 0] / img.max() * 65535, 0, 65535).astype(np.uint16)
+        found = detect_checkerboard(gray, (9, 6))
+        assert found is not None
+        proj, _ = cv2.projectPoints(pts, cv2.Rodrigues(R)[0], t, lens.K, None)
+        proj = proj.reshape(-1, 2)
+        # The detector's canonical order may start at either end of a symmetric pattern; align to the truth.
+        if np.abs(found - proj).mean() > np.abs(found[::-1] - proj).mean():
+            found = found[::-1]
+        residuals.append(found - proj)
+    d = np.concatenate(residuals)
+    rms = math.sqrt((d ** 2).sum(axis=1).mean())
+    assert rms < 0.08, rms
+    assert np.all(np.abs(d.mean(axis=0)) < 0.05), d.mean(axis=0)
+
+
+def test_spectral_cube_exr_layout_and_values(mi, tmp_path):
+    import OpenEXR
+    from colour.io.fichet2021 import PATTERN_FICHET2021
+    import re
+
+    from renderer import exr
+
+    lens = _lens(0.5, resolution=(40, 30), pitch=120e-6)
+    sc = _scene(mi, [_emitter(10.0, 10.0, 0.5, luminance=50.0, illuminant="A")])
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    centres, bands = render.spectral_cube_bands((400.0, 700.0), 10)
+    cube = render.render(mi, sc, render.make_sensor(mi, lens, R, t, bands, spp=64, irradiance_weight=False), seed=1)
+    path = tmp_path / "cube.exr"
+    exr.write_spectral(path, cube, centres)
+    f = OpenEXR.File(str(path))
+    header = f.header()
+    assert header["spectralLayoutVersion"] == "1.0" and header["emissiveUnits"] == "W.m^-2.sr^-1"
+    names = list(f.channels())
+    assert "S0.415nm" in names and "S0.685nm" in names
+    for name in names:
+        assert re.fullmatch(r"S0\." + PATTERN_FICHET2021, name), name
+    wl_back, cube_back, _ = exr.read_spectral(path)
+    np.testing.assert_array_equal(wl_back, centres)
+    # Band means of the emitter's spectral radiance (illuminant A is smooth: the linear grid is exact enough).
+    fine = np.arange(400.0, 700.01, 0.5)
+    spd = np.interp(fine, spectra.wavelength_grid(), spectra.illuminant_spd("A", spectra.wavelength_grid(), 50.0))
+    expected = [spd[(fine >= lo) & (fine <= hi)].mean() for lo, hi in zip(centres - 15, centres + 15)]
+    np.testing.assert_allclose(cube_back.reshape(-1, 10).mean(axis=0), expected, rtol=0.01)
+
+
+def test_new_camera_values_reuse_the_compiled_kernel(mi):
+    import drjit as dr
+
+    sc = _scene(mi, [_emitter(1.0, 1.0, 1.0)])
+    wl = spectra.wavelength_grid()
+
+    def render_once(lens, position):
+        R, t = pose.look_at(position, (0, 0, 1))
+        render.render(mi, sc, render.make_sensor(mi, lens, R, t, [(wl, np.ones_like(wl))], spp=4), seed=0)
+
+    render_once(_lens(0.6, resolution=(64, 48)), (0, 0, 0))
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history_clear()
+    render_once(_lens(2.0, resolution=(64, 48), principal_point_offset_px=(3.0, -2.0)), (0.01, 0.02, 0))
+    history = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert history, "no kernel ran"
+    assert all(k["cache_hit"] for k in history), [k for k in history if not k["cache_hit"]]
