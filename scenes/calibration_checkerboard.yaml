@@ -14,7 +14,7 @@ sensor:
   sensitivities: Nikon 5100 (NPL)
   peak_qe: 0.5
   cfa: RGGB
-  exposure_time_s: 0.04
+  exposure_time_s: 0.04      # whites at ~70 % of full well
   iso: 100
   full_well_e: 10000
   read_noise_e: 4.0

@@ -12,12 +12,13 @@ SHARED = ROOT.parent / "shared"
 
 
 def small_calibration_config(**overrides) -> dict:
-    """The default calibration scene at 640x480 with 7.5 um pixels (same field of view), 8 views."""
+    """The default calibration scene at 640x480 with 7.5 um pixels (same field of view and exposure)."""
     cfg = yaml.safe_load((ROOT / "scenes" / "calibration_checkerboard.yaml").read_text())
     cfg["name"] = "ci_calibration"
     cfg["camera"]["resolution"] = [640, 480]
     cfg["camera"]["pixel_pitch_um"] = 7.5
-    cfg["views"]["generate"]["count"] = 8
+    cfg["sensor"]["exposure_time_s"] /= 4  # 4x the pixel area: same electrons per pixel
+    cfg["views"]["generate"]["count"] = 12
     for dotted, value in overrides.items():
         node = cfg
         *head, last = dotted.split(".")

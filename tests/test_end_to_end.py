@@ -24,17 +24,17 @@ def test_run_writes_every_output(small_run):
         assert (out / rel).is_file(), rel
     assert not [p for p in small_run.iterdir() if p.name.startswith(".")]  # no staging left behind
     truth = json.loads((out / "truth" / "camera.json").read_text())
-    assert truth["image_size"] == [640, 480] and len(truth["views"]) == 8
+    assert truth["image_size"] == [640, 480] and len(truth["views"]) == 12
     assert truth["depth_of_field"]["near_m"] < 0.6 < truth["depth_of_field"]["far_m"]
 
 
 def test_calibration_recovers_the_camera(small_run):
     rows = _rows(small_run)
-    truth = {k: rows[k]["truth"] for k in ("fx [px]", "fy [px]", "cx [px]", "cy [px]")}
-    assert abs(rows["fx [px]"]["error"]) < 0.002 * truth["fx [px]"]
-    assert abs(rows["fy [px]"]["error"]) < 0.002 * truth["fy [px]"]
-    assert abs(rows["cx [px]"]["error"]) < 1.0 and abs(rows["cy [px]"]["error"]) < 1.0
-    for name in ("fx [px]", "fy [px]", "cx [px]", "cy [px]", "k1", "k2", "p1", "p2", "k3"):
+    truth = {k: rows[k]["truth"] for k in ("fx", "fy", "cx", "cy")}
+    assert abs(rows["fx"]["error"]) < 0.002 * truth["fx"]
+    assert abs(rows["fy"]["error"]) < 0.002 * truth["fy"]
+    assert abs(rows["cx"]["error"]) < 1.0 and abs(rows["cy"]["error"]) < 1.0
+    for name in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"):
         assert abs(rows[name]["error_over_std"]) < 3.0, (name, rows[name])
     data = json.loads((small_run / "out" / "calibration" / "geometric.json").read_text())
     assert data["rms_px"] < 0.2
