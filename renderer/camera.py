@@ -35,36 +35,39 @@ class PhysicalCamera(mi.Sensor):
 
     def __init__(self, props: mi.Properties):
         super().__init__(props)
-        self.image_distance = dr.opaque(mi.Float, props.get("image_distance_m"))
-        self.focus_distance = dr.opaque(mi.Float, props.get("focus_distance_m"))
+        d1, focus = props.get("image_distance_m"), props.get("focus_distance_m")
+        pitch = (props.get("pitch_x_m"), props.get("pitch_y_m"))
+        principal_point = (props.get("cx_px"), props.get("cy_px"))
+        film = self.film()
+        size, offset = film.crop_size(), film.crop_offset()
+        # position sample in [0, 1]^2 of the crop -> film point in Mitsuba's sensor frame (x left, y up): OpenCV
+        # pixel u = sample * size + offset - 0.5 (Mitsuba puts the first pixel centre at 0.5, OpenCV at 0),
+        # x_cv = (u - c) p, and x_mitsuba = -x_cv, folded into one affine map.
+        self.film_scale = dr.opaque(mi.Vector2f, [-size[i] * pitch[i] for i in range(2)])
+        self.film_offset = dr.opaque(mi.Vector2f, [-(offset[i] - 0.5 - principal_point[i]) * pitch[i]
+                                                   for i in range(2)])
+        self.image_distance = dr.opaque(mi.Float, d1)
+        self.focus_distance = dr.opaque(mi.Float, focus)
+        self.focus_over_d1 = dr.opaque(mi.Float, focus / d1)
         self.aperture_radius = dr.opaque(mi.Float, props.get("aperture_radius_m", 0.0))
-        self.pitch = dr.opaque(mi.Vector2f, [props.get("pitch_x_m"), props.get("pitch_y_m")])
-        self.principal_point = dr.opaque(mi.Vector2f, [props.get("cx_px"), props.get("cy_px")])
         self.irradiance_weight = props.get("irradiance_weight", True)
         self.m_needs_sample_3 = True
 
-    def _local_ray(self, position_sample, aperture_sample):
-        film = self.film()
-        # Mitsuba film coordinates put the first pixel centre at 0.5; OpenCV's at 0.
-        pixel = position_sample * mi.Vector2f(film.crop_size()) + mi.Vector2f(film.crop_offset()) - 0.5
-        film_xy = (pixel - self.principal_point) * self.pitch  # OpenCV x right, y down, on the virtual image plane
-        d1 = self.image_distance
-        focus_point = mi.Vector3f(film_xy.x, film_xy.y, d1) * (self.focus_distance / d1)
-        lens = mi.warp.square_to_uniform_disk_concentric(aperture_sample) * self.aperture_radius
-        lens_point = mi.Point3f(lens.x, lens.y, 0.0)
-        direction = dr.normalize(focus_point - lens_point)
-        # cos(theta) of the chief ray, film point to lens centre.
-        cos_theta = d1 * dr.rsqrt(dr.squared_norm(film_xy) + d1 * d1)
-        # OpenCV (x right, y down) -> Mitsuba sensor frame (x left, y up).
-        flip = mi.Vector3f(-1.0, -1.0, 1.0)
-        return mi.Point3f(lens_point * flip), mi.Vector3f(direction * flip), dr.square(dr.square(cos_theta))
-
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
-        wavelengths, wav_weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
-        origin, direction, cos4 = self._local_ray(sample2, sample3)
+        wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+        film_xy = dr.fma(sample2, self.film_scale, self.film_offset)  # on the virtual image plane z = d1
+        # The ray through the aperture point that reaches the focus-plane point on the chief ray.
+        lens = mi.warp.square_to_uniform_disk_concentric(sample3) * self.aperture_radius
+        direction = dr.normalize(mi.Vector3f(film_xy.x * self.focus_over_d1 - lens.x,
+                                             film_xy.y * self.focus_over_d1 - lens.y, self.focus_distance))
         to_world = self.world_transform()
-        ray = mi.Ray3f(to_world @ origin, dr.normalize(to_world @ direction), time, wavelengths)
-        return ray, (wav_weight * cos4) if self.irradiance_weight else wav_weight
+        ray = mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths)
+        if self.irradiance_weight:
+            # cos^2 of the chief ray (film point to lens centre); weight by cos^4.
+            d1_sq = dr.square(self.image_distance)
+            cos2 = d1_sq / (dr.squared_norm(film_xy) + d1_sq)
+            weight *= dr.square(cos2)
+        return ray, weight
 
     def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
         ray, weight = self.sample_ray(time, sample1, sample2, sample3, active)
