@@ -168,8 +168,8 @@ class GenerateViews(_Strict):
                                                                                   "view axis and the target normal.")
     max_roll_deg: Annotated[float, Field(ge=0, le=180)] = Field(15.0, description="Largest roll, degrees.")
     look_at_jitter_m: Annotated[float, Field(ge=0)] = Field(0.02, description="Aim point jitter, metres.")
-    margin_px: Annotated[float, Field(ge=0)] = Field(20.0, description="Keep the whole target this far inside "
-                                                                       "the image, pixels.")
+    margin_px: Annotated[float, Field(ge=0)] = Field(20.0, description="Keep the checkerboard's squares this far "
+                                                                       "inside the image, pixels.")
 
     @model_validator(mode="after")
     def _ordered(self):

@@ -75,8 +75,9 @@ def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple
             views.append((p.name or f"view_{i:03d}", R, t))
         return views
     gen = cfg.views.generate
-    board_index = next(i for i, t in enumerate(targets) if t["type"] == "checkerboard")
-    outline = outlines[board_index]
+    board = next(t for t in targets if t["type"] == "checkerboard")
+    # The squares must stay inside the image (the detector needs them); the white margin may be cut.
+    outline = scene_builder.target_outline_world(board, pattern_only=True)
     centre = outline.mean(axis=0)
     (w, h), m = lens.resolution, gen.margin_px
 

@@ -23,11 +23,12 @@ def target_points_world(target: dict) -> np.ndarray | None:
     return pts @ m[:3, :3].T + m[:3, 3]
 
 
-def target_outline_world(target: dict) -> np.ndarray:
-    """The four corners of a target's printed or emitting area in world coordinates (for visibility checks)."""
+def target_outline_world(target: dict, pattern_only: bool = False) -> np.ndarray:
+    """The four corners of a target's printed or emitting area in world coordinates (for visibility checks);
+    ``pattern_only``: a checkerboard's squares without the white margin."""
     if target["type"] == "checkerboard":
         x0, x1, y0, y1 = targets.checkerboard_extent_m(target["inner_corners"], target["square_mm"] * 1e-3,
-                                                       target["margin_squares"])
+                                                       0 if pattern_only else target["margin_squares"])
     else:
         w, h = target["size_m"]
         x0, x1, y0, y1 = -w / 2, w / 2, -h / 2, h / 2

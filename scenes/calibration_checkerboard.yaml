@@ -1,4 +1,4 @@
-# Default calibration run: a 9x6 checkerboard (25 mm squares) seen from 12 generated views by a 1/3-inch
+# Default calibration run: a 9x6 checkerboard (25 mm squares) seen from 20 generated views by a 1/3-inch
 # industrial camera: 1280x960 pixels of 3.75 um (the pixel format of onsemi's AR0134 / Sony's ICX445),
 # an 8 mm C-mount lens at f/4 focused at 0.6 m, D65 light at 500 lux (a bright office / lab bench).
 name: calibration_checkerboard
@@ -31,8 +31,8 @@ targets:
     margin_squares: 1
 views:
   generate:
-    count: 12
-    distance_m: [0.4, 0.7]
+    count: 20
+    distance_m: [0.35, 0.6]
     max_tilt_deg: 45
     look_at_jitter_m: 0.06
     margin_px: 10

@@ -18,7 +18,6 @@ def small_calibration_config(**overrides) -> dict:
     cfg["camera"]["resolution"] = [640, 480]
     cfg["camera"]["pixel_pitch_um"] = 7.5
     cfg["sensor"]["exposure_time_s"] /= 4  # 4x the pixel area: same electrons per pixel
-    cfg["views"]["generate"]["count"] = 12
     for dotted, value in overrides.items():
         node = cfg
         *head, last = dotted.split(".")

@@ -72,7 +72,7 @@ def test_missing_file(tmp_path, capsys):
 def test_validate_and_schema(tmp_path, capsys):
     path = write_config(tmp_path / "scene.yaml", small_calibration_config())
     assert main(["validate", str(path)]) == 0
-    assert "valid (1 target(s), 12 view(s), 640x480 px)" in capsys.readouterr().out
+    assert "valid (1 target(s), 20 view(s), 640x480 px)" in capsys.readouterr().out
     assert main(["schema"]) == 0
     schema = json.loads(capsys.readouterr().out)
     camera = schema["$defs"]["CameraConfig"]["properties"]

@@ -24,7 +24,7 @@ def test_run_writes_every_output(small_run):
         assert (out / rel).is_file(), rel
     assert not [p for p in small_run.iterdir() if p.name.startswith(".")]  # no staging left behind
     truth = json.loads((out / "truth" / "camera.json").read_text())
-    assert truth["image_size"] == [640, 480] and len(truth["views"]) == 12
+    assert truth["image_size"] == [640, 480] and len(truth["views"]) == 20
     assert truth["depth_of_field"]["near_m"] < 0.6 < truth["depth_of_field"]["far_m"]
 
 
