@@ -192,3 +192,62 @@ def test_new_camera_values_reuse_the_compiled_kernel(mi):
     dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert history, "no kernel ran"
     assert all(k["cache_hit"] for k in history), [k for k in history if not k["cache_hit"]]
+
+
+def test_principal_point_offset_and_non_square_pixels_land_where_K_says(mi):
+    import cv2
+    from calibrate.detect import detect_checkerboard
+
+    board = {"type": "checkerboard", "inner_corners": (9, 6), "square_mm": 25.0, "margin_squares": 1,
+             "white_reflectance": 0.85, "black_reflectance": 0.04, "position_m": (0, 0, 0),
+             "rotation_deg": (0, 0, 0)}
+    lens = optics.ThinLensCamera(0.008, 4.0, 0.6, (7.5e-6, 8.5e-6), (640, 480),
+                                 principal_point_offset_px=(23.0, -14.0))
+    assert lens.K[0, 0] != lens.K[1, 1]
+    sc = _scene(mi, [board], lux=500)
+    pts = scene.target_points_world(board)
+    R, t = pose.look_at((0.2, 0.15, -0.6), pts.mean(axis=0))
+    wl = spectra.wavelength_grid()
+    img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, [(wl, np.ones_like(wl))], spp=16), seed=2)
+    found = detect_checkerboard(np.clip(img[..., 0] / img.max() * 65535, 0, 65535).astype(np.uint16), (9, 6))
+    proj = cv2.projectPoints(pts, cv2.Rodrigues(R)[0], t, lens.K, None)[0].reshape(-1, 2)
+    if np.abs(found - proj).mean() > np.abs(found[::-1] - proj).mean():
+        found = found[::-1]
+    d = found - proj
+    assert math.sqrt((d ** 2).sum(axis=1).mean()) < 0.1 and np.all(np.abs(d.mean(axis=0)) < 0.05), d.mean(axis=0)
+
+
+@pytest.mark.parametrize("pinhole", [False, True])
+def test_defocus_blur_and_pinhole(mi, pinhole):
+    """An edge at 2 s is blurred by the thin lens to c = A d1 |1/z - 1/s| and stays sharp through a pinhole."""
+    lens = _lens(0.3, resolution=(320, 240), pitch=2.5e-6, pinhole=pinhole)
+    z = 0.6
+    sc = _scene(mi, [_emitter(0.02, 0.02, z)])
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=256), seed=4)[..., 0]
+    profile = img[115:125].mean(axis=0)
+    profile = profile / profile[140:180].mean()
+    right = profile[160:]  # falling edge: the blur of a uniform disc gives a ramp of width c
+    width_px = np.count_nonzero((right > 0.02) & (right < 0.98))
+    c_px = lens.blur_diameter_m(z) / lens.pixel_pitch_m[0]
+    if pinhole:
+        assert c_px == 0 and width_px <= 2
+    else:
+        assert c_px > 10
+        assert abs(width_px - c_px) <= 2.0, (width_px, c_px)
+
+
+def test_pose_conventions():
+    R, t = pose.look_at((0, 0, -1), (0, 0, 0))
+    np.testing.assert_allclose(R, np.eye(3), atol=1e-12)  # board frame seen head-on: camera axes = world axes
+    np.testing.assert_allclose(t, [0, 0, 1])
+    R2, _ = pose.yaw_pitch_roll((0, 0, -1), (0, 0, 0))
+    np.testing.assert_allclose(R2, np.eye(3), atol=1e-12)
+    R3, _ = pose.yaw_pitch_roll((0, 0, 0), (0, 10, 0))  # positive pitch looks down (+y in OpenCV)
+    forward_world = R3.T @ [0, 0, 1]
+    assert forward_world[1] > 0 and abs(forward_world[1] - math.sin(math.radians(10))) < 1e-12
+    R4, _ = pose.yaw_pitch_roll((0, 0, 0), (10, 0, 0))  # positive yaw turns right (+x)
+    assert (R4.T @ [0, 0, 1])[0] > 0
+    m = pose.mitsuba_to_world(R, t)  # Mitsuba's sensor x (left) is OpenCV's -x
+    np.testing.assert_allclose(m[:3, 0], -(R.T @ [1, 0, 0]), atol=1e-12)
+    np.testing.assert_allclose(m[:3, 3], [0, 0, -1], atol=1e-12)
