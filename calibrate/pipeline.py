@@ -35,6 +35,11 @@ class CalibrationRun:
         lines = []
         if self.rows is not None:
             lines += [format_table(self.rows), ""]
+        else:
+            units = {"fx": " [px]", "fy": " [px]", "cx": " [px]", "cy": " [px]"}
+            lines += ["parameter  |      estimate |           std"]
+            lines += [f"{(k + units.get(k, '')).ljust(10)} | {v:13.6g} | {r.std[k]:13.6g}" for k, v in r.values.items()]
+            lines.append("")
         if self.projection_rms_px is not None:
             lines.append(f"projection RMS estimate vs truth over the image: {self.projection_rms_px:.4f} px")
         lines.append(f"RMS reprojection error: {r.rms_px:.4f} px over {len(r.names)} views")
