@@ -106,7 +106,7 @@ def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camer
                                           "rotation_deg": list(board.rotation_deg)})
 
 
-def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, log=print) -> RunResult:
+def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     """Execute a validated config; all outputs appear in ``out_dir`` at once when the run succeeds."""
     from renderer import variant
 
@@ -125,6 +125,8 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, log=print) -> 
     wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor.channel_names)
     ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
     cube = cfg.render.spectral_cube
+    if cube is not None:
+        cube_centres, cube_bands = render.spectral_cube_bands(cube.range_nm, cube.bands)
     timings = {"render_s": 0.0, "sensor_s": 0.0}
     result = RunResult(out_dir=Path(out_dir), views=[v[0] for v in views])
 
@@ -142,28 +144,27 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, log=print) -> 
             cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
             integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, i))
             if cube is not None:
-                centres, cube_bands = render.spectral_cube_bands(cube.range_nm, cube.bands)
                 cube_cam = render.make_sensor(mi, lens, R, t, cube_bands, cube.spp, cfg.render.sampler,
                                               irradiance_weight=False)
                 radiance = render.render(mi, scene, cube_cam, seeds.render_seed(cfg.seed, i) ^ 0x5A5A5A5)
-                exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, centres)
+                exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
             t1 = time.perf_counter()
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                                   cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
-            linear = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
-                                 wb_gains=wb, ccm=ccm, channel_names=frame.channel_names)
+            camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
+                                     wb_gains=wb, channel_names=frame.channel_names)
             if cfg.output.radiance_exr:
                 sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(band_scale),
                                     list(sensor.channel_names))
             if cfg.output.raw_png:
                 sensor_io.write_png16(staging / "raw" / f"{name}.png", frame.dn)
-            sensor_io.write_srgb_png(staging / "images" / f"{name}.png", isp.to_srgb8(linear))
+            srgb = isp.to_srgb8(isp.apply_ccm(camera_rgb, ccm))
+            sensor_io.write_srgb_png(staging / "images" / f"{name}.png", srgb)
             # Geometry is measured on linear gray from white-balanced camera RGB: the colour correction's
             # negative terms amplify demosaicing error at sharp edges (corner error 0.17 px RMS on the sRGB
             # image, 0.05 px on this one, measured on the default scene).
-            gray = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
-                               wb_gains=wb, channel_names=frame.channel_names).mean(axis=2)
+            gray = camera_rgb.mean(axis=2)
             gray_png = staging / "images" / "gray" / f"{name}.png"
             sensor_io.write_png16(gray_png, np.clip(gray * 65535.0 + 0.5, 0, 65535).astype(np.uint16))
             image_paths.append(gray_png)
