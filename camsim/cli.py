@@ -1,4 +1,4 @@
-"""The ``camsim`` command line: run, calibrate, validate, schema."""
+"""The ``camsim`` command line: run, calibrate, validate, schema, and the commands in ``EXTENSIONS``."""
 from __future__ import annotations
 
 import argparse
@@ -8,6 +8,19 @@ import sys
 from pathlib import Path
 
 USAGE_ERROR = 2
+
+# Commands that live in their own module: "WORDS" -> module with ``add_arguments(parser)`` and
+# ``main(args) -> int``. The module is imported only when its command runs (keeps ``camsim --help`` fast).
+EXTENSIONS = {
+    "calibrate colour": ("camsim.commands.calibrate_colour", "colour calibration from a ColorChecker image"),
+    "calibrate radiometric": ("camsim.commands.calibrate_radiometric",
+                              "EMVA 1288 radiometric calibration from flat-field frames"),
+    "undistort": ("camsim.commands.undistort", "undistort (and rectify) images with a camera model"),
+    "measure": ("camsim.commands.measure", "pixels -> 3D points on a known plane, and distances"),
+    "study dof": ("camsim.studies.dof", "depth-of-field sweep: f-number x focus distance"),
+    "study exposure": ("camsim.studies.exposure", "exposure sweep: f-number x exposure time x ISO"),
+    "study dolly": ("camsim.studies.dolly", "dolly zoom: perspective versus viewpoint"),
+}
 
 
 def _board(text: str) -> tuple[int, int]:
@@ -41,7 +54,24 @@ def _parser() -> argparse.ArgumentParser:
     v.add_argument("config", type=Path)
 
     sub.add_parser("schema", help="print the JSON Schema of the config (for editors)")
+    p.epilog = "more commands: " + "; ".join(f"camsim {k} ({h})" for k, (_, h) in EXTENSIONS.items())
     return p
+
+
+def _extension(argv: list[str]):
+    """(words, module, rest of argv) when argv starts with an extension command, else None."""
+    import importlib
+
+    for n in (2, 1):
+        words = " ".join(argv[:n])
+        if len(argv) >= n and words in EXTENSIONS:
+            module = importlib.import_module(EXTENSIONS[words][0])
+            return words, module, argv[n:]
+    if argv and argv[0] == "study":
+        names = ", ".join(k.split()[1] for k in EXTENSIONS if k.startswith("study "))
+        got = f"got {argv[1]!r}" if len(argv) > 1 else "none given"
+        raise SystemExit(_fail(f"study must be one of: {names}; {got}"))
+    return None
 
 
 def _fail(message: str, status: int = USAGE_ERROR) -> int:
@@ -102,14 +132,25 @@ def _cmd_schema(args) -> int:
 def main(argv=None) -> int:
     from .config import ConfigError
 
-    args = _parser().parse_args(argv)
-    handler = {"run": _cmd_run, "calibrate": _cmd_calibrate, "validate": _cmd_validate, "schema": _cmd_schema}
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ext = _extension(argv)
+    if ext is not None:
+        words, module, rest = ext
+        p = argparse.ArgumentParser(prog=f"camsim {words}", description=EXTENSIONS[words][1])
+        module.add_arguments(p)
+        args = p.parse_args(rest)
+        args.command, run_command = words, module.main
+    else:
+        args = _parser().parse_args(argv)
+        run_command = {"run": _cmd_run, "calibrate": _cmd_calibrate, "validate": _cmd_validate,
+                       "schema": _cmd_schema}[args.command]
     try:
-        return handler[args.command](args)
+        return run_command(args)
     except ConfigError as exc:
         return _fail(str(exc))
     except (ValueError, FileNotFoundError) as exc:
-        if args.command != "calibrate":
+        # Bad input files and arguments; the run/validate paths report config problems as ConfigError.
+        if args.command in ("run", "validate", "schema"):
             raise
         return _fail(str(exc))
     except KeyboardInterrupt:
