@@ -137,7 +137,19 @@ class EmitterTarget(_Placed):
     _known_illuminant = field_validator("illuminant")(IlluminationConfig._known_illuminant.__func__)
 
 
-Target = Annotated[Union[CheckerboardTarget, EmitterTarget], Field(discriminator="type")]
+class EdgeTarget(_Placed):
+    """A straight reflectance edge (the slanted-edge target of ISO 12233, and the blur-circle target): a
+    rectangle facing -z of its frame, dark for x < 0 and bright for x > 0; rotate about z to slant the edge."""
+
+    type: Literal["edge"]
+    size_m: tuple[Positive, Positive] = Field((0.2, 0.2), description="Width and height, metres.")
+    dark_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.05, description="Diffuse reflectance of the "
+                                                                                    "dark half (x < 0, flat).")
+    bright_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.8, description="Diffuse reflectance of the "
+                                                                                     "bright half (x > 0, flat).")
+
+
+Target = Annotated[Union[CheckerboardTarget, EmitterTarget, EdgeTarget], Field(discriminator="type")]
 
 
 class PoseConfig(_Strict):
@@ -272,7 +284,7 @@ def _data_path(loc: tuple, data) -> tuple:
             node = node[part]
             path.append(part)
         elif isinstance(node, dict) and part not in node and isinstance(part, str) and part in (
-                "checkerboard", "emitter", "function-after", "tagged-union", "float", "tuple[float, float]"):
+                "checkerboard", "emitter", "edge", "function-after", "tagged-union", "float", "tuple[float, float]"):
             continue
         else:
             path.append(part)
@@ -298,7 +310,7 @@ def _message(err: dict) -> str:
 def _allowed_keys(loc: tuple) -> str:
     """For an unknown key at pydantic location ``loc``: the keys allowed at that place."""
     model = Config
-    tags = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget}
+    tags = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget, "edge": EdgeTarget}
     for part in loc[:-1]:
         if part in tags:
             model = tags[part]

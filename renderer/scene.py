@@ -56,6 +56,9 @@ def build(mi, scene: dict, wavelengths_nm: np.ndarray):
             spec[f"target_{i}"] = targets.checkerboard_shape(
                 mi, target["inner_corners"], target["square_mm"] * 1e-3, target["margin_squares"],
                 target["white_reflectance"], target["black_reflectance"], to_world, wavelengths_nm)
+        elif target["type"] == "edge":
+            spec[f"target_{i}"] = targets.edge_shape(mi, target["size_m"], target["dark_reflectance"],
+                                                     target["bright_reflectance"], to_world, wavelengths_nm)
         else:
             radiance = spectra.illuminant_spd(target["illuminant"], wavelengths_nm, target["luminance_cd_m2"])
             spec[f"target_{i}"] = targets.emitter_shape(mi, target["size_m"], radiance, to_world, wavelengths_nm)

@@ -76,3 +76,20 @@ def emitter_shape(mi, size_m: tuple[float, float], radiance_spd: np.ndarray, boa
         "bsdf": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, 0.0)},
         "emitter": {"type": "area", "radiance": spectra.to_mitsuba(wavelengths_nm, radiance_spd)},
     }
+
+
+def edge_shape(mi, size_m: tuple[float, float], dark_reflectance: float, bright_reflectance: float,
+               board_to_world: np.ndarray, wavelengths_nm) -> dict:
+    """A straight reflectance edge: a ``size_m`` rectangle centred on its frame's origin, facing -z, dark for
+    x < 0 and bright for x > 0 (the edge is the frame's y axis). Two texels with nearest lookup keep it exact."""
+    w, h = size_m
+    mask = np.array([[[0.0], [1.0]]], dtype=np.float32)  # one row, two columns: x < 0 | x > 0
+    texture = {"type": "bitmap", "bitmap": mi.Bitmap(mask), "raw": True, "filter_type": "nearest",
+               "wrap_mode": "clamp"}
+    return {
+        "type": "rectangle",
+        "to_world": mi.ScalarTransform4f(_rectangle_to_world((-w / 2, w / 2, -h / 2, h / 2), board_to_world)),
+        "bsdf": {"type": "blendbsdf", "weight": texture,
+                 "bsdf_0": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, dark_reflectance)},
+                 "bsdf_1": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, bright_reflectance)}},
+    }
