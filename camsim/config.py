@@ -41,6 +41,11 @@ class CameraConfig(_Strict):
         (0.0, 0.0), description="Optical axis offset from the sensor centre ((W-1)/2, (H-1)/2), pixels.")
     circle_of_confusion_um: Positive = Field(7.5, description="Acceptable circle of confusion for the depth of "
                                                               "field in the ground truth, micrometres.")
+    diffraction: bool = Field(False, description="Convolve each rendered channel with the Airy PSF of the aperture "
+                                                 "(working f-number N d1/f), weighted over wavelength by the "
+                                                 "channel's response times the scene spectrum, before the sensor "
+                                                 "samples it (exact for one illuminant on grey targets); a spectral "
+                                                 "cube is convolved band by band.")
 
     @property
     def pitch_um(self) -> tuple[float, float]:

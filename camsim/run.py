@@ -17,7 +17,7 @@ from sensor import isp
 from sensor.model import SensorModel
 
 from . import config as cfgmod
-from . import fsutil, seeds
+from . import diffraction, fsutil, seeds
 
 
 @dataclass
@@ -143,10 +143,15 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             t0 = time.perf_counter()
             cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
             integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, i))
+            if cfg.camera.diffraction:
+                integrals = diffraction.apply_to_channels(cfg, lens, integrals, wavelengths, weights)
             if cube is not None:
                 cube_cam = render.make_sensor(mi, lens, R, t, cube_bands, cube.spp, cfg.render.sampler,
                                               irradiance_weight=False)
                 radiance = render.render(mi, scene, cube_cam, seeds.render_seed(cfg.seed, i) ^ 0x5A5A5A5)
+                if cfg.camera.diffraction:
+                    radiance = diffraction.apply_to_cube(cfg, lens, radiance,
+                                                         spectra.box_bands(cube.range_nm, cube.bands)[1], wavelengths)
                 exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
             t1 = time.perf_counter()
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,

@@ -46,6 +46,11 @@ class ThinLensCamera:
         return self.focal_length_m / self.f_number
 
     @property
+    def working_f_number(self) -> float:
+        """Image-space f-number d_1 / A = N d_1 / f of the cone converging on the sensor (diffraction uses it)."""
+        return self.f_number * self.image_distance_m / self.focal_length_m
+
+    @property
     def aperture_radius_m(self) -> float:
         """Radius of the entrance pupil that rays are sampled over (0 for a pinhole)."""
         return 0.0 if self.pinhole else 0.5 * self.aperture_diameter_m
