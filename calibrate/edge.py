@@ -67,14 +67,20 @@ def find_edge(image: np.ndarray) -> Edge:
     if transposed:
         img = img.T
     sign = 1 if img[:, -1].mean() >= img[:, 0].mean() else -1
+    # Signed differences: noise averages out of the centroid (clipping it would bias the edge to the middle).
     deriv = np.diff(img, axis=1) * sign
-    deriv = np.clip(deriv - np.median(deriv, axis=1, keepdims=True), 0.0, None)  # the transition, not noise
     rows = np.arange(img.shape[0], dtype=np.float64)
     centre = _centroids(deriv, None, 1.0)
     slope, offset = np.polyfit(rows, centre, 1)
+    # Then windowed passes: half the region, then a few times the mean LSF's rms width, centred on the last fit.
     half = 0.5 * img.shape[1]
-    centre = _centroids(deriv, offset + slope * rows, half)
-    slope, offset = np.polyfit(rows, centre, 1)
+    for _ in range(2):
+        centre = _centroids(deriv, offset + slope * rows, half)
+        slope, offset = np.polyfit(rows, centre, 1)
+        x = np.arange(deriv.shape[1]) + 0.5 - (offset + slope * rows)[:, None]
+        w = np.clip(deriv, 0, None) * (np.abs(x) < half)
+        rms = np.sqrt((w * x * x).sum() / w.sum())
+        half = float(np.clip(4.0 * rms, 6.0, 0.5 * img.shape[1]))
     cols = np.arange(img.shape[1], dtype=np.float64)
     cos_t = 1.0 / np.hypot(1.0, slope)
     d = (cols[None, :] - offset - slope * rows[:, None]) * cos_t * sign

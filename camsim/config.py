@@ -144,10 +144,13 @@ class EmitterTarget(_Placed):
 
 class EdgeTarget(_Placed):
     """A straight reflectance edge (the slanted-edge target of ISO 12233, and the blur-circle target): a
-    rectangle facing -z of its frame, dark for x < 0 and bright for x > 0; rotate about z to slant the edge."""
+    rectangle facing -z of its frame, dark on the side x < y tan(edge_angle) and bright on the other."""
 
     type: Literal["edge"]
     size_m: tuple[Positive, Positive] = Field((0.2, 0.2), description="Width and height, metres.")
+    edge_angle_deg: Annotated[float, Field(gt=-45, lt=45)] = Field(
+        5.0, description="Angle of the edge from the target's y axis, degrees, through its centre; the rectangle "
+                         "stays axis-aligned (a few degrees: the slanted edge of ISO 12233).")
     dark_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.05, description="Diffuse reflectance of the "
                                                                                     "dark half (x < 0, flat).")
     bright_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.8, description="Diffuse reflectance of the "

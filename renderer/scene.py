@@ -58,7 +58,8 @@ def build(mi, scene: dict, wavelengths_nm: np.ndarray):
                 target["white_reflectance"], target["black_reflectance"], to_world, wavelengths_nm)
         elif target["type"] == "edge":
             spec[f"target_{i}"] = targets.edge_shape(mi, target["size_m"], target["dark_reflectance"],
-                                                     target["bright_reflectance"], to_world, wavelengths_nm)
+                                                     target["bright_reflectance"], to_world, wavelengths_nm,
+                                                     target.get("edge_angle_deg", 0.0))
         else:
             radiance = spectra.illuminant_spd(target["illuminant"], wavelengths_nm, target["luminance_cd_m2"])
             spec[f"target_{i}"] = targets.emitter_shape(mi, target["size_m"], radiance, to_world, wavelengths_nm)

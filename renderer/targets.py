@@ -79,13 +79,16 @@ def emitter_shape(mi, size_m: tuple[float, float], radiance_spd: np.ndarray, boa
 
 
 def edge_shape(mi, size_m: tuple[float, float], dark_reflectance: float, bright_reflectance: float,
-               board_to_world: np.ndarray, wavelengths_nm) -> dict:
-    """A straight reflectance edge: a ``size_m`` rectangle centred on its frame's origin, facing -z, dark for
-    x < 0 and bright for x > 0 (the edge is the frame's y axis). Two texels with nearest lookup keep it exact."""
+               board_to_world: np.ndarray, wavelengths_nm, edge_angle_deg: float = 0.0) -> dict:
+    """A straight reflectance edge: a ``size_m`` rectangle centred on its frame's origin, facing -z, dark on the
+    side x < y tan(alpha) and bright on the other, alpha = ``edge_angle_deg`` (the edge passes through the origin
+    at alpha from the frame's y axis; the rectangle itself stays axis-aligned). Two texels with nearest lookup
+    keep the edge exact; the slant is a shear of the texture coordinates, u' = u - tan(alpha) (h / w) (v - 1/2)."""
     w, h = size_m
-    mask = np.array([[[0.0], [1.0]]], dtype=np.float32)  # one row, two columns: x < 0 | x > 0
+    mask = np.array([[[0.0], [1.0]], [[0.0], [1.0]]], dtype=np.float32)  # two rows (see below), dark | bright
+    k = np.tan(np.radians(edge_angle_deg)) * h / w
     texture = {"type": "bitmap", "bitmap": mi.Bitmap(mask), "raw": True, "filter_type": "nearest",
-               "wrap_mode": "clamp"}
+               "wrap_mode": "clamp", "to_uv": mi.ScalarTransform3f([[1.0, -k, 0.5 * k], [0, 1, 0], [0, 0, 1]])}
     return {
         "type": "rectangle",
         "to_world": mi.ScalarTransform4f(_rectangle_to_world((-w / 2, w / 2, -h / 2, h / 2), board_to_world)),

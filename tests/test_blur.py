@@ -56,7 +56,7 @@ def edge_scene(mi):
     target, so one compiled kernel serves every distance."""
     wl = spectra.wavelength_grid()
     target = {"type": "edge", "size_m": (2.0, 2.0), "dark_reflectance": 0.05, "bright_reflectance": 0.8,
-              "position_m": (0.0, 0.0, 0.0), "rotation_deg": (0.0, 0.0, SLANT_DEG)}
+              "edge_angle_deg": SLANT_DEG, "position_m": (0.0, 0.0, 0.0), "rotation_deg": (0.0, 0.0, 0.0)}
     return scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": 500.0,
                                              "direction": (0.0, 0.0, 1.0)}, "targets": [target]}, wl)
 

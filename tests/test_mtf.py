@@ -57,7 +57,7 @@ def test_region_without_an_edge_is_refused():
 @pytest.fixture(scope="module")
 def edge_scene(mi):
     target = {"type": "edge", "size_m": (2.0, 2.0), "dark_reflectance": 0.05, "bright_reflectance": 0.8,
-              "position_m": (0.0, 0.0, 0.0), "rotation_deg": (0.0, 0.0, SLANT_DEG)}
+              "edge_angle_deg": SLANT_DEG, "position_m": (0.0, 0.0, 0.0), "rotation_deg": (0.0, 0.0, 0.0)}
     return scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": 500.0,
                                              "direction": (0.0, 0.0, 1.0)}, "targets": [target]},
                        spectra.wavelength_grid())

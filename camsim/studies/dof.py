@@ -1,0 +1,410 @@
+"""``camsim study dof CONFIG --out DIR``: depth of field swept over f-number x focus distance (x focal length,
+x ISO), measured on renders of slanted edges at several depths.
+
+The config is a scene config (``camsim.config``) with a ``study`` block: ``f_numbers``, ``focus_distances_m``,
+optional ``focal_lengths_mm`` and ``isos``, ``keep_exposure``. The camera renders from ``views.poses[0]``; every
+``edge`` target is measured in the region its outline projects to (shrunk by the largest blur radius, so no target
+border or neighbour enters): the blur-circle diameter by the disc-ESF fit (``calibrate.blur``) and the slanted-edge
+MTF (``calibrate.mtf``), on the linear gray image the sensor pipeline delivers (demosaiced, white balanced).
+
+Per setting the CSV holds the thin-lens ground truth (depth-of-field near/far/total and hyperfocal distance for
+``camera.circle_of_confusion_um``, predicted blur per target), the measurements, MTF50 at the focus plane (the
+target nearest the focus distance) and the exposure change in stops relative to the first setting:
+H / H_0 = [(f/d_1)^2 / N^2 t] / [(f_0/d_1,0)^2 / N_0^2 t_0] (camera equation; with ``keep_exposure`` the exposure
+time compensates the aperture and the ISO, so the image brightness stays constant and the lens' change is
+reported on its own).
+
+Reuse: a render depends only on (focal length, f-number, focus distance); the settings that change only the sensor
+(ISO, the exposure time) expose the same rendered (and diffracted) radiance again.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import io
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from pydantic import Field, ValidationError
+
+from .. import config as cfgmod
+from .. import fsutil, seeds, yamlio
+
+Positive = Annotated[float, Field(gt=0)]
+
+
+class DofStudyConfig(cfgmod._Strict):
+    """The sweep. Every combination of the lists is one setting."""
+
+    f_numbers: list[Positive] = Field(min_length=1, description="f-numbers N to sweep.")
+    focus_distances_m: list[Positive] = Field(min_length=1, description="Focus distances s, metres.")
+    focal_lengths_mm: list[Positive] | None = Field(None, description="Focal lengths, mm (default: the camera's).")
+    isos: list[Positive] | None = Field(None, description="ISO settings (sensor only: renders are reused; "
+                                                          "default: the sensor's).")
+    keep_exposure: bool = Field(True, description="Keep the image brightness of the first setting: the exposure "
+                                                  "time scales with (N d_1 / f)^2 / ISO (a higher ISO then "
+                                                  "collects less light, with more noise).")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("config", type=Path, help="scene config with a 'study' block (e.g. scenes/dof_study.yaml)")
+    parser.add_argument("--out", type=Path, required=True, help="output folder (replaced when the study succeeds)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def load(path: Path) -> tuple[cfgmod.Config, DofStudyConfig, dict]:
+    """(scene config, study block, resolved study dict) from a study YAML; ConfigError naming key and line."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise cfgmod.ConfigError(f"{path}: cannot read the config ({exc.strerror})") from None
+    try:
+        data, lines = yamlio.load_with_lines(text)
+    except Exception as exc:  # noqa: BLE001 - yaml errors
+        raise cfgmod.ConfigError(f"{path}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict) or "study" not in data:
+        raise cfgmod.ConfigError(f"{path}: study: required key is missing (f_numbers, focus_distances_m, ...)")
+    study_data = data.pop("study")
+    cfg = cfgmod.parse(data, str(path), lines)
+    try:
+        study = DofStudyConfig.model_validate(study_data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ("study",) + tuple(err["loc"])
+        line = yamlio.line_of(lines, loc)
+        raise cfgmod.ConfigError(f"{path}:{line}: {cfgmod._format_loc(loc)}: {cfgmod._message(err)}") from None
+    focal_mm = study.focal_lengths_mm or [cfg.camera.focal_length_mm]
+    for i, s in enumerate(study.focus_distances_m):
+        if s * 1e3 <= max(focal_mm):
+            raise cfg.error(("study", "focus_distances_m", i), f"must be beyond the longest focal length "
+                            f"({max(focal_mm)} mm); got {s}")
+    if cfg.views.poses is None or len(cfg.views.poses) != 1:
+        raise cfg.error(("views",), "the dof study renders from one camera: give exactly one entry in views.poses")
+    if not any(t.type == "edge" for t in cfg.targets):
+        raise cfg.error(("targets",), "the dof study measures edge targets; none is configured (type: edge)")
+    return cfg, study, study.model_dump(mode="json")
+
+
+@dataclasses.dataclass
+class Setting:
+    index: int
+    focal_length_mm: float
+    f_number: float
+    focus_distance_m: float
+    iso: float
+
+    @property
+    def render_key(self) -> tuple[float, float, float]:
+        return (self.focal_length_mm, self.f_number, self.focus_distance_m)
+
+    @property
+    def label(self) -> str:
+        return f"f={self.focal_length_mm:g}mm f/{self.f_number:g} s={self.focus_distance_m:g}m ISO{self.iso:g}"
+
+
+def settings_of(cfg: cfgmod.Config, study: DofStudyConfig) -> list[Setting]:
+    """Every combination, ordered so that the settings sharing a render are consecutive."""
+    out = []
+    for f in study.focal_lengths_mm or [cfg.camera.focal_length_mm]:
+        for s in study.focus_distances_m:
+            for n in study.f_numbers:
+                for iso in study.isos or [cfg.sensor.iso]:
+                    out.append(Setting(len(out), f, n, s, iso))
+    return out
+
+
+def _roi(lens, R, t, outline_world, margin_px: float, max_rows: int = 128):
+    """Pixel slice (rows, cols) inside a target's projected outline, at least ``margin_px`` from its border over
+    at most ``max_rows`` rows around its middle (they hold every sub-pixel phase of a few-degree edge many times
+    over); None if that leaves too little."""
+    import cv2
+
+    from ..run import _project
+
+    uv, _ = _project(lens, R, t, outline_world)
+    w, h = lens.resolution
+    mask = np.zeros((h, w), np.uint8)
+    cv2.fillPoly(mask, [np.round(uv * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
+    m = int(math.ceil(margin_px))
+    mask = cv2.erode(mask, np.ones((2 * m + 1, 2 * m + 1), np.uint8), borderValue=1)
+    rows_in = np.nonzero(mask.any(axis=1))[0]
+    if rows_in.size < 16:
+        return None
+    mid = int(0.5 * (rows_in[0] + rows_in[-1]))
+    r0, r1 = max(rows_in[0], mid - max_rows // 2), min(rows_in[-1], mid + max_rows // 2)
+    cols = np.nonzero(mask[r0:r1 + 1].all(axis=0))[0]
+    if cols.size < 16:
+        return None
+    runs = np.split(cols, np.nonzero(np.diff(cols) > 1)[0] + 1)
+    run = max(runs, key=len)
+    if run.size < 16:
+        return None
+    return slice(r0, r1 + 1), slice(run[0], run[-1] + 1)
+
+
+def _measure(gray, roi, pitch_um):
+    from calibrate import blur, mtf
+
+    if roi is None:
+        return None
+    region = gray[roi]
+    try:
+        b = blur.blur_diameter(region)
+        m = mtf.slanted_edge_mtf(region, pixel_pitch_um=pitch_um)
+    except ValueError:
+        return None
+    return {"blur_px": b.diameter_px, "high": b.high, "mtf50_cy_px": m.mtf50_cy_px, "mtf50_lp_mm": m.mtf50_lp_mm,
+            "mtf_half_nyquist": m.mtf_half_nyquist}
+
+
+def _predicted_mtf50(lens, blur_px, diffraction_on, wavelengths, weights_gray):
+    from calibrate import mtf
+    from renderer import diffraction
+
+    f = np.linspace(0.0, 1.0, 4001)
+    model = mtf.defocus_mtf(f, blur_px) * mtf.pixel_aperture_mtf(f)
+    if diffraction_on:
+        model = model * diffraction.polychromatic_otf(f / lens.pixel_pitch_m[0], wavelengths, weights_gray,
+                                                      lens.working_f_number)[:, 0]
+    return mtf.frequency_at(f, model)
+
+
+def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress: bool = True,
+              study_dict: dict | None = None) -> dict:
+    """Render, expose, measure and plot every setting; all outputs appear in ``out_dir`` at once."""
+    from tqdm import tqdm
+
+    from renderer import diffraction as optics_diffraction
+    from renderer import render, spectra, variant
+    from renderer import scene as scene_builder
+    from sensor import isp
+
+    from .. import diffraction
+    from ..run import lens_of, resolve_views, sensor_of
+
+    t_start = time.perf_counter()
+    lens0, sensor0 = lens_of(cfg), sensor_of(cfg)
+    (view_name, R, t), = resolve_views(cfg, lens0)
+    mi = variant.select(cfg.render.variant)
+    wavelengths = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
+    weights, band_scale = sensor0.bands(wavelengths)
+    bands = [(wavelengths, weights[:, c]) for c in range(weights.shape[1])]
+    scene = scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
+                                     "targets": [tg.model_dump() for tg in cfg.targets]}, wavelengths)
+    illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
+    qe = sensor0.quantum_efficiency(wavelengths)[0]
+    wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor0.channel_names)
+    ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
+    gray_weights = optics_diffraction.channel_weights(wavelengths, weights, diffraction.scene_spectrum(
+        cfg, wavelengths)).mean(axis=1, keepdims=True)
+    edges = [(k, tg) for k, tg in enumerate(cfg.targets) if tg.type == "edge"]
+    outlines = {k: scene_builder.target_outline_world(tg.model_dump()) for k, tg in edges}
+    depths = {k: float((np.asarray(tg.position_m) @ R.T + t)[2]) for k, tg in edges}
+    pitch_um = lens0.pixel_pitch_m[0] * 1e6
+    coc_m = cfg.camera.circle_of_confusion_um * 1e-6
+
+    settings = settings_of(cfg, study)
+    rows, long_rows, thumbs = [], [], []
+    renders, current_key, integrals = 0, None, None
+    ref: dict = {}  # the first setting's lens gain, exposure time and measured signal (electrons)
+    bar = tqdm(settings, desc=f"dof study {mi.variant()}", unit="setting", disable=not progress, file=sys.stderr)
+    for st in bar:
+        lens = dataclasses.replace(lens0, focal_length_m=st.focal_length_mm * 1e-3, f_number=st.f_number,
+                                   focus_distance_m=st.focus_distance_m)
+        if st.render_key != current_key:
+            cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
+            integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, renders))
+            if cfg.camera.diffraction:
+                integrals = diffraction.apply_to_channels(cfg, lens, integrals, wavelengths, weights)
+            current_key, renders = st.render_key, renders + 1
+        bar.set_postfix(renders=renders)
+        lens_gain = (lens.focal_length_m / lens.image_distance_m / lens.f_number) ** 2
+        ref.setdefault("lens_gain", lens_gain)
+        exposure_s = cfg.sensor.exposure_time_s * (ref["lens_gain"] / lens_gain * cfg.sensor.iso / st.iso
+                                                   if study.keep_exposure else 1.0)
+        ref.setdefault("exposure_s", exposure_s)
+        sensor = dataclasses.replace(sensor0, iso=st.iso)
+        frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
+                              exposure_s, seeds.stage_rng(cfg.seed, "sensor", st.index), keep_electrons_mean=False)
+        camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
+                                 wb_gains=wb, channel_names=frame.channel_names)
+        gray = camera_rgb.mean(axis=2)
+        thumbs.append(isp.to_srgb8(isp.apply_ccm(camera_rgb, ccm))[::2, ::2])
+
+        predicted = {k: float(lens.blur_diameter_m(depths[k])) / lens.pixel_pitch_m[0] for k, _ in edges}
+        airy_px = (optics_diffraction.airy_first_zero_m(700e-9, lens.working_f_number) / lens.pixel_pitch_m[0]
+                   if cfg.camera.diffraction else 0.0)
+        margin = 0.5 * max(predicted.values()) + airy_px + 3.0
+        measured = {k: _measure(gray, _roi(lens, R, t, outlines[k], margin), pitch_um) for k, _ in edges}
+        dof = lens.depth_of_field(coc_m)
+        focus_k = min(depths, key=lambda k: abs(depths[k] - st.focus_distance_m))
+        fm = measured[focus_k] or {}
+        stops_lens = math.log2(lens_gain / ref["lens_gain"])
+        stops = stops_lens + math.log2(exposure_s / ref["exposure_s"])
+        row = {"setting": st.index, "focal_length_mm": st.focal_length_mm, "f_number": st.f_number,
+               "focus_distance_m": st.focus_distance_m, "iso": st.iso, "exposure_time_s": exposure_s,
+               "image_distance_mm": lens.image_distance_m * 1e3, "working_f_number": lens.working_f_number,
+               "coc_um": cfg.camera.circle_of_confusion_um, "dof_near_m": dof["near_m"], "dof_far_m": dof["far_m"],
+               "dof_total_m": dof["total_m"], "hyperfocal_m": dof["hyperfocal_m"],
+               "lens_exposure_change_stops": stops_lens, "exposure_change_stops": stops,
+               "measured_exposure_change_stops": float("nan"), "focus_target_depth_m": depths[focus_k],
+               "mtf50_focus_cy_px": fm.get("mtf50_cy_px", float("nan")),
+               "mtf50_focus_lp_mm": fm.get("mtf50_lp_mm", float("nan")),
+               "mtf_half_nyquist_focus": fm.get("mtf_half_nyquist", float("nan")), "rendered": renders}
+        if fm and fm["high"] > 0:
+            # The bright side's level in the gray image, per unit conversion gain: proportional to electrons.
+            signal = fm["high"] / sensor.gain_dn_per_e
+            ref.setdefault("signal", signal)
+            row["measured_exposure_change_stops"] = math.log2(signal / ref["signal"])
+        for k, _ in edges:
+            m = measured[k] or {}
+            tag = f"z{depths[k]:.3g}m"
+            row[f"blur_predicted_px_{tag}"] = predicted[k]
+            row[f"blur_measured_px_{tag}"] = m.get("blur_px", float("nan"))
+            row[f"mtf50_cy_px_{tag}"] = m.get("mtf50_cy_px", float("nan"))
+            long_rows.append({"setting": st.index, "focal_length_mm": st.focal_length_mm, "f_number": st.f_number,
+                              "focus_distance_m": st.focus_distance_m, "iso": st.iso, "target": k,
+                              "object_distance_m": depths[k], "blur_predicted_px": predicted[k],
+                              "blur_measured_px": m.get("blur_px", float("nan")),
+                              "mtf50_cy_px": m.get("mtf50_cy_px", float("nan")),
+                              "mtf50_predicted_cy_px": _predicted_mtf50(lens, predicted[k], cfg.camera.diffraction,
+                                                                        wavelengths, gray_weights)})
+        rows.append(row)
+    bar.close()
+
+    with fsutil.staged_directory(Path(out_dir)) as staging:
+        resolved = cfgmod.resolved_yaml(cfg)
+        import yaml
+
+        resolved += yaml.safe_dump({"study": study_dict or study.model_dump(mode="json")}, sort_keys=False)
+        fsutil.write_text(staging / "config.resolved.yaml", resolved)
+        fsutil.write_text(staging / "dof_study.csv", _csv(rows))
+        fsutil.write_text(staging / "targets.csv", _csv(long_rows))
+        (staging / "plots").mkdir()
+        _plot_blur(staging / "plots" / "blur_vs_distance.png", long_rows, lens0, study, cfg)
+        _plot_mtf50(staging / "plots" / "mtf50_vs_f_number.png", long_rows, study, cfg)
+        _contact_sheet(staging / "plots" / "contact_sheet.png", thumbs, settings,
+                       len(study.f_numbers) * len(study.isos or [cfg.sensor.iso]))
+        wall = time.perf_counter() - t_start
+        summary = (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
+                   f"({len(settings) - renders} reused), {len(edges)} edge targets, "
+                   f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {cfg.render.spp} spp, "
+                   f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s")
+        fsutil.write_text(staging / "summary.txt", summary + "\n")
+    return {"settings": len(settings), "renders": renders, "wall_s": wall, "summary": summary, "rows": rows}
+
+
+def _csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    for r in rows:
+        writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+def _panels(study, cfg):
+    return [(f, s) for f in (study.focal_lengths_mm or [cfg.camera.focal_length_mm]) for s in study.focus_distances_m]
+
+
+def _figure(n_panels, width=6.0, height=4.2):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, n_panels, figsize=(width * n_panels, height), squeeze=False)
+    return plt, fig, axes[0]
+
+
+def _plot_blur(path, long_rows, lens0, study, cfg):
+    panels = _panels(study, cfg)
+    plt, fig, axes = _figure(len(panels))
+    iso0 = (study.isos or [cfg.sensor.iso])[0]
+    colours = plt.cm.viridis(np.linspace(0, 0.9, len(study.f_numbers)))
+    z_all = [r["object_distance_m"] for r in long_rows]
+    z = np.geomspace(min(z_all) * 0.8, max(z_all) * 1.25, 400)
+    for ax, (f, s) in zip(axes, panels):
+        for colour, n in zip(colours, study.f_numbers):
+            lens = dataclasses.replace(lens0, focal_length_m=f * 1e-3, f_number=n, focus_distance_m=s)
+            ax.plot(z, lens.blur_diameter_m(z) / lens.pixel_pitch_m[0], color=colour, lw=1.2, label=f"f/{n:g}")
+            pts = [r for r in long_rows if r["focal_length_mm"] == f and r["focus_distance_m"] == s
+                   and r["f_number"] == n and r["iso"] == iso0]
+            ax.plot([r["object_distance_m"] for r in pts], [r["blur_measured_px"] for r in pts], "o", color=colour,
+                    ms=5, mec="k", mew=0.5)
+        coc_px = cfg.camera.circle_of_confusion_um / (lens0.pixel_pitch_m[0] * 1e6)
+        ax.axhline(coc_px, color="0.4", ls=":", lw=1)
+        ax.text(z[0], coc_px, " circle of confusion", va="bottom", fontsize=8, color="0.3")
+        ax.axvline(s, color="0.4", ls="--", lw=1)
+        ax.set(xscale="log", xlabel="object distance z (m)", ylabel="blur-circle diameter (px)",
+               title=f"f = {f:g} mm focused at {s:g} m: lines thin lens c = A d1 |1/z - 1/s|, dots measured")
+        ax.title.set_fontsize(9)
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0].legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_mtf50(path, long_rows, study, cfg):
+    panels = _panels(study, cfg)
+    plt, fig, axes = _figure(len(panels))
+    iso0 = (study.isos or [cfg.sensor.iso])[0]
+    depths = sorted({r["object_distance_m"] for r in long_rows})
+    colours = plt.cm.plasma(np.linspace(0, 0.85, len(depths)))
+    for ax, (f, s) in zip(axes, panels):
+        for colour, z in zip(colours, depths):
+            pts = sorted((r for r in long_rows if r["focal_length_mm"] == f and r["focus_distance_m"] == s
+                          and r["object_distance_m"] == z and r["iso"] == iso0), key=lambda r: r["f_number"])
+            n = np.array([r["f_number"] for r in pts])
+            m = np.array([r["mtf50_cy_px"] for r in pts])
+            ax.plot(n, [r["mtf50_predicted_cy_px"] for r in pts], "--", color=colour, lw=0.8)
+            ax.plot(n, m, "o-", color=colour, ms=4, label=f"z = {z:g} m")
+            if np.any(np.isfinite(m)):
+                best = int(np.nanargmax(m))
+                if 0 < best < len(n) - 1:
+                    ax.plot(n[best], m[best], "*", color=colour, ms=14, mec="k")
+        ax.set(xscale="log", xlabel="f-number N", ylabel="MTF50 (cycles/pixel)",
+               title=f"f = {f:g} mm focused at {s:g} m: measured (dots), thin lens x diffraction x pixel (dashed);"
+                     f"\n* = optimum aperture (defocus falls as 1/N, diffraction grows as N)")
+        ax.set_xticks(study.f_numbers, [f"{v:g}" for v in study.f_numbers])
+        ax.title.set_fontsize(9)
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _contact_sheet(path, thumbs, settings, columns):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = int(math.ceil(len(thumbs) / columns))
+    h, w = thumbs[0].shape[:2]
+    fig, axes = plt.subplots(rows, columns, figsize=(2.2 * columns, 2.2 * rows * h / w + 0.35 * rows),
+                             squeeze=False)
+    for ax in axes.ravel():
+        ax.axis("off")
+    for ax, img, st in zip(axes.ravel(), thumbs, settings):
+        ax.imshow(img, interpolation="nearest")
+        ax.set_title(st.label.replace(" ISO", "\nISO"), fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(args) -> int:
+    cfg, study, study_dict = load(args.config)
+    result = run_study(cfg, study, args.out, progress=not args.quiet, study_dict=study_dict)
+    print(result["summary"])
+    print(f"results written to {args.out}/ (dof_study.csv, targets.csv, plots/)")
+    return 0
