@@ -5,7 +5,10 @@ The config is a scene config (``camsim.config``) with a ``study`` block: ``f_num
 optional ``focal_lengths_mm`` and ``isos``, ``keep_exposure``. The camera renders from ``views.poses[0]``; every
 ``edge`` target is measured in the region its outline projects to (shrunk by the largest blur radius, so no target
 border or neighbour enters): the blur-circle diameter by the disc-ESF fit (``calibrate.blur``) and the slanted-edge
-MTF (``calibrate.mtf``), on the linear gray image the sensor pipeline delivers (demosaiced, white balanced).
+MTF (``calibrate.mtf``), on the sensor's white-balanced raw mosaic: the targets are grey, so white balance makes
+every photosite read the same scene value and the mosaic is a full-resolution gray image with the sensor's noise
+and pixel aperture but without the demosaicing low-pass. What is measured therefore includes diffraction and the
+pixel: near focus the measured blur levels off at their disc-equivalent size while the thin lens predicts 0.
 
 Per setting the CSV holds the thin-lens ground truth (depth-of-field near/far/total and hyperfocal distance for
 ``camera.circle_of_confusion_um``, predicted blur per target), the measurements, MTF50 at the focus plane (the
@@ -184,6 +187,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     from renderer import render, spectra, variant
     from renderer import scene as scene_builder
     from sensor import isp
+    from sensor.cfa import channel_index_map
 
     from .. import diffraction
     from ..run import lens_of, resolve_views, sensor_of
@@ -201,8 +205,11 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     qe = sensor0.quantum_efficiency(wavelengths)[0]
     wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor0.channel_names)
     ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
+    # The white-balanced mosaic mixes the channels' PSFs in proportion to their photosites (RGGB: 1/4, 1/2, 1/4).
+    share = np.bincount(channel_index_map(sensor0.cfa_pattern, (2, 2), sensor0.channel_names).ravel(),
+                        minlength=len(sensor0.channel_names)) / 4.0
     gray_weights = optics_diffraction.channel_weights(wavelengths, weights, diffraction.scene_spectrum(
-        cfg, wavelengths)).mean(axis=1, keepdims=True)
+        cfg, wavelengths)) @ share[:, None]
     edges = [(k, tg) for k, tg in enumerate(cfg.targets) if tg.type == "edge"]
     outlines = {k: scene_builder.target_outline_world(tg.model_dump()) for k, tg in edges}
     depths = {k: float((np.asarray(tg.position_m) @ R.T + t)[2]) for k, tg in edges}
@@ -223,7 +230,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
             if cfg.camera.diffraction:
                 integrals = diffraction.apply_to_channels(cfg, lens, integrals, wavelengths, weights)
             current_key, renders = st.render_key, renders + 1
-        bar.set_postfix(renders=renders)
+        bar.set_postfix(renders=renders, refresh=False)
         lens_gain = (lens.focal_length_m / lens.image_distance_m / lens.f_number) ** 2
         ref.setdefault("lens_gain", lens_gain)
         exposure_s = cfg.sensor.exposure_time_s * (ref["lens_gain"] / lens_gain * cfg.sensor.iso / st.iso
@@ -234,7 +241,10 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
                               exposure_s, seeds.stage_rng(cfg.seed, "sensor", st.index), keep_electrons_mean=False)
         camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
                                  wb_gains=wb, channel_names=frame.channel_names)
-        gray = camera_rgb.mean(axis=2)
+        # The targets are grey: the white-balanced raw mosaic is a full-resolution gray image without the
+        # demosaicing low-pass (which would otherwise dominate the in-focus MTF).
+        gray = isp.apply_white_balance(isp.normalise_raw(frame.dn, frame.black_level_dn, frame.white_level_dn),
+                                       wb, frame.cfa_pattern, frame.channel_names)
         thumbs.append(isp.to_srgb8(isp.apply_ccm(camera_rgb, ccm))[::2, ::2])
 
         predicted = {k: float(lens.blur_diameter_m(depths[k])) / lens.pixel_pitch_m[0] for k, _ in edges}
@@ -323,6 +333,14 @@ def _figure(n_panels, width=6.0, height=4.2):
     return plt, fig, axes[0]
 
 
+def _log_ticks(ax, values):
+    from matplotlib.ticker import NullFormatter
+
+    ax.set_xscale("log")
+    ax.set_xticks(values, [f"{v:g}" for v in values])
+    ax.xaxis.set_minor_formatter(NullFormatter())
+
+
 def _plot_blur(path, long_rows, lens0, study, cfg):
     panels = _panels(study, cfg)
     plt, fig, axes = _figure(len(panels))
@@ -342,8 +360,10 @@ def _plot_blur(path, long_rows, lens0, study, cfg):
         ax.axhline(coc_px, color="0.4", ls=":", lw=1)
         ax.text(z[0], coc_px, " circle of confusion", va="bottom", fontsize=8, color="0.3")
         ax.axvline(s, color="0.4", ls="--", lw=1)
-        ax.set(xscale="log", xlabel="object distance z (m)", ylabel="blur-circle diameter (px)",
-               title=f"f = {f:g} mm focused at {s:g} m: lines thin lens c = A d1 |1/z - 1/s|, dots measured")
+        _log_ticks(ax, sorted({r["object_distance_m"] for r in long_rows}))
+        ax.set(xlabel="object distance z (m)", ylabel="blur-circle diameter (px)",
+               title=f"f = {f:g} mm focused at {s:g} m: lines thin lens c = A d1 |1/z - 1/s|,\n"
+                     "dots measured (disc-ESF fit; includes diffraction and the pixel)")
         ax.title.set_fontsize(9)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8, ncol=2)
@@ -370,10 +390,10 @@ def _plot_mtf50(path, long_rows, study, cfg):
                 best = int(np.nanargmax(m))
                 if 0 < best < len(n) - 1:
                     ax.plot(n[best], m[best], "*", color=colour, ms=14, mec="k")
-        ax.set(xscale="log", xlabel="f-number N", ylabel="MTF50 (cycles/pixel)",
+        _log_ticks(ax, study.f_numbers)
+        ax.set(xlabel="f-number N", ylabel="MTF50 (cycles/pixel)",
                title=f"f = {f:g} mm focused at {s:g} m: measured (dots), thin lens x diffraction x pixel (dashed);"
                      f"\n* = optimum aperture (defocus falls as 1/N, diffraction grows as N)")
-        ax.set_xticks(study.f_numbers, [f"{v:g}" for v in study.f_numbers])
         ax.title.set_fontsize(9)
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)

@@ -1,0 +1,79 @@
+"""``camsim study dof``: config errors name the key, and a small sweep writes its table and plots, reuses renders
+for sensor-only settings and reports the thin-lens ground truth next to what it measured."""
+from __future__ import annotations
+
+import csv
+import math
+
+import pytest
+import yaml
+
+from camsim.cli import main
+from tests.conftest import ROOT
+
+
+def _study(tmp_path, **study):
+    cfg = yaml.safe_load((ROOT / "scenes" / "dof_study.yaml").read_text())
+    cfg["camera"]["resolution"] = [320, 240]  # same field of view: half the pixels, twice the pitch
+    cfg["camera"]["pixel_pitch_um"] = 7.5
+    cfg["sensor"]["exposure_time_s"] /= 4
+    cfg["render"]["spp"] = 16
+    cfg["study"] = study or {"f_numbers": [2, 8], "focus_distances_m": [0.6], "isos": [100, 400]}
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("study, message", [
+    ({"f_numbers": [2, -1], "focus_distances_m": [0.6]}, r"study\.f_numbers\[1\]: Input should be greater than 0"),
+    ({"f_numbers": [2], "focus_distances_m": [0.005]}, r"study\.focus_distances_m\[0\]: must be beyond"),
+    ({"f_numbers": [2], "focus_distances_m": [0.6], "zoom": 1}, r"study\.zoom: unknown key"),
+])
+def test_bad_study_block_names_key_and_line(tmp_path, capsys, study, message):
+    assert main(["study", "dof", str(_study(tmp_path, **study)), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("camsim: error: ") and ".yaml:" in err
+    assert __import__("re").search(message, err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_study_block_is_an_error(tmp_path, capsys):
+    cfg = yaml.safe_load((ROOT / "scenes" / "calibration_checkerboard.yaml").read_text())
+    path = tmp_path / "x.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    assert main(["study", "dof", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "study: required key is missing" in capsys.readouterr().err
+
+
+def test_small_sweep_writes_table_and_plots_and_reuses_renders(tmp_path, capsys):
+    from renderer import optics
+
+    out = tmp_path / "dof"
+    assert main(["study", "dof", str(_study(tmp_path)), "--out", str(out), "--quiet"]) == 0
+    assert "4 settings, 2 renders (2 reused)" in capsys.readouterr().out
+    for name in ("dof_study.csv", "targets.csv", "summary.txt", "config.resolved.yaml", "plots/blur_vs_distance.png",
+                 "plots/mtf50_vs_f_number.png", "plots/contact_sheet.png"):
+        assert (out / name).stat().st_size > 0, name
+    rows = list(csv.DictReader((out / "dof_study.csv").open()))
+    assert [int(r["rendered"]) for r in rows] == [1, 1, 2, 2]  # ISO 400 re-exposes the same render
+    for r in rows:
+        lens = optics.ThinLensCamera(0.008, float(r["f_number"]), 0.6, (7.5e-6, 7.5e-6), (320, 240))
+        dof = lens.depth_of_field(7.5e-6)
+        assert float(r["dof_near_m"]) == pytest.approx(dof["near_m"], rel=1e-5)
+        assert float(r["hyperfocal_m"]) == pytest.approx(dof["hyperfocal_m"], rel=1e-5)
+        # keep_exposure: the exposure time undoes the aperture and the ISO; the image level stays, H drops 2 stops
+        assert float(r["lens_exposure_change_stops"]) == pytest.approx(
+            2 * math.log2(2 / float(r["f_number"])), abs=1e-4)
+        expected = -2.0 if r["iso"] == "400" else 0.0
+        assert float(r["exposure_change_stops"]) == pytest.approx(expected, abs=1e-6)
+        assert float(r["measured_exposure_change_stops"]) == pytest.approx(expected, abs=0.1)
+        assert float(r["focus_target_depth_m"]) == 0.6
+        assert 0.1 < float(r["mtf50_focus_cy_px"]) < 0.5
+    targets = list(csv.DictReader((out / "targets.csv").open()))
+    assert len(targets) == 4 * 6
+    big = [t for t in targets if float(t["blur_predicted_px"]) > 5]
+    assert big
+    # Measured on the noisy white-balanced raw mosaic with diffraction on (at f/2 a small addition to a 5 px disc).
+    for t in big:
+        assert float(t["blur_measured_px"]) == pytest.approx(float(t["blur_predicted_px"]), rel=0.05)
+        assert float(t["mtf50_cy_px"]) == pytest.approx(float(t["mtf50_predicted_cy_px"]), rel=0.1)
