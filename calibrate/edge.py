@@ -2,8 +2,9 @@
 along the edge normal, the common first step of the slanted-edge MTF (ISO 12233) and of the blur-circle fit.
 
 Method (ISO 12233:2017 Annex D, after Burns' sfrmat3): each row's derivative centroid locates the edge in that
-row; a straight line x_e(y) = a + b y is fitted through the centroids (twice: the second pass windows each row's
-derivative with a Hamming window centred on the first fit, which keeps noise far from the edge out). Every pixel
+row; a straight line x_e(y) = a + b y is fitted through the centroids, then refitted twice with each row's signed
+derivative under a Hamming window centred on the previous fit (half the region wide, then four times the LSF's
+rms width), which keeps the noise far from the edge out of the centroids without biasing them. Every pixel
 then has a signed distance to the edge along its normal, d = (x - a - b y) cos(theta), tan(theta) = b, in pixels,
 so the pixels of all rows together sample the ESF at many sub-pixel phases.
 
