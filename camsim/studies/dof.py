@@ -255,8 +255,8 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
         dof = lens.depth_of_field(coc_m)
         focus_k = min(depths, key=lambda k: abs(depths[k] - st.focus_distance_m))
         fm = measured[focus_k] or {}
-        stops_lens = math.log2(lens_gain / ref["lens_gain"])
-        stops = stops_lens + math.log2(exposure_s / ref["exposure_s"])
+        stops_lens = round(math.log2(lens_gain / ref["lens_gain"]), 9)  # 1e-9: no -8.9e-16 in the table
+        stops = round(stops_lens + math.log2(exposure_s / ref["exposure_s"]), 9)
         row = {"setting": st.index, "focal_length_mm": st.focal_length_mm, "f_number": st.f_number,
                "focus_distance_m": st.focus_distance_m, "iso": st.iso, "exposure_time_s": exposure_s,
                "image_distance_mm": lens.image_distance_m * 1e3, "working_f_number": lens.working_f_number,
@@ -299,8 +299,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
         (staging / "plots").mkdir()
         _plot_blur(staging / "plots" / "blur_vs_distance.png", long_rows, lens0, study, cfg)
         _plot_mtf50(staging / "plots" / "mtf50_vs_f_number.png", long_rows, study, cfg)
-        _contact_sheet(staging / "plots" / "contact_sheet.png", thumbs, settings,
-                       len(study.f_numbers) * len(study.isos or [cfg.sensor.iso]))
+        _contact_sheet(staging / "plots" / "contact_sheet.png", thumbs, settings, list(study.f_numbers))
         wall = time.perf_counter() - t_start
         summary = (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
                    f"({len(settings) - renders} reused), {len(edges)} edge targets, "
@@ -315,7 +314,7 @@ def _csv(rows: list[dict]) -> str:
     writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
     writer.writeheader()
     for r in rows:
-        writer.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+        writer.writerow({k: (f"{v + 0.0:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
     return buf.getvalue()
 
 
@@ -402,19 +401,22 @@ def _plot_mtf50(path, long_rows, study, cfg):
     plt.close(fig)
 
 
-def _contact_sheet(path, thumbs, settings, columns):
+def _contact_sheet(path, thumbs, settings, f_numbers):
+    """One row per (focal length, focus distance, ISO), one column per f-number, each image titled."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    rows = int(math.ceil(len(thumbs) / columns))
+    row_keys = list(dict.fromkeys((st.focal_length_mm, st.focus_distance_m, st.iso) for st in settings))
+    columns = len(f_numbers)
     h, w = thumbs[0].shape[:2]
-    fig, axes = plt.subplots(rows, columns, figsize=(2.2 * columns, 2.2 * rows * h / w + 0.35 * rows),
+    fig, axes = plt.subplots(len(row_keys), columns, figsize=(2.2 * columns, (2.2 * h / w + 0.45) * len(row_keys)),
                              squeeze=False)
     for ax in axes.ravel():
         ax.axis("off")
-    for ax, img, st in zip(axes.ravel(), thumbs, settings):
+    for img, st in zip(thumbs, settings):
+        ax = axes[row_keys.index((st.focal_length_mm, st.focus_distance_m, st.iso)), f_numbers.index(st.f_number)]
         ax.imshow(img, interpolation="nearest")
         ax.set_title(st.label.replace(" ISO", "\nISO"), fontsize=7)
     fig.tight_layout()
