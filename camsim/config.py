@@ -258,6 +258,8 @@ class Config(_Strict):
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
     calibration: CalibrationConfig = CalibrationConfig()
+    study: dict | None = Field(None, description="Sweep settings, read and checked by `camsim study ...` (e.g. "
+                                                 "camsim/studies/dof.py); a plain run ignores them.")
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
 

@@ -68,12 +68,24 @@ def test_small_sweep_writes_table_and_plots_and_reuses_renders(tmp_path, capsys)
         assert float(r["exposure_change_stops"]) == pytest.approx(expected, abs=1e-6)
         assert float(r["measured_exposure_change_stops"]) == pytest.approx(expected, abs=0.1)
         assert float(r["focus_target_depth_m"]) == 0.6
-        assert 0.1 < float(r["mtf50_focus_cy_px"]) < 0.5
+        assert float(r["mtf50_focus_cy_px"]) == pytest.approx(float(r["mtf50_cy_px_z0.6m"]))
     targets = list(csv.DictReader((out / "targets.csv").open()))
     assert len(targets) == 4 * 6
+    in_focus = [t for t in targets if float(t["object_distance_m"]) == 0.6]
+    for t in in_focus:  # the focus plane: diffraction and the pixel alone
+        assert float(t["mtf50_cy_px"]) == pytest.approx(float(t["mtf50_predicted_cy_px"]), rel=0.1)
     big = [t for t in targets if float(t["blur_predicted_px"]) > 5]
     assert big
     # Measured on the noisy white-balanced raw mosaic with diffraction on (at f/2 a small addition to a 5 px disc).
     for t in big:
         assert float(t["blur_measured_px"]) == pytest.approx(float(t["blur_predicted_px"]), rel=0.05)
         assert float(t["mtf50_cy_px"]) == pytest.approx(float(t["mtf50_predicted_cy_px"]), rel=0.1)
+
+
+def test_resolved_config_holds_the_study_once_and_loads_again(tmp_path):
+    from camsim.studies import dof
+
+    cfg, study, study_dict = dof.load(_study(tmp_path))
+    assert cfg.study is None and study.f_numbers == [2, 8]
+    cfg2, study2, _ = dof.load(_study(tmp_path, **study_dict))
+    assert study2 == study and cfg2.camera.diffraction

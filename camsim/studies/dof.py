@@ -289,11 +289,10 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     bar.close()
 
     with fsutil.staged_directory(Path(out_dir)) as staging:
-        resolved = cfgmod.resolved_yaml(cfg)
         import yaml
 
-        resolved += yaml.safe_dump({"study": study_dict or study.model_dump(mode="json")}, sort_keys=False)
-        fsutil.write_text(staging / "config.resolved.yaml", resolved)
+        resolved = {**cfg.model_dump(mode="json"), "study": study_dict or study.model_dump(mode="json")}
+        fsutil.write_text(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
         fsutil.write_text(staging / "dof_study.csv", _csv(rows))
         fsutil.write_text(staging / "targets.csv", _csv(long_rows))
         (staging / "plots").mkdir()
