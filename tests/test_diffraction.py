@@ -92,3 +92,29 @@ def test_run_applies_the_channel_psf_weighted_by_the_scene_illuminant():
     assert np.allclose(out, diffraction.apply_diffraction(img, lens.pixel_pitch_m, lens.working_f_number, wl, q))
     assert lens.working_f_number == pytest.approx(11.0 * lens.image_distance_m / 0.008)
     assert out[:, 31].mean() > 0.01 and out[:, 32].mean() < 0.99
+
+
+@pytest.mark.parametrize("diffraction_on", [False, True])
+def test_camsim_run_with_diffraction_blurs_channels_and_cube(tmp_path, diffraction_on):
+    """camera.diffraction in a run: the channel integrals and the spectral cube both get the Airy blur (f/22:
+    MTF50 of the in-focus edge drops from the pixel-limited ~0.6 cy/px to ~0.13)."""
+    import OpenEXR
+
+    from calibrate import mtf
+    from camsim.cli import main
+    from renderer import exr
+    from tests.conftest import write_config
+
+    cfg = {"seed": 1, "camera": {"resolution": [96, 64], "f_number": 22.0, "focus_distance_m": 0.6,
+                                 "diffraction": diffraction_on},
+           "targets": [{"type": "edge", "size_m": [1.0, 1.0]}],
+           "views": {"poses": [{"position_m": [0, 0, -0.6], "look_at_m": [0, 0, 0]}]},
+           "render": {"spp": 16, "spectral_cube": {"bands": 3, "range_nm": [500, 620], "spp": 16}},
+           "calibration": {"enabled": False}}
+    out = tmp_path / "run"
+    assert main(["run", str(write_config(tmp_path / "c.yaml", cfg)), "--out", str(out), "--quiet"]) == 0
+    green = OpenEXR.File(str(out / "render" / "view_000.exr")).channels()["RGB"].pixels[..., 1]
+    _, cube, _ = exr.read_spectral(out / "render" / "view_000_spectral.exr")
+    for image in (green, cube[..., 1]):
+        mtf50 = mtf.slanted_edge_mtf(image).mtf50_cy_px
+        assert (mtf50 < 0.2) if diffraction_on else (mtf50 > 0.5)

@@ -89,3 +89,14 @@ def test_resolved_config_holds_the_study_once_and_loads_again(tmp_path):
     assert cfg.study is None and study.f_numbers == [2, 8]
     cfg2, study2, _ = dof.load(_study(tmp_path, **study_dict))
     assert study2 == study and cfg2.camera.diffraction
+
+
+def test_focal_length_sweep_orders_settings_so_renders_are_shared(tmp_path):
+    from camsim.studies import dof
+
+    cfg, study, _ = dof.load(_study(tmp_path, f_numbers=[2, 4], focus_distances_m=[0.6, 1.2],
+                                    focal_lengths_mm=[8, 12], isos=[100, 200, 400]))
+    settings = dof.settings_of(cfg, study)
+    assert len(settings) == 2 * 2 * 2 * 3
+    keys = [s.render_key for s in settings]
+    assert len(set(keys)) == 8 and all(keys[i] == keys[i - 1] for i in range(len(keys)) if i % 3)
