@@ -112,21 +112,30 @@ def apply_diffraction(image: np.ndarray, pixel_pitch_m: tuple[float, float], f_n
     weights = np.asarray(weights, dtype=float).reshape(wavelengths_nm.size, -1)
     if weights.shape[1] != img.shape[2]:
         raise ValueError(f"diffraction: {weights.shape[1]} weight columns for {img.shape[2]} image channels")
+    from scipy import fft
+
     h, w = img.shape[:2]
     px, py = pixel_pitch_m
     radius_px = airy_first_zero_m(wavelengths_nm.max() * 1e-9, f_number) / min(px, py)
-    pad_y, pad_x = (int(min(np.ceil(10 * radius_px) + 8, n - 1)) for n in (h, w))
-    padded = np.pad(img, ((pad_y, pad_y), (pad_x, pad_x), (0, 0)), mode="reflect")
+    # Pad by ten Airy radii (capped by numpy's reflect), rounded up to a fast FFT length.
+    pads = []
+    for n in (h, w):
+        pad = int(min(np.ceil(10 * radius_px) + 8, n - 1))
+        total = fft.next_fast_len(n + 2 * pad, real=True)
+        pads.append((pad, total - n - pad))
+    padded = np.pad(img, (pads[0], pads[1], (0, 0)), mode="reflect")
     fy = np.fft.fftfreq(padded.shape[0], d=py)[:, None]
     fx = np.fft.rfftfreq(padded.shape[1], d=px)[None, :]
     rho = np.hypot(fx, fy)
-    # The OTF is radial: tabulate it on a fine rho grid once, then interpolate onto the 2-D grid.
-    table_rho = np.linspace(0.0, rho.max(), 8193)
-    table = polychromatic_otf(table_rho, wavelengths_nm, weights, f_number)
-    out = np.empty_like(img)
-    for c in range(img.shape[2]):
-        otf = np.interp(rho, table_rho, table[:, c])
-        spectrum = np.fft.rfft2(padded[..., c]) * otf
-        out[..., c] = np.fft.irfft2(spectrum, s=padded.shape[:2])[pad_y:pad_y + h, pad_x:pad_x + w]
+    # The OTF is radial: tabulate it on a fine rho grid once, then interpolate linearly onto the 2-D grid.
+    n_table = 8193
+    table = polychromatic_otf(np.linspace(0.0, rho.max(), n_table), wavelengths_nm, weights, f_number)
+    pos = rho * ((n_table - 1) / rho.max())
+    k = np.minimum(pos.astype(np.int64), n_table - 2)
+    frac = (pos - k)[..., None]
+    otf = table[k] * (1.0 - frac) + table[k + 1] * frac
+    spectrum = fft.rfft2(padded, axes=(0, 1), workers=-1) * otf
+    out = fft.irfft2(spectrum, s=padded.shape[:2], axes=(0, 1), workers=-1)
+    out = out[pads[0][0]:pads[0][0] + h, pads[1][0]:pads[1][0] + w]
     out = out.astype(np.float32)
     return out[..., 0] if squeeze else out
