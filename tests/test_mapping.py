@@ -190,3 +190,74 @@ def test_bad_input_is_refused(lut):
         lut.apply(np.zeros((240, 320), np.uint8))
     with pytest.raises(ValueError, match="allowed: nearest, bilinear, bicubic, lanczos"):
         lut.apply(np.zeros((H, W), np.uint8), "spline")
+
+
+def test_undistort_command_reuses_one_map_and_keeps_bit_depth(tmp_path, model, lut, distorted_grid, capsys):
+    from camsim.cli import main
+
+    model.write_json(tmp_path / "camera.json")
+    colour8 = np.dstack([(distorted_grid >> 8).astype(np.uint8)] * 3)
+    cv2.imwrite(str(tmp_path / "a.png"), distorted_grid)
+    cv2.imwrite(str(tmp_path / "b.tif"), colour8)
+    out = tmp_path / "out"
+    assert main(["undistort", str(tmp_path / "a.png"), str(tmp_path / "b.tif"), "--camera",
+                 str(tmp_path / "camera.json"), "--out", str(out), "--interpolation", "bicubic", "--quiet"]) == 0
+    a = cv2.imread(str(out / "a.png"), cv2.IMREAD_UNCHANGED)
+    b = cv2.imread(str(out / "b.tif"), cv2.IMREAD_UNCHANGED)
+    assert a.dtype == np.uint16 and np.array_equal(a, lut.apply(distorted_grid, "bicubic"))
+    assert b.dtype == np.uint8 and b.shape == (H, W, 3) and np.array_equal(b, lut.apply(colour8, "bicubic"))
+    assert "2 image(s)" in capsys.readouterr().out
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+
+
+def test_undistort_command_alpha_new_camera_and_forward(tmp_path, model, distorted_grid, capsys):
+    import json
+
+    from camsim.cli import main
+
+    model.write_json(tmp_path / "camera.json")
+    cv2.imwrite(str(tmp_path / "a.png"), distorted_grid)
+    base = ["undistort", str(tmp_path / "a.png"), "--camera", str(tmp_path / "camera.json"), "--quiet"]
+    assert main(base + ["--out", str(tmp_path / "crop"), "--alpha", "0"]) == 0
+    crop = cv2.imread(str(tmp_path / "crop" / "a.png"), cv2.IMREAD_UNCHANGED)
+    expected = mapping.undistort_map(model, mapping.new_camera_matrix(model, 0.0)).apply(distorted_grid)
+    assert np.array_equal(crop, expected)
+    K_half = np.array([[300.0, 0, 159.5], [0, 300.0, 119.5], [0, 0, 1]])
+    (tmp_path / "K.json").write_text(json.dumps({"K": K_half.tolist(), "image_size": [320, 240]}))
+    assert main(base + ["--out", str(tmp_path / "half"), "--new-camera", str(tmp_path / "K.json")]) == 0
+    assert cv2.imread(str(tmp_path / "half" / "a.png"), cv2.IMREAD_UNCHANGED).shape == (240, 320)
+    assert main(base + ["--out", str(tmp_path / "fwd"), "--method", "forward"]) == 0
+    holes = cv2.imread(str(tmp_path / "fwd" / "holes" / "a.png"), cv2.IMREAD_UNCHANGED)
+    assert holes.dtype == np.uint8 and 0.01 < (holes == 255).mean() < 0.5
+    assert "forward mapping holes" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--alpha", "2"], "--alpha must be in [0, 1]; got 2.0"),
+    (["--new-camera", "missing.json"], "--new-camera missing.json: cannot read JSON"),
+])
+def test_undistort_command_bad_arguments(tmp_path, model, capsys, extra, message, monkeypatch):
+    from camsim.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    model.write_json(tmp_path / "camera.json")
+    cv2.imwrite(str(tmp_path / "a.png"), np.zeros((H, W), np.uint8))
+    assert main(["undistort", "a.png", "--camera", "camera.json", "--quiet"] + extra) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "undistorted").exists()
+
+
+def test_undistort_command_refuses_a_wrong_image_size(tmp_path, model, capsys):
+    from camsim.cli import main
+
+    model.write_json(tmp_path / "camera.json")
+    cv2.imwrite(str(tmp_path / "small.png"), np.zeros((240, 320), np.uint8))
+    assert main(["undistort", str(tmp_path / "small.png"), "--camera", str(tmp_path / "camera.json"),
+                 "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "small.png: undistort: image is 320x240 px but the camera model's image_size is 640x480" in err
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(SystemExit) as exc:
+        main(["undistort", str(tmp_path / "small.png"), "--camera", str(tmp_path / "camera.json"),
+              "--interpolation", "spline"])
+    assert exc.value.code == 2 and "invalid choice: 'spline'" in capsys.readouterr().err
