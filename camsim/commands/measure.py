@@ -1,0 +1,102 @@
+"""``camsim measure --camera camera.json --view NAME --pixels "u,v" ...``: pixels of one view -> 3D points on a
+known plane (default the ground z = 0) and the distances between them (calibrate.projection).
+
+Pixels are in OpenCV's convention ((0, 0) is the centre of the top-left pixel) of the distorted image as taken;
+the camera model (truth or estimate) undistorts them. Prints a table of positions and ranges and one of pairwise
+distances; ``--json`` and ``--csv`` write them too (atomically).
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--camera", type=Path, required=True, help="camera.json with K, dist and the view's R, t")
+    p.add_argument("--view", help="view name in camera.json (may be left out when it has one view)")
+    p.add_argument("--pixels", nargs="+", required=True, metavar="U,V", help="pixel positions, e.g. 412.5,300")
+    p.add_argument("--plane", default="z=0", help="'x=A', 'y=A', 'z=A' (metres) or 'PX,PY,PZ:NX,NY,NZ' "
+                                                  "(a point and the normal, world frame); default z=0")
+    p.add_argument("--json", type=Path, help="write the points and distances as JSON")
+    p.add_argument("--csv", type=Path, help="write one row per point (and its distances to the others) as CSV")
+
+
+def parse_pixel(text: str) -> tuple[float, float]:
+    try:
+        u, v = (float(s) for s in text.split(","))
+    except ValueError:
+        raise ValueError(f"--pixels: expected 'u,v' in pixels, e.g. 412.5,300; got {text!r}") from None
+    if not (np.isfinite(u) and np.isfinite(v)):
+        raise ValueError(f"--pixels: {text!r} is not finite")
+    return u, v
+
+
+def measure(model, view_name: str | None, pixels: np.ndarray, plane) -> dict:
+    """Result record: the view, plane, per point pixel / position_m / range_m (None where the ray misses the
+    plane) and the distances_m matrix."""
+    from calibrate.projection import pairwise_distances, pixels_to_plane
+
+    if view_name is None:
+        if len(model.views) != 1:
+            names = ", ".join(v.name for v in model.views) or "none"
+            raise ValueError(f"--view is needed: the camera model has {len(model.views)} views ({names})")
+        view_name = model.views[0].name
+    w, h = model.image_size
+    for u, v in pixels:
+        if not (-0.5 <= u <= w - 0.5 and -0.5 <= v <= h - 0.5):
+            raise ValueError(f"--pixels: ({u}, {v}) is outside the {w}x{h} image")
+    points, ranges = pixels_to_plane(model, view_name, pixels, plane)
+    return {"view": view_name, "plane": {"point_m": list(plane.point), "normal": list(plane.normal)},
+            "points": [{"pixel": [float(u), float(v)], "position_m": p.tolist(), "range_m": float(r)}
+                       for (u, v), p, r in zip(pixels, points, ranges)],
+            "distances_m": pairwise_distances(points).tolist()}
+
+
+def format_tables(result: dict) -> str:
+    fmt = lambda x: "-" if not np.isfinite(x) else f"{x:.4f}"  # noqa: E731
+    lines = [f"view {result['view']}, plane through {result['plane']['point_m']} with normal "
+             f"{result['plane']['normal']} (world frame, metres)",
+             f"{'point':>5} | {'u [px]':>9} | {'v [px]':>9} | {'X [m]':>9} | {'Y [m]':>9} | {'Z [m]':>9} | "
+             f"{'range [m]':>9}"]
+    for i, p in enumerate(result["points"]):
+        x, y, z = p["position_m"]
+        note = "" if np.isfinite(p["range_m"]) else "  (ray misses the plane)"
+        lines.append(f"{'P' + str(i):>5} | {p['pixel'][0]:9.2f} | {p['pixel'][1]:9.2f} | {fmt(x):>9} | {fmt(y):>9} | "
+                     f"{fmt(z):>9} | {fmt(p['range_m']):>9}{note}")
+    d = np.asarray(result["distances_m"])
+    if len(d) > 1:
+        lines += ["", "distances [m]", "      " + "".join(f"{'P' + str(j):>9}" for j in range(len(d)))]
+        lines += [f"{'P' + str(i):>5} " + "".join(f"{fmt(x):>9}" for x in row) for i, row in enumerate(d)]
+    return "\n".join(lines)
+
+
+def to_csv(result: dict) -> str:
+    n = len(result["points"])
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(["point", "u_px", "v_px", "x_m", "y_m", "z_m", "range_m"] + [f"distance_to_P{j}_m" for j in range(n)])
+    for i, p in enumerate(result["points"]):
+        writer.writerow([f"P{i}", *p["pixel"], *p["position_m"], p["range_m"], *result["distances_m"][i]])
+    return buf.getvalue()
+
+
+def main(args) -> int:
+    from calibrate.camera_model import CameraModel, atomic_target, write_json_atomic
+    from calibrate.projection import Plane
+
+    plane = Plane.parse(args.plane)
+    pixels = np.array([parse_pixel(s) for s in args.pixels], dtype=np.float64)
+    model = CameraModel.read_json(args.camera)
+    result = measure(model, args.view, pixels, plane)
+    result["camera"] = str(args.camera)
+    print(format_tables(result))
+    if args.json is not None:
+        write_json_atomic(args.json, result)
+    if args.csv is not None:
+        with atomic_target(args.csv) as tmp:
+            tmp.write_text(to_csv(result), encoding="utf-8")
+    return 0
