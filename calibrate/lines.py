@@ -152,3 +152,12 @@ def straightness(image: np.ndarray, sigma_px: float = 1.5, polarity: str = "dark
     if not chains:
         raise ValueError("no lines found in the image (check polarity, sigma_px and mask)")
     return Straightness([fit_line(c) for c in chains])
+
+
+def grid_straightness(corners: np.ndarray, pattern: tuple[int, int]) -> Straightness:
+    """Straightness of the rows and columns of a detected checkerboard: ``corners`` (nx * ny, 2) px in the
+    canonical order of calibrate.detect (row-major, nx per row); each of the ny rows and nx columns of corners
+    is fitted with a straight line. Works on any image where the board is found, e.g. real photos."""
+    nx, ny = pattern
+    grid = np.asarray(corners, dtype=np.float64).reshape(ny, nx, 2)
+    return Straightness([fit_line(row) for row in grid] + [fit_line(grid[:, i]) for i in range(nx)])

@@ -185,6 +185,31 @@ def test_affine_warp_moves_a_blob_where_the_matrix_says():
     assert np.allclose(rotated, [[np.cos(np.pi / 6), np.sin(np.pi / 6)], [-np.sin(np.pi / 6), np.cos(np.pi / 6)]])
 
 
+def test_real_photos_board_rows_are_straight_after_undistortion():
+    """OpenCV's sample photos (left*.jpg) undistorted with OpenCV's published calibration of them: the rows
+    and columns of detected corners bend by 1.3-3.1 px before and lie on straight lines within the corner noise
+    after (the published RMS reprojection error of this set is 0.39 px)."""
+    from pathlib import Path
+
+    from calibrate.detect import detect_checkerboard
+    from calibrate.images import load_gray
+
+    data = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv_stereo"
+    fs = cv2.FileStorage(str(data / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
+    model = CameraModel((640, 480), fs.getNode("camera_matrix").mat(),
+                        fs.getNode("distortion_coefficients").mat().ravel())
+    fs.release()
+    lut = mapping.undistort_map(model)
+    before, after = [], []
+    for path in sorted(data.glob("left*.jpg"))[::3]:  # 5 of the 13 (detection is the slow part)
+        image = load_gray(path)
+        before.append(lines.grid_straightness(detect_checkerboard(image, (9, 6)), (9, 6)).max_deviation_px)
+        after.append(lines.grid_straightness(detect_checkerboard(lut.apply(image, "bicubic"), (9, 6)),
+                                             (9, 6)).max_deviation_px)
+    assert len(before) == 5 and min(before) > 1.2
+    assert max(after) < 0.4, after
+
+
 def test_bad_input_is_refused(lut):
     with pytest.raises(ValueError, match="image_size is 640x480"):
         lut.apply(np.zeros((240, 320), np.uint8))
