@@ -97,8 +97,10 @@ def test_nearest_interpolation_is_visibly_worse(distorted_grid, lut):
 
 
 def test_undistorted_grid_crossings_are_the_pinhole_projection(distorted_grid, lut):
-    """Crossings of the fitted lines of the undistorted image against the ideal (pinhole) crossings."""
-    result = lines.straightness(lut.apply(distorted_grid, "bilinear"), mask=_inner_valid(lut))
+    """Crossings of the fitted lines of the undistorted image against the ideal (pinhole) crossings, where
+    the crossing is in the measured part of the image (not extrapolated from a short line piece)."""
+    inner = _inner_valid(lut)
+    result = lines.straightness(lut.apply(distorted_grid, "bilinear"), mask=inner)
     horizontal = [l for l in result.lines if abs(l.direction[0]) > abs(l.direction[1])]
     vertical = [l for l in result.lines if abs(l.direction[0]) <= abs(l.direction[1])]
     truth = _grid_crossings()
@@ -108,7 +110,9 @@ def test_undistorted_grid_crossings_are_the_pinhole_projection(distorted_grid, l
             # centre_a + s dir_a = centre_b + r dir_b
             s, _ = np.linalg.solve(np.stack([a.direction, -b.direction], 1), b.centre - a.centre)
             p = a.centre + s * a.direction
-            errors.append(np.min(np.linalg.norm(truth - p, axis=1)))
+            u, v = np.rint(p).astype(int)
+            if 0 <= u < W and 0 <= v < H and inner[v, u]:
+                errors.append(np.min(np.linalg.norm(truth - p, axis=1)))
     errors = np.array(errors)
     assert len(errors) > 200
     assert errors.max() < 0.05, errors.max()
