@@ -237,6 +237,13 @@ def test_undistort_command_reuses_one_map_and_keeps_bit_depth(tmp_path, model, l
     assert b.dtype == np.uint8 and b.shape == (H, W, 3) and np.array_equal(b, lut.apply(colour8, "bicubic"))
     assert "2 image(s)" in capsys.readouterr().out
     assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    # The undistorted camera: a pixel of the undistorted image gives the ray its source pixel gives.
+    undistorted = CameraModel.read_json(out / "camera.json")
+    assert np.array_equal(undistorted.K, K) and not undistorted.dist.any()
+    source = np.array([[20.0, 30.0], [600.0, 400.0], [322.5, 237.5]])
+    rays = projection.pixels_to_rays_camera(model, source)
+    ideal = projection.undistort_pixels(model, source, K)
+    assert np.allclose(projection.pixels_to_rays_camera(undistorted, ideal), rays, atol=1e-12)
 
 
 def test_undistort_command_alpha_new_camera_and_forward(tmp_path, model, distorted_grid, capsys):

@@ -2,12 +2,14 @@
 
 The look-up table is built once for the camera and reused for every image (calibrate.mapping); each output keeps
 its input's file type, size of the new camera, channels and bit depth (8/16-bit PNG and TIFF, 32-bit float
-TIFF, 8-bit JPEG at quality 95) and is written atomically to OUT/<input name>. ``--method forward`` splats the
+TIFF, 8-bit JPEG at quality 95) and is written atomically to OUT/<input name>. OUT/camera.json is the camera of
+the undistorted images (K', no distortion, the same views), for measuring on them. ``--method forward`` splats the
 source pixels instead (for comparison) and also writes OUT/holes/<stem>.png, 255 where no source pixel landed.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -141,6 +143,7 @@ def main(args) -> int:
             raise ValueError(f"{path}: {e}") from None
         write_image(target, result)
     per_image_ms = 1e3 * (time.perf_counter() - t0) / len(outputs)
+    dataclasses.replace(model, image_size=size, K=K_new, dist=np.zeros(5)).write_json(args.out / "camera.json")
     how = "look-up table" if args.method == "backward" else "forward map"
     print(f"{len(outputs)} image(s) -> {args.out}/ ({size[0]}x{size[1]} px, fx' = {K_new[0, 0]:.2f} px, "
           f"fy' = {K_new[1, 1]:.2f} px, c' = ({K_new[0, 2]:.2f}, {K_new[1, 2]:.2f}) px; "
