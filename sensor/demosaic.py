@@ -91,3 +91,33 @@ def opencv_edge_aware(raw, pattern):
 def opencv_vng(raw, pattern):
     """OpenCV VNG (COLOR_Bayer??2RGB_VNG), 8-bit only: other input is quantised to 256 levels of its range."""
     return _opencv(raw, pattern, "_VNG", np.uint8)
+
+
+@register("malvar2004")
+def _malvar2004(raw, pattern):
+    """Malvar-He-Cutler 2004 gradient-corrected linear interpolation (sensor/demosaic_bayer.py)."""
+    from .demosaic_bayer import malvar2004
+
+    return malvar2004(raw, pattern)
+
+
+@register("menon2007")
+def _menon2007(raw, pattern):
+    """Menon et al. 2007 DDFAPD with the refining step (sensor/demosaic_bayer.py)."""
+    from .demosaic_bayer import menon2007
+
+    return menon2007(raw, pattern)
+
+
+def _libraw_method(name):
+    def method(raw, pattern):
+        from .demosaic_libraw import libraw_demosaic
+
+        return libraw_demosaic(raw, pattern, name)
+
+    method.__doc__ = f"LibRaw's {name.split('_', 1)[1].upper()} through rawpy on an in-memory DNG."
+    return method
+
+
+for _name in ("libraw_ahd", "libraw_dcb", "libraw_dht", "libraw_aahd", "libraw_vng", "libraw_ppg"):
+    register(_name)(_libraw_method(_name))
