@@ -137,7 +137,21 @@ class EmitterTarget(_Placed):
     _known_illuminant = field_validator("illuminant")(IlluminationConfig._known_illuminant.__func__)
 
 
-Target = Annotated[Union[CheckerboardTarget, EmitterTarget], Field(discriminator="type")]
+class ColorCheckerTarget(_Placed):
+    """The 24-patch ColorChecker (6 columns x 4 rows, dark skin top-left, face towards -z of its frame, centred on
+    its origin): each patch a diffuse rectangle with the chart's spectral reflectance from colour-science."""
+
+    type: Literal["colorchecker"]
+    chart: Literal["BabelColor Average", "ColorChecker N Ohta"] = Field(
+        "BabelColor Average", description="colour-science spectral reflectance set (colour.SDS_COLOURCHECKERS).")
+    patch_mm: Positive = Field(40.0, description="Patch side, millimetres.")
+    gap_mm: Annotated[float, Field(ge=0)] = Field(7.0, description="Gap between patches, millimetres.")
+    border_mm: Annotated[float, Field(ge=0)] = Field(12.0, description="Board border around the patches, mm.")
+    background_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.03, description="Diffuse reflectance of the (black) board between the patches (flat).")
+
+
+Target = Annotated[Union[CheckerboardTarget, EmitterTarget, ColorCheckerTarget], Field(discriminator="type")]
 
 
 class PoseConfig(_Strict):
@@ -219,12 +233,44 @@ class RenderConfig(_Strict):
 class OutputConfig(_Strict):
     radiance_exr: bool = Field(True, description="Write the rendered channel integrals as OpenEXR.")
     raw_png: bool = Field(True, description="Write the raw mosaic as 16-bit PNG (the sRGB PNG is always written).")
+    dng: bool = Field(True, description="Write the raw mosaic as a DNG per view (raw/view_NNN.dng; Bayer CFAs, "
+                                        "at least 22x22 px, which camera-raw readers need).")
 
 
 class CalibrationConfig(_Strict):
     enabled: bool = Field(True, description="Calibrate the camera from the rendered checkerboard views.")
     detector: Literal["sb", "classic"] = Field("sb", description="Corner detector.")
     fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
+
+
+class PipelineConfig(_Strict):
+    """How each view is developed (sensor/pipeline.py): the steps in order, each a small function."""
+
+    demosaic: str = Field("opencv", description="Demosaicing method, a key of sensor.demosaic.METHODS: bilinear, "
+                                                "opencv, opencv_ea, opencv_vng, malvar2004, menon2007, libraw_ahd, "
+                                                "libraw_dcb, libraw_dht, libraw_aahd, libraw_vng, libraw_ppg.")
+    steps: list[dict] | None = Field(None, description="Explicit step list, e.g. [{step: black_level}, {step: "
+                                                        "white_balance, method: as_shot}, {step: demosaic}, "
+                                                        "{step: colour_correction, method: sensitivities}, "
+                                                        "{step: srgb_png}]; default: that list.")
+
+    @field_validator("demosaic")
+    @classmethod
+    def _known_method(cls, name):
+        from sensor.demosaic import METHODS
+
+        if name not in METHODS:
+            raise ValueError(f"unknown demosaic method {name!r}; allowed: {', '.join(sorted(METHODS))}")
+        return name
+
+    @field_validator("steps")
+    @classmethod
+    def _known_steps(cls, steps):
+        from sensor import pipeline
+
+        if steps is not None:
+            pipeline.validate_steps(steps)
+        return steps
 
 
 class Config(_Strict):
@@ -237,6 +283,7 @@ class Config(_Strict):
     views: ViewsConfig
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
+    pipeline: PipelineConfig = PipelineConfig()
     calibration: CalibrationConfig = CalibrationConfig()
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
@@ -246,6 +293,15 @@ class Config(_Strict):
         line = yamlio.line_of(self._lines, path)
         where = f"{self._source}:{line}" if line else self._source
         return ConfigError(f"{where}: {_format_loc(path)}: {message}")
+
+    @model_validator(mode="after")
+    def _dng_size(self):
+        from sensor.dng import MIN_SIZE_PX
+
+        if self.output.dng and min(self.camera.resolution) < MIN_SIZE_PX:
+            raise ValueError(f"output.dng: camera-raw readers need images of at least {MIN_SIZE_PX}x{MIN_SIZE_PX} "
+                             f"px; camera.resolution is {list(self.camera.resolution)} (set output.dng: false)")
+        return self
 
     @model_validator(mode="after")
     def _generate_needs_target(self):
@@ -272,7 +328,7 @@ def _data_path(loc: tuple, data) -> tuple:
             node = node[part]
             path.append(part)
         elif isinstance(node, dict) and part not in node and isinstance(part, str) and part in (
-                "checkerboard", "emitter", "function-after", "tagged-union", "float", "tuple[float, float]"):
+                "checkerboard", "emitter", "colorchecker", "function-after", "tagged-union", "float", "tuple[float, float]"):
             continue
         else:
             path.append(part)
@@ -298,7 +354,7 @@ def _message(err: dict) -> str:
 def _allowed_keys(loc: tuple) -> str:
     """For an unknown key at pydantic location ``loc``: the keys allowed at that place."""
     model = Config
-    tags = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget}
+    tags = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget, "colorchecker": ColorCheckerTarget}
     for part in loc[:-1]:
         if part in tags:
             model = tags[part]
@@ -325,7 +381,7 @@ def parse(data, source: str = "<config>", lines: dict | None = None) -> Config:
     lines = lines or {}
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: the config must be a YAML mapping of keys (name, seed, camera, sensor, "
-                          "illumination, targets, views, render, output, calibration)")
+                          "illumination, targets, views, render, output, pipeline, calibration)")
     try:
         config = Config.model_validate(data)
         config._source, config._lines = source, lines

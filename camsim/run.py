@@ -1,6 +1,7 @@
 """One run: config -> views -> render -> sensor -> images -> ground truth -> calibration -> report."""
 from __future__ import annotations
 
+import json
 import sys
 import time
 from dataclasses import dataclass, field
@@ -12,8 +13,10 @@ from tqdm import tqdm
 from calibrate import camera_model, pipeline
 from renderer import exr, optics, pose, render, spectra
 from renderer import scene as scene_builder
+from sensor import dng
 from sensor import io as sensor_io
 from sensor import isp
+from sensor import pipeline as sensor_pipeline
 from sensor.model import SensorModel
 
 from . import config as cfgmod
@@ -106,6 +109,24 @@ def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camer
                                           "rotation_deg": list(board.rotation_deg)})
 
 
+def colorchecker_truth(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> dict | None:
+    """Where each ColorChecker patch lands in each view: its four corners in pixels (OpenCV convention; the
+    truth has no distortion), from the known scene layout; None without a colorchecker target."""
+    import colour
+
+    charts = [t.model_dump() for t in cfg.targets if t.type == "colorchecker"]
+    if not charts:
+        return None
+    chart = charts[0]
+    corners = scene_builder.colorchecker_patches_world(chart)
+    out = {"chart": chart["chart"], "patch_names": list(colour.SDS_COLOURCHECKERS[chart["chart"]]),
+           "illuminant": cfg.illumination.illuminant, "views": {}}
+    for name, R, t in views:
+        uv, _ = _project(lens, R, t, corners.reshape(-1, 3))
+        out["views"][name] = uv.reshape(corners.shape[0], 4, 2).round(4).tolist()
+    return out
+
+
 def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     """Execute a validated config; all outputs appear in ``out_dir`` at once when the run succeeds."""
     from renderer import variant
@@ -122,8 +143,16 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     scene = scene_builder.build(mi, scene_dict, wavelengths)
     illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
     qe = sensor.quantum_efficiency(wavelengths)[0]
-    wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor.channel_names)
-    ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
+    steps = cfg.pipeline.steps or sensor_pipeline.default_steps(cfg.pipeline.demosaic)
+    if not any(step["step"] == "demosaic" for step in steps):
+        raise cfg.error(("pipeline", "steps"), "needs a demosaic step (geometry is measured on its camera RGB)")
+    dng_tags = None
+    if cfg.output.dng and sensor.cfa_pattern is not None:
+        dng_tags = {"color_matrix": dng.xyz_to_camera_matrix(wavelengths, qe, illum),
+                    "calibration_illuminant": cfg.illumination.illuminant,
+                    "as_shot_neutral": dng.as_shot_neutral(wavelengths, qe, illum),
+                    "exposure_time_s": cfg.sensor.exposure_time_s, "f_number": lens.f_number, "iso": sensor.iso,
+                    "focal_length_mm": lens.focal_length_m * 1e3}
     cube = cfg.render.spectral_cube
     if cube is not None:
         cube_centres, cube_bands = render.spectral_cube_bands(cube.range_nm, cube.bands)
@@ -137,6 +166,9 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         truth = truth_model(cfg, lens, views)
         truth.write_json(staging / "truth" / "camera.json")
         truth.write_opencv_yaml(staging / "truth" / "camera.yml")
+        chart_truth = colorchecker_truth(cfg, lens, views)
+        if chart_truth is not None:
+            fsutil.write_text(staging / "truth" / "colorchecker.json", json.dumps(chart_truth, indent=1) + "\n")
         image_paths = []
         bar = tqdm(views, desc=f"render {mi.variant()}", unit="view", disable=not progress, file=sys.stderr)
         for i, (name, R, t) in enumerate(bar):
@@ -152,15 +184,19 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                                   cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
-            camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
-                                     wb_gains=wb, channel_names=frame.channel_names)
+            state = sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
+                image=frame.dn, pattern=frame.cfa_pattern, black_level_dn=frame.black_level_dn,
+                white_level_dn=frame.white_level_dn, channel_names=frame.channel_names,
+                spectral=(wavelengths, qe, illum), out_stem=staging / "images" / name), steps)
+            camera_rgb = state.camera_rgb
             if cfg.output.radiance_exr:
                 sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(band_scale),
                                     list(sensor.channel_names))
             if cfg.output.raw_png:
                 sensor_io.write_png16(staging / "raw" / f"{name}.png", frame.dn)
-            srgb = isp.to_srgb8(isp.apply_ccm(camera_rgb, ccm))
-            sensor_io.write_srgb_png(staging / "images" / f"{name}.png", srgb)
+            if dng_tags is not None:
+                dng.write_dng(staging / "raw" / f"{name}.dng", frame.dn, frame.cfa_pattern, frame.black_level_dn,
+                              frame.white_level_dn, **dng_tags)
             # Geometry is measured on linear gray from white-balanced camera RGB: the colour correction's
             # negative terms amplify demosaicing error at sharp edges (corner error 0.17 px RMS on the sRGB
             # image, 0.05 px on this one, measured on the default scene).

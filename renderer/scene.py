@@ -23,12 +23,22 @@ def target_points_world(target: dict) -> np.ndarray | None:
     return pts @ m[:3, :3].T + m[:3, 3]
 
 
+def colorchecker_patches_world(target: dict) -> np.ndarray:
+    """[24, 4, 3] world positions of each ColorChecker patch's corners (targets.colorchecker_patch_corners)."""
+    corners = targets.colorchecker_patch_corners(target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3)
+    m = target_to_world(target)
+    return corners @ m[:3, :3].T + m[:3, 3]
+
+
 def target_outline_world(target: dict, pattern_only: bool = False) -> np.ndarray:
     """The four corners of a target's printed or emitting area in world coordinates (for visibility checks);
     ``pattern_only``: a checkerboard's squares without the white margin."""
     if target["type"] == "checkerboard":
         x0, x1, y0, y1 = targets.checkerboard_extent_m(target["inner_corners"], target["square_mm"] * 1e-3,
                                                        0 if pattern_only else target["margin_squares"])
+    elif target["type"] == "colorchecker":
+        x0, x1, y0, y1 = targets.colorchecker_extent_m(target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3,
+                                                       0.0 if pattern_only else target["border_mm"] * 1e-3)
     else:
         w, h = target["size_m"]
         x0, x1, y0, y1 = -w / 2, w / 2, -h / 2, h / 2
@@ -56,6 +66,12 @@ def build(mi, scene: dict, wavelengths_nm: np.ndarray):
             spec[f"target_{i}"] = targets.checkerboard_shape(
                 mi, target["inner_corners"], target["square_mm"] * 1e-3, target["margin_squares"],
                 target["white_reflectance"], target["black_reflectance"], to_world, wavelengths_nm)
+        elif target["type"] == "colorchecker":
+            for key, shape in targets.colorchecker_shapes(
+                    mi, target["chart"], target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3,
+                    target["border_mm"] * 1e-3, target["background_reflectance"], to_world,
+                    wavelengths_nm).items():
+                spec[f"target_{i}_{key}"] = shape
         else:
             radiance = spectra.illuminant_spd(target["illuminant"], wavelengths_nm, target["luminance_cd_m2"])
             spec[f"target_{i}"] = targets.emitter_shape(mi, target["size_m"], radiance, to_world, wavelengths_nm)

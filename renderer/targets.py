@@ -76,3 +76,57 @@ def emitter_shape(mi, size_m: tuple[float, float], radiance_spd: np.ndarray, boa
         "bsdf": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, 0.0)},
         "emitter": {"type": "area", "radiance": spectra.to_mitsuba(wavelengths_nm, radiance_spd)},
     }
+
+
+COLORCHECKER_GRID = (6, 4)  # columns, rows; patch k at row k // 6, column k % 6 (dark skin top-left)
+
+
+def colorchecker_patch_corners(patch_m: float, gap_m: float) -> np.ndarray:
+    """[24, 4, 3] corners of each patch in the chart frame (x right along rows, y down), chart centred on the
+    origin, corners in the order top-left, top-right, bottom-right, bottom-left."""
+    cols, rows = COLORCHECKER_GRID
+    pitch = patch_m + gap_m
+    k = np.arange(cols * rows)
+    cx = (k % cols - (cols - 1) / 2) * pitch
+    cy = (k // cols - (rows - 1) / 2) * pitch
+    half = patch_m / 2
+    offsets = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
+    xy = np.stack([cx, cy], axis=1)[:, None, :] + offsets[None]
+    return np.concatenate([xy, np.zeros(xy.shape[:2] + (1,))], axis=2)
+
+
+def colorchecker_extent_m(patch_m: float, gap_m: float, border_m: float) -> tuple[float, float, float, float]:
+    cols, rows = COLORCHECKER_GRID
+    hx = cols / 2 * patch_m + (cols - 1) / 2 * gap_m + border_m
+    hy = rows / 2 * patch_m + (rows - 1) / 2 * gap_m + border_m
+    return (-hx, hx, -hy, hy)
+
+
+def colorchecker_shapes(mi, chart: str, patch_m: float, gap_m: float, border_m: float,
+                        background_reflectance: float, board_to_world: np.ndarray, wavelengths_nm) -> dict:
+    """The 24-patch ColorChecker: a diffuse board of flat reflectance and one diffuse rectangle per patch with the
+    patch's spectral reflectance from ``colour.SDS_COLOURCHECKERS[chart]`` (tabulated at 5 or 10 nm, linearly
+    interpolated onto the render grid, held constant beyond its ends). Patches sit 0.1 mm in front of the board."""
+    import colour
+
+    patches = colour.SDS_COLOURCHECKERS[chart]
+    shapes = {"board": {
+        "type": "rectangle",
+        "to_world": mi.ScalarTransform4f(_rectangle_to_world(
+            colorchecker_extent_m(patch_m, gap_m, border_m), board_to_world)),
+        "bsdf": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, background_reflectance)}}}
+    lift = np.eye(4)
+    lift[2, 3] = -1e-4  # towards the camera (-z of the chart frame)
+    corners = colorchecker_patch_corners(patch_m, gap_m)
+    for k, name in enumerate(patches):
+        sd = patches[name].copy()
+        sd.interpolator = colour.LinearInterpolator
+        sd.extrapolator_kwargs = {"method": "Constant"}
+        x0, y0 = corners[k, 0, :2]
+        x1, y1 = corners[k, 2, :2]
+        shapes[f"patch_{k:02d}"] = {
+            "type": "rectangle",
+            "to_world": mi.ScalarTransform4f(_rectangle_to_world((x0, x1, y0, y1), board_to_world @ lift)),
+            "bsdf": {"type": "diffuse", "reflectance": spectra.to_mitsuba(
+                wavelengths_nm, np.asarray(sd[np.asarray(wavelengths_nm, float)], float))}}
+    return shapes

@@ -1,0 +1,175 @@
+"""The image pipeline as a list of small steps (the config's ``pipeline.steps``), each ``f(state, **params)``.
+
+A step reads and replaces ``state.image`` (and records what it did in ``state.record``); output steps write files
+next to ``state.out_stem``. Order as in Ramanath et al. 2005 ("Color image processing pipeline", IEEE SPM 22(1)):
+black level -> white balance (on the mosaic) -> demosaic -> colour correction -> encodings.
+
+Steps: black_level; white_balance(method = as_shot | gray_world | chart); demosaic(method); colour_correction
+(method = sensitivities | chart, model = 3x3 | root_polynomial); linear_exr(colourspace = ACES2065-1 | sRGB);
+tiff16(encoding = srgb | linear); srgb_png.
+"""
+
+import inspect
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import colour
+import numpy as np
+import tifffile
+
+from . import io as sensor_io
+from . import isp
+from .demosaic import RGB, demosaic as demosaic_image
+
+ROOT_POLYNOMIAL_DEGREE = 2  # Finlayson, Mackiewicz & Hurlbert 2015: 6 terms, exposure-invariant
+
+
+@dataclass
+class PipelineState:
+    """What the steps share. image: the current image (the mosaic, then [H, W, 3]); camera_rgb: the white-balanced
+    demosaiced camera RGB (kept for geometry: linear gray); spectral: (wavelengths_nm, qe, illuminant) of the
+    simulated camera, for as-shot white balance and the sensitivity-based CCM; chart: optional fitted chart
+    correction {"wb_gains": [3], "ccm": 3x3 or None, "root_polynomial": 3x6 or None}."""
+
+    image: np.ndarray
+    pattern: object
+    black_level_dn: float
+    white_level_dn: float
+    channel_names: tuple = RGB
+    spectral: tuple | None = None
+    chart: dict | None = None
+    out_stem: Path | None = None
+    camera_rgb: np.ndarray | None = None
+    record: dict = field(default_factory=dict)
+
+
+def black_level(state):
+    """x = (DN - black) / (white - black)."""
+    state.image = isp.normalise_raw(state.image, state.black_level_dn, state.white_level_dn)
+
+
+def white_balance(state, method="as_shot"):
+    """x'_c = g_c x_c on the mosaic. as_shot: g from the illuminant through the camera's sensitivities (a white
+    lit by it becomes neutral); gray_world: g_c = mean_G / mean_c; chart: the gains measured on a chart's neutral
+    patches (``state.chart["wb_gains"]``)."""
+    if method == "as_shot":
+        if state.spectral is None:
+            raise ValueError("pipeline white_balance: method 'as_shot' needs the camera's sensitivities")
+        gains = isp.illuminant_white_balance_gains(*state.spectral, state.channel_names)
+    elif method == "gray_world":
+        gains = isp.gray_world_gains(state.image, state.pattern, state.channel_names)
+    elif method == "chart":
+        if not state.chart or "wb_gains" not in state.chart:
+            raise ValueError("pipeline white_balance: method 'chart' needs a fitted chart (camsim calibrate colour)")
+        gains = np.asarray(state.chart["wb_gains"], np.float32)
+    else:
+        raise ValueError(f"pipeline white_balance: unknown method {method!r}; allowed: as_shot, gray_world, chart")
+    state.record["wb_gains"] = np.asarray(gains, np.float64).tolist()
+    state.image = isp.apply_white_balance(state.image, gains, state.pattern, state.channel_names)
+
+
+def demosaic(state, method="opencv"):
+    """Any method of sensor.demosaic.METHODS; the result is kept as ``state.camera_rgb``."""
+    state.image = demosaic_image(state.image, state.pattern, method)
+    state.camera_rgb = state.image
+
+
+def colour_correction(state, method="sensitivities", model="3x3"):
+    """Camera RGB -> linear sRGB. sensitivities: fitted on the ColorChecker's spectra through the simulated
+    camera (isp.chart_colours; 3x3 white-preserving, or root-polynomial degree 2 by colour-science's
+    Finlayson 2015); chart: the correction measured on a rendered or photographed chart."""
+    if model not in ("3x3", "root_polynomial"):
+        raise ValueError(f"pipeline colour_correction: unknown model {model!r}; allowed: 3x3, root_polynomial")
+    if method == "sensitivities":
+        if state.spectral is None:
+            raise ValueError("pipeline colour_correction: method 'sensitivities' needs the camera's sensitivities")
+        camera, target = isp.chart_colours(*state.spectral)[:2]
+        if model == "3x3":
+            state.image = isp.apply_ccm(state.image, isp.fit_ccm(camera, target))
+        else:
+            matrix = colour.matrix_colour_correction(camera, target, method="Finlayson 2015",
+                                                     degree=ROOT_POLYNOMIAL_DEGREE)
+            state.image = apply_root_polynomial(state.image, matrix)
+    elif method == "chart":
+        key = "ccm" if model == "3x3" else "root_polynomial"
+        if not state.chart or state.chart.get(key) is None:
+            raise ValueError(f"pipeline colour_correction: method 'chart' needs a fitted {model} correction")
+        matrix = np.asarray(state.chart[key])
+        state.image = (isp.apply_ccm(state.image, matrix) if model == "3x3"
+                       else apply_root_polynomial(state.image, matrix))
+    else:
+        raise ValueError(f"pipeline colour_correction: unknown method {method!r}; allowed: sensitivities, chart")
+
+
+def apply_root_polynomial(rgb, matrix):
+    """rgb_out = M phi(rgb), phi the degree-2 root-polynomial expansion (R, G, B, sqrt(RG), sqrt(GB), sqrt(RB))
+    of Finlayson et al. 2015 (colour.characterisation.polynomial_expansion_Finlayson2015); negatives -> 0 first
+    (the square roots need them non-negative)."""
+    flat = np.clip(rgb.reshape(-1, 3), 0, None).astype(np.float64)
+    expanded = colour.characterisation.polynomial_expansion_Finlayson2015(flat, ROOT_POLYNOMIAL_DEGREE, True)
+    return (expanded @ np.asarray(matrix).T).reshape(rgb.shape).astype(np.float32)
+
+
+def _output_path(state, suffix):
+    if state.out_stem is None:
+        raise ValueError("pipeline: an output step needs an output location")
+    return Path(f"{state.out_stem}{suffix}")
+
+
+def linear_exr(state, colourspace="ACES2065-1"):
+    """Scene-referred linear OpenEXR (float32): linear sRGB as it is, or converted to ACES2065-1 (AP0, its white
+    ~D60, Bradford-adapted from D65 by colour.RGB_to_RGB)."""
+    if colourspace not in ("ACES2065-1", "sRGB"):
+        raise ValueError(f"pipeline linear_exr: unknown colourspace {colourspace!r}; allowed: ACES2065-1, sRGB")
+    image = state.image
+    if colourspace == "ACES2065-1":
+        image = colour.RGB_to_RGB(image, "sRGB", "ACES2065-1", chromatic_adaptation_transform="Bradford",
+                                  apply_cctf_decoding=False, apply_cctf_encoding=False).astype(np.float32)
+    sensor_io.write_exr(_output_path(state, ".exr"), image)
+
+
+def tiff16(state, encoding="srgb"):
+    """16-bit RGB TIFF: sRGB-encoded (IEC 61966-2-1) or linear, clipped to [0, 1], round to nearest."""
+    if encoding not in ("srgb", "linear"):
+        raise ValueError(f"pipeline tiff16: unknown encoding {encoding!r}; allowed: srgb, linear")
+    values = isp.encode_srgb(state.image) if encoding == "srgb" else np.clip(state.image, 0, 1)
+    data = np.rint(values * 65535).astype(np.uint16)
+    sensor_io._write_atomic(_output_path(state, ".tif"), lambda tmp: tifffile.imwrite(
+        tmp, data, photometric="rgb", metadata=None, software=False))
+
+
+def srgb_png(state):
+    """8-bit sRGB PNG (the developed image every run writes)."""
+    sensor_io.write_srgb_png(_output_path(state, ".png"), isp.to_srgb8(state.image))
+
+
+STEPS = {f.__name__: f for f in (black_level, white_balance, demosaic, colour_correction, linear_exr, tiff16,
+                                 srgb_png)}
+
+
+def default_steps(demosaic_method="opencv"):
+    """The run's default: black level, as-shot white balance, demosaic, CCM from the sensitivities, sRGB PNG."""
+    return [{"step": "black_level"}, {"step": "white_balance", "method": "as_shot"},
+            {"step": "demosaic", "method": demosaic_method}, {"step": "colour_correction", "method": "sensitivities"},
+            {"step": "srgb_png"}]
+
+
+def validate_steps(steps):
+    """Raise ValueError naming the first step whose name or parameters are unknown."""
+    for i, spec in enumerate(steps):
+        name = spec.get("step") if isinstance(spec, dict) else None
+        if name not in STEPS:
+            raise ValueError(f"steps[{i}]: unknown step {name!r}; allowed: {', '.join(STEPS)}")
+        allowed = list(inspect.signature(STEPS[name]).parameters)[1:]
+        extra = set(spec) - {"step"} - set(allowed)
+        if extra:
+            raise ValueError(f"steps[{i}] ({name}): unknown parameter(s) {sorted(extra)}; allowed: {allowed}")
+    return steps
+
+
+def run_steps(state, steps):
+    """Apply each step in order; returns ``state``."""
+    for spec in validate_steps(steps):
+        params = {k: v for k, v in spec.items() if k != "step"}
+        STEPS[spec["step"]](state, **params)
+    return state
