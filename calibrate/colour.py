@@ -76,7 +76,8 @@ def detect_polygons(rgb):
     img8 = np.clip(img / max(np.percentile(img, 99.5), 1e-12), 0, 1)
     img8 = (colour.cctf_encoding(img8, function="sRGB") * 255).astype(np.uint8)
     detector = cv2.mcc.CCheckerDetector_create()
-    if not detector.process(cv2.cvtColor(img8, cv2.COLOR_RGB2BGR), cv2.mcc.MCC24, 1):
+    detector.setColorChartType(cv2.mcc.MCC24)
+    if not detector.process(cv2.cvtColor(img8, cv2.COLOR_RGB2BGR), 1):
         raise ValueError("no ColorChecker found by cv2.mcc; give the chart's four outer corners with --corners")
     checker = detector.getListColorChecker()[0]
     boxes = np.asarray(checker.getColorCharts(), np.float64).reshape(-1, 4, 2)
