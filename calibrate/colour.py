@@ -104,6 +104,16 @@ def patch_means(image, polygons, shrink=0.6):
     return np.array(means), np.array(counts)
 
 
+def cos4_falloff(shape, K):
+    """[H, W] relative irradiance cos^4(theta) of a thin lens (DESIGN.md camera equation), theta the angle of the
+    chief ray: cos^2(theta) = 1 / (1 + ((u - cx)/fx)^2 + ((v - cy)/fy)^2), OpenCV pixel centres. Dividing by it is
+    the lens-shading correction a lab does with a flat field."""
+    K = np.asarray(K, np.float64)
+    v, u = np.mgrid[0:shape[0], 0:shape[1]].astype(np.float64)
+    cos2 = 1.0 / (1.0 + ((u - K[0, 2]) / K[0, 0]) ** 2 + ((v - K[1, 2]) / K[1, 1]) ** 2)
+    return cos2 ** 2
+
+
 # ---- fitting ------------------------------------------------------------------------------------------------------
 
 def chart_white_balance(camera_rgb):

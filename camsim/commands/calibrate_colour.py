@@ -41,6 +41,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--white-balance", choices=("as_shot", "chart"), default="as_shot",
                    help="as_shot: the file's / illuminant's white; chart: the chart's neutral patches")
     p.add_argument("--demosaic", default="menon2007", help="demosaicing method for raw input")
+    p.add_argument("--shading", choices=("cos4", "none"), default=None,
+                   help="lens-shading correction before averaging: cos4 from the run's true K (default for runs), "
+                        "none (default for photos)")
     p.add_argument("--no-demosaic-study", action="store_true", help="skip the demosaic comparison of a run")
     p.add_argument("--out", type=Path, help="output folder (default RUN/calibration/colour or ./colour)")
     p.add_argument("--quiet", action="store_true")
@@ -152,6 +155,9 @@ def main(args) -> int:
             raise ValueError(f"--view: {view!r} not in the run; allowed: {', '.join(sorted(truth['views']))}")
         polygons = np.array(truth["views"][view])
         rgb, _ = _develop_raw(source / "raw" / f"{view}.dng", args.demosaic)
+        if (args.shading or "cos4") == "cos4":
+            K = json.loads((source / "truth" / "camera.json").read_text())["K"]
+            rgb = rgb / cc.cos4_falloff(rgb.shape, K)[..., None]
         out_dir = args.out or source / "calibration" / "colour"
         if not args.no_demosaic_study:
             study = demosaic_study(source, view, not args.quiet)
@@ -168,6 +174,8 @@ def main(args) -> int:
             polygons = cc.detect_polygons(rgb)
         else:
             raise ValueError("a photo needs --detect (cv2.mcc) or --corners (the patch area's four corners)")
+        if args.shading == "cos4":
+            raise ValueError("--shading cos4 needs a run's true camera matrix; for photos flat-field first")
         out_dir = args.out or Path("colour")
     camera, counts = cc.patch_means(rgb, polygons)
     if args.white_balance == "chart":
@@ -182,6 +190,7 @@ def main(args) -> int:
     reference_rgb = cc.xyz_to_linear_srgb(reference)
     summary = {"source": str(source), "chart": args.chart, "output_white": "D65 (linear sRGB)",
                "white_balance": args.white_balance, "demosaic": args.demosaic,
+               "shading": args.shading or ("cos4" if is_run else "none"),
                "patch_pixels": counts.tolist(), "patch_names": list(names),
                "models": [{k: v for k, v in r.items() if k != "corrected_linear_srgb"} for r in results]}
     if study is not None:
