@@ -130,8 +130,52 @@ def encode_dng(mosaic_uint16, pattern, black_level_dn, white_level_dn, *, color_
     if focal_length_mm is not None:
         tags.append((37386, "2I", 1, _rational(focal_length_mm, 1000), True))  # FocalLength
 
+    exif = [t for t in tags if t[0] in EXIF_TAGS]
+    if exif:
+        # tifffile will not write an ExifIFD pointer (34665): write a placeholder tag that sorts into the same
+        # place among IFD 0's entries and turn it into the pointer afterwards.
+        tags.append((_EXIF_PLACEHOLDER, "I", 1, 0, True))
     buffer = io.BytesIO()
-    with tifffile.TiffWriter(buffer) as dng:
+    with tifffile.TiffWriter(buffer, byteorder="<") as dng:
         dng.write(mosaic_uint16, photometric=32803, subfiletype=0, rowsperstrip=height, compression=None,
                   metadata=None, software=False, extratags=tags)
-    return buffer.getvalue()
+    data = bytearray(buffer.getvalue())
+    if exif:
+        data = _append_exif_ifd(data, exif)
+    return bytes(data)
+
+
+_EXIF_PLACEHOLDER = 34666  # no TIFF/EXIF/DNG tag; between 34665 and the next tag present (34855)
+EXIF_TAGS = (33434, 33437, 34855, 37386)  # ExposureTime, FNumber, ISOSpeedRatings, FocalLength
+_TIFF_TYPES = {"H": (3, "<H", 2), "2I": (5, "<II", 8)}
+
+
+def _append_exif_ifd(data, exif):
+    """Append an EXIF IFD holding ``exif`` (tifffile extratag tuples) plus ExifVersion 0230, and point IFD 0's
+    ExifIFD tag at it: readers such as LibRaw take ISOSpeedRatings from there only."""
+    import struct
+
+    ifd0 = struct.unpack_from("<I", data, 4)[0]
+    count = struct.unpack_from("<H", data, ifd0)[0]
+    entry = next(ifd0 + 2 + 12 * i for i in range(count)
+                 if struct.unpack_from("<H", data, ifd0 + 2 + 12 * i)[0] == _EXIF_PLACEHOLDER)
+    struct.pack_into("<H", data, entry, 34665)  # ExifIFD, type LONG, count 1: the value is the offset
+    pointer_at = entry + 8
+    start = len(data) + (len(data) % 2)
+    entries = sorted(exif) + [(36864, "B", 4, b"0230", True)]
+    ifd_size = 2 + 12 * len(entries) + 4
+    payload, table = bytearray(), bytearray(struct.pack("<H", len(entries)))
+    for code, dtype, count, value, _ in entries:
+        if dtype == "B":  # ExifVersion: UNDEFINED, 4 bytes inline
+            table += struct.pack("<HHI", code, 7, 4) + bytes(value)
+            continue
+        type_id, fmt, size = _TIFF_TYPES[dtype]
+        if size <= 4:
+            table += struct.pack("<HHI", code, type_id, 1) + struct.pack(fmt, value).ljust(4, b"\0")
+        else:
+            table += struct.pack("<HHII", code, type_id, 1, start + ifd_size + len(payload))
+            payload += struct.pack(fmt, *value)
+    table += struct.pack("<I", 0)
+    data += b"\0" * (start - len(data)) + table + payload
+    data[pointer_at:pointer_at + 4] = struct.pack("<I", start)
+    return data

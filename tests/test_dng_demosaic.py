@@ -48,11 +48,12 @@ def test_dng_roundtrip_through_libraw(tmp_path, pattern):
         # 1e-4 precision).
         wb = np.array(r.camera_whitebalance[:3])
         np.testing.assert_allclose(wb / wb[1], white[1] / white, rtol=1e-4)
-        np.testing.assert_allclose([r.other.shutter_speed, r.other.aperture, r.other.focal_length],
-                                   [0.04, 4.0, 8.0], rtol=1e-6)
-    with tifffile.TiffFile(tmp_path / "x.dng") as tif:  # LibRaw reads ISO only from an EXIF IFD
+        np.testing.assert_allclose([r.other.shutter_speed, r.other.aperture, r.other.focal_length,
+                                    r.other.iso_speed], [0.04, 4.0, 8.0, 200], rtol=1e-6)
+    with tifffile.TiffFile(tmp_path / "x.dng") as tif:  # the EXIF IFD (LibRaw reads ISO only from there)
         tags = tif.pages[0].tags
-        assert tags["ISOSpeedRatings"].value == 200
+        assert tags["ExifTag"].value == {"ExposureTime": (1, 25), "FNumber": (4, 1), "ISOSpeedRatings": 200,
+                                         "FocalLength": (8, 1), "ExifVersion": "0230"}
         assert tags["CalibrationIlluminant1"].value == 21  # D65
         assert tags["UniqueCameraModel"].value == "camsim simulated camera"
         assert bytes(tags["DNGVersion"].value) == bytes(dng.DNG_VERSION)
