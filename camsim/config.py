@@ -254,6 +254,18 @@ class PipelineConfig(_Strict):
                                                         "{step: colour_correction, method: sensitivities}, "
                                                         "{step: srgb_png}]; default: that list.")
 
+    chart_correction: str | None = Field(
+        None, description="colour_correction.json written by `camsim calibrate colour` (white-balance gains, 3x3 "
+                          "and root-polynomial matrices) for the steps with method: chart.")
+
+    @model_validator(mode="after")
+    def _chart_steps_need_file(self):
+        uses_chart = any(step.get("method") == "chart" for step in self.steps or [])
+        if uses_chart and self.chart_correction is None:
+            raise ValueError("steps with method: chart need pipeline.chart_correction (a colour_correction.json "
+                             "from camsim calibrate colour)")
+        return self
+
     @field_validator("demosaic")
     @classmethod
     def _known_method(cls, name):

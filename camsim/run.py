@@ -146,6 +146,13 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     steps = cfg.pipeline.steps or sensor_pipeline.default_steps(cfg.pipeline.demosaic)
     if not any(step["step"] == "demosaic" for step in steps):
         raise cfg.error(("pipeline", "steps"), "needs a demosaic step (geometry is measured on its camera RGB)")
+    chart = None
+    if cfg.pipeline.chart_correction is not None:
+        path = Path(cfg.pipeline.chart_correction)
+        try:
+            chart = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise cfg.error(("pipeline", "chart_correction"), f"cannot read {path} ({exc})") from None
     dng_tags = None
     if cfg.output.dng and sensor.cfa_pattern is not None:
         dng_tags = {"color_matrix": dng.xyz_to_camera_matrix(wavelengths, qe, illum),
@@ -187,7 +194,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             state = sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
                 image=frame.dn, pattern=frame.cfa_pattern, black_level_dn=frame.black_level_dn,
                 white_level_dn=frame.white_level_dn, channel_names=frame.channel_names,
-                spectral=(wavelengths, qe, illum), out_stem=staging / "images" / name), steps)
+                spectral=(wavelengths, qe, illum), chart=chart, out_stem=staging / "images" / name), steps)
             camera_rgb = state.camera_rgb
             if cfg.output.radiance_exr:
                 sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(band_scale),
