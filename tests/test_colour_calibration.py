@@ -98,6 +98,64 @@ def test_calibrate_colour_targets(chart_run, capsys):
     assert "root_polynomial" in capsys.readouterr().out
 
 
+def ideal_chart_delta_e(model):
+    """The same calibration done by direct spectral integration (no rendering, demosaicing or noise):
+    camera R_kc = integral E_D50 rho_k w_c dlambda, white-balanced, fitted to the same references."""
+    import colour
+
+    from calibrate import colour as cc
+    from sensor import isp
+    from sensor.spectral import channel_response, illuminant_spd
+
+    wl = np.arange(360.0, 831.0, 5.0)
+    from sensor.model import SensorModel
+
+    qe = SensorModel().quantum_efficiency(wl)[0]
+    ill = illuminant_spd("D50", wl)
+    patches = colour.SDS_COLOURCHECKERS["BabelColor Average"]
+    refl = np.stack([np.interp(wl, patches[n].wavelengths, patches[n].values) for n in patches], axis=1)
+    cam = channel_response(wl, qe, ill[:, None] * refl) * isp.illuminant_white_balance_gains(wl, qe, ill)
+    return cc.evaluate(cam / cam.max(), cc.reference_xyz()[0], model)
+
+
+@pytest.mark.heavy
+def test_rendered_chart_matches_spectral_integration(chart_run):
+    """What the renderer + sensor + pipeline measure on the chart equals the direct spectral computation: with
+    the cos^4 falloff corrected, the fitted mean Delta E agrees within 0.1 (measured 1.248 vs 1.253 for 3x3,
+    0.732 vs 0.712 root-polynomial), i.e. the remaining error is the sensor's metamerism, not the simulation."""
+    out = chart_run / "colour_ideal"
+    assert main(["calibrate", "colour", str(chart_run), "--out", str(out), "--quiet", "--no-demosaic-study"]) == 0
+    summary = json.loads((out / "colour.json").read_text())
+    for m in summary["models"]:
+        assert abs(m["mean"] - ideal_chart_delta_e(m["model"])["mean"]) < 0.1, m["model"]
+
+
+def test_photo_path_corners_and_detection(chart_run, tmp_path):
+    """A linear 16-bit TIFF of the chart (as from a real camera): --corners and --detect both find the patches;
+    the manual corners give the same patch colours as the known layout (Delta E results equal to 0.05)."""
+    import cv2
+
+    from camsim.commands.calibrate_colour import _develop_raw
+
+    rgb, _ = _develop_raw(chart_run / "raw" / "view_000.dng", "menon2007")
+    tif = tmp_path / "chart.tif"
+    cv2.imwrite(str(tif), cv2.cvtColor(np.clip(rgb * 65535 + 0.5, 0, 65535).astype(np.uint16), cv2.COLOR_RGB2BGR))
+    t = np.array(json.loads((chart_run / "truth" / "colorchecker.json").read_text())["views"]["view_000"])
+    corners = ",".join(f"{v:.3f}" for v in np.array([t[0, 0], t[5, 1], t[23, 2], t[18, 3]]).ravel())
+    assert main(["calibrate", "colour", str(tif), "--corners", corners, "--out", str(tmp_path / "c"),
+                 "--quiet"]) == 0
+    assert main(["calibrate", "colour", str(chart_run), "--shading", "none", "--no-demosaic-study",
+                 "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    manual = json.loads((tmp_path / "c" / "colour.json").read_text())["models"]
+    layout = json.loads((tmp_path / "r" / "colour.json").read_text())["models"]
+    for a, b in zip(manual, layout):
+        assert abs(a["mean"] - b["mean"]) < 0.05
+    if hasattr(cv2, "mcc"):
+        assert main(["calibrate", "colour", str(tif), "--detect", "--out", str(tmp_path / "d"), "--quiet"]) == 0
+        detected = json.loads((tmp_path / "d" / "colour.json").read_text())["models"]
+        assert detected[0]["mean"] < 2.0
+
+
 def test_aces_exr_of_white_is_white(tmp_path):
     import OpenEXR
 
@@ -116,6 +174,11 @@ def test_calibrate_colour_errors(tmp_path, capsys):
     assert main(["calibrate", "colour", str(tmp_path / "missing")]) == 2
     assert main(["calibrate", "colour", str(tmp_path)]) == 2
     assert "not a run of a colorchecker scene" in capsys.readouterr().err
+    assert main(["calibrate", "colour", str(tmp_path / "x.tif"), "--corners", "0,0,1,0,1,1,0,1"]) == 2
+    assert "16-bit linear RGB" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["calibrate", "colour", str(tmp_path / "x.tif"), "--corners", "1,2,3"])
+    assert "--corners must be 8 numbers" in capsys.readouterr().err
 
 
 def test_config_errors(tmp_path, capsys):
@@ -125,6 +188,10 @@ def test_config_errors(tmp_path, capsys):
     cfg = colorchecker_config(pipeline={"demosaic": "magic"})
     assert main(["validate", str(write_config(tmp_path / "b.yaml", cfg))]) == 2
     assert "menon2007" in capsys.readouterr().err
+    cfg = colorchecker_config(pipeline={"steps": [{"step": "black_level"}, {"step": "demosaic"},
+                                                  {"step": "colour_correction", "method": "chart"}]})
+    assert main(["validate", str(write_config(tmp_path / "d.yaml", cfg))]) == 2
+    assert "pipeline.chart_correction" in capsys.readouterr().err
     cfg = colorchecker_config()
     cfg["camera"]["resolution"] = [20, 20]
     assert main(["validate", str(write_config(tmp_path / "c.yaml", cfg))]) == 2
