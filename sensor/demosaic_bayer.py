@@ -68,24 +68,21 @@ def malvar2004(raw, pattern):
     e.g. G(R site) = G_bilinear + alpha (R - R_neighbours), as the four fixed 5x5 filters of Fig. 2."""
     phases = bayer_phases(pattern, "malvar2004")
     cfa = np.ascontiguousarray(raw, dtype=np.float32)
-    out = np.empty(cfa.shape + (3,), np.float32)
-    g_at_rb = _h(cfa, _G_AT_RB, REFLECT)
+    g = _h(cfa, _G_AT_RB, REFLECT)  # green everywhere, then the green sites overwritten by their samples
     at_g_row = _h(cfa, _RB_AT_G_ROW, REFLECT)
     at_g_col = _h(cfa, _RB_AT_G_COL, REFLECT)
     at_br = _h(cfa, _RB_AT_BR, REFLECT)
-    r, g, b = out[..., 0], out[..., 1], out[..., 2]
-    for plane, own, other in ((r, "R", "B"), (b, "B", "R")):
+    planes = []
+    for own, other, own_row, other_row in (("R", "B", "Gr", "Gb"), ("B", "R", "Gb", "Gr")):
+        plane = np.empty_like(cfa)  # contiguous planes: strided writes within one plane, merged at the end
         _at(plane, phases[own])[...] = _at(cfa, phases[own])
         _at(plane, phases[other])[...] = _at(at_br, phases[other])
-        own_row = "Gr" if own == "R" else "Gb"
-        other_row = "Gb" if own == "R" else "Gr"
         _at(plane, phases[own_row])[...] = _at(at_g_row, phases[own_row])
         _at(plane, phases[other_row])[...] = _at(at_g_col, phases[other_row])
+        planes.append(plane)
     for p in ("Gr", "Gb"):
         _at(g, phases[p])[...] = _at(cfa, phases[p])
-    for p in ("R", "B"):
-        _at(g, phases[p])[...] = _at(g_at_rb, phases[p])
-    return out
+    return cv2.merge([planes[0], g, planes[1]])
 
 
 def menon2007(raw, pattern, refining_step=True):
@@ -135,7 +132,7 @@ def menon2007(raw, pattern, refining_step=True):
             _at(horizontal, site), _at(src_h, site) - _at(own_h, site), _at(src_v, site) - _at(own_v, site))
     if refining_step:
         r, g, b = _menon_refine(r, g, b, ph, horizontal)
-    return np.stack([r, g, b], axis=-1)
+    return cv2.merge([r, g, b])
 
 
 def _directional(image, horizontal, site, kernel):
