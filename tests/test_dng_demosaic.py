@@ -130,7 +130,7 @@ def cpsnr_db(estimate, truth, crop=8):
 
 @pytest.mark.parametrize("pattern", BAYER)
 def test_own_malvar_menon_equal_colour_demosaicing(pattern):
-    cd = pytest.importorskip("colour_demosaicing")
+    import colour_demosaicing as cd  # the reference implementations (test extra)
     rgb = smooth_rgb() + np.random.default_rng(3).normal(0, 0.03, (96, 128, 3)).astype(np.float32)
     cfa = mosaic(rgb, pattern)
     np.testing.assert_allclose(demosaic(cfa, pattern, "malvar2004"),
