@@ -154,7 +154,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         except (OSError, ValueError) as exc:
             raise cfg.error(("pipeline", "chart_correction"), f"cannot read {path} ({exc})") from None
     dng_tags = None
-    if cfg.output.dng and sensor.cfa_pattern is not None:
+    if cfg.output.dng and dng.supports_pattern(sensor.cfa_pattern):  # other CFAs: no DNG CFA export here
         dng_tags = {"color_matrix": dng.xyz_to_camera_matrix(wavelengths, qe, illum),
                     "calibration_illuminant": cfg.illumination.illuminant,
                     "as_shot_neutral": dng.as_shot_neutral(wavelengths, qe, illum),

@@ -71,6 +71,14 @@ def _rationals(values, denominator_limit=1_000_000):
     return tuple(x for v in np.ravel(values) for x in _rational(v, denominator_limit))
 
 
+def supports_pattern(pattern):
+    """True for the CFA tiles this writer exports: 2x2 tiles of R, G, B (the Bayer family)."""
+    if pattern is None:
+        return False
+    tile = pattern_array(pattern)
+    return tile.shape == (2, 2) and set(tile.ravel()) <= set(CFA_COLOURS)
+
+
 def check_size(shape):
     """Raise ValueError when a mosaic is too small for camera-raw readers (LibRaw needs >= 22 x 22 px)."""
     height, width = shape[:2]
@@ -99,7 +107,7 @@ def encode_dng(mosaic_uint16, pattern, black_level_dn, white_level_dn, *, color_
                          f"{mosaic_uint16.shape}")
     check_size(mosaic_uint16.shape)
     tile = pattern_array(pattern)
-    if tile.shape != (2, 2) or not set(tile.ravel()) <= set(CFA_COLOURS):
+    if not supports_pattern(tile):
         raise ValueError(f"write_dng: DNG CFA export supports 2x2 tiles of R, G, B; got {tile.tolist()}")
     height, width = mosaic_uint16.shape
     tags = [
