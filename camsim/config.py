@@ -9,6 +9,8 @@ from typing import Annotated, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
+from renderer import lens as lens_math
+
 from . import yamlio
 
 BAYER = ("RGGB", "BGGR", "GRBG", "GBRG")
@@ -22,6 +24,46 @@ class ConfigError(ValueError):
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class DistortionConfig(_Strict):
+    """Brown-Conrady distortion in OpenCV's convention (normalised coordinates, dimensionless coefficients);
+    the same numbers appear as ``dist`` [k1, k2, p1, p2, k3] in truth/camera.json."""
+
+    k1: float = Field(0.0, description="Radial r^2 coefficient (dimensionless; < 0 barrel, > 0 pincushion).")
+    k2: float = Field(0.0, description="Radial r^4 coefficient (dimensionless).")
+    p1: float = Field(0.0, description="Tangential (decentering) coefficient p1 (dimensionless).")
+    p2: float = Field(0.0, description="Tangential (decentering) coefficient p2 (dimensionless).")
+    k3: float = Field(0.0, description="Radial r^6 coefficient (dimensionless).")
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float, float]:
+        return (self.k1, self.k2, self.p1, self.p2, self.k3)
+
+
+class GlassConfig(_Strict):
+    """A lens glass by its catalogue refractive index and Abbe number (Cauchy fit through n_d and n_F - n_C)."""
+
+    n_d: Annotated[float, Field(gt=1, lt=3)] = Field(description="Refractive index at 587.56 nm (d line).")
+    V_d: Annotated[float, Field(gt=5, lt=150)] = Field(description="Abbe number (n_d - 1) / (n_F - n_C).")
+
+
+class ChromaticAberrationConfig(_Strict):
+    """Chromatic aberration. Either part on makes the renderer trace one wavelength per ray (hero wavelength)."""
+
+    glass: Literal[tuple(lens_math.GLASSES)] | GlassConfig | None = Field(
+        None, description="Lens glass, longitudinal CA: f(lambda) = f_d (n_d - 1)/(n(lambda) - 1), the sensor "
+                          "at d1 for 587.6 nm. A catalogue name (Sellmeier) or {n_d, V_d}; null: none.")
+    lateral_ca_per_100nm: float = Field(
+        0.0, description="Lateral CA: relative image magnification per 100 nm, m(lambda) = 1 + c (lambda - "
+                         "587.6 nm) / 100 nm (e.g. 0.002: red 656 nm imaged 0.14 % larger than the d line).")
+
+
+class VignettingStopConfig(_Strict):
+    """Mechanical vignetting: a circular stop (lens hood, front barrel) in front of the lens."""
+
+    radius_mm: Positive = Field(description="Stop radius, millimetres.")
+    distance_mm: Positive = Field(description="Distance of the stop in front of the lens, millimetres.")
 
 
 class CameraConfig(_Strict):
@@ -41,6 +83,34 @@ class CameraConfig(_Strict):
         (0.0, 0.0), description="Optical axis offset from the sensor centre ((W-1)/2, (H-1)/2), pixels.")
     circle_of_confusion_um: Positive = Field(7.5, description="Acceptable circle of confusion for the depth of "
                                                               "field in the ground truth, micrometres.")
+    distortion: DistortionConfig | Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
+        None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3} or a preset (renderer.lens."
+                          "DISTORTION_PRESETS, each from a published calibration); null: none.")
+    chromatic_aberration: ChromaticAberrationConfig | None = Field(None, description="Chromatic aberration.")
+    vignetting_stop: VignettingStopConfig | None = Field(None, description="Optional mechanical vignetting "
+                                                                          "stop; natural cos^4 is always on.")
+
+    @property
+    def distortion_coefficients(self) -> tuple[float, float, float, float, float]:
+        """[k1, k2, p1, p2, k3] of ``distortion`` (zeros without one)."""
+        if self.distortion is None:
+            return (0.0,) * 5
+        if isinstance(self.distortion, str):
+            return lens_math.preset_distortion(self.distortion)
+        return self.distortion.coefficients
+
+    @model_validator(mode="after")
+    def _distortion_invertible(self):
+        if any(self.distortion_coefficients):
+            f, s = self.focal_length_mm * 1e-3, self.focus_distance_m
+            d1 = f * s / (s - f)
+            (w, h), (px, py) = self.resolution, self.pitch_um
+            ox, oy = self.principal_point_offset_px
+            K = [[d1 / (px * 1e-6), 0, 0.5 * (w - 1) + ox], [0, d1 / (py * 1e-6), 0.5 * (h - 1) + oy], [0, 0, 1]]
+            problem = lens_math.invertibility_error(self.distortion_coefficients, K, (w, h))
+            if problem:
+                raise ValueError(f"distortion: {problem}")
+        return self
 
     @property
     def pitch_um(self) -> tuple[float, float]:
@@ -225,6 +295,8 @@ class CalibrationConfig(_Strict):
     enabled: bool = Field(True, description="Calibrate the camera from the rendered checkerboard views.")
     detector: Literal["sb", "classic"] = Field("sb", description="Corner detector.")
     fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
+    per_channel: bool = Field(False, description="Also calibrate the raw R, G, B planes separately and report "
+                                                 "their relative magnification (lateral chromatic aberration).")
 
 
 class Config(_Strict):

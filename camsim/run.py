@@ -11,6 +11,7 @@ from tqdm import tqdm
 
 from calibrate import camera_model, pipeline
 from renderer import exr, optics, pose, render, spectra
+from renderer import lens as lens_math
 from renderer import scene as scene_builder
 from sensor import io as sensor_io
 from sensor import isp
@@ -34,7 +35,18 @@ def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
     return optics.ThinLensCamera(
         focal_length_m=cam.focal_length_mm * 1e-3, f_number=cam.f_number, focus_distance_m=cam.focus_distance_m,
         pixel_pitch_m=(px * 1e-6, py * 1e-6), resolution=tuple(cam.resolution),
-        principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole)
+        principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole,
+        **lens_aberrations(cam))
+
+
+def lens_aberrations(cam: cfgmod.CameraConfig) -> dict:
+    """ThinLensCamera keyword arguments of the configured distortion, chromatic aberration and stop."""
+    ca, stop = cam.chromatic_aberration, cam.vignetting_stop
+    glass = None if ca is None or ca.glass is None else (
+        ca.glass if isinstance(ca.glass, str) else (ca.glass.n_d, ca.glass.V_d))
+    return {"distortion": cam.distortion_coefficients, "glass": glass,
+            "lateral_ca_per_100nm": 0.0 if ca is None else ca.lateral_ca_per_100nm,
+            "vignetting_stop_m": None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3)}
 
 
 def sensor_of(cfg: cfgmod.Config) -> SensorModel:
@@ -50,9 +62,9 @@ def sensor_of(cfg: cfgmod.Config) -> SensorModel:
 
 def _project(lens: optics.ThinLensCamera, R, t, points_world):
     cam = points_world @ R.T + t
-    uv = cam[:, :2] / cam[:, 2:3]
+    xd, yd = lens_math.distort(cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], lens.distortion)
     K = lens.K
-    return np.stack([K[0, 0] * uv[:, 0] + K[0, 2], K[1, 1] * uv[:, 1] + K[1, 2]], axis=1), cam[:, 2]
+    return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1), cam[:, 2]
 
 
 def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -97,7 +109,7 @@ def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple
 def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camera_model.CameraModel:
     board = next((t for t in cfg.targets if t.type == "checkerboard"), None)
     return camera_model.CameraModel(
-        image_size=tuple(lens.resolution), K=lens.K, dist=np.zeros(5),
+        image_size=tuple(lens.resolution), K=lens.K, dist=np.array(lens.distortion, dtype=np.float64),
         views=[camera_model.View(name=n, R=R, t=t) for n, R, t in views],
         lens=lens.lens_record(), pixel_pitch_um=[p * 1e6 for p in lens.pixel_pitch_m], fov_deg=lens.fov_deg(),
         depth_of_field=lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6),

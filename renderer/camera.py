@@ -16,11 +16,23 @@ Geometry, in the OpenCV camera frame (x right, y down, z forward) with the lens 
 Mitsuba's sensor frame has x left and y up; ``to_world`` follows that convention (see ``renderer.pose``), and the
 OpenCV film coordinates are flipped to it here, in one place. Every number that can change between renders is
 held as an opaque Dr.Jit value so a new camera setting reuses the compiled kernel.
+
+Lens aberrations (``renderer.lens``, each optional; without any of them the kernel is exactly the ideal lens's):
+the film point is a distorted position, inverted by Newton iterations to the undistorted chief ray (Brown-Conrady
+``k1 k2 k3 p1 p2``), first divided by the lateral-CA magnification m(lambda) (``lateral_ca_per_100nm``); the
+glass's dispersion (``power_ratio_table``: (n(lambda) - 1) / (n_d - 1) on a wavelength grid) moves the plane of
+best focus to 1/s(lambda) = 1/f(lambda) - 1/d_1; a stop (``stop_radius_m`` at ``stop_distance_m`` in front of
+the lens) removes the rays that miss it. With distortion or lateral CA the weight is cos^4(theta) / (det J m^2)
+(the flux of the ideal lens spread over the distorted, magnified area). Wavelength-dependent geometry needs one
+wavelength per ray: Mitsuba's spectral variants carry four per ray, so with dispersion or lateral CA only the
+first (hero) wavelength keeps a weight, times 4 (an unbiased estimate of the same four-lane mean).
 """
 from __future__ import annotations
 
 import drjit as dr
 import mitsuba as mi
+
+from . import lens as lens_math
 
 PLUGIN_NAME = "camsim_camera"
 
@@ -30,7 +42,10 @@ class PhysicalCamera(mi.Sensor):
 
     Properties: ``image_distance_m``, ``focus_distance_m``, ``aperture_radius_m`` (0: pinhole),
     ``pitch_x_m``, ``pitch_y_m``, ``cx_px``, ``cy_px`` (OpenCV convention), ``irradiance_weight`` (apply cos^4;
-    off for a plain radiance image), ``to_world``, ``film``, ``sampler``.
+    off for a plain radiance image), ``to_world``, ``film``, ``sampler``; optional aberrations: ``k1``, ``k2``,
+    ``p1``, ``p2``, ``k3`` (OpenCV distortion), ``lateral_ca_per_100nm``, ``power_ratio_table`` (comma-separated
+    (n - 1)/(n_d - 1) from ``power_ratio_start_nm`` every ``power_ratio_step_nm``, with ``focal_length_m`` f_d),
+    ``stop_radius_m`` and ``stop_distance_m`` (mechanical vignetting).
     """
 
     def __init__(self, props: mi.Properties):
@@ -52,10 +67,40 @@ class PhysicalCamera(mi.Sensor):
         self.aperture_radius = dr.opaque(mi.Float, props.get("aperture_radius_m", 0.0))
         self.irradiance_weight = props.get("irradiance_weight", True)
         self.m_needs_sample_3 = True
+        self._init_aberrations(props, d1, focus)
+
+    def _init_aberrations(self, props, d1, focus):
+        """Optional lens aberrations. Which are on is structural (a different kernel); their values are opaque."""
+        dist = [props.get(k, 0.0) for k in ("k1", "k2", "p1", "p2", "k3")]
+        self.distortion = any(v != 0.0 for v in dist)
+        self.dist = [dr.opaque(mi.Float, v) for v in dist]
+        lateral = props.get("lateral_ca_per_100nm", 0.0)
+        self.lateral_ca = lateral != 0.0
+        self.lateral_per_nm = dr.opaque(mi.Float, lateral / 100.0)
+        table = props.get("power_ratio_table", "")
+        self.dispersion = bool(table)
+        if self.dispersion:
+            values = [float(v) for v in table.split(",")]
+            self.power_table = mi.Float(values)
+            dr.make_opaque(self.power_table)
+            self.table_last = dr.opaque(mi.UInt32, len(values) - 2)
+            self.table_start = dr.opaque(mi.Float, props.get("power_ratio_start_nm"))
+            self.table_inv_step = dr.opaque(mi.Float, 1.0 / props.get("power_ratio_step_nm"))
+            self.inv_focal_length_d = dr.opaque(mi.Float, 1.0 / props.get("focal_length_m"))
+        self.inv_d1 = dr.opaque(mi.Float, 1.0 / d1)
+        self.inv_focus = dr.opaque(mi.Float, 1.0 / focus)
+        stop_radius = props.get("stop_radius_m", 0.0)
+        self.stop = stop_radius > 0.0
+        self.stop_radius_sq = dr.opaque(mi.Float, stop_radius ** 2)
+        self.stop_distance = dr.opaque(mi.Float, props.get("stop_distance_m", 0.0))
+        self.hero_wavelength = self.dispersion or self.lateral_ca
+        self.aberrated = self.distortion or self.hero_wavelength or self.stop
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
         wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
         film_xy = dr.fma(sample2, self.film_scale, self.film_offset)  # on the virtual image plane z = d1
+        if self.aberrated:
+            return self._sample_aberrated_ray(time, wavelengths, weight, film_xy, sample3)
         # The ray through the aperture point that reaches the focus-plane point on the chief ray.
         lens = mi.warp.square_to_uniform_disk_concentric(sample3) * self.aperture_radius
         direction = dr.normalize(mi.Vector3f(film_xy.x * self.focus_over_d1 - lens.x,
@@ -67,6 +112,41 @@ class PhysicalCamera(mi.Sensor):
             d1_sq = dr.square(self.image_distance)
             cos2 = d1_sq / (dr.squared_norm(film_xy) + d1_sq)
             weight *= dr.square(cos2)
+        return ray, weight
+
+    def _sample_aberrated_ray(self, time, wavelengths, weight, film_xy, sample3):
+        # Distorted normalised OpenCV coordinates of the film point (Mitsuba's x, y are OpenCV's -x, -y).
+        xd, yd = -film_xy.x * self.inv_d1, -film_xy.y * self.inv_d1
+        area = mi.Float(1.0)
+        if self.lateral_ca:
+            m = dr.fma(wavelengths[0] - lens_math.LAMBDA_D_NM, self.lateral_per_nm, 1.0)
+            xd, yd, area = xd / m, yd / m, dr.square(m)
+        if self.distortion:
+            x, y, det_j = lens_math.undistort(xd, yd, self.dist)
+            area *= det_j
+        else:
+            x, y = xd, yd
+        inv_s = self.inv_focus
+        if self.dispersion:
+            # 1/s(lambda) = 1/f(lambda) - 1/d1, 1/f(lambda) = power ratio / f_d, the ratio interpolated linearly.
+            pos = (wavelengths[0] - self.table_start) * self.table_inv_step
+            i = mi.UInt32(dr.clip(dr.floor(pos), 0, self.table_last))
+            t = pos - mi.Float(i)
+            ratio = dr.lerp(dr.gather(mi.Float, self.power_table, i), dr.gather(mi.Float, self.power_table, i + 1), t)
+            inv_s = ratio * self.inv_focal_length_d - self.inv_d1
+        lens = mi.warp.square_to_uniform_disk_concentric(sample3) * self.aperture_radius
+        # Through the lens point toward the focus-plane point (-x, -y, 1) / inv_s of the chief ray.
+        slope = mi.Vector2f(-x - lens.x * inv_s, -y - lens.y * inv_s)
+        if self.stop:
+            at_stop = lens + slope * self.stop_distance
+            weight = dr.select(dr.squared_norm(at_stop) <= self.stop_radius_sq, weight, 0.0)
+        to_world = self.world_transform()
+        direction = dr.normalize(mi.Vector3f(slope.x, slope.y, 1.0))
+        ray = mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths)
+        if self.irradiance_weight:
+            weight *= dr.square(dr.rcp(1.0 + dr.square(x) + dr.square(y))) / area
+        if self.hero_wavelength:
+            weight *= mi.Spectrum(4.0, 0.0, 0.0, 0.0)
         return ray, weight
 
     def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):

@@ -35,6 +35,12 @@ class ThinLensCamera:
     resolution: tuple[int, int]
     principal_point_offset_px: tuple[float, float] = (0.0, 0.0)
     pinhole: bool = False
+    # Aberrations (renderer.lens): Brown-Conrady [k1, k2, p1, p2, k3]; lens glass (catalogue name or (n_d, V_d),
+    # None: no dispersion); lateral CA, relative magnification per 100 nm; a vignetting stop (radius, distance) m.
+    distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    glass: str | tuple[float, float] | None = None
+    lateral_ca_per_100nm: float = 0.0
+    vignetting_stop_m: tuple[float, float] | None = None
 
     @property
     def image_distance_m(self) -> float:
@@ -89,7 +95,16 @@ class ThinLensCamera:
                 "near_m": near, "far_m": far, "total_m": far - near}
 
     def lens_record(self) -> dict[str, float | bool]:
-        """The physical lens as written into camera.json."""
-        return {"focal_length_mm": self.focal_length_m * 1e3, "f_number": self.f_number,
-                "focus_distance_m": self.focus_distance_m, "image_distance_mm": self.image_distance_m * 1e3,
-                "aperture_diameter_mm": self.aperture_diameter_m * 1e3, "pinhole": self.pinhole}
+        """The physical lens as written into camera.json (aberration keys only where one is configured)."""
+        record = {"focal_length_mm": self.focal_length_m * 1e3, "f_number": self.f_number,
+                  "focus_distance_m": self.focus_distance_m, "image_distance_mm": self.image_distance_m * 1e3,
+                  "aperture_diameter_mm": self.aperture_diameter_m * 1e3, "pinhole": self.pinhole}
+        if self.glass is not None:
+            record["glass"] = self.glass if isinstance(self.glass, str) else {"n_d": self.glass[0],
+                                                                              "V_d": self.glass[1]}
+        if self.lateral_ca_per_100nm:
+            record["lateral_ca_per_100nm"] = self.lateral_ca_per_100nm
+        if self.vignetting_stop_m is not None:
+            record["vignetting_stop"] = {"radius_mm": self.vignetting_stop_m[0] * 1e3,
+                                         "distance_mm": self.vignetting_stop_m[1] * 1e3}
+        return record

@@ -3,8 +3,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import lens as lens_math
 from . import pose, spectra
 from .optics import ThinLensCamera
+
+_MITSUBA_RANGE_NM = (360.0, 830.0)  # the wavelengths Mitsuba's spectral variants sample
 
 
 def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: list[tuple[np.ndarray, np.ndarray]],
@@ -21,7 +24,7 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
         # Zero-padded names keep Mitsuba's channel order equal to the list order.
         film[f"band_{c:03d}"] = spectra.to_mitsuba(wavelengths_nm, weights)
     cx, cy = lens.principal_point_px
-    return mi.load_dict({
+    return mi.load_dict({**aberration_properties(lens),
         "type": camera.PLUGIN_NAME,
         "image_distance_m": lens.image_distance_m,
         "focus_distance_m": lens.focus_distance_m,
@@ -33,6 +36,23 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
         "film": film,
         "sampler": {"type": sampler, "sample_count": spp},
     })
+
+
+def aberration_properties(lens: ThinLensCamera, step_nm: float = 1.0) -> dict:
+    """Camera-plugin properties of the lens aberrations that are configured (none for an ideal lens)."""
+    props = {}
+    if any(lens.distortion):
+        props.update(zip(("k1", "k2", "p1", "p2", "k3"), map(float, lens.distortion)))
+    if lens.lateral_ca_per_100nm:
+        props["lateral_ca_per_100nm"] = float(lens.lateral_ca_per_100nm)
+    if lens.glass is not None:
+        grid = np.arange(_MITSUBA_RANGE_NM[0], _MITSUBA_RANGE_NM[1] + 0.5 * step_nm, step_nm)
+        ratio = lens_math.power_ratio(grid, lens.glass)
+        props.update(power_ratio_table=",".join(f"{v:.9g}" for v in ratio), power_ratio_start_nm=float(grid[0]),
+                     power_ratio_step_nm=float(step_nm), focal_length_m=lens.focal_length_m)
+    if lens.vignetting_stop_m is not None:
+        props.update(stop_radius_m=float(lens.vignetting_stop_m[0]), stop_distance_m=float(lens.vignetting_stop_m[1]))
+    return props
 
 
 def render(mi, scene, sensor, seed: int) -> np.ndarray:

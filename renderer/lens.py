@@ -1,0 +1,232 @@
+"""Lens aberrations of the simulated camera: Brown-Conrady distortion and its inversion, dispersion of the lens
+glass (longitudinal chromatic aberration), lateral chromatic aberration and mechanical vignetting.
+
+The array functions use arithmetic only (plus a ``sqrt`` argument where needed), so the same code runs on numpy
+float64 arrays (the ground truth, the tests) and on Dr.Jit arrays inside the camera plugin's kernel.
+
+Distortion (OpenCV's convention [1, 2], normalised coordinates x = X/Z, y = Y/Z, r^2 = x^2 + y^2):
+
+    x_d = x (1 + k1 r^2 + k2 r^4 + k3 r^6) + 2 p1 x y + p2 (r^2 + 2 x^2)
+    y_d = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y
+
+A film sample sits at a distorted position; the ray leaves along the undistorted direction, found by Newton's
+method on the 2x2 system D(x, y) = (x_d, y_d) with the analytic Jacobian, a fixed number of steps (a fixed-length
+loop unrolls into one kernel; no data-dependent branch). The irradiance of a distorting lens is that of the
+ideal one divided by the areal magnification det J of D (the same flux lands on det J times the area), so the
+plugin weights each sample by cos^4(theta) / det J with theta the field angle of the undistorted ray.
+
+Dispersion: the thin lens of focal length f_d at the d line (587.56 nm) has, by the lensmaker's equation
+1/f = (n - 1)(1/R1 - 1/R2), f(lambda) = f_d (n_d - 1) / (n(lambda) - 1) [3]. The sensor stays at d_1 set for
+f_d, so a wavelength focuses the object plane 1/s(lambda) = 1/f(lambda) - 1/d_1 (longitudinal CA). n(lambda):
+Sellmeier equation with the manufacturer's coefficients for catalogue glasses [4, 5], or, for a glass given only
+by n_d and the Abbe number V_d = (n_d - 1) / (n_F - n_C), the two-term Cauchy fit n = A + B / lambda^2 through
+n_d and n_F - n_C (F 486.13 nm, C 656.27 nm) [3].
+
+Lateral CA: the image of a wavelength is scaled about the principal point by the relative magnification
+m(lambda) = 1 + c (lambda - 587.56 nm) / 100 nm, c = ``lateral_ca_per_100nm`` (dimensionless per 100 nm);
+scaling the image by m spreads the same flux over m^2 the area, so the weight carries 1 / m^2.
+
+Mechanical vignetting: a circular stop of radius r_v at distance z_v in front of the lens (object side). The
+bundle from the pupil (radius a) toward the focus-plane point of a chief ray with direction (x, y, 1) crosses
+the stop plane as a disc of radius a |1 - z_v / s| centred at z_v (x, y); rays outside the stop are lost, so
+the transmitted fraction is the overlap area of that disc and the stop over the disc's area [6].
+
+[1] D. C. Brown, "Decentering distortion of lenses", Photogrammetric Engineering 32(3), 444-462, 1966.
+[2] OpenCV calib3d documentation, "Camera Calibration and 3D Reconstruction".
+[3] E. Hecht, Optics, 5th ed., sec. 3.5.1 (dispersion, Cauchy) and 6.3.2 (chromatic aberrations).
+[4] SCHOTT optical glass data sheets (N-BK7, F2, N-SF11: Sellmeier B1-B3, C1-C3 in um^2; n_d, V_d).
+[5] I. H. Malitson, "Interspecimen comparison of the refractive index of fused silica", JOSA 55, 1205, 1965.
+[6] E. W. Weisstein, "Circle-Circle Intersection", MathWorld (lens-shaped overlap area of two circles).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+LAMBDA_D_NM = 587.5618   # helium d line: design wavelength of n_d, V_d and f_d
+LAMBDA_F_NM = 486.1327   # hydrogen F line
+LAMBDA_C_NM = 656.2725   # hydrogen C line
+NEWTON_STEPS = 6         # fixed count; tests/test_lens.py shows convergence to < 1e-6 px for every preset
+
+# Realistic Brown-Conrady coefficients [k1, k2, p1, p2, k3] (OpenCV order) from published calibrations. They are
+# in normalised coordinates, so they keep their meaning on another sensor; the field of view decides how much of
+# the curve the image uses (each entry gives the horizontal field of view of the camera it was measured on).
+DISTORTION_PRESETS: dict[str, dict] = {
+    "wide_machine_vision": {
+        "dist": (-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05, 0.0),
+        "source": "EuRoC MAV dataset, cam0 (MT9V034, 752x480, fx 458.654 px, HFOV 79 deg): Burri et al., "
+                  "IJRR 35(10), 2016, sensor.yaml",
+    },
+    "opencv_sample": {
+        "dist": (-0.26637260909660682, -0.038588898922304653, 0.0017831947042852964, -0.00028122100441115472,
+                 0.23839153080878486),
+        "source": "OpenCV samples/data left01-14.jpg, OpenCV's published left_intrinsics.yml (640x480, "
+                  "fx 535.9 px, HFOV 62 deg); ../shared/data/opencv_stereo",
+    },
+    "zhang_msr": {
+        "dist": (-0.228601, 0.190353, 0.0, 0.0, 0.0),
+        "source": "Zhang, IEEE TPAMI 22(11) 2000, published result for his 5-image set (640x480, fx 832.5 px, "
+                  "HFOV 42 deg); ../shared/data/zhang_msr",
+    },
+    "phone_main": {
+        "dist": (0.274755274, -1.23648857, 0.000693900545, 0.00207391502, 1.84649263),
+        "source": "iPhone 13 Pro Max main camera, video 1460x1080, fx 1632 px (HFOV 48 deg), OpenCV "
+                  "calibration in github.com/hyotaime/opencv-camera-calibration (README)",
+    },
+    "rgbd_pincushion": {
+        "dist": (0.262383, -0.953104, -0.005358, 0.002628, 1.163314),
+        "source": "Microsoft Kinect v1 RGB camera, TUM RGB-D benchmark 'freiburg1' (640x480, fx 517.3 px, "
+                  "HFOV 63 deg): Sturm et al., IROS 2012; pincushion near the axis (k1 > 0)",
+    },
+}
+
+# Sellmeier n^2 = 1 + sum_i B_i L^2 / (L^2 - C_i), L in um, C_i in um^2, with the catalogue n_d and V_d.
+GLASSES: dict[str, dict] = {
+    "N-BK7": {"B": (1.03961212, 0.231792344, 1.01046945), "C": (0.00600069867, 0.0200179144, 103.560653),
+              "n_d": 1.5168, "V_d": 64.17, "source": "SCHOTT N-BK7 data sheet"},
+    "F2": {"B": (1.34533359, 0.209073176, 0.937357162), "C": (0.00997743871, 0.0470450767, 111.886764),
+           "n_d": 1.62004, "V_d": 36.37, "source": "SCHOTT F2 data sheet"},
+    "N-SF11": {"B": (1.73759695, 0.313747346, 1.89878101), "C": (0.013188707, 0.0623068142, 155.23629),
+               "n_d": 1.78472, "V_d": 25.68, "source": "SCHOTT N-SF11 data sheet"},
+    "fused_silica": {"B": (0.6961663, 0.4079426, 0.8974794), "C": (0.0684043 ** 2, 0.1162414 ** 2, 9.896161 ** 2),
+                     "n_d": 1.4585, "V_d": 67.82, "source": "Malitson 1965 (JOSA 55, 1205)"},
+}
+
+
+# --- distortion ---------------------------------------------------------------------------------------------
+
+def distort(x, y, dist):
+    """Brown-Conrady forward map of normalised coordinates: (x_d, y_d), dist = [k1, k2, p1, p2, k3]."""
+    k1, k2, p1, p2, k3 = dist
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    return (x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
+
+
+def distortion_jacobian(x, y, dist):
+    """Partial derivatives (dxd/dx, dxd/dy, dyd/dx, dyd/dy) of ``distort`` at (x, y)."""
+    k1, k2, p1, p2, k3 = dist
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    g = 2.0 * (k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2))   # d radial / d(r^2), times 2
+    cross = g * x * y + 2.0 * p1 * x + 2.0 * p2 * y
+    return (radial + g * x * x + 2.0 * p1 * y + 6.0 * p2 * x, cross,
+            cross, radial + g * y * y + 6.0 * p1 * y + 2.0 * p2 * x)
+
+
+def undistort(xd, yd, dist, steps: int = NEWTON_STEPS):
+    """Undistorted normalised (x, y) with distort(x, y) = (xd, yd), and det J there (areal magnification):
+    ``steps`` Newton iterations from (xd, yd), each solving the 2x2 linear system by Cramer's rule."""
+    x, y = xd, yd
+    for _ in range(steps):
+        fx, fy = distort(x, y, dist)
+        a, b, c, d = distortion_jacobian(x, y, dist)
+        ex, ey = fx - xd, fy - yd
+        inv_det = 1.0 / (a * d - b * c)
+        x = x - (d * ex - b * ey) * inv_det
+        y = y - (a * ey - c * ex) * inv_det
+    a, b, c, d = distortion_jacobian(x, y, dist)
+    return x, y, a * d - b * c
+
+
+def invertibility_error(dist, K, image_size) -> str | None:
+    """None if the radial part of ``dist`` maps radius one-to-one over the image (r_d(r) increasing up to the
+    undistorted radius of the farthest image corner), else a one-line reason. Newton needs that."""
+    k1, k2, _, _, k3 = dist
+    K = np.asarray(K, dtype=np.float64)
+    w, h = image_size
+    corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1]], dtype=float)
+    rd_max = np.max(np.hypot((corners[:, 0] - K[0, 2]) / K[0, 0], (corners[:, 1] - K[1, 2]) / K[1, 1]))
+    r = np.linspace(0.0, 4.0 * rd_max + 1.0, 20001)
+    rd = r * (1 + k1 * r ** 2 + k2 * r ** 4 + k3 * r ** 6)
+    rising = np.diff(rd) > 0
+    stop = len(rising) if rising.all() else int(np.argmin(rising))
+    if rd[: stop + 1].max() < rd_max:
+        return (f"the radial distortion folds over inside the image: r_d(r) stops increasing at r_d = "
+                f"{rd[: stop + 1].max():.4f}, below the image corner's r_d = {rd_max:.4f} (normalised)")
+    return None
+
+
+def preset_distortion(name: str) -> tuple[float, ...]:
+    return tuple(DISTORTION_PRESETS[name]["dist"])
+
+
+# --- dispersion -----------------------------------------------------------------------------------------------
+
+def refractive_index(wavelength_nm, glass: str | tuple[float, float]) -> np.ndarray:
+    """n(lambda) of a catalogue glass (Sellmeier) or of (n_d, V_d) (two-term Cauchy fit, see the module doc)."""
+    lam = np.asarray(wavelength_nm, dtype=np.float64)
+    if isinstance(glass, str):
+        g = GLASSES[glass]
+        l2 = (lam * 1e-3) ** 2
+        return np.sqrt(1.0 + sum(b * l2 / (l2 - c) for b, c in zip(g["B"], g["C"])))
+    n_d, v_d = glass
+    b = (n_d - 1.0) / v_d / (LAMBDA_F_NM ** -2 - LAMBDA_C_NM ** -2)
+    return n_d - b / LAMBDA_D_NM ** 2 + b / lam ** 2
+
+
+def glass_nd_vd(glass: str | tuple[float, float]) -> tuple[float, float]:
+    """(n_d, V_d) of the glass computed from its dispersion formula."""
+    n_d, n_f, n_c = refractive_index([LAMBDA_D_NM, LAMBDA_F_NM, LAMBDA_C_NM], glass)
+    return float(n_d), float((n_d - 1.0) / (n_f - n_c))
+
+
+def power_ratio(wavelength_nm, glass) -> np.ndarray:
+    """f_d / f(lambda) = (n(lambda) - 1) / (n_d - 1): relative refractive power of the thin lens."""
+    n_d = refractive_index(LAMBDA_D_NM, glass)
+    return (refractive_index(wavelength_nm, glass) - 1.0) / (n_d - 1.0)
+
+
+def focal_length_m(wavelength_nm, focal_length_d_m: float, glass) -> np.ndarray:
+    """Lensmaker scaling f(lambda) = f_d (n_d - 1) / (n(lambda) - 1)."""
+    return focal_length_d_m / power_ratio(wavelength_nm, glass)
+
+
+def focus_distance_m(wavelength_nm, focal_length_d_m: float, image_distance_m: float, glass) -> np.ndarray:
+    """Object distance imaged sharply on the sensor at d_1 for this wavelength: 1/s = 1/f(lambda) - 1/d_1
+    (infinite or virtual, i.e. negative, when f(lambda) >= d_1)."""
+    inv = 1.0 / focal_length_m(wavelength_nm, focal_length_d_m, glass) - 1.0 / image_distance_m
+    with np.errstate(divide="ignore"):
+        return 1.0 / inv
+
+
+# --- lateral chromatic aberration -----------------------------------------------------------------------------
+
+def lateral_magnification(wavelength_nm, lateral_ca_per_100nm: float):
+    """m(lambda) = 1 + c (lambda - 587.56 nm) / 100 nm: relative image scale of a wavelength."""
+    return 1.0 + lateral_ca_per_100nm * (wavelength_nm - LAMBDA_D_NM) / 100.0
+
+
+def mean_magnification(wavelength_nm, spectral_weight, lateral_ca_per_100nm: float) -> float:
+    """Signal-weighted mean of m(lambda) for a channel: sum m w / sum w on a wavelength grid (the scale at which
+    a corner detector finds the channel's image, to first order in c)."""
+    w = np.asarray(spectral_weight, dtype=np.float64)
+    return float(np.sum(lateral_magnification(np.asarray(wavelength_nm, float), lateral_ca_per_100nm) * w) / w.sum())
+
+
+# --- mechanical vignetting ------------------------------------------------------------------------------------
+
+def circle_overlap_area(r1, r2, d):
+    """Area common to two discs of radii r1, r2 whose centres are d apart (MathWorld's lens formula)."""
+    r1, r2, d = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (r1, r2, d)))
+    out = np.where(d <= np.abs(r1 - r2), math.pi * np.minimum(r1, r2) ** 2, 0.0)
+    part = (d > np.abs(r1 - r2)) & (d < r1 + r2)
+    if np.any(part):
+        a, b, s = r1[part], r2[part], d[part]
+        t1 = a * a * np.arccos(np.clip((s * s + a * a - b * b) / (2 * s * a), -1, 1))
+        t2 = b * b * np.arccos(np.clip((s * s + b * b - a * a) / (2 * s * b), -1, 1))
+        t3 = 0.5 * np.sqrt(np.maximum((-s + a + b) * (s + a - b) * (s - a + b) * (s + a + b), 0.0))
+        out = out.copy()
+        out[part] = t1 + t2 - t3
+    return out
+
+
+def vignetting_fraction(tan_field, pupil_radius_m: float, focus_distance_m: float, stop_radius_m: float,
+                        stop_distance_m: float):
+    """Fraction of the pupil's bundle for a chief ray at tan(field angle) ``tan_field`` that passes a stop of
+    radius r_v at distance z_v: overlap(a |1 - z_v/s|, r_v, z_v tan) / (pi a^2 (1 - z_v/s)^2)."""
+    bundle = pupil_radius_m * abs(1.0 - stop_distance_m / focus_distance_m)
+    centre = stop_distance_m * np.asarray(tan_field, dtype=np.float64)
+    return circle_overlap_area(bundle, stop_radius_m, centre) / (math.pi * bundle ** 2)
