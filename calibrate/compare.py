@@ -91,6 +91,23 @@ def projection_rms(estimate: CameraModel | GeometricResult, truth: CameraModel, 
     return float(np.sqrt(np.mean(np.sum((uv_est - uv_true) ** 2, axis=1))))
 
 
+def truth_reprojection_rms(estimate: GeometricResult, truth: CameraModel) -> float | None:
+    """RMS pixel distance between the detected corners and the truth's projection of the board corners (the
+    truth's K, dist and pose of the same-named view), over the views found in both; None if none match. The
+    board frame is the world frame, as in ``compare``. With a correct renderer and truth this is the corner
+    noise alone, whatever the distortion; a model error (a missing distortion term) adds to it."""
+    from .geometric import board_object_points
+
+    truth_views = {v.name: k for k, v in enumerate(truth.views)}
+    obj = board_object_points(estimate.pattern, estimate.square_m).astype(np.float64)
+    residuals = [c - truth.project(obj, truth_views[n]) for n, c in zip(estimate.names, estimate.corners)
+                 if n in truth_views]
+    if not residuals:
+        return None
+    d = np.concatenate(residuals)
+    return float(np.sqrt(np.mean(np.sum(d ** 2, axis=1))))
+
+
 def format_table(rows: list[Row]) -> str:
     """Aligned plain-text table: parameter [unit] | truth | estimate | error | std | error/std."""
     header = ("parameter", "truth", "estimate", "error", "std", "error/std")

@@ -13,7 +13,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .camera_model import CameraModel
-from .compare import Row, compare, format_table, projection_rms
+from .compare import Row, compare, format_table, projection_rms, truth_reprojection_rms
 from .detect import detect_checkerboard
 from .geometric import GeometricResult, calibrate_camera
 from .images import load_gray
@@ -27,6 +27,7 @@ class CalibrationRun:
     result: GeometricResult
     rows: list[Row] | None = None
     projection_rms_px: float | None = None
+    truth_reprojection_rms_px: float | None = None   # detected corners against the truth's projection
     skipped: list[str] = field(default_factory=list)   # views without a detected board
     files: dict[str, Path] = field(default_factory=dict)
 
@@ -42,6 +43,9 @@ class CalibrationRun:
             lines.append("")
         if self.projection_rms_px is not None:
             lines.append(f"projection RMS estimate vs truth over the image: {self.projection_rms_px:.4f} px")
+        if self.truth_reprojection_rms_px is not None:
+            lines.append(f"RMS distance of detected corners from the truth's projection: "
+                         f"{self.truth_reprojection_rms_px:.4f} px")
         lines.append(f"RMS reprojection error: {r.rms_px:.4f} px over {len(r.names)} views")
         width = max(len(n) for n in r.names)
         lines += [f"  {n.ljust(width)}  {e:.4f} px{'  OUTLIER' if o else ''}"
@@ -95,8 +99,9 @@ def calibrate_detections(corners_per_view: list[np.ndarray | None], image_size: 
         truth_model = truth if isinstance(truth, CameraModel) else CameraModel.read_json(truth)
         run.rows = compare(result, truth_model)
         run.projection_rms_px = projection_rms(result, truth_model)
+        run.truth_reprojection_rms_px = truth_reprojection_rms(result, truth_model)
     if out_dir is not None:
-        run.files = write_report(out_dir, result, run.rows, run.projection_rms_px)
+        run.files = write_report(out_dir, result, run.rows, run.projection_rms_px, run.truth_reprojection_rms_px)
         run.files["camera.json"] = Path(out_dir) / "camera.json"
         result.to_camera_model().write_json(run.files["camera.json"])
     return run

@@ -15,7 +15,7 @@ from .geometric import GeometricResult
 
 
 def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
-                   projection_rms_px: float | None = None) -> dict:
+                   projection_rms_px: float | None = None, truth_reprojection_rms_px: float | None = None) -> dict:
     d = {
         "image_size": list(result.image_size),
         "pattern": list(result.pattern),
@@ -38,15 +38,19 @@ def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
         d["comparison"] = [r.to_dict() for r in rows]
     if projection_rms_px is not None:
         d["projection_rms_px"] = projection_rms_px
+    if truth_reprojection_rms_px is not None:
+        d["truth_reprojection_rms_px"] = truth_reprojection_rms_px
     return d
 
 
 def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list[Row] | None = None,
-                 projection_rms_px: float | None = None) -> dict[str, Path]:
+                 projection_rms_px: float | None = None,
+                 truth_reprojection_rms_px: float | None = None) -> dict[str, Path]:
     """Write geometric.json and camera.yml into ``out_dir``; return their paths by name."""
     out = Path(out_dir)
     paths = {"geometric.json": out / "geometric.json", "camera.yml": out / "camera.yml"}
-    write_json_atomic(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px))
+    write_json_atomic(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px,
+                                                                 truth_reprojection_rms_px))
     result.to_camera_model().write_opencv_yaml(paths["camera.yml"], extra={
         "flags": result.flags,
         "avg_reprojection_error": result.rms_px,

@@ -10,6 +10,7 @@ import numpy as np
 from tqdm import tqdm
 
 from calibrate import camera_model, pipeline
+from calibrate import per_channel as per_channel_mod
 from renderer import exr, optics, pose, render, spectra
 from renderer import lens as lens_math
 from renderer import scene as scene_builder
@@ -118,6 +119,26 @@ def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camer
                                           "rotation_deg": list(board.rotation_deg)})
 
 
+def channel_calibration(cfg, lens, board, corners_per_view, names, sensor, wavelengths, illum, out_dir) -> str:
+    """Calibrate the rendered R, G, B channel integrals separately (calibrate.per_channel); write
+    per_channel.json and return the summary table, with the magnification the configured lateral CA predicts:
+    M_c = m_c / m_G - 1, m_c the mean of m(lambda) weighted by the channel's signal (band weight x illuminant,
+    the board's reflectance being flat)."""
+    weights, _ = sensor.bands(wavelengths)
+    m = [lens_math.mean_magnification(wavelengths, weights[:, c] * illum, lens.lateral_ca_per_100nm)
+         for c in range(weights.shape[1])]
+    channels = tuple(sensor.channel_names)
+    expected = {c: m[k] / m[channels.index("G")] - 1.0 for k, c in enumerate(channels)}
+    result = per_channel_mod.calibrate_channels(corners_per_view, tuple(lens.resolution), channels,
+                                                tuple(board.inner_corners), board.square_mm, names=names)
+    camera_model.write_json_atomic(out_dir / "per_channel.json", {
+        "reference": result.reference, "lateral_ca_per_100nm": lens.lateral_ca_per_100nm,
+        "magnification_expected": expected, "magnification_from_focal_length": result.magnification_from_focal_length,
+        "magnification_from_corners": result.magnification_from_corners,
+        "channels": {c: {"K": r.K, "dist": r.dist, "std": r.std, "rms_px": r.rms_px} for c, r in result.results.items()}})
+    return result.summary(expected)
+
+
 def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     """Execute a validated config; all outputs appear in ``out_dir`` at once when the run succeeds."""
     from renderer import variant
@@ -139,6 +160,9 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     cube = cfg.render.spectral_cube
     if cube is not None:
         cube_centres, cube_bands = render.spectral_cube_bands(cube.range_nm, cube.bands)
+    per_channel = cfg.calibration.per_channel and cfg.calibration.enabled and any(
+        t.type == "checkerboard" for t in cfg.targets)
+    channel_corners = []
     timings = {"render_s": 0.0, "sensor_s": 0.0}
     result = RunResult(out_dir=Path(out_dir), views=[v[0] for v in views])
 
@@ -161,6 +185,10 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 radiance = render.render(mi, scene, cube_cam, seeds.render_seed(cfg.seed, i) ^ 0x5A5A5A5)
                 exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
             t1 = time.perf_counter()
+            if per_channel:
+                board = next(t for t in cfg.targets if t.type == "checkerboard")
+                channel_corners.append(per_channel_mod.detect_channels(integrals, tuple(board.inner_corners),
+                                                                       cfg.calibration.detector))
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                                   cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
@@ -194,7 +222,11 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, detector=cfg.calibration.detector,
                 progress=progress)
             timings["calibrate_s"] = time.perf_counter() - t0
-            fsutil.write_text(staging / "calibration" / "summary.txt", result.calibration.summary() + "\n")
+            summary = result.calibration.summary() + "\n"
+            if per_channel:
+                summary += "\n" + channel_calibration(cfg, lens, board, channel_corners, [v[0] for v in views],
+                                                       sensor, wavelengths, illum, staging / "calibration") + "\n"
+            fsutil.write_text(staging / "calibration" / "summary.txt", summary)
     timings["total_s"] = time.perf_counter() - t_start
     result.timings_s = timings
     return result

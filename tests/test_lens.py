@@ -1,0 +1,329 @@
+"""Lens aberrations against their analytic answers: Brown-Conrady inversion (Newton, dense check against OpenCV),
+distorted renders against the truth projection, irradiance cos^4 / det J, longitudinal CA against the lensmaker
+scaling, the hero wavelength (unbiased, its noise cost), the vignetting stop against the two-circle overlap, and
+calibration recovering the distortion and the lateral CA."""
+from __future__ import annotations
+
+import json
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from renderer import lens as lm
+from renderer import optics, pose, render, scene, spectra
+
+DISTORTED_CAMERA = dict(focal_length_m=0.004, f_number=4.0, focus_distance_m=0.28, pixel_pitch_m=(7.5e-6, 7.5e-6),
+                        resolution=(640, 480))  # scenes/calibration_distorted.yaml at CI size
+
+
+def _grid(K, size, n=300):
+    u, v = np.meshgrid(np.linspace(0, size[0] - 1, n), np.linspace(0, size[1] - 1, n))
+    return u.ravel(), v.ravel()
+
+
+@pytest.mark.parametrize("name", sorted(lm.DISTORTION_PRESETS))
+@pytest.mark.parametrize("camera", ["default", "distorted"])
+def test_newton_inversion_converges_to_a_micropixel_and_agrees_with_opencv(name, camera):
+    lens = (optics.ThinLensCamera(0.008, 4.0, 0.6, (3.75e-6, 3.75e-6), (1280, 960)) if camera == "default"
+            else optics.ThinLensCamera(**DISTORTED_CAMERA))
+    K, dist = lens.K, lm.preset_distortion(name)
+    assert lm.invertibility_error(dist, K, lens.resolution) is None
+    u, v = _grid(K, lens.resolution)
+    xd, yd = (u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1]
+    x, y, det_j = lm.undistort(xd, yd, dist)
+    fx_, fy_ = lm.distort(x, y, dist)
+    residual_px = np.hypot((fx_ - xd) * K[0, 0], (fy_ - yd) * K[1, 1])
+    assert residual_px.max() < 1e-6, residual_px.max()
+    ref = cv2.undistortPoints(np.stack([u, v], 1).reshape(-1, 1, 2), K, np.array(dist),
+                              criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 500, 1e-15)).reshape(-1, 2)
+    assert np.hypot(ref[:, 0] - x, ref[:, 1] - y).max() * K[0, 0] < 1e-6
+    assert np.all(det_j > 0)
+
+
+def test_distortion_jacobian_matches_finite_differences():
+    dist = lm.preset_distortion("opencv_sample")
+    x, y, h = np.array([0.3, -0.5, 0.1]), np.array([-0.2, 0.35, 0.6]), 1e-6
+    a, b, c, d = lm.distortion_jacobian(x, y, dist)
+    xp, yp = lm.distort(x + h, y, dist)
+    xm, ym = lm.distort(x - h, y, dist)
+    np.testing.assert_allclose([a, c], [(xp - xm) / (2 * h), (yp - ym) / (2 * h)], rtol=1e-7)
+    xp, yp = lm.distort(x, y + h, dist)
+    xm, ym = lm.distort(x, y - h, dist)
+    np.testing.assert_allclose([b, d], [(xp - xm) / (2 * h), (yp - ym) / (2 * h)], rtol=1e-7, atol=1e-9)
+
+
+def test_folding_distortion_is_rejected_by_the_config():
+    from camsim import config
+
+    base = {"targets": [{"type": "checkerboard"}], "views": {"generate": {}}}
+    cfg = config.parse({**base, "camera": {"distortion": "wide_machine_vision"}})
+    assert cfg.camera.distortion_coefficients == lm.preset_distortion("wide_machine_vision")
+    with pytest.raises(config.ConfigError, match="folds over inside the image"):
+        config.parse({**base, "camera": {"focal_length_mm": 3.0, "distortion": {"k1": -0.6}}})
+    with pytest.raises(config.ConfigError, match="camera.distortion"):
+        config.parse({**base, "camera": {"distortion": "fisheye"}})
+    with pytest.raises(config.ConfigError, match="glass"):
+        config.parse({**base, "camera": {"chromatic_aberration": {"glass": "unobtainium"}}})
+
+
+@pytest.mark.parametrize("glass", sorted(lm.GLASSES))
+def test_sellmeier_glasses_give_their_catalogue_nd_and_abbe_number(glass):
+    n_d, v_d = lm.glass_nd_vd(glass)
+    assert n_d == pytest.approx(lm.GLASSES[glass]["n_d"], abs=2e-5)
+    assert v_d == pytest.approx(lm.GLASSES[glass]["V_d"], abs=0.05)
+    # The Cauchy fit through that n_d and V_d has exactly them (n_d and n_F - n_C), and between 450 and 650 nm
+    # stays within 7 % of the glass's dispersion n_F - n_C of the Sellmeier index (the two-term fit's limit).
+    assert lm.glass_nd_vd((n_d, v_d)) == pytest.approx((n_d, v_d), rel=1e-12)
+    n_f, n_c = lm.refractive_index([lm.LAMBDA_F_NM, lm.LAMBDA_C_NM], glass)
+    wl = np.linspace(450, 650, 21)
+    assert np.abs(lm.refractive_index(wl, (n_d, v_d)) - lm.refractive_index(wl, glass)).max() < 0.07 * (n_f - n_c)
+
+
+def test_focal_length_follows_the_lensmaker_equation():
+    # A biconvex lens R1 = -R2 = R: 1/f = (n - 1) 2 / R; the scaling uses only f_d and n(lambda).
+    radius_m = 0.0082
+    for wl in (450.0, 587.5618, 700.0):
+        n = lm.refractive_index(wl, "F2")
+        f_lensmaker = 1.0 / ((n - 1.0) * 2.0 / radius_m)
+        f_d = 1.0 / ((lm.refractive_index(lm.LAMBDA_D_NM, "F2") - 1.0) * 2.0 / radius_m)
+        assert lm.focal_length_m(wl, f_d, "F2") == pytest.approx(f_lensmaker, rel=1e-12)
+    # f(blue) < f_d, so with the sensor at d1 for 587.6 nm blue is sharp for an object nearer than s.
+    cam = optics.ThinLensCamera(0.008, 4.0, 0.5, (1e-6, 1e-6), (2, 2), glass="F2")
+    assert lm.focus_distance_m(450.0, 0.008, cam.image_distance_m, "F2") < 0.5 < \
+        lm.focus_distance_m(650.0, 0.008, cam.image_distance_m, "F2")
+    assert lm.focus_distance_m(lm.LAMBDA_D_NM, 0.008, cam.image_distance_m, "F2") == pytest.approx(0.5, rel=1e-9)
+
+
+def test_circle_overlap_area_limits():
+    r = 1.3
+    assert lm.circle_overlap_area(r, 2.0, 0.1) == pytest.approx(math.pi * r * r)     # contained
+    assert lm.circle_overlap_area(r, 1.0, 2.4) == 0.0                                # disjoint
+    assert lm.circle_overlap_area(r, r, r) == pytest.approx((2 * math.pi / 3 - math.sqrt(3) / 2) * r * r)
+    # Monte Carlo on a dense grid for a generic pair.
+    xs = np.linspace(-1.3, 1.3, 2001)
+    X, Y = np.meshgrid(xs, xs)
+    inside = (X ** 2 + Y ** 2 <= 1.3 ** 2) & ((X - 1.1) ** 2 + Y ** 2 <= 0.8 ** 2)
+    assert lm.circle_overlap_area(1.3, 0.8, 1.1) == pytest.approx(inside.sum() * (xs[1] - xs[0]) ** 2, rel=2e-3)
+
+
+# --- renders ----------------------------------------------------------------------------------------------------
+
+def _flat_scene(mi, distance_m=0.5, size_m=10.0):
+    emitter = {"type": "emitter", "size_m": (size_m, size_m), "illuminant": "D65", "luminance_cd_m2": 100.0,
+               "position_m": (0.0, 0.0, distance_m), "rotation_deg": (0.0, 0.0, 0.0)}
+    return scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": 0.0, "direction": (0, 0, 1)},
+                            "targets": [emitter]}, spectra.wavelength_grid())
+
+
+def _flat_band():
+    wl = spectra.wavelength_grid()
+    return [(wl, np.ones_like(wl))]
+
+
+def _board_scene(mi):
+    board = {"type": "checkerboard", "inner_corners": (9, 6), "square_mm": 25.0, "margin_squares": 1,
+             "white_reflectance": 0.85, "black_reflectance": 0.04, "position_m": (0, 0, 0),
+             "rotation_deg": (0, 0, 0)}
+    sc = scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": 500, "direction": (0, 0, 1)},
+                          "targets": [board]}, spectra.wavelength_grid())
+    return board, sc
+
+
+def test_distorted_render_lands_on_the_truth_projection(mi):
+    """Corners detected in renders through the opencv_sample lens against cv2.projectPoints with its dist."""
+    from calibrate.detect import detect_checkerboard
+
+    lens = optics.ThinLensCamera(**DISTORTED_CAMERA, distortion=lm.preset_distortion("opencv_sample"))
+    board, sc = _board_scene(mi)
+    pts = scene.target_points_world(board)
+    residuals, shift = [], []
+    for position in [(0.1, 0.06, -0.25), (0.3, 0.2, -0.2), (-0.1, -0.05, -0.22)]:
+        R, t = pose.look_at(position, pts.mean(axis=0) + [0.04, 0.03, 0])
+        img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=32), seed=5)[..., 0]
+        found = detect_checkerboard(np.clip(img / img.max() * 65535, 0, 65535).astype(np.uint16), (9, 6))
+        rvec = cv2.Rodrigues(R)[0]
+        proj = cv2.projectPoints(pts, rvec, t, lens.K, np.array(lens.distortion))[0].reshape(-1, 2)
+        pinhole = cv2.projectPoints(pts, rvec, t, lens.K, None)[0].reshape(-1, 2)
+        residuals.append(found - proj)
+        shift.append(np.abs(pinhole - proj).max())
+    d = np.concatenate(residuals)
+    rms = math.sqrt((d ** 2).sum(axis=1).mean())
+    assert rms < 0.05, rms
+    assert min(shift) > 5.0  # the distortion moves corners by pixels, so 0.05 px is a sharp test of it
+
+
+def test_flat_field_falls_off_as_cos4_over_det_j(mi):
+    dist = lm.preset_distortion("opencv_sample")
+    lens = optics.ThinLensCamera(0.004, 4.0, 0.5, (30e-6, 30e-6), (160, 120), distortion=dist)
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    img = render.render(mi, _flat_scene(mi), render.make_sensor(mi, lens, R, t, _flat_band(), spp=256),
+                        seed=2)[..., 0]
+    K = lens.K
+    centre = img[58:62, 78:82].mean()
+    for (v, u) in [(1, 1), (1, 158), (118, 1), (118, 158), (60, 1)]:
+        x, y, det_j = lm.undistort((u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], dist)
+        expected = 1.0 / (1.0 + x * x + y * y) ** 2 / det_j
+        assert img[v - 1:v + 2, u - 1:u + 2].mean() / centre == pytest.approx(expected, rel=0.01)
+    x, y, det_j = lm.undistort((1 - K[0, 2]) / K[0, 0], (1 - K[1, 2]) / K[1, 1], dist)
+    assert 1 / det_j > 1.15  # barrel: the corner is 15+ % brighter than cos^4 alone
+
+
+def _disc_edge_width(c_px, level=0.02):
+    """Width between the ``level`` and 1 - ``level`` points of the edge spread of a uniform disc of diameter c:
+    c (1 - h/r), h the segment height whose area is ``level`` of the disc."""
+    from scipy.optimize import brentq
+
+    h = brentq(lambda h: (np.arccos(1 - h) - (1 - h) * np.sqrt(2 * h - h * h)) / np.pi - level, 1e-9, 1.0)
+    return c_px * (1.0 - h)
+
+
+def _edge_width_px(img, row_band=slice(115, 125)):
+    profile = img[row_band].mean(axis=0)
+    profile = profile / profile[140:180].mean()
+    right = profile[160:]
+    return np.count_nonzero((right > 0.02) & (right < 0.98))
+
+
+def test_longitudinal_ca_blur_follows_the_lensmaker_focus_shift(mi):
+    """An F2 singlet focused at s for 587.6 nm: an object at s is blurred by c = A d1 |1/s - 1/s(lambda)|."""
+    lens = optics.ThinLensCamera(0.008, 2.0, 0.3, (2.5e-6, 2.5e-6), (320, 240), glass="F2")
+    emitter = {"type": "emitter", "size_m": (0.02, 0.02), "illuminant": "E", "luminance_cd_m2": 100.0,
+               "position_m": (0.0, 0.0, 0.3), "rotation_deg": (0.0, 0.0, 0.0)}
+    sc = scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": 0.0, "direction": (0, 0, 1)},
+                          "targets": [emitter]}, spectra.wavelength_grid())
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    for wl in (420.0, 587.5618, 700.0):
+        band = [(np.array([wl - 1.5, wl - 1.0, wl + 1.0, wl + 1.5]), np.array([0.0, 1.0, 1.0, 0.0]))]
+        img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, band, spp=256), seed=4)[..., 0]
+        s_wl = lm.focus_distance_m(wl, lens.focal_length_m, lens.image_distance_m, "F2")
+        c_px = lens.aperture_diameter_m * lens.image_distance_m * abs(1 / 0.3 - 1 / s_wl) / 2.5e-6
+        width = _edge_width_px(img)
+        assert abs(width - _disc_edge_width(c_px)) <= 2.0, (wl, width, c_px)
+        if wl != 587.5618:
+            assert c_px > 8
+
+
+def test_hero_wavelength_is_unbiased_and_its_noise_cost(mi):
+    """One wavelength per ray (lateral CA on, but zero at the image centre) against Mitsuba's four: the same
+    mean, and the variance ratio at the same spp (printed; the figure in the report)."""
+    wl = spectra.wavelength_grid()
+    from sensor.model import SensorModel
+
+    weights, _ = SensorModel(cfa_pattern=None).bands(wl)
+    bands = [(wl, weights[:, c]) for c in range(3)]
+    sc = _flat_scene(mi)
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    out = {}
+    ratios = {}
+    for sampler, spp in (("independent", 4), ("stratified", 16)):
+        for key, kw in (("four", {}), ("hero", {"lateral_ca_per_100nm": 1e-9})):
+            lens = optics.ThinLensCamera(0.008, 4.0, 0.5, (30e-6, 30e-6), (64, 48), pinhole=True, **kw)
+            img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, bands, spp=spp, sampler=sampler,
+                                                           irradiance_weight=False), seed=9)
+            out[key] = img.reshape(-1, 3).astype(np.float64)
+        mean_four, mean_hero = out["four"].mean(axis=0), out["hero"].mean(axis=0)
+        se = out["hero"].std(axis=0) / math.sqrt(len(out["hero"]))
+        assert np.all(np.abs(mean_hero - mean_four) < 4 * se + 1e-4 * mean_four), (mean_hero, mean_four, se)
+        ratios[sampler, spp] = out["hero"].var(axis=0) / out["four"].var(axis=0)
+        print(f"hero-wavelength pixel variance / four-wavelength, R G B, {sampler} {spp} spp: "
+              f"{np.round(ratios[sampler, spp], 1)}")
+    # Four stratified lanes beat one wavelength by far more than 4x: lanes are the wavelength strata.
+    assert np.all(ratios["independent", 4] > 4.0)
+
+
+def test_vignetting_stop_matches_two_circle_overlap(mi):
+    lens_kw = dict(focal_length_m=0.008, f_number=2.0, focus_distance_m=0.5, pixel_pitch_m=(30e-6, 30e-6),
+                   resolution=(160, 120))
+    stop = (2.5e-3, 8e-3)   # 2.5 mm radius, 8 mm in front of the 2 mm-radius pupil
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    sc = _flat_scene(mi)
+    free = render.render(mi, sc, render.make_sensor(mi, optics.ThinLensCamera(**lens_kw), R, t, _flat_band(),
+                                                    spp=1024, irradiance_weight=False), seed=3)[..., 0]
+    lens = optics.ThinLensCamera(**lens_kw, vignetting_stop_m=stop)
+    cut = render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=1024, irradiance_weight=False),
+                        seed=3)[..., 0]
+    row = 60
+    u = np.arange(80, 160, 2)
+    tan_field = (u - lens.K[0, 2]) / lens.K[0, 0]
+    expected = lm.vignetting_fraction(np.hypot(tan_field, (row - lens.K[1, 2]) / lens.K[1, 1]),
+                                      lens.aperture_radius_m, lens.focus_distance_m, *stop)
+    measured = cut[row - 1:row + 2, u].mean(axis=0) / free[row - 1:row + 2, u].mean(axis=0)
+    assert expected.max() == pytest.approx(1.0) and expected.min() < 0.5   # from unvignetted to half cut
+    np.testing.assert_allclose(measured, expected, atol=0.02)
+
+
+def test_new_aberration_values_reuse_the_compiled_kernel(mi):
+    import drjit as dr
+
+    sc = _flat_scene(mi, 1.0, 1.0)
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+
+    def render_once(**kw):
+        lens = optics.ThinLensCamera(0.008, 4.0, 0.6, (30e-6, 30e-6), (64, 48), **kw)
+        render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=4), seed=0)
+
+    render_once(distortion=(-0.2, 0.05, 0.001, 0.0, 0.01), glass="N-BK7", lateral_ca_per_100nm=0.003,
+                vignetting_stop_m=(3e-3, 5e-3))
+    dr.set_flag(dr.JitFlag.KernelHistory, True)
+    dr.kernel_history_clear()
+    render_once(distortion=(0.1, -0.02, 0.0, 0.002, 0.0), glass=(1.6, 40.0), lateral_ca_per_100nm=-0.001,
+                vignetting_stop_m=(2e-3, 9e-3))
+    history = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
+    dr.set_flag(dr.JitFlag.KernelHistory, False)
+    assert history and all(k["cache_hit"] for k in history)
+
+
+# --- calibration recovers the lens -------------------------------------------------------------------------------
+
+def _distorted_ci_config(**overrides):
+    import yaml
+    from conftest import ROOT
+
+    cfg = yaml.safe_load((ROOT / "scenes" / "calibration_distorted.yaml").read_text())
+    cfg["camera"]["resolution"] = [640, 480]
+    cfg["camera"]["pixel_pitch_um"] = 7.5
+    cfg["sensor"]["exposure_time_s"] /= 4
+    for dotted, value in overrides.items():
+        node = cfg
+        *head, last = dotted.split(".")
+        for key in head:
+            node = node.setdefault(key, {})
+        node[last] = value
+    return cfg
+
+
+@pytest.mark.heavy
+def test_calibration_recovers_the_distortion(tmp_path):
+    from camsim.cli import main
+    from conftest import write_config
+
+    config = write_config(tmp_path / "scene.yaml", _distorted_ci_config())
+    assert main(["run", str(config), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    data = json.loads((tmp_path / "out" / "calibration" / "geometric.json").read_text())
+    rows = {r["parameter"]: r for r in data["comparison"]}
+    assert rows["k1"]["truth"] == pytest.approx(lm.preset_distortion("opencv_sample")[0])
+    for name in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"):
+        assert abs(rows[name]["error_over_std"]) < 3.0, (name, rows[name])
+    assert abs(rows["k1"]["error"]) < 0.01 * abs(rows["k1"]["truth"])
+    # The truth lands on the detections as closely as the fitted model does: corner noise only (0.055 px here).
+    assert data["truth_reprojection_rms_px"] < 1.1 * data["rms_px"]
+    assert data["projection_rms_px"] < 0.5
+
+
+@pytest.mark.heavy
+def test_per_channel_calibration_measures_lateral_ca(tmp_path):
+    from camsim.cli import main
+    from conftest import small_calibration_config, write_config
+
+    cfg = small_calibration_config(**{"camera.chromatic_aberration": {"lateral_ca_per_100nm": 0.004},
+                                      "calibration.per_channel": True, "views.generate.count": 10})
+    config = write_config(tmp_path / "scene.yaml", cfg)
+    assert main(["run", str(config), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    data = json.loads((tmp_path / "out" / "calibration" / "per_channel.json").read_text())
+    expected = data["magnification_expected"]["R"] - data["magnification_expected"]["B"]
+    measured = data["magnification_from_corners"]["R"] - data["magnification_from_corners"]["B"]
+    assert expected == pytest.approx(0.004 * 1.2, rel=0.2)   # R and B centroids ~120 nm apart
+    assert measured == pytest.approx(expected, rel=0.10)
+    assert "relative magnification against G" in (tmp_path / "out" / "calibration" / "summary.txt").read_text()
