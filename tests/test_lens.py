@@ -235,7 +235,7 @@ def test_hero_wavelength_is_unbiased_and_its_noise_cost(mi):
 
 def test_vignetting_stop_matches_two_circle_overlap(mi):
     lens_kw = dict(focal_length_m=0.008, f_number=2.0, focus_distance_m=0.5, pixel_pitch_m=(30e-6, 30e-6),
-                   resolution=(160, 120))
+                   resolution=(160, 13))   # a strip through the axis
     stop = (2.5e-3, 8e-3)   # 2.5 mm radius, 8 mm in front of the 2 mm-radius pupil
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
     sc = _flat_scene(mi)
@@ -244,12 +244,10 @@ def test_vignetting_stop_matches_two_circle_overlap(mi):
     lens = optics.ThinLensCamera(**lens_kw, vignetting_stop_m=stop)
     cut = render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=1024, irradiance_weight=False),
                         seed=3)[..., 0]
-    row = 60
     u = np.arange(80, 160, 2)
-    tan_field = (u - lens.K[0, 2]) / lens.K[0, 0]
-    expected = lm.vignetting_fraction(np.hypot(tan_field, (row - lens.K[1, 2]) / lens.K[1, 1]),
-                                      lens.aperture_radius_m, lens.focus_distance_m, *stop)
-    measured = cut[row - 1:row + 2, u].mean(axis=0) / free[row - 1:row + 2, u].mean(axis=0)
+    tan_field = np.hypot((u - lens.K[0, 2]) / lens.K[0, 0], (np.arange(13)[:, None] - lens.K[1, 2]) / lens.K[1, 1])
+    expected = lm.vignetting_fraction(tan_field, lens.aperture_radius_m, lens.focus_distance_m, *stop).mean(axis=0)
+    measured = cut[:, u].mean(axis=0) / free[:, u].mean(axis=0)
     assert expected.max() == pytest.approx(1.0) and expected.min() < 0.5   # from unvignetted to half cut
     np.testing.assert_allclose(measured, expected, atol=0.02)
 
