@@ -28,30 +28,69 @@ class _Strict(BaseModel):
 
 class DistortionConfig(_Strict):
     """Brown-Conrady distortion in OpenCV's convention (normalised coordinates, dimensionless coefficients);
-    the same numbers appear as ``dist`` [k1, k2, p1, p2, k3] in truth/camera.json."""
+    the same numbers appear as ``dist`` [k1, k2, p1, p2, k3] in truth/camera.json. A preset name may be given
+    alone (``distortion: opencv_sample``) as shorthand for ``{preset: opencv_sample}``."""
 
+    preset: Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
+        None, description="Coefficients of a published calibration (renderer.lens.DISTORTION_PRESETS lists "
+                          "the source of each); excludes k1..k3.")
     k1: float = Field(0.0, description="Radial r^2 coefficient (dimensionless; < 0 barrel, > 0 pincushion).")
     k2: float = Field(0.0, description="Radial r^4 coefficient (dimensionless).")
     p1: float = Field(0.0, description="Tangential (decentering) coefficient p1 (dimensionless).")
     p2: float = Field(0.0, description="Tangential (decentering) coefficient p2 (dimensionless).")
     k3: float = Field(0.0, description="Radial r^6 coefficient (dimensionless).")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _preset_shorthand(cls, data):
+        return {"preset": data} if isinstance(data, str) else data
+
+    @model_validator(mode="after")
+    def _preset_or_coefficients(self):
+        if self.preset is not None and any((self.k1, self.k2, self.p1, self.p2, self.k3)):
+            raise ValueError("give either a preset or coefficients k1, k2, p1, p2, k3, not both")
+        return self
+
     @property
     def coefficients(self) -> tuple[float, float, float, float, float]:
+        """[k1, k2, p1, p2, k3] (OpenCV order)."""
+        if self.preset is not None:
+            return lens_math.preset_distortion(self.preset)
         return (self.k1, self.k2, self.p1, self.p2, self.k3)
 
 
 class GlassConfig(_Strict):
-    """A lens glass by its catalogue refractive index and Abbe number (Cauchy fit through n_d and n_F - n_C)."""
+    """The lens glass: a catalogue name (Sellmeier equation), or n_d and V_d (Cauchy fit through n_d and
+    n_F - n_C). A name may be given alone (``glass: N-BK7``) as shorthand for ``{name: N-BK7}``."""
 
-    n_d: Annotated[float, Field(gt=1, lt=3)] = Field(description="Refractive index at 587.56 nm (d line).")
-    V_d: Annotated[float, Field(gt=5, lt=150)] = Field(description="Abbe number (n_d - 1) / (n_F - n_C).")
+    name: Literal[tuple(lens_math.GLASSES)] | None = Field(None, description="Catalogue glass (renderer.lens."
+                                                                             "GLASSES).")
+    n_d: Annotated[float, Field(gt=1, lt=3)] | None = Field(None, description="Refractive index at 587.56 nm "
+                                                                              "(d line), dimensionless.")
+    V_d: Annotated[float, Field(gt=5, lt=150)] | None = Field(None, description="Abbe number (n_d - 1) / (n_F "
+                                                                                "- n_C), dimensionless.")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _name_shorthand(cls, data):
+        return {"name": data} if isinstance(data, str) else data
+
+    @model_validator(mode="after")
+    def _name_or_constants(self):
+        if (self.name is None) == (self.n_d is None or self.V_d is None):
+            raise ValueError("give either a glass name or both n_d and V_d")
+        return self
+
+    @property
+    def glass(self) -> str | tuple[float, float]:
+        """What renderer.lens takes: the name or (n_d, V_d)."""
+        return self.name if self.name is not None else (self.n_d, self.V_d)
 
 
 class ChromaticAberrationConfig(_Strict):
     """Chromatic aberration. Either part on makes the renderer trace one wavelength per ray (hero wavelength)."""
 
-    glass: Literal[tuple(lens_math.GLASSES)] | GlassConfig | None = Field(
+    glass: GlassConfig | None = Field(
         None, description="Lens glass, longitudinal CA: f(lambda) = f_d (n_d - 1)/(n(lambda) - 1), the sensor "
                           "at d1 for 587.6 nm. A catalogue name (Sellmeier) or {n_d, V_d}; null: none.")
     lateral_ca_per_100nm: float = Field(
@@ -83,8 +122,8 @@ class CameraConfig(_Strict):
         (0.0, 0.0), description="Optical axis offset from the sensor centre ((W-1)/2, (H-1)/2), pixels.")
     circle_of_confusion_um: Positive = Field(7.5, description="Acceptable circle of confusion for the depth of "
                                                               "field in the ground truth, micrometres.")
-    distortion: DistortionConfig | Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
-        None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3} or a preset (renderer.lens."
+    distortion: DistortionConfig | None = Field(
+        None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3} or a preset name (renderer.lens."
                           "DISTORTION_PRESETS, each from a published calibration); null: none.")
     chromatic_aberration: ChromaticAberrationConfig | None = Field(None, description="Chromatic aberration.")
     vignetting_stop: VignettingStopConfig | None = Field(None, description="Optional mechanical vignetting "
@@ -93,11 +132,7 @@ class CameraConfig(_Strict):
     @property
     def distortion_coefficients(self) -> tuple[float, float, float, float, float]:
         """[k1, k2, p1, p2, k3] of ``distortion`` (zeros without one)."""
-        if self.distortion is None:
-            return (0.0,) * 5
-        if isinstance(self.distortion, str):
-            return lens_math.preset_distortion(self.distortion)
-        return self.distortion.coefficients
+        return (0.0,) * 5 if self.distortion is None else self.distortion.coefficients
 
     @model_validator(mode="after")
     def _distortion_invertible(self):

@@ -43,8 +43,7 @@ def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
 def lens_aberrations(cam: cfgmod.CameraConfig) -> dict:
     """ThinLensCamera keyword arguments of the configured distortion, chromatic aberration and stop."""
     ca, stop = cam.chromatic_aberration, cam.vignetting_stop
-    glass = None if ca is None or ca.glass is None else (
-        ca.glass if isinstance(ca.glass, str) else (ca.glass.n_d, ca.glass.V_d))
+    glass = None if ca is None or ca.glass is None else ca.glass.glass
     return {"distortion": cam.distortion_coefficients, "glass": glass,
             "lateral_ca_per_100nm": 0.0 if ca is None else ca.lateral_ca_per_100nm,
             "vignetting_stop_m": None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3)}

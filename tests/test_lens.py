@@ -154,8 +154,9 @@ def test_distorted_render_lands_on_the_truth_projection(mi):
     assert min(shift) > 5.0  # the distortion moves corners by pixels, so 0.05 px is a sharp test of it
 
 
-def test_flat_field_falls_off_as_cos4_over_det_j(mi):
-    dist = lm.preset_distortion("opencv_sample")
+@pytest.mark.parametrize("preset", ["opencv_sample", "rgbd_pincushion"])
+def test_flat_field_falls_off_as_cos4_over_det_j(mi, preset):
+    dist = lm.preset_distortion(preset)
     lens = optics.ThinLensCamera(0.004, 4.0, 0.5, (30e-6, 30e-6), (160, 120), distortion=dist)
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
     img = render.render(mi, _flat_scene(mi), render.make_sensor(mi, lens, R, t, _flat_band(), spp=256),
@@ -167,7 +168,10 @@ def test_flat_field_falls_off_as_cos4_over_det_j(mi):
         expected = 1.0 / (1.0 + x * x + y * y) ** 2 / det_j
         assert img[v - 1:v + 2, u - 1:u + 2].mean() / centre == pytest.approx(expected, rel=0.01)
     x, y, det_j = lm.undistort((1 - K[0, 2]) / K[0, 0], (1 - K[1, 2]) / K[1, 1], dist)
-    assert 1 / det_j > 1.15  # barrel: the corner is 15+ % brighter than cos^4 alone
+    if preset == "opencv_sample":
+        assert 1 / det_j > 1.15   # barrel: the corner is 15+ % brighter than cos^4 alone
+    else:
+        assert 1 / det_j < 0.9    # pincushion: 10+ % darker
 
 
 def _disc_edge_width(c_px, level=0.02):
@@ -179,7 +183,7 @@ def _disc_edge_width(c_px, level=0.02):
     return c_px * (1.0 - h)
 
 
-def _edge_width_px(img, row_band=slice(115, 125)):
+def _edge_width_px(img, row_band):
     profile = img[row_band].mean(axis=0)
     profile = profile / profile[140:180].mean()
     right = profile[160:]
@@ -188,7 +192,7 @@ def _edge_width_px(img, row_band=slice(115, 125)):
 
 def test_longitudinal_ca_blur_follows_the_lensmaker_focus_shift(mi):
     """An F2 singlet focused at s for 587.6 nm: an object at s is blurred by c = A d1 |1/s - 1/s(lambda)|."""
-    lens = optics.ThinLensCamera(0.008, 2.0, 0.3, (2.5e-6, 2.5e-6), (320, 240), glass="F2")
+    lens = optics.ThinLensCamera(0.008, 2.0, 0.3, (2.5e-6, 2.5e-6), (320, 24), glass="F2")  # a strip
     emitter = {"type": "emitter", "size_m": (0.02, 0.02), "illuminant": "E", "luminance_cd_m2": 100.0,
                "position_m": (0.0, 0.0, 0.3), "rotation_deg": (0.0, 0.0, 0.0)}
     sc = scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": 0.0, "direction": (0, 0, 1)},
@@ -199,7 +203,7 @@ def test_longitudinal_ca_blur_follows_the_lensmaker_focus_shift(mi):
         img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, band, spp=256), seed=4)[..., 0]
         s_wl = lm.focus_distance_m(wl, lens.focal_length_m, lens.image_distance_m, "F2")
         c_px = lens.aperture_diameter_m * lens.image_distance_m * abs(1 / 0.3 - 1 / s_wl) / 2.5e-6
-        width = _edge_width_px(img)
+        width = _edge_width_px(img, slice(4, 20))
         assert abs(width - _disc_edge_width(c_px)) <= 2.0, (wl, width, c_px)
         if wl != 587.5618:
             assert c_px > 8
