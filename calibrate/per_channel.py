@@ -7,7 +7,8 @@ its own (same detector, same board, calibrate_camera); their focal lengths then 
     relative magnification of channel c against the reference r:  M_c = (f_x,c + f_y,c) / (f_x,r + f_y,r) - 1
 
 and, better conditioned because it uses every corner directly rather than the focal length (which trades off
-against k1 and the poses in each fit), the least-squares scale about the reference's principal point between
+against the poses in each fit: holding the reference's principal point and distortion fixed does not help, the
+board distance absorbs the scale; measured 3.6e-3 instead of 2.7e-3 for R either way), the least-squares scale about the reference's principal point between
 the corner sets of the two planes, sum_i (q_i . p_i) / sum_i |p_i|^2 - 1 with p, q the reference and channel
 corners relative to that point (a magnification about the principal point scales those vectors exactly).
 Planes come from a demosaiced photo or, in a simulation, the renderer's channel integrals.

@@ -329,3 +329,48 @@ def test_per_channel_calibration_measures_lateral_ca(tmp_path):
     assert expected == pytest.approx(0.004 * 1.2, rel=0.2)   # R and B centroids ~120 nm apart
     assert measured == pytest.approx(expected, rel=0.10)
     assert "relative magnification against G" in (tmp_path / "out" / "calibration" / "summary.txt").read_text()
+
+
+def _synthetic_views(K, dist, n=8, seed=3):
+    """Board corners projected exactly from n poses (camera 0.3-0.4 m away, tilted up to 30 deg)."""
+    from calibrate.geometric import board_object_points
+
+    rng = np.random.default_rng(seed)
+    obj = board_object_points((9, 6), 0.025).astype(np.float64)
+    views = []
+    for _ in range(n):
+        R, t = pose.look_at(obj.mean(axis=0) + rng.uniform(-0.15, 0.15, 3) * [1, 1, 0] + [0, 0, -0.35],
+                            obj.mean(axis=0))
+        views.append((R, t, cv2.projectPoints(obj, cv2.Rodrigues(R)[0], t, K, np.asarray(dist))[0].reshape(-1, 2)))
+    return views
+
+
+def test_per_channel_magnification_recovers_an_exact_scale():
+    from calibrate.per_channel import calibrate_channels
+
+    K = np.array([[1080.0, 0, 321.0], [0, 1080.0, 238.0], [0, 0, 1]])
+    dist = lm.preset_distortion("zhang_msr")
+    m = {"R": 1.003, "G": 1.0, "B": 0.9975}
+    corners = [[K[:2, 2] + m[c] * (uv - K[:2, 2]) for c in "RGB"] for _, _, uv in _synthetic_views(K, dist)]
+    result = calibrate_channels(corners, (640, 480), ("R", "G", "B"), (9, 6), 25.0)
+    for c in "RGB":
+        assert result.magnification_from_corners[c] == pytest.approx(m[c] - 1.0, abs=1e-6)
+        assert result.results[c].K[0, 0] == pytest.approx(1080.0 * m[c], rel=1e-5)
+    assert "relative magnification against G" in result.summary()
+    with pytest.raises(ValueError, match="at least 3"):
+        calibrate_channels(corners[:2] + [None], (640, 480), ("R", "G", "B"), (9, 6), 25.0)
+
+
+def test_truth_reprojection_rms_sees_a_missing_distortion():
+    from calibrate.camera_model import CameraModel, View
+    from calibrate.compare import truth_reprojection_rms
+    from calibrate.geometric import calibrate_camera
+
+    K = np.array([[1080.0, 0, 319.5], [0, 1080.0, 239.5], [0, 0, 1]])
+    dist = np.array(lm.preset_distortion("zhang_msr"))
+    views = _synthetic_views(K, dist)
+    est = calibrate_camera([uv for *_, uv in views], (640, 480), (9, 6), 0.025)
+    truth = CameraModel((640, 480), K, dist, [View(f"view_{k:03d}", R, t) for k, (R, t, _) in enumerate(views)])
+    assert truth_reprojection_rms(est, truth) < 1e-4   # the float32 rounding of corners (~3e-5 px at 600 px)
+    no_dist = CameraModel((640, 480), K, np.zeros(5), truth.views)
+    assert truth_reprojection_rms(est, no_dist) > 1.0
