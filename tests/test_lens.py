@@ -374,3 +374,17 @@ def test_truth_reprojection_rms_sees_a_missing_distortion():
     assert truth_reprojection_rms(est, truth) < 1e-4   # the float32 rounding of corners (~3e-5 px at 600 px)
     no_dist = CameraModel((640, 480), K, np.zeros(5), truth.views)
     assert truth_reprojection_rms(est, no_dist) > 1.0
+
+
+@pytest.mark.parametrize("name", ["opencv_sample", "rgbd_pincushion"])
+def test_newton_in_the_kernel_precision_matches_float64(mi, name):
+    """The plugin runs the same Newton code on Dr.Jit float32: it agrees with the float64 solution to float32
+    rounding of the coordinates (~1e-4 px at 800 px from the axis), over every pixel centre of the image."""
+    lens = optics.ThinLensCamera(**DISTORTED_CAMERA)
+    K, dist = lens.K, lm.preset_distortion(name)
+    u, v = _grid(K, lens.resolution, n=200)
+    xd, yd = (u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1]
+    x64, y64, _ = lm.undistort(xd, yd, dist)
+    x32, y32, _ = lm.undistort(mi.Float(xd), mi.Float(yd), [mi.Float(c) for c in dist])
+    err_px = np.hypot(np.array(x32) - x64, np.array(y32) - y64) * K[0, 0]
+    assert err_px.max() < 2e-4, err_px.max()
