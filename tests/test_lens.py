@@ -379,7 +379,7 @@ def test_truth_reprojection_rms_sees_a_missing_distortion():
 @pytest.mark.parametrize("name", ["opencv_sample", "rgbd_pincushion"])
 def test_newton_in_the_kernel_precision_matches_float64(mi, name):
     """The plugin runs the same Newton code on Dr.Jit float32: it agrees with the float64 solution to float32
-    rounding of the coordinates (~1e-4 px at 800 px from the axis), over every pixel centre of the image."""
+    rounding of the coordinates (8e-5 px measured, 400 px from the axis), over a dense grid of the image."""
     lens = optics.ThinLensCamera(**DISTORTED_CAMERA)
     K, dist = lens.K, lm.preset_distortion(name)
     u, v = _grid(K, lens.resolution, n=200)
