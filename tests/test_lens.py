@@ -30,7 +30,7 @@ def test_newton_inversion_converges_to_a_micropixel_and_agrees_with_opencv(name,
             else optics.ThinLensCamera(**DISTORTED_CAMERA))
     K, dist = lens.K, lm.preset_distortion(name)
     assert lm.invertibility_error(dist, K, lens.resolution) is None
-    u, v = _grid(K, lens.resolution)
+    u, v = _grid(K, lens.resolution, n=150)
     xd, yd = (u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1]
     x, y, det_j = lm.undistort(xd, yd, dist)
     fx_, fy_ = lm.distort(x, y, dist)
