@@ -9,6 +9,8 @@ from typing import Annotated, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
+from renderer import lens as lens_math
+
 from . import yamlio
 
 BAYER = ("RGGB", "BGGR", "GRBG", "GBRG")
@@ -22,6 +24,85 @@ class ConfigError(ValueError):
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class DistortionConfig(_Strict):
+    """Brown-Conrady distortion in OpenCV's convention (normalised coordinates, dimensionless coefficients);
+    the same numbers appear as ``dist`` [k1, k2, p1, p2, k3] in truth/camera.json. A preset name may be given
+    alone (``distortion: opencv_sample``) as shorthand for ``{preset: opencv_sample}``."""
+
+    preset: Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
+        None, description="Coefficients of a published calibration (renderer.lens.DISTORTION_PRESETS lists "
+                          "the source of each); excludes k1..k3.")
+    k1: float = Field(0.0, description="Radial r^2 coefficient (dimensionless; < 0 barrel, > 0 pincushion).")
+    k2: float = Field(0.0, description="Radial r^4 coefficient (dimensionless).")
+    p1: float = Field(0.0, description="Tangential (decentering) coefficient p1 (dimensionless).")
+    p2: float = Field(0.0, description="Tangential (decentering) coefficient p2 (dimensionless).")
+    k3: float = Field(0.0, description="Radial r^6 coefficient (dimensionless).")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset_shorthand(cls, data):
+        return {"preset": data} if isinstance(data, str) else data
+
+    @model_validator(mode="after")
+    def _preset_or_coefficients(self):
+        if self.preset is not None and any((self.k1, self.k2, self.p1, self.p2, self.k3)):
+            raise ValueError("give either a preset or coefficients k1, k2, p1, p2, k3, not both")
+        return self
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float, float]:
+        """[k1, k2, p1, p2, k3] (OpenCV order)."""
+        if self.preset is not None:
+            return lens_math.preset_distortion(self.preset)
+        return (self.k1, self.k2, self.p1, self.p2, self.k3)
+
+
+class GlassConfig(_Strict):
+    """The lens glass: a catalogue name (Sellmeier equation), or n_d and V_d (Cauchy fit through n_d and
+    n_F - n_C). A name may be given alone (``glass: N-BK7``) as shorthand for ``{name: N-BK7}``."""
+
+    name: Literal[tuple(lens_math.GLASSES)] | None = Field(None, description="Catalogue glass (renderer.lens."
+                                                                             "GLASSES).")
+    n_d: Annotated[float, Field(gt=1, lt=3)] | None = Field(None, description="Refractive index at 587.56 nm "
+                                                                              "(d line), dimensionless.")
+    V_d: Annotated[float, Field(gt=5, lt=150)] | None = Field(None, description="Abbe number (n_d - 1) / (n_F "
+                                                                                "- n_C), dimensionless.")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _name_shorthand(cls, data):
+        return {"name": data} if isinstance(data, str) else data
+
+    @model_validator(mode="after")
+    def _name_or_constants(self):
+        if (self.name is None) == (self.n_d is None or self.V_d is None):
+            raise ValueError("give either a glass name or both n_d and V_d")
+        return self
+
+    @property
+    def glass(self) -> str | tuple[float, float]:
+        """What renderer.lens takes: the name or (n_d, V_d)."""
+        return self.name if self.name is not None else (self.n_d, self.V_d)
+
+
+class ChromaticAberrationConfig(_Strict):
+    """Chromatic aberration. Either part on makes the renderer trace one wavelength per ray (hero wavelength)."""
+
+    glass: GlassConfig | None = Field(
+        None, description="Lens glass, longitudinal CA: f(lambda) = f_d (n_d - 1)/(n(lambda) - 1), the sensor "
+                          "at d1 for 587.6 nm. A catalogue name (Sellmeier) or {n_d, V_d}; null: none.")
+    lateral_ca_per_100nm: float = Field(
+        0.0, description="Lateral CA: relative image magnification per 100 nm, m(lambda) = 1 + c (lambda - "
+                         "587.6 nm) / 100 nm (e.g. 0.002: red 656 nm imaged 0.14 % larger than the d line).")
+
+
+class VignettingStopConfig(_Strict):
+    """Mechanical vignetting: a circular stop (lens hood, front barrel) in front of the lens."""
+
+    radius_mm: Positive = Field(description="Stop radius, millimetres.")
+    distance_mm: Positive = Field(description="Distance of the stop in front of the lens, millimetres.")
 
 
 class CameraConfig(_Strict):
@@ -41,6 +122,30 @@ class CameraConfig(_Strict):
         (0.0, 0.0), description="Optical axis offset from the sensor centre ((W-1)/2, (H-1)/2), pixels.")
     circle_of_confusion_um: Positive = Field(7.5, description="Acceptable circle of confusion for the depth of "
                                                               "field in the ground truth, micrometres.")
+    distortion: DistortionConfig | None = Field(
+        None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3} or a preset name (renderer.lens."
+                          "DISTORTION_PRESETS, each from a published calibration); null: none.")
+    chromatic_aberration: ChromaticAberrationConfig | None = Field(None, description="Chromatic aberration.")
+    vignetting_stop: VignettingStopConfig | None = Field(None, description="Optional mechanical vignetting "
+                                                                          "stop; natural cos^4 is always on.")
+
+    @property
+    def distortion_coefficients(self) -> tuple[float, float, float, float, float]:
+        """[k1, k2, p1, p2, k3] of ``distortion`` (zeros without one)."""
+        return (0.0,) * 5 if self.distortion is None else self.distortion.coefficients
+
+    @model_validator(mode="after")
+    def _distortion_invertible(self):
+        if any(self.distortion_coefficients):
+            f, s = self.focal_length_mm * 1e-3, self.focus_distance_m
+            d1 = f * s / (s - f)
+            (w, h), (px, py) = self.resolution, self.pitch_um
+            ox, oy = self.principal_point_offset_px
+            K = [[d1 / (px * 1e-6), 0, 0.5 * (w - 1) + ox], [0, d1 / (py * 1e-6), 0.5 * (h - 1) + oy], [0, 0, 1]]
+            problem = lens_math.invertibility_error(self.distortion_coefficients, K, (w, h))
+            if problem:
+                raise ValueError(f"distortion: {problem}")
+        return self
 
     @property
     def pitch_um(self) -> tuple[float, float]:
@@ -241,6 +346,8 @@ class CalibrationConfig(_Strict):
     enabled: bool = Field(True, description="Calibrate the camera from the rendered checkerboard views.")
     detector: Literal["sb", "classic"] = Field("sb", description="Corner detector.")
     fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
+    per_channel: bool = Field(False, description="Also calibrate the raw R, G, B planes separately and report "
+                                                 "their relative magnification (lateral chromatic aberration).")
 
 
 class PipelineConfig(_Strict):

@@ -11,7 +11,9 @@ import numpy as np
 from tqdm import tqdm
 
 from calibrate import camera_model, pipeline
+from calibrate import per_channel as per_channel_mod
 from renderer import exr, optics, pose, render, spectra
+from renderer import lens as lens_math
 from renderer import scene as scene_builder
 from sensor import dng
 from sensor import io as sensor_io
@@ -37,7 +39,17 @@ def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
     return optics.ThinLensCamera(
         focal_length_m=cam.focal_length_mm * 1e-3, f_number=cam.f_number, focus_distance_m=cam.focus_distance_m,
         pixel_pitch_m=(px * 1e-6, py * 1e-6), resolution=tuple(cam.resolution),
-        principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole)
+        principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole,
+        **lens_aberrations(cam))
+
+
+def lens_aberrations(cam: cfgmod.CameraConfig) -> dict:
+    """ThinLensCamera keyword arguments of the configured distortion, chromatic aberration and stop."""
+    ca, stop = cam.chromatic_aberration, cam.vignetting_stop
+    glass = None if ca is None or ca.glass is None else ca.glass.glass
+    return {"distortion": cam.distortion_coefficients, "glass": glass,
+            "lateral_ca_per_100nm": 0.0 if ca is None else ca.lateral_ca_per_100nm,
+            "vignetting_stop_m": None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3)}
 
 
 def sensor_of(cfg: cfgmod.Config) -> SensorModel:
@@ -53,9 +65,9 @@ def sensor_of(cfg: cfgmod.Config) -> SensorModel:
 
 def _project(lens: optics.ThinLensCamera, R, t, points_world):
     cam = points_world @ R.T + t
-    uv = cam[:, :2] / cam[:, 2:3]
+    xd, yd = lens_math.distort(cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], lens.distortion)
     K = lens.K
-    return np.stack([K[0, 0] * uv[:, 0] + K[0, 2], K[1, 1] * uv[:, 1] + K[1, 2]], axis=1), cam[:, 2]
+    return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1), cam[:, 2]
 
 
 def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -100,7 +112,7 @@ def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple
 def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camera_model.CameraModel:
     board = next((t for t in cfg.targets if t.type == "checkerboard"), None)
     return camera_model.CameraModel(
-        image_size=tuple(lens.resolution), K=lens.K, dist=np.zeros(5),
+        image_size=tuple(lens.resolution), K=lens.K, dist=np.array(lens.distortion, dtype=np.float64),
         views=[camera_model.View(name=n, R=R, t=t) for n, R, t in views],
         lens=lens.lens_record(), pixel_pitch_um=[p * 1e6 for p in lens.pixel_pitch_m], fov_deg=lens.fov_deg(),
         depth_of_field=lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6),
@@ -125,6 +137,25 @@ def colorchecker_truth(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -
         uv, _ = _project(lens, R, t, corners.reshape(-1, 3))
         out["views"][name] = uv.reshape(corners.shape[0], 4, 2).round(4).tolist()
     return out
+
+def channel_calibration(cfg, lens, board, corners_per_view, names, sensor, wavelengths, illum, out_dir) -> str:
+    """Calibrate the rendered R, G, B channel integrals separately (calibrate.per_channel); write
+    per_channel.json and return the summary table, with the magnification the configured lateral CA predicts:
+    M_c = m_c / m_G - 1, m_c the mean of m(lambda) weighted by the channel's signal (band weight x illuminant,
+    the board's reflectance being flat)."""
+    weights, _ = sensor.bands(wavelengths)
+    m = [lens_math.mean_magnification(wavelengths, weights[:, c] * illum, lens.lateral_ca_per_100nm)
+         for c in range(weights.shape[1])]
+    channels = tuple(sensor.channel_names)
+    expected = {c: m[k] / m[channels.index("G")] - 1.0 for k, c in enumerate(channels)}
+    result = per_channel_mod.calibrate_channels(corners_per_view, tuple(lens.resolution), channels,
+                                                tuple(board.inner_corners), board.square_mm, names=names)
+    camera_model.write_json_atomic(out_dir / "per_channel.json", {
+        "reference": result.reference, "lateral_ca_per_100nm": lens.lateral_ca_per_100nm,
+        "magnification_expected": expected, "magnification_from_focal_length": result.magnification_from_focal_length,
+        "magnification_from_corners": result.magnification_from_corners,
+        "channels": {c: {"K": r.K, "dist": r.dist, "std": r.std, "rms_px": r.rms_px} for c, r in result.results.items()}})
+    return result.summary(expected)
 
 
 def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
@@ -163,6 +194,9 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     cube = cfg.render.spectral_cube
     if cube is not None:
         cube_centres, cube_bands = render.spectral_cube_bands(cube.range_nm, cube.bands)
+    per_channel = cfg.calibration.per_channel and cfg.calibration.enabled and any(
+        t.type == "checkerboard" for t in cfg.targets)
+    channel_corners = []
     timings = {"render_s": 0.0, "sensor_s": 0.0}
     result = RunResult(out_dir=Path(out_dir), views=[v[0] for v in views])
 
@@ -188,6 +222,10 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 radiance = render.render(mi, scene, cube_cam, seeds.render_seed(cfg.seed, i) ^ 0x5A5A5A5)
                 exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
             t1 = time.perf_counter()
+            if per_channel:
+                board = next(t for t in cfg.targets if t.type == "checkerboard")
+                channel_corners.append(per_channel_mod.detect_channels(integrals, tuple(board.inner_corners),
+                                                                       cfg.calibration.detector))
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                                   cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
@@ -225,7 +263,11 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, detector=cfg.calibration.detector,
                 progress=progress)
             timings["calibrate_s"] = time.perf_counter() - t0
-            fsutil.write_text(staging / "calibration" / "summary.txt", result.calibration.summary() + "\n")
+            summary = result.calibration.summary() + "\n"
+            if per_channel:
+                summary += "\n" + channel_calibration(cfg, lens, board, channel_corners, [v[0] for v in views],
+                                                       sensor, wavelengths, illum, staging / "calibration") + "\n"
+            fsutil.write_text(staging / "calibration" / "summary.txt", summary)
     timings["total_s"] = time.perf_counter() - t_start
     result.timings_s = timings
     return result
