@@ -22,6 +22,8 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
+from . import motion as motion_math
+
 PLUGIN_NAME = "camsim_camera"
 
 
@@ -30,7 +32,10 @@ class PhysicalCamera(mi.Sensor):
 
     Properties: ``image_distance_m``, ``focus_distance_m``, ``aperture_radius_m`` (0: pinhole),
     ``pitch_x_m``, ``pitch_y_m``, ``cx_px``, ``cy_px`` (OpenCV convention), ``irradiance_weight`` (apply cos^4;
-    off for a plain radiance image), ``to_world``, ``film``, ``sampler``.
+    off for a plain radiance image), ``to_world``, ``film``, ``sampler``. With ``motion`` (and ``shutter_open`` 0,
+    ``shutter_close`` 1, so the integrator passes a uniform time sample): ``velocity_m_per_s``,
+    ``angular_velocity_rad_per_s`` (sensor frame), ``exposure_time_s``, ``line_time_s``, ``window_open_s``,
+    ``window_close_s`` (see ``renderer.motion``); without it the kernel has no time dependence at all.
     """
 
     def __init__(self, props: mi.Properties):
@@ -52,6 +57,13 @@ class PhysicalCamera(mi.Sensor):
         self.aperture_radius = dr.opaque(mi.Float, props.get("aperture_radius_m", 0.0))
         self.irradiance_weight = props.get("irradiance_weight", True)
         self.m_needs_sample_3 = True
+        self.motion = props.get("motion", False)
+        if self.motion:
+            self.rows, self.row_offset = dr.opaque(mi.Float, size[1]), dr.opaque(mi.Float, offset[1])
+            self.velocity = dr.opaque(mi.Vector3f, list(props.get("velocity_m_per_s")))
+            self.angular_velocity = dr.opaque(mi.Vector3f, list(props.get("angular_velocity_rad_per_s")))
+            self.shutter = [dr.opaque(mi.Float, props.get(k)) for k in
+                            ("line_time_s", "exposure_time_s", "window_open_s", "window_close_s")]
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
         wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
@@ -61,7 +73,17 @@ class PhysicalCamera(mi.Sensor):
         direction = dr.normalize(mi.Vector3f(film_xy.x * self.focus_over_d1 - lens.x,
                                              film_xy.y * self.focus_over_d1 - lens.y, self.focus_distance))
         to_world = self.world_transform()
-        ray = mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths)
+        if self.motion:
+            # The film row gives the shutter window; the pose at the ray's time turns and shifts the ray.
+            row = dr.floor(sample2.y * self.rows) + self.row_offset
+            time, time_weight = motion_math.ray_time(time, row, *self.shutter)
+            weight *= time_weight
+            turn = self.angular_velocity * time
+            origin = to_world @ mi.Point3f(motion_math.rotate(mi.Vector3f(lens.x, lens.y, 0.0), turn))
+            ray = mi.Ray3f(origin + self.velocity * time, to_world @ motion_math.rotate(direction, turn), time,
+                           wavelengths)
+        else:
+            ray = mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths)
         if self.irradiance_weight:
             # cos^2 of the chief ray (film point to lens centre); weight by cos^4.
             d1_sq = dr.square(self.image_distance)

@@ -8,10 +8,12 @@ from .optics import ThinLensCamera
 
 
 def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: list[tuple[np.ndarray, np.ndarray]],
-                spp: int, sampler: str = "stratified", irradiance_weight: bool = True):
+                spp: int, sampler: str = "stratified", irradiance_weight: bool = True, motion: dict | None = None):
     """The camsim camera for one view, its film recording one specfilm band per (wavelengths_nm, weights) pair in
     ``bands``: band c stores integral L(lambda) w_c(lambda) dlambda per pixel, box-filtered.
-    ``irradiance_weight`` applies the cos^4 factor (sensor irradiance); off, the film records plain radiance."""
+    ``irradiance_weight`` applies the cos^4 factor (sensor irradiance); off, the film records plain radiance.
+    ``motion``: camera motion and shutter window properties from ``renderer.motion.plugin_properties`` (the film
+    then records the time average over each pixel's window)."""
     from . import camera  # defines a Mitsuba class: needs the variant chosen first (renderer.variant.select)
 
     camera.register()
@@ -21,7 +23,9 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
         # Zero-padded names keep Mitsuba's channel order equal to the list order.
         film[f"band_{c:03d}"] = spectra.to_mitsuba(wavelengths_nm, weights)
     cx, cy = lens.principal_point_px
-    return mi.load_dict({
+    extra = {} if motion is None else {k: mi.ScalarVector3f(v) if isinstance(v, list) else v
+                                       for k, v in motion.items()}
+    return mi.load_dict({**extra,
         "type": camera.PLUGIN_NAME,
         "image_distance_m": lens.image_distance_m,
         "focus_distance_m": lens.focus_distance_m,
