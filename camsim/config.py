@@ -56,6 +56,46 @@ class CameraConfig(_Strict):
         return s
 
 
+class ShutterConfig(_Strict):
+    """When each pixel row integrates: row r opens at r x line time and stays open for the exposure time."""
+
+    type: Literal["global", "rolling", "mechanical"] = Field(
+        "global", description="global: one window for all rows; rolling: row r opens at r x line time; "
+                              "mechanical: a focal-plane shutter whose curtains cross the rows in curtain_travel_s.")
+    line_time_s: Positive | None = Field(None, description="Rolling shutter: delay between rows, seconds.")
+    frame_readout_s: Positive | None = Field(None, description="Rolling shutter: time to read all rows, seconds "
+                                                               "(line time = frame_readout_s / rows).")
+    curtain_travel_s: Positive = Field(0.003, description="Mechanical shutter: curtain travel time across the "
+                                                          "sensor height, seconds (about 3 ms for a 35 mm "
+                                                          "focal-plane shutter).")
+
+    @model_validator(mode="after")
+    def _line_time(self):
+        given = [k for k in ("line_time_s", "frame_readout_s") if getattr(self, k) is not None]
+        if self.type == "rolling" and len(given) != 1:
+            raise ValueError("a rolling shutter needs exactly one of line_time_s or frame_readout_s")
+        if self.type != "rolling" and given:
+            raise ValueError(f"{given[0]} applies to a rolling shutter only (type is {self.type})")
+        return self
+
+
+class AutoExposureConfig(_Strict):
+    """Choose the exposure time for the configured f-number so that a metering statistic of the expected signal
+    reaches target_fraction of the full well."""
+
+    mode: Literal["mean", "percentile", "centre_weighted"] = Field(
+        "mean", description="mean: average metering; percentile: highlight metering (the given percentile); "
+                            "centre_weighted: Gaussian-weighted mean about the image centre.")
+    target_fraction: Annotated[float, Field(gt=0, le=1)] | None = Field(
+        None, description="Metered signal as a fraction of the full well (default 0.18 for mean and "
+                          "centre_weighted, 0.9 for percentile).")
+    percentile: Annotated[float, Field(gt=0, le=100)] = Field(99.0, description="Percentile for highlight "
+                                                                                "metering, percent.")
+    centre_sigma_fraction: Positive = Field(0.25, description="Centre-weighted metering: Gaussian sigma as a "
+                                                              "fraction of the image diagonal.")
+    max_exposure_time_s: Positive | None = Field(None, description="Longest exposure time allowed, seconds.")
+
+
 class SensorConfig(_Strict):
     """Image sensor. Default values are representative of a 3.75 um global-shutter CMOS pixel of the
     AR0134 class (12-bit ADC); they are typical magnitudes for this pixel size, not one datasheet's figures."""
@@ -77,6 +117,9 @@ class SensorConfig(_Strict):
     shot_noise: bool = Field(True, description="Poisson photon (and dark-current) shot noise.")
     read_noise: bool = Field(True, description="Gaussian read noise.")
     dark_noise: bool = Field(True, description="Dark current.")
+    shutter: ShutterConfig = Field(ShutterConfig(), description="Shutter model: the exposure window of each row.")
+    auto_exposure: AutoExposureConfig | None = Field(None, description="Auto exposure: choose exposure_time_s "
+                                                                       "from the render (metering).")
 
     @field_validator("black_level_dn")
     @classmethod
@@ -110,6 +153,8 @@ class IlluminationConfig(_Strict):
 class _Placed(_Strict):
     position_m: Vec3 = Field((0.0, 0.0, 0.0), description="Origin of the target frame in the world, metres.")
     rotation_deg: Vec3 = Field((0.0, 0.0, 0.0), description="Rotation about world x, y, z (applied x first), deg.")
+    velocity_m_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Velocity during the exposure, world frame, m/s "
+                                                                "(rendered in motion.subframes sub-frames).")
 
 
 class CheckerboardTarget(_Placed):
@@ -227,6 +272,37 @@ class CalibrationConfig(_Strict):
     fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
 
 
+class CameraMotionConfig(_Strict):
+    """Camera motion during the exposure (t = 0 when row 0 opens): velocities, or a second pose reached at
+    end_time_s (constant-rate slerp of the rotation, linear in position)."""
+
+    linear_velocity_m_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Velocity of the lens centre, world "
+                                                                       "frame, m/s.")
+    angular_velocity_deg_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Angular velocity about the camera's "
+                                                                          "own axes (x right, y down, z forward), "
+                                                                          "deg/s.")
+    end_pose: PoseConfig | None = Field(None, description="Pose at end_time_s (instead of velocities); the view's "
+                                                          "pose is the pose at t = 0.")
+    end_time_s: Positive | None = Field(None, description="Time of end_pose, seconds (default: the exposure "
+                                                          "time).")
+
+    @model_validator(mode="after")
+    def _one_description(self):
+        moving = any(self.linear_velocity_m_per_s) or any(self.angular_velocity_deg_per_s)
+        if self.end_pose is not None and moving:
+            raise ValueError("give either velocities or end_pose, not both")
+        if self.end_time_s is not None and self.end_pose is None:
+            raise ValueError("end_time_s needs end_pose")
+        return self
+
+
+class MotionConfig(_Strict):
+    camera: CameraMotionConfig = Field(CameraMotionConfig(), description="Camera motion during the exposure.")
+    subframes: Annotated[int, Field(ge=1, le=1024)] = Field(
+        1, description="Sub-frames for moving targets (targets[].velocity_m_per_s): objects are placed at each "
+                       "sub-frame's mid-time; camera motion is continuous within each.")
+
+
 class Config(_Strict):
     name: str = Field("camsim", description="Run name.")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="Master seed; every stage derives its own stream.")
@@ -238,6 +314,7 @@ class Config(_Strict):
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
     calibration: CalibrationConfig = CalibrationConfig()
+    motion: MotionConfig = MotionConfig()
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
 

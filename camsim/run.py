@@ -1,6 +1,7 @@
 """One run: config -> views -> render -> sensor -> images -> ground truth -> calibration -> report."""
 from __future__ import annotations
 
+import json
 import sys
 import time
 from dataclasses import dataclass, field
@@ -17,7 +18,7 @@ from sensor import isp
 from sensor.model import SensorModel
 
 from . import config as cfgmod
-from . import fsutil, seeds
+from . import capture, fsutil, seeds
 
 
 @dataclass
@@ -137,12 +138,12 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         truth = truth_model(cfg, lens, views)
         truth.write_json(staging / "truth" / "camera.json")
         truth.write_opencv_yaml(staging / "truth" / "camera.yml")
-        image_paths = []
+        image_paths, exposure_records = [], {}
         bar = tqdm(views, desc=f"render {mi.variant()}", unit="view", disable=not progress, file=sys.stderr)
         for i, (name, R, t) in enumerate(bar):
             t0 = time.perf_counter()
-            cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
-            integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, i))
+            integrals, exposure_time_s, exposure_records[name] = capture.capture_view(
+                mi, scene, cfg, lens, sensor, R, t, bands, band_scale, i)
             if cube is not None:
                 cube_cam = render.make_sensor(mi, lens, R, t, cube_bands, cube.spp, cfg.render.sampler,
                                               irradiance_weight=False)
@@ -150,7 +151,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
             t1 = time.perf_counter()
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
-                                  cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
+                                  exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
             camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
                                      wb_gains=wb, channel_names=frame.channel_names)
@@ -171,6 +172,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             timings["render_s"] += t1 - t0
             timings["sensor_s"] += time.perf_counter() - t1
         bar.close()
+        fsutil.write_text(staging / "exposure.json", json.dumps(exposure_records, indent=2) + "\n")
 
         boards = [t for t in cfg.targets if t.type == "checkerboard"]
         if cfg.calibration.enabled and boards:

@@ -37,6 +37,38 @@ def target_outline_world(target: dict, pattern_only: bool = False) -> np.ndarray
     return pts @ m[:3, :3].T + m[:3, 3]
 
 
+def shape_key(index: int) -> str:
+    """The Mitsuba scene-parameter prefix of target ``index`` (``{key}.to_world``)."""
+    return f"target_{index}"
+
+
+def shape_to_world(target: dict, time_s: float = 0.0) -> np.ndarray:
+    """The 4x4 ``to_world`` of a target's Mitsuba rectangle at ``time_s``, moved by ``velocity_m_per_s`` x time."""
+    if target["type"] == "checkerboard":
+        extent = targets.checkerboard_extent_m(target["inner_corners"], target["square_mm"] * 1e-3,
+                                               target["margin_squares"])
+    else:
+        w, h = target["size_m"]
+        extent = (-w / 2, w / 2, -h / 2, h / 2)
+    m = targets._rectangle_to_world(extent, target_to_world(target))
+    m[:3, 3] += np.asarray(target.get("velocity_m_per_s", (0.0, 0.0, 0.0)), float) * time_s
+    return m
+
+
+def place_targets(mi, params, scene: dict, time_s: float) -> None:
+    """Move the scene's moving targets to where they are at ``time_s`` (a scene-parameter update; the transform is
+    made opaque, so the compiled kernels are reused). ``params`` is ``mi.traverse(scene)``."""
+    import drjit as dr
+
+    for i, target in enumerate(scene["targets"]):
+        if any(target.get("velocity_m_per_s", (0.0, 0.0, 0.0))):
+            key = f"{shape_key(i)}.to_world"
+            transform = type(params[key])(shape_to_world(target, time_s))
+            dr.make_opaque(transform)
+            params[key] = transform
+    params.update()
+
+
 def build(mi, scene: dict, wavelengths_nm: np.ndarray):
     """Load the Mitsuba scene for ``scene`` = {"illumination": {...}, "targets": [...]}.
 

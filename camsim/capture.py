@@ -1,0 +1,139 @@
+"""One exposure in time: the config's shutter and motion, sub-frame renders of moving targets, auto exposure,
+the exposure record (EV, clipping), and the rule that decides when a render can be reused.
+
+Reuse rule: the rendered film is the time average of the radiance over each pixel's shutter window. It depends on
+the exposure time (and the shutter's line time) only when something moves -- the camera (``motion.camera``) or a
+target (``velocity_m_per_s``); otherwise every exposure time and line time gives the same film. ISO never enters
+the render (it is gain after the charge is collected), and the f-number enters only through the aperture radius
+(depth of field). So a render is keyed by (f-number, and exposure time + line time when ``time_matters``), and
+settings that share a key share one render.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from renderer import motion, pose, render
+from renderer import scene as scene_builder
+from sensor import exposure as exposure_math
+from sensor import noise, radiometry
+from sensor.cfa import mosaic
+
+from . import config as cfgmod
+from . import seeds
+
+
+def shutter_of(cfg: cfgmod.Config, exposure_time_s: float) -> motion.Shutter:
+    sh = cfg.sensor.shutter
+    return motion.Shutter.create(sh.type, exposure_time_s, cfg.camera.resolution[1], sh.line_time_s,
+                                 sh.frame_readout_s, sh.curtain_travel_s)
+
+
+def camera_motion_of(cfg: cfgmod.Config, R: np.ndarray, t: np.ndarray, exposure_time_s: float) -> motion.CameraMotion:
+    """The camera's motion for a view whose pose at t = 0 is (R, t)."""
+    cam = cfg.motion.camera
+    if cam.end_pose is not None:
+        p = cam.end_pose
+        R1, t1 = (pose.look_at(p.position_m, p.look_at_m, p.up) if p.look_at_m is not None
+                  else pose.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg))
+        return motion.CameraMotion.from_poses(R, t, R1, t1, cam.end_time_s or exposure_time_s)
+    return motion.CameraMotion(tuple(cam.linear_velocity_m_per_s),
+                               tuple(math.radians(w) for w in cam.angular_velocity_deg_per_s))
+
+
+def moving_targets(cfg: cfgmod.Config) -> list[int]:
+    return [i for i, tg in enumerate(cfg.targets) if any(tg.velocity_m_per_s)]
+
+
+def time_matters(cfg: cfgmod.Config) -> bool:
+    """Whether the film depends on the exposure time: something moves during the exposure."""
+    cam = cfg.motion.camera
+    return bool(cam.end_pose is not None or any(cam.linear_velocity_m_per_s) or any(cam.angular_velocity_deg_per_s)
+                or moving_targets(cfg))
+
+
+def render_key(cfg: cfgmod.Config, f_number: float, exposure_time_s: float) -> tuple:
+    """Settings with equal keys share one render (the module docstring's reuse rule)."""
+    if not time_matters(cfg):
+        return (f_number,)
+    return (f_number, exposure_time_s, shutter_of(cfg, exposure_time_s).line_time_s)
+
+
+def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed: int, exposure_time_s: float,
+                sampler: str = "stratified", scene_params=None):
+    """The film [H, W, C] for one exposure: a single static render when nothing moves (the kernel without any
+    time dependence), else the sum of ``motion.subframes`` sub-frame renders (1 when only the camera moves)."""
+    if not time_matters(cfg):
+        return render.render(mi, scene, render.make_sensor(mi, lens, R, t, bands, spp, sampler), seed)
+    shutter = shutter_of(cfg, exposure_time_s)
+    cam_motion = camera_motion_of(cfg, R, t, exposure_time_s)
+    moving = moving_targets(cfg)
+    windows = shutter.subframe_windows(cfg.motion.subframes if moving else 1)
+    scene_dict = {"targets": [tg.model_dump() for tg in cfg.targets]}
+    if moving and scene_params is None:
+        scene_params = mi.traverse(scene)
+    total = None
+    for k, window in enumerate(windows):
+        if moving:
+            scene_builder.place_targets(mi, scene_params, scene_dict, 0.5 * (window[0] + window[1]))
+        sensor = render.make_sensor(mi, lens, R, t, bands, spp, sampler,
+                                    motion=motion.plugin_properties(cam_motion, shutter, window))
+        film = render.render(mi, scene, sensor, seed if k == 0 else (seed + 7919 * k) & 0x7FFFFFFF)
+        total = film if total is None else total + film
+    if moving:
+        scene_builder.place_targets(mi, scene_params, scene_dict, 0.0)
+    return total
+
+
+def signal_rate_e_per_s(sensor, lens, integrals, band_scale) -> np.ndarray:
+    """Expected signal electrons per second that each pixel records (through the CFA) [H, W]."""
+    rate = radiometry.mean_electrons(integrals, band_scale, lens.f_number, lens.focal_length_m,
+                                     lens.image_distance_m, radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0)
+    return rate.mean(axis=2) if sensor.cfa_pattern is None else mosaic(rate, sensor.cfa_pattern,
+                                                                       sensor.channel_names)
+
+
+def expected_charge_e(sensor, lens, integrals, band_scale, exposure_time_s) -> np.ndarray:
+    """Expected collected charge (signal + dark) per pixel [H, W], before noise and clipping."""
+    dark = noise.dark_electrons_mean(sensor.dark_current_e_per_s, exposure_time_s)
+    return signal_rate_e_per_s(sensor, lens, integrals, band_scale) * exposure_time_s + dark
+
+
+def auto_exposure_time(cfg: cfgmod.Config, sensor, lens, integrals, band_scale) -> float:
+    ae = cfg.sensor.auto_exposure
+    kw = {"percentile": ae.percentile} if ae.mode == "percentile" else (
+        {"sigma_fraction": ae.centre_sigma_fraction} if ae.mode == "centre_weighted" else {})
+    return exposure_math.auto_exposure_time(signal_rate_e_per_s(sensor, lens, integrals, band_scale),
+                                            sensor.full_well_e, ae.mode, ae.target_fraction, ae.max_exposure_time_s,
+                                            **kw)
+
+
+def capture_view(mi, scene, cfg: cfgmod.Config, lens, sensor, R, t, bands, band_scale, view_index: int):
+    """(film, exposure time, exposure record) of one view: render, meter (auto exposure; a second render at the
+    chosen time when time matters), and EV, shutter and clipping for the record."""
+    seed = seeds.render_seed(cfg.seed, view_index)
+    t_exp = cfg.sensor.exposure_time_s
+    film = render_view(mi, scene, cfg, lens, R, t, bands, cfg.render.spp, seed, t_exp, cfg.render.sampler)
+    if cfg.sensor.auto_exposure is not None:
+        t_exp = auto_exposure_time(cfg, sensor, lens, film, band_scale)
+        if time_matters(cfg):
+            film = render_view(mi, scene, cfg, lens, R, t, bands, cfg.render.spp, seed, t_exp, cfg.render.sampler)
+    return film, t_exp, exposure_record(cfg, lens, sensor, film, band_scale, t_exp, R, t)
+
+
+def exposure_record(cfg: cfgmod.Config, lens, sensor, film, band_scale, exposure_time_s, R, t) -> dict:
+    shutter = shutter_of(cfg, exposure_time_s)
+    cam_motion = camera_motion_of(cfg, R, t, exposure_time_s)
+    charge = expected_charge_e(sensor, lens, film, band_scale, exposure_time_s)
+    return {
+        "f_number": lens.f_number, "exposure_time_s": exposure_time_s, "iso": sensor.iso,
+        "ev": float(exposure_math.exposure_value(lens.f_number, exposure_time_s)),
+        "auto_exposure": None if cfg.sensor.auto_exposure is None else cfg.sensor.auto_exposure.mode,
+        "shutter": shutter.kind, "line_time_s": shutter.line_time_s, "frame_span_s": shutter.frame_span_s,
+        "camera_velocity_m_per_s": list(cam_motion.linear_velocity_m_per_s),
+        "camera_angular_velocity_rad_per_s": list(cam_motion.angular_velocity_rad_per_s),
+        "mean_charge_e": float(charge.mean()),
+        "clipped_fraction": exposure_math.clipped_fraction(charge, sensor.full_well_e, sensor.gain_dn_per_e,
+                                                           sensor.black_level_dn, sensor.white_level_dn),
+    }
