@@ -1,0 +1,251 @@
+"""``camsim study exposure CONFIG``: a grid of f-number x exposure time x ISO over one view of the scene.
+
+Per setting (``exposure.csv``): EV = log2(N^2/t); mean signal (expected electrons and measured DN above black);
+SNR on each flat patch, measured the EMVA 1288 way from two frames (mean of their average over the temporal
+noise sqrt(var(A - B) / 2)) next to the model's mu / sqrt(mu + mu_dark + sigma_read^2 + 1/(12 K^2)); the clipped
+fraction; the motion blur of the motion target (its image displacement over the exposure, from the camera and
+target motion); the defocus blur circle c = A d1 |1/z - 1/s| of the depth target and the depth of field.
+Plots (``exposure.png``), a contact sheet of the developed images (``contact_sheet.png``), ``summary.txt``.
+
+Renders are reused by the rule in ``camsim.capture``: the film depends on the f-number (aperture, depth of
+field), and on the exposure time only when something moves; ISO never. Settings with the same
+``capture.render_key`` share one render, so a static scene renders once per f-number.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import math
+import time
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from .. import config as cfgmod
+from . import common
+
+Positive = Annotated[float, Field(gt=0)]
+
+
+class ExposureStudy(cfgmod._Strict):
+    f_numbers: list[Positive] = Field(min_length=1, description="f-numbers N of the grid.")
+    exposure_times_s: list[Positive] = Field(min_length=1, description="Exposure times of the grid, seconds.")
+    isos: list[Positive] = Field([100.0], min_length=1, description="ISO settings of the grid.")
+    flat_patches: list[Annotated[int, Field(ge=0)]] = Field([], description="Indices of uniform emitter targets "
+                                                                            "whose interior gives the SNR.")
+    motion_target: Annotated[int, Field(ge=0)] = Field(0, description="Target whose motion blur is reported.")
+    depth_target: Annotated[int, Field(ge=0)] = Field(0, description="Target whose defocus blur is reported.")
+    margin_px: Annotated[float, Field(ge=0)] = Field(3.0, description="Flat patch: pixels kept clear of its "
+                                                                      "(blurred) edge.")
+
+    @model_validator(mode="after")
+    def _distinct(self):
+        for key in ("f_numbers", "exposure_times_s", "isos"):
+            if len(set(getattr(self, key))) != len(getattr(self, key)):
+                raise ValueError(f"{key} has repeated values")
+        return self
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", type=Path, help="study config: a scene config with a 'study:' section")
+    p.add_argument("--out", type=Path, help="output folder (default runs/<config name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _check(cfg, study):
+    n = len(cfg.targets)
+    for key in ("motion_target", "depth_target"):
+        if getattr(study, key) >= n:
+            raise cfg.error(("study", key), f"no target {getattr(study, key)}; the scene has {n} (0..{n - 1})")
+    for i in study.flat_patches:
+        if i >= n or cfg.targets[i].type != "emitter":
+            raise cfg.error(("study", "flat_patches"), f"target {i} must be an emitter (a uniform patch)")
+    if cfg.views.poses is None or len(cfg.views.poses) != 1:
+        raise cfg.error(("views",), "the exposure study needs exactly one view in views.poses")
+
+
+def _project(lens, R, t, pts):
+    cam = pts @ R.T + t
+    K = lens.K
+    return np.stack([K[0, 0] * cam[:, 0] / cam[:, 2] + K[0, 2], K[1, 1] * cam[:, 1] / cam[:, 2] + K[1, 2]], 1)
+
+
+def _target_at(target: dict, time_s: float, pts):
+    return pts + np.asarray(target["velocity_m_per_s"]) * time_s
+
+
+def motion_blur_px(cfg, lens, R, t, target: dict, exposure_time_s: float) -> float:
+    """Image displacement of the target's centre between shutter open and close (row of the centre)."""
+    from renderer import scene as scene_builder
+
+    from .. import capture
+
+    centre = scene_builder.target_outline_world(target).mean(axis=0)[None]
+    cam_motion = capture.camera_motion_of(cfg, R, t, exposure_time_s)
+    uv = [_project(lens, *cam_motion.pose_at(R, t, s), _target_at(target, s, centre))[0]
+          for s in (0.0, exposure_time_s)]
+    return float(np.hypot(*(uv[1] - uv[0])))
+
+
+def patch_pixels(cfg, lens, R, t, target: dict, exposure_time_s: float, margin_px: float):
+    """(rows, cols) slices of the patch interior that stays inside the patch over the whole exposure."""
+    from renderer import scene as scene_builder
+
+    from .. import capture
+
+    outline = scene_builder.target_outline_world(target)
+    cam_motion = capture.camera_motion_of(cfg, R, t, exposure_time_s)
+    span = capture.shutter_of(cfg, exposure_time_s).frame_span_s
+    boxes = [_project(lens, *cam_motion.pose_at(R, t, s), _target_at(target, s, outline)) for s in (0.0, span)]
+    lo = np.max([b.min(axis=0) for b in boxes], axis=0) + margin_px
+    hi = np.min([b.max(axis=0) for b in boxes], axis=0) - margin_px
+    w, h = lens.resolution
+    c0, r0 = np.maximum(np.ceil(lo), 0).astype(int)
+    c1, r1 = np.minimum(np.floor(hi), [w - 1, h - 1]).astype(int)
+    if c1 - c0 < 4 or r1 - r0 < 4:
+        raise cfg.error(("study", "flat_patches"), "a flat patch is too small (or moves too far) to measure")
+    return slice(r0, r1 + 1), slice(c0, c1 + 1)
+
+
+def flat_patch_snr(frames, sensor, rows, cols, channel_index: int):
+    """(measured SNR, predicted SNR, mean signal e-) on one CFA channel of a patch, from two frames."""
+    from sensor.cfa import channel_index_map
+
+    a, b = (f.dn[rows, cols].astype(float) for f in frames)
+    chan = channel_index_map(sensor.cfa_pattern, frames[0].dn.shape, sensor.channel_names)[rows, cols]
+    m = chan == channel_index
+    k = frames[0].gain_dn_per_e
+    dark = frames[0].metadata["dark_mean_e"]
+    mean_dn = 0.5 * (a[m] + b[m]).mean() - frames[0].black_level_dn - k * dark
+    noise_dn = math.sqrt(0.5 * np.var(a[m] - b[m]))
+    mu = float(frames[0].electrons_mean[rows, cols][m][:, channel_index].mean())
+    if mu + dark >= sensor.full_well_e or k * (mu + dark) + frames[0].black_level_dn >= frames[0].white_level_dn:
+        return math.nan, math.nan, mu  # clipped: no noise left to measure
+    predicted = mu / math.sqrt(mu + dark + sensor.read_noise_e ** 2 + 1.0 / (12.0 * k * k))
+    return mean_dn / noise_dn, predicted, mu
+
+
+def main(args) -> int:
+    from dataclasses import replace
+
+    from sensor import exposure as ex
+
+    from .. import capture, fsutil, seeds
+    from ..run import lens_of, resolve_views
+
+    t_start = time.perf_counter()
+    cfg, study = common.load_study(args.config, ExposureStudy)
+    _check(cfg, study)
+    base_lens = lens_of(cfg)
+    (name, R, t), = resolve_views(cfg, base_lens)
+    out = args.out or Path("runs") / cfg.name
+    cam = common.StudyCamera.create(cfg)
+    sensor = cam.sensor
+    targets = [tg.model_dump() for tg in cfg.targets]
+    green = list(sensor.channel_names).index("G") if "G" in sensor.channel_names else 0
+    settings = list(itertools.product(study.isos, study.f_numbers, study.exposure_times_s))
+    films, rows, sheet, labels = {}, [], [], []
+    render_s = 0.0
+    scene_params = cam.mi.traverse(cam.scene) if capture.moving_targets(cfg) else None
+    for iso, n, t_exp in common.progress(settings, "exposure study", args.quiet):
+        lens = replace(base_lens, f_number=n)
+        key = capture.render_key(cfg, n, t_exp)
+        reused = key in films
+        if not reused:
+            t0 = time.perf_counter()
+            films[key] = cam.render(cfg, lens, R, t, t_exp, seeds.render_seed(cfg.seed, len(films)), scene_params)
+            render_s += time.perf_counter() - t0
+        film = films[key]
+        idx = settings.index((iso, n, t_exp))
+        frames = [cam.expose(film, lens, t_exp, iso, seeds.stage_rng(cfg.seed, "sensor", idx, k)) for k in (0, 1)]
+        frame, srgb = frames[0]
+        sens_iso = replace(sensor, iso=iso)
+        charge = capture.expected_charge_e(sens_iso, lens, film, cam.band_scale, t_exp)
+        depth = targets[study.depth_target]
+        z = float((np.asarray(depth["position_m"]) @ R.T + t)[2])
+        dof = lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6)
+        row = {"f_number": n, "exposure_time_s": t_exp, "iso": iso, "ev": float(ex.exposure_value(n, t_exp)),
+               "render_id": list(films).index(key), "render_reused": reused,
+               "mean_signal_e": float(capture.signal_rate_e_per_s(sens_iso, lens, film, cam.band_scale).mean()
+                                      * t_exp),
+               "mean_signal_dn": float(frame.dn.mean() - frame.black_level_dn),
+               "clipped_fraction": ex.clipped_fraction(charge, sensor.full_well_e, sens_iso.gain_dn_per_e,
+                                                       sensor.black_level_dn, sensor.white_level_dn)}
+        for p in study.flat_patches:
+            rs, cs = patch_pixels(cfg, lens, R, t, targets[p], t_exp, study.margin_px)
+            measured, predicted, mu = flat_patch_snr([f for f, _ in frames], sens_iso, rs, cs, green)
+            row.update({f"patch{p}_signal_e": mu, f"patch{p}_snr_measured": measured,
+                        f"patch{p}_snr_predicted": predicted})
+        row.update({"motion_blur_px": motion_blur_px(cfg, lens, R, t, targets[study.motion_target], t_exp),
+                    "depth_target_z_m": z,
+                    "defocus_blur_px": float(lens.blur_diameter_m(z) / lens.pixel_pitch_m[0]),
+                    "dof_near_m": dof["near_m"], "dof_far_m": dof["far_m"]})
+        rows.append(row)
+        sheet.append(srgb)
+        labels.append(f"f/{n:g} {_time_label(t_exp)} ISO{iso:g}\nEV {row['ev']:.1f} clip {row['clipped_fraction']:.0%}")
+
+    with fsutil.staged_directory(out) as staging:
+        common.write_csv(staging / "exposure.csv", rows)
+        _plots(rows, study, staging / "exposure.png")
+        common.contact_sheet(sheet, labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
+                             title=f"{cfg.name}: f-number x exposure time x ISO")
+        fsutil.write_text(staging / "config.resolved.yaml", cfgmod.resolved_yaml(cfg))
+        wall = time.perf_counter() - t_start
+        summary = (f"{len(settings)} settings, {len(films)} renders "
+                   f"({'exposure time matters: something moves' if capture.time_matters(cfg) else 'static scene'}; "
+                   "renders keyed by f-number" + (" and exposure time" if capture.time_matters(cfg) else "")
+                   + ", ISO never re-renders)\n"
+                   f"wall time {wall:.1f} s (render {render_s:.1f} s) on {cam.mi.variant()}\n")
+        fsutil.write_text(staging / "summary.txt", summary)
+    print(summary + f"results written to {out}/", end="\n")
+    return 0
+
+
+def _time_label(t: float) -> str:
+    return f"1/{1 / t:.0f} s" if t < 0.5 else f"{t:g} s"
+
+
+def _plots(rows, study, path):
+    fig, axes = common.figure(2, 3)
+    ax = axes.ravel()
+    col = lambda k, sel=None: np.array([r[k] for r in rows if sel is None or sel(r)])  # noqa: E731
+    iso0 = study.isos[0]
+    for n in study.f_numbers:
+        sel = lambda r, n=n: r["f_number"] == n and r["iso"] == iso0  # noqa: E731
+        ax[0].plot(col("ev", sel), col("mean_signal_e", sel), "o-", label=f"f/{n:g}")
+        ax[4].plot(col("exposure_time_s", sel) * 1e3, col("motion_blur_px", sel), "o-", label=f"f/{n:g}")
+        if study.flat_patches:
+            p = study.flat_patches[0]
+            line, = ax[1].plot(col("exposure_time_s", sel) * 1e3, col(f"patch{p}_snr_predicted", sel), "-")
+            ax[1].plot(col("exposure_time_s", sel) * 1e3, col(f"patch{p}_snr_measured", sel), "o",
+                       color=line.get_color(), label=f"f/{n:g}")
+    ax[0].set(xlabel="EV = log2(N²/t)", ylabel="mean signal (e⁻)", yscale="log",
+              title=f"Mean signal (ISO {iso0:g}): equal EV, equal signal")
+    ax[1].set(xlabel="exposure time (ms)", ylabel="SNR", xscale="log", yscale="log",
+              title="Flat-patch SNR: measured (o), model (-)")
+    ticks = [t * 1e3 for t in study.exposure_times_s]
+    ax[1].set_xticks(ticks, [f"{t:g}" for t in ticks])
+    ax[1].minorticks_off()
+    for iso in study.isos:
+        sel = lambda r, iso=iso: r["iso"] == iso  # noqa: E731
+        ax[2].plot(col("ev", sel), col("clipped_fraction", sel) * 100, "o", label=f"ISO {iso:g}")
+        ax[3].plot(col("ev", sel), col("mean_signal_dn", sel), "o", label=f"ISO {iso:g}")
+    ax[2].set(xlabel="EV", ylabel="clipped pixels (%)", title="Clipping")
+    ax[3].set(xlabel="EV", ylabel="mean DN above black", yscale="log", title="Raw level: ISO is gain")
+    ax[4].set(xlabel="exposure time (ms)", ylabel="blur length (px)", title="Motion blur of the motion target")
+    sel = lambda r: r["iso"] == iso0 and r["exposure_time_s"] == study.exposure_times_s[0]  # noqa: E731
+    ax[5].plot(col("f_number", sel), col("defocus_blur_px", sel), "o-", label="blur circle (px)")
+    ax5b = ax[5].twinx()
+    far = col("dof_far_m", sel)
+    ax5b.plot(col("f_number", sel), col("dof_near_m", sel), "s--", color="tab:red")
+    ax5b.plot(col("f_number", sel)[np.isfinite(far)], far[np.isfinite(far)], "^--", color="tab:red")
+    ax5b.set_ylabel("near (s) / far (^) limit of sharpness (m); far = inf beyond the last ^", color="tab:red",
+                    fontsize=7)
+    ax[5].set(xlabel="f-number", ylabel="defocus blur of the depth target (px)", title="Depth of field")
+    for a in ax[:5]:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.tight_layout()
+    common.save_figure(fig, path)
