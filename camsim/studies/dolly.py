@@ -1,0 +1,202 @@
+"""``camsim study dolly CONFIG``: the dolly zoom (perspective is set by the viewpoint, not the focal length).
+
+The camera backs away from the subject along its view axis while the focal length grows, focused on the subject,
+so the subject's image keeps its size: a plane at distance D through a thin lens focused on it images at scale
+d1 / D = f / (D - f) (d1 = f D / (D - f)); keeping that equal to the first frame's m_0 = f_0 / (D_0 - f_0) gives
+D = f (1 + 1/m_0). The background at distance D + g images at d1 / (D + g), which grows with f: the background
+looms while the subject stays put (Hitchcock's "Vertigo" shot).
+
+Per frame (``dolly.csv``): focal length, camera distance, image distance, field of view (horizontal, vertical,
+diagonal, 2 atan(w / 2 d1)), the subject's and background's image widths measured on the noise-free render
+(sub-pixel: the summed contrast of a row across the object over the object's step) and predicted; plots
+(``dolly.png``: sizes and field of view against focal length), the developed frames (``frames/frame_NNN.png``)
+and ``dolly.gif``.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from .. import config as cfgmod
+from . import common
+
+Positive = Annotated[float, Field(gt=0)]
+
+
+class DollyStudy(cfgmod._Strict):
+    focal_lengths_mm: tuple[Positive, Positive] = Field(description="First and last focal length, mm.")
+    frames: Annotated[int, Field(ge=2, le=240)] = Field(12, description="Number of frames.")
+    subject_target: Annotated[int, Field(ge=0)] = Field(0, description="Emitter target that keeps its size.")
+    background_target: Annotated[int, Field(ge=0)] = Field(1, description="Emitter target behind the subject.")
+    subject_distance_m: Positive = Field(description="Camera-to-subject distance at the first focal length, m.")
+    gif_frame_s: Positive = Field(0.15, description="Duration of one GIF frame, seconds.")
+
+    @model_validator(mode="after")
+    def _ordered(self):
+        if self.focal_lengths_mm[0] >= self.focal_lengths_mm[1]:
+            raise ValueError(f"focal_lengths_mm must be [shortest, longest]; got {list(self.focal_lengths_mm)}")
+        return self
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", type=Path, help="study config: a scene config with a 'study:' section")
+    p.add_argument("--out", type=Path, help="output folder (default runs/<config name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def dolly_distances_m(focal_lengths_m, f0_m: float, d0_m: float) -> np.ndarray:
+    """Camera-to-subject distance that keeps the image scale m_0 = f_0 / (D_0 - f_0): D = f (1 + 1/m_0)."""
+    m0 = f0_m / (d0_m - f0_m)
+    return np.asarray(focal_lengths_m, float) * (1.0 + 1.0 / m0)
+
+
+def row_width_px(row: np.ndarray, inside: float, outside: float) -> float:
+    """Width of a uniform object on a row of a box-filtered render: sum of (v - outside) / (inside - outside);
+    each edge pixel contributes its covered fraction, so the sum is the sub-pixel width."""
+    return float(((row - outside) / (inside - outside)).sum())
+
+
+def _check(cfg, study):
+    n = len(cfg.targets)
+    for key in ("subject_target", "background_target"):
+        i = getattr(study, key)
+        if i >= n or cfg.targets[i].type != "emitter":
+            raise cfg.error(("study", key), f"target {i} must be an emitter (uniform, for the size measurement)")
+    if study.subject_target == study.background_target:
+        raise cfg.error(("study", "background_target"), "must differ from subject_target")
+    if cfg.views.poses is None or len(cfg.views.poses) != 1:
+        raise cfg.error(("views",), "the dolly study needs exactly one view in views.poses (its direction)")
+    subj, back = cfg.targets[study.subject_target], cfg.targets[study.background_target]
+    if any(subj.rotation_deg) or any(back.rotation_deg):
+        raise cfg.error(("targets",), "the dolly study's subject and background must face the camera "
+                        "(rotation_deg [0, 0, 0])")
+    if study.subject_distance_m * 1e3 <= study.focal_lengths_mm[0]:
+        raise cfg.error(("study", "subject_distance_m"), "must exceed the first focal length")
+
+
+def main(args) -> int:
+    from dataclasses import replace
+
+    from renderer import pose
+
+    from .. import fsutil, seeds
+    from ..run import lens_of
+
+    t_start = time.perf_counter()
+    cfg, study = common.load_study(args.config, DollyStudy)
+    _check(cfg, study)
+    out = args.out or Path("runs") / cfg.name
+    p0 = cfg.views.poses[0]
+    subj, back = cfg.targets[study.subject_target], cfg.targets[study.background_target]
+    centre = np.asarray(subj.position_m, float)
+    # The view axis: from the configured camera position towards the subject's centre.
+    axis = centre - np.asarray(p0.position_m, float)
+    axis /= np.linalg.norm(axis)
+    gap = float(np.dot(np.asarray(back.position_m) - centre, axis))
+    if gap <= 0:
+        raise cfg.error(("targets", study.background_target), "the background must lie behind the subject")
+    focal = np.linspace(*study.focal_lengths_mm, study.frames) * 1e-3
+    distances = dolly_distances_m(focal, focal[0], study.subject_distance_m)
+    cam = common.StudyCamera.create(cfg)
+    base_lens = lens_of(cfg)
+    rows, frames_srgb = [], []
+    for k in common.progress(range(study.frames), "dolly zoom", args.quiet):
+        f, D = float(focal[k]), float(distances[k])
+        lens = replace(base_lens, focal_length_m=f, focus_distance_m=D)
+        R, t = pose.look_at(centre - D * axis, centre, p0.up)
+        film = cam.render(cfg, lens, R, t, cfg.sensor.exposure_time_s, seeds.render_seed(cfg.seed, k))
+        _, srgb = cam.expose(film, lens, cfg.sensor.exposure_time_s, cfg.sensor.iso,
+                             seeds.stage_rng(cfg.seed, "sensor", k))
+        frames_srgb.append(srgb)
+        rows.append(_measure(cfg, lens, R, t, film, subj, back, D, gap) | {"frame": k})
+    with fsutil.staged_directory(out) as staging:
+        (staging / "frames").mkdir()
+        from sensor import io as sensor_io
+
+        for k, img in enumerate(frames_srgb):
+            sensor_io.write_srgb_png(staging / "frames" / f"frame_{k:03d}.png", img)
+        common.write_gif(frames_srgb, staging / "dolly.gif", study.gif_frame_s)
+        ordered = [{"frame": r["frame"], **{k: v for k, v in r.items() if k != "frame"}} for r in rows]
+        common.write_csv(staging / "dolly.csv", ordered)
+        _plot(rows, staging / "dolly.png")
+        fsutil.write_text(staging / "config.resolved.yaml", cfgmod.resolved_yaml(cfg))
+        s = np.array([r["subject_width_px"] for r in rows])
+        b = np.array([r["background_width_px"] for r in rows])
+        summary = (f"{study.frames} frames, f = {focal[0] * 1e3:g}..{focal[-1] * 1e3:g} mm, camera "
+                   f"{distances[0]:.3f}..{distances[-1]:.3f} m from the subject\n"
+                   f"subject width {s.min():.2f}..{s.max():.2f} px (largest deviation from frame 0: "
+                   f"{np.abs(s / s[0] - 1).max() * 100:.3f} %)\n"
+                   f"background width {b[0]:.2f} -> {b[-1]:.2f} px (magnification x{b[-1] / b[0]:.3f})\n"
+                   f"horizontal field of view {rows[0]['fov_h_deg']:.2f} -> {rows[-1]['fov_h_deg']:.2f} deg\n"
+                   f"wall time {time.perf_counter() - t_start:.1f} s on {cam.mi.variant()}\n")
+        fsutil.write_text(staging / "summary.txt", summary)
+    print(summary + f"results written to {out}/")
+    return 0
+
+
+def _measure(cfg, lens, R, t, film, subj, back, D, gap) -> dict:
+    """Measured and predicted image widths of subject and background on the noise-free film, divided by the
+    cos^4 falloff of each pixel's chief ray (so a uniform emitter gives a flat level)."""
+    K = lens.K
+    h, w = film.shape[:2]
+    v, u = np.mgrid[0:h, 0:w]
+    d1 = lens.image_distance_m
+    r2 = ((u - K[0, 2]) * lens.pixel_pitch_m[0]) ** 2 + ((v - K[1, 2]) * lens.pixel_pitch_m[1]) ** 2
+    img = film.mean(axis=2) / (d1 * d1 / (r2 + d1 * d1)) ** 2
+    scale_s, scale_b = lens.image_distance_m / D, lens.image_distance_m / (D + gap)
+    sw_px = subj.size_m[0] * scale_s / lens.pixel_pitch_m[0]
+    bw_px = back.size_m[0] * scale_b / lens.pixel_pitch_m[0]
+    # Rows: through the subject's centre, and halfway between the subject's and the background's top edges.
+    cs = (np.asarray(subj.position_m) @ R.T + t)
+    cb = (np.asarray(back.position_m) @ R.T + t)
+    v_s = K[1, 1] * cs[1] / cs[2] + K[1, 2]
+    top_s = v_s - 0.5 * subj.size_m[1] * scale_s / lens.pixel_pitch_m[1]
+    top_b = K[1, 1] * cb[1] / cb[2] + K[1, 2] - 0.5 * back.size_m[1] * scale_b / lens.pixel_pitch_m[1]
+    r_s, r_b = int(round(v_s)), int(round(0.5 * (top_s + top_b)))
+    if not 1 <= top_b + 1 < r_b < top_s - 1:
+        raise cfg.error(("targets",), "the background must show above the subject in every frame (make it "
+                        "taller or the subject shorter)")
+    u_s = K[0, 0] * cs[0] / cs[2] + K[0, 2]
+    band = slice(max(int(u_s - 0.6 * sw_px), 0), min(int(u_s + 0.6 * sw_px) + 1, img.shape[1]))
+    bg_level = np.median(img[r_b - 1:r_b + 2, int(round(u_s)) - 2:int(round(u_s)) + 3])
+    inner = img[r_s - 1:r_s + 2, int(u_s - 0.25 * sw_px):int(u_s + 0.25 * sw_px)]
+    subject = row_width_px(img[r_s - 1:r_s + 2, band].mean(axis=0), float(np.median(inner)), float(bg_level))
+    background = row_width_px(img[r_b - 1:r_b + 2].mean(axis=0), float(bg_level), 0.0)
+    fov = lens.fov_deg()
+    return {"focal_length_mm": lens.focal_length_m * 1e3, "camera_distance_m": D,
+            "image_distance_mm": lens.image_distance_m * 1e3, "fov_h_deg": fov["horizontal"],
+            "fov_v_deg": fov["vertical"], "fov_d_deg": fov["diagonal"],
+            "subject_width_px": subject, "subject_width_predicted_px": sw_px,
+            "background_width_px": background, "background_width_predicted_px": bw_px}
+
+
+def _plot(rows, path):
+    fig, axes = common.figure(1, 2)
+    f = [r["focal_length_mm"] for r in rows]
+    ax = axes[0, 0]
+    ax.plot(f, [r["subject_width_px"] for r in rows], "o", color="tab:blue", label="subject (measured)")
+    ax.plot(f, [r["subject_width_predicted_px"] for r in rows], "-", color="tab:blue", label="subject: d1 W / D")
+    ax.plot(f, [r["background_width_px"] for r in rows], "s", color="tab:orange", label="background (measured)")
+    ax.plot(f, [r["background_width_predicted_px"] for r in rows], "-", color="tab:orange",
+            label="background: d1 W / (D + g)")
+    ax.set(xlabel="focal length (mm)", ylabel="image width (px)", title="Dolly zoom: subject fixed, background "
+                                                                        "grows")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    ax = axes[0, 1]
+    for key, label in (("fov_h_deg", "horizontal"), ("fov_v_deg", "vertical"), ("fov_d_deg", "diagonal")):
+        ax.plot(f, [r[key] for r in rows], "o-", label=label)
+    ax2 = ax.twinx()
+    ax2.plot(f, [r["camera_distance_m"] for r in rows], "k--", label="camera distance")
+    ax2.set_ylabel("camera-to-subject distance (m), dashed")
+    ax.set(xlabel="focal length (mm)", ylabel="field of view (deg)", title="Field of view per frame")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    common.save_figure(fig, path)
