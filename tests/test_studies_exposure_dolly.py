@@ -1,0 +1,126 @@
+"""`camsim study exposure` and `camsim study dolly` on CI-sized versions of the shipped study configs."""
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import ROOT, write_config
+
+
+def _small(name: str, **study) -> dict:
+    cfg = yaml.safe_load((ROOT / "scenes" / name).read_text())
+    cfg["camera"]["resolution"] = [160, 120]
+    cfg["camera"]["pixel_pitch_um"] = 30.0  # same field of view
+    cfg["render"]["spp"] = 8
+    cfg["study"].update(study)
+    return cfg
+
+
+def _rows(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def exposure_study(tmp_path_factory):
+    from camsim.cli import main
+
+    work = tmp_path_factory.mktemp("exposure_study")
+    cfg = _small("exposure_study.yaml", f_numbers=[4.0, 5.656854], exposure_times_s=[0.002, 0.004], isos=[100, 400])
+    assert main(["study", "exposure", str(write_config(work / "s.yaml", cfg)), "--out", str(work / "out"),
+                 "--quiet"]) == 0
+    return work / "out", cfg
+
+
+def test_exposure_study_outputs_and_reuse(exposure_study):
+    out, cfg = exposure_study
+    for name in ("exposure.csv", "exposure.png", "contact_sheet.png", "summary.txt"):
+        assert (out / name).stat().st_size > 0
+    rows = _rows(out / "exposure.csv")
+    assert len(rows) == 8
+    # The camera pans, so time matters: one render per (N, t); the ISO 400 settings reuse them.
+    assert len({r["render_id"] for r in rows}) == 4
+    assert [r["render_reused"] for r in rows] == ["False"] * 4 + ["True"] * 4
+    assert "8 settings, 4 renders" in (out / "summary.txt").read_text()
+
+
+def test_exposure_study_physics(exposure_study):
+    out, cfg = exposure_study
+    rows = _rows(out / "exposure.csv")
+    get = lambda n, t, iso: next(r for r in rows if math.isclose(float(r["f_number"]), n, rel_tol=1e-6)  # noqa
+                                 and float(r["exposure_time_s"]) == t and float(r["iso"]) == iso)
+    # Reciprocity: f/4 at 2 ms and f/5.66 at 4 ms share EV 12.97 and the mean signal (0.5 %).
+    a, b = get(4.0, 0.002, 100), get(5.656854, 0.004, 100)
+    assert float(a["ev"]) == pytest.approx(float(b["ev"]), abs=1e-5)
+    assert float(a["mean_signal_e"]) == pytest.approx(float(b["mean_signal_e"]), rel=5e-3)
+    # One stop in t doubles it.
+    assert float(get(4.0, 0.004, 100)["mean_signal_e"]) / float(a["mean_signal_e"]) == pytest.approx(2.0, rel=5e-3)
+    for r in rows:
+        # The pan's blur: w f_x t at the image centre (60 deg/s); the board's centre is off-axis, so allow 2 %.
+        fx = 8.10811e-3 / 30e-6
+        assert float(r["motion_blur_px"]) == pytest.approx(math.radians(60) * fx * float(r["exposure_time_s"]),
+                                                           rel=0.02)
+        for p in (2, 3):
+            measured, predicted = float(r[f"patch{p}_snr_measured"]), float(r[f"patch{p}_snr_predicted"])
+            if not math.isnan(measured):
+                assert measured == pytest.approx(predicted, rel=0.12)  # ~500 pixels: 3 % std of the estimate
+    # Depth of field: the blur circle of the far board scales as 1/N.
+    assert float(a["defocus_blur_px"]) / float(b["defocus_blur_px"]) == pytest.approx(math.sqrt(2), rel=1e-4)
+
+
+def test_static_scene_renders_once_per_f_number(tmp_path):
+    from camsim.cli import main
+
+    cfg = _small("exposure_study.yaml", f_numbers=[4.0], exposure_times_s=[0.001, 0.002], isos=[100])
+    cfg["motion"] = {"camera": {"angular_velocity_deg_per_s": [0, 0, 0]}}
+    assert main(["study", "exposure", str(write_config(tmp_path / "s.yaml", cfg)), "--out", str(tmp_path / "o"),
+                 "--quiet"]) == 0
+    rows = _rows(tmp_path / "o" / "exposure.csv")
+    assert [r["render_id"] for r in rows] == ["0", "0"]
+    assert float(rows[1]["mean_signal_e"]) / float(rows[0]["mean_signal_e"]) == pytest.approx(2.0, rel=1e-6)
+
+
+def test_dolly_zoom_keeps_the_subject_size(tmp_path):
+    from PIL import Image
+
+    from camsim.cli import main
+
+    cfg = _small("dolly_zoom.yaml", frames=4)
+    assert main(["study", "dolly", str(write_config(tmp_path / "d.yaml", cfg)), "--out", str(tmp_path / "o"),
+                 "--quiet"]) == 0
+    rows = _rows(tmp_path / "o" / "dolly.csv")
+    subject = np.array([float(r["subject_width_px"]) for r in rows])
+    background = np.array([float(r["background_width_px"]) for r in rows])
+    np.testing.assert_allclose(subject, subject[0], rtol=0.01)
+    np.testing.assert_allclose(background, [float(r["background_width_predicted_px"]) for r in rows], rtol=0.02)
+    assert background[-1] / background[0] > 2.0  # the background looms
+    for r in rows:
+        d1 = float(r["image_distance_mm"]) * 1e-3
+        assert float(r["fov_h_deg"]) == pytest.approx(math.degrees(2 * math.atan(160 * 30e-6 / (2 * d1))), rel=1e-5)
+        f, D = float(r["focal_length_mm"]) * 1e-3, float(r["camera_distance_m"])
+        assert d1 / D == pytest.approx(8e-3 / (0.6 - 8e-3), rel=1e-4)  # image scale f / (D - f) kept
+    assert len(list((tmp_path / "o" / "frames").glob("frame_*.png"))) == 4
+    assert Image.open(tmp_path / "o" / "dolly.gif").n_frames == 4
+    assert (tmp_path / "o" / "dolly.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("study, edit, message", [
+    ("exposure", lambda c: c.pop("study"), "needs a 'study:' section"),
+    ("exposure", lambda c: c["study"].update(f_numbers=[]), "study.f_numbers"),
+    ("exposure", lambda c: c["study"].update(flat_patches=[0]), "must be an emitter"),
+    ("dolly", lambda c: c["study"].update(focal_lengths_mm=[40, 8]), "shortest, longest"),
+    ("dolly", lambda c: c["study"].update(zoom=2), "study.zoom: unknown key"),
+])
+def test_bad_study_configs_exit_2(tmp_path, capsys, study, edit, message):
+    from camsim.cli import main
+
+    cfg = _small({"exposure": "exposure_study.yaml", "dolly": "dolly_zoom.yaml"}[study])
+    edit(cfg)
+    assert main(["study", study, str(write_config(tmp_path / "x.yaml", cfg)), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("camsim: error: ") and message in err
+    assert not (tmp_path / "o").exists()
