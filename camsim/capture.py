@@ -61,11 +61,12 @@ def render_key(cfg: cfgmod.Config, f_number: float, exposure_time_s: float) -> t
 
 
 def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed: int, exposure_time_s: float,
-                sampler: str = "stratified", scene_params=None):
+                sampler: str = "stratified", scene_params=None, irradiance_weight: bool = True):
     """The film [H, W, C] for one exposure: a single static render when nothing moves (the kernel without any
     time dependence), else the sum of ``motion.subframes`` sub-frame renders (1 when only the camera moves)."""
     if not time_matters(cfg):
-        return render.render(mi, scene, render.make_sensor(mi, lens, R, t, bands, spp, sampler), seed)
+        return render.render(mi, scene, render.make_sensor(mi, lens, R, t, bands, spp, sampler, irradiance_weight),
+                             seed)
     shutter = shutter_of(cfg, exposure_time_s)
     cam_motion = camera_motion_of(cfg, R, t, exposure_time_s)
     moving = moving_targets(cfg)
@@ -77,7 +78,7 @@ def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed
     for k, window in enumerate(windows):
         if moving:
             scene_builder.place_targets(mi, scene_params, scene_dict, 0.5 * (window[0] + window[1]))
-        sensor = render.make_sensor(mi, lens, R, t, bands, spp, sampler,
+        sensor = render.make_sensor(mi, lens, R, t, bands, spp, sampler, irradiance_weight,
                                     motion=motion.plugin_properties(cam_motion, shutter, window))
         film = render.render(mi, scene, sensor, seed if k == 0 else (seed + 7919 * k) & 0x7FFFFFFF)
         total = film if total is None else total + film
@@ -120,6 +121,13 @@ def capture_view(mi, scene, cfg: cfgmod.Config, lens, sensor, R, t, bands, band_
         if time_matters(cfg):
             film = render_view(mi, scene, cfg, lens, R, t, bands, cfg.render.spp, seed, t_exp, cfg.render.sampler)
     return film, t_exp, exposure_record(cfg, lens, sensor, film, band_scale, t_exp, R, t)
+
+
+def render_cube(mi, scene, cfg: cfgmod.Config, lens, R, t, cube_bands, view_index: int, exposure_time_s: float):
+    """The spectral radiance cube of one view, time-averaged over the same exposure as the channel film."""
+    return render_view(mi, scene, cfg, lens, R, t, cube_bands, cfg.render.spectral_cube.spp,
+                       seeds.render_seed(cfg.seed, view_index) ^ 0x5A5A5A5, exposure_time_s, cfg.render.sampler,
+                       irradiance_weight=False)
 
 
 def exposure_record(cfg: cfgmod.Config, lens, sensor, film, band_scale, exposure_time_s, R, t) -> dict:

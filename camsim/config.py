@@ -315,6 +315,8 @@ class Config(_Strict):
     output: OutputConfig = OutputConfig()
     calibration: CalibrationConfig = CalibrationConfig()
     motion: MotionConfig = MotionConfig()
+    study: dict | None = Field(None, description="Settings of a `camsim study ...` command (checked by that "
+                                                 "command); camsim run ignores them.")
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
 

@@ -145,9 +145,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             integrals, exposure_time_s, exposure_records[name] = capture.capture_view(
                 mi, scene, cfg, lens, sensor, R, t, bands, band_scale, i)
             if cube is not None:
-                cube_cam = render.make_sensor(mi, lens, R, t, cube_bands, cube.spp, cfg.render.sampler,
-                                              irradiance_weight=False)
-                radiance = render.render(mi, scene, cube_cam, seeds.render_seed(cfg.seed, i) ^ 0x5A5A5A5)
+                radiance = capture.render_cube(mi, scene, cfg, lens, R, t, cube_bands, i, exposure_time_s)
                 exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
             t1 = time.perf_counter()
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,

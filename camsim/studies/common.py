@@ -34,11 +34,10 @@ def load_study(path: str | Path, study_model):
         mark = getattr(exc, "problem_mark", None)
         where = f"{path}:{mark.line + 1}" if mark else str(path)
         raise cfgmod.ConfigError(f"{where}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
-    if not isinstance(data, dict) or "study" not in data:
+    if not isinstance(data, dict) or not isinstance(data.get("study"), dict):
         raise cfgmod.ConfigError(f"{path}: a study config needs a 'study:' section next to the scene keys")
-    data = dict(data)
-    section = data.pop("study") or {}
     cfg = cfgmod.parse(data, str(path), lines)
+    section = data["study"] or {}
     try:
         study = study_model.model_validate(section)
     except ValidationError as exc:
