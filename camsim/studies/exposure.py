@@ -227,7 +227,9 @@ def _plots(rows, study, path):
               title="Flat-patch SNR: measured (o), model (-)")
     ticks = [t * 1e3 for t in study.exposure_times_s]
     ax[1].set_xticks(ticks, [f"{t:g}" for t in ticks])
-    ax[1].minorticks_off()
+    from matplotlib.ticker import NullLocator
+
+    ax[1].xaxis.set_minor_locator(NullLocator())
     for iso in study.isos:
         sel = lambda r, iso=iso: r["iso"] == iso  # noqa: E731
         ax[2].plot(col("ev", sel), col("clipped_fraction", sel) * 100, "o", label=f"ISO {iso:g}")
@@ -241,8 +243,7 @@ def _plots(rows, study, path):
     far = col("dof_far_m", sel)
     ax5b.plot(col("f_number", sel), col("dof_near_m", sel), "s--", color="tab:red")
     ax5b.plot(col("f_number", sel)[np.isfinite(far)], far[np.isfinite(far)], "^--", color="tab:red")
-    ax5b.set_ylabel("near (s) / far (^) limit of sharpness (m); far = inf beyond the last ^", color="tab:red",
-                    fontsize=7)
+    ax5b.set_ylabel("sharp from (s) to (^) m; no ^: to infinity", color="tab:red")
     ax[5].set(xlabel="f-number", ylabel="defocus blur of the depth target (px)", title="Depth of field")
     for a in ax[:5]:
         a.grid(alpha=0.3)
