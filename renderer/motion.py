@@ -13,7 +13,8 @@ C(t) = C_0 Exp([w]_x t) with w the angular velocity in the camera's own frame (r
 rate is exactly the slerp between two orientations, q(s) = q_0 (q_0^-1 q_1)^s with s = t / t_1 and
 w = Log(C_0^T C_1) / t_1 (Shoemake 1985, "Animating rotation with quaternion curves", SIGGRAPH), so two poses
 and velocities are one description. The rotation of a vector by r = w t is Rodrigues' formula
-v' = v cos(theta) + (r x v) sin(theta)/theta + r (r . v)(1 - cos(theta))/theta^2, theta = |r|.
+v' = v cos(theta) + (k x v) sin(theta) + k (k . v)(1 - cos(theta)), theta = |r|, k = r / theta (numpy reference;
+per ray, Dr.Jit's quaternions do the same).
 
 Object motion is rendered in sub-frames: the frame's span [0, (H - 1) t_line + T] is cut into K equal intervals,
 objects are placed at each interval's mid-time, and each ray's time is drawn uniformly from the intersection of
@@ -168,13 +169,14 @@ def ray_time(u, row, line_time_s, exposure_time_s, window_open_s, window_close_s
 
 
 def rotate(v, rotation_vector):
-    """Rodrigues' formula for Dr.Jit 3-vectors (exact at theta = 0 through the series limits)."""
+    """``v`` rotated by the rotation vector r (axis r/|r|, angle |r|) with Dr.Jit's unit quaternion
+    q = (sin(|r|/2) r/|r|, cos(|r|/2)) applied as q v q* (the same rotation as Rodrigues' formula; r = 0 gives
+    the identity)."""
     import drjit as dr
 
-    theta2 = dr.squared_norm(rotation_vector)
-    theta = dr.sqrt(theta2)
-    small = theta2 < 1e-12
-    s, c = dr.sincos(theta)
-    a = dr.select(small, 1.0 - theta2 / 6.0, s / dr.select(small, 1.0, theta))
-    b = dr.select(small, 0.5 - theta2 / 24.0, (1.0 - c) / dr.select(small, 1.0, theta2))
-    return v * c + dr.cross(rotation_vector, v) * a + rotation_vector * (dr.dot(rotation_vector, v) * b)
+    backend = dr.cuda if dr.backend_v(v) == dr.JitBackend.CUDA else dr.llvm
+    module = backend.ad if dr.is_diff_v(v) else backend
+    angle = dr.norm(rotation_vector)
+    axis = module.Array3f(rotation_vector / dr.maximum(angle, 1e-30))
+    q = dr.rotate(module.Quaternion4f, axis, angle)
+    return type(v)(dr.quat_apply(q, module.Array3f(v)))
