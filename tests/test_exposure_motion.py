@@ -327,6 +327,7 @@ def test_run_with_motion_rolling_shutter_and_auto_exposure(tmp_path):
     ({"motion": {"camera": {"angular_velocity_deg_per_s": [0, 1, 0], "end_pose": {
         "position_m": [0, 0, -1], "look_at_m": [0, 0, 0]}}}}, "either velocities or end_pose"),
     ({"sensor.auto_exposure": {"mode": "spot"}}, "auto_exposure.mode"),
+    ({"sensor.shutter": {"type": "rolling", "line_s": 1e-5}}, "sensor.shutter.line_s: unknown key (allowed here: type, line_time_s"),
 ])
 def test_bad_motion_and_shutter_configs_exit_2(tmp_path, capsys, bad, message):
     from camsim.cli import main
@@ -335,3 +336,23 @@ def test_bad_motion_and_shutter_configs_exit_2(tmp_path, capsys, bad, message):
     assert main(["validate", str(write_config(tmp_path / "x.yaml", small_calibration_config(**bad)))]) == 2
     err = capsys.readouterr().err
     assert err.startswith("camsim: error: ") and message in err
+
+
+def test_end_pose_config_reaches_the_end_pose():
+    from camsim import capture, config
+
+    cfg = config.parse({"targets": [_emitter((1.0, 1.0), 2.0)],
+                        "views": {"poses": [{"position_m": [0, 0, 0], "look_at_m": [0, 0, 1]}]},
+                        "motion": {"camera": {"end_pose": {"position_m": [0.05, 0, 0], "yaw_pitch_roll_deg": [3, 1, 0]},
+                                              "end_time_s": 0.02}}})
+    assert capture.time_matters(cfg)
+    m = capture.camera_motion_of(cfg, R0, T0, exposure_time_s=0.01)
+    R1, t1 = pose.yaw_pitch_roll((0.05, 0, 0), (3, 1, 0))
+    R, t = m.pose_at(R0, T0, 0.02)
+    np.testing.assert_allclose(R, R1, atol=1e-12)
+    np.testing.assert_allclose(t, t1, atol=1e-12)
+    assert capture.render_key(cfg, 4.0, 0.01) != capture.render_key(cfg, 4.0, 0.02)
+    static = config.parse({"targets": [_emitter((1.0, 1.0), 2.0)],
+                           "views": {"poses": [{"position_m": [0, 0, 0], "look_at_m": [0, 0, 1]}]},
+                           "sensor": {"shutter": {"type": "rolling", "line_time_s": 1e-5}}})
+    assert capture.render_key(static, 4.0, 0.01) == capture.render_key(static, 4.0, 0.02) == (4.0,)
