@@ -82,6 +82,10 @@ def test_static_scene_renders_once_per_f_number(tmp_path):
     rows = _rows(tmp_path / "o" / "exposure.csv")
     assert [r["render_id"] for r in rows] == ["0", "0"]
     assert float(rows[1]["mean_signal_e"]) / float(rows[0]["mean_signal_e"]) == pytest.approx(2.0, rel=1e-6)
+    # Same config and seed: the same table, plots and contact sheet, byte for byte.
+    assert main(["study", "exposure", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o2"), "--quiet"]) == 0
+    for name in ("exposure.csv", "exposure.png", "contact_sheet.png"):
+        assert (tmp_path / "o" / name).read_bytes() == (tmp_path / "o2" / name).read_bytes(), name
 
 
 def test_dolly_zoom_keeps_the_subject_size(tmp_path):
