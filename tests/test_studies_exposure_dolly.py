@@ -31,6 +31,7 @@ def exposure_study(tmp_path_factory):
 
     work = tmp_path_factory.mktemp("exposure_study")
     cfg = _small("exposure_study.yaml", f_numbers=[4.0, 5.656854], exposure_times_s=[0.002, 0.004], isos=[100, 400])
+    cfg["render"]["spp"] = 64  # the measured blur is a sub-pixel edge shift: MC noise of the edge coverage
     assert main(["study", "exposure", str(write_config(work / "s.yaml", cfg)), "--out", str(work / "out"),
                  "--quiet"]) == 0
     return work / "out", cfg
@@ -64,6 +65,9 @@ def test_exposure_study_physics(exposure_study):
         fx = 8.10811e-3 / 30e-6
         assert float(r["motion_blur_px"]) == pytest.approx(math.radians(60) * fx * float(r["exposure_time_s"]),
                                                            rel=0.02)
+        # The bright patch's blur measured on its edge against a render without motion (centroid shift x 2).
+        assert float(r["patch2_motion_blur_measured_px"]) == pytest.approx(float(r["patch2_motion_blur_px"]),
+                                                                           abs=0.04)
         for p in (2, 3):
             measured, predicted = float(r[f"patch{p}_snr_measured"]), float(r[f"patch{p}_snr_predicted"])
             if not math.isnan(measured):

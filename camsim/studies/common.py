@@ -155,6 +155,14 @@ class StudyCamera:
         return capture.render_view(self.mi, self.scene, cfg, lens, R, t, self.bands, cfg.render.spp, seed,
                                    exposure_time_s, cfg.render.sampler, scene_params)
 
+    def render_static(self, lens, R, t, seed: int):
+        """Film of the scene at t = 0 with nothing moving (the reference for measured motion blur)."""
+        from renderer import render
+
+        return render.render(self.mi, self.scene, render.make_sensor(self.mi, lens, R, t, self.bands,
+                                                                     self.cfg.render.spp, self.cfg.render.sampler),
+                             seed)
+
     def expose(self, film, lens, exposure_time_s: float, iso: float, rng):
         """RawFrame and developed sRGB uint8 for ``film`` at the exposure time and ISO."""
         from dataclasses import replace

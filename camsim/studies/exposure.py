@@ -3,8 +3,9 @@
 Per setting (``exposure.csv``): EV = log2(N^2/t); mean signal (expected electrons and measured DN above black);
 SNR on each flat patch, measured the EMVA 1288 way from two frames (mean of their average over the temporal
 noise sqrt(var(A - B) / 2)) next to the model's mu / sqrt(mu + mu_dark + sigma_read^2 + 1/(12 K^2)); the clipped
-fraction; the motion blur of the motion target (its image displacement over the exposure, from the camera and
-target motion); the defocus blur circle c = A d1 |1/z - 1/s| of the depth target and the depth of field.
+fraction; the motion blur of the motion target and of the first flat patch (image displacement over the
+exposure, from the camera and target motion), and the patch's blur measured on its left edge against a render
+without motion (global shutter); the defocus blur circle c = A d1 |1/z - 1/s| of the depth target and the depth of field.
 Plots (``exposure.png``), a contact sheet of the developed images (``contact_sheet.png``), ``summary.txt``.
 
 Renders are reused by the rule in ``camsim.capture``: the film depends on the f-number (aperture, depth of
@@ -109,6 +110,18 @@ def patch_pixels(cfg, lens, R, t, target: dict, exposure_time_s: float, margin_p
     return slice(r0, r1 + 1), slice(c0, c1 + 1)
 
 
+def edge_shift_px(film, static, rows: slice, lo: int, hi: int) -> float:
+    """Shift along x of a vertical edge between two films: the centroid of the derivative across x of the rows'
+    mean profile in columns [lo, hi]. For a box-filtered render the sampled derivative of a pixel-integrated edge
+    is its line spread convolved with a unit triangle, whose centroid is exact; a uniform image motion of length L
+    during the exposure (a box convolution) moves it by L / 2."""
+    def centroid(img):
+        d = np.diff(img[rows, lo:hi + 1].mean(axis=(0, 2)))
+        x = np.arange(lo, hi) + 0.5
+        return float((d * x).sum() / d.sum())
+    return centroid(film) - centroid(static)
+
+
 def flat_patch_snr(frames, sensor, rows, cols, channel_index: int):
     """(measured SNR, predicted SNR, mean signal e-) on one CFA channel of a patch, from two frames."""
     from sensor.cfa import channel_index_map
@@ -132,6 +145,8 @@ def main(args) -> int:
 
     from sensor import exposure as ex
 
+    from renderer import scene as scene_builder
+
     from .. import capture, fsutil, seeds
     from ..run import lens_of, resolve_views
 
@@ -149,6 +164,10 @@ def main(args) -> int:
     films, rows, sheet, labels = {}, [], [], []
     render_s = 0.0
     scene_params = cam.mi.traverse(cam.scene) if capture.moving_targets(cfg) else None
+    # Measured motion blur: the first flat patch's left edge against a render without motion (one per N), with a
+    # global shutter (a rolling one adds the rows' offsets to the shift).
+    measure_blur = capture.time_matters(cfg) and study.flat_patches and cfg.sensor.shutter.type == "global"
+    statics = {}
     for iso, n, t_exp in common.progress(settings, "exposure study", args.quiet):
         lens = replace(base_lens, f_number=n)
         key = capture.render_key(cfg, n, t_exp)
@@ -178,6 +197,21 @@ def main(args) -> int:
             measured, predicted, mu = flat_patch_snr([f for f, _ in frames], sens_iso, rs, cs, green)
             row.update({f"patch{p}_signal_e": mu, f"patch{p}_snr_measured": measured,
                         f"patch{p}_snr_predicted": predicted})
+        p0 = study.flat_patches[0] if study.flat_patches else None
+        if p0 is not None:
+            row[f"patch{p0}_motion_blur_px"] = motion_blur_px(cfg, lens, R, t, targets[p0], t_exp)
+            row[f"patch{p0}_motion_blur_measured_px"] = math.nan
+        if measure_blur:
+            if n not in statics:
+                t0 = time.perf_counter()
+                statics[n] = cam.render_static(lens, R, t, seeds.render_seed(cfg.seed, 10_000 + len(statics)))
+                render_s += time.perf_counter() - t0
+            patch = targets[study.flat_patches[0]]
+            rs, _ = patch_pixels(cfg, lens, R, t, patch, t_exp, study.margin_px)
+            u0 = _project(lens, R, t, scene_builder.target_outline_world(patch))[:, 0].min()
+            reach = motion_blur_px(cfg, lens, R, t, patch, t_exp) + 6.0
+            lo, hi = max(int(u0 - reach), 0), min(int(u0 + reach) + 1, lens.resolution[0] - 1)
+            row[f"patch{p0}_motion_blur_measured_px"] = 2.0 * abs(edge_shift_px(film, statics[n], rs, lo, hi))
         row.update({"motion_blur_px": motion_blur_px(cfg, lens, R, t, targets[study.motion_target], t_exp),
                     "depth_target_z_m": z,
                     "defocus_blur_px": float(lens.blur_diameter_m(z) / lens.pixel_pitch_m[0]),
@@ -194,6 +228,8 @@ def main(args) -> int:
         fsutil.write_text(staging / "config.resolved.yaml", cfgmod.resolved_yaml(cfg))
         wall = time.perf_counter() - t_start
         summary = (f"{len(settings)} settings, {len(films)} renders "
+                   + (f"+ {len(statics)} without motion (measured blur) " if statics else "")
+                   + 
                    f"({'exposure time matters: something moves' if capture.time_matters(cfg) else 'static scene'}; "
                    "renders keyed by f-number" + (" and exposure time" if capture.time_matters(cfg) else "")
                    + ", ISO never re-renders)\n"
@@ -215,7 +251,13 @@ def _plots(rows, study, path):
     for n in study.f_numbers:
         sel = lambda r, n=n: r["f_number"] == n and r["iso"] == iso0  # noqa: E731
         ax[0].plot(col("ev", sel), col("mean_signal_e", sel), "o-", label=f"f/{n:g}")
-        ax[4].plot(col("exposure_time_s", sel) * 1e3, col("motion_blur_px", sel), "o-", label=f"f/{n:g}")
+        ax[4].plot(col("exposure_time_s", sel) * 1e3, col("motion_blur_px", sel), "-", color="0.6")
+        if study.flat_patches:
+            p = study.flat_patches[0]
+            line, = ax[4].plot(col("exposure_time_s", sel) * 1e3, col(f"patch{p}_motion_blur_px", sel), "--",
+                               label=f"f/{n:g}")
+            ax[4].plot(col("exposure_time_s", sel) * 1e3, col(f"patch{p}_motion_blur_measured_px", sel), "o",
+                       color=line.get_color())
         if study.flat_patches:
             p = study.flat_patches[0]
             line, = ax[1].plot(col("exposure_time_s", sel) * 1e3, col(f"patch{p}_snr_predicted", sel), "-")
@@ -236,7 +278,7 @@ def _plots(rows, study, path):
         ax[3].plot(col("ev", sel), col("mean_signal_dn", sel), "o", label=f"ISO {iso:g}")
     ax[2].set(xlabel="EV", ylabel="clipped pixels (%)", title="Clipping")
     ax[3].set(xlabel="EV", ylabel="mean DN above black", yscale="log", title="Raw level: ISO is gain")
-    ax[4].set(xlabel="exposure time (ms)", ylabel="blur length (px)", title="Motion blur of the motion target")
+    ax[4].set(xlabel="exposure time (ms)", ylabel="blur length (px)", title="Motion blur: target (grey), patch: geometry (--), measured (o)")
     sel = lambda r: r["iso"] == iso0 and r["exposure_time_s"] == study.exposure_times_s[0]  # noqa: E731
     ax[5].plot(col("f_number", sel), col("defocus_blur_px", sel), "o-", label="blur circle (px)")
     ax5b = ax[5].twinx()
