@@ -22,7 +22,7 @@ from sensor import pipeline as sensor_pipeline
 from sensor.model import SensorModel
 
 from . import config as cfgmod
-from . import fsutil, seeds
+from . import capture, fsutil, seeds
 
 
 @dataclass
@@ -189,7 +189,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         dng_tags = {"color_matrix": dng.xyz_to_camera_matrix(wavelengths, qe, illum),
                     "calibration_illuminant": cfg.illumination.illuminant,
                     "as_shot_neutral": dng.as_shot_neutral(wavelengths, qe, illum),
-                    "exposure_time_s": cfg.sensor.exposure_time_s, "f_number": lens.f_number, "iso": sensor.iso,
+                    "f_number": lens.f_number, "iso": sensor.iso,
                     "focal_length_mm": lens.focal_length_m * 1e3}
     cube = cfg.render.spectral_cube
     if cube is not None:
@@ -210,16 +210,14 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         chart_truth = colorchecker_truth(cfg, lens, views)
         if chart_truth is not None:
             fsutil.write_text(staging / "truth" / "colorchecker.json", json.dumps(chart_truth, indent=1) + "\n")
-        image_paths = []
+        image_paths, exposure_records = [], {}
         bar = tqdm(views, desc=f"render {mi.variant()}", unit="view", disable=not progress, file=sys.stderr)
         for i, (name, R, t) in enumerate(bar):
             t0 = time.perf_counter()
-            cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
-            integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, i))
+            integrals, exposure_time_s, exposure_records[name] = capture.capture_view(
+                mi, scene, cfg, lens, sensor, R, t, bands, band_scale, i)
             if cube is not None:
-                cube_cam = render.make_sensor(mi, lens, R, t, cube_bands, cube.spp, cfg.render.sampler,
-                                              irradiance_weight=False)
-                radiance = render.render(mi, scene, cube_cam, seeds.render_seed(cfg.seed, i) ^ 0x5A5A5A5)
+                radiance = capture.render_cube(mi, scene, cfg, lens, R, t, cube_bands, i, exposure_time_s)
                 exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
             t1 = time.perf_counter()
             if per_channel:
@@ -227,7 +225,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 channel_corners.append(per_channel_mod.detect_channels(integrals, tuple(board.inner_corners),
                                                                        cfg.calibration.detector))
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
-                                  cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
+                                  exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
             state = sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
                 image=frame.dn, pattern=frame.cfa_pattern, black_level_dn=frame.black_level_dn,
@@ -241,7 +239,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 sensor_io.write_png16(staging / "raw" / f"{name}.png", frame.dn)
             if dng_tags is not None:
                 dng.write_dng(staging / "raw" / f"{name}.dng", frame.dn, frame.cfa_pattern, frame.black_level_dn,
-                              frame.white_level_dn, **dng_tags)
+                              frame.white_level_dn, exposure_time_s=exposure_time_s, **dng_tags)
             # Geometry is measured on linear gray from white-balanced camera RGB: the colour correction's
             # negative terms amplify demosaicing error at sharp edges (corner error 0.17 px RMS on the sRGB
             # image, 0.05 px on this one, measured on the default scene).
@@ -252,6 +250,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             timings["render_s"] += t1 - t0
             timings["sensor_s"] += time.perf_counter() - t1
         bar.close()
+        fsutil.write_text(staging / "exposure.json", json.dumps(exposure_records, indent=2) + "\n")
 
         boards = [t for t in cfg.targets if t.type == "checkerboard"]
         if cfg.calibration.enabled and boards:

@@ -33,6 +33,7 @@ import drjit as dr
 import mitsuba as mi
 
 from . import lens as lens_math
+from . import motion as motion_math
 
 PLUGIN_NAME = "camsim_camera"
 
@@ -45,7 +46,10 @@ class PhysicalCamera(mi.Sensor):
     off for a plain radiance image), ``to_world``, ``film``, ``sampler``; optional aberrations: ``k1``, ``k2``,
     ``p1``, ``p2``, ``k3`` (OpenCV distortion), ``lateral_ca_per_100nm``, ``power_ratio_table`` (comma-separated
     (n - 1)/(n_d - 1) from ``power_ratio_start_nm`` every ``power_ratio_step_nm``, with ``focal_length_m`` f_d),
-    ``stop_radius_m`` and ``stop_distance_m`` (mechanical vignetting).
+    ``stop_radius_m`` and ``stop_distance_m`` (mechanical vignetting). With ``motion`` (and ``shutter_open`` 0,
+    ``shutter_close`` 1, so the integrator passes a uniform time sample): ``velocity_m_per_s``,
+    ``angular_velocity_rad_per_s`` (sensor frame), ``exposure_time_s``, ``line_time_s``, ``window_open_s``,
+    ``window_close_s`` (see ``renderer.motion``); without it the kernel has no time dependence at all.
     """
 
     def __init__(self, props: mi.Properties):
@@ -68,6 +72,13 @@ class PhysicalCamera(mi.Sensor):
         self.irradiance_weight = props.get("irradiance_weight", True)
         self.m_needs_sample_3 = True
         self._init_aberrations(props, d1, focus)
+        self.motion = props.get("motion", False)
+        if self.motion:
+            self.rows, self.row_offset = dr.opaque(mi.Float, size[1]), dr.opaque(mi.Float, offset[1])
+            self.velocity = dr.opaque(mi.Vector3f, list(props.get("velocity_m_per_s")))
+            self.angular_velocity = dr.opaque(mi.Vector3f, list(props.get("angular_velocity_rad_per_s")))
+            self.shutter = [dr.opaque(mi.Float, props.get(k)) for k in
+                            ("line_time_s", "exposure_time_s", "window_open_s", "window_close_s")]
 
     def _init_aberrations(self, props, d1, focus):
         """Optional lens aberrations. Which are on is structural (a different kernel); their values are opaque."""
@@ -106,7 +117,17 @@ class PhysicalCamera(mi.Sensor):
         direction = dr.normalize(mi.Vector3f(film_xy.x * self.focus_over_d1 - lens.x,
                                              film_xy.y * self.focus_over_d1 - lens.y, self.focus_distance))
         to_world = self.world_transform()
-        ray = mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths)
+        if self.motion:
+            # The film row gives the shutter window; the pose at the ray's time turns and shifts the ray.
+            row = dr.floor(sample2.y * self.rows) + self.row_offset
+            time, time_weight = motion_math.ray_time(time, row, *self.shutter)
+            weight *= time_weight
+            turn = self.angular_velocity * time
+            origin = to_world @ mi.Point3f(motion_math.rotate(mi.Vector3f(lens.x, lens.y, 0.0), turn))
+            ray = mi.Ray3f(origin + self.velocity * time, to_world @ motion_math.rotate(direction, turn), time,
+                           wavelengths)
+        else:
+            ray = mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths)
         if self.irradiance_weight:
             # cos^2 of the chief ray (film point to lens centre); weight by cos^4.
             d1_sq = dr.square(self.image_distance)
@@ -140,14 +161,26 @@ class PhysicalCamera(mi.Sensor):
         if self.stop:
             at_stop = lens + slope * self.stop_distance
             weight = dr.select(dr.squared_norm(at_stop) <= self.stop_radius_sq, weight, 0.0)
-        to_world = self.world_transform()
         direction = dr.normalize(mi.Vector3f(slope.x, slope.y, 1.0))
-        ray = mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths)
+        ray, weight = self._world_ray(time, sample2, lens, direction, wavelengths, weight)
         if self.irradiance_weight:
             weight *= dr.square(dr.rcp(1.0 + dr.square(x) + dr.square(y))) / area
         if self.hero_wavelength:
             weight *= mi.Spectrum(4.0, 0.0, 0.0, 0.0)
         return ray, weight
+
+    def _world_ray(self, time, sample2, lens, direction, wavelengths, weight):
+        """The ray from lens point ``lens`` along ``direction`` (camera frame) in the world, at the ray's time."""
+        to_world = self.world_transform()
+        if not self.motion:
+            return mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths), weight
+        # The film row gives the shutter window; the pose at the ray's time turns and shifts the ray.
+        row = dr.floor(sample2.y * self.rows) + self.row_offset
+        time, time_weight = motion_math.ray_time(time, row, *self.shutter)
+        turn = self.angular_velocity * time
+        origin = to_world @ mi.Point3f(motion_math.rotate(mi.Vector3f(lens.x, lens.y, 0.0), turn))
+        ray = mi.Ray3f(origin + self.velocity * time, to_world @ motion_math.rotate(direction, turn), time, wavelengths)
+        return ray, weight * time_weight
 
     def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):
         ray, weight = self.sample_ray(time, sample1, sample2, sample3, active)
