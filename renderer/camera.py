@@ -111,7 +111,7 @@ class PhysicalCamera(mi.Sensor):
         wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
         film_xy = dr.fma(sample2, self.film_scale, self.film_offset)  # on the virtual image plane z = d1
         if self.aberrated:
-            return self._sample_aberrated_ray(time, wavelengths, weight, film_xy, sample3)
+            return self._sample_aberrated_ray(time, wavelengths, weight, film_xy, sample2, sample3)
         # The ray through the aperture point that reaches the focus-plane point on the chief ray.
         lens = mi.warp.square_to_uniform_disk_concentric(sample3) * self.aperture_radius
         direction = dr.normalize(mi.Vector3f(film_xy.x * self.focus_over_d1 - lens.x,
@@ -135,7 +135,7 @@ class PhysicalCamera(mi.Sensor):
             weight *= dr.square(cos2)
         return ray, weight
 
-    def _sample_aberrated_ray(self, time, wavelengths, weight, film_xy, sample3):
+    def _sample_aberrated_ray(self, time, wavelengths, weight, film_xy, sample2, sample3):
         # Distorted normalised OpenCV coordinates of the film point (Mitsuba's x, y are OpenCV's -x, -y).
         xd, yd = -film_xy.x * self.inv_d1, -film_xy.y * self.inv_d1
         area = mi.Float(1.0)
