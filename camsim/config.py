@@ -9,6 +9,8 @@ from typing import Annotated, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
+from renderer import lens as lens_math
+
 from . import yamlio
 
 BAYER = ("RGGB", "BGGR", "GRBG", "GBRG")
@@ -22,6 +24,85 @@ class ConfigError(ValueError):
 
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class DistortionConfig(_Strict):
+    """Brown-Conrady distortion in OpenCV's convention (normalised coordinates, dimensionless coefficients);
+    the same numbers appear as ``dist`` [k1, k2, p1, p2, k3] in truth/camera.json. A preset name may be given
+    alone (``distortion: opencv_sample``) as shorthand for ``{preset: opencv_sample}``."""
+
+    preset: Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
+        None, description="Coefficients of a published calibration (renderer.lens.DISTORTION_PRESETS lists "
+                          "the source of each); excludes k1..k3.")
+    k1: float = Field(0.0, description="Radial r^2 coefficient (dimensionless; < 0 barrel, > 0 pincushion).")
+    k2: float = Field(0.0, description="Radial r^4 coefficient (dimensionless).")
+    p1: float = Field(0.0, description="Tangential (decentering) coefficient p1 (dimensionless).")
+    p2: float = Field(0.0, description="Tangential (decentering) coefficient p2 (dimensionless).")
+    k3: float = Field(0.0, description="Radial r^6 coefficient (dimensionless).")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset_shorthand(cls, data):
+        return {"preset": data} if isinstance(data, str) else data
+
+    @model_validator(mode="after")
+    def _preset_or_coefficients(self):
+        if self.preset is not None and any((self.k1, self.k2, self.p1, self.p2, self.k3)):
+            raise ValueError("give either a preset or coefficients k1, k2, p1, p2, k3, not both")
+        return self
+
+    @property
+    def coefficients(self) -> tuple[float, float, float, float, float]:
+        """[k1, k2, p1, p2, k3] (OpenCV order)."""
+        if self.preset is not None:
+            return lens_math.preset_distortion(self.preset)
+        return (self.k1, self.k2, self.p1, self.p2, self.k3)
+
+
+class GlassConfig(_Strict):
+    """The lens glass: a catalogue name (Sellmeier equation), or n_d and V_d (Cauchy fit through n_d and
+    n_F - n_C). A name may be given alone (``glass: N-BK7``) as shorthand for ``{name: N-BK7}``."""
+
+    name: Literal[tuple(lens_math.GLASSES)] | None = Field(None, description="Catalogue glass (renderer.lens."
+                                                                             "GLASSES).")
+    n_d: Annotated[float, Field(gt=1, lt=3)] | None = Field(None, description="Refractive index at 587.56 nm "
+                                                                              "(d line), dimensionless.")
+    V_d: Annotated[float, Field(gt=5, lt=150)] | None = Field(None, description="Abbe number (n_d - 1) / (n_F "
+                                                                                "- n_C), dimensionless.")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _name_shorthand(cls, data):
+        return {"name": data} if isinstance(data, str) else data
+
+    @model_validator(mode="after")
+    def _name_or_constants(self):
+        if (self.name is None) == (self.n_d is None or self.V_d is None):
+            raise ValueError("give either a glass name or both n_d and V_d")
+        return self
+
+    @property
+    def glass(self) -> str | tuple[float, float]:
+        """What renderer.lens takes: the name or (n_d, V_d)."""
+        return self.name if self.name is not None else (self.n_d, self.V_d)
+
+
+class ChromaticAberrationConfig(_Strict):
+    """Chromatic aberration. Either part on makes the renderer trace one wavelength per ray (hero wavelength)."""
+
+    glass: GlassConfig | None = Field(
+        None, description="Lens glass, longitudinal CA: f(lambda) = f_d (n_d - 1)/(n(lambda) - 1), the sensor "
+                          "at d1 for 587.6 nm. A catalogue name (Sellmeier) or {n_d, V_d}; null: none.")
+    lateral_ca_per_100nm: float = Field(
+        0.0, description="Lateral CA: relative image magnification per 100 nm, m(lambda) = 1 + c (lambda - "
+                         "587.6 nm) / 100 nm (e.g. 0.002: red 656 nm imaged 0.14 % larger than the d line).")
+
+
+class VignettingStopConfig(_Strict):
+    """Mechanical vignetting: a circular stop (lens hood, front barrel) in front of the lens."""
+
+    radius_mm: Positive = Field(description="Stop radius, millimetres.")
+    distance_mm: Positive = Field(description="Distance of the stop in front of the lens, millimetres.")
 
 
 class CameraConfig(_Strict):
@@ -46,6 +127,30 @@ class CameraConfig(_Strict):
                                                  "channel's response times the scene spectrum, before the sensor "
                                                  "samples it (exact for one illuminant on grey targets); a spectral "
                                                  "cube is convolved band by band.")
+    distortion: DistortionConfig | None = Field(
+        None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3} or a preset name (renderer.lens."
+                          "DISTORTION_PRESETS, each from a published calibration); null: none.")
+    chromatic_aberration: ChromaticAberrationConfig | None = Field(None, description="Chromatic aberration.")
+    vignetting_stop: VignettingStopConfig | None = Field(None, description="Optional mechanical vignetting "
+                                                                          "stop; natural cos^4 is always on.")
+
+    @property
+    def distortion_coefficients(self) -> tuple[float, float, float, float, float]:
+        """[k1, k2, p1, p2, k3] of ``distortion`` (zeros without one)."""
+        return (0.0,) * 5 if self.distortion is None else self.distortion.coefficients
+
+    @model_validator(mode="after")
+    def _distortion_invertible(self):
+        if any(self.distortion_coefficients):
+            f, s = self.focal_length_mm * 1e-3, self.focus_distance_m
+            d1 = f * s / (s - f)
+            (w, h), (px, py) = self.resolution, self.pitch_um
+            ox, oy = self.principal_point_offset_px
+            K = [[d1 / (px * 1e-6), 0, 0.5 * (w - 1) + ox], [0, d1 / (py * 1e-6), 0.5 * (h - 1) + oy], [0, 0, 1]]
+            problem = lens_math.invertibility_error(self.distortion_coefficients, K, (w, h))
+            if problem:
+                raise ValueError(f"distortion: {problem}")
+        return self
 
     @property
     def pitch_um(self) -> tuple[float, float]:
@@ -59,6 +164,46 @@ class CameraConfig(_Strict):
         if f_mm is not None and s * 1e3 <= f_mm:
             raise ValueError(f"must be beyond the focal length ({f_mm} mm = {f_mm / 1e3} m)")
         return s
+
+
+class ShutterConfig(_Strict):
+    """When each pixel row integrates: row r opens at r x line time and stays open for the exposure time."""
+
+    type: Literal["global", "rolling", "mechanical"] = Field(
+        "global", description="global: one window for all rows; rolling: row r opens at r x line time; "
+                              "mechanical: a focal-plane shutter whose curtains cross the rows in curtain_travel_s.")
+    line_time_s: Positive | None = Field(None, description="Rolling shutter: delay between rows, seconds.")
+    frame_readout_s: Positive | None = Field(None, description="Rolling shutter: time to read all rows, seconds "
+                                                               "(line time = frame_readout_s / rows).")
+    curtain_travel_s: Positive = Field(0.003, description="Mechanical shutter: curtain travel time across the "
+                                                          "sensor height, seconds (about 3 ms for a 35 mm "
+                                                          "focal-plane shutter).")
+
+    @model_validator(mode="after")
+    def _line_time(self):
+        given = [k for k in ("line_time_s", "frame_readout_s") if getattr(self, k) is not None]
+        if self.type == "rolling" and len(given) != 1:
+            raise ValueError("a rolling shutter needs exactly one of line_time_s or frame_readout_s")
+        if self.type != "rolling" and given:
+            raise ValueError(f"{given[0]} applies to a rolling shutter only (type is {self.type})")
+        return self
+
+
+class AutoExposureConfig(_Strict):
+    """Choose the exposure time for the configured f-number so that a metering statistic of the expected signal
+    reaches target_fraction of the full well."""
+
+    mode: Literal["mean", "percentile", "centre_weighted"] = Field(
+        "mean", description="mean: average metering; percentile: highlight metering (the given percentile); "
+                            "centre_weighted: Gaussian-weighted mean about the image centre.")
+    target_fraction: Annotated[float, Field(gt=0, le=1)] | None = Field(
+        None, description="Metered signal as a fraction of the full well (default 0.18 for mean and "
+                          "centre_weighted, 0.9 for percentile).")
+    percentile: Annotated[float, Field(gt=0, le=100)] = Field(99.0, description="Percentile for highlight "
+                                                                                "metering, percent.")
+    centre_sigma_fraction: Positive = Field(0.25, description="Centre-weighted metering: Gaussian sigma as a "
+                                                              "fraction of the image diagonal.")
+    max_exposure_time_s: Positive | None = Field(None, description="Longest exposure time allowed, seconds.")
 
 
 class SensorConfig(_Strict):
@@ -82,6 +227,9 @@ class SensorConfig(_Strict):
     shot_noise: bool = Field(True, description="Poisson photon (and dark-current) shot noise.")
     read_noise: bool = Field(True, description="Gaussian read noise.")
     dark_noise: bool = Field(True, description="Dark current.")
+    shutter: ShutterConfig = Field(ShutterConfig(), description="Shutter model: the exposure window of each row.")
+    auto_exposure: AutoExposureConfig | None = Field(None, description="Auto exposure: choose exposure_time_s "
+                                                                       "from the render (metering).")
 
     @field_validator("black_level_dn")
     @classmethod
@@ -115,6 +263,8 @@ class IlluminationConfig(_Strict):
 class _Placed(_Strict):
     position_m: Vec3 = Field((0.0, 0.0, 0.0), description="Origin of the target frame in the world, metres.")
     rotation_deg: Vec3 = Field((0.0, 0.0, 0.0), description="Rotation about world x, y, z (applied x first), deg.")
+    velocity_m_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Velocity during the exposure, world frame, m/s "
+                                                                "(rendered in motion.subframes sub-frames).")
 
 
 class CheckerboardTarget(_Placed):
@@ -142,6 +292,20 @@ class EmitterTarget(_Placed):
     _known_illuminant = field_validator("illuminant")(IlluminationConfig._known_illuminant.__func__)
 
 
+class ColorCheckerTarget(_Placed):
+    """The 24-patch ColorChecker (6 columns x 4 rows, dark skin top-left, face towards -z of its frame, centred on
+    its origin): each patch a diffuse rectangle with the chart's spectral reflectance from colour-science."""
+
+    type: Literal["colorchecker"]
+    chart: Literal["BabelColor Average", "ColorChecker N Ohta"] = Field(
+        "BabelColor Average", description="colour-science spectral reflectance set (colour.SDS_COLOURCHECKERS).")
+    patch_mm: Positive = Field(40.0, description="Patch side, millimetres.")
+    gap_mm: Annotated[float, Field(ge=0)] = Field(7.0, description="Gap between patches, millimetres.")
+    border_mm: Annotated[float, Field(ge=0)] = Field(12.0, description="Board border around the patches, mm.")
+    background_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(
+        0.03, description="Diffuse reflectance of the (black) board between the patches (flat).")
+
+
 class EdgeTarget(_Placed):
     """A straight reflectance edge (the slanted-edge target of ISO 12233, and the blur-circle target): a
     rectangle facing -z of its frame, dark on the side x < y tan(edge_angle) and bright on the other."""
@@ -157,7 +321,7 @@ class EdgeTarget(_Placed):
                                                                                      "bright half (x > 0, flat).")
 
 
-Target = Annotated[Union[CheckerboardTarget, EmitterTarget, EdgeTarget], Field(discriminator="type")]
+Target = Annotated[Union[CheckerboardTarget, EmitterTarget, ColorCheckerTarget, EdgeTarget], Field(discriminator="type")]
 
 
 class PoseConfig(_Strict):
@@ -239,12 +403,89 @@ class RenderConfig(_Strict):
 class OutputConfig(_Strict):
     radiance_exr: bool = Field(True, description="Write the rendered channel integrals as OpenEXR.")
     raw_png: bool = Field(True, description="Write the raw mosaic as 16-bit PNG (the sRGB PNG is always written).")
+    dng: bool = Field(True, description="Write the raw mosaic as a DNG per view (raw/view_NNN.dng; Bayer CFAs, "
+                                        "at least 22x22 px, which camera-raw readers need).")
 
 
 class CalibrationConfig(_Strict):
     enabled: bool = Field(True, description="Calibrate the camera from the rendered checkerboard views.")
     detector: Literal["sb", "classic"] = Field("sb", description="Corner detector.")
     fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
+    per_channel: bool = Field(False, description="Also calibrate the raw R, G, B planes separately and report "
+                                                 "their relative magnification (lateral chromatic aberration).")
+
+
+class PipelineConfig(_Strict):
+    """How each view is developed (sensor/pipeline.py): the steps in order, each a small function."""
+
+    demosaic: str = Field("opencv", description="Demosaicing method, a key of sensor.demosaic.METHODS: bilinear, "
+                                                "opencv, opencv_ea, opencv_vng, malvar2004, menon2007, libraw_ahd, "
+                                                "libraw_dcb, libraw_dht, libraw_aahd, libraw_vng, libraw_ppg.")
+    steps: list[dict] | None = Field(None, description="Explicit step list, e.g. [{step: black_level}, {step: "
+                                                        "white_balance, method: as_shot}, {step: demosaic}, "
+                                                        "{step: colour_correction, method: sensitivities}, "
+                                                        "{step: srgb_png}]; default: that list.")
+
+    chart_correction: str | None = Field(
+        None, description="colour_correction.json written by `camsim calibrate colour` (white-balance gains, 3x3 "
+                          "and root-polynomial matrices) for the steps with method: chart.")
+
+    @model_validator(mode="after")
+    def _chart_steps_need_file(self):
+        uses_chart = any(step.get("method") == "chart" for step in self.steps or [])
+        if uses_chart and self.chart_correction is None:
+            raise ValueError("steps with method: chart need pipeline.chart_correction (a colour_correction.json "
+                             "from camsim calibrate colour)")
+        return self
+
+    @field_validator("demosaic")
+    @classmethod
+    def _known_method(cls, name):
+        from sensor.demosaic import METHODS
+
+        if name not in METHODS:
+            raise ValueError(f"unknown demosaic method {name!r}; allowed: {', '.join(sorted(METHODS))}")
+        return name
+
+    @field_validator("steps")
+    @classmethod
+    def _known_steps(cls, steps):
+        from sensor import pipeline
+
+        if steps is not None:
+            pipeline.validate_steps(steps)
+        return steps
+
+
+class CameraMotionConfig(_Strict):
+    """Camera motion during the exposure (t = 0 when row 0 opens): velocities, or a second pose reached at
+    end_time_s (constant-rate slerp of the rotation, linear in position)."""
+
+    linear_velocity_m_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Velocity of the lens centre, world "
+                                                                       "frame, m/s.")
+    angular_velocity_deg_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Angular velocity about the camera's "
+                                                                          "own axes (x right, y down, z forward), "
+                                                                          "deg/s.")
+    end_pose: PoseConfig | None = Field(None, description="Pose at end_time_s (instead of velocities); the view's "
+                                                          "pose is the pose at t = 0.")
+    end_time_s: Positive | None = Field(None, description="Time of end_pose, seconds (default: the exposure "
+                                                          "time).")
+
+    @model_validator(mode="after")
+    def _one_description(self):
+        moving = any(self.linear_velocity_m_per_s) or any(self.angular_velocity_deg_per_s)
+        if self.end_pose is not None and moving:
+            raise ValueError("give either velocities or end_pose, not both")
+        if self.end_time_s is not None and self.end_pose is None:
+            raise ValueError("end_time_s needs end_pose")
+        return self
+
+
+class MotionConfig(_Strict):
+    camera: CameraMotionConfig = Field(CameraMotionConfig(), description="Camera motion during the exposure.")
+    subframes: Annotated[int, Field(ge=1, le=1024)] = Field(
+        1, description="Sub-frames for moving targets (targets[].velocity_m_per_s): objects are placed at each "
+                       "sub-frame's mid-time; camera motion is continuous within each.")
 
 
 class Config(_Strict):
@@ -257,9 +498,11 @@ class Config(_Strict):
     views: ViewsConfig
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
+    pipeline: PipelineConfig = PipelineConfig()
     calibration: CalibrationConfig = CalibrationConfig()
-    study: dict | None = Field(None, description="Sweep settings, read and checked by `camsim study ...` (e.g. "
-                                                 "camsim/studies/dof.py); a plain run ignores them.")
+    motion: MotionConfig = MotionConfig()
+    study: dict | None = Field(None, description="Settings of a `camsim study ...` command (checked by that "
+                                                 "command); camsim run ignores them.")
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
 
@@ -268,6 +511,15 @@ class Config(_Strict):
         line = yamlio.line_of(self._lines, path)
         where = f"{self._source}:{line}" if line else self._source
         return ConfigError(f"{where}: {_format_loc(path)}: {message}")
+
+    @model_validator(mode="after")
+    def _dng_size(self):
+        from sensor.dng import MIN_SIZE_PX
+
+        if self.output.dng and min(self.camera.resolution) < MIN_SIZE_PX:
+            raise ValueError(f"output.dng: camera-raw readers need images of at least {MIN_SIZE_PX}x{MIN_SIZE_PX} "
+                             f"px; camera.resolution is {list(self.camera.resolution)} (set output.dng: false)")
+        return self
 
     @model_validator(mode="after")
     def _generate_needs_target(self):
@@ -294,7 +546,8 @@ def _data_path(loc: tuple, data) -> tuple:
             node = node[part]
             path.append(part)
         elif isinstance(node, dict) and part not in node and isinstance(part, str) and part in (
-                "checkerboard", "emitter", "edge", "function-after", "tagged-union", "float", "tuple[float, float]"):
+                "checkerboard", "emitter", "colorchecker", "edge", "function-after", "tagged-union", "float",
+                "tuple[float, float]"):
             continue
         else:
             path.append(part)
@@ -320,7 +573,8 @@ def _message(err: dict) -> str:
 def _allowed_keys(loc: tuple) -> str:
     """For an unknown key at pydantic location ``loc``: the keys allowed at that place."""
     model = Config
-    tags = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget, "edge": EdgeTarget}
+    tags = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget, "colorchecker": ColorCheckerTarget,
+            "edge": EdgeTarget}
     for part in loc[:-1]:
         if part in tags:
             model = tags[part]
@@ -347,7 +601,7 @@ def parse(data, source: str = "<config>", lines: dict | None = None) -> Config:
     lines = lines or {}
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: the config must be a YAML mapping of keys (name, seed, camera, sensor, "
-                          "illumination, targets, views, render, output, calibration)")
+                          "illumination, targets, views, render, output, pipeline, calibration)")
     try:
         config = Config.model_validate(data)
         config._source, config._lines = source, lines

@@ -3,15 +3,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import lens as lens_math
 from . import pose, spectra
 from .optics import ThinLensCamera
 
+_MITSUBA_RANGE_NM = (360.0, 830.0)  # the wavelengths Mitsuba's spectral variants sample
+
 
 def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: list[tuple[np.ndarray, np.ndarray]],
-                spp: int, sampler: str = "stratified", irradiance_weight: bool = True):
+                spp: int, sampler: str = "stratified", irradiance_weight: bool = True, motion: dict | None = None):
     """The camsim camera for one view, its film recording one specfilm band per (wavelengths_nm, weights) pair in
     ``bands``: band c stores integral L(lambda) w_c(lambda) dlambda per pixel, box-filtered.
-    ``irradiance_weight`` applies the cos^4 factor (sensor irradiance); off, the film records plain radiance."""
+    ``irradiance_weight`` applies the cos^4 factor (sensor irradiance); off, the film records plain radiance.
+    ``motion``: camera motion and shutter window properties from ``renderer.motion.plugin_properties`` (the film
+    then records the time average over each pixel's window)."""
     from . import camera  # defines a Mitsuba class: needs the variant chosen first (renderer.variant.select)
 
     camera.register()
@@ -21,7 +26,9 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
         # Zero-padded names keep Mitsuba's channel order equal to the list order.
         film[f"band_{c:03d}"] = spectra.to_mitsuba(wavelengths_nm, weights)
     cx, cy = lens.principal_point_px
-    return mi.load_dict({
+    extra = {} if motion is None else {k: mi.ScalarVector3f(v) if isinstance(v, list) else v
+                                       for k, v in motion.items()}
+    return mi.load_dict({**aberration_properties(lens), **extra,
         "type": camera.PLUGIN_NAME,
         "image_distance_m": lens.image_distance_m,
         "focus_distance_m": lens.focus_distance_m,
@@ -33,6 +40,23 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
         "film": film,
         "sampler": {"type": sampler, "sample_count": spp},
     })
+
+
+def aberration_properties(lens: ThinLensCamera, step_nm: float = 1.0) -> dict:
+    """Camera-plugin properties of the lens aberrations that are configured (none for an ideal lens)."""
+    props = {}
+    if any(lens.distortion):
+        props.update(zip(("k1", "k2", "p1", "p2", "k3"), map(float, lens.distortion)))
+    if lens.lateral_ca_per_100nm:
+        props["lateral_ca_per_100nm"] = float(lens.lateral_ca_per_100nm)
+    if lens.glass is not None:
+        grid = np.arange(_MITSUBA_RANGE_NM[0], _MITSUBA_RANGE_NM[1] + 0.5 * step_nm, step_nm)
+        ratio = lens_math.power_ratio(grid, lens.glass)
+        props.update(power_ratio_table=",".join(f"{v:.9g}" for v in ratio), power_ratio_start_nm=float(grid[0]),
+                     power_ratio_step_nm=float(step_nm), focal_length_m=lens.focal_length_m)
+    if lens.vignetting_stop_m is not None:
+        props.update(stop_radius_m=float(lens.vignetting_stop_m[0]), stop_distance_m=float(lens.vignetting_stop_m[1]))
+    return props
 
 
 def render(mi, scene, sensor, seed: int) -> np.ndarray:

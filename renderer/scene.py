@@ -23,18 +23,60 @@ def target_points_world(target: dict) -> np.ndarray | None:
     return pts @ m[:3, :3].T + m[:3, 3]
 
 
+def colorchecker_patches_world(target: dict) -> np.ndarray:
+    """[24, 4, 3] world positions of each ColorChecker patch's corners (targets.colorchecker_patch_corners)."""
+    corners = targets.colorchecker_patch_corners(target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3)
+    m = target_to_world(target)
+    return corners @ m[:3, :3].T + m[:3, 3]
+
+
 def target_outline_world(target: dict, pattern_only: bool = False) -> np.ndarray:
     """The four corners of a target's printed or emitting area in world coordinates (for visibility checks);
     ``pattern_only``: a checkerboard's squares without the white margin."""
     if target["type"] == "checkerboard":
         x0, x1, y0, y1 = targets.checkerboard_extent_m(target["inner_corners"], target["square_mm"] * 1e-3,
                                                        0 if pattern_only else target["margin_squares"])
+    elif target["type"] == "colorchecker":
+        x0, x1, y0, y1 = targets.colorchecker_extent_m(target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3,
+                                                       0.0 if pattern_only else target["border_mm"] * 1e-3)
     else:
         w, h = target["size_m"]
         x0, x1, y0, y1 = -w / 2, w / 2, -h / 2, h / 2
     pts = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], float)
     m = target_to_world(target)
     return pts @ m[:3, :3].T + m[:3, 3]
+
+
+def shape_key(index: int) -> str:
+    """The Mitsuba scene-parameter prefix of target ``index`` (``{key}.to_world``)."""
+    return f"target_{index}"
+
+
+def shape_to_world(target: dict, time_s: float = 0.0) -> np.ndarray:
+    """The 4x4 ``to_world`` of a target's Mitsuba rectangle at ``time_s``, moved by ``velocity_m_per_s`` x time."""
+    if target["type"] == "checkerboard":
+        extent = targets.checkerboard_extent_m(target["inner_corners"], target["square_mm"] * 1e-3,
+                                               target["margin_squares"])
+    else:
+        w, h = target["size_m"]
+        extent = (-w / 2, w / 2, -h / 2, h / 2)
+    m = targets._rectangle_to_world(extent, target_to_world(target))
+    m[:3, 3] += np.asarray(target.get("velocity_m_per_s", (0.0, 0.0, 0.0)), float) * time_s
+    return m
+
+
+def place_targets(mi, params, scene: dict, time_s: float) -> None:
+    """Move the scene's moving targets to where they are at ``time_s`` (a scene-parameter update; the transform is
+    made opaque, so the compiled kernels are reused). ``params`` is ``mi.traverse(scene)``."""
+    import drjit as dr
+
+    for i, target in enumerate(scene["targets"]):
+        if any(target.get("velocity_m_per_s", (0.0, 0.0, 0.0))):
+            key = f"{shape_key(i)}.to_world"
+            transform = type(params[key])(shape_to_world(target, time_s))
+            dr.make_opaque(transform)
+            params[key] = transform
+    params.update()
 
 
 def build(mi, scene: dict, wavelengths_nm: np.ndarray):
@@ -56,6 +98,12 @@ def build(mi, scene: dict, wavelengths_nm: np.ndarray):
             spec[f"target_{i}"] = targets.checkerboard_shape(
                 mi, target["inner_corners"], target["square_mm"] * 1e-3, target["margin_squares"],
                 target["white_reflectance"], target["black_reflectance"], to_world, wavelengths_nm)
+        elif target["type"] == "colorchecker":
+            for key, shape in targets.colorchecker_shapes(
+                    mi, target["chart"], target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3,
+                    target["border_mm"] * 1e-3, target["background_reflectance"], to_world,
+                    wavelengths_nm).items():
+                spec[f"target_{i}_{key}"] = shape
         elif target["type"] == "edge":
             spec[f"target_{i}"] = targets.edge_shape(mi, target["size_m"], target["dark_reflectance"],
                                                      target["bright_reflectance"], to_world, wavelengths_nm,
