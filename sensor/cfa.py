@@ -2,7 +2,10 @@
 
 A pattern is a small 2-D array of channel letters tiled over the sensor, its element [0, 0] at the top-left pixel
 (OpenCV pixel convention). The four Bayer orders are named by their top-left 2x2 block read row by row
-(Bayer, US patent 3,971,065). Any 2-D letter array works, so RGBW or X-Trans tiles need no new code here.
+(Bayer, US patent 3,971,065). Any 2-D letter array works (custom patterns from the config); ``PATTERNS`` adds
+named non-Bayer tiles: RGBW (one green of the Bayer 2x2 made clear, "W"), RCCC (automotive: one red, three clear
+"C"; e.g. onsemi AR0231AT), and Fujifilm's X-Trans 6x6 (the layout dcraw/LibRaw and darktable use: 20 G, 8 R,
+8 B per tile, every row and column holding all three colours).
 """
 
 import numpy as np
@@ -14,13 +17,26 @@ BAYER_PATTERNS = {
     "GBRG": (("G", "B"), ("R", "G")),
 }
 
+PATTERNS = {
+    **BAYER_PATTERNS,
+    "RGBW": (("R", "G"), ("W", "B")),
+    "RCCC": (("R", "C"), ("C", "C")),
+    "XTRANS": (("G", "G", "R", "G", "G", "B"),
+               ("G", "G", "B", "G", "G", "R"),
+               ("B", "R", "G", "R", "B", "G"),
+               ("G", "G", "B", "G", "G", "R"),
+               ("G", "G", "R", "G", "G", "B"),
+               ("R", "B", "G", "B", "R", "G")),
+}
+
 
 def pattern_array(pattern):
-    """The pattern tile as a 2-D array of channel letters: a Bayer name or any 2-D array-like of letters."""
+    """The pattern tile as a 2-D array of channel letters: a name in ``PATTERNS`` or any 2-D array-like of
+    letters."""
     if isinstance(pattern, str):
-        if pattern not in BAYER_PATTERNS:
-            raise ValueError(f"cfa pattern: unknown name {pattern!r}; allowed: {list(BAYER_PATTERNS)}")
-        pattern = BAYER_PATTERNS[pattern]
+        if pattern not in PATTERNS:
+            raise ValueError(f"cfa pattern: unknown name {pattern!r}; allowed: {list(PATTERNS)}")
+        pattern = PATTERNS[pattern]
     tile = np.asarray(pattern, dtype=str)
     if tile.ndim != 2:
         raise ValueError(f"cfa pattern: expected a 2-D tile of channel letters, got shape {tile.shape}")
@@ -46,7 +62,17 @@ def pattern_mask(pattern, shape, channel_names=("R", "G", "B")):
 
 
 def mosaic(channels, pattern="RGGB", channel_names=("R", "G", "B")):
-    """Sample a full-channel image [H, W, C] through the CFA: raw[y, x] = channels[y, x, c(y, x)]."""
+    """Sample a full-channel image [H, W, C] through the CFA: raw[y, x] = channels[y, x, c(y, x)].
+
+    One strided copy per tile position (the tile has a few to 36 of them): no [H, W] index map is built."""
     channels = np.asarray(channels)
-    index = channel_index_map(pattern, channels.shape[:2], channel_names)
-    return np.take_along_axis(channels, index[..., None], axis=2)[..., 0]
+    tile = pattern_array(pattern)
+    unknown = set(tile.ravel()) - set(channel_names)
+    if unknown:
+        raise ValueError(f"cfa pattern: channels {sorted(unknown)} not in channel_names {tuple(channel_names)}")
+    out = np.empty(channels.shape[:2], channels.dtype)
+    th, tw = tile.shape
+    for dy in range(th):
+        for dx in range(tw):
+            out[dy::th, dx::tw] = channels[dy::th, dx::tw, list(channel_names).index(tile[dy, dx])]
+    return out

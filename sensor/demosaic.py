@@ -91,3 +91,6 @@ def opencv_edge_aware(raw, pattern):
 def opencv_vng(raw, pattern):
     """OpenCV VNG (COLOR_Bayer??2RGB_VNG), 8-bit only: other input is quantised to 256 levels of its range."""
     return _opencv(raw, pattern, "_VNG", np.uint8)
+
+
+from . import demosaic_generic  # noqa: E402,F401  registers "generic" (any CFA tile: RGBW, RCCC, X-Trans)

@@ -1,17 +1,23 @@
 """The sensor as one object: its parameters, the film bands it gives the renderer, and exposure to a RawFrame.
 
-expose(): mean electrons mu = G B_c band_scale A_pix t (radiometry) -> CFA sampling -> + dark mean I_d t
--> Poisson -> min(., full well) -> + N(0, sigma_r^2) -> DN = clip(round(K n) + black) (EMVA 1288 model).
-The mosaic is sampled before the noise, so each pixel draws noise only for the one channel it records.
+expose(): mean electrons mu = G B_c band_scale A_pix t (radiometry) -> CFA sampling -> PRNU -> + dark mean
+I_d(T) t -> Poisson -> min(., full well) -> + DSNU + row noise + read noise -> DN = clip(round(K n) + black)
+(EMVA 1288 model; every step and its equation in ``sensor.noise_model``). The mosaic is sampled before the
+noise, so each pixel draws noise only for the one channel it records.
+Architectures: a CFA mosaic; ``cfa_pattern=None`` records every channel at every pixel, which is a 3-chip
+camera (a prism splits the light onto three imagers: independent fixed-pattern maps per channel) or a stacked
+Foveon-type sensor (three layers per pixel; "Sigma SDMerill (NPL)" sensitivities), ``architecture`` names which.
 """
 
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from . import adc, noise, radiometry
+from . import adc, noise, noise_model, radiometry
 from .cfa import mosaic, pattern_array
-from .spectral import electrons_per_joule, quantum_efficiency
+from .noise_model import NoiseModel
+from .sensitivities import quantum_efficiency
+from .spectral import electrons_per_joule
 
 
 @dataclass
@@ -54,6 +60,8 @@ class SensorModel:
     shot_noise: bool = True
     read_noise: bool = True
     dark_noise: bool = True
+    noise_model: NoiseModel = NoiseModel()  # PRNU, DSNU, row noise, Tukey read noise, temperature, hot pixels
+    architecture: str = "cfa"  # "cfa", "three_chip" or "stacked" (the last two with cfa_pattern=None)
 
     def __post_init__(self):
         if not 0 <= self.black_level_dn < self.white_level_dn:
@@ -66,7 +74,19 @@ class SensorModel:
 
     @property
     def channel_names(self):
-        return quantum_efficiency([550.0], self.sensitivities)[1]
+        return quantum_efficiency([550.0], self.sensitivities, extra_channels=self._clear_channels)[1]
+
+    @property
+    def _clear_channels(self):
+        return () if self.cfa_pattern is None else tuple(sorted(set(pattern_array(self.cfa_pattern).ravel())
+                                                                - {"R", "G", "B"}))
+
+    @property
+    def dark_current_at_temperature_e_per_s(self):
+        """I_d(T) = I_ref 2^((T - T_ref) / T_d) [e-/s] (``sensor.noise_model.dark_current_at``)."""
+        n = self.noise_model
+        return noise_model.dark_current_at(self.dark_current_e_per_s, n.temperature_c,
+                                           n.dark_reference_temperature_c, n.dark_doubling_k)
 
     @property
     def white_level_dn(self):
@@ -82,7 +102,7 @@ class SensorModel:
 
     def quantum_efficiency(self, wavelengths_nm):
         """(QE [n_wl, C] electrons per photon, channel names)."""
-        return quantum_efficiency(wavelengths_nm, self.sensitivities, self.peak_qe)
+        return quantum_efficiency(wavelengths_nm, self.sensitivities, self.peak_qe, self._clear_channels)
 
     def bands(self, wavelengths_nm):
         """Film bands for the renderer: (w [n_wl, C] = QE lambda / (h c) / band_scale, max 1; band_scale [e-/J])."""
@@ -97,23 +117,25 @@ class SensorModel:
         expected = (height, width, len(self.channel_names))
         if np.shape(band_integrals) != expected:
             raise ValueError(f"band_integrals: shape {np.shape(band_integrals)}, expected (H, W, C) = {expected}")
-        electrons_mean = radiometry.mean_electrons(
-            band_integrals, band_scale, f_number, focal_length_m, image_distance_m,
-            radiometry.pixel_area_m2(*self.pixel_pitch_m), exposure_time_s)
-        signal = electrons_mean if self.cfa_pattern is None else mosaic(electrons_mean, self.cfa_pattern,
-                                                                        self.channel_names)
-        dark_mean_e = noise.dark_electrons_mean(self.dark_current_e_per_s, exposure_time_s)
+        area = radiometry.pixel_area_m2(*self.pixel_pitch_m)
+        optics = (band_scale, f_number, focal_length_m, image_distance_m, area, exposure_time_s)
+        electrons_mean = radiometry.mean_electrons(band_integrals, *optics) if keep_electrons_mean else None
+        if self.cfa_pattern is None:
+            signal = electrons_mean if keep_electrons_mean else radiometry.mean_electrons(band_integrals, *optics)
+        else:  # mosaic first: the scale then touches one channel per pixel (the same float32 products)
+            signal = radiometry.mean_electrons(mosaic(band_integrals, self.cfa_pattern, self.channel_names), *optics)
+        dark_mean_e = noise.dark_electrons_mean(self.dark_current_at_temperature_e_per_s, exposure_time_s)
         # One child stream per noise source: switching one off leaves the other's draws unchanged.
-        shot_rng, read_rng = rng.spawn(2)
-        electrons = noise.collect_electrons(signal, dark_mean_e, shot_rng, self.shot_noise, self.dark_noise)
-        electrons = noise.clip_full_well(electrons, self.full_well_e)
-        if self.read_noise:
-            electrons = noise.add_read_noise(electrons, self.read_noise_e, read_rng)
-        dn = adc.digitise(electrons, self.gain_dn_per_e, self.black_level_dn, self.adc_bits)
+        dn = noise_model.simulate(
+            signal, rng, dark_mean_e=dark_mean_e, full_well_e=self.full_well_e, read_noise_e=self.read_noise_e,
+            gain_dn_per_e=self.gain_dn_per_e, black_level_dn=self.black_level_dn,
+            white_level_dn=self.white_level_dn, noise=self.noise_model, shot_noise=self.shot_noise,
+            dark_noise=self.dark_noise, read_noise_on=self.read_noise)
         metadata = {"exposure_time_s": exposure_time_s, "iso": self.iso, "f_number": f_number,
                     "focal_length_m": focal_length_m, "image_distance_m": image_distance_m, "band_scale": band_scale,
-                    "dark_mean_e": dark_mean_e, "full_well_dn": self.full_well_dn, "sensor": asdict(self)}
+                    "dark_mean_e": dark_mean_e, "full_well_dn": self.full_well_dn,
+                    "sensor": asdict(self)}
         return RawFrame(dn=dn, cfa_pattern=self.cfa_pattern, channel_names=self.channel_names,
                         black_level_dn=self.black_level_dn, white_level_dn=self.white_level_dn,
                         gain_dn_per_e=self.gain_dn_per_e,
-                        electrons_mean=electrons_mean if keep_electrons_mean else None, metadata=metadata)
+                        electrons_mean=electrons_mean, metadata=metadata)

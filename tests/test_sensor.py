@@ -322,8 +322,8 @@ def test_read_noise_draws_independent_of_shot_switch():
                          .expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, noise.stage_rng(3)) for s in (True, False))
     # same read-noise stream: switching shot noise off changes the frame, not the read-noise draws
     assert not np.array_equal(shot_on.dn, shot_off.dn)
-    rng = noise.stage_rng(3).spawn(2)[1]
-    expected = np.float32(SensorModel().read_noise_e) * rng.standard_normal((30, 40), dtype=np.float32)
+    rng = noise.stage_rng(3).spawn(3)[1].spawn(1)[0]  # read stream, first (only) chunk of 64 rows
+    expected = rng.standard_normal((30, 40), dtype=np.float32) * np.float32(SensorModel().read_noise_e)
     signal = cfa.mosaic(shot_off.electrons_mean, "RGGB") + np.float32(shot_off.metadata["dark_mean_e"])
     np.testing.assert_array_equal(shot_off.dn, adc.digitise(signal + expected, shot_off.gain_dn_per_e, 64, 12))
 
