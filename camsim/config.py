@@ -60,11 +60,19 @@ class SensorConfig(_Strict):
     """Image sensor. Default values are representative of a 3.75 um global-shutter CMOS pixel of the
     AR0134 class (12-bit ADC); they are typical magnitudes for this pixel size, not one datasheet's figures."""
 
-    sensitivities: Literal["Nikon 5100 (NPL)", "Sigma SDMerill (NPL)"] = Field(
-        "Nikon 5100 (NPL)", description="Measured camera spectral sensitivities from colour-science (relative).")
+    sensitivities: str = Field(
+        "Nikon 5100 (NPL)", description="Channel spectral sensitivities: a colour-science measured camera "
+        "('Nikon 5100 (NPL)', 'Sigma SDMerill (NPL)' = stacked Foveon-type layers), 'mono', 'silicon' (silicon "
+        "QE x model dye filters x IR cut), or a CSV file (wavelength_nm, one column per channel, header row).")
     peak_qe: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="Quantum efficiency at the peak of "
                                                                           "the most sensitive channel (e-/photon).")
-    cfa: Literal["RGGB", "BGGR", "GRBG", "GBRG"] = Field("RGGB", description="Bayer colour filter array order.")
+    cfa: str | list[list[str]] | None = Field(
+        "RGGB", description="Colour filter array: a Bayer order (RGGB, BGGR, GRBG, GBRG), RGBW, RCCC, XTRANS, a "
+        "custom tile as a list of rows of channel letters (R, G, B, W, C), or null (every channel at every pixel).")
+    architecture: Literal["cfa", "three_chip", "stacked"] = Field(
+        "cfa", description="cfa: one imager behind the CFA; three_chip: a prism onto three imagers (no mosaic, "
+        "independent fixed patterns per channel); stacked: three layers per pixel (Foveon-type, no mosaic; use "
+        "sensitivities 'Sigma SDMerill (NPL)'). The last two ignore cfa.")
     exposure_time_s: Positive = Field(0.01, description="Exposure time, seconds.")
     iso: Positive = Field(100, description="ISO setting; analog gain = iso / base_iso.")
     base_iso: Positive = Field(100, description="ISO at unity analog gain.")
@@ -77,6 +85,56 @@ class SensorConfig(_Strict):
     shot_noise: bool = Field(True, description="Poisson photon (and dark-current) shot noise.")
     read_noise: bool = Field(True, description="Gaussian read noise.")
     dark_noise: bool = Field(True, description="Dark current.")
+    temperature_c: float = Field(25.0, description="Sensor temperature, deg C.")
+    dark_reference_temperature_c: float = Field(25.0, description="Temperature at which dark_current_e_per_s "
+                                                                  "holds, deg C.")
+    dark_doubling_k: Positive = Field(7.0, description="Dark current doubles every this many kelvin, K.")
+    prnu_pixel_percent: Annotated[float, Field(ge=0, le=50)] = Field(
+        0.0, description="PRNU (gain non-uniformity) per pixel, percent of the signal (rms).")
+    prnu_row_percent: Annotated[float, Field(ge=0, le=50)] = Field(0.0, description="PRNU per row, percent (rms).")
+    prnu_column_percent: Annotated[float, Field(ge=0, le=50)] = Field(0.0, description="PRNU per column, percent.")
+    dsnu_pixel_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU (dark offset non-uniformity) per "
+                                                                         "pixel, electrons rms.")
+    dsnu_row_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU per row, electrons rms.")
+    dsnu_column_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU per column, electrons rms.")
+    row_noise_e: Annotated[float, Field(ge=0)] = Field(0.0, description="Temporal row noise (one offset per row "
+                                                                        "per frame), electrons rms.")
+    read_noise_distribution: Literal["gaussian", "tukey_lambda"] = Field(
+        "gaussian", description="Read noise shape; tukey_lambda is heavy-tailed (Wei et al. CVPR 2020), "
+                                "read_noise_e stays its standard deviation.")
+    tukey_lambda: Annotated[float, Field(gt=-0.5)] = Field(0.0, description="Tukey lambda shape (dimensionless; "
+                                                                            "0 logistic, < 0 heavier tails).")
+    hot_pixel_fraction: Annotated[float, Field(ge=0, le=1)] = Field(0.0, description="Fraction of hot pixels.")
+    hot_pixel_dark_factor: Annotated[float, Field(ge=1)] = Field(50.0, description="Dark current of a hot pixel "
+                                                                                   "/ that of the others.")
+    preset: str | None = Field(None, description="Sensor preset (sensor/presets/NAME.yaml, sources cited there): "
+                               "its values fill the keys this config leaves out (camera pixel pitch and resolution "
+                               "included).")
+
+    @field_validator("sensitivities")
+    @classmethod
+    def _known_sensitivities(cls, name):
+        import colour
+
+        if name in ("mono", "silicon") or name in colour.MSDS_CAMERA_SENSITIVITIES or name.lower().endswith(".csv"):
+            return name
+        raise ValueError(f"unknown sensitivities {name!r}; allowed: {list(colour.MSDS_CAMERA_SENSITIVITIES)}, "
+                         "'mono', 'silicon' or a .csv file")
+
+    @field_validator("cfa")
+    @classmethod
+    def _known_cfa(cls, cfa):
+        from sensor.cfa import PATTERNS
+
+        if isinstance(cfa, str) and cfa not in PATTERNS:
+            raise ValueError(f"unknown CFA {cfa!r}; allowed: {list(PATTERNS)}, a list of rows, or null")
+        if isinstance(cfa, list):
+            if not cfa or len({len(r) for r in cfa}) != 1 or not cfa[0]:
+                raise ValueError("a custom CFA is a non-empty list of equally long rows of channel letters")
+            bad = {c for r in cfa for c in r} - set("RGBWC")
+            if bad:
+                raise ValueError(f"custom CFA letters {sorted(bad)} not among R, G, B, W, C")
+        return cfa
 
     @field_validator("black_level_dn")
     @classmethod
@@ -247,11 +305,39 @@ class Config(_Strict):
         where = f"{self._source}:{line}" if line else self._source
         return ConfigError(f"{where}: {_format_loc(path)}: {message}")
 
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_sensor_preset(cls, data):
+        """sensor.preset NAME: the preset's camera and sensor values fill the keys the config leaves out."""
+        if not isinstance(data, dict) or not isinstance(data.get("sensor"), dict) or not data["sensor"].get("preset"):
+            return data
+        preset = load_sensor_preset(data["sensor"]["preset"])
+        data = dict(data)
+        for section in ("camera", "sensor"):
+            data[section] = {**preset.get(section, {}), **(data.get(section) or {})}
+        return data
+
     @model_validator(mode="after")
     def _generate_needs_target(self):
         if self.views.generate is not None and not any(t.type == "checkerboard" for t in self.targets):
             raise ValueError("views.generate aims at the first checkerboard target; none is configured")
         return self
+
+
+def sensor_presets() -> list[str]:
+    """Names of the presets in sensor/presets (NAME.yaml; each file cites the source of every number)."""
+    from sensor import PRESETS_DIR
+
+    return sorted(p.stem for p in Path(PRESETS_DIR).glob("*.yaml"))
+
+
+def load_sensor_preset(name: str) -> dict:
+    from sensor import PRESETS_DIR
+
+    path = Path(PRESETS_DIR) / f"{name}.yaml"
+    if not path.is_file():
+        raise ValueError(f"sensor.preset: unknown {name!r}; allowed: {sensor_presets()}")
+    return yaml.safe_load(path.read_text())
 
 
 def _format_loc(loc: tuple) -> str:

@@ -13,8 +13,9 @@ from calibrate import camera_model, pipeline
 from renderer import exr, optics, pose, render, spectra
 from renderer import scene as scene_builder
 from sensor import io as sensor_io
-from sensor import isp
+from sensor import demosaic_generic, isp
 from sensor.model import SensorModel
+from sensor.noise_model import NoiseModel
 
 from . import config as cfgmod
 from . import fsutil, seeds
@@ -37,15 +38,45 @@ def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
         principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole)
 
 
+def noise_model_of(cfg: cfgmod.Config) -> NoiseModel:
+    s = cfg.sensor
+    return NoiseModel(
+        temperature_c=s.temperature_c, dark_reference_temperature_c=s.dark_reference_temperature_c,
+        dark_doubling_k=s.dark_doubling_k, prnu_pixel=s.prnu_pixel_percent / 100, prnu_row=s.prnu_row_percent / 100,
+        prnu_column=s.prnu_column_percent / 100, dsnu_pixel_e=s.dsnu_pixel_e, dsnu_row_e=s.dsnu_row_e,
+        dsnu_column_e=s.dsnu_column_e, row_noise_e=s.row_noise_e, read_noise_distribution=s.read_noise_distribution,
+        tukey_lambda=s.tukey_lambda, hot_pixel_fraction=s.hot_pixel_fraction,
+        hot_pixel_dark_factor=s.hot_pixel_dark_factor, fpn_seed=cfg.seed)
+
+
 def sensor_of(cfg: cfgmod.Config) -> SensorModel:
     s, cam = cfg.sensor, cfg.camera
     px, py = cam.pitch_um
+    cfa = None if s.architecture != "cfa" or s.cfa is None else (
+        s.cfa if isinstance(s.cfa, str) else tuple(tuple(row) for row in s.cfa))
     return SensorModel(
         resolution=tuple(cam.resolution), pixel_pitch_m=(px * 1e-6, py * 1e-6), sensitivities=s.sensitivities,
-        peak_qe=s.peak_qe, cfa_pattern=s.cfa, full_well_e=s.full_well_e, read_noise_e=s.read_noise_e,
+        peak_qe=s.peak_qe, cfa_pattern=cfa, full_well_e=s.full_well_e, read_noise_e=s.read_noise_e,
         dark_current_e_per_s=s.dark_current_e_per_s, base_gain_dn_per_e=s.base_gain_dn_per_e, base_iso=s.base_iso,
         iso=s.iso, adc_bits=s.adc_bits, black_level_dn=s.black_level_dn, shot_noise=s.shot_noise,
-        read_noise=s.read_noise, dark_noise=s.dark_noise)
+        read_noise=s.read_noise, dark_noise=s.dark_noise, noise_model=noise_model_of(cfg),
+        architecture=s.architecture)
+
+
+def generic_rgb_matrix(sensor: SensorModel, wavelengths, qe):
+    """(None, None) for a Bayer mosaic or no mosaic; else the tile's channels and M [3, C] (camera RGB = M x)
+    for the generic demosaic path."""
+    from sensor.cfa import BAYER_PATTERNS, pattern_array
+
+    if sensor.cfa_pattern is None:
+        return None, None
+    tile = pattern_array(sensor.cfa_pattern)
+    if any(np.array_equal(tile, t) for t in BAYER_PATTERNS.values()):
+        return None, None
+    names = demosaic_generic.pattern_channels(tile)
+    qe_tile = qe[:, [sensor.channel_names.index(c) for c in names]]
+    target = qe[:, :3]  # the sensitivities' R, G, B (they come first in every channel set)
+    return names, demosaic_generic.channels_to_rgb_matrix(qe_tile, names, target)
 
 
 def _project(lens: optics.ThinLensCamera, R, t, points_world):
@@ -122,6 +153,9 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     scene = scene_builder.build(mi, scene_dict, wavelengths)
     illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
     qe = sensor.quantum_efficiency(wavelengths)[0]
+    tile_channels, to_rgb = generic_rgb_matrix(sensor, wavelengths, qe)
+    if to_rgb is not None:  # a non-Bayer tile (RGBW, RCCC, X-Trans, custom): colour from its RGB equivalent
+        qe = qe[:, [sensor.channel_names.index(c) for c in tile_channels]] @ to_rgb.T
     wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor.channel_names)
     ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
     cube = cfg.render.spectral_cube
@@ -152,8 +186,13 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                                   cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
-            camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
-                                     wb_gains=wb, channel_names=frame.channel_names)
+            if to_rgb is None:
+                camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
+                                         wb_gains=wb, channel_names=frame.channel_names)
+            else:
+                camera_rgb = demosaic_generic.develop_to_camera_rgb(
+                    frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn, tile_channels,
+                    to_rgb, wb)
             if cfg.output.radiance_exr:
                 sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(band_scale),
                                     list(sensor.channel_names))

@@ -79,3 +79,11 @@ def generic(raw, pattern):
     if names == RGB:
         return planes
     return planes @ default_rgb_matrix(pattern, names).T.astype(np.float32)
+
+
+def develop_to_camera_rgb(dn, pattern, black_level_dn, white_level_dn, channel_names, to_rgb, wb_gains=None):
+    """Raw mosaic of any tile -> white-balanced camera RGB [H, W, 3], float32: normalise (x = (DN - black) /
+    (white - black)), ``demosaic_channels``, camera RGB = ``to_rgb`` [3, C] x, then per-channel gains."""
+    raw = (np.asarray(dn, dtype=np.float32) - np.float32(black_level_dn)) / np.float32(white_level_dn - black_level_dn)
+    rgb = demosaic_channels(raw, pattern, channel_names) @ np.asarray(to_rgb, dtype=np.float32).T
+    return rgb if wb_gains is None else rgb * np.asarray(wb_gains, dtype=np.float32)
