@@ -285,6 +285,24 @@ class CalibrationConfig(_Strict):
     fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
 
 
+class FlatFieldConfig(_Strict):
+    """EMVA 1288 flat-field sequence (``camsim calibrate radiometric``). The uniform emitter is rendered once and
+    the irradiation series is made by the exposure time (exact for a uniform, constant source); exposure times
+    are fractions of the time t_sat at which the mean signal reaches the full well (the lab's metering)."""
+
+    levels: Annotated[int, Field(ge=8, le=400)] = Field(
+        60, description="Exposures spaced linearly up to linear_fill x t_sat (a frame pair and a dark pair each).")
+    linear_fill: Annotated[float, Field(gt=0, le=1)] = Field(0.9, description="Upper end of the linear series, "
+                                                                              "fraction of t_sat.")
+    saturation_levels: Annotated[int, Field(ge=0, le=400)] = Field(
+        40, description="Extra exposures between linear_fill and max_fill x t_sat (finer saturation point).")
+    max_fill: Annotated[float, Field(gt=1, le=3)] = Field(1.2, description="Longest exposure, fraction of t_sat.")
+    spatial_frames: Annotated[int, Field(ge=2, le=400)] = Field(
+        16, description="Frames averaged for the non-uniformity (at spatial_fill, and as many dark frames).")
+    spatial_fill: Annotated[float, Field(gt=0, lt=1)] = Field(0.5, description="Exposure of the spatial frames, "
+                                                                               "fraction of t_sat.")
+
+
 class Config(_Strict):
     name: str = Field("camsim", description="Run name.")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="Master seed; every stage derives its own stream.")
@@ -296,6 +314,8 @@ class Config(_Strict):
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
     calibration: CalibrationConfig = CalibrationConfig()
+    flat_field: FlatFieldConfig = Field(FlatFieldConfig(), description="EMVA 1288 flat-field sequence "
+                                        "(camsim calibrate radiometric).")
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
 
