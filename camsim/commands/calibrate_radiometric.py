@@ -44,7 +44,8 @@ def expected_saturation_e(sensor, signal_e_per_s, times_s, shape):
     """EMVA 1288 saturation capacity the configured model implies: the mean signal electrons at the exposure
     (of ``times_s``) that maximises the expected temporal variance. With PRNU the brightest pixels reach the
     full well first, so the variance peaks below mu_e = N_fw: E over the gain map g of
-    Var[min(Poisson(g mu_e + mu_d), N_fw)], evaluated exactly on a 256-bin histogram of the sensor's own g."""
+    Var[min(Poisson(g mu_e + mu_d), N_fw)] in closed form (truncated Poisson moments), on a 256-bin histogram
+    of the sensor's own g."""
     from scipy import stats
 
     from sensor.noise_model import fixed_pattern
@@ -56,14 +57,15 @@ def expected_saturation_e(sensor, signal_e_per_s, times_s, shape):
     counts, edges = np.histogram(np.ones(1) if gain is None else gain, bins=256)
     g = 0.5 * (edges[1:] + edges[:-1])
     w = counts / counts.sum()
-    k = np.arange(int(cap) + 1, dtype=np.float64)
+    n = np.floor(cap)
     variances = []
     for t in times_s:
         lam = g * signal_e_per_s * t + sensor.dark_current_at_temperature_e_per_s * t
-        pmf = stats.poisson.pmf(k[None, :-1], lam[:, None])
-        tail = stats.poisson.sf(cap - 1, lam)
-        m1 = (pmf * k[:-1]).sum(axis=1) + cap * tail
-        m2 = (pmf * k[:-1] ** 2).sum(axis=1) + cap**2 * tail
+        # truncated Poisson moments: E[X 1{X <= n-1}] = lam F(n-2), E[X^2 1{X <= n-1}] = lam^2 F(n-3) + lam F(n-2)
+        cdf = stats.poisson.cdf
+        tail = stats.poisson.sf(n - 1, lam)
+        m1 = lam * cdf(n - 2, lam) + n * tail
+        m2 = lam**2 * cdf(n - 3, lam) + lam * cdf(n - 2, lam) + n**2 * tail
         variances.append(float(np.dot(w, m2 - m1**2)))
     return float(signal_e_per_s * times_s[int(np.argmax(variances))])
 

@@ -1,0 +1,128 @@
+"""EMVA 1288 (Release 4.0) photon transfer: formulas, truth recovery on simulated flat fields, the PyPI emva1288
+package on the same frames, and the ``camsim calibrate radiometric`` command."""
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import yaml
+
+from calibrate import emva1288
+from camsim.commands import calibrate_radiometric as cr
+from camsim.config import FlatFieldConfig
+from sensor.model import SensorModel
+from sensor.noise_model import NoiseModel
+
+from conftest import ROOT, write_config
+
+ETA = 0.55
+NOISE = NoiseModel(prnu_pixel=0.01, prnu_row=0.003, prnu_column=0.004, dsnu_pixel_e=3.0, dsnu_row_e=1.0,
+                   dsnu_column_e=1.5, row_noise_e=1.0, temperature_c=32.0, fpn_seed=11)
+
+
+def test_temporal_stats_of_a_pair():
+    a = np.array([[1.0, 3.0], [5.0, 7.0]])
+    b = np.array([[2.0, 2.0], [6.0, 6.0]])
+    mean, var = emva1288.temporal_stats(a, b)
+    # A - B = (-1, 1, -1, 1): <(A - B)^2> = 1, <A> - <B> = 0 -> var = 1/2
+    assert mean == pytest.approx(4.0) and var == pytest.approx(0.5)
+
+
+def test_spatial_stats_split_row_column_pixel():
+    rng = np.random.default_rng(0)
+    m, n, frames = 600, 800, 8
+    pattern = (2.0 * rng.standard_normal((m, n)) + 0.7 * rng.standard_normal((m, 1))
+               + 1.1 * rng.standard_normal((1, n)))
+    stack = 100 + pattern + 3.0 * rng.standard_normal((frames, m, n))  # temporal noise removed by the method
+    s = emva1288.spatial_stats(stack)
+    assert np.sqrt(s.pixel) == pytest.approx(2.0, rel=0.01)
+    assert np.sqrt(s.row) == pytest.approx(np.std(pattern.mean(axis=1) - pattern.mean(axis=1).mean()), rel=0.05)
+    assert np.sqrt(s.column) == pytest.approx(1.1, rel=0.08)
+
+
+@pytest.fixture(scope="module")
+def sequence():
+    """A flat field without rendering: uniform band integrals, photons per pixel = electrons / ETA."""
+    sensor = SensorModel(resolution=(320, 240), sensitivities="mono", cfa_pattern=None, full_well_e=10000,
+                         read_noise_e=4.0, dark_current_e_per_s=50.0, base_gain_dn_per_e=0.39, noise_model=NOISE)
+    lens = SimpleNamespace(f_number=8.0, focal_length_m=0.1, image_distance_m=0.105)
+    integrals = np.full((240, 320, 1), 0.3, np.float32)
+    band_scale = 1e19
+    from sensor import radiometry
+
+    rate_e = float(radiometry.mean_electrons(integrals, band_scale, 8.0, 0.1, 0.105,
+                                             radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0).mean())
+    ff = FlatFieldConfig()
+    ptc, bright, dark, _, pairs, dark_pairs = cr.simulate_sequence(sensor, integrals, band_scale, lens,
+                                                                  rate_e / ETA, ff, seed=3)
+    return sensor, ptc, bright, dark, pairs, dark_pairs, rate_e
+
+
+def test_recovers_the_configured_truth(sequence):
+    sensor, ptc, bright, dark, _, _, rate_e = sequence
+    result = emva1288.analyse(ptc, bright, dark).as_dict()
+    truth = cr.truth_of(sensor, ETA, cr.expected_saturation_e(sensor, rate_e, ptc.exposure_time_s, bright.shape[1:]))
+    rows = {r["quantity"]: r for r in cr.comparison_rows(truth, result)}
+    for key, tol in cr.TOLERANCES_PERCENT.items():
+        assert abs(rows[key]["error_percent"]) <= tol, rows[key]
+    assert truth["dark_current_e_per_s"] == pytest.approx(100.0)  # 50 e-/s doubled by +7 K
+    assert truth["sigma_d_e"] == pytest.approx(np.hypot(4.0, 1.0))
+    # the saturation point lies below the full well (PRNU: the brightest pixels fill first)
+    assert truth["saturation_capacity_e"] < sensor.full_well_e
+    assert result["snr_max"] == pytest.approx(np.sqrt(result["saturation_capacity_e"]))
+
+
+def test_agrees_with_the_emva1288_package(sequence, monkeypatch):
+    pytest.importorskip("emva1288")
+    # emva1288 1.0.2 calls np.asfarray, which NumPy 2 removed: restore it for the package only, as it was.
+    monkeypatch.setattr(np, "asfarray", lambda a, dtype=np.float64: np.asarray(a, dtype=dtype), raising=False)
+    from emva1288.process.routines import get_int_imgs
+    from emva1288.process.data import Data1288
+    from emva1288.process.results import Results1288
+
+    sensor, ptc, bright, dark, pairs, dark_pairs, rate_e = sequence
+    ours = emva1288.analyse(ptc, bright, dark)
+    temporal = {}
+    for t, mu_p, (a, b), (da, db) in zip(ptc.exposure_time_s, ptc.mu_p, pairs, dark_pairs):
+        entry = {}
+        for photons, imgs in ((float(mu_p), [a, b]), (0.0, [da, db])):
+            d = get_int_imgs(imgs)
+            entry[photons] = {"sum": np.sum(d["sum"]), "pvar": np.sum(d["pvar"]), "dmean": d["dmean"]}
+        temporal[float(t)] = entry
+    t_spatial = 0.5 * sensor.full_well_e / rate_e
+    spatial = {t_spatial: {0.0: get_int_imgs(list(dark)), float(rate_e * t_spatial / ETA): get_int_imgs(list(bright))}}
+    data = Data1288({"temporal": temporal, "spatial": spatial, "width": 320, "height": 240})
+    theirs = Results1288(data.data)
+    assert ours.K_dn_per_e == pytest.approx(theirs.K, rel=0.005)
+    assert ours.eta == pytest.approx(theirs.QE / 100, rel=0.005)
+
+
+def test_command_end_to_end(tmp_path, mi):
+    from camsim.cli import main
+
+    cfg = yaml.safe_load((ROOT / "scenes" / "flat_field.yaml").read_text())
+    cfg["camera"]["resolution"] = [320, 240]  # the shipped 640x480 at a quarter of the frames' cost
+    config = write_config(tmp_path / "ff.yaml", cfg)
+    assert main(["calibrate", "radiometric", str(config), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    out = tmp_path / "out"
+    for name in ("emva1288.json", "truth_vs_recovered.csv", "summary.txt", "photon_transfer.png", "snr.png",
+                 "sensitivity.png", "config.resolved.yaml"):
+        assert (out / name).is_file(), name
+    report = json.loads((out / "emva1288.json").read_text())
+    result, truth = report["result"], report["truth"]
+    for key, tol in cr.TOLERANCES_PERCENT.items():
+        assert abs(result[key] / truth[key] - 1) * 100 <= tol, (key, result[key], truth[key])
+    assert report["rendered_nonuniformity"] < 1e-3  # the rendered field is flat: no render noise posing as PRNU
+
+
+def test_command_refuses_a_mosaic_or_missing_emitter(tmp_path, capsys):
+    from camsim.cli import main
+
+    cfg = yaml.safe_load((ROOT / "scenes" / "flat_field.yaml").read_text())
+    cfg["sensor"]["cfa"] = "RGGB"
+    cfg["sensor"]["sensitivities"] = "Nikon 5100 (NPL)"
+    config = write_config(tmp_path / "bad.yaml", cfg)
+    assert main(["calibrate", "radiometric", str(config), "--out", str(tmp_path / "o"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "sensor.cfa" in err and "Traceback" not in err and not (tmp_path / "o").exists()
+    assert main(["calibrate", "radiometric", str(tmp_path / "none.yaml"), "--out", str(tmp_path / "o")]) == 2
