@@ -36,11 +36,15 @@ def _imwrite(path, image):
 
 
 def write_png16(path, mosaic_uint16):
-    """Raw mosaic (uint16 [H, W], DN as they are: no scaling) as a 16-bit greyscale PNG."""
-    mosaic_uint16 = np.asarray(mosaic_uint16)
-    if mosaic_uint16.dtype != np.uint16 or mosaic_uint16.ndim != 2:
-        raise ValueError(f"write_png16: expected uint16 [H, W], got {mosaic_uint16.dtype} {mosaic_uint16.shape}")
-    return _write_atomic(path, lambda tmp: _imwrite(tmp, mosaic_uint16))
+    """Raw DN as they are (no scaling): a mosaic uint16 [H, W] (or [H, W, 1]) as a 16-bit greyscale PNG, a
+    raw without mosaic (3-chip, stacked) uint16 [H, W, 3] in R, G, B order as a 16-bit colour PNG."""
+    raw = np.asarray(mosaic_uint16)
+    if raw.ndim == 3 and raw.shape[2] == 1:
+        raw = raw[..., 0]
+    if raw.dtype != np.uint16 or not (raw.ndim == 2 or (raw.ndim == 3 and raw.shape[2] == 3)):
+        raise ValueError(f"write_png16: expected uint16 [H, W] or [H, W, 3], got {raw.dtype} {raw.shape}")
+    image = raw if raw.ndim == 2 else cv2.cvtColor(raw, cv2.COLOR_RGB2BGR)
+    return _write_atomic(path, lambda tmp: _imwrite(tmp, image))
 
 
 def write_srgb_png(path, rgb8):
