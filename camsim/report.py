@@ -5,7 +5,14 @@ from __future__ import annotations
 def run_summary(cfg, result) -> str:
     t = result.timings_s
     lines = [f"camsim run '{cfg.name}': {len(result.views)} views, {cfg.camera.resolution[0]}x"
-             f"{cfg.camera.resolution[1]} px, {cfg.render.spp} spp -> {result.out_dir}/"]
+             f"{cfg.camera.resolution[1]} px, {result.render_noise.get('spp', cfg.render.spp)} spp -> "
+             f"{result.out_dir}/"]
+    noise = result.render_noise
+    if noise.get("max_ratio") is not None:
+        lines.append(f"render noise: variance / photon shot-noise variance at mid-grey = "
+                     f"{100 * noise['max_ratio']:.2f} % (worst view; limit 10 %)"
+                     + (f"; spp auto from a {noise['pilot']['spp']}-spp pilot at {100 * noise['pilot']['ratio']:.1f} %"
+                        if "pilot" in noise else ""))
     if result.calibration is not None:
         lines += ["", result.calibration.summary()]
     lines += ["", "time: " + ", ".join(f"{k[:-2]} {v:.1f} s" for k, v in t.items())]

@@ -18,7 +18,7 @@ from sensor.model import SensorModel
 from sensor.noise_model import NoiseModel
 
 from . import config as cfgmod
-from . import fsutil, seeds
+from . import fsutil, noise_budget, seeds
 
 
 @dataclass
@@ -27,6 +27,7 @@ class RunResult:
     views: list[str]
     timings_s: dict = field(default_factory=dict)
     calibration: object | None = None
+    render_noise: dict = field(default_factory=dict)
 
 
 def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
@@ -164,6 +165,19 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     timings = {"render_s": 0.0, "sensor_s": 0.0}
     result = RunResult(out_dir=Path(out_dir), views=[v[0] for v in views])
 
+    def render_pass(R, t, i, spp, k):
+        """Pass k of view i; pass 0 uses the view's seed, so a single pass is the plain render."""
+        cam = render.make_sensor(mi, lens, R, t, bands, spp, cfg.render.sampler)
+        return render.render(mi, scene, cam, seeds.render_seed(cfg.seed, i) ^ (0x2545F49 * k))
+
+    spp = cfg.render.spp
+    budget = cfg.render.noise_budget or spp == "auto"
+    mid_grey_e = noise_budget.MID_GREY_FRACTION * sensor.full_well_e
+    if spp == "auto":
+        spp, result.render_noise["pilot"] = noise_budget.choose_spp(
+            lambda n, k: render_pass(*views[0][1:], 0, n, k), mid_grey_e, cfg.render.max_spp)
+    result.render_noise["spp"] = spp
+
     with fsutil.staged_directory(Path(out_dir)) as staging:
         for sub in ("truth", "render", "raw", "images", "images/gray"):
             (staging / sub).mkdir()
@@ -175,8 +189,17 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         bar = tqdm(views, desc=f"render {mi.variant()}", unit="view", disable=not progress, file=sys.stderr)
         for i, (name, R, t) in enumerate(bar):
             t0 = time.perf_counter()
-            cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
-            integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, i))
+            if budget:
+                integrals, _, ratio, ratio_mean = noise_budget.render_with_budget(
+                    lambda n, k: render_pass(R, t, i, n, k), spp, mid_grey_e)
+                result.render_noise.setdefault("ratio_per_view", {})[name] = ratio
+                result.render_noise.setdefault("ratio_incl_edges_per_view", {})[name] = ratio_mean
+                if ratio > noise_budget.TARGET_RATIO:
+                    tqdm.write(f"camsim: warning: {name}: render variance is {100 * ratio:.0f} % of the photon "
+                               f"shot-noise variance at mid-grey (limit {100 * noise_budget.TARGET_RATIO:.0f} %); "
+                               "raise render.spp or use spp: auto", file=sys.stderr)
+            else:
+                integrals = render_pass(R, t, i, spp, 0)
             if cube is not None:
                 cube_cam = render.make_sensor(mi, lens, R, t, cube_bands, cube.spp, cfg.render.sampler,
                                               irradiance_weight=False)
@@ -210,6 +233,12 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             timings["render_s"] += t1 - t0
             timings["sensor_s"] += time.perf_counter() - t1
         bar.close()
+        if result.render_noise.get("ratio_per_view"):
+            ratios = result.render_noise["ratio_per_view"]
+            result.render_noise["max_ratio"] = max(ratios.values())
+            import json
+
+            fsutil.write_text(staging / "render" / "noise_budget.json", json.dumps(result.render_noise, indent=2))
 
         boards = [t for t in cfg.targets if t.type == "checkerboard"]
         if cfg.calibration.enabled and boards:

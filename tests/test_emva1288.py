@@ -126,3 +126,18 @@ def test_command_refuses_a_mosaic_or_missing_emitter(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "sensor.cfa" in err and "Traceback" not in err and not (tmp_path / "o").exists()
     assert main(["calibrate", "radiometric", str(tmp_path / "none.yaml"), "--out", str(tmp_path / "o")]) == 2
+
+
+def test_noise_budget_relative_variance_and_auto_spp():
+    from camsim import noise_budget
+
+    rng = np.random.default_rng(0)
+    signal = rng.random((200, 300, 3)) + 0.5
+    sigma = 0.05  # relative noise of one pass
+    passes = signal * (1 + sigma * rng.standard_normal((2, 200, 300, 3)))
+    # mean of 2 passes has relative variance sigma^2 / 2 (sum-weighted over pixels: same for every pixel)
+    assert noise_budget.relative_variance(passes, typical=False) == pytest.approx(sigma**2 / 2, rel=0.02)
+    assert noise_budget.relative_variance(passes) == pytest.approx(sigma**2 / 2, rel=0.03)  # chi^2 median corrected
+    assert noise_budget.shot_noise_ratio(1e-4, 1800.0) == pytest.approx(0.18)
+    assert noise_budget.auto_spp(0.5, 32, 1024) == 512  # needs spp > 32 x 0.5 / 0.1 = 160: 2 x 4^4
+    assert noise_budget.auto_spp(0.01, 32, 1024) == 32 and noise_budget.auto_spp(100.0, 32, 256) == 128

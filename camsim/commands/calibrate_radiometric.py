@@ -136,7 +136,7 @@ def simulate_sequence(sensor, integrals, band_scale, lens, photon_rate, ff, seed
 
 def render_flat_field(cfg):
     """Render the flat field once: (sensor, lens, integrals [H, W, C], band_scale, photon rate [photons/s/pixel],
-    eta truth, rendered relative non-uniformity)."""
+    eta truth, rendered relative non-uniformity, render variance / shot-noise variance at mid-grey)."""
     from renderer import render, spectra, variant
     from renderer import scene as scene_builder
     from scipy.constants import c, h
@@ -159,10 +159,18 @@ def render_flat_field(cfg):
     scene = scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
                                      "targets": [t.model_dump() for t in cfg.targets]}, wl)
     _, R, t = views[0]
-    cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
-    from .. import seeds
+    from .. import noise_budget, seeds
 
-    integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, 0))
+    def render_pass(spp, k):
+        cam = render.make_sensor(mi, lens, R, t, bands, spp, cfg.render.sampler)
+        return render.render(mi, scene, cam, seeds.render_seed(cfg.seed, 0) ^ (0x2545F49 * k))
+
+    # Two independent passes: the render's own variance is measured, not assumed (camsim.noise_budget).
+    mid_grey_e = noise_budget.MID_GREY_FRACTION * sensor.full_well_e
+    spp = cfg.render.spp
+    if spp == "auto":
+        spp = noise_budget.choose_spp(render_pass, mid_grey_e, cfg.render.max_spp)[0]
+    integrals, _, render_ratio, _ = noise_budget.render_with_budget(render_pass, spp, mid_grey_e)
     emitter = emitters[0]
     radiance = spectra.illuminant_spd(emitter.illuminant, wl, emitter.luminance_cd_m2)  # W m^-2 sr^-1 nm^-1
     photons_per_joule = wl * 1e-9 / (h * c)
@@ -178,7 +186,7 @@ def render_flat_field(cfg):
     qe = sensor.quantum_efficiency(wl)[0][:, 0]
     eta = float(np.trapezoid(radiance * photons_per_joule * qe, wl) / np.trapezoid(radiance * photons_per_joule, wl))
     rendered_nonuniformity = float(integrals.std() / integrals.mean())
-    return sensor, lens, integrals, band_scale, photon_rate, eta, rendered_nonuniformity
+    return sensor, lens, integrals, band_scale, photon_rate, eta, rendered_nonuniformity, render_ratio
 
 
 def comparison_rows(truth, result):
@@ -224,7 +232,7 @@ def main(args) -> int:
         if args.seed < 0:
             raise ValueError(f"--seed must be >= 0; got {args.seed}")
         cfg = cfgmod.parse({**cfg.model_dump(mode="json"), "seed": args.seed}, str(args.config), cfg._lines)
-    sensor, lens, integrals, band_scale, photon_rate, eta, nonuniform = render_flat_field(cfg)
+    sensor, lens, integrals, band_scale, photon_rate, eta, nonuniform, render_ratio = render_flat_field(cfg)
     ptc, bright, dark, t_spatial, _, _ = simulate_sequence(sensor, integrals, band_scale, lens, photon_rate,
                                                            cfg.flat_field, cfg.seed, progress=not args.quiet)
     result = emva1288.analyse(ptc, bright, dark).as_dict()
@@ -232,12 +240,14 @@ def main(args) -> int:
     truth = truth_of(sensor, eta, expected_saturation_e(sensor, signal_rate, ptc.exposure_time_s, bright.shape[1:]))
     rows = comparison_rows(truth, result)
     text = summary_text(rows, result) + f"\nrendered flat-field non-uniformity (render noise + vignetting): " \
-                                        f"{100 * nonuniform:.4f} % rms"
+                                        f"{100 * nonuniform:.4f} % rms; render variance / shot-noise " \
+                                        f"variance at mid-grey {100 * render_ratio:.2g} %"
     with fsutil.staged_directory(Path(args.out)) as staging:
         fsutil.write_text(staging / "config.resolved.yaml", cfgmod.resolved_yaml(cfg))
         fsutil.write_text(staging / "emva1288.json", json.dumps(
             {"result": result, "truth": truth, "photons_per_pixel_per_s": photon_rate,
              "spatial_exposure_s": t_spatial, "rendered_nonuniformity": nonuniform,
+             "render_variance_ratio_mid_grey": render_ratio,
              "photon_transfer": {k: np.asarray(v).tolist() for k, v in vars(ptc).items()}}, indent=2) + "\n")
         buf = io.StringIO()
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]))

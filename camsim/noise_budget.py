@@ -1,0 +1,80 @@
+"""Monte Carlo noise budget: the render's own variance must not pose as sensor noise.
+
+A view is rendered as P = 2 independent passes (different sampler seeds) of spp / 2 samples each and averaged;
+the per-pixel variance of the average is estimated from the passes,
+    Var[B] ~ (B_1 - B_2)^2 / 4                    (P = 2: sample variance / P),
+and expressed relative to the signal, r = Var[B] / B^2 per pixel. In electrons, a pixel of mean signal S has
+render variance r S^2 and photon shot-noise variance S, so their ratio at mid-grey S_mid is
+    rho = c S_mid,      S_mid = 0.18 x the full well [e-] (middle grey when white is near clipping),
+with c the typical r: the median of r over the lit pixels divided by the median of chi^2_{P-1} / (P-1) (the
+two-pass estimate of a variance is chi^2-distributed; 0.455 for P = 2). The median describes the flat regions
+where noise is measured; pixels on edges (sub-pixel coverage noise) are reported separately as the
+signal-weighted mean c_mean = sum Var[B] / sum B^2.
+rho < 0.1 keeps render noise under sqrt(1.1) - 1 = 4.9 % of the total noise standard deviation.
+``render.spp: auto`` renders a pilot of the first view at PILOT_SPP = 32 samples (two passes of 16) and picks
+the smallest spp = 2 x 4^k (two passes whose count is a square power of two, the counts Mitsuba's stratified
+sampler stratifies well) with PILOT_SPP rho_pilot / spp < 0.1, within [PILOT_SPP, render.max_spp].
+Monte Carlo variance falls at least as 1 / spp (stratified sampling of a smooth integrand, such as the
+wavelength dimension, falls faster), so the choice errs towards more samples. Measured on the default
+checkerboard scene at 320x240 (2 views): 16 spp gives rho = 1.2 (render noise larger than shot noise at
+mid-grey), the 32-spp pilot 0.13, the auto choice 128 spp (rho 0.003 typical, 0.06 including edge pixels).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+TARGET_RATIO = 0.1
+MID_GREY_FRACTION = 0.18
+PILOT_SPP = 32
+PASSES = 2
+
+
+def relative_variance(passes, typical=True) -> float:
+    """c from [P, H, W, C] independent passes: the typical (median-based, unbiased for chi^2 scatter) relative
+    variance of their mean, or with ``typical=False`` sum Var / sum mean^2 over the lit pixels."""
+    from scipy import stats
+
+    passes = np.asarray(passes, dtype=np.float64)
+    n = passes.shape[0]
+    mean = passes.mean(axis=0)
+    var_of_mean = passes.var(axis=0, ddof=1) / n
+    lit = mean > 1e-6 * mean.max() if mean.max() > 0 else mean > 0
+    if not np.any(lit):
+        return 0.0
+    if not typical:
+        return float(var_of_mean[lit].sum() / np.square(mean[lit]).sum())
+    return float(np.median(var_of_mean[lit] / np.square(mean[lit])) / (stats.chi2.median(n - 1) / (n - 1)))
+
+
+def shot_noise_ratio(c, mid_grey_e) -> float:
+    """rho = c S_mid: render variance over photon shot-noise variance at mid-grey."""
+    return float(c * mid_grey_e)
+
+
+def auto_spp(pilot_ratio, pilot_spp=PILOT_SPP, max_spp=1024) -> int:
+    """Smallest 2 x 4^k >= PILOT_SPP with pilot_spp pilot_ratio / spp < TARGET_RATIO, at most ``max_spp``."""
+    per_pass = 1
+    while PASSES * per_pass < pilot_spp or pilot_spp * pilot_ratio / (PASSES * per_pass) >= TARGET_RATIO:
+        if PASSES * per_pass * 4 > max_spp:
+            break
+        per_pass *= 4
+    return int(PASSES * per_pass)
+
+
+def choose_spp(render_pass, mid_grey_e, max_spp=1024):
+    """spp: auto (module docstring): (spp, pilot record)."""
+    rho = render_with_budget(render_pass, PILOT_SPP, mid_grey_e)[2]
+    return auto_spp(rho, PILOT_SPP, max_spp), {"spp": PILOT_SPP, "ratio": rho}
+
+
+def render_with_budget(render_pass, spp, mid_grey_e):
+    """Render ``PASSES`` passes of spp / PASSES samples (``render_pass(spp_per_pass, k)`` -> [H, W, C]); return
+    (their mean, c, rho, rho from the signal-weighted mean c_mean)."""
+    per_pass = max(1, spp // PASSES)
+    passes = [render_pass(per_pass, k) for k in range(PASSES)]
+    c = relative_variance(passes)
+    rho_mean = shot_noise_ratio(relative_variance(passes, typical=False), mid_grey_e)
+    return (np.mean(passes, axis=0, dtype=np.float64).astype(np.float32), c, shot_noise_ratio(c, mid_grey_e),
+            rho_mean)
