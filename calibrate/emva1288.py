@@ -228,7 +228,7 @@ def plot(ptc: PhotonTransfer, result: Emva1288Result, out_dir):
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    ok = ptc.var_y > 0
+    ok = (ptc.var_y > 0) & (np.arange(ptc.mu_p.size) <= result.saturation_index)  # past saturation SNR is moot
     ax.loglog(ptc.mu_p[ok], signal[ok] / np.sqrt(ptc.var_y[ok]), "o", ms=3, label="measured (temporal)")
     mp = np.logspace(np.log10(max(result.mu_p_min / 2, 1e-3)), np.log10(result.mu_p_sat), 200)
     ax.loglog(mp, snr_model(mp, result.eta, result.sigma_d_e, result.K_dn_per_e), "-", label="model")

@@ -44,7 +44,7 @@ views:
       position_m: [0.0, 0.0, 0.0]
       look_at_m: [0.0, 0.0, 2.0]
 render:
-  spp: 4
+  spp: 8                          # two passes of 4 (the render noise is measured from them)
 calibration:
   enabled: false
 flat_field:

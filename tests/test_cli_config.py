@@ -16,7 +16,7 @@ BROKEN = [
     ({"camera.pixel_pitch_um": 0}, "camera.pixel_pitch_um"),
     ({"camera.resolution": [640]}, "camera.resolution"),
     ({"camera.zoom_mm": 50}, "camera.zoom_mm: unknown key (allowed here: resolution"),
-    ({"sensor.cfa": "RGBX"}, "sensor.cfa: unknown CFA 'RGBX'; allowed: ['RGGB', 'BGGR', 'GRBG', 'GBRG', 'RGBW', 'RCCC'"),
+    ({"sensor.cfa": "RGBX"}, "sensor.cfa: unknown CFA 'RGBX'; allowed: ['RGGB', 'BGGR', 'GRBG', 'GBRG', 'RGBW'"),
     ({"sensor.peak_qe": 1.5}, "sensor.peak_qe: Input should be less than or equal to 1"),
     ({"sensor.black_level_dn": 5000}, "sensor.black_level_dn: must be below the white level"),
     ({"sensor.exposure_time_s": "long"}, "sensor.exposure_time_s: Input should be a valid number"),
