@@ -384,6 +384,8 @@ def _data_path(loc: tuple, data) -> tuple:
         elif isinstance(node, dict) and part not in node and isinstance(part, str) and part in (
                 "checkerboard", "emitter", "function-after", "tagged-union", "float", "tuple[float, float]"):
             continue
+        elif part in ("constrained-int", "literal['auto']"):  # union tags of render.spp (int | "auto")
+            continue
         else:
             path.append(part)
             node = None
