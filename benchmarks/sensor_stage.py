@@ -3,7 +3,9 @@
 camsim (``SensorModel.expose``: mosaic first, fused float32 chunks on a thread pool) against the same chain
 written naively in the same run: per-component numpy in float64 over the full [H, W, 3] image, the fixed
 patterns drawn per frame, scipy.stats for the Poisson and Gaussian draws, mosaic last via an index map.
-Prints both rates (megapixels per second), their ratio and the peak memory of each (tracemalloc).
+Prints both rates (megapixels per second, best wall time of the repeats), their ratio, the peak memory of each
+(tracemalloc), and the CPU time per frame (process_time: all threads), which a busy shared machine inflates
+much less than wall time; CPU time / 2 is what the frame takes on 2 otherwise idle cores if both threads stay busy.
 
     python benchmarks/sensor_stage.py [--repeat 3] [--width 4000 --height 3000]
 """
@@ -60,16 +62,17 @@ def camsim(model, bands, seed):
 
 
 def timed(fn, *args, repeat):
-    best = float("inf")
+    best, cpu = float("inf"), float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn(*args)
         best = min(best, time.perf_counter() - t0)
+        cpu = min(cpu, time.process_time() - c0)
     tracemalloc.start()
     fn(*args)
     peak = tracemalloc.get_traced_memory()[1]
     tracemalloc.stop()
-    return best, peak
+    return best, peak, cpu
 
 
 def main():
@@ -84,13 +87,14 @@ def main():
     bands = (rng.random((a.height, a.width, 3), dtype=np.float32) * np.float32(0.5) + np.float32(0.001))
     mp = a.width * a.height / 1e6
     fixed_pattern(model.noise_model, (a.height, a.width))  # a sensor's maps exist once; not per frame
-    t_cam, mem_cam = timed(camsim, model, bands, 1, repeat=a.repeat)
-    t_naive, mem_naive = timed(naive, model, bands, 1, repeat=max(1, a.repeat - 1))
+    t_cam, mem_cam, cpu_cam = timed(camsim, model, bands, 1, repeat=a.repeat)
+    t_naive, mem_naive, cpu_naive = timed(naive, model, bands, 1, repeat=max(1, a.repeat - 1))
     print(f"frame: {a.width} x {a.height} = {mp:.1f} MP, RGGB, full noise (PRNU/DSNU row+col+pixel, row noise, "
           f"hot pixels, dark at temperature, Poisson, full well, read noise, ADC)")
-    print(f"camsim : {t_cam:7.3f} s  {mp / t_cam:7.1f} MP/s  peak memory {mem_cam / 2**20:7.1f} MiB")
-    print(f"naive  : {t_naive:7.3f} s  {mp / t_naive:7.1f} MP/s  peak memory {mem_naive / 2**20:7.1f} MiB "
-          f"(float64 numpy + scipy.stats, full RGB then mosaic)")
+    print(f"camsim : {t_cam:7.3f} s  {mp / t_cam:7.1f} MP/s  peak memory {mem_cam / 2**20:7.1f} MiB  "
+          f"CPU {cpu_cam:6.3f} s ({mp / (cpu_cam / 2):5.1f} MP/s at CPU time / 2)")
+    print(f"naive  : {t_naive:7.3f} s  {mp / t_naive:7.1f} MP/s  peak memory {mem_naive / 2**20:7.1f} MiB  "
+          f"CPU {cpu_naive:6.3f} s (float64 numpy + scipy.stats, full RGB then mosaic)")
     print(f"ratio  : camsim is {t_naive / t_cam:.1f}x faster, {mem_naive / mem_cam:.1f}x less peak memory")
 
 

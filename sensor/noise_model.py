@@ -19,7 +19,9 @@ For a pixel with mean signal mu_e [e-] (photo-electrons the scene sends, after t
    Q_lambda(u) = (u^lambda - (1 - u)^lambda) / lambda (lambda = 0: log(u / (1 - u))), U ~ U(0, 1), scaled so
    sigma_r stays the standard deviation (lambda > -1/2, where the variance exists).
 6. Analog gain and ADC: DN = clip(rint(K n) + b, 0, 2^bits - 1), K = K_base ISO / ISO_base [DN/e-]
-   (``sensor.adc``): ADC clipping at the top code is a separate limit from the full well.
+   (``sensor.adc``): ADC clipping at the top code is a separate limit from the full well. With
+   ``quantise=False`` (analysis only) DN = clip(K n + b, 0, 2^bits - 1) as float32, without the rounding and
+   its 1/12 DN^2 of noise.
 
 Every component has a switch (``NoiseModel`` fields; a source switched off adds its mean, not its noise).
 Random streams: fixed-pattern maps come from ``SeedSequence([fpn_seed, FPN_STREAM])`` alone, so they are the
@@ -62,6 +64,7 @@ class NoiseModel:
     tukey_lambda: float = 0.0  # Tukey lambda shape (> -0.5); 0 is the logistic distribution
     hot_pixel_fraction: float = 0.0  # fraction of hot pixels [1]
     hot_pixel_dark_factor: float = 50.0  # their dark current / the others' [1]
+    quantise: bool = True  # False: float32 DN without rounding (for analysis; raw files need True)
     fpn_seed: int = 0  # the sensor instance: fixed-pattern maps depend on this seed only
 
     def __post_init__(self):
@@ -166,7 +169,8 @@ def _workers():
 
 def simulate(signal_e, rng, *, dark_mean_e, full_well_e, read_noise_e, gain_dn_per_e, black_level_dn, white_level_dn,
              noise=NoiseModel(), shot_noise=True, dark_noise=True, read_noise_on=True, threads=None):
-    """Mean signal electrons [H, W] or [H, W, C] (after the CFA) -> DN uint16 of the same shape, steps 1-6 above.
+    """Mean signal electrons [H, W] or [H, W, C] (after the CFA) -> DN uint16 of the same shape, steps 1-6 above
+    (float32 with ``noise.quantise`` off).
 
     ``rng`` is spawned into shot / read / row streams; each is split into chunks of ``CHUNK_ROWS`` rows that run
     on a thread pool (numpy's generators release the GIL), so the result does not depend on ``threads``.
@@ -185,7 +189,7 @@ def simulate(signal_e, rng, *, dark_mean_e, full_well_e, read_noise_e, gain_dn_p
     hot_dark = np.float32(dark_mean_e * (noise.hot_pixel_dark_factor - 1.0))
     k, black = np.float32(gain_dn_per_e), np.float32(black_level_dn)
     fw, white = np.float32(full_well_e), np.float32(white_level_dn)
-    out = np.empty(shape, np.uint16)
+    out = np.empty(shape, np.uint16 if noise.quantise else np.float32)
 
     def chunk(i):
         rows = slice(i * CHUNK_ROWS, min((i + 1) * CHUNK_ROWS, height))
@@ -212,7 +216,8 @@ def simulate(signal_e, rng, *, dark_mean_e, full_well_e, read_noise_e, gain_dn_p
         if read_noise_on and read_noise_e > 0:
             e += read_noise(e.shape, read_noise_e, read_rngs[i], noise.read_noise_distribution, noise.tukey_lambda)
         e *= k
-        np.rint(e, out=e)
+        if noise.quantise:
+            np.rint(e, out=e)
         e += black
         np.clip(e, 0, white, out=e)
         out[rows] = e

@@ -175,3 +175,16 @@ def test_mosaic_matches_index_map_for_every_named_pattern():
         index = cfa.channel_index_map(name, (13, 17), names)
         expected = np.take_along_axis(img, index[..., None], axis=2)[..., 0]
         np.testing.assert_array_equal(cfa.mosaic(img, name, names), expected)
+
+
+def test_quantisation_switch():
+    """Rounding adds 1/12 DN^2 to a noise-free ramp's error; switched off, DN = K n + black exactly."""
+    signal = np.linspace(0, 1000, 200_000, dtype=np.float32).reshape(400, 500)
+    kw = dict(dark_mean_e=0.0, full_well_e=1e4, read_noise_e=0.0, gain_dn_per_e=0.37, black_level_dn=64,
+              white_level_dn=4095, shot_noise=False, dark_noise=False, read_noise_on=False)
+    exact = signal.astype(np.float64) * np.float32(0.37) + 64
+    rounded = simulate(signal, np.random.default_rng(0), **kw)
+    plain = simulate(signal, np.random.default_rng(0), noise=NoiseModel(quantise=False), **kw)
+    assert rounded.dtype == np.uint16 and plain.dtype == np.float32
+    np.testing.assert_allclose(plain, exact, rtol=1e-6)
+    assert np.var(rounded - exact) == pytest.approx(1 / 12, rel=0.02)
