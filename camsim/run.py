@@ -157,7 +157,8 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     tile_channels, to_rgb = generic_rgb_matrix(sensor, wavelengths, qe)
     if to_rgb is not None:  # a non-Bayer tile (RGBW, RCCC, X-Trans, custom): colour from its RGB equivalent
         qe = qe[:, [sensor.channel_names.index(c) for c in tile_channels]] @ to_rgb.T
-    wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor.channel_names)
+    wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum,
+                                            sensor.channel_names if to_rgb is None else ("R", "G", "B"))
     ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
     cube = cfg.render.spectral_cube
     if cube is not None:
@@ -209,13 +210,12 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                                   cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
-            if to_rgb is None:
-                camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
-                                         wb_gains=wb, channel_names=frame.channel_names)
-            else:
-                camera_rgb = demosaic_generic.develop_to_camera_rgb(
-                    frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn, tile_channels,
-                    to_rgb, wb)
+            raw, pattern, channel_names = frame.dn, frame.cfa_pattern, frame.channel_names
+            if to_rgb is not None:  # any other tile: demosaic to camera RGB in DN, then develop without mosaic
+                raw = demosaic_generic.mosaic_to_rgb_dn(raw, pattern, frame.black_level_dn, tile_channels, to_rgb)
+                pattern, channel_names = None, ("R", "G", "B")
+            camera_rgb = isp.develop(raw, pattern, frame.black_level_dn, frame.white_level_dn, wb_gains=wb,
+                                     channel_names=channel_names)
             if cfg.output.radiance_exr:
                 sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(band_scale),
                                     list(sensor.channel_names))

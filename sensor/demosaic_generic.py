@@ -81,9 +81,10 @@ def generic(raw, pattern):
     return planes @ default_rgb_matrix(pattern, names).T.astype(np.float32)
 
 
-def develop_to_camera_rgb(dn, pattern, black_level_dn, white_level_dn, channel_names, to_rgb, wb_gains=None):
-    """Raw mosaic of any tile -> white-balanced camera RGB [H, W, 3], float32: normalise (x = (DN - black) /
-    (white - black)), ``demosaic_channels``, camera RGB = ``to_rgb`` [3, C] x, then per-channel gains."""
-    raw = (np.asarray(dn, dtype=np.float32) - np.float32(black_level_dn)) / np.float32(white_level_dn - black_level_dn)
-    rgb = demosaic_channels(raw, pattern, channel_names) @ np.asarray(to_rgb, dtype=np.float32).T
-    return rgb if wb_gains is None else rgb * np.asarray(wb_gains, dtype=np.float32)
+def mosaic_to_rgb_dn(dn, pattern, black_level_dn, channel_names, to_rgb):
+    """Raw mosaic of any tile -> a camera-RGB raw without mosaic, float32 [H, W, 3] in DN:
+    black + M (demosaic_channels(DN - black)), M = ``to_rgb`` [3, C]. Linear, so the black level stays where it
+    was and the usual no-mosaic development (black level, white balance, colour correction) applies unchanged."""
+    black = np.float32(black_level_dn)
+    planes = demosaic_channels(np.asarray(dn, dtype=np.float32) - black, pattern, channel_names)
+    return planes @ np.asarray(to_rgb, dtype=np.float32).T + black

@@ -144,3 +144,14 @@ def test_run_develops_every_architecture(tmp_path, mi, sensor_keys):
     raw = cv2.imread(str(result.out_dir / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
     assert srgb.shape == (120, 160, 3) and srgb.std() > 10  # the checkerboard is visible
     assert raw.shape[:2] == (120, 160)
+
+
+def test_mosaic_to_rgb_dn_keeps_the_black_level():
+    qe, names = sensitivities.quantum_efficiency(WL, "Nikon 5100 (NPL)", 1.0, ("C",))
+    to_rgb = demosaic_generic.channels_to_rgb_matrix(qe[:, [0, 3]], ("R", "C"), qe[:, :3])
+    signal = np.array([100.0, 400.0], np.float32)  # R, C above black
+    raw = cfa.mosaic(np.broadcast_to(signal + 64, (24, 32, 2)), "RCCC", ("R", "C"))
+    out = demosaic_generic.mosaic_to_rgb_dn(raw, "RCCC", 64, ("R", "C"), to_rgb)
+    np.testing.assert_allclose(out, np.broadcast_to(to_rgb @ signal + 64, out.shape), rtol=1e-5)
+    dark = demosaic_generic.mosaic_to_rgb_dn(np.full((24, 32), 64, np.uint16), "RCCC", 64, ("R", "C"), to_rgb)
+    np.testing.assert_array_equal(dark, 64)
