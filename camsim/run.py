@@ -1,6 +1,7 @@
 """One run: config -> views -> render -> sensor -> images -> ground truth -> calibration -> report."""
 from __future__ import annotations
 
+import json
 import sys
 import time
 from dataclasses import dataclass, field
@@ -10,10 +11,14 @@ import numpy as np
 from tqdm import tqdm
 
 from calibrate import camera_model, pipeline
+from calibrate import per_channel as per_channel_mod
 from renderer import exr, optics, pose, render, spectra
+from renderer import lens as lens_math
 from renderer import scene as scene_builder
+from sensor import dng
 from sensor import io as sensor_io
 from sensor import demosaic_generic, isp
+from sensor import pipeline as sensor_pipeline
 from sensor.model import SensorModel
 from sensor.noise_model import NoiseModel
 
@@ -36,7 +41,17 @@ def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
     return optics.ThinLensCamera(
         focal_length_m=cam.focal_length_mm * 1e-3, f_number=cam.f_number, focus_distance_m=cam.focus_distance_m,
         pixel_pitch_m=(px * 1e-6, py * 1e-6), resolution=tuple(cam.resolution),
-        principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole)
+        principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole,
+        **lens_aberrations(cam))
+
+
+def lens_aberrations(cam: cfgmod.CameraConfig) -> dict:
+    """ThinLensCamera keyword arguments of the configured distortion, chromatic aberration and stop."""
+    ca, stop = cam.chromatic_aberration, cam.vignetting_stop
+    glass = None if ca is None or ca.glass is None else ca.glass.glass
+    return {"distortion": cam.distortion_coefficients, "glass": glass,
+            "lateral_ca_per_100nm": 0.0 if ca is None else ca.lateral_ca_per_100nm,
+            "vignetting_stop_m": None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3)}
 
 
 def noise_model_of(cfg: cfgmod.Config) -> NoiseModel:
@@ -82,9 +97,9 @@ def generic_rgb_matrix(sensor: SensorModel, wavelengths, qe):
 
 def _project(lens: optics.ThinLensCamera, R, t, points_world):
     cam = points_world @ R.T + t
-    uv = cam[:, :2] / cam[:, 2:3]
+    xd, yd = lens_math.distort(cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], lens.distortion)
     K = lens.K
-    return np.stack([K[0, 0] * uv[:, 0] + K[0, 2], K[1, 1] * uv[:, 1] + K[1, 2]], axis=1), cam[:, 2]
+    return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1), cam[:, 2]
 
 
 def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -129,13 +144,50 @@ def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple
 def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camera_model.CameraModel:
     board = next((t for t in cfg.targets if t.type == "checkerboard"), None)
     return camera_model.CameraModel(
-        image_size=tuple(lens.resolution), K=lens.K, dist=np.zeros(5),
+        image_size=tuple(lens.resolution), K=lens.K, dist=np.array(lens.distortion, dtype=np.float64),
         views=[camera_model.View(name=n, R=R, t=t) for n, R, t in views],
         lens=lens.lens_record(), pixel_pitch_um=[p * 1e6 for p in lens.pixel_pitch_m], fov_deg=lens.fov_deg(),
         depth_of_field=lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6),
         board=None if board is None else {"inner_corners": list(board.inner_corners), "square_mm": board.square_mm,
                                           "position_m": list(board.position_m),
                                           "rotation_deg": list(board.rotation_deg)})
+
+
+def colorchecker_truth(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> dict | None:
+    """Where each ColorChecker patch lands in each view: its four corners in pixels (OpenCV convention; the
+    truth has no distortion), from the known scene layout; None without a colorchecker target."""
+    import colour
+
+    charts = [t.model_dump() for t in cfg.targets if t.type == "colorchecker"]
+    if not charts:
+        return None
+    chart = charts[0]
+    corners = scene_builder.colorchecker_patches_world(chart)
+    out = {"chart": chart["chart"], "patch_names": list(colour.SDS_COLOURCHECKERS[chart["chart"]]),
+           "illuminant": cfg.illumination.illuminant, "views": {}}
+    for name, R, t in views:
+        uv, _ = _project(lens, R, t, corners.reshape(-1, 3))
+        out["views"][name] = uv.reshape(corners.shape[0], 4, 2).round(4).tolist()
+    return out
+
+def channel_calibration(cfg, lens, board, corners_per_view, names, sensor, wavelengths, illum, out_dir) -> str:
+    """Calibrate the rendered R, G, B channel integrals separately (calibrate.per_channel); write
+    per_channel.json and return the summary table, with the magnification the configured lateral CA predicts:
+    M_c = m_c / m_G - 1, m_c the mean of m(lambda) weighted by the channel's signal (band weight x illuminant,
+    the board's reflectance being flat)."""
+    weights, _ = sensor.bands(wavelengths)
+    m = [lens_math.mean_magnification(wavelengths, weights[:, c] * illum, lens.lateral_ca_per_100nm)
+         for c in range(weights.shape[1])]
+    channels = tuple(sensor.channel_names)
+    expected = {c: m[k] / m[channels.index("G")] - 1.0 for k, c in enumerate(channels)}
+    result = per_channel_mod.calibrate_channels(corners_per_view, tuple(lens.resolution), channels,
+                                                tuple(board.inner_corners), board.square_mm, names=names)
+    camera_model.write_json_atomic(out_dir / "per_channel.json", {
+        "reference": result.reference, "lateral_ca_per_100nm": lens.lateral_ca_per_100nm,
+        "magnification_expected": expected, "magnification_from_focal_length": result.magnification_from_focal_length,
+        "magnification_from_corners": result.magnification_from_corners,
+        "channels": {c: {"K": r.K, "dist": r.dist, "std": r.std, "rms_px": r.rms_px} for c, r in result.results.items()}})
+    return result.summary(expected)
 
 
 def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
@@ -157,12 +209,29 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     tile_channels, to_rgb = generic_rgb_matrix(sensor, wavelengths, qe)
     if to_rgb is not None:  # a non-Bayer tile (RGBW, RCCC, X-Trans, custom): colour from its RGB equivalent
         qe = qe[:, [sensor.channel_names.index(c) for c in tile_channels]] @ to_rgb.T
-    wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum,
-                                            sensor.channel_names if to_rgb is None else ("R", "G", "B"))
-    ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
+    steps = cfg.pipeline.steps or sensor_pipeline.default_steps(cfg.pipeline.demosaic)
+    if not any(step["step"] == "demosaic" for step in steps):
+        raise cfg.error(("pipeline", "steps"), "needs a demosaic step (geometry is measured on its camera RGB)")
+    chart = None
+    if cfg.pipeline.chart_correction is not None:
+        path = Path(cfg.pipeline.chart_correction)
+        try:
+            chart = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise cfg.error(("pipeline", "chart_correction"), f"cannot read {path} ({exc})") from None
+    dng_tags = None
+    if cfg.output.dng and dng.supports_pattern(sensor.cfa_pattern):  # other CFAs: no DNG CFA export here
+        dng_tags = {"color_matrix": dng.xyz_to_camera_matrix(wavelengths, qe, illum),
+                    "calibration_illuminant": cfg.illumination.illuminant,
+                    "as_shot_neutral": dng.as_shot_neutral(wavelengths, qe, illum),
+                    "exposure_time_s": cfg.sensor.exposure_time_s, "f_number": lens.f_number, "iso": sensor.iso,
+                    "focal_length_mm": lens.focal_length_m * 1e3}
     cube = cfg.render.spectral_cube
     if cube is not None:
         cube_centres, cube_bands = render.spectral_cube_bands(cube.range_nm, cube.bands)
+    per_channel = cfg.calibration.per_channel and cfg.calibration.enabled and any(
+        t.type == "checkerboard" for t in cfg.targets)
+    channel_corners = []
     timings = {"render_s": 0.0, "sensor_s": 0.0}
     result = RunResult(out_dir=Path(out_dir), views=[v[0] for v in views])
 
@@ -186,6 +255,9 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         truth = truth_model(cfg, lens, views)
         truth.write_json(staging / "truth" / "camera.json")
         truth.write_opencv_yaml(staging / "truth" / "camera.yml")
+        chart_truth = colorchecker_truth(cfg, lens, views)
+        if chart_truth is not None:
+            fsutil.write_text(staging / "truth" / "colorchecker.json", json.dumps(chart_truth, indent=1) + "\n")
         image_paths = []
         bar = tqdm(views, desc=f"render {mi.variant()}", unit="view", disable=not progress, file=sys.stderr)
         for i, (name, R, t) in enumerate(bar):
@@ -207,6 +279,10 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 radiance = render.render(mi, scene, cube_cam, seeds.render_seed(cfg.seed, i) ^ 0x5A5A5A5)
                 exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
             t1 = time.perf_counter()
+            if per_channel:
+                board = next(t for t in cfg.targets if t.type == "checkerboard")
+                channel_corners.append(per_channel_mod.detect_channels(integrals, tuple(board.inner_corners),
+                                                                       cfg.calibration.detector))
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                                   cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
@@ -214,15 +290,19 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             if to_rgb is not None:  # any other tile: demosaic to camera RGB in DN, then develop without mosaic
                 raw = demosaic_generic.mosaic_to_rgb_dn(raw, pattern, frame.black_level_dn, tile_channels, to_rgb)
                 pattern, channel_names = None, ("R", "G", "B")
-            camera_rgb = isp.develop(raw, pattern, frame.black_level_dn, frame.white_level_dn, wb_gains=wb,
-                                     channel_names=channel_names)
+            state = sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
+                image=raw, pattern=pattern, black_level_dn=frame.black_level_dn,
+                white_level_dn=frame.white_level_dn, channel_names=channel_names,
+                spectral=(wavelengths, qe, illum), chart=chart, out_stem=staging / "images" / name), steps)
+            camera_rgb = state.camera_rgb
             if cfg.output.radiance_exr:
                 sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(band_scale),
                                     list(sensor.channel_names))
             if cfg.output.raw_png:
                 sensor_io.write_png16(staging / "raw" / f"{name}.png", frame.dn)
-            srgb = isp.to_srgb8(isp.apply_ccm(camera_rgb, ccm))
-            sensor_io.write_srgb_png(staging / "images" / f"{name}.png", srgb)
+            if dng_tags is not None:
+                dng.write_dng(staging / "raw" / f"{name}.dng", frame.dn, frame.cfa_pattern, frame.black_level_dn,
+                              frame.white_level_dn, **dng_tags)
             # Geometry is measured on linear gray from white-balanced camera RGB: the colour correction's
             # negative terms amplify demosaicing error at sharp edges (corner error 0.17 px RMS on the sRGB
             # image, 0.05 px on this one, measured on the default scene).
@@ -236,8 +316,6 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         if result.render_noise.get("ratio_per_view"):
             ratios = result.render_noise["ratio_per_view"]
             result.render_noise["max_ratio"] = max(ratios.values())
-            import json
-
             fsutil.write_text(staging / "render" / "noise_budget.json", json.dumps(result.render_noise, indent=2))
 
         boards = [t for t in cfg.targets if t.type == "checkerboard"]
@@ -250,7 +328,11 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                 fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, detector=cfg.calibration.detector,
                 progress=progress)
             timings["calibrate_s"] = time.perf_counter() - t0
-            fsutil.write_text(staging / "calibration" / "summary.txt", result.calibration.summary() + "\n")
+            summary = result.calibration.summary() + "\n"
+            if per_channel:
+                summary += "\n" + channel_calibration(cfg, lens, board, channel_corners, [v[0] for v in views],
+                                                       sensor, wavelengths, illum, staging / "calibration") + "\n"
+            fsutil.write_text(staging / "calibration" / "summary.txt", summary)
     timings["total_s"] = time.perf_counter() - t_start
     result.timings_s = timings
     return result
