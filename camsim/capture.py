@@ -110,18 +110,22 @@ def auto_exposure_time(cfg: cfgmod.Config, sensor, lens, integrals, band_scale) 
                                             **kw)
 
 
-def capture_view(mi, scene, cfg: cfgmod.Config, lens, sensor, R, t, bands, band_scale, view_index: int):
+def capture_view(mi, scene, cfg: cfgmod.Config, lens, sensor, R, t, bands, band_scale, view_index: int,
+                 render_film=None):
     """(film, exposure time, exposure record) of one view: render, meter (auto exposure; a second render at the
-    chosen time when time matters), and EV, shutter and clipping for the record."""
-    seed = seeds.render_seed(cfg.seed, view_index)
+    chosen time when time matters), and EV, shutter and clipping for the record. ``render_film(exposure_time_s)``
+    renders the undiffracted film (default: one ``render_view`` at ``render.spp``; a run passes its noise-budget
+    passes)."""
+    if render_film is None:
+        seed = seeds.render_seed(cfg.seed, view_index)
+        render_film = lambda t_exp: render_view(mi, scene, cfg, lens, R, t, bands, cfg.render.spp, seed,  # noqa: E731
+                                                t_exp, cfg.render.sampler)
     t_exp = cfg.sensor.exposure_time_s
-    film = diffracted(cfg, lens, render_view(mi, scene, cfg, lens, R, t, bands, cfg.render.spp, seed, t_exp,
-                                             cfg.render.sampler), bands)
+    film = diffracted(cfg, lens, render_film(t_exp), bands)
     if cfg.sensor.auto_exposure is not None:
         t_exp = auto_exposure_time(cfg, sensor, lens, film, band_scale)
         if time_matters(cfg):
-            film = diffracted(cfg, lens, render_view(mi, scene, cfg, lens, R, t, bands, cfg.render.spp, seed, t_exp,
-                                                     cfg.render.sampler), bands)
+            film = diffracted(cfg, lens, render_film(t_exp), bands)
     return film, t_exp, exposure_record(cfg, lens, sensor, film, band_scale, t_exp, R, t)
 
 

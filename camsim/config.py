@@ -210,11 +210,19 @@ class SensorConfig(_Strict):
     """Image sensor. Default values are representative of a 3.75 um global-shutter CMOS pixel of the
     AR0134 class (12-bit ADC); they are typical magnitudes for this pixel size, not one datasheet's figures."""
 
-    sensitivities: Literal["Nikon 5100 (NPL)", "Sigma SDMerill (NPL)"] = Field(
-        "Nikon 5100 (NPL)", description="Measured camera spectral sensitivities from colour-science (relative).")
+    sensitivities: str = Field(
+        "Nikon 5100 (NPL)", description="Channel spectral sensitivities: a colour-science measured camera "
+        "('Nikon 5100 (NPL)', 'Sigma SDMerill (NPL)' = stacked Foveon-type layers), 'mono', 'silicon' (silicon "
+        "QE x model dye filters x IR cut), or a CSV file (wavelength_nm, one column per channel, header row).")
     peak_qe: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="Quantum efficiency at the peak of "
                                                                           "the most sensitive channel (e-/photon).")
-    cfa: Literal["RGGB", "BGGR", "GRBG", "GBRG"] = Field("RGGB", description="Bayer colour filter array order.")
+    cfa: str | list[list[str]] | None = Field(
+        "RGGB", description="Colour filter array: a Bayer order (RGGB, BGGR, GRBG, GBRG), RGBW, RCCC, XTRANS, a "
+        "custom tile as a list of rows of channel letters (R, G, B, W, C), or null (every channel at every pixel).")
+    architecture: Literal["cfa", "three_chip", "stacked"] = Field(
+        "cfa", description="cfa: one imager behind the CFA; three_chip: a prism onto three imagers (no mosaic, "
+        "independent fixed patterns per channel); stacked: three layers per pixel (Foveon-type, no mosaic; use "
+        "sensitivities 'Sigma SDMerill (NPL)'). The last two ignore cfa.")
     exposure_time_s: Positive = Field(0.01, description="Exposure time, seconds.")
     iso: Positive = Field(100, description="ISO setting; analog gain = iso / base_iso.")
     base_iso: Positive = Field(100, description="ISO at unity analog gain.")
@@ -230,6 +238,56 @@ class SensorConfig(_Strict):
     shutter: ShutterConfig = Field(ShutterConfig(), description="Shutter model: the exposure window of each row.")
     auto_exposure: AutoExposureConfig | None = Field(None, description="Auto exposure: choose exposure_time_s "
                                                                        "from the render (metering).")
+    temperature_c: float = Field(25.0, description="Sensor temperature, deg C.")
+    dark_reference_temperature_c: float = Field(25.0, description="Temperature at which dark_current_e_per_s "
+                                                                  "holds, deg C.")
+    dark_doubling_k: Positive = Field(7.0, description="Dark current doubles every this many kelvin, K.")
+    prnu_pixel_percent: Annotated[float, Field(ge=0, le=50)] = Field(
+        0.0, description="PRNU (gain non-uniformity) per pixel, percent of the signal (rms).")
+    prnu_row_percent: Annotated[float, Field(ge=0, le=50)] = Field(0.0, description="PRNU per row, percent (rms).")
+    prnu_column_percent: Annotated[float, Field(ge=0, le=50)] = Field(0.0, description="PRNU per column, percent.")
+    dsnu_pixel_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU (dark offset non-uniformity) per "
+                                                                         "pixel, electrons rms.")
+    dsnu_row_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU per row, electrons rms.")
+    dsnu_column_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU per column, electrons rms.")
+    row_noise_e: Annotated[float, Field(ge=0)] = Field(0.0, description="Temporal row noise (one offset per row "
+                                                                        "per frame), electrons rms.")
+    read_noise_distribution: Literal["gaussian", "tukey_lambda"] = Field(
+        "gaussian", description="Read noise shape; tukey_lambda is heavy-tailed (Wei et al. CVPR 2020), "
+                                "read_noise_e stays its standard deviation.")
+    tukey_lambda: Annotated[float, Field(gt=-0.5)] = Field(0.0, description="Tukey lambda shape (dimensionless; "
+                                                                            "0 logistic, < 0 heavier tails).")
+    hot_pixel_fraction: Annotated[float, Field(ge=0, le=1)] = Field(0.0, description="Fraction of hot pixels.")
+    hot_pixel_dark_factor: Annotated[float, Field(ge=1)] = Field(50.0, description="Dark current of a hot pixel "
+                                                                                   "/ that of the others.")
+    preset: str | None = Field(None, description="Sensor preset (sensor/presets/NAME.yaml, sources cited there): "
+                               "its values fill the keys this config leaves out (camera pixel pitch and resolution "
+                               "included).")
+
+    @field_validator("sensitivities")
+    @classmethod
+    def _known_sensitivities(cls, name):
+        import colour
+
+        if name in ("mono", "silicon") or name in colour.MSDS_CAMERA_SENSITIVITIES or name.lower().endswith(".csv"):
+            return name
+        raise ValueError(f"unknown sensitivities {name!r}; allowed: {list(colour.MSDS_CAMERA_SENSITIVITIES)}, "
+                         "'mono', 'silicon' or a .csv file")
+
+    @field_validator("cfa")
+    @classmethod
+    def _known_cfa(cls, cfa):
+        from sensor.cfa import PATTERNS
+
+        if isinstance(cfa, str) and cfa not in PATTERNS:
+            raise ValueError(f"unknown CFA {cfa!r}; allowed: {list(PATTERNS)}, a list of rows, or null")
+        if isinstance(cfa, list):
+            if not cfa or len({len(r) for r in cfa}) != 1 or not cfa[0]:
+                raise ValueError("a custom CFA is a non-empty list of equally long rows of channel letters")
+            bad = {c for r in cfa for c in r} - set("RGBWC")
+            if bad:
+                raise ValueError(f"custom CFA letters {sorted(bad)} not among R, G, B, W, C")
+        return cfa
 
     @field_validator("black_level_dn")
     @classmethod
@@ -389,8 +447,12 @@ class SpectralCubeConfig(_Strict):
 
 
 class RenderConfig(_Strict):
-    spp: Annotated[int, Field(ge=1, le=65536)] = Field(16, description="Samples per pixel for the channel "
-                                                                       "integrals.")
+    spp: Annotated[int, Field(ge=1, le=65536)] | Literal["auto"] = Field(
+        16, description="Samples per pixel for the channel integrals; auto: the fewest that keep the render's "
+        "Monte Carlo variance below 10 % of the photon shot-noise variance at mid-grey (camsim.noise_budget).")
+    noise_budget: bool = Field(False, description="Render each view as two independent half-spp passes and "
+                               "report render variance / shot-noise variance at mid-grey per view (on with auto).")
+    max_spp: Annotated[int, Field(ge=2, le=65536)] = Field(1024, description="Upper limit of spp: auto.")
     sampler: Literal["independent", "stratified", "multijitter", "ldsampler"] = Field(
         "stratified", description="Mitsuba sampler.")
     variant: Literal["auto", "llvm_ad_spectral", "cuda_ad_spectral"] = Field(
@@ -488,6 +550,24 @@ class MotionConfig(_Strict):
                        "sub-frame's mid-time; camera motion is continuous within each.")
 
 
+class FlatFieldConfig(_Strict):
+    """EMVA 1288 flat-field sequence (``camsim calibrate radiometric``). The uniform emitter is rendered once and
+    the irradiation series is made by the exposure time (exact for a uniform, constant source); exposure times
+    are fractions of the time t_sat at which the mean signal reaches the full well (the lab's metering)."""
+
+    levels: Annotated[int, Field(ge=8, le=400)] = Field(
+        60, description="Exposures spaced linearly up to linear_fill x t_sat (a frame pair and a dark pair each).")
+    linear_fill: Annotated[float, Field(gt=0, le=1)] = Field(0.9, description="Upper end of the linear series, "
+                                                                              "fraction of t_sat.")
+    saturation_levels: Annotated[int, Field(ge=0, le=400)] = Field(
+        40, description="Extra exposures between linear_fill and max_fill x t_sat (finer saturation point).")
+    max_fill: Annotated[float, Field(gt=1, le=3)] = Field(1.2, description="Longest exposure, fraction of t_sat.")
+    spatial_frames: Annotated[int, Field(ge=2, le=400)] = Field(
+        16, description="Frames averaged for the non-uniformity (at spatial_fill, and as many dark frames).")
+    spatial_fill: Annotated[float, Field(gt=0, lt=1)] = Field(0.5, description="Exposure of the spatial frames, "
+                                                                               "fraction of t_sat.")
+
+
 class Config(_Strict):
     name: str = Field("camsim", description="Run name.")
     seed: Annotated[int, Field(ge=0)] = Field(0, description="Master seed; every stage derives its own stream.")
@@ -503,6 +583,8 @@ class Config(_Strict):
     motion: MotionConfig = MotionConfig()
     study: dict | None = Field(None, description="Settings of a `camsim study ...` command (checked by that "
                                                  "command); camsim run ignores them.")
+    flat_field: FlatFieldConfig = Field(FlatFieldConfig(), description="EMVA 1288 flat-field sequence "
+                                        "(camsim calibrate radiometric).")
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
 
@@ -511,6 +593,18 @@ class Config(_Strict):
         line = yamlio.line_of(self._lines, path)
         where = f"{self._source}:{line}" if line else self._source
         return ConfigError(f"{where}: {_format_loc(path)}: {message}")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_sensor_preset(cls, data):
+        """sensor.preset NAME: the preset's camera and sensor values fill the keys the config leaves out."""
+        if not isinstance(data, dict) or not isinstance(data.get("sensor"), dict) or not data["sensor"].get("preset"):
+            return data
+        preset = load_sensor_preset(data["sensor"]["preset"])
+        data = dict(data)
+        for section in ("camera", "sensor"):
+            data[section] = {**preset.get(section, {}), **(data.get(section) or {})}
+        return data
 
     @model_validator(mode="after")
     def _dng_size(self):
@@ -526,6 +620,22 @@ class Config(_Strict):
         if self.views.generate is not None and not any(t.type == "checkerboard" for t in self.targets):
             raise ValueError("views.generate aims at the first checkerboard target; none is configured")
         return self
+
+
+def sensor_presets() -> list[str]:
+    """Names of the presets in sensor/presets (NAME.yaml; each file cites the source of every number)."""
+    from sensor import PRESETS_DIR
+
+    return sorted(p.stem for p in Path(PRESETS_DIR).glob("*.yaml"))
+
+
+def load_sensor_preset(name: str) -> dict:
+    from sensor import PRESETS_DIR
+
+    path = Path(PRESETS_DIR) / f"{name}.yaml"
+    if not path.is_file():
+        raise ValueError(f"sensor.preset: unknown {name!r}; allowed: {sensor_presets()}")
+    return yaml.safe_load(path.read_text())
 
 
 def _format_loc(loc: tuple) -> str:
@@ -548,6 +658,8 @@ def _data_path(loc: tuple, data) -> tuple:
         elif isinstance(node, dict) and part not in node and isinstance(part, str) and part in (
                 "checkerboard", "emitter", "colorchecker", "edge", "function-after", "tagged-union", "float",
                 "tuple[float, float]"):
+            continue
+        elif part in ("constrained-int", "literal['auto']"):  # union tags of render.spp (int | "auto")
             continue
         else:
             path.append(part)

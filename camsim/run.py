@@ -17,12 +17,13 @@ from renderer import lens as lens_math
 from renderer import scene as scene_builder
 from sensor import dng
 from sensor import io as sensor_io
-from sensor import isp
+from sensor import demosaic_generic, isp
 from sensor import pipeline as sensor_pipeline
 from sensor.model import SensorModel
+from sensor.noise_model import NoiseModel
 
 from . import config as cfgmod
-from . import capture, fsutil, seeds
+from . import capture, fsutil, noise_budget, seeds
 
 
 @dataclass
@@ -31,6 +32,7 @@ class RunResult:
     views: list[str]
     timings_s: dict = field(default_factory=dict)
     calibration: object | None = None
+    render_noise: dict = field(default_factory=dict)
 
 
 def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
@@ -52,15 +54,45 @@ def lens_aberrations(cam: cfgmod.CameraConfig) -> dict:
             "vignetting_stop_m": None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3)}
 
 
+def noise_model_of(cfg: cfgmod.Config) -> NoiseModel:
+    s = cfg.sensor
+    return NoiseModel(
+        temperature_c=s.temperature_c, dark_reference_temperature_c=s.dark_reference_temperature_c,
+        dark_doubling_k=s.dark_doubling_k, prnu_pixel=s.prnu_pixel_percent / 100, prnu_row=s.prnu_row_percent / 100,
+        prnu_column=s.prnu_column_percent / 100, dsnu_pixel_e=s.dsnu_pixel_e, dsnu_row_e=s.dsnu_row_e,
+        dsnu_column_e=s.dsnu_column_e, row_noise_e=s.row_noise_e, read_noise_distribution=s.read_noise_distribution,
+        tukey_lambda=s.tukey_lambda, hot_pixel_fraction=s.hot_pixel_fraction,
+        hot_pixel_dark_factor=s.hot_pixel_dark_factor, fpn_seed=cfg.seed)
+
+
 def sensor_of(cfg: cfgmod.Config) -> SensorModel:
     s, cam = cfg.sensor, cfg.camera
     px, py = cam.pitch_um
+    cfa = None if s.architecture != "cfa" or s.cfa is None else (
+        s.cfa if isinstance(s.cfa, str) else tuple(tuple(row) for row in s.cfa))
     return SensorModel(
         resolution=tuple(cam.resolution), pixel_pitch_m=(px * 1e-6, py * 1e-6), sensitivities=s.sensitivities,
-        peak_qe=s.peak_qe, cfa_pattern=s.cfa, full_well_e=s.full_well_e, read_noise_e=s.read_noise_e,
+        peak_qe=s.peak_qe, cfa_pattern=cfa, full_well_e=s.full_well_e, read_noise_e=s.read_noise_e,
         dark_current_e_per_s=s.dark_current_e_per_s, base_gain_dn_per_e=s.base_gain_dn_per_e, base_iso=s.base_iso,
         iso=s.iso, adc_bits=s.adc_bits, black_level_dn=s.black_level_dn, shot_noise=s.shot_noise,
-        read_noise=s.read_noise, dark_noise=s.dark_noise)
+        read_noise=s.read_noise, dark_noise=s.dark_noise, noise_model=noise_model_of(cfg),
+        architecture=s.architecture)
+
+
+def generic_rgb_matrix(sensor: SensorModel, wavelengths, qe):
+    """(None, None) for a Bayer mosaic or no mosaic; else the tile's channels and M [3, C] (camera RGB = M x)
+    for the generic demosaic path."""
+    from sensor.cfa import BAYER_PATTERNS, pattern_array
+
+    if sensor.cfa_pattern is None:
+        return None, None
+    tile = pattern_array(sensor.cfa_pattern)
+    if any(np.array_equal(tile, t) for t in BAYER_PATTERNS.values()):
+        return None, None
+    names = demosaic_generic.pattern_channels(tile)
+    qe_tile = qe[:, [sensor.channel_names.index(c) for c in names]]
+    target = qe[:, :3]  # the sensitivities' R, G, B (they come first in every channel set)
+    return names, demosaic_generic.channels_to_rgb_matrix(qe_tile, names, target)
 
 
 def _project(lens: optics.ThinLensCamera, R, t, points_world):
@@ -174,6 +206,9 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     scene = scene_builder.build(mi, scene_dict, wavelengths)
     illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
     qe = sensor.quantum_efficiency(wavelengths)[0]
+    tile_channels, to_rgb = generic_rgb_matrix(sensor, wavelengths, qe)
+    if to_rgb is not None:  # a non-Bayer tile (RGBW, RCCC, X-Trans, custom): colour from its RGB equivalent
+        qe = qe[:, [sensor.channel_names.index(c) for c in tile_channels]] @ to_rgb.T
     steps = cfg.pipeline.steps or sensor_pipeline.default_steps(cfg.pipeline.demosaic)
     if not any(step["step"] == "demosaic" for step in steps):
         raise cfg.error(("pipeline", "steps"), "needs a demosaic step (geometry is measured on its camera RGB)")
@@ -200,6 +235,21 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     timings = {"render_s": 0.0, "sensor_s": 0.0}
     result = RunResult(out_dir=Path(out_dir), views=[v[0] for v in views])
 
+    def render_pass(R, t, i, spp, k, exposure_time_s):
+        """Pass k of view i; pass 0 uses the view's seed, so a single pass is the plain render."""
+        return capture.render_view(mi, scene, cfg, lens, R, t, bands, spp,
+                                   seeds.render_seed(cfg.seed, i) ^ (0x2545F49 * k), exposure_time_s,
+                                   cfg.render.sampler)
+
+    spp = cfg.render.spp
+    budget = cfg.render.noise_budget or spp == "auto"
+    mid_grey_e = noise_budget.MID_GREY_FRACTION * sensor.full_well_e
+    if spp == "auto":
+        spp, result.render_noise["pilot"] = noise_budget.choose_spp(
+            lambda n, k: render_pass(*views[0][1:], 0, n, k, cfg.sensor.exposure_time_s), mid_grey_e,
+            cfg.render.max_spp)
+    result.render_noise["spp"] = spp
+
     with fsutil.staged_directory(Path(out_dir)) as staging:
         for sub in ("truth", "render", "raw", "images", "images/gray"):
             (staging / sub).mkdir()
@@ -214,8 +264,22 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         bar = tqdm(views, desc=f"render {mi.variant()}", unit="view", disable=not progress, file=sys.stderr)
         for i, (name, R, t) in enumerate(bar):
             t0 = time.perf_counter()
+
+            def render_film(exposure_time_s, R=R, t=t, i=i, name=name):
+                if not budget:
+                    return render_pass(R, t, i, spp, 0, exposure_time_s)
+                film, _, ratio, ratio_mean = noise_budget.render_with_budget(
+                    lambda n, k: render_pass(R, t, i, n, k, exposure_time_s), spp, mid_grey_e)
+                result.render_noise.setdefault("ratio_per_view", {})[name] = ratio
+                result.render_noise.setdefault("ratio_incl_edges_per_view", {})[name] = ratio_mean
+                if ratio > noise_budget.TARGET_RATIO:
+                    tqdm.write(f"camsim: warning: {name}: render variance is {100 * ratio:.0f} % of the photon "
+                               f"shot-noise variance at mid-grey (limit {100 * noise_budget.TARGET_RATIO:.0f} %); "
+                               "raise render.spp or use spp: auto", file=sys.stderr)
+                return film
+
             integrals, exposure_time_s, exposure_records[name] = capture.capture_view(
-                mi, scene, cfg, lens, sensor, R, t, bands, band_scale, i)
+                mi, scene, cfg, lens, sensor, R, t, bands, band_scale, i, render_film=render_film)
             if cube is not None:
                 radiance = capture.render_cube(mi, scene, cfg, lens, R, t, cube_bands, i, exposure_time_s)
                 exr.write_spectral(staging / "render" / f"{name}_spectral.exr", radiance, cube_centres)
@@ -227,9 +291,13 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                                   exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
                                   keep_electrons_mean=False)
+            raw, pattern, channel_names = frame.dn, frame.cfa_pattern, frame.channel_names
+            if to_rgb is not None:  # any other tile: demosaic to camera RGB in DN, then develop without mosaic
+                raw = demosaic_generic.mosaic_to_rgb_dn(raw, pattern, frame.black_level_dn, tile_channels, to_rgb)
+                pattern, channel_names = None, ("R", "G", "B")
             state = sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
-                image=frame.dn, pattern=frame.cfa_pattern, black_level_dn=frame.black_level_dn,
-                white_level_dn=frame.white_level_dn, channel_names=frame.channel_names,
+                image=raw, pattern=pattern, black_level_dn=frame.black_level_dn,
+                white_level_dn=frame.white_level_dn, channel_names=channel_names,
                 spectral=(wavelengths, qe, illum), chart=chart, out_stem=staging / "images" / name), steps)
             camera_rgb = state.camera_rgb
             if cfg.output.radiance_exr:
@@ -251,6 +319,10 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
             timings["sensor_s"] += time.perf_counter() - t1
         bar.close()
         fsutil.write_text(staging / "exposure.json", json.dumps(exposure_records, indent=2) + "\n")
+        if result.render_noise.get("ratio_per_view"):
+            ratios = result.render_noise["ratio_per_view"]
+            result.render_noise["max_ratio"] = max(ratios.values())
+            fsutil.write_text(staging / "render" / "noise_budget.json", json.dumps(result.render_noise, indent=2))
 
         boards = [t for t in cfg.targets if t.type == "checkerboard"]
         if cfg.calibration.enabled and boards:

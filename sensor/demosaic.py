@@ -121,3 +121,5 @@ def _libraw_method(name):
 
 for _name in ("libraw_ahd", "libraw_dcb", "libraw_dht", "libraw_aahd", "libraw_vng", "libraw_ppg"):
     register(_name)(_libraw_method(_name))
+
+from . import demosaic_generic  # noqa: E402,F401  registers "generic" (any CFA tile: RGBW, RCCC, X-Trans)

@@ -69,8 +69,10 @@ def white_balance(state, method="as_shot"):
 
 
 def demosaic(state, method="opencv"):
-    """Any method of sensor.demosaic.METHODS; the result is kept as ``state.camera_rgb``."""
-    state.image = demosaic_image(state.image, state.pattern, method)
+    """Any method of sensor.demosaic.METHODS; the result is kept as ``state.camera_rgb``. Without a mosaic
+    (3-chip, stacked, or a tile already demosaiced by sensor.demosaic_generic) the image passes through."""
+    if state.pattern is not None:
+        state.image = demosaic_image(state.image, state.pattern, method)
     state.camera_rgb = state.image
 
 
