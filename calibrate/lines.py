@@ -93,6 +93,17 @@ def line_points(image: np.ndarray, sigma_px: float = 1.5, polarity: str = "dark"
     ox, oy = t * nx, t * ny
     strength = -lam
     ok = (lam < 0) & (np.abs(ox) <= 0.5) & (np.abs(oy) <= 0.5)
+    # A broad line centred near a pixel boundary: the quadratic model of both neighbours overshoots past the
+    # boundary (|t| slightly above 1/2 in each), so neither passes the test. Keep the pixel whose offset is the
+    # smaller of the pair (both on a tie, symmetric about the line).
+    near = (lam < 0) & ~ok & (np.abs(ox) <= 1) & (np.abs(oy) <= 1)
+    h, w = f.shape
+    v0, u0 = np.nonzero(near)
+    v1 = np.clip(v0 + np.rint(oy[near]).astype(int), 0, h - 1)
+    u1 = np.clip(u0 + np.rint(ox[near]).astype(int), 0, w - 1)
+    nb_off = np.maximum(np.abs(ox[v1, u1]), np.abs(oy[v1, u1]))
+    off = np.maximum(np.abs(ox[near]), np.abs(oy[near]))
+    ok[v0, u0] = ~ok[v1, u1] & (lam[v1, u1] < 0) & (nb_off <= 1) & (off <= nb_off)
     edge = int(np.ceil(3 * sigma_px))  # the smoothing replicates the border there: no measurement
     ok[:edge], ok[-edge:], ok[:, :edge], ok[:, -edge:] = False, False, False, False
     if mask is not None:
