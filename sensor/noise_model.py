@@ -40,7 +40,7 @@ import numpy as np
 from scipy import special
 
 FPN_STREAM = 0x46504E  # "FPN": the fixed-pattern stream key under the sensor's seed
-CHUNK_ROWS = 64
+CHUNK_ROWS = 16
 READ_NOISE_DISTRIBUTIONS = ("gaussian", "tukey_lambda")
 
 

@@ -322,8 +322,12 @@ def test_read_noise_draws_independent_of_shot_switch():
                          .expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, noise.stage_rng(3)) for s in (True, False))
     # same read-noise stream: switching shot noise off changes the frame, not the read-noise draws
     assert not np.array_equal(shot_on.dn, shot_off.dn)
-    rng = noise.stage_rng(3).spawn(3)[1].spawn(1)[0]  # read stream, first (only) chunk of 64 rows
-    expected = rng.standard_normal((30, 40), dtype=np.float32) * np.float32(SensorModel().read_noise_e)
+    from sensor.noise_model import CHUNK_ROWS
+
+    chunks = noise.stage_rng(3).spawn(3)[1].spawn(-(-30 // CHUNK_ROWS))  # the read stream, one child per chunk
+    rows = [min(CHUNK_ROWS, 30 - k * CHUNK_ROWS) for k in range(len(chunks))]
+    expected = np.concatenate([r.standard_normal((n, 40), dtype=np.float32) for r, n in zip(chunks, rows)]) * \
+        np.float32(SensorModel().read_noise_e)
     signal = cfa.mosaic(shot_off.electrons_mean, "RGGB") + np.float32(shot_off.metadata["dark_mean_e"])
     np.testing.assert_array_equal(shot_off.dn, adc.digitise(signal + expected, shot_off.gain_dn_per_e, 64, 12))
 
