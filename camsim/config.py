@@ -450,8 +450,9 @@ class RenderConfig(_Strict):
     spp: Annotated[int, Field(ge=1, le=65536)] | Literal["auto"] = Field(
         16, description="Samples per pixel for the channel integrals; auto: the fewest that keep the render's "
         "Monte Carlo variance below 10 % of the photon shot-noise variance at mid-grey (camsim.noise_budget).")
-    noise_budget: bool = Field(False, description="Render each view as two independent half-spp passes and "
-                               "report render variance / shot-noise variance at mid-grey per view (on with auto).")
+    noise_budget: bool = Field(True, description="Render each view as two independent half-spp passes (their "
+                               "mean is the film) and report render variance / shot-noise variance at mid-grey per "
+                               "view, warning above 10 % (always on with spp: auto).")
     max_spp: Annotated[int, Field(ge=2, le=65536)] = Field(1024, description="Upper limit of spp: auto.")
     sampler: Literal["independent", "stratified", "multijitter", "ldsampler"] = Field(
         "stratified", description="Mitsuba sampler.")

@@ -272,10 +272,6 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
                     lambda n, k: render_pass(R, t, i, n, k, exposure_time_s), spp, mid_grey_e)
                 result.render_noise.setdefault("ratio_per_view", {})[name] = ratio
                 result.render_noise.setdefault("ratio_incl_edges_per_view", {})[name] = ratio_mean
-                if ratio > noise_budget.TARGET_RATIO:
-                    tqdm.write(f"camsim: warning: {name}: render variance is {100 * ratio:.0f} % of the photon "
-                               f"shot-noise variance at mid-grey (limit {100 * noise_budget.TARGET_RATIO:.0f} %); "
-                               "raise render.spp or use spp: auto", file=sys.stderr)
                 return film
 
             integrals, exposure_time_s, exposure_records[name] = capture.capture_view(
@@ -322,6 +318,12 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
         if result.render_noise.get("ratio_per_view"):
             ratios = result.render_noise["ratio_per_view"]
             result.render_noise["max_ratio"] = max(ratios.values())
+            over = [r for r in ratios.values() if r > noise_budget.TARGET_RATIO]
+            if over:
+                print(f"camsim: warning: in {len(over)} of {len(ratios)} views the render's own variance is "
+                      f"{100 * min(over):.0f}-{100 * max(over):.0f} % of the photon shot-noise variance at mid-grey "
+                      f"(limit {100 * noise_budget.TARGET_RATIO:.0f} %); raise render.spp or use spp: auto",
+                      file=sys.stderr)
             fsutil.write_text(staging / "render" / "noise_budget.json", json.dumps(result.render_noise, indent=2))
 
         boards = [t for t in cfg.targets if t.type == "checkerboard"]

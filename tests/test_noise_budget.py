@@ -32,18 +32,14 @@ def test_auto_spp_keeps_render_noise_below_a_tenth_of_shot_noise(tmp_path, mi, c
 
 
 def test_low_spp_warns(tmp_path, mi, capsys):
-    result = run(small(**{"render.spp": 2, "render.noise_budget": True, "sensor.exposure_time_s": 0.04}),
-                 tmp_path / "low", progress=False)
+    result = run(small(**{"render.spp": 2, "sensor.exposure_time_s": 0.04}), tmp_path / "low", progress=False)
     ratio = result.render_noise["max_ratio"]
     err = capsys.readouterr().err
-    if ratio > noise_budget.TARGET_RATIO:
-        assert "camsim: warning: view_00" in err and "render variance" in err
-    else:  # the scene is too clean to trip the limit at 2 spp: no warning may appear then
-        assert "render variance" not in err
-    assert ratio > 0
+    assert ratio > noise_budget.TARGET_RATIO  # 2 spp: render noise far above a tenth of the shot noise
+    assert "camsim: warning: in " in err and "render's own variance" in err
 
 
-def test_default_render_is_unchanged_single_pass(tmp_path, mi):
-    result = run(small(), tmp_path / "plain", progress=False)
+def test_budget_off_renders_a_single_pass(tmp_path, mi):
+    result = run(small(**{"render.noise_budget": False}), tmp_path / "plain", progress=False)
     assert "ratio_per_view" not in result.render_noise and result.render_noise["spp"] == 16
     assert not (tmp_path / "plain" / "render" / "noise_budget.json").exists()
