@@ -40,6 +40,7 @@ def test_low_spp_warns(tmp_path, mi, capsys):
 
 
 def test_budget_off_renders_a_single_pass(tmp_path, mi):
-    result = run(small(**{"render.noise_budget": False}), tmp_path / "plain", progress=False)
-    assert "ratio_per_view" not in result.render_noise and result.render_noise["spp"] == 16
+    cfg = small(**{"render.noise_budget": False})
+    result = run(cfg, tmp_path / "plain", progress=False)
+    assert "ratio_per_view" not in result.render_noise and result.render_noise["spp"] == cfg.render.spp
     assert not (tmp_path / "plain" / "render" / "noise_budget.json").exists()
