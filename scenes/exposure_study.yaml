@@ -44,7 +44,7 @@ motion:
   camera:
     angular_velocity_deg_per_s: [0.0, 60.0, 0.0]   # pan to the right about the camera's y axis
 render:
-  spp: 32                      # the measured motion blur is a sub-pixel edge shift
+  spp: 64                      # the measured motion blur is a sub-pixel edge shift
 calibration:
   enabled: false
 study:
