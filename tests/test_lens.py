@@ -309,7 +309,9 @@ def test_calibration_recovers_the_distortion(tmp_path):
     for name in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"):
         assert abs(rows[name]["error_over_std"]) < 3.0, (name, rows[name])
     assert abs(rows["k1"]["error"]) < 0.01 * abs(rows["k1"]["truth"])
-    # The truth lands on the detections as closely as the fitted model does: corner noise only (0.055 px here).
+    # The truth lands on the detections within the 0.05 px, as closely as the fitted model does: corner
+    # noise only (0.045 px here at 32 spp; it was 0.057 px at 16 spp, where render noise doubled the corner noise).
+    assert data["truth_reprojection_rms_px"] < 0.05
     assert data["truth_reprojection_rms_px"] < 1.1 * data["rms_px"]
     assert data["projection_rms_px"] < 0.5
 
