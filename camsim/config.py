@@ -732,19 +732,24 @@ def parse(data, source: str = "<config>", lines: dict | None = None) -> Config:
         raise ConfigError(f"{where}: {_format_loc(path)}: {msg}{more}") from None
 
 
-def load(path: str | Path) -> Config:
-    """Read and validate a scene config file."""
+def read_document(path: str | Path) -> tuple[object, dict]:
+    """(data, line map) of a YAML file, loaded safely; ConfigError naming the file (and line) if it cannot be."""
     path = Path(path)
     try:
         text = path.read_text()
     except OSError as exc:
         raise ConfigError(f"{path}: cannot read the config ({exc.strerror})") from None
     try:
-        data, lines = yamlio.load_with_lines(text)
+        return yamlio.load_with_lines(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{path}:{mark.line + 1}" if mark else str(path)
         raise ConfigError(f"{where}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
+
+
+def load(path: str | Path) -> Config:
+    """Read and validate a scene config file."""
+    data, lines = read_document(path)
     return parse(data, str(path), lines)
 
 

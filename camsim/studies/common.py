@@ -14,7 +14,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from pydantic import ValidationError
 
 from .. import config as cfgmod
@@ -24,18 +23,10 @@ from .. import fsutil, yamlio
 def load_study(path: str | Path, study_model):
     """(scene Config, study settings) from a study file; ConfigError on a bad file or key."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise cfgmod.ConfigError(f"{path}: cannot read the study config ({exc.strerror})") from None
-    try:
-        data, lines = yamlio.load_with_lines(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}" if mark else str(path)
-        raise cfgmod.ConfigError(f"{where}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
+    data, lines = cfgmod.read_document(path)
     if not isinstance(data, dict) or not isinstance(data.get("study"), dict):
-        raise cfgmod.ConfigError(f"{path}: a study config needs a 'study:' section next to the scene keys")
+        raise cfgmod.ConfigError(f"{path}: study: required key is missing (a study config needs a 'study:' section "
+                                 "next to the scene keys)")
     cfg = cfgmod.parse(data, str(path), lines)
     section = data["study"] or {}
     try:

@@ -33,10 +33,11 @@ from pathlib import Path
 from typing import Annotated
 
 import numpy as np
-from pydantic import Field, ValidationError
+from pydantic import Field
 
 from .. import config as cfgmod
-from .. import fsutil, seeds, yamlio
+from .. import fsutil, seeds
+from . import common
 
 Positive = Annotated[float, Field(gt=0)]
 
@@ -62,26 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def load(path: Path) -> tuple[cfgmod.Config, DofStudyConfig, dict]:
     """(scene config, study block, resolved study dict) from a study YAML; ConfigError naming key and line."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise cfgmod.ConfigError(f"{path}: cannot read the config ({exc.strerror})") from None
-    try:
-        data, lines = yamlio.load_with_lines(text)
-    except Exception as exc:  # noqa: BLE001 - yaml errors
-        raise cfgmod.ConfigError(f"{path}: not valid YAML ({exc})") from None
-    if not isinstance(data, dict) or "study" not in data:
-        raise cfgmod.ConfigError(f"{path}: study: required key is missing (f_numbers, focus_distances_m, ...)")
-    study_data = data.pop("study")
-    cfg = cfgmod.parse(data, str(path), lines)
-    try:
-        study = DofStudyConfig.model_validate(study_data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ("study",) + tuple(err["loc"])
-        line = yamlio.line_of(lines, loc)
-        raise cfgmod.ConfigError(f"{path}:{line}: {cfgmod._format_loc(loc)}: {cfgmod._message(err)}") from None
+    cfg, study = common.load_study(path, DofStudyConfig)
+    cfg = cfg.model_copy(update={"study": None})  # the resolved file writes the validated study block instead
     focal_mm = study.focal_lengths_mm or [cfg.camera.focal_length_mm]
     for i, s in enumerate(study.focus_distances_m):
         if s * 1e3 <= max(focal_mm):
