@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
-from pathlib import Path
+
+from _view import SCENES, first_view
 
 
 def _best(fn, repeats):
@@ -39,8 +40,7 @@ def main() -> None:
     import numpy as np
 
     from camsim import config
-    from camsim.run import lens_of, resolve_views, sensor_of
-    from renderer import motion, render, scene, spectra
+    from renderer import motion, render
 
     n = args.rays
     idx = dr.arange(mi.UInt32, n)
@@ -70,14 +70,7 @@ def main() -> None:
     print(f"rotation of {n} vectors on {mi.variant()}: Dr.Jit quaternion {a * 1e3:.1f} ms, own Rodrigues "
           f"{b * 1e3:.1f} ms, time ratio (own / library) {b / a:.2f}; largest difference {check:.1e}")
 
-    cfg = config.load(Path(__file__).resolve().parents[1] / "scenes" / "calibration_checkerboard.yaml")
-    lens = lens_of(cfg)
-    _, R, t = resolve_views(cfg, lens)[0]
-    wl = spectra.wavelength_grid()
-    weights, _ = sensor_of(cfg).bands(wl)
-    bands = [(wl, weights[:, c]) for c in range(weights.shape[1])]
-    sc = scene.build(mi, {"illumination": cfg.illumination.model_dump(),
-                          "targets": [t_.model_dump() for t_ in cfg.targets]}, wl)
+    lens, R, t, bands, sc = first_view(mi, config.load(SCENES / "calibration_checkerboard.yaml"))
     static = render.make_sensor(mi, lens, R, t, bands, args.spp, "independent")
     shutter = motion.Shutter.create("rolling", 0.01, lens.resolution[1], frame_readout_s=0.02)
     moving = render.make_sensor(mi, lens, R, t, bands, args.spp, "independent", motion=motion.plugin_properties(

@@ -11,6 +11,7 @@ import math
 import statistics
 import time
 
+from _view import SCENES, first_view
 
 
 def main() -> None:
@@ -20,19 +21,10 @@ def main() -> None:
     args = ap.parse_args()
 
     from camsim import config
-    from camsim.run import lens_of, resolve_views, sensor_of
-    from renderer import pose, render, scene, spectra, variant
-    from pathlib import Path
+    from renderer import pose, render, spectra, variant
 
     mi = variant.select()
-    cfg = config.load(Path(__file__).resolve().parents[1] / "scenes" / "calibration_checkerboard.yaml")
-    lens = lens_of(cfg)
-    _, R, t = resolve_views(cfg, lens)[0]
-    wl = spectra.wavelength_grid()
-    weights, _ = sensor_of(cfg).bands(wl)
-    bands = [(wl, weights[:, c]) for c in range(weights.shape[1])]
-    sc = scene.build(mi, {"illumination": cfg.illumination.model_dump(),
-                          "targets": [t_.model_dump() for t_ in cfg.targets]}, wl)
+    lens, R, t, bands, sc = first_view(mi, config.load(SCENES / "calibration_checkerboard.yaml"))
 
     ours = render.make_sensor(mi, lens, R, t, bands, args.spp, "independent")
     w, h = lens.resolution

@@ -14,10 +14,10 @@ import argparse
 import dataclasses
 import statistics
 import time
-from pathlib import Path
 
 import cv2
 import numpy as np
+from _view import SCENES, first_view
 
 
 def _timed(fn, repeats):
@@ -36,10 +36,10 @@ def main() -> None:
     args = ap.parse_args()
 
     from camsim import config
-    from camsim.run import lens_of, resolve_views, sensor_of
+    from camsim.run import lens_of
     from renderer import lens as lm
 
-    cfg = config.load(Path(__file__).resolve().parents[1] / "scenes" / "calibration_distorted.yaml")
+    cfg = config.load(SCENES / "calibration_distorted.yaml")
     lens = lens_of(cfg)
     K, dist = lens.K, np.array(lens.distortion)
     w, h = lens.resolution
@@ -65,15 +65,10 @@ def main() -> None:
     base = rows["cv2.undistortPoints (<=100 steps)"]
     print(f"time ratio cv2 (converged) / Newton: {base / rows['renderer.lens.undistort (Newton x6)']:.2f}")
 
-    from renderer import render, scene, spectra, variant
+    from renderer import render, variant
 
     mi = variant.select()
-    _, R, t = resolve_views(cfg, lens)[0]
-    wl = spectra.wavelength_grid()
-    weights, _ = sensor_of(cfg).bands(wl)
-    bands = [(wl, weights[:, c]) for c in range(weights.shape[1])]
-    sc = scene.build(mi, {"illumination": cfg.illumination.model_dump(),
-                          "targets": [t_.model_dump() for t_ in cfg.targets]}, wl)
+    lens, R, t, bands, sc = first_view(mi, cfg)
     variants = {"ideal lens": dataclasses.replace(lens, distortion=(0.0,) * 5),
                 "distortion": lens,
                 "distortion + lateral CA (hero wavelength)": dataclasses.replace(lens, lateral_ca_per_100nm=0.004)}
