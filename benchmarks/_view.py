@@ -9,14 +9,9 @@ SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
 def first_view(mi, cfg):
     """(lens, R, t, bands, scene) of the first view of ``cfg`` (a validated ``camsim.config.Config``)."""
-    from camsim.run import lens_of, resolve_views, sensor_of
-    from renderer import scene, spectra
+    from camsim.run import lens_of, render_setup, resolve_views, sensor_of
 
     lens = lens_of(cfg)
     _, R, t = resolve_views(cfg, lens)[0]
-    wl = spectra.wavelength_grid()
-    weights, _ = sensor_of(cfg).bands(wl)
-    bands = [(wl, weights[:, c]) for c in range(weights.shape[1])]
-    sc = scene.build(mi, {"illumination": cfg.illumination.model_dump(),
-                          "targets": [t_.model_dump() for t_ in cfg.targets]}, wl)
-    return lens, R, t, bands, sc
+    setup = render_setup(mi, cfg, sensor_of(cfg))
+    return lens, R, t, setup.bands, setup.scene

@@ -28,19 +28,15 @@ SAMPLERS = ("independent", "stratified", "multijitter", "ldsampler")
 def measure(cfg_dict, sampler, spp):
     from camsim import config as cfgmod
     from camsim import noise_budget, seeds
-    from camsim.run import lens_of, resolve_views, sensor_of
-    from renderer import render, spectra, variant
-    from renderer import scene as scene_builder
+    from camsim.run import lens_of, render_setup, resolve_views, sensor_of
+    from renderer import render, variant
 
     cfg = cfgmod.parse(cfg_dict)
     lens, sensor = lens_of(cfg), sensor_of(cfg)
     views = resolve_views(cfg, lens)
     mi = variant.select(cfg.render.variant)
-    wl = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
-    weights, _ = sensor.bands(wl)
-    bands = [(wl, weights[:, i]) for i in range(weights.shape[1])]
-    scene = scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
-                                     "targets": [t.model_dump() for t in cfg.targets]}, wl)
+    setup = render_setup(mi, cfg, sensor)
+    bands, scene = setup.bands, setup.scene
     _, R, t = views[0]
 
     def render_pass(n, k):

@@ -79,6 +79,27 @@ def sensor_of(cfg: cfgmod.Config) -> SensorModel:
         architecture=s.architecture)
 
 
+@dataclass(frozen=True)
+class RenderSetup:
+    """What every render of a config needs: the wavelength grid, the sensor's band weights [n_wl, C] and their
+    scale (``SensorModel.bands``), the bands as (wavelengths, weights) pairs for the film, and the Mitsuba scene."""
+
+    wavelengths: np.ndarray
+    weights: np.ndarray
+    band_scale: float
+    bands: list
+    scene: object
+
+
+def render_setup(mi, cfg: cfgmod.Config, sensor: SensorModel) -> RenderSetup:
+    wavelengths = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
+    weights, band_scale = sensor.bands(wavelengths)
+    bands = [(wavelengths, weights[:, c]) for c in range(weights.shape[1])]
+    scene = scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
+                                     "targets": [t.model_dump() for t in cfg.targets]}, wavelengths)
+    return RenderSetup(wavelengths, weights, band_scale, bands, scene)
+
+
 def generic_rgb_matrix(sensor: SensorModel, wavelengths, qe):
     """(None, None) for a Bayer mosaic or no mosaic; else the tile's channels and M [3, C] (camera RGB = M x)
     for the generic demosaic path."""
@@ -199,11 +220,8 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     sensor = sensor_of(cfg)
     views = resolve_views(cfg, lens)
     mi = variant.select(cfg.render.variant)
-    wavelengths = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
-    weights, band_scale = sensor.bands(wavelengths)
-    bands = [(wavelengths, weights[:, c]) for c in range(weights.shape[1])]
-    scene_dict = {"illumination": cfg.illumination.model_dump(), "targets": [t.model_dump() for t in cfg.targets]}
-    scene = scene_builder.build(mi, scene_dict, wavelengths)
+    setup = render_setup(mi, cfg, sensor)
+    wavelengths, band_scale, bands, scene = setup.wavelengths, setup.band_scale, setup.bands, setup.scene
     illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
     qe = sensor.quantum_efficiency(wavelengths)[0]
     tile_channels, to_rgb = generic_rgb_matrix(sensor, wavelengths, qe)

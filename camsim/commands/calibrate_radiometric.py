@@ -138,11 +138,10 @@ def render_flat_field(cfg):
     """Render the flat field once: (sensor, lens, integrals [H, W, C], band_scale, photon rate [photons/s/pixel],
     eta truth, rendered relative non-uniformity, render variance / shot-noise variance at mid-grey)."""
     from renderer import render, spectra, variant
-    from renderer import scene as scene_builder
     from scipy.constants import c, h
     from sensor import radiometry
 
-    from ..run import lens_of, resolve_views, sensor_of
+    from ..run import lens_of, render_setup, resolve_views, sensor_of
 
     emitters = [t for t in cfg.targets if t.type == "emitter"]
     if not emitters:
@@ -153,11 +152,8 @@ def render_flat_field(cfg):
                         "(and sensitivities: mono)")
     views = resolve_views(cfg, lens)
     mi = variant.select(cfg.render.variant)
-    wl = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
-    weights, band_scale = sensor.bands(wl)
-    bands = [(wl, weights[:, i]) for i in range(weights.shape[1])]
-    scene = scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
-                                     "targets": [t.model_dump() for t in cfg.targets]}, wl)
+    setup = render_setup(mi, cfg, sensor)
+    wl, band_scale, bands, scene = setup.wavelengths, setup.band_scale, setup.bands, setup.scene
     _, R, t = views[0]
     from .. import noise_budget, seeds
 

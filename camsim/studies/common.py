@@ -120,24 +120,20 @@ class StudyCamera:
 
     @classmethod
     def create(cls, cfg: cfgmod.Config) -> "StudyCamera":
-        from renderer import scene as scene_builder
         from renderer import spectra, variant
         from sensor import isp
 
-        from ..run import sensor_of
+        from ..run import render_setup, sensor_of
 
         mi = variant.select(cfg.render.variant)
         sensor = sensor_of(cfg)
-        wavelengths = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
-        weights, band_scale = sensor.bands(wavelengths)
-        scene = scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
-                                         "targets": [t.model_dump() for t in cfg.targets]}, wavelengths)
+        setup = render_setup(mi, cfg, sensor)
+        wavelengths = setup.wavelengths
         illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
         qe = sensor.quantum_efficiency(wavelengths)[0]
         wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor.channel_names)
         ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
-        return cls(cfg, mi, scene, sensor, [(wavelengths, weights[:, c]) for c in range(weights.shape[1])],
-                   band_scale, wb, ccm)
+        return cls(cfg, mi, setup.scene, sensor, setup.bands, setup.band_scale, wb, ccm)
 
     def render(self, cfg: cfgmod.Config, lens, R, t, exposure_time_s: float, seed: int, scene_params=None):
         """Film of one exposure of ``cfg`` (its motion, shutter and sub-frames) through ``lens``."""

@@ -173,17 +173,15 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     from sensor.cfa import channel_index_map
 
     from .. import diffraction
-    from ..run import lens_of, resolve_views, sensor_of
+    from ..run import lens_of, render_setup, resolve_views, sensor_of
 
     t_start = time.perf_counter()
     lens0, sensor0 = lens_of(cfg), sensor_of(cfg)
     (view_name, R, t), = resolve_views(cfg, lens0)
     mi = variant.select(cfg.render.variant)
-    wavelengths = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
-    weights, band_scale = sensor0.bands(wavelengths)
-    bands = [(wavelengths, weights[:, c]) for c in range(weights.shape[1])]
-    scene = scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
-                                     "targets": [tg.model_dump() for tg in cfg.targets]}, wavelengths)
+    setup = render_setup(mi, cfg, sensor0)
+    wavelengths, weights, band_scale = setup.wavelengths, setup.weights, setup.band_scale
+    bands, scene = setup.bands, setup.scene
     illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
     qe = sensor0.quantum_efficiency(wavelengths)[0]
     wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor0.channel_names)
