@@ -86,9 +86,7 @@ def _cmd_run(args) -> int:
 
     cfg = config.load(args.config)
     if args.seed is not None:
-        if args.seed < 0:
-            return _fail(f"--seed must be >= 0; got {args.seed}")
-        cfg = config.parse({**cfg.model_dump(mode="json"), "seed": args.seed}, str(args.config), cfg._lines)
+        cfg = config.with_seed(cfg, args.seed)
     resolve_views(cfg, lens_of(cfg))  # geometry errors before anything is rendered or written
     result = run(cfg, args.out, progress=not args.quiet)
     print(run_summary(cfg, result))

@@ -753,6 +753,13 @@ def load(path: str | Path) -> Config:
     return parse(data, str(path), lines)
 
 
+def with_seed(config: Config, seed: int) -> Config:
+    """``config`` with its seed replaced (the ``--seed`` option); ConfigError for a negative seed."""
+    if seed < 0:
+        raise ConfigError(f"--seed must be >= 0; got {seed}")
+    return parse({**config.model_dump(mode="json"), "seed": seed}, config._source, config._lines)
+
+
 def resolved_yaml(config: Config) -> str:
     """The config with every default filled in, as YAML (saved with each run)."""
     return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)

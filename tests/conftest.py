@@ -13,8 +13,13 @@ SHARED = ROOT.parent / "shared"
 
 def small_calibration_config(**overrides) -> dict:
     """The default calibration scene at 640x480 with 7.5 um pixels (same field of view and exposure)."""
-    cfg = yaml.safe_load((ROOT / "scenes" / "calibration_checkerboard.yaml").read_text())
-    cfg["name"] = "ci_calibration"
+    return ci_sized_config("calibration_checkerboard.yaml", **{"name": "ci_calibration", **overrides})
+
+
+def ci_sized_config(scene: str, **overrides) -> dict:
+    """A shipped 1280x960, 3.75 um scene at 640x480 with 7.5 um pixels (same field of view and exposure), with
+    dotted-key overrides (``"camera.f_number": 8``)."""
+    cfg = yaml.safe_load((ROOT / "scenes" / scene).read_text())
     cfg["camera"]["resolution"] = [640, 480]
     cfg["camera"]["pixel_pitch_um"] = 7.5
     cfg["sensor"]["exposure_time_s"] /= 4  # 4x the pixel area: same electrons per pixel

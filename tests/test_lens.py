@@ -280,20 +280,9 @@ def test_new_aberration_values_reuse_the_compiled_kernel(mi):
 # --- calibration recovers the lens -------------------------------------------------------------------------------
 
 def _distorted_ci_config(**overrides):
-    import yaml
-    from conftest import ROOT
+    from conftest import ci_sized_config
 
-    cfg = yaml.safe_load((ROOT / "scenes" / "calibration_distorted.yaml").read_text())
-    cfg["camera"]["resolution"] = [640, 480]
-    cfg["camera"]["pixel_pitch_um"] = 7.5
-    cfg["sensor"]["exposure_time_s"] /= 4
-    for dotted, value in overrides.items():
-        node = cfg
-        *head, last = dotted.split(".")
-        for key in head:
-            node = node.setdefault(key, {})
-        node[last] = value
-    return cfg
+    return ci_sized_config("calibration_distorted.yaml", **overrides)
 
 
 @pytest.mark.heavy

@@ -225,9 +225,7 @@ def main(args) -> int:
 
     cfg = cfgmod.load(args.config)
     if args.seed is not None:
-        if args.seed < 0:
-            raise ValueError(f"--seed must be >= 0; got {args.seed}")
-        cfg = cfgmod.parse({**cfg.model_dump(mode="json"), "seed": args.seed}, str(args.config), cfg._lines)
+        cfg = cfgmod.with_seed(cfg, args.seed)
     sensor, lens, integrals, band_scale, photon_rate, eta, nonuniform, render_ratio = render_flat_field(cfg)
     ptc, bright, dark, t_spatial, _, _ = simulate_sequence(sensor, integrals, band_scale, lens, photon_rate,
                                                            cfg.flat_field, cfg.seed, progress=not args.quiet)

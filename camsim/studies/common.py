@@ -20,6 +20,13 @@ from .. import config as cfgmod
 from .. import fsutil, yamlio
 
 
+def add_arguments(p) -> None:
+    """The arguments of ``camsim study exposure|dolly``."""
+    p.add_argument("config", type=Path, help="study config: a scene config with a 'study:' section")
+    p.add_argument("--out", type=Path, help="output folder (default runs/<config name>)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
 def load_study(path: str | Path, study_model):
     """(scene Config, study settings) from a study file; ConfigError on a bad file or key."""
     path = Path(path)

@@ -14,7 +14,6 @@ and ``dolly.gif``.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import time
 from pathlib import Path
@@ -44,10 +43,7 @@ class DollyStudy(cfgmod._Strict):
         return self
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("config", type=Path, help="study config: a scene config with a 'study:' section")
-    p.add_argument("--out", type=Path, help="output folder (default runs/<config name>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+add_arguments = common.add_arguments
 
 
 def dolly_distances_m(focal_lengths_m, f0_m: float, d0_m: float) -> np.ndarray:

@@ -14,7 +14,6 @@ field), and on the exposure time only when something moves; ISO never. Settings 
 """
 from __future__ import annotations
 
-import argparse
 import itertools
 import math
 import time
@@ -49,10 +48,7 @@ class ExposureStudy(cfgmod._Strict):
         return self
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("config", type=Path, help="study config: a scene config with a 'study:' section")
-    p.add_argument("--out", type=Path, help="output folder (default runs/<config name>)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+add_arguments = common.add_arguments
 
 
 def _check(cfg, study):
