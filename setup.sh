@@ -27,4 +27,4 @@ PY=${PYTHON:-python3}
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q -e ".[test]"
-.venv/bin/python -c "import renderer.variant as v; print('setup: camsim ready,', v.describe())"
+.venv/bin/python -c "import camsim.renderer.variant as v; print('setup: camsim ready,', v.describe())"

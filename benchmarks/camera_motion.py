@@ -1,6 +1,6 @@
 """Cost of time in the render.
 
-1. The per-ray rotation of the moving camera: Dr.Jit's quaternions (``renderer.motion.rotate``: ``dr.rotate``
+1. The per-ray rotation of the moving camera: Dr.Jit's quaternions (``renderer.renderer_motion.rotate``: ``dr.rotate``
    to a quaternion, then ``dr.quat_apply``) against a hand-written Rodrigues formula on the same rotation vectors
    (it is no faster, so the library is what the plugin uses).
 2. A whole render of the default checkerboard scene: the static kernel against a panning camera with a rolling
@@ -33,14 +33,16 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     args = ap.parse_args()
 
-    from renderer import variant
+    from camsim.renderer import variant
 
     mi = variant.select()
     import drjit as dr
     import numpy as np
 
     from camsim import config
-    from renderer import motion, render
+    from camsim.optics import motion
+    from camsim.renderer import motion as renderer_motion
+    from camsim.renderer import render
 
     n = args.rays
     idx = dr.arange(mi.UInt32, n)
@@ -64,16 +66,16 @@ def main() -> None:
             dr.sync_thread()
         return run
 
-    a = _best(timed(motion.rotate), args.repeats)[0]
+    a = _best(timed(renderer_motion.rotate), args.repeats)[0]
     b = _best(timed(rodrigues), args.repeats)[0]
-    check = np.abs(np.array(motion.rotate(v, rv)) - np.array(rodrigues(v, rv))).max()
+    check = np.abs(np.array(renderer_motion.rotate(v, rv)) - np.array(rodrigues(v, rv))).max()
     print(f"rotation of {n} vectors on {mi.variant()}: Dr.Jit quaternion {a * 1e3:.1f} ms, own Rodrigues "
           f"{b * 1e3:.1f} ms, time ratio (own / library) {b / a:.2f}; largest difference {check:.1e}")
 
     lens, R, t, bands, sc = first_view(mi, config.load(SCENES / "calibration_checkerboard.yaml"))
     static = render.make_sensor(mi, lens, R, t, bands, args.spp, "independent")
     shutter = motion.Shutter.create("rolling", 0.01, lens.resolution[1], frame_readout_s=0.02)
-    moving = render.make_sensor(mi, lens, R, t, bands, args.spp, "independent", motion=motion.plugin_properties(
+    moving = render.make_sensor(mi, lens, R, t, bands, args.spp, "independent", motion=renderer_motion.plugin_properties(
         motion.CameraMotion((0.01, 0.0, 0.0), (0.0, 0.5, 0.1)), shutter))
 
     def go(sensor):

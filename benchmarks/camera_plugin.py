@@ -21,7 +21,10 @@ def main() -> None:
     args = ap.parse_args()
 
     from camsim import config
-    from renderer import pose, render, spectra, variant
+    from camsim.optics import poses as pose, spectra
+    from camsim.renderer import pose as renderer_pose
+    from camsim.renderer import render, variant
+    from camsim.renderer import spectra as renderer_spectra
 
     mi = variant.select()
     lens, R, t, bands, sc = first_view(mi, config.load(SCENES / "calibration_checkerboard.yaml"))
@@ -30,12 +33,12 @@ def main() -> None:
     w, h = lens.resolution
     film = {"type": "specfilm", "width": w, "height": h, "rfilter": {"type": "box"}}
     for c, (b_wl, b_w) in enumerate(bands):
-        film[f"band_{c:03d}"] = spectra.to_mitsuba(b_wl, b_w)
+        film[f"band_{c:03d}"] = renderer_spectra.to_mitsuba(b_wl, b_w)
     builtin = mi.load_dict({
         "type": "thinlens", "fov_axis": "x",
         "fov": math.degrees(2 * math.atan(lens.sensor_size_m[0] / (2 * lens.image_distance_m))),
         "aperture_radius": lens.aperture_radius_m, "focus_distance": lens.focus_distance_m,
-        "to_world": mi.ScalarTransform4f(pose.mitsuba_to_world(R, t)), "film": film,
+        "to_world": mi.ScalarTransform4f(renderer_pose.mitsuba_to_world(R, t)), "film": film,
         "sampler": {"type": "independent", "sample_count": args.spp}})
 
     rays = w * h * args.spp

@@ -51,8 +51,8 @@ def cpsnr_db(estimate, truth, crop=8):
 def main(argv=None):
     import colour_demosaicing as cd
 
-    from sensor.cfa import mosaic
-    from sensor.demosaic import METHODS, demosaic
+    from camsim.sensor.cfa import mosaic
+    from camsim.sensor.demosaic import METHODS, demosaic
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--width", type=int, default=2048)

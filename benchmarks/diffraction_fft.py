@@ -15,8 +15,8 @@ import numpy as np
 from scipy.signal import fftconvolve
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from calibrate import mtf  # noqa: E402
-from renderer import diffraction  # noqa: E402
+from camsim.calibrate import mtf  # noqa: E402
+from camsim.optics import diffraction  # noqa: E402
 
 PITCH = 3.75e-6
 WL = np.array([550.0])

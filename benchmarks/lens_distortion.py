@@ -37,7 +37,7 @@ def main() -> None:
 
     from camsim import config
     from camsim.run import lens_of
-    from renderer import lens as lm
+    from camsim.optics import lens as lm
 
     cfg = config.load(SCENES / "calibration_distorted.yaml")
     lens = lens_of(cfg)
@@ -65,7 +65,7 @@ def main() -> None:
     base = rows["cv2.undistortPoints (<=100 steps)"]
     print(f"time ratio cv2 (converged) / Newton: {base / rows['renderer.lens.undistort (Newton x6)']:.2f}")
 
-    from renderer import render, variant
+    from camsim.renderer import render, variant
 
     mi = variant.select()
     lens, R, t, bands, sc = first_view(mi, cfg)

@@ -29,7 +29,7 @@ def measure(cfg_dict, sampler, spp):
     from camsim import config as cfgmod
     from camsim import noise_budget, seeds
     from camsim.run import lens_of, render_setup, resolve_views, sensor_of
-    from renderer import render, variant
+    from camsim.renderer import render, variant
 
     cfg = cfgmod.parse(cfg_dict)
     lens, sensor = lens_of(cfg), sensor_of(cfg)

@@ -21,9 +21,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from sensor import adc, cfa, radiometry  # noqa: E402
-from sensor.model import SensorModel  # noqa: E402
-from sensor.noise_model import NoiseModel, fixed_pattern  # noqa: E402
+from camsim.sensor import adc, cfa, radiometry  # noqa: E402
+from camsim.sensor.model import SensorModel  # noqa: E402
+from camsim.sensor.noise_model import NoiseModel, fixed_pattern  # noqa: E402
 
 NOISE = NoiseModel(prnu_pixel=0.01, prnu_row=0.003, prnu_column=0.004, dsnu_pixel_e=3.0, dsnu_row_e=1.0,
                    dsnu_column_e=1.5, row_noise_e=1.0, temperature_c=32.0, hot_pixel_fraction=1e-4, fpn_seed=1)

@@ -26,8 +26,8 @@ def main() -> None:
     ap.add_argument("--interpolation", default="bilinear")
     args = ap.parse_args()
 
-    from calibrate import mapping
-    from calibrate.camera_model import CameraModel
+    from camsim.calibrate import mapping
+    from camsim.calibrate.camera_model import CameraModel
 
     w, h = (int(v) for v in args.size.lower().split("x"))
     f = 0.94 * w  # the default camera's field of view

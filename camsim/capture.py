@@ -14,11 +14,13 @@ import math
 
 import numpy as np
 
-from renderer import motion, pose, render, spectra
-from renderer import scene as scene_builder
-from sensor import exposure as exposure_math
-from sensor import noise, radiometry
-from sensor.cfa import mosaic
+from camsim.optics import motion, poses as pose, spectra
+from camsim.renderer import render
+from camsim.renderer.motion import plugin_properties
+from camsim.renderer import scene as scene_builder
+from camsim.sensor import exposure as exposure_math
+from camsim.sensor import noise, radiometry
+from camsim.sensor.cfa import mosaic
 
 from . import config as cfgmod
 from . import diffraction, seeds
@@ -79,7 +81,7 @@ def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed
         if moving:
             scene_builder.place_targets(mi, scene_params, scene_dict, 0.5 * (window[0] + window[1]))
         sensor = render.make_sensor(mi, lens, R, t, bands, spp, sampler, irradiance_weight,
-                                    motion=motion.plugin_properties(cam_motion, shutter, window))
+                                    motion=plugin_properties(cam_motion, shutter, window))
         film = render.render(mi, scene, sensor, seed if k == 0 else (seed + 7919 * k) & 0x7FFFFFFF)
         total = film if total is None else total + film
     if moving:

@@ -94,7 +94,7 @@ def _cmd_run(args) -> int:
 
 
 def _cmd_calibrate(args) -> int:
-    from calibrate import pipeline
+    from camsim.calibrate import pipeline
 
     if args.square_mm <= 0:
         return _fail(f"--square-mm must be > 0; got {args.square_mm}")
@@ -154,7 +154,7 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         return _fail("interrupted; nothing was written", 130)
     except Exception as exc:  # noqa: BLE001 - the renderer's own failure modes
-        from renderer.variant import RendererUnavailable
+        from camsim.renderer.variant import RendererUnavailable
 
         if isinstance(exc, RendererUnavailable):
             return _fail(str(exc), 1)

@@ -9,7 +9,7 @@ from typing import Annotated, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
-from renderer import lens as lens_math
+from camsim.optics import lens as lens_math
 
 from . import yamlio
 
@@ -277,7 +277,7 @@ class SensorConfig(_Strict):
     @field_validator("cfa")
     @classmethod
     def _known_cfa(cls, cfa):
-        from sensor.cfa import PATTERNS
+        from camsim.sensor.cfa import PATTERNS
 
         if isinstance(cfa, str) and cfa not in PATTERNS:
             raise ValueError(f"unknown CFA {cfa!r}; allowed: {list(PATTERNS)}, a list of rows, or null")
@@ -504,7 +504,7 @@ class PipelineConfig(_Strict):
     @field_validator("demosaic")
     @classmethod
     def _known_method(cls, name):
-        from sensor.demosaic import METHODS
+        from camsim.sensor.demosaic import METHODS
 
         if name not in METHODS:
             raise ValueError(f"unknown demosaic method {name!r}; allowed: {', '.join(sorted(METHODS))}")
@@ -513,7 +513,7 @@ class PipelineConfig(_Strict):
     @field_validator("steps")
     @classmethod
     def _known_steps(cls, steps):
-        from sensor import pipeline
+        from camsim.sensor import pipeline
 
         if steps is not None:
             pipeline.validate_steps(steps)
@@ -609,7 +609,7 @@ class Config(_Strict):
 
     @model_validator(mode="after")
     def _dng_size(self):
-        from sensor.dng import MIN_SIZE_PX
+        from camsim.sensor.dng import MIN_SIZE_PX
 
         if self.output.dng and min(self.camera.resolution) < MIN_SIZE_PX:
             raise ValueError(f"output.dng: camera-raw readers need images of at least {MIN_SIZE_PX}x{MIN_SIZE_PX} "
@@ -625,13 +625,13 @@ class Config(_Strict):
 
 def sensor_presets() -> list[str]:
     """Names of the presets in sensor/presets (NAME.yaml; each file cites the source of every number)."""
-    from sensor import PRESETS_DIR
+    from camsim.sensor import PRESETS_DIR
 
     return sorted(p.stem for p in Path(PRESETS_DIR).glob("*.yaml"))
 
 
 def load_sensor_preset(name: str) -> dict:
-    from sensor import PRESETS_DIR
+    from camsim.sensor import PRESETS_DIR
 
     path = Path(PRESETS_DIR) / f"{name}.yaml"
     if not path.is_file():

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from renderer import diffraction, optics, spectra
+from camsim.optics import diffraction, spectra
+from camsim.optics.thin_lens import ThinLensCamera
 
 from . import config as cfgmod
 
@@ -20,7 +21,7 @@ def scene_spectrum(cfg: cfgmod.Config, wavelengths_nm: np.ndarray) -> np.ndarray
     return spectra.illuminant_spd(emitter.illuminant, wavelengths_nm, 1.0)
 
 
-def apply_to_channels(cfg: cfgmod.Config, lens: optics.ThinLensCamera, integrals: np.ndarray,
+def apply_to_channels(cfg: cfgmod.Config, lens: ThinLensCamera, integrals: np.ndarray,
                       wavelengths_nm: np.ndarray, band_weights: np.ndarray) -> np.ndarray:
     """Channel integrals [H, W, C] convolved with each channel's PSF: Airy(lambda) weighted by the channel's
     film band weight (the sensor's electrons-per-joule response) times the scene spectrum."""
@@ -29,7 +30,7 @@ def apply_to_channels(cfg: cfgmod.Config, lens: optics.ThinLensCamera, integrals
                                          weights)
 
 
-def apply_to_cube(cfg: cfgmod.Config, lens: optics.ThinLensCamera, cube: np.ndarray, edges_nm: np.ndarray,
+def apply_to_cube(cfg: cfgmod.Config, lens: ThinLensCamera, cube: np.ndarray, edges_nm: np.ndarray,
                   wavelengths_nm: np.ndarray) -> np.ndarray:
     """Spectral cube [H, W, bands] convolved band by band with the band's PSF (Airy over the band, weighted by
     the scene spectrum within it)."""

@@ -10,17 +10,20 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from calibrate import camera_model, pipeline
-from calibrate import per_channel as per_channel_mod
-from renderer import exr, optics, pose, render, spectra
-from renderer import lens as lens_math
-from renderer import scene as scene_builder
-from sensor import dng
-from sensor import io as sensor_io
-from sensor import demosaic_generic, isp
-from sensor import pipeline as sensor_pipeline
-from sensor.model import SensorModel
-from sensor.noise_model import NoiseModel
+from camsim.calibrate import camera_model, pipeline
+from camsim.calibrate import per_channel as per_channel_mod
+from camsim.optics import poses as pose, spectra
+from camsim.optics.thin_lens import ThinLensCamera
+from camsim.renderer import exr, render
+from camsim.optics import lens as lens_math
+from camsim.renderer import scene as scene_builder
+from camsim.optics import targets as targets_math
+from camsim.sensor import dng
+from camsim.sensor import io as sensor_io
+from camsim.sensor import demosaic_generic, isp
+from camsim.sensor import pipeline as sensor_pipeline
+from camsim.sensor.model import SensorModel
+from camsim.sensor.noise_model import NoiseModel
 
 from . import config as cfgmod
 from . import capture, fsutil, noise_budget, seeds
@@ -35,10 +38,10 @@ class RunResult:
     render_noise: dict = field(default_factory=dict)
 
 
-def lens_of(cfg: cfgmod.Config) -> optics.ThinLensCamera:
+def lens_of(cfg: cfgmod.Config) -> ThinLensCamera:
     cam = cfg.camera
     px, py = cam.pitch_um
-    return optics.ThinLensCamera(
+    return ThinLensCamera(
         focal_length_m=cam.focal_length_mm * 1e-3, f_number=cam.f_number, focus_distance_m=cam.focus_distance_m,
         pixel_pitch_m=(px * 1e-6, py * 1e-6), resolution=tuple(cam.resolution),
         principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole,
@@ -103,7 +106,7 @@ def render_setup(mi, cfg: cfgmod.Config, sensor: SensorModel) -> RenderSetup:
 def generic_rgb_matrix(sensor: SensorModel, wavelengths, qe):
     """(None, None) for a Bayer mosaic or no mosaic; else the tile's channels and M [3, C] (camera RGB = M x)
     for the generic demosaic path."""
-    from sensor.cfa import BAYER_PATTERNS, pattern_array
+    from camsim.sensor.cfa import BAYER_PATTERNS, pattern_array
 
     if sensor.cfa_pattern is None:
         return None, None
@@ -116,17 +119,17 @@ def generic_rgb_matrix(sensor: SensorModel, wavelengths, qe):
     return names, demosaic_generic.channels_to_rgb_matrix(qe_tile, names, target)
 
 
-def _project(lens: optics.ThinLensCamera, R, t, points_world):
+def _project(lens: ThinLensCamera, R, t, points_world):
     cam = points_world @ R.T + t
     xd, yd = lens_math.distort(cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], lens.distortion)
     K = lens.K
     return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1), cam[:, 2]
 
 
-def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple[str, np.ndarray, np.ndarray]]:
+def resolve_views(cfg: cfgmod.Config, lens: ThinLensCamera) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """(name, R, t) per view, with the physical checks: every target in front of the lens."""
     targets = [t.model_dump() for t in cfg.targets]
-    outlines = [scene_builder.target_outline_world(t) for t in targets]
+    outlines = [targets_math.target_outline_world(t) for t in targets]
     views = []
     if cfg.views.poses is not None:
         for i, p in enumerate(cfg.views.poses):
@@ -145,7 +148,7 @@ def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple
     gen = cfg.views.generate
     board = next(t for t in targets if t["type"] == "checkerboard")
     # The squares must stay inside the image (the detector needs them); the white margin may be cut.
-    outline = scene_builder.target_outline_world(board, pattern_only=True)
+    outline = targets_math.target_outline_world(board, pattern_only=True)
     centre = outline.mean(axis=0)
     (w, h), m = lens.resolution, gen.margin_px
 
@@ -162,7 +165,7 @@ def resolve_views(cfg: cfgmod.Config, lens: optics.ThinLensCamera) -> list[tuple
     return [(f"view_{i:03d}", R, t) for i, (R, t) in enumerate(poses)]
 
 
-def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camera_model.CameraModel:
+def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views) -> camera_model.CameraModel:
     board = next((t for t in cfg.targets if t.type == "checkerboard"), None)
     return camera_model.CameraModel(
         image_size=tuple(lens.resolution), K=lens.K, dist=np.array(lens.distortion, dtype=np.float64),
@@ -174,7 +177,7 @@ def truth_model(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> camer
                                           "rotation_deg": list(board.rotation_deg)})
 
 
-def colorchecker_truth(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -> dict | None:
+def colorchecker_truth(cfg: cfgmod.Config, lens: ThinLensCamera, views) -> dict | None:
     """Where each ColorChecker patch lands in each view: its four corners in pixels (OpenCV convention; the
     truth has no distortion), from the known scene layout; None without a colorchecker target."""
     import colour
@@ -183,7 +186,7 @@ def colorchecker_truth(cfg: cfgmod.Config, lens: optics.ThinLensCamera, views) -
     if not charts:
         return None
     chart = charts[0]
-    corners = scene_builder.colorchecker_patches_world(chart)
+    corners = targets_math.colorchecker_patches_world(chart)
     out = {"chart": chart["chart"], "patch_names": list(colour.SDS_COLOURCHECKERS[chart["chart"]]),
            "illuminant": cfg.illumination.illuminant, "views": {}}
     for name, R, t in views:
@@ -213,7 +216,7 @@ def channel_calibration(cfg, lens, board, corners_per_view, names, sensor, wavel
 
 def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True) -> RunResult:
     """Execute a validated config; all outputs appear in ``out_dir`` at once when the run succeeds."""
-    from renderer import variant
+    from camsim.renderer import variant
 
     t_start = time.perf_counter()
     lens = lens_of(cfg)

@@ -32,7 +32,7 @@ from __future__ import annotations
 import drjit as dr
 import mitsuba as mi
 
-from . import lens as lens_math
+from ..optics import lens as lens_math
 from . import motion as motion_math
 
 PLUGIN_NAME = "camsim_camera"

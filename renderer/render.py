@@ -3,9 +3,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import lens as lens_math
+from ..optics import lens as lens_math
+from ..optics import spectra as spectra_math
+from ..optics.thin_lens import ThinLensCamera
 from . import pose, spectra
-from .optics import ThinLensCamera
 
 _MITSUBA_RANGE_NM = (360.0, 830.0)  # the wavelengths Mitsuba's spectral variants sample
 
@@ -68,7 +69,7 @@ def render(mi, scene, sensor, seed: int) -> np.ndarray:
 def spectral_cube_bands(range_nm, count: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
     """Box bands of weight 1/width, so a band value is the mean spectral radiance over the band in
     W m^-2 sr^-1 nm^-1; returns (band centres, bands for ``make_sensor``)."""
-    centres, edges = spectra.box_bands(range_nm, count)
+    centres, edges = spectra_math.box_bands(range_nm, count)
     eps = 1e-3 * (edges[1] - edges[0])
     bands = []
     for lo, hi in zip(edges[:-1], edges[1:]):

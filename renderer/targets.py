@@ -1,14 +1,13 @@
-"""Planar calibration targets and emitters as Mitsuba shapes.
+"""Planar calibration targets and emitters as Mitsuba shapes (their geometry: ``camsim.optics.targets``).
 
-Target (board) frame: x along the board's columns, y down its rows, z into the board; the printed face looks
-towards -z, where the camera is. Inner corner (i, j) of a checkerboard sits at (i s, j s, 0) for square size s,
-the convention of OpenCV's object points. The pattern is a bitmap with one texel per square and nearest-neighbour
+The checkerboard pattern is a bitmap with one texel per square and nearest-neighbour
 lookup, so edges are exact at any resolution; it blends two diffuse materials of spectral reflectance.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from ..optics.targets import checkerboard_extent_m, colorchecker_extent_m, colorchecker_patch_corners
 from . import spectra
 
 
@@ -23,20 +22,6 @@ def checkerboard_mask(inner_corners: tuple[int, int], margin_squares: int) -> np
     white = ((a + b) % 2 == 1).astype(np.float32)
     inside = (a >= -1) & (a <= nx - 1) & (b >= -1) & (b <= ny - 1)
     return np.where(inside, white, 1.0).astype(np.float32)
-
-
-def checkerboard_extent_m(inner_corners, square_m: float, margin_squares: int) -> tuple[float, float, float, float]:
-    """(x_min, x_max, y_min, y_max) of the printed board in its own frame."""
-    nx, ny = inner_corners
-    m = margin_squares
-    return (-(1 + m) * square_m, (nx + m) * square_m, -(1 + m) * square_m, (ny + m) * square_m)
-
-
-def object_points(inner_corners, square_m: float) -> np.ndarray:
-    """Inner corners in the board frame, row-major (x fastest), shape (nx*ny, 3)."""
-    nx, ny = inner_corners
-    j, i = np.mgrid[0:ny, 0:nx]
-    return np.stack([i.ravel() * square_m, j.ravel() * square_m, np.zeros(nx * ny)], axis=1)
 
 
 def _rectangle_to_world(extent, board_to_world: np.ndarray) -> np.ndarray:
@@ -76,30 +61,6 @@ def emitter_shape(mi, size_m: tuple[float, float], radiance_spd: np.ndarray, boa
         "bsdf": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, 0.0)},
         "emitter": {"type": "area", "radiance": spectra.to_mitsuba(wavelengths_nm, radiance_spd)},
     }
-
-
-COLORCHECKER_GRID = (6, 4)  # columns, rows; patch k at row k // 6, column k % 6 (dark skin top-left)
-
-
-def colorchecker_patch_corners(patch_m: float, gap_m: float) -> np.ndarray:
-    """[24, 4, 3] corners of each patch in the chart frame (x right along rows, y down), chart centred on the
-    origin, corners in the order top-left, top-right, bottom-right, bottom-left."""
-    cols, rows = COLORCHECKER_GRID
-    pitch = patch_m + gap_m
-    k = np.arange(cols * rows)
-    cx = (k % cols - (cols - 1) / 2) * pitch
-    cy = (k // cols - (rows - 1) / 2) * pitch
-    half = patch_m / 2
-    offsets = np.array([[-half, -half], [half, -half], [half, half], [-half, half]])
-    xy = np.stack([cx, cy], axis=1)[:, None, :] + offsets[None]
-    return np.concatenate([xy, np.zeros(xy.shape[:2] + (1,))], axis=2)
-
-
-def colorchecker_extent_m(patch_m: float, gap_m: float, border_m: float) -> tuple[float, float, float, float]:
-    cols, rows = COLORCHECKER_GRID
-    hx = cols / 2 * patch_m + (cols - 1) / 2 * gap_m + border_m
-    hy = rows / 2 * patch_m + (rows - 1) / 2 * gap_m + border_m
-    return (-hx, hx, -hy, hy)
 
 
 def colorchecker_shapes(mi, chart: str, patch_m: float, gap_m: float, border_m: float,

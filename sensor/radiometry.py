@@ -7,13 +7,7 @@ band integrals (interfaces.md), so only the on-axis factor is applied here.
 
 import numpy as np
 
-
-def irradiance_factor(f_number, focal_length_m, image_distance_m):
-    """G = pi / (4 N^2) (f / d1)^2 [sr]: sensor irradiance per unit scene radiance on axis.
-
-    (f / d1)^2 corrects the working f-number N d1 / f for a lens focused closer than infinity.
-    """
-    return np.pi / (4.0 * f_number**2) * (focal_length_m / image_distance_m) ** 2
+from ..optics.thin_lens import irradiance_factor
 
 
 def pixel_area_m2(pitch_x_m, pitch_y_m):

@@ -39,7 +39,7 @@ def write_config(path: Path, cfg: dict) -> Path:
 
 @pytest.fixture(scope="session")
 def mi():
-    from renderer import variant
+    from camsim.renderer import variant
 
     return variant.select()
 

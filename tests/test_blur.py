@@ -5,8 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from calibrate import blur
-from renderer import optics, pose, render, scene, spectra
+from camsim.calibrate import blur
+from camsim.optics import poses as pose, spectra
+from camsim.optics.thin_lens import ThinLensCamera
+from camsim.renderer import render, scene
 
 PITCH_M = 3.75e-6
 FOCUS_M = 0.6
@@ -76,7 +78,7 @@ DISTANCE_RATIOS = (0.5, 0.7, 1.5, 2.0, 4.0)
 def test_measured_blur_matches_thin_lens_over_f_numbers_and_distances(mi, edge_scene):
     rows = []
     for n in F_NUMBERS:
-        lens = optics.ThinLensCamera(0.008, n, FOCUS_M, (PITCH_M, PITCH_M), (96, 64))
+        lens = ThinLensCamera(0.008, n, FOCUS_M, (PITCH_M, PITCH_M), (96, 64))
         for ratio in DISTANCE_RATIOS:
             z = ratio * FOCUS_M
             predicted = float(lens.blur_diameter_m(z)) / PITCH_M
@@ -95,14 +97,14 @@ def test_measured_blur_matches_thin_lens_over_f_numbers_and_distances(mi, edge_s
 @pytest.mark.parametrize("n", [2.8, 5.6])
 def test_edges_at_the_depth_of_field_limits_show_the_circle_of_confusion(mi, edge_scene, n):
     coc_m = 4 * PITCH_M
-    lens = optics.ThinLensCamera(0.008, n, FOCUS_M, (PITCH_M, PITCH_M), (96, 64))
+    lens = ThinLensCamera(0.008, n, FOCUS_M, (PITCH_M, PITCH_M), (96, 64))
     dof = lens.depth_of_field(coc_m)
     assert np.isfinite(dof["far_m"])
     for z in (dof["near_m"], dof["far_m"]):
         measured = blur.blur_diameter(render_edge(mi, edge_scene, lens, z)).diameter_px
         assert measured == pytest.approx(4.0, rel=0.03)
     # Focused at the hyperfocal distance, everything from H/2 to infinity is acceptably sharp.
-    hyper = optics.ThinLensCamera(0.008, n, dof["hyperfocal_m"], (PITCH_M, PITCH_M), (96, 64))
+    hyper = ThinLensCamera(0.008, n, dof["hyperfocal_m"], (PITCH_M, PITCH_M), (96, 64))
     assert hyper.depth_of_field(coc_m)["far_m"] == np.inf
     measured = blur.blur_diameter(render_edge(mi, edge_scene, hyper, 0.5 * dof["hyperfocal_m"])).diameter_px
     assert measured == pytest.approx(4.0, rel=0.03)

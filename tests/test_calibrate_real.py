@@ -13,10 +13,10 @@ import cv2
 import numpy as np
 import pytest
 
-from calibrate.camera_model import CameraModel, View
-from calibrate.detect import detect_checkerboard
-from calibrate.images import load_gray
-from calibrate.pipeline import calibrate_detections, calibrate_images
+from camsim.calibrate.camera_model import CameraModel, View
+from camsim.calibrate.detect import detect_checkerboard
+from camsim.calibrate.images import load_gray
+from camsim.calibrate.pipeline import calibrate_detections, calibrate_images
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv_stereo"
 PATHS = sorted(DATA.glob("left*.jpg"))

@@ -5,12 +5,12 @@ import cv2
 import numpy as np
 import pytest
 
-from calibrate.camera_model import CameraModel, View
-from calibrate.compare import compare, format_table, projection_rms
-from calibrate.detect import canonical_corner_order, detect_checkerboard
-from calibrate.geometric import board_object_points, flag_outliers
-from calibrate.images import load_gray
-from calibrate.pipeline import calibrate_detections
+from camsim.calibrate.camera_model import CameraModel, View
+from camsim.calibrate.compare import compare, format_table, projection_rms
+from camsim.calibrate.detect import canonical_corner_order, detect_checkerboard
+from camsim.calibrate.geometric import board_object_points, flag_outliers
+from camsim.calibrate.images import load_gray
+from camsim.calibrate.pipeline import calibrate_detections
 
 PATTERN = (9, 6)
 SQUARE_M = 0.025

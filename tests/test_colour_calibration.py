@@ -47,7 +47,7 @@ def test_run_writes_dng_pipeline_outputs_and_chart_truth(chart_run):
 
 def test_chart_from_corners_equals_known_layout(chart_run):
     """The manual option: four outer corners -> the 24 patches through the chart-plane homography."""
-    from calibrate import colour as cc
+    from camsim.calibrate import colour as cc
 
     t = np.array(json.loads((chart_run / "truth" / "colorchecker.json").read_text())["views"]["view_000"])
     polys = cc.layout_polygons(np.array([t[0, 0], t[5, 1], t[23, 2], t[18, 3]]))
@@ -57,7 +57,7 @@ def test_chart_from_corners_equals_known_layout(chart_run):
 def test_mcc_detects_rendered_chart(chart_run):
     import cv2
 
-    from calibrate import colour as cc
+    from camsim.calibrate import colour as cc
     from camsim.commands.calibrate_colour import _develop_raw
 
     if not hasattr(cv2, "mcc"):
@@ -85,7 +85,7 @@ def test_calibrate_colour_targets(chart_run, capsys):
         assert len(m["delta_e_2000"]) == 24 and len(m["cv_delta_e_2000"]) == 24
         assert m["cv_mean"] >= m["mean"]  # held-out patches are harder than fitted ones
     rows = list(csv.DictReader((out / "demosaic_quality.csv").open()))
-    from sensor.demosaic import METHODS
+    from camsim.sensor.demosaic import METHODS
 
     assert {r["method"] for r in rows} == set(METHODS)
     q = {r["method"]: r for r in rows}
@@ -103,12 +103,12 @@ def ideal_chart_delta_e(model):
     camera R_kc = integral E_D50 rho_k w_c dlambda, white-balanced, fitted to the same references."""
     import colour
 
-    from calibrate import colour as cc
-    from sensor import isp
-    from sensor.spectral import channel_response, illuminant_spd
+    from camsim.calibrate import colour as cc
+    from camsim.sensor import isp
+    from camsim.sensor.spectral import channel_response, illuminant_spd
 
     wl = np.arange(360.0, 831.0, 5.0)
-    from sensor.model import SensorModel
+    from camsim.sensor.model import SensorModel
 
     qe = SensorModel().quantum_efficiency(wl)[0]
     ill = illuminant_spd("D50", wl)
@@ -159,7 +159,7 @@ def test_photo_path_corners_and_detection(chart_run, tmp_path):
 def test_aces_exr_of_white_is_white(tmp_path):
     import OpenEXR
 
-    from sensor import pipeline
+    from camsim.sensor import pipeline
 
     state = pipeline.PipelineState(image=np.ones((4, 4, 3), np.float32), pattern=None, black_level_dn=0,
                                    white_level_dn=1, out_stem=tmp_path / "w")

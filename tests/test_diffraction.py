@@ -7,7 +7,7 @@ import pytest
 from scipy.integrate import quad
 from scipy.special import j0, j1
 
-from renderer import diffraction, spectra
+from camsim.optics import diffraction, spectra
 
 WL_M = 550e-9
 
@@ -45,7 +45,7 @@ def test_fft_convolution_of_a_point_gives_the_sampled_airy_psf():
 
 def test_channel_psf_equals_the_per_wavelength_sum_for_one_illuminant_on_grey():
     """B_c = sum_lambda w_c S (rho * h_lambda) == (channel PSF) * B_c^0 when L = S(lambda) rho(x)."""
-    from sensor.spectral import electrons_per_joule, quantum_efficiency
+    from camsim.sensor.spectral import electrons_per_joule, quantum_efficiency
 
     wl = spectra.wavelength_grid(10.0)
     response = electrons_per_joule(wl, quantum_efficiency(wl)[0])
@@ -100,9 +100,9 @@ def test_camsim_run_with_diffraction_blurs_channels_and_cube(tmp_path, diffracti
     MTF50 of the in-focus edge drops from the pixel-limited ~0.6 cy/px to ~0.13)."""
     import OpenEXR
 
-    from calibrate import mtf
+    from camsim.calibrate import mtf
     from camsim.cli import main
-    from renderer import exr
+    from camsim.renderer import exr
     from tests.conftest import write_config
 
     cfg = {"seed": 1, "camera": {"resolution": [96, 64], "f_number": 22.0, "focus_distance_m": 0.6,

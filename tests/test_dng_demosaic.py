@@ -7,11 +7,11 @@ import pytest
 import rawpy
 import tifffile
 
-from sensor import dng, isp
-from sensor.cfa import mosaic
-from sensor.demosaic import METHODS, demosaic
-from sensor.model import SensorModel
-from sensor.spectral import channel_response, illuminant_spd
+from camsim.sensor import dng, isp
+from camsim.sensor.cfa import mosaic
+from camsim.sensor.demosaic import METHODS, demosaic
+from camsim.sensor.model import SensorModel
+from camsim.sensor.spectral import channel_response, illuminant_spd
 
 BAYER = ("RGGB", "BGGR", "GRBG", "GBRG")
 WAVELENGTHS = np.arange(360.0, 831.0, 5.0)

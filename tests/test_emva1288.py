@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import yaml
 
-from calibrate import emva1288
+from camsim.calibrate import emva1288
 from camsim.commands import calibrate_radiometric as cr
 from camsim.config import FlatFieldConfig
-from sensor.model import SensorModel
-from sensor.noise_model import NoiseModel
+from camsim.sensor.model import SensorModel
+from camsim.sensor.noise_model import NoiseModel
 
 from conftest import ROOT, write_config
 
@@ -48,7 +48,7 @@ def sequence():
     lens = SimpleNamespace(f_number=8.0, focal_length_m=0.1, image_distance_m=0.105)
     integrals = np.full((240, 320, 1), 0.3, np.float32)
     band_scale = 1e19
-    from sensor import radiometry
+    from camsim.sensor import radiometry
 
     rate_e = float(radiometry.mean_electrons(integrals, band_scale, 8.0, 0.1, 0.105,
                                              radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0).mean())

@@ -8,14 +8,17 @@ import math
 import numpy as np
 import pytest
 
-from renderer import motion, optics, pose, render, scene, spectra
-from sensor import exposure as ex
+from camsim.optics import motion, poses as pose, spectra
+from camsim.optics.thin_lens import ThinLensCamera
+from camsim.renderer import motion as renderer_motion
+from camsim.renderer import render, scene
+from camsim.sensor import exposure as ex
 
 SQRT2 = math.sqrt(2.0)
 
 
 def _lens(f_number=4.0, resolution=(160, 120), pitch=30e-6, focus_m=2.0, pinhole=False):
-    return optics.ThinLensCamera(0.008, f_number, focus_m, (pitch, pitch), resolution, pinhole=pinhole)
+    return ThinLensCamera(0.008, f_number, focus_m, (pitch, pitch), resolution, pinhole=pinhole)
 
 
 def _emitter(size, z, x=0.0, velocity=(0.0, 0.0, 0.0), luminance=100.0):
@@ -55,7 +58,7 @@ def test_exposure_value_stops():
 @pytest.fixture(scope="module")
 def flat_field(mi):
     """A uniform emitter filling the view, rendered at f/4 and f/5.66 (the aperture changes, the film must not)."""
-    from sensor.model import SensorModel
+    from camsim.sensor.model import SensorModel
 
     wl = spectra.wavelength_grid()
     # A hot sensor (50000 e-/s) so that the dark shot noise of a longer exposure is plain to see.
@@ -74,7 +77,7 @@ def _expose(flat_field, n, t, seed=0):
     lens = _lens(n)
     frame = sensor.expose(films[n], band_scale, n, lens.focal_length_m, lens.image_distance_m, t,
                           np.random.default_rng(seed))
-    from sensor.cfa import mosaic
+    from camsim.sensor.cfa import mosaic
 
     expected = mosaic(frame.electrons_mean, sensor.cfa_pattern, sensor.channel_names)
     measured = (frame.dn.astype(float) - frame.black_level_dn) / frame.gain_dn_per_e - frame.metadata["dark_mean_e"]
@@ -151,7 +154,7 @@ def bar_scene(mi):
 def _pan_render(mi, bar_scene, shutter, omega_y, spp=16):
     lens, sc, _ = bar_scene
     cam = motion.CameraMotion((0.0, 0.0, 0.0), (0.0, omega_y, 0.0))
-    props = motion.plugin_properties(cam, shutter)
+    props = renderer_motion.plugin_properties(cam, shutter)
     return render.render(mi, sc, render.make_sensor(mi, lens, R0, T0, _flat_band(), spp, motion=props), seed=1)[..., 0]
 
 
@@ -225,7 +228,7 @@ def test_subframe_windows_sum_to_each_rows_exposure(mi, kind, line_time_s):
     u = mi.Float(np.tile((np.arange(16) + 0.5) / 16, 120))
     total = np.zeros(120 * 16)
     for lo, hi in shutter.subframe_windows(5):
-        time, weight = motion.ray_time(u, rows, line_time_s, 0.01, lo, hi)
+        time, weight = renderer_motion.ray_time(u, rows, line_time_s, 0.01, lo, hi)
         time, weight, r = np.array(time), np.array(weight), np.array(rows)
         inside = weight > 0
         assert np.all((time[inside] >= np.maximum(lo, r[inside] * line_time_s) - 1e-9)
@@ -264,7 +267,7 @@ def test_two_poses_interpolate_by_slerp():
 def test_dr_rotation_matches_rodrigues(mi):
     rv = np.array([[0.3, -0.2, 0.5], [0.0, 0.0, 0.0], [1e-7, 0.0, 0.0]])
     v = np.array([[1.0, 2.0, -0.5], [0.3, 0.1, 1.0], [0.0, 1.0, 0.0]])
-    out = motion.rotate(mi.Vector3f(v.T), mi.Vector3f(rv.T))
+    out = renderer_motion.rotate(mi.Vector3f(v.T), mi.Vector3f(rv.T))
     expected = np.stack([motion.rotation_vector_rotate(a, r) for a, r in zip(v, rv)])
     np.testing.assert_allclose(np.array(out).T, expected, atol=1e-6)
 

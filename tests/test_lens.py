@@ -11,8 +11,11 @@ import cv2
 import numpy as np
 import pytest
 
-from renderer import lens as lm
-from renderer import optics, pose, render, scene, spectra
+from camsim.optics import lens as lm
+from camsim.optics import poses as pose, spectra
+from camsim.optics.thin_lens import ThinLensCamera
+from camsim.optics.targets import target_points_world
+from camsim.renderer import render, scene
 
 DISTORTED_CAMERA = dict(focal_length_m=0.004, f_number=4.0, focus_distance_m=0.28, pixel_pitch_m=(7.5e-6, 7.5e-6),
                         resolution=(640, 480))  # scenes/calibration_distorted.yaml at CI size
@@ -26,8 +29,8 @@ def _grid(K, size, n=300):
 @pytest.mark.parametrize("name", sorted(lm.DISTORTION_PRESETS))
 @pytest.mark.parametrize("camera", ["default", "distorted"])
 def test_newton_inversion_converges_to_a_micropixel_and_agrees_with_opencv(name, camera):
-    lens = (optics.ThinLensCamera(0.008, 4.0, 0.6, (3.75e-6, 3.75e-6), (1280, 960)) if camera == "default"
-            else optics.ThinLensCamera(**DISTORTED_CAMERA))
+    lens = (ThinLensCamera(0.008, 4.0, 0.6, (3.75e-6, 3.75e-6), (1280, 960)) if camera == "default"
+            else ThinLensCamera(**DISTORTED_CAMERA))
     K, dist = lens.K, lm.preset_distortion(name)
     assert lm.invertibility_error(dist, K, lens.resolution) is None
     u, v = _grid(K, lens.resolution, n=150)
@@ -90,7 +93,7 @@ def test_focal_length_follows_the_lensmaker_equation():
         f_d = 1.0 / ((lm.refractive_index(lm.LAMBDA_D_NM, "F2") - 1.0) * 2.0 / radius_m)
         assert lm.focal_length_m(wl, f_d, "F2") == pytest.approx(f_lensmaker, rel=1e-12)
     # f(blue) < f_d, so with the sensor at d1 for 587.6 nm blue is sharp for an object nearer than s.
-    cam = optics.ThinLensCamera(0.008, 4.0, 0.5, (1e-6, 1e-6), (2, 2), glass="F2")
+    cam = ThinLensCamera(0.008, 4.0, 0.5, (1e-6, 1e-6), (2, 2), glass="F2")
     assert lm.focus_distance_m(450.0, 0.008, cam.image_distance_m, "F2") < 0.5 < \
         lm.focus_distance_m(650.0, 0.008, cam.image_distance_m, "F2")
     assert lm.focus_distance_m(lm.LAMBDA_D_NM, 0.008, cam.image_distance_m, "F2") == pytest.approx(0.5, rel=1e-9)
@@ -133,11 +136,11 @@ def _board_scene(mi):
 
 def test_distorted_render_lands_on_the_truth_projection(mi):
     """Corners detected in renders through the opencv_sample lens against cv2.projectPoints with its dist."""
-    from calibrate.detect import detect_checkerboard
+    from camsim.calibrate.detect import detect_checkerboard
 
-    lens = optics.ThinLensCamera(**DISTORTED_CAMERA, distortion=lm.preset_distortion("opencv_sample"))
+    lens = ThinLensCamera(**DISTORTED_CAMERA, distortion=lm.preset_distortion("opencv_sample"))
     board, sc = _board_scene(mi)
-    pts = scene.target_points_world(board)
+    pts = target_points_world(board)
     residuals, shift = [], []
     for position in [(0.1, 0.06, -0.25), (0.3, 0.2, -0.2), (-0.1, -0.05, -0.22)]:
         R, t = pose.look_at(position, pts.mean(axis=0) + [0.04, 0.03, 0])
@@ -157,7 +160,7 @@ def test_distorted_render_lands_on_the_truth_projection(mi):
 @pytest.mark.parametrize("preset", ["opencv_sample", "rgbd_pincushion"])
 def test_flat_field_falls_off_as_cos4_over_det_j(mi, preset):
     dist = lm.preset_distortion(preset)
-    lens = optics.ThinLensCamera(0.004, 4.0, 0.5, (30e-6, 30e-6), (160, 120), distortion=dist)
+    lens = ThinLensCamera(0.004, 4.0, 0.5, (30e-6, 30e-6), (160, 120), distortion=dist)
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
     img = render.render(mi, _flat_scene(mi), render.make_sensor(mi, lens, R, t, _flat_band(), spp=256),
                         seed=2)[..., 0]
@@ -192,7 +195,7 @@ def _edge_width_px(img, row_band):
 
 def test_longitudinal_ca_blur_follows_the_lensmaker_focus_shift(mi):
     """An F2 singlet focused at s for 587.6 nm: an object at s is blurred by c = A d1 |1/s - 1/s(lambda)|."""
-    lens = optics.ThinLensCamera(0.008, 2.0, 0.3, (2.5e-6, 2.5e-6), (320, 24), glass="F2")  # a strip
+    lens = ThinLensCamera(0.008, 2.0, 0.3, (2.5e-6, 2.5e-6), (320, 24), glass="F2")  # a strip
     emitter = {"type": "emitter", "size_m": (0.02, 0.02), "illuminant": "E", "luminance_cd_m2": 100.0,
                "position_m": (0.0, 0.0, 0.3), "rotation_deg": (0.0, 0.0, 0.0)}
     sc = scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": 0.0, "direction": (0, 0, 1)},
@@ -213,7 +216,7 @@ def test_hero_wavelength_is_unbiased_and_its_noise_cost(mi):
     """One wavelength per ray (lateral CA on, but zero at the image centre) against Mitsuba's four: the same
     mean, and the variance ratio at the same spp (printed; the figure in the report)."""
     wl = spectra.wavelength_grid()
-    from sensor.model import SensorModel
+    from camsim.sensor.model import SensorModel
 
     weights, _ = SensorModel(cfa_pattern=None).bands(wl)
     bands = [(wl, weights[:, c]) for c in range(3)]
@@ -223,7 +226,7 @@ def test_hero_wavelength_is_unbiased_and_its_noise_cost(mi):
     ratios = {}
     for sampler, spp in (("independent", 4), ("stratified", 16)):
         for key, kw in (("four", {}), ("hero", {"lateral_ca_per_100nm": 1e-9})):
-            lens = optics.ThinLensCamera(0.008, 4.0, 0.5, (30e-6, 30e-6), (64, 48), pinhole=True, **kw)
+            lens = ThinLensCamera(0.008, 4.0, 0.5, (30e-6, 30e-6), (64, 48), pinhole=True, **kw)
             img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, bands, spp=spp, sampler=sampler,
                                                            irradiance_weight=False), seed=9)
             out[key] = img.reshape(-1, 3).astype(np.float64)
@@ -243,9 +246,9 @@ def test_vignetting_stop_matches_two_circle_overlap(mi):
     stop = (2.5e-3, 8e-3)   # 2.5 mm radius, 8 mm in front of the 2 mm-radius pupil
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
     sc = _flat_scene(mi)
-    free = render.render(mi, sc, render.make_sensor(mi, optics.ThinLensCamera(**lens_kw), R, t, _flat_band(),
+    free = render.render(mi, sc, render.make_sensor(mi, ThinLensCamera(**lens_kw), R, t, _flat_band(),
                                                     spp=1024, irradiance_weight=False), seed=3)[..., 0]
-    lens = optics.ThinLensCamera(**lens_kw, vignetting_stop_m=stop)
+    lens = ThinLensCamera(**lens_kw, vignetting_stop_m=stop)
     cut = render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=1024, irradiance_weight=False),
                         seed=3)[..., 0]
     u = np.arange(80, 160, 2)
@@ -263,7 +266,7 @@ def test_new_aberration_values_reuse_the_compiled_kernel(mi):
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
 
     def render_once(**kw):
-        lens = optics.ThinLensCamera(0.008, 4.0, 0.6, (30e-6, 30e-6), (64, 48), **kw)
+        lens = ThinLensCamera(0.008, 4.0, 0.6, (30e-6, 30e-6), (64, 48), **kw)
         render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=4), seed=0)
 
     render_once(distortion=(-0.2, 0.05, 0.001, 0.0, 0.01), glass="N-BK7", lateral_ca_per_100nm=0.003,
@@ -324,7 +327,7 @@ def test_per_channel_calibration_measures_lateral_ca(tmp_path):
 
 def _synthetic_views(K, dist, n=8, seed=3):
     """Board corners projected exactly from n poses (camera 0.3-0.4 m away, tilted up to 30 deg)."""
-    from calibrate.geometric import board_object_points
+    from camsim.calibrate.geometric import board_object_points
 
     rng = np.random.default_rng(seed)
     obj = board_object_points((9, 6), 0.025).astype(np.float64)
@@ -337,7 +340,7 @@ def _synthetic_views(K, dist, n=8, seed=3):
 
 
 def test_per_channel_magnification_recovers_an_exact_scale():
-    from calibrate.per_channel import calibrate_channels
+    from camsim.calibrate.per_channel import calibrate_channels
 
     K = np.array([[1080.0, 0, 321.0], [0, 1080.0, 238.0], [0, 0, 1]])
     dist = lm.preset_distortion("zhang_msr")
@@ -353,9 +356,9 @@ def test_per_channel_magnification_recovers_an_exact_scale():
 
 
 def test_truth_reprojection_rms_sees_a_missing_distortion():
-    from calibrate.camera_model import CameraModel, View
-    from calibrate.compare import truth_reprojection_rms
-    from calibrate.geometric import calibrate_camera
+    from camsim.calibrate.camera_model import CameraModel, View
+    from camsim.calibrate.compare import truth_reprojection_rms
+    from camsim.calibrate.geometric import calibrate_camera
 
     K = np.array([[1080.0, 0, 319.5], [0, 1080.0, 239.5], [0, 0, 1]])
     dist = np.array(lm.preset_distortion("zhang_msr"))
@@ -371,7 +374,7 @@ def test_truth_reprojection_rms_sees_a_missing_distortion():
 def test_newton_in_the_kernel_precision_matches_float64(mi, name):
     """The plugin runs the same Newton code on Dr.Jit float32: it agrees with the float64 solution to float32
     rounding of the coordinates (8e-5 px measured, 400 px from the axis), over a dense grid of the image."""
-    lens = optics.ThinLensCamera(**DISTORTED_CAMERA)
+    lens = ThinLensCamera(**DISTORTED_CAMERA)
     K, dist = lens.K, lm.preset_distortion(name)
     u, v = _grid(K, lens.resolution, n=200)
     xd, yd = (u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1]

@@ -7,8 +7,8 @@ import cv2
 import numpy as np
 import pytest
 
-from calibrate import lines, mapping, projection
-from calibrate.camera_model import CameraModel
+from camsim.calibrate import lines, mapping, projection
+from camsim.calibrate.camera_model import CameraModel
 
 W, H = 640, 480
 # A wide machine-vision lens: about 10 % barrel at the image corner (40 px), slight decentring.
@@ -195,8 +195,8 @@ def test_real_photos_board_rows_are_straight_after_undistortion():
     after (the published RMS reprojection error of this set is 0.39 px)."""
     from pathlib import Path
 
-    from calibrate.detect import detect_checkerboard
-    from calibrate.images import load_gray
+    from camsim.calibrate.detect import detect_checkerboard
+    from camsim.calibrate.images import load_gray
 
     data = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv_stereo"
     fs = cv2.FileStorage(str(data / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)

@@ -10,8 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from calibrate import projection
-from calibrate.camera_model import CameraModel, View
+from camsim.calibrate import projection
+from camsim.calibrate.camera_model import CameraModel, View
 
 K = np.array([[600.0, 0.0, 322.5], [0.0, 600.0, 237.5], [0.0, 0.0, 1.0]])
 DIST = np.array([-0.25, 0.08, 0.0008, -0.0005, -0.01])
@@ -76,11 +76,13 @@ def ground_view(mi, small_run):
     """The CI calibration run's camera (same K), stopped down to f/8, 1.3 m above a 7x4 checkerboard of 20 cm
     squares lying on the ground 3.1-3.7 m away; rendered, exposed and developed like a run's views, corners
     detected in the linear gray image."""
-    from calibrate.detect import detect_checkerboard
+    from camsim.calibrate.detect import detect_checkerboard
     from camsim import config
     from camsim.run import lens_of, sensor_of
-    from renderer import render, scene, spectra
-    from sensor import isp
+    from camsim.optics import spectra
+    from camsim.optics.targets import target_points_world
+    from camsim.renderer import render, scene
+    from camsim.sensor import isp
 
     cfg = config.load(small_run / "scene.yaml")
     base_lens = lens_of(cfg)
@@ -105,7 +107,7 @@ def ground_view(mi, small_run):
     assert corners is not None, "the ground board was not detected"
     truth = CameraModel.read_json(small_run / "out" / "truth" / "camera.json")
     estimate = CameraModel.read_json(small_run / "out" / "calibration" / "camera.json")
-    return {"corners": corners, "world": scene.target_points_world(BOARD), "R": R, "t": t,
+    return {"corners": corners, "world": target_points_world(BOARD), "R": R, "t": t,
             "truth": CameraModel(truth.image_size, truth.K, truth.dist, [View("ground", R, t)]),
             "estimate": CameraModel(estimate.image_size, estimate.K, estimate.dist, [View("ground", R, t)])}
 

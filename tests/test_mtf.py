@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 from scipy.special import erf
 
-from calibrate import mtf
-from renderer import diffraction, optics, pose, render, scene, spectra
+from camsim.calibrate import mtf
+from camsim.optics import diffraction, poses as pose, spectra
+from camsim.optics.thin_lens import ThinLensCamera
+from camsim.renderer import render, scene
 
 PITCH_M = 3.75e-6
 SLANT_DEG = 5.0
@@ -74,7 +76,7 @@ def _render(mi, edge_scene, lens, distance_m, spp=256):
 def test_diffraction_limited_lens_gives_the_analytic_diffraction_mtf(mi, edge_scene, f_number):
     """In focus (no defocus), 550 nm: measured / pixel aperture = (2/pi)(acos x - x sqrt(1 - x^2)), x = f/f_c,
     f_c = 1 / (lambda N_w), within 5 % up to half the cutoff."""
-    lens = optics.ThinLensCamera(0.008, f_number, 0.6, (PITCH_M, PITCH_M), (128, 96))
+    lens = ThinLensCamera(0.008, f_number, 0.6, (PITCH_M, PITCH_M), (128, 96))
     img = diffraction.apply_diffraction(_render(mi, edge_scene, lens, 0.6), lens.pixel_pitch_m,
                                         lens.working_f_number, [550.0], [[1.0]])
     result = mtf.slanted_edge_mtf(img, pixel_pitch_um=3.75)
@@ -95,7 +97,7 @@ def test_stopping_down_sharpens_then_diffraction_softens(mi, edge_scene):
     f_numbers = (1.4, 2.8, 4.0, 5.6, 8.0, 11.0, 16.0, 22.0)
     measured, predicted = [], []
     for n in f_numbers:
-        lens = optics.ThinLensCamera(0.008, n, 0.6, (PITCH_M, PITCH_M), (128, 96))
+        lens = ThinLensCamera(0.008, n, 0.6, (PITCH_M, PITCH_M), (128, 96))
         img = diffraction.apply_diffraction(_render(mi, edge_scene, lens, 0.45, spp=64), lens.pixel_pitch_m,
                                             lens.working_f_number, [550.0], [[1.0]])
         measured.append(mtf.slanted_edge_mtf(img).mtf50_cy_px)

@@ -3,9 +3,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from sensor import adc, cfa, noise_model
-from sensor.model import SensorModel
-from sensor.noise_model import NoiseModel, fixed_pattern, simulate
+from camsim.sensor import adc, cfa, noise_model
+from camsim.sensor.model import SensorModel
+from camsim.sensor.noise_model import NoiseModel, fixed_pattern, simulate
 
 
 def chain(signal, rng, noise=NoiseModel(), **kw):

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from renderer.optics import ThinLensCamera
+from camsim.optics.thin_lens import ThinLensCamera
 
 LENS = ThinLensCamera(focal_length_m=0.008, f_number=4.0, focus_distance_m=0.6, pixel_pitch_m=(3.75e-6, 3.75e-6),
                       resolution=(1280, 960))

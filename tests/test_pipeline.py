@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 import tifffile
 
-from sensor import isp, pipeline
-from sensor.cfa import mosaic
-from sensor.model import SensorModel
-from sensor.spectral import illuminant_spd
+from camsim.sensor import isp, pipeline
+from camsim.sensor.cfa import mosaic
+from camsim.sensor.model import SensorModel
+from camsim.sensor.spectral import illuminant_spd
 
 WAVELENGTHS = np.arange(360.0, 831.0, 5.0)
 
@@ -36,7 +36,7 @@ def test_default_steps_equal_develop(tmp_path):
 def test_gray_world_equals_as_shot_on_a_grey_scene(illuminant):
     """A uniform grey lit by the illuminant: gray-world gains = the as-shot gains (both make it neutral)."""
     wl, qe, ill = spec = spectral(illuminant)
-    from sensor.spectral import channel_response
+    from camsim.sensor.spectral import channel_response
 
     grey = 0.3 * channel_response(wl, qe, ill) / channel_response(wl, qe, ill).max()
     raw = mosaic(np.broadcast_to(grey, (32, 32, 3)), "GRBG").astype(np.float32)

@@ -8,11 +8,15 @@ import numpy as np
 import pytest
 import scipy.constants as const
 
-from renderer import optics, pose, render, scene, spectra
+from camsim.optics import poses as pose, spectra
+from camsim.optics.thin_lens import ThinLensCamera
+from camsim.optics.targets import target_points_world
+from camsim.renderer import pose as renderer_pose
+from camsim.renderer import render, scene
 
 
 def _lens(focus_m, resolution=(320, 240), pitch=15e-6, **kw):
-    return optics.ThinLensCamera(0.008, 4.0, focus_m, (pitch, pitch), resolution, **kw)
+    return ThinLensCamera(0.008, 4.0, focus_m, (pitch, pitch), resolution, **kw)
 
 
 def _emitter(width_m, height_m, distance_m, luminance=100.0, illuminant="D65"):
@@ -63,7 +67,7 @@ def test_field_of_view_measured_matches_thin_lens(mi, focus_m):
     fov_measured = math.degrees(2 * math.atan(sensor_w / (2 * d1_measured)))
     assert fov_measured == pytest.approx(lens.fov_deg()["horizontal"], rel=2e-4)
     # The breathing between the two focus settings is ~2 %, two orders above this tolerance.
-    assert abs(lens.image_distance_m / optics.ThinLensCamera(0.008, 4, 1e9, (1, 1), (1, 1)).image_distance_m - 1) > \
+    assert abs(lens.image_distance_m / ThinLensCamera(0.008, 4, 1e9, (1, 1), (1, 1)).image_distance_m - 1) > \
         (0.02 if focus_m < 1 else 0.002)
 
 
@@ -77,7 +81,7 @@ def _analytic_electrons(lens, wavelengths, radiance, qe, exposure_s):
 
 def test_uniform_emitter_gives_camera_equation_electrons_and_cos4(mi):
     import colour
-    from sensor.model import SensorModel
+    from camsim.sensor.model import SensorModel
 
     lens = _lens(0.5, resolution=(160, 120), pitch=30e-6)
     wl = spectra.wavelength_grid()
@@ -115,7 +119,7 @@ def test_uniform_emitter_gives_camera_equation_electrons_and_cos4(mi):
 def test_truth_projection_lands_on_detected_corners(mi):
     """Pins the half-pixel convention: renders of the board, detected, against K [R|t] projection."""
     import cv2
-    from calibrate.detect import detect_checkerboard
+    from camsim.calibrate.detect import detect_checkerboard
 
     board = {"type": "checkerboard", "inner_corners": (9, 6), "square_mm": 25.0, "margin_squares": 1,
              "white_reflectance": 0.85, "black_reflectance": 0.04, "position_m": (0, 0, 0),
@@ -123,7 +127,7 @@ def test_truth_projection_lands_on_detected_corners(mi):
     lens = _lens(0.6, resolution=(1280, 960), pitch=3.75e-6)
     sc = _scene(mi, [board], lux=500)
     wl = spectra.wavelength_grid()
-    pts = scene.target_points_world(board)
+    pts = target_points_world(board)
     centre = pts.mean(axis=0)
     residuals = []
     for position in [(0.1, 0.0625, -0.6), (0.33, 0.2, -0.5), (-0.15, -0.05, -0.55)]:
@@ -149,7 +153,7 @@ def test_spectral_cube_exr_layout_and_values(mi, tmp_path):
     from colour.io.fichet2021 import PATTERN_FICHET2021
     import re
 
-    from renderer import exr
+    from camsim.renderer import exr
 
     lens = _lens(0.5, resolution=(40, 30), pitch=120e-6)
     sc = _scene(mi, [_emitter(10.0, 10.0, 0.5, luminance=50.0, illuminant="A")])
@@ -196,16 +200,16 @@ def test_new_camera_values_reuse_the_compiled_kernel(mi):
 
 def test_principal_point_offset_and_non_square_pixels_land_where_K_says(mi):
     import cv2
-    from calibrate.detect import detect_checkerboard
+    from camsim.calibrate.detect import detect_checkerboard
 
     board = {"type": "checkerboard", "inner_corners": (9, 6), "square_mm": 25.0, "margin_squares": 1,
              "white_reflectance": 0.85, "black_reflectance": 0.04, "position_m": (0, 0, 0),
              "rotation_deg": (0, 0, 0)}
-    lens = optics.ThinLensCamera(0.008, 4.0, 0.6, (7.5e-6, 8.5e-6), (640, 480),
+    lens = ThinLensCamera(0.008, 4.0, 0.6, (7.5e-6, 8.5e-6), (640, 480),
                                  principal_point_offset_px=(23.0, -14.0))
     assert lens.K[0, 0] != lens.K[1, 1]
     sc = _scene(mi, [board], lux=500)
-    pts = scene.target_points_world(board)
+    pts = target_points_world(board)
     R, t = pose.look_at((0.2, 0.15, -0.6), pts.mean(axis=0))
     wl = spectra.wavelength_grid()
     img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, [(wl, np.ones_like(wl))], spp=16), seed=2)
@@ -248,6 +252,6 @@ def test_pose_conventions():
     assert forward_world[1] > 0 and abs(forward_world[1] - math.sin(math.radians(10))) < 1e-12
     R4, _ = pose.yaw_pitch_roll((0, 0, 0), (10, 0, 0))  # positive yaw turns right (+x)
     assert (R4.T @ [0, 0, 1])[0] > 0
-    m = pose.mitsuba_to_world(R, t)  # Mitsuba's sensor x (left) is OpenCV's -x
+    m = renderer_pose.mitsuba_to_world(R, t)  # Mitsuba's sensor x (left) is OpenCV's -x
     np.testing.assert_allclose(m[:3, 0], -(R.T @ [1, 0, 0]), atol=1e-12)
     np.testing.assert_allclose(m[:3, 3], [0, 0, -1], atol=1e-12)

@@ -6,8 +6,8 @@ import numpy as np
 import OpenEXR
 import pytest
 
-from sensor import adc, cfa, demosaic, io, isp, noise, radiometry, spectral
-from sensor.model import SensorModel
+from camsim.sensor import adc, cfa, demosaic, io, isp, noise, radiometry, spectral
+from camsim.sensor.model import SensorModel
 
 PLANCK_J_S = 6.62607015e-34  # exact SI values since 2019, written out so the test does not share scipy's
 SPEED_OF_LIGHT_M_PER_S = 299792458.0
@@ -322,7 +322,7 @@ def test_read_noise_draws_independent_of_shot_switch():
                          .expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, noise.stage_rng(3)) for s in (True, False))
     # same read-noise stream: switching shot noise off changes the frame, not the read-noise draws
     assert not np.array_equal(shot_on.dn, shot_off.dn)
-    from sensor.noise_model import CHUNK_ROWS
+    from camsim.sensor.noise_model import CHUNK_ROWS
 
     chunks = noise.stage_rng(3).spawn(3)[1].spawn(-(-30 // CHUNK_ROWS))  # the read stream, one child per chunk
     rows = [min(CHUNK_ROWS, 30 - k * CHUNK_ROWS) for k in range(len(chunks))]

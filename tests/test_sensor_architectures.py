@@ -5,8 +5,8 @@ import yaml
 
 from camsim import config as cfgmod
 from camsim.run import sensor_of
-from sensor import cfa, demosaic, demosaic_generic, sensitivities, spectral
-from sensor.model import SensorModel
+from camsim.sensor import cfa, demosaic, demosaic_generic, sensitivities, spectral
+from camsim.sensor.model import SensorModel
 
 from conftest import small_calibration_config
 

@@ -46,7 +46,7 @@ def test_missing_study_block_is_an_error(tmp_path, capsys):
 
 
 def test_small_sweep_writes_table_and_plots_and_reuses_renders(tmp_path, capsys):
-    from renderer import optics
+    from camsim.optics.thin_lens import ThinLensCamera
 
     out = tmp_path / "dof"
     assert main(["study", "dof", str(_study(tmp_path)), "--out", str(out), "--quiet"]) == 0
@@ -57,7 +57,7 @@ def test_small_sweep_writes_table_and_plots_and_reuses_renders(tmp_path, capsys)
     rows = list(csv.DictReader((out / "dof_study.csv").open()))
     assert [int(r["rendered"]) for r in rows] == [1, 1, 2, 2]  # ISO 400 re-exposes the same render
     for r in rows:
-        lens = optics.ThinLensCamera(0.008, float(r["f_number"]), 0.6, (7.5e-6, 7.5e-6), (320, 240))
+        lens = ThinLensCamera(0.008, float(r["f_number"]), 0.6, (7.5e-6, 7.5e-6), (320, 240))
         dof = lens.depth_of_field(7.5e-6)
         assert float(r["dof_near_m"]) == pytest.approx(dof["near_m"], rel=1e-5)
         assert float(r["hyperfocal_m"]) == pytest.approx(dof["hyperfocal_m"], rel=1e-5)

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from calibrate import lines, mapping
-from calibrate.camera_model import CameraModel
-from renderer import lens as lm
-from renderer import optics, pose, render, scene, spectra
+from camsim.calibrate import lines, mapping
+from camsim.calibrate.camera_model import CameraModel
+from camsim.optics import lens as lm
+from camsim.optics import poses as pose, spectra
+from camsim.optics.thin_lens import ThinLensCamera
+from camsim.renderer import render, scene
 
 DISTANCE_M = 0.28  # grid plane = focus plane
 
@@ -26,7 +28,7 @@ def _strip_grid_scene(mi):
 
 def test_rendered_distorted_grid_is_straight_after_undistortion(mi):
     dist = lm.preset_distortion("opencv_sample")
-    lens = optics.ThinLensCamera(0.004, 8.0, DISTANCE_M, (7.5e-6, 7.5e-6), (640, 480), distortion=dist)
+    lens = ThinLensCamera(0.004, 8.0, DISTANCE_M, (7.5e-6, 7.5e-6), (640, 480), distortion=dist)
     R, t = pose.look_at((0.0, 0.0, -DISTANCE_M), (0.0, 0.0, 0.0))
     wl = spectra.wavelength_grid()
     img = render.render(mi, _strip_grid_scene(mi), render.make_sensor(mi, lens, R, t, [(wl, np.ones_like(wl))],

@@ -69,8 +69,8 @@ def _read_raw(path: Path):
 
 def _develop_raw(path: Path, method: str):
     """White-balanced (as shot) linear camera RGB of a raw file, demosaiced by ``method``."""
-    from sensor import isp
-    from sensor.demosaic import demosaic
+    from camsim.sensor import isp
+    from camsim.sensor.demosaic import demosaic
 
     mosaic, pattern, black, white, gains = _read_raw(path)
     x = isp.apply_white_balance(isp.normalise_raw(mosaic, black, white), gains, pattern)
@@ -95,12 +95,12 @@ def demosaic_study(run_dir: Path, view: str, progress: bool):
     import OpenEXR
     from tqdm import tqdm
 
-    from calibrate import colour as cc
-    from sensor import isp
-    from sensor.cfa import mosaic
-    from sensor.demosaic import METHODS, demosaic
+    from camsim.calibrate import colour as cc
+    from camsim.sensor import isp
+    from camsim.sensor.cfa import mosaic
+    from camsim.sensor.demosaic import METHODS, demosaic
 
-    from renderer import spectra
+    from camsim.optics import spectra
 
     from .. import config, seeds
     from ..run import lens_of, sensor_of
@@ -138,7 +138,7 @@ def demosaic_study(run_dir: Path, view: str, progress: bool):
 
 
 def main(args) -> int:
-    from calibrate import colour as cc
+    from camsim.calibrate import colour as cc
     from camsim import fsutil
 
     source = args.source
@@ -163,7 +163,7 @@ def main(args) -> int:
         if not args.no_demosaic_study:
             study = demosaic_study(source, view, not args.quiet)
     else:
-        from calibrate.images import RAW_SUFFIXES
+        from camsim.calibrate.images import RAW_SUFFIXES
 
         if source.suffix.lower() in RAW_SUFFIXES:
             rgb, _ = _develop_raw(source, args.demosaic)

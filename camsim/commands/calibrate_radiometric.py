@@ -48,7 +48,7 @@ def expected_saturation_e(sensor, signal_e_per_s, times_s, shape):
     of the sensor's own g."""
     from scipy import stats
 
-    from sensor.noise_model import fixed_pattern
+    from camsim.sensor.noise_model import fixed_pattern
 
     fw = sensor.full_well_e
     white_e = (sensor.white_level_dn - sensor.black_level_dn) / sensor.gain_dn_per_e
@@ -94,8 +94,8 @@ def simulate_sequence(sensor, integrals, band_scale, lens, photon_rate, ff, seed
     """The flat-field frames: (PhotonTransfer, bright stack, dark stack, exposure of the spatial frames)."""
     from tqdm import tqdm
 
-    from calibrate import emva1288
-    from sensor import radiometry
+    from camsim.calibrate import emva1288
+    from camsim.sensor import radiometry
 
     from .. import seeds
 
@@ -137,9 +137,10 @@ def simulate_sequence(sensor, integrals, band_scale, lens, photon_rate, ff, seed
 def render_flat_field(cfg):
     """Render the flat field once: (sensor, lens, integrals [H, W, C], band_scale, photon rate [photons/s/pixel],
     eta truth, rendered relative non-uniformity, render variance / shot-noise variance at mid-grey)."""
-    from renderer import render, spectra, variant
+    from camsim.optics import spectra
+    from camsim.renderer import render, variant
     from scipy.constants import c, h
-    from sensor import radiometry
+    from camsim.sensor import radiometry
 
     from ..run import lens_of, render_setup, resolve_views, sensor_of
 
@@ -218,7 +219,7 @@ def summary_text(rows, result):
 
 
 def main(args) -> int:
-    from calibrate import emva1288
+    from camsim.calibrate import emva1288
 
     from .. import config as cfgmod
     from .. import fsutil

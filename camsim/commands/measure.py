@@ -38,7 +38,7 @@ def parse_pixel(text: str) -> tuple[float, float]:
 def measure(model, view_name: str | None, pixels: np.ndarray, plane) -> dict:
     """Result record: the view, plane, per point pixel / position_m / range_m (None where the ray misses the
     plane) and the distances_m matrix."""
-    from calibrate.projection import pairwise_distances, pixels_to_plane
+    from camsim.calibrate.projection import pairwise_distances, pixels_to_plane
 
     if view_name is None:
         if len(model.views) != 1:
@@ -85,8 +85,8 @@ def to_csv(result: dict) -> str:
 
 
 def main(args) -> int:
-    from calibrate.camera_model import CameraModel, atomic_target, write_json_atomic
-    from calibrate.projection import Plane
+    from camsim.calibrate.camera_model import CameraModel, atomic_target, write_json_atomic
+    from camsim.calibrate.projection import Plane
 
     plane = Plane.parse(args.plane)
     pixels = np.array([parse_pixel(s) for s in args.pixels], dtype=np.float64)

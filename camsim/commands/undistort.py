@@ -22,7 +22,7 @@ PNG_COMPRESSION = 6  # fixed, so the bytes do not depend on OpenCV's default
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from calibrate.mapping import INTERPOLATION, METHODS
+    from camsim.calibrate.mapping import INTERPOLATION, METHODS
 
     p.add_argument("images", nargs="+", type=Path, help="PNG/TIFF/JPEG images taken with the camera")
     p.add_argument("--camera", type=Path, required=True, help="camera.json (truth or estimate) with K and dist")
@@ -75,7 +75,7 @@ def read_image(path: Path) -> np.ndarray:
 def write_image(path: Path, image: np.ndarray) -> None:
     import cv2
 
-    from calibrate.camera_model import atomic_target
+    from camsim.calibrate.camera_model import atomic_target
 
     suffix = path.suffix.lower()
     params = {".png": [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION],
@@ -107,8 +107,8 @@ def _check_inputs(images: list[Path], out: Path) -> list[Path]:
 def main(args) -> int:
     from tqdm import tqdm
 
-    from calibrate import mapping
-    from calibrate.camera_model import CameraModel
+    from camsim.calibrate import mapping
+    from camsim.calibrate.camera_model import CameraModel
 
     model = CameraModel.read_json(args.camera)
     outputs = _check_inputs(list(args.images), args.out)

@@ -127,8 +127,9 @@ class StudyCamera:
 
     @classmethod
     def create(cls, cfg: cfgmod.Config) -> "StudyCamera":
-        from renderer import spectra, variant
-        from sensor import isp
+        from camsim.optics import spectra
+        from camsim.renderer import variant
+        from camsim.sensor import isp
 
         from ..run import render_setup, sensor_of
 
@@ -151,7 +152,7 @@ class StudyCamera:
 
     def render_static(self, lens, R, t, seed: int):
         """Film of the scene at t = 0 with nothing moving (the reference for measured motion blur)."""
-        from renderer import render
+        from camsim.renderer import render
 
         return render.render(self.mi, self.scene, render.make_sensor(self.mi, lens, R, t, self.bands,
                                                                      self.cfg.render.spp, self.cfg.render.sampler),
@@ -161,7 +162,7 @@ class StudyCamera:
         """RawFrame and developed sRGB uint8 for ``film`` at the exposure time and ISO."""
         from dataclasses import replace
 
-        from sensor import isp
+        from camsim.sensor import isp
 
         sensor = replace(self.sensor, iso=iso)
         frame = sensor.expose(film, self.band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,

@@ -135,7 +135,7 @@ def _roi(lens, R, t, outline_world, margin_px: float, max_rows: int = 128):
 
 
 def _measure(gray, roi, pitch_um):
-    from calibrate import blur, mtf
+    from camsim.calibrate import blur, mtf
 
     if roi is None:
         return None
@@ -150,8 +150,8 @@ def _measure(gray, roi, pitch_um):
 
 
 def _predicted_mtf50(lens, blur_px, diffraction_on, wavelengths, weights_gray):
-    from calibrate import mtf
-    from renderer import diffraction
+    from camsim.calibrate import mtf
+    from camsim.optics import diffraction
 
     f = np.linspace(0.0, 1.0, 4001)
     model = mtf.defocus_mtf(f, blur_px) * mtf.pixel_aperture_mtf(f)
@@ -166,11 +166,12 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     """Render, expose, measure and plot every setting; all outputs appear in ``out_dir`` at once."""
     from tqdm import tqdm
 
-    from renderer import diffraction as optics_diffraction
-    from renderer import render, spectra, variant
-    from renderer import scene as scene_builder
-    from sensor import isp
-    from sensor.cfa import channel_index_map
+    from camsim.optics import diffraction as optics_diffraction
+    from camsim.optics import spectra
+    from camsim.renderer import render, variant
+    from camsim.optics.targets import target_outline_world
+    from camsim.sensor import isp
+    from camsim.sensor.cfa import channel_index_map
 
     from .. import diffraction
     from ..run import lens_of, render_setup, resolve_views, sensor_of
@@ -192,7 +193,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     gray_weights = optics_diffraction.channel_weights(wavelengths, weights, diffraction.scene_spectrum(
         cfg, wavelengths)) @ share[:, None]
     edges = [(k, tg) for k, tg in enumerate(cfg.targets) if tg.type == "edge"]
-    outlines = {k: scene_builder.target_outline_world(tg.model_dump()) for k, tg in edges}
+    outlines = {k: target_outline_world(tg.model_dump()) for k, tg in edges}
     depths = {k: float((np.asarray(tg.position_m) @ R.T + t)[2]) for k, tg in edges}
     pitch_um = lens0.pixel_pitch_m[0] * 1e6
     coc_m = cfg.camera.circle_of_confusion_um * 1e-6

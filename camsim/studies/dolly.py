@@ -79,7 +79,7 @@ def _check(cfg, study):
 def main(args) -> int:
     from dataclasses import replace
 
-    from renderer import pose
+    from camsim.optics import poses as pose
 
     from .. import fsutil, seeds
     from ..run import lens_of
@@ -113,7 +113,7 @@ def main(args) -> int:
         rows.append(_measure(cfg, lens, R, t, film, subj, back, D, gap) | {"frame": k})
     with fsutil.staged_directory(out) as staging:
         (staging / "frames").mkdir()
-        from sensor import io as sensor_io
+        from camsim.sensor import io as sensor_io
 
         for k, img in enumerate(frames_srgb):
             sensor_io.write_srgb_png(staging / "frames" / f"frame_{k:03d}.png", img)

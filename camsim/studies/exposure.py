@@ -75,11 +75,11 @@ def _target_at(target: dict, time_s: float, pts):
 
 def motion_blur_px(cfg, lens, R, t, target: dict, exposure_time_s: float) -> float:
     """Image displacement of the target's centre between shutter open and close (row of the centre)."""
-    from renderer import scene as scene_builder
+    from camsim.optics.targets import target_outline_world
 
     from .. import capture
 
-    centre = scene_builder.target_outline_world(target).mean(axis=0)[None]
+    centre = target_outline_world(target).mean(axis=0)[None]
     cam_motion = capture.camera_motion_of(cfg, R, t, exposure_time_s)
     uv = [_project(lens, *cam_motion.pose_at(R, t, s), _target_at(target, s, centre))[0]
           for s in (0.0, exposure_time_s)]
@@ -88,11 +88,11 @@ def motion_blur_px(cfg, lens, R, t, target: dict, exposure_time_s: float) -> flo
 
 def patch_pixels(cfg, lens, R, t, target: dict, exposure_time_s: float, margin_px: float):
     """(rows, cols) slices of the patch interior that stays inside the patch over the whole exposure."""
-    from renderer import scene as scene_builder
+    from camsim.optics.targets import target_outline_world
 
     from .. import capture
 
-    outline = scene_builder.target_outline_world(target)
+    outline = target_outline_world(target)
     cam_motion = capture.camera_motion_of(cfg, R, t, exposure_time_s)
     span = capture.shutter_of(cfg, exposure_time_s).frame_span_s
     boxes = [_project(lens, *cam_motion.pose_at(R, t, s), _target_at(target, s, outline)) for s in (0.0, span)]
@@ -120,7 +120,7 @@ def edge_shift_px(film, static, rows: slice, lo: int, hi: int) -> float:
 
 def flat_patch_snr(frames, sensor, rows, cols, channel_index: int):
     """(measured SNR, predicted SNR, mean signal e-) on one CFA channel of a patch, from two frames."""
-    from sensor.cfa import channel_index_map
+    from camsim.sensor.cfa import channel_index_map
 
     a, b = (f.dn[rows, cols].astype(float) for f in frames)
     chan = channel_index_map(sensor.cfa_pattern, frames[0].dn.shape, sensor.channel_names)[rows, cols]
@@ -139,9 +139,9 @@ def flat_patch_snr(frames, sensor, rows, cols, channel_index: int):
 def main(args) -> int:
     from dataclasses import replace
 
-    from sensor import exposure as ex
+    from camsim.sensor import exposure as ex
 
-    from renderer import scene as scene_builder
+    from camsim.optics.targets import target_outline_world
 
     from .. import capture, fsutil, seeds
     from ..run import lens_of, resolve_views
@@ -204,7 +204,7 @@ def main(args) -> int:
                 render_s += time.perf_counter() - t0
             patch = targets[study.flat_patches[0]]
             rs, _ = patch_pixels(cfg, lens, R, t, patch, t_exp, study.margin_px)
-            u0 = _project(lens, R, t, scene_builder.target_outline_world(patch))[:, 0].min()
+            u0 = _project(lens, R, t, target_outline_world(patch))[:, 0].min()
             reach = motion_blur_px(cfg, lens, R, t, patch, t_exp) + 6.0
             lo, hi = max(int(u0 - reach), 0), min(int(u0 + reach) + 1, lens.resolution[0] - 1)
             row[f"patch{p0}_motion_blur_measured_px"] = 2.0 * abs(edge_shift_px(film, statics[n], rs, lo, hi))

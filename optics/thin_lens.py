@@ -6,6 +6,7 @@ All lengths in metres, angles in radians unless a name says otherwise. Formulas 
 * focal length in px    f_x = d_1 / p_x, f_y = d_1 / p_y       (the image distance, not f: focus breathing)
 * aperture diameter     A = f / N
 * field of view         FOV = 2 atan(d / (2 d_1)), d the sensor width, height or diagonal
+* camera equation       E = G L cos^4(theta), G = pi / (4 N^2) (f / d_1)^2   (irradiance per unit radiance)
 * blur circle           c(z) = A d_1 |1/z - 1/s|
 * hyperfocal distance   H = f^2 / (N c) + f
 * depth-of-field limits z_near = s (H - f) / (H + s - 2 f),  z_far = s (H - f) / (H - s)  (infinite for s >= H)
@@ -18,6 +19,14 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+
+def irradiance_factor(f_number, focal_length_m, image_distance_m):
+    """G = pi / (4 N^2) (f / d1)^2 [sr]: sensor irradiance per unit scene radiance on axis.
+
+    (f / d1)^2 corrects the working f-number N d1 / f for a lens focused closer than infinity.
+    """
+    return np.pi / (4.0 * f_number**2) * (focal_length_m / image_distance_m) ** 2
 
 
 @dataclass(frozen=True)
@@ -60,6 +69,11 @@ class ThinLensCamera:
     def aperture_radius_m(self) -> float:
         """Radius of the entrance pupil that rays are sampled over (0 for a pinhole)."""
         return 0.0 if self.pinhole else 0.5 * self.aperture_diameter_m
+
+    @property
+    def irradiance_factor(self) -> float:
+        """G = pi / (4 N^2) (f / d_1)^2 [sr] of this lens (``irradiance_factor``)."""
+        return irradiance_factor(self.f_number, self.focal_length_m, self.image_distance_m)
 
     @property
     def principal_point_px(self) -> tuple[float, float]:

@@ -1,0 +1,26 @@
+"""World -> pixel projection through the camera model (pinhole geometry + Brown-Conrady distortion), the one
+implementation every stage uses (truth, view generation, study regions, calibration comparison).
+
+    X_c = R X_w + t,  x = X_c / Z_c, y = Y_c / Z_c,  (x_d, y_d) = D(x, y)  (``lens.distort``, OpenCV's model),
+    u = f_x x_d + c_x,  v = f_y y_d + c_y      (OpenCV's pixel convention: (0, 0) is the top-left pixel's centre)
+
+[1] R. Hartley, A. Zisserman, "Multiple View Geometry in Computer Vision", 2nd ed., 2004, sec. 6.1.
+[2] OpenCV calib3d documentation, "Camera Calibration and 3D Reconstruction" (projectPoints).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .lens import distort
+
+
+def project(K, dist, R, t, points_world) -> tuple[np.ndarray, np.ndarray]:
+    """(pixels [N, 2], depth Z_c [N] in metres) of world points [N, 3] (metres) for intrinsics ``K`` (3x3, no skew),
+    ``dist`` [k1, k2, p1, p2, k3] and extrinsics ``R`` (world -> camera), ``t`` (m). Points behind the camera
+    (Z_c <= 0) project through the centre like any other; test the depth."""
+    K = np.asarray(K, dtype=np.float64)
+    cam = np.asarray(points_world, dtype=np.float64).reshape(-1, 3) @ np.asarray(R, dtype=np.float64).T
+    cam = cam + np.asarray(t, dtype=np.float64).reshape(3)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xd, yd = distort(cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], np.asarray(dist, dtype=np.float64))
+    return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1), cam[:, 2]
