@@ -9,9 +9,8 @@ SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
 def first_view(mi, cfg):
     """(lens, R, t, bands, scene) of the first view of ``cfg`` (a validated ``camsim.config.Config``)."""
-    from camsim.run import lens_of, render_setup, resolve_views, sensor_of
+    from camsim import assemble, capture
 
-    lens = lens_of(cfg)
-    _, R, t = resolve_views(cfg, lens)[0]
-    setup = render_setup(mi, cfg, sensor_of(cfg))
-    return lens, R, t, setup.bands, setup.scene
+    asm = assemble.assemble(cfg)
+    view = asm.views[0]
+    return asm.lens, view.R, view.t, asm.colour.bands, capture.build_scene(mi, asm)

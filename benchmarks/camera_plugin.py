@@ -21,7 +21,6 @@ def main() -> None:
     args = ap.parse_args()
 
     from camsim import config
-    from camsim.optics import poses as pose, spectra
     from camsim.renderer import pose as renderer_pose
     from camsim.renderer import render, variant
     from camsim.renderer import spectra as renderer_spectra

@@ -36,7 +36,7 @@ def main() -> None:
     args = ap.parse_args()
 
     from camsim import config
-    from camsim.run import lens_of
+    from camsim.assemble import lens_of
     from camsim.optics import lens as lm
 
     cfg = config.load(SCENES / "calibration_distorted.yaml")

@@ -26,18 +26,16 @@ SAMPLERS = ("independent", "stratified", "multijitter", "ldsampler")
 
 
 def measure(cfg_dict, sampler, spp):
+    from camsim import assemble, capture, noise_budget, seeds
     from camsim import config as cfgmod
-    from camsim import noise_budget, seeds
-    from camsim.run import lens_of, render_setup, resolve_views, sensor_of
     from camsim.renderer import render, variant
 
     cfg = cfgmod.parse(cfg_dict)
-    lens, sensor = lens_of(cfg), sensor_of(cfg)
-    views = resolve_views(cfg, lens)
+    asm = assemble.assemble(cfg)
+    lens, sensor = asm.lens, asm.sensor
     mi = variant.select(cfg.render.variant)
-    setup = render_setup(mi, cfg, sensor)
-    bands, scene = setup.bands, setup.scene
-    _, R, t = views[0]
+    bands, scene = asm.colour.bands, capture.build_scene(mi, asm)
+    R, t = asm.views[0].R, asm.views[0].t
 
     def render_pass(n, k):
         cam = render.make_sensor(mi, lens, R, t, bands, n, sampler)

@@ -21,7 +21,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from camsim.sensor import adc, cfa, radiometry  # noqa: E402
+from camsim.sensor import cfa, radiometry  # noqa: E402
 from camsim.sensor.model import SensorModel  # noqa: E402
 from camsim.sensor.noise_model import NoiseModel, fixed_pattern  # noqa: E402
 

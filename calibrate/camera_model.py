@@ -16,37 +16,43 @@ float64), so reading gives the same bits and the same model always gives a byte-
 """
 from __future__ import annotations
 
-import contextlib
 import json
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterator
 
 import cv2
 import numpy as np
 
+from camsim.optics import projection
+
+MAX_IMAGE_SIZE_PX = 65535
 _OPTIONAL = ("lens", "pixel_pitch_um", "fov_deg", "depth_of_field", "board")
 _REQUIRED = ("image_size", "K", "dist")
 
 
-@contextlib.contextmanager
-def atomic_target(path: str | os.PathLike) -> Iterator[Path]:
-    """Yield a temporary path beside ``path``; on success rename it onto ``path`` (os.replace is atomic on one
-    file system), on error remove it, so readers never see a half-written file. The suffix is kept, because
-    cv2.FileStorage picks its format from it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(fd)
+def _numbers(value, shape: tuple, what: str, vector: bool = False) -> np.ndarray:
+    """``value`` as a float64 array of ``shape`` with finite entries (not booleans), else ValueError; ``vector``
+    also takes a row or column of that many values (OpenCV's (1, 5) and (3, 1))."""
     try:
-        yield Path(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
-        raise
+        array = np.asarray(value, dtype=np.float64)
+        if vector and array.size == shape[0] and max(array.shape, default=0) == array.size:
+            array = array.reshape(shape)
+    except (TypeError, ValueError):
+        array = None
+    if array is None or array.shape != shape or not np.all(np.isfinite(array)) or _has_bool(value):
+        raise ValueError(f"{what} must be {' x '.join(map(str, shape))} finite numbers; got {_short(value)}")
+    return array
+
+
+def _has_bool(value) -> bool:
+    return isinstance(value, bool) or (isinstance(value, (list, tuple)) and any(_has_bool(v) for v in value))
+
+
+def _short(value) -> str:
+    text = json.dumps(np.asarray(value).tolist() if isinstance(value, np.ndarray) else value, default=str) \
+        if isinstance(value, (list, tuple, np.ndarray)) else repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def to_plain(value):
@@ -64,11 +70,19 @@ def to_plain(value):
     return value
 
 
-def write_json_atomic(path: str | os.PathLike, data: dict) -> None:
-    """Deterministic JSON (sorted keys, indent 2, float repr, trailing newline), written atomically."""
-    text = json.dumps(to_plain(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
-    with atomic_target(path) as tmp:
-        tmp.write_text(text, encoding="utf-8")
+def json_text(data: dict) -> str:
+    """Deterministic JSON (sorted keys, indent 2, float repr, trailing newline)."""
+    return json.dumps(to_plain(data), sort_keys=True, indent=2, allow_nan=False) + "\n"
+
+
+def write_json(path: str | os.PathLike, data: dict) -> None:
+    """``json_text(data)`` into ``path`` (camsim's commands write into a staging folder that appears whole)."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json_text(data), encoding="utf-8")
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number JSON allows")
 
 
 @dataclass
@@ -80,10 +94,12 @@ class View:
     t: np.ndarray
 
     def __post_init__(self):
-        self.R = np.asarray(self.R, dtype=np.float64)
-        self.t = np.asarray(self.t, dtype=np.float64).reshape(-1)
-        if self.R.shape != (3, 3) or self.t.shape != (3,):
-            raise ValueError(f"view {self.name!r}: R must be 3x3 and t 3 values, got {self.R.shape}, {self.t.shape}")
+        if not isinstance(self.name, str) or not self.name:
+            raise ValueError(f"views: a view name must be a non-empty string; got {self.name!r}")
+        self.R = _numbers(self.R, (3, 3), f"view {self.name!r}: R")
+        self.t = _numbers(self.t, (3,), f"view {self.name!r}: t", vector=True)
+        if not np.allclose(self.R @ self.R.T, np.eye(3), atol=1e-6) or not np.linalg.det(self.R) > 0:
+            raise ValueError(f"view {self.name!r}: R must be a rotation (orthonormal, determinant +1)")
 
     @property
     def rvec(self) -> np.ndarray:
@@ -107,15 +123,21 @@ class CameraModel:
     board: dict | None = None
 
     def __post_init__(self):
-        self.image_size = tuple(int(v) for v in self.image_size)
-        self.K = np.asarray(self.K, dtype=np.float64)
-        self.dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
-        if len(self.image_size) != 2 or min(self.image_size) <= 0:
-            raise ValueError(f"image_size must be [W, H] with positive values, got {list(self.image_size)}")
-        if self.K.shape != (3, 3):
-            raise ValueError(f"K must be 3x3, got shape {self.K.shape}")
-        if self.dist.shape != (5,):
-            raise ValueError(f"dist must be [k1, k2, p1, p2, k3] (5 values), got {self.dist.size}")
+        size = _numbers(self.image_size, (2,), "image_size")
+        if not np.all(size == np.round(size)) or size.min() < 1 or size.max() > MAX_IMAGE_SIZE_PX:
+            raise ValueError(f"image_size must be [W, H], whole numbers of pixels in 1..{MAX_IMAGE_SIZE_PX}; got "
+                             f"{np.asarray(self.image_size).tolist()}")
+        self.image_size = (int(size[0]), int(size[1]))
+        self.K = _numbers(self.K, (3, 3), "K")
+        K = self.K
+        if not (K[0, 0] > 0 and K[1, 1] > 0 and K[0, 1] == K[1, 0] == K[2, 0] == K[2, 1] == 0 and K[2, 2] == 1):
+            raise ValueError(f"K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] with fx, fy > 0 (no skew); got "
+                             f"{K.tolist()}")
+        w, h = self.image_size
+        if not (-w <= K[0, 2] <= 2 * w and -h <= K[1, 2] <= 2 * h and max(K[0, 0], K[1, 1]) <= 1e3 * max(w, h)):
+            raise ValueError(f"K: the principal point ({K[0, 2]:g}, {K[1, 2]:g}) px or focal length "
+                             f"({K[0, 0]:g}, {K[1, 1]:g}) px does not fit a {w}x{h} image")
+        self.dist = _numbers(self.dist, (5,), "dist [k1, k2, p1, p2, k3]", vector=True)
 
     def to_dict(self) -> dict:
         d = {
@@ -129,6 +151,8 @@ class CameraModel:
 
     @classmethod
     def from_dict(cls, d: dict) -> "CameraModel":
+        if not isinstance(d, dict):
+            raise ValueError("a camera model is a JSON object with image_size, K, dist and views")
         allowed = set(_REQUIRED) | {"views"} | set(_OPTIONAL)
         unknown = sorted(set(d) - allowed)
         if unknown:
@@ -137,21 +161,28 @@ class CameraModel:
         if missing:
             raise ValueError(f"camera model: missing key(s) {missing}")
         views = []
+        if not isinstance(d.get("views", []), list):
+            raise ValueError("camera model: views must be a list")
         for i, v in enumerate(d.get("views", [])):
-            if not {"name", "R", "t"} <= set(v):
-                raise ValueError(f"camera model: views[{i}] needs 'name', 'R' and 't', has {sorted(v)}")
+            if not isinstance(v, dict) or not {"name", "R", "t"} <= set(v):
+                raise ValueError(f"camera model: views[{i}] needs 'name', 'R' and 't'")
             views.append(View(v["name"], v["R"], v["t"]))
+        names = [v.name for v in views]
+        if len(set(names)) != len(names):
+            raise ValueError(f"camera model: view names repeat ({sorted(n for n in set(names) if names.count(n) > 1)})")
         return cls(d["image_size"], d["K"], d["dist"], views, **{k: d.get(k) for k in _OPTIONAL})
 
     def write_json(self, path: str | os.PathLike) -> None:
-        write_json_atomic(path, self.to_dict())
+        write_json(path, self.to_dict())
 
     @classmethod
     def read_json(cls, path: str | os.PathLike) -> "CameraModel":
         try:
-            d = json.loads(Path(path).read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as e:
-            raise ValueError(f"{path}: cannot read a camera model: {e}") from e
+            d = json.loads(Path(path).read_text(encoding="utf-8"), parse_constant=_no_constant)
+        except OSError as e:
+            raise ValueError(f"{path}: cannot read a camera model ({e.strerror or e})") from None
+        except (UnicodeDecodeError, ValueError) as e:
+            raise ValueError(f"{path}: not a camera.json ({str(e).splitlines()[0]})") from None
         try:
             return cls.from_dict(d)
         except ValueError as e:
@@ -162,38 +193,36 @@ class CameraModel:
         camera_matrix, distortion_coefficients (5x1), nframes and extrinsic_parameters (one row
         [rvec, tvec] per view, rad and metres), board_width/height and square_size (m) when the board is
         known, view_names, then ``extra`` (name -> number or array) as given."""
-        with atomic_target(path) as tmp:
-            fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
-            try:
-                fs.write("image_width", self.image_size[0])
-                fs.write("image_height", self.image_size[1])
-                if self.board is not None:
-                    fs.write("board_width", int(self.board["inner_corners"][0]))
-                    fs.write("board_height", int(self.board["inner_corners"][1]))
-                    fs.write("square_size", float(self.board["square_mm"]) * 1e-3)
-                fs.write("camera_matrix", self.K)
-                fs.write("distortion_coefficients", self.dist.reshape(5, 1))
-                if self.views:
-                    fs.write("nframes", len(self.views))
-                    fs.write("extrinsic_parameters", np.array([np.r_[v.rvec, v.t] for v in self.views]))
-                    fs.startWriteStruct("view_names", cv2.FileNode_SEQ)
-                    for v in self.views:
-                        fs.write("", v.name)
-                    fs.endWriteStruct()
-                for name, value in (extra or {}).items():
-                    if np.ndim(value):
-                        value = np.asarray(value, dtype=np.float64)
-                    elif isinstance(value, (bool, int, np.bool_, np.integer)):
-                        value = int(value)
-                    elif not isinstance(value, str):
-                        value = float(value)
-                    fs.write(name, value)
-            finally:
-                fs.release()
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
+        try:
+            fs.write("image_width", self.image_size[0])
+            fs.write("image_height", self.image_size[1])
+            if self.board is not None:
+                fs.write("board_width", int(self.board["inner_corners"][0]))
+                fs.write("board_height", int(self.board["inner_corners"][1]))
+                fs.write("square_size", float(self.board["square_mm"]) * 1e-3)
+            fs.write("camera_matrix", self.K)
+            fs.write("distortion_coefficients", self.dist.reshape(5, 1))
+            if self.views:
+                fs.write("nframes", len(self.views))
+                fs.write("extrinsic_parameters", np.array([np.r_[v.rvec, v.t] for v in self.views]))
+                fs.startWriteStruct("view_names", cv2.FileNode_SEQ)
+                for v in self.views:
+                    fs.write("", v.name)
+                fs.endWriteStruct()
+            for name, value in (extra or {}).items():
+                if np.ndim(value):
+                    value = np.asarray(value, dtype=np.float64)
+                elif isinstance(value, (bool, int, np.bool_, np.integer)):
+                    value = int(value)
+                elif not isinstance(value, str):
+                    value = float(value)
+                fs.write(name, value)
+        finally:
+            fs.release()
 
     def project(self, points_world: np.ndarray, view_index: int) -> np.ndarray:
         """Pixel positions (N, 2) of world points (N, 3, metres) seen in view ``view_index``."""
         v = self.views[view_index]
-        pts = np.asarray(points_world, dtype=np.float64).reshape(-1, 1, 3)
-        uv, _ = cv2.projectPoints(pts, v.rvec, v.t, self.K, self.dist)
-        return uv.reshape(-1, 2)
+        return projection.project(self.K, self.dist, v.R, v.t, points_world)[0]

@@ -86,6 +86,35 @@ def detect_polygons(rgb):
     return boxes
 
 
+def check_polygons(polygons, image_shape) -> np.ndarray:
+    """``polygons`` [24, 4, 2] if every patch is a finite, convex quadrilateral of at least 4 px^2 inside the
+    image, else ValueError."""
+    polygons = np.asarray(polygons, np.float64)
+    h, w = image_shape[:2]
+    if polygons.shape != (24, 4, 2) or not np.all(np.isfinite(polygons)):
+        raise ValueError("the chart's patch corners must be 24 x 4 finite (x, y) pixels")
+    if np.any(polygons < -0.5) or np.any(polygons[..., 0] > w - 0.5) or np.any(polygons[..., 1] > h - 0.5):
+        raise ValueError(f"the chart reaches outside the {w}x{h} image")
+    edges = np.roll(polygons, -1, axis=1) - polygons
+    cross = edges[:, :, 0] * np.roll(edges, -1, axis=1)[:, :, 1] - edges[:, :, 1] * np.roll(edges, -1, axis=1)[:, :, 0]
+    area = 0.5 * np.abs(np.sum(polygons[:, :, 0] * np.roll(polygons[:, :, 1], -1, axis=1)
+                               - np.roll(polygons[:, :, 0], -1, axis=1) * polygons[:, :, 1], axis=1))
+    if np.any(area < 4.0) or not np.all((cross > 0).all(axis=1) | (cross < 0).all(axis=1)):
+        raise ValueError("the chart's patches are degenerate (smaller than 2x2 px, or corners that fold over); "
+                         "give the four outer corners in the order top-left, top-right, bottom-right, bottom-left")
+    return polygons
+
+
+def check_neutrals(camera_rgb) -> None:
+    """ValueError unless the neutral row (white to black, patches 19-24) gets darker patch by patch and spans at
+    least a factor 5, as on every ColorChecker (reflectance 0.9 to 0.03): otherwise the patches were not found."""
+    grey = np.asarray(camera_rgb, np.float64)[NEUTRALS].mean(axis=1)
+    if not (np.all(np.diff(grey) < 0) and grey[-1] > 0 and grey[0] > 5 * grey[-1]) and not (
+            grey[-1] <= 0 < grey[0] and np.all(np.diff(grey) < 0)):
+        raise ValueError("no ColorChecker at the given place: the neutral row (white to black) does not get darker "
+                         f"patch by patch (means {np.round(grey, 4).tolist()}); check the corners and their order")
+
+
 def patch_means(image, polygons, shrink=0.6):
     """[K, C] mean of ``image`` inside each polygon shrunk about its centre to ``shrink`` of its size (keeps clear
     of blurred edges), and [K] pixel counts."""
@@ -102,16 +131,6 @@ def patch_means(image, polygons, shrink=0.6):
         means.append(image[sel].mean(axis=0))
         counts.append(int(sel.sum()))
     return np.array(means), np.array(counts)
-
-
-def cos4_falloff(shape, K):
-    """[H, W] relative irradiance cos^4(theta) of a thin lens (DESIGN.md camera equation), theta the angle of the
-    chief ray: cos^2(theta) = 1 / (1 + ((u - cx)/fx)^2 + ((v - cy)/fy)^2), OpenCV pixel centres. Dividing by it is
-    the lens-shading correction a lab does with a flat field."""
-    K = np.asarray(K, np.float64)
-    v, u = np.mgrid[0:shape[0], 0:shape[1]].astype(np.float64)
-    cos2 = 1.0 / (1.0 + ((u - K[0, 2]) / K[0, 0]) ** 2 + ((v - K[1, 2]) / K[1, 1]) ** 2)
-    return cos2 ** 2
 
 
 # ---- fitting ------------------------------------------------------------------------------------------------------

@@ -12,10 +12,13 @@ RMS errors are per corner: sqrt(sum ||residual||^2 / N), overall and per view (O
 """
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from camsim.optics.targets import object_points
 
 from .camera_model import CameraModel, View
 
@@ -74,10 +77,24 @@ def intrinsic_vector(K: np.ndarray, dist: np.ndarray) -> np.ndarray:
 
 
 def board_object_points(pattern: tuple[int, int], square_m: float) -> np.ndarray:
-    """Inner corner (i, j) at (i * square, j * square, 0) m, row-major: index k = j * nx + i (float32, N x 3)."""
-    nx, ny = pattern
-    j, i = np.mgrid[0:ny, 0:nx]
-    return np.stack([i.ravel() * square_m, j.ravel() * square_m, np.zeros(nx * ny)], axis=1).astype(np.float32)
+    """Inner corner (i, j) at (i * square, j * square, 0) m, row-major: index k = j * nx + i (float32, N x 3;
+    camsim.optics.targets.object_points)."""
+    return object_points(pattern, square_m).astype(np.float32)
+
+
+@contextlib.contextmanager
+def single_threaded():
+    """One thread for BLAS (threadpoolctl) and OpenCV while estimating: the sums of the solver then run in one
+    order, so the same corners give the same bits on any number of cores."""
+    from threadpoolctl import threadpool_limits
+
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        with threadpool_limits(limits=1):
+            yield
+    finally:
+        cv2.setNumThreads(threads)
 
 
 def flag_outliers(per_view_rms_px: np.ndarray, factor: float = 3.0, z: float = 5.0) -> np.ndarray:
@@ -128,9 +145,10 @@ def calibrate_camera(corners_per_view: list[np.ndarray], image_size: tuple[int, 
     obj = board_object_points(pattern, square_m)
 
     K0 = np.eye(3)  # with FIX_ASPECT_RATIO OpenCV keeps fx / fy of this matrix: 1
-    rms, K, dist, rvecs, tvecs, std_int, std_ext, per_view = cv2.calibrateCameraExtended(
-        [obj] * n_views, image_points, tuple(int(v) for v in image_size), K0, np.zeros(5),
-        flags=flags, criteria=CRITERIA)
+    with single_threaded():
+        rms, K, dist, rvecs, tvecs, std_int, std_ext, per_view = cv2.calibrateCameraExtended(
+            [obj] * n_views, image_points, tuple(int(v) for v in image_size), K0, np.zeros(5),
+            flags=flags, criteria=CRITERIA)
 
     std_int = std_int.reshape(-1)[:9].copy()
     if flags & cv2.CALIB_FIX_ASPECT_RATIO:

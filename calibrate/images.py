@@ -17,6 +17,21 @@ _ALLOWED = (f"allowed: 8- or 16-bit {' '.join(IMAGE_SUFFIXES)} images, or camera
             f"{' '.join(RAW_SUFFIXES)}")
 
 
+def read_image(path: str | os.PathLike) -> np.ndarray:
+    """An image file as stored (cv2.IMREAD_UNCHANGED: bit depth and channels kept), ValueError if it is empty or
+    cannot be decoded."""
+    data = np.fromfile(path, dtype=np.uint8)  # imdecode, not imread: imread fails silently on some non-ASCII paths
+    if data.size == 0:
+        raise ValueError(f"{path}: the file is empty")
+    try:
+        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    except cv2.error:
+        img = None
+    if img is None or img.size == 0:
+        raise ValueError(f"{path}: cannot be decoded as an image; {_ALLOWED}")
+    return img
+
+
 def load_gray(path: str | os.PathLike) -> np.ndarray:
     """Read an image as a 2-D gray array, uint8 or uint16 as stored (raw files give uint16, linear).
 
@@ -31,10 +46,7 @@ def load_gray(path: str | os.PathLike) -> np.ndarray:
         return _load_raw(path)
     if suffix not in IMAGE_SUFFIXES:
         raise ValueError(f"{path}: unsupported file type {suffix!r}; {_ALLOWED}")
-    # imdecode instead of imread: imread fails silently on some non-ASCII paths.
-    img = cv2.imdecode(np.fromfile(path, dtype=np.uint8), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise ValueError(f"{path}: cannot be decoded as an image; {_ALLOWED}")
+    img = read_image(path)
     if img.dtype not in (np.uint8, np.uint16):
         raise ValueError(f"{path}: pixel type {img.dtype} is not supported; {_ALLOWED}")
     if img.ndim == 3 and img.shape[2] == 1:

@@ -25,6 +25,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from camsim.optics.poses import camera_center
+
 from .camera_model import CameraModel, View
 
 # Iterate the undistortion to convergence (OpenCV's default is a fixed 5 steps, inexact for strong distortion);
@@ -55,15 +57,10 @@ def find_view(model: CameraModel, name: str) -> View:
     raise ValueError(f"view {name!r} is not in the camera model; views: {names}")
 
 
-def camera_centre(view: View) -> np.ndarray:
-    """Camera centre in the world, C = -R^T t (metres)."""
-    return -view.R.T @ view.t
-
-
 def pixels_to_rays_world(model: CameraModel, view: View | str, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(origin (3,), unit directions (N, 3)) in the world frame: C = -R^T t and d_w = R^T d_c."""
     view = find_view(model, view) if isinstance(view, str) else view
-    return camera_centre(view), pixels_to_rays_camera(model, pixels) @ view.R
+    return camera_center(view.R, view.t), pixels_to_rays_camera(model, pixels) @ view.R
 
 
 @dataclass(frozen=True)
@@ -92,8 +89,11 @@ class Plane:
             else:
                 point, normal = ([float(v) for v in part.split(",")] for part in s.split(":"))
         except ValueError:
+            point = normal = [np.nan]
+        if len(point) != 3 or len(normal) != 3 or not np.all(np.isfinite(np.r_[point, normal])) or \
+                np.abs(np.r_[point, normal]).max() > 1e9:
             raise ValueError(f"--plane must be 'x=A', 'y=A' or 'z=A' (metres), or 'PX,PY,PZ:NX,NY,NZ' "
-                             f"(a point and the normal); got {text!r}") from None
+                             f"(a point and the normal), finite numbers; got {text!r}")
         return cls(tuple(point), tuple(normal))
 
 

@@ -1,4 +1,4 @@
-"""Result files of a geometric calibration, each written to a temporary name and renamed (never half-written).
+"""Result files of a geometric calibration.
 
 - geometric.json: the estimate with its standard deviations, per-view errors and outlier flags, and, when a
   truth was given, the comparison rows (error and error/std per parameter) and the projection RMS.
@@ -9,7 +9,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .camera_model import write_json_atomic
+from .camera_model import write_json
 from .compare import Row
 from .geometric import GeometricResult
 
@@ -49,7 +49,7 @@ def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list
     """Write geometric.json and camera.yml into ``out_dir``; return their paths by name."""
     out = Path(out_dir)
     paths = {"geometric.json": out / "geometric.json", "camera.yml": out / "camera.yml"}
-    write_json_atomic(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px,
+    write_json(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px,
                                                                  truth_reprojection_rms_px))
     result.to_camera_model().write_opencv_yaml(paths["camera.yml"], extra={
         "flags": result.flags,

@@ -1,5 +1,7 @@
-"""One exposure in time: the config's shutter and motion, sub-frame renders of moving targets, auto exposure,
-the exposure record (EV, clipping), and the rule that decides when a render can be reused.
+"""One exposure in time through the renderer: the Mitsuba scene of an assembly, renders with the noise budget's
+passes, the config's shutter and motion, sub-frame renders of moving targets, auto exposure, the exposure record
+(EV, clipping), and the rule that decides when a render can be reused. ``Camera`` is what ``camsim run``, the
+studies and the radiometric calibration render and expose with.
 
 Reuse rule: the rendered film is the time average of the radiance over each pixel's shutter window. It depends on
 the exposure time (and the shutter's line time) only when something moves -- the camera (``motion.camera``) or a
@@ -10,20 +12,25 @@ settings that share a key share one render.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from camsim.optics import motion, poses as pose, spectra
+from camsim.optics import motion, poses
 from camsim.renderer import render
-from camsim.renderer.motion import plugin_properties
 from camsim.renderer import scene as scene_builder
+from camsim.renderer.motion import plugin_properties
 from camsim.sensor import exposure as exposure_math
-from camsim.sensor import noise, radiometry
+from camsim.sensor import radiometry
 from camsim.sensor.cfa import mosaic
 
 from . import config as cfgmod
-from . import diffraction, seeds
+from . import diffraction, noise_budget, seeds
+from .assemble import Assembly
+
+PASS_SEED_STRIDE = 0x2545F49  # pass k of a view renders with its seed ^ (k x this): independent passes
 
 
 def shutter_of(cfg: cfgmod.Config, exposure_time_s: float) -> motion.Shutter:
@@ -37,8 +44,8 @@ def camera_motion_of(cfg: cfgmod.Config, R: np.ndarray, t: np.ndarray, exposure_
     cam = cfg.motion.camera
     if cam.end_pose is not None:
         p = cam.end_pose
-        R1, t1 = (pose.look_at(p.position_m, p.look_at_m, p.up) if p.look_at_m is not None
-                  else pose.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg))
+        R1, t1 = (poses.look_at(p.position_m, p.look_at_m, p.up) if p.look_at_m is not None
+                  else poses.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg))
         return motion.CameraMotion.from_poses(R, t, R1, t1, cam.end_time_s or exposure_time_s)
     return motion.CameraMotion(tuple(cam.linear_velocity_m_per_s),
                                tuple(math.radians(w) for w in cam.angular_velocity_deg_per_s))
@@ -89,6 +96,13 @@ def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed
     return total
 
 
+def build_scene(mi, asm: Assembly):
+    """The Mitsuba scene of an assembly's targets and light, tabulated on its wavelength grid."""
+    cfg = asm.cfg
+    return scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
+                                    "targets": [t.model_dump() for t in cfg.targets]}, asm.colour.wavelengths)
+
+
 def signal_rate_e_per_s(sensor, lens, integrals, band_scale) -> np.ndarray:
     """Expected signal electrons per second that each pixel records (through the CFA) [H, W]."""
     rate = radiometry.mean_electrons(integrals, band_scale, lens.f_number, lens.focal_length_m,
@@ -98,8 +112,9 @@ def signal_rate_e_per_s(sensor, lens, integrals, band_scale) -> np.ndarray:
 
 
 def expected_charge_e(sensor, lens, integrals, band_scale, exposure_time_s) -> np.ndarray:
-    """Expected collected charge (signal + dark) per pixel [H, W], before noise and clipping."""
-    dark = noise.dark_electrons_mean(sensor.dark_current_e_per_s, exposure_time_s)
+    """Expected collected charge (signal + dark at the sensor's temperature) per pixel [H, W], before noise and
+    clipping."""
+    dark = sensor.dark_current_at_temperature_e_per_s * exposure_time_s
     return signal_rate_e_per_s(sensor, lens, integrals, band_scale) * exposure_time_s + dark
 
 
@@ -110,46 +125,6 @@ def auto_exposure_time(cfg: cfgmod.Config, sensor, lens, integrals, band_scale) 
     return exposure_math.auto_exposure_time(signal_rate_e_per_s(sensor, lens, integrals, band_scale),
                                             sensor.full_well_e, ae.mode, ae.target_fraction, ae.max_exposure_time_s,
                                             **kw)
-
-
-def capture_view(mi, scene, cfg: cfgmod.Config, lens, sensor, R, t, bands, band_scale, view_index: int,
-                 render_film=None):
-    """(film, exposure time, exposure record) of one view: render, meter (auto exposure; a second render at the
-    chosen time when time matters), and EV, shutter and clipping for the record. ``render_film(exposure_time_s)``
-    renders the undiffracted film (default: one ``render_view`` at ``render.spp``; a run passes its noise-budget
-    passes)."""
-    if render_film is None:
-        seed = seeds.render_seed(cfg.seed, view_index)
-        render_film = lambda t_exp: render_view(mi, scene, cfg, lens, R, t, bands, cfg.render.spp, seed,  # noqa: E731
-                                                t_exp, cfg.render.sampler)
-    t_exp = cfg.sensor.exposure_time_s
-    film = diffracted(cfg, lens, render_film(t_exp), bands)
-    if cfg.sensor.auto_exposure is not None:
-        t_exp = auto_exposure_time(cfg, sensor, lens, film, band_scale)
-        if time_matters(cfg):
-            film = diffracted(cfg, lens, render_film(t_exp), bands)
-    return film, t_exp, exposure_record(cfg, lens, sensor, film, band_scale, t_exp, R, t)
-
-
-def render_cube(mi, scene, cfg: cfgmod.Config, lens, R, t, cube_bands, view_index: int, exposure_time_s: float):
-    """The spectral radiance cube of one view, time-averaged over the same exposure as the channel film (with
-    ``camera.diffraction``, each band convolved with its own Airy PSF)."""
-    cube = render_view(mi, scene, cfg, lens, R, t, cube_bands, cfg.render.spectral_cube.spp,
-                       seeds.render_seed(cfg.seed, view_index) ^ 0x5A5A5A5, exposure_time_s, cfg.render.sampler,
-                       irradiance_weight=False)
-    if not cfg.camera.diffraction:
-        return cube
-    cc = cfg.render.spectral_cube
-    return diffraction.apply_to_cube(cfg, lens, cube, spectra.box_bands(cc.range_nm, cc.bands)[1],
-                                     spectra.wavelength_grid(cfg.render.wavelength_step_nm))
-
-
-def diffracted(cfg: cfgmod.Config, lens, film, bands):
-    """``film`` convolved with each channel's Airy PSF when ``camera.diffraction`` is on (``camsim.diffraction``);
-    ``bands`` are the film's (wavelengths_nm, weights) pairs on one wavelength grid."""
-    if not cfg.camera.diffraction:
-        return film
-    return diffraction.apply_to_channels(cfg, lens, film, bands[0][0], np.stack([w for _, w in bands], axis=1))
 
 
 def exposure_record(cfg: cfgmod.Config, lens, sensor, film, band_scale, exposure_time_s, R, t) -> dict:
@@ -167,3 +142,108 @@ def exposure_record(cfg: cfgmod.Config, lens, sensor, film, band_scale, exposure
         "clipped_fraction": exposure_math.clipped_fraction(charge, sensor.full_well_e, sensor.gain_dn_per_e,
                                                            sensor.black_level_dn, sensor.white_level_dn),
     }
+
+
+@dataclass
+class Camera:
+    """An assembly with its Mitsuba scene: renders (honouring render.spp, the noise budget's two passes and
+    spp: auto), diffraction, auto exposure and the sensor, for any lens setting and pose.
+
+    ``noise`` collects the render-noise record: the spp used, the pilot of spp: auto, and per rendered film the
+    ratio of render variance to photon shot-noise variance at mid-grey (``camsim.noise_budget``)."""
+
+    asm: Assembly
+    mi: object
+    scene: object
+    scene_params: object = None
+    spp: int | None = None
+    noise: dict = field(default_factory=dict)
+
+    @classmethod
+    def create(cls, asm: Assembly) -> "Camera":
+        from camsim.renderer import variant
+
+        mi = variant.select(asm.cfg.render.variant)
+        scene = build_scene(mi, asm)
+        camera = cls(asm, mi, scene, mi.traverse(scene) if moving_targets(asm.cfg) else None)
+        if asm.cfg.render.spp != "auto":
+            camera.spp = asm.cfg.render.spp
+            camera.noise["spp"] = camera.spp
+        return camera
+
+    @property
+    def cfg(self) -> cfgmod.Config:
+        return self.asm.cfg
+
+    @property
+    def budget(self) -> bool:
+        return self.cfg.render.noise_budget or self.cfg.render.spp == "auto"
+
+    @property
+    def mid_grey_e(self) -> float:
+        return noise_budget.MID_GREY_FRACTION * self.asm.sensor.full_well_e
+
+    def render_pass(self, lens, R, t, spp: int, seed: int, exposure_time_s: float, bands=None,
+                    irradiance_weight: bool = True):
+        """One render of ``spp`` samples (no noise budget): the film [H, W, C]."""
+        return render_view(self.mi, self.scene, self.cfg, lens, R, t, bands or self.asm.colour.bands, spp, seed,
+                           exposure_time_s, self.cfg.render.sampler, self.scene_params, irradiance_weight)
+
+    def _passes(self, lens, R, t, seed, exposure_time_s):
+        return lambda n, k: self.render_pass(lens, R, t, n, seed ^ (PASS_SEED_STRIDE * k), exposure_time_s)
+
+    def film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None):
+        """The channel film of one exposure, undiffracted: render.spp samples, as two passes whose difference
+        measures the render noise when the budget is on (recorded under ``label``); spp: auto resolves on the
+        first film from a pilot."""
+        if self.spp is None:
+            self.spp, self.noise["pilot"] = noise_budget.choose_spp(self._passes(lens, R, t, seed, exposure_time_s),
+                                                                    self.mid_grey_e, self.cfg.render.max_spp)
+            self.noise["spp"] = self.spp
+        if not self.budget:
+            return self.render_pass(lens, R, t, self.spp, seed, exposure_time_s)
+        film, _, ratio, ratio_mean = noise_budget.render_with_budget(self._passes(lens, R, t, seed, exposure_time_s),
+                                                                     self.spp, self.mid_grey_e)
+        if label is not None:
+            self.noise.setdefault("ratio_per_view", {})[label] = ratio
+            self.noise.setdefault("ratio_incl_edges_per_view", {})[label] = ratio_mean
+        return film
+
+    def diffracted(self, lens, film):
+        """``film`` convolved with each channel's Airy PSF when ``camera.diffraction`` is on."""
+        if not self.cfg.camera.diffraction:
+            return film
+        return diffraction.apply_to_channels(self.cfg, lens, film, self.asm.colour.wavelengths,
+                                             self.asm.colour.band_weights)
+
+    def capture(self, lens, R, t, seed: int, label: str | None = None):
+        """(film, exposure time, exposure record) of one view: render, meter (auto exposure; a second render at
+        the chosen time when time matters), and EV, shutter and clipping for the record."""
+        cfg, sensor, band_scale = self.cfg, self.asm.sensor, self.asm.colour.band_scale
+        t_exp = cfg.sensor.exposure_time_s
+        film = self.diffracted(lens, self.film(lens, R, t, seed, t_exp, label))
+        if cfg.sensor.auto_exposure is not None:
+            t_exp = auto_exposure_time(cfg, sensor, lens, film, band_scale)
+            if time_matters(cfg):
+                film = self.diffracted(lens, self.film(lens, R, t, seed, t_exp, label))
+        return film, t_exp, exposure_record(cfg, lens, sensor, film, band_scale, t_exp, R, t)
+
+    def cube(self, lens, R, t, view_index: int, exposure_time_s: float):
+        """The spectral radiance cube of one view, time-averaged over the same exposure as the channel film (with
+        ``camera.diffraction``, each band convolved with its own Airy PSF)."""
+        cc = self.cfg.render.spectral_cube
+        _, bands = render.spectral_cube_bands(cc.range_nm, cc.bands)
+        cube = self.render_pass(lens, R, t, cc.spp, seeds.render_seed(self.cfg.seed, view_index) ^ 0x5A5A5A5,
+                                exposure_time_s, bands=bands, irradiance_weight=False)
+        if not self.cfg.camera.diffraction:
+            return cube
+        from camsim.optics import spectra
+
+        return diffraction.apply_to_cube(self.cfg, lens, cube, spectra.box_bands(cc.range_nm, cc.bands)[1],
+                                         self.asm.colour.wavelengths)
+
+    def expose(self, film, lens, exposure_time_s: float, rng, iso: float | None = None, keep_electrons_mean=True):
+        """RawFrame of ``film`` through the sensor (at ``iso``, default the configured one)."""
+        sensor = self.asm.sensor if iso is None else dataclasses.replace(self.asm.sensor, iso=iso)
+        return sensor.expose(film, self.asm.colour.band_scale, lens.f_number, lens.focal_length_m,
+                             lens.image_distance_m, exposure_time_s, rng, keep_electrons_mean=keep_electrons_mean)

@@ -1,164 +1,191 @@
-"""The ``camsim`` command line: run, calibrate, validate, schema, and the commands in ``EXTENSIONS``."""
+"""The ``camsim`` command line.
+
+    camsim run | validate | schema
+    camsim calibrate [geometric] IMAGES... | calibrate colour (color) SOURCE | calibrate radiometric CONFIG
+    camsim study dof | exposure | dolly CONFIG
+    camsim undistort IMAGES... | measure
+
+Every refusal is one line on stderr, ``camsim: error: ...``, with exit status 2 (bad input, bad arguments, an
+output folder that cannot be used) and nothing written; a stage that fails after the work is kept exits 1;
+Ctrl-C, SIGTERM and SIGHUP clean up and exit 128 + the signal number. No traceback is shown unless
+CAMSIM_TRACEBACK=1 is set.
+"""
 from __future__ import annotations
 
 import argparse
-import json
-import re
+import importlib
+import os
+import signal
 import sys
-from pathlib import Path
+import unicodedata
 
 USAGE_ERROR = 2
+FAILED = 1
 
-# Commands that live in their own module: "WORDS" -> module with ``add_arguments(parser)`` and
-# ``main(args) -> int``. The module is imported only when its command runs (keeps ``camsim --help`` fast).
-EXTENSIONS = {
-    "calibrate colour": ("camsim.commands.calibrate_colour", "colour calibration from a ColorChecker image"),
-    "calibrate radiometric": ("camsim.commands.calibrate_radiometric",
-                              "EMVA 1288 radiometric calibration from flat-field frames"),
-    "undistort": ("camsim.commands.undistort", "undistort (and rectify) images with a camera model"),
-    "measure": ("camsim.commands.measure", "pixels -> 3D points on a known plane, and distances"),
-    "study dof": ("camsim.studies.dof", "depth-of-field sweep: f-number x focus distance"),
-    "study exposure": ("camsim.studies.exposure", "exposure sweep: f-number x exposure time x ISO"),
-    "study dolly": ("camsim.studies.dolly", "dolly zoom: perspective versus viewpoint"),
-}
-
-
-def _board(text: str) -> tuple[int, int]:
-    m = re.fullmatch(r"(\d+)[xX](\d+)", text)
-    if not m or min(int(m.group(1)), int(m.group(2))) < 2:
-        raise argparse.ArgumentTypeError(f"--board must be COLSxROWS of inner corners, e.g. 9x6; got {text!r}")
-    return int(m.group(1)), int(m.group(2))
-
-
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="camsim", description="Physically based camera simulator.")
-    sub = p.add_subparsers(dest="command", required=True)
-
-    r = sub.add_parser("run", help="render, simulate the sensor, write images, calibrate, compare with truth")
-    r.add_argument("config", type=Path)
-    r.add_argument("--out", type=Path, required=True, help="output folder (replaced when the run succeeds)")
-    r.add_argument("--seed", type=int, help="override the config's seed")
-    r.add_argument("--quiet", action="store_true", help="no progress bars")
-
-    c = sub.add_parser("calibrate", help="calibrate a camera from checkerboard photos (no renderer needed)")
-    c.add_argument("images", nargs="+", type=Path, help="JPEG/PNG/TIFF or camera raw files")
-    c.add_argument("--board", type=_board, default=(9, 6), help="inner corners COLSxROWS (default 9x6)")
-    c.add_argument("--square-mm", type=float, default=25.0, help="square size in mm (default 25)")
-    c.add_argument("--out", type=Path, default=Path("calibration"), help="output folder (default ./calibration)")
-    c.add_argument("--truth", type=Path, help="camera.json to compare the estimate with")
-    c.add_argument("--fix-aspect-ratio", action="store_true", help="constrain fx/fy (OpenCV FIX_ASPECT_RATIO)")
-    c.add_argument("--detector", choices=("sb", "classic"), default="sb")
-    c.add_argument("--quiet", action="store_true")
-
-    v = sub.add_parser("validate", help="check a config without running it")
-    v.add_argument("config", type=Path)
-
-    sub.add_parser("schema", help="print the JSON Schema of the config (for editors)")
-    p.epilog = "more commands: " + "; ".join(f"camsim {k} ({h})" for k, (_, h) in EXTENSIONS.items())
-    return p
+# (words, module with add_arguments(parser) and main(args) -> int, help). Modules are imported when the parser
+# is built; they import their heavy dependencies (Mitsuba, OpenCV, colour-science) inside main.
+COMMANDS = (
+    (("run",), "camsim.commands.run", "render, simulate the sensor, write images, calibrate, compare with truth"),
+    (("validate",), "camsim.commands.validate", "check a config as a run would, without rendering"),
+    (("schema",), "camsim.commands.schema", "print the JSON Schema of the config (for editors)"),
+    (("calibrate", "geometric"), "camsim.commands.calibrate_geometric",
+     "calibrate a camera from checkerboard photos (no renderer needed)"),
+    (("calibrate", "colour"), "camsim.commands.calibrate_colour", "colour calibration from a ColorChecker image"),
+    (("calibrate", "radiometric"), "camsim.commands.calibrate_radiometric",
+     "EMVA 1288 radiometric calibration from rendered flat fields"),
+    (("study", "dof"), "camsim.studies.dof", "depth-of-field sweep: f-number x focus distance"),
+    (("study", "exposure"), "camsim.studies.exposure", "exposure sweep: f-number x exposure time x ISO"),
+    (("study", "dolly"), "camsim.studies.dolly", "dolly zoom: perspective versus viewpoint"),
+    (("undistort",), "camsim.commands.undistort", "undistort (and rectify) images with a camera model"),
+    (("measure",), "camsim.commands.measure", "pixels -> 3D points on a known plane, and distances"),
+)
+ALIASES = {("calibrate", "colour"): ["color"]}
+GROUPS = {"calibrate": "calibrate a camera: geometric (the default), colour, radiometric",
+          "study": "parameter sweeps with tables and plots"}
 
 
-def _extension(argv: list[str]):
-    """(words, module, rest of argv) when argv starts with an extension command, else None."""
-    import importlib
+class Interrupted(BaseException):
+    """SIGTERM or SIGHUP, handled like Ctrl-C."""
 
-    for n in (2, 1):
-        words = " ".join(argv[:n])
-        if len(argv) >= n and words in EXTENSIONS:
-            module = importlib.import_module(EXTENSIONS[words][0])
-            return words, module, argv[n:]
-    if argv and argv[0] == "study":
-        names = ", ".join(k.split()[1] for k in EXTENSIONS if k.startswith("study "))
-        got = f"got {argv[1]!r}" if len(argv) > 1 else "none given"
-        raise SystemExit(_fail(f"study must be one of: {names}; {got}"))
-    return None
+    def __init__(self, signum: int):
+        super().__init__(signum)
+        self.signum = signum
 
 
-def _fail(message: str, status: int = USAGE_ERROR) -> int:
-    print(f"camsim: error: {message}", file=sys.stderr)
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block)."""
+
+    def error(self, message):
+        print(f"camsim: error: {self.prog}: {clean(message)} (see {self.prog} --help)", file=sys.stderr)
+        sys.exit(USAGE_ERROR)
+
+
+def clean(text: str) -> str:
+    """``text`` on one line with control characters escaped (file names can hold anything)."""
+    out = []
+    for ch in str(text):
+        if unicodedata.category(ch) in ("Cc", "Cf", "Zl", "Zp") and ch != " ":
+            out.append(ch.encode("unicode_escape").decode("ascii"))
+        else:
+            out.append(ch)
+    return "".join(out)
+
+
+def _version() -> str:
+    from .outdir import _version as version
+
+    return version()
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="camsim", description="Physically based camera simulator: spectral rendering through a "
+                     "physical lens, sensor model, calibration against ground truth.")
+    parser.add_argument("--version", action="version", version=f"camsim {_version()}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
+    groups = {}
+    for words, module_name, help_text in COMMANDS:
+        target = sub
+        if len(words) == 2:
+            if words[0] not in groups:
+                group = sub.add_parser(words[0], help=GROUPS[words[0]], description=GROUPS[words[0]])
+                groups[words[0]] = group.add_subparsers(dest="subcommand", metavar="SUBCOMMAND", required=True,
+                                                        parser_class=_Parser)
+            target = groups[words[0]]
+        p = target.add_parser(words[-1], help=help_text, description=help_text, aliases=ALIASES.get(words, []))
+        module = importlib.import_module(module_name)
+        module.add_arguments(p)
+        p.set_defaults(handler=module.main, words=" ".join(words))
+    return parser
+
+
+def _normalise(argv: list[str]) -> list[str]:
+    """``camsim calibrate IMAGES...`` is ``camsim calibrate geometric IMAGES...``."""
+    if argv[:1] == ["calibrate"] and len(argv) > 1:
+        known = {w[1] for w, _, _ in COMMANDS if w[0] == "calibrate"} | {"color", "-h", "--help"}
+        if argv[1] not in known:
+            return ["calibrate", "geometric", *argv[1:]]
+    return argv
+
+
+def fail(message: str, status: int = USAGE_ERROR) -> int:
+    for line in str(message).splitlines() or [""]:
+        print(f"camsim: error: {clean(line)}", file=sys.stderr)
     return status
 
 
-def _cmd_run(args) -> int:
-    from . import config
-    from .report import run_summary
-    from .run import resolve_views, lens_of, run
-
-    cfg = config.load(args.config)
-    if args.seed is not None:
-        cfg = config.with_seed(cfg, args.seed)
-    resolve_views(cfg, lens_of(cfg))  # geometry errors before anything is rendered or written
-    result = run(cfg, args.out, progress=not args.quiet)
-    print(run_summary(cfg, result))
-    return 0
-
-
-def _cmd_calibrate(args) -> int:
-    from camsim.calibrate import pipeline
-
-    if args.square_mm <= 0:
-        return _fail(f"--square-mm must be > 0; got {args.square_mm}")
-    for path in list(args.images) + ([args.truth] if args.truth else []):
-        if not path.is_file():
-            return _fail(f"{path}: no such file")
-    result = pipeline.calibrate_images(args.images, pattern=args.board, square_mm=args.square_mm, out_dir=args.out,
-                                       truth_path=args.truth, fix_aspect_ratio=args.fix_aspect_ratio,
-                                       detector=args.detector, progress=not args.quiet)
-    print(result.summary())
-    print(f"results written to {args.out}/")
-    return 0
-
-
-def _cmd_validate(args) -> int:
-    from . import config
-    from .run import lens_of, resolve_views
-
-    cfg = config.load(args.config)
-    views = resolve_views(cfg, lens_of(cfg))
-    print(f"{args.config}: valid ({len(cfg.targets)} target(s), {len(views)} view(s), "
-          f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px)")
-    return 0
-
-
-def _cmd_schema(args) -> int:
-    from . import config
-
-    print(json.dumps(config.json_schema(), indent=2))
-    return 0
-
-
-def main(argv=None) -> int:
+def _run(args) -> int:
     from .config import ConfigError
+    from .outdir import INSTALLED, OutError, RunFailed
 
-    argv = list(sys.argv[1:] if argv is None else argv)
-    ext = _extension(argv)
-    if ext is not None:
-        words, module, rest = ext
-        p = argparse.ArgumentParser(prog=f"camsim {words}", description=EXTENSIONS[words][1])
-        module.add_arguments(p)
-        args = p.parse_args(rest)
-        args.command, run_command = words, module.main
-    else:
-        args = _parser().parse_args(argv)
-        run_command = {"run": _cmd_run, "calibrate": _cmd_calibrate, "validate": _cmd_validate,
-                       "schema": _cmd_schema}[args.command]
     try:
-        return run_command(args)
+        return args.handler(args)
     except ConfigError as exc:
-        return _fail(str(exc))
-    except (ValueError, FileNotFoundError) as exc:
-        # Bad input files and arguments; the run/validate paths report config problems as ConfigError.
-        if args.command in ("run", "validate", "schema"):
-            raise
-        return _fail(str(exc))
-    except KeyboardInterrupt:
-        return _fail("interrupted; nothing was written", 130)
-    except Exception as exc:  # noqa: BLE001 - the renderer's own failure modes
+        for line in exc.lines:
+            fail(line)
+        return USAGE_ERROR
+    except (OutError, ValueError, OSError) as exc:
+        if isinstance(exc, BrokenPipeError):
+            return 0
+        return fail(_oserror_text(exc) if isinstance(exc, OSError) else str(exc))
+    except RunFailed as exc:
+        return fail(str(exc), FAILED)
+    except (KeyboardInterrupt, Interrupted) as exc:
+        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
+        name = signal.Signals(signum).name
+        done = f"the results were already written to {INSTALLED[-1]}/" if INSTALLED else \
+            "nothing was written (an earlier output at --out is kept as it was)"
+        return fail(f"interrupted by {name}; {done}", 128 + signum)
+    except MemoryError:
+        return fail("out of memory; use a smaller camera.resolution or fewer spectral bands", FAILED)
+    except Exception as exc:  # noqa: BLE001 - one line instead of a traceback; CAMSIM_TRACEBACK=1 shows it
         from camsim.renderer.variant import RendererUnavailable
 
         if isinstance(exc, RendererUnavailable):
-            return _fail(str(exc), 1)
-        raise
+            return fail(str(exc), FAILED)
+        if os.environ.get("CAMSIM_TRACEBACK"):
+            raise
+        return fail(f"internal error ({type(exc).__name__}: {exc}); please report it (CAMSIM_TRACEBACK=1 shows "
+                    "where)", FAILED)
+
+
+def _oserror_text(exc: OSError) -> str:
+    name = f"{exc.filename}: " if exc.filename else ""
+    return f"{name}{exc.strerror or exc}"
+
+
+def _raise_interrupted(signum, frame):
+    raise Interrupted(signum)
+
+
+def main(argv=None) -> int:
+    argv = _normalise(list(sys.argv[1:] if argv is None else argv))
+    parser = build_parser()
+    if not argv:
+        parser.print_help(sys.stderr)
+        return USAGE_ERROR
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error already reported in one line
+        return exc.code if isinstance(exc.code, int) else 0
+    handled = [s for s in _SIGNALS_HANDLED if hasattr(signal, s)]
+    previous = {}
+    try:
+        for name in handled:
+            previous[name] = signal.signal(getattr(signal, name), _raise_interrupted)
+    except ValueError:  # not the main thread (an embedding application): leave its signals alone
+        previous = {}
+    try:
+        return _run(args)
+    finally:
+        for name, handler in previous.items():
+            signal.signal(getattr(signal, name), handler)
+        try:
+            sys.stdout.flush()
+        except BrokenPipeError:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - the reader went away; exit quietly
+
+
+_SIGNALS_HANDLED = ("SIGTERM", "SIGHUP")
 
 
 if __name__ == "__main__":

@@ -1,29 +1,100 @@
-"""The scene configuration: pydantic models (defaults and units documented in the JSON Schema), loading from
-YAML with errors that name the key path and line, and the physical checks a schema cannot express."""
+"""The scene configuration: pydantic models (defaults, units and limits documented in the JSON Schema), loading
+from YAML with errors that name the file, line and key path, and the checks a schema cannot express.
+
+Every number is finite (``.nan`` and ``.inf`` are refused), booleans are not numbers, and every physical quantity
+has the range a real camera can have. Files the config names (a sensitivity CSV, a chart correction) resolve
+relative to the config's folder. Checks that need the assembled camera (views in front of it, the board in view,
+memory) are in ``camsim.assemble``.
+"""
 from __future__ import annotations
 
+import json
 import math
+import re
+import typing
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+import numpy as np
+from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, ValidationInfo, field_validator,
+                      model_validator)
 
 from camsim.optics import lens as lens_math
+from camsim.optics.thin_lens import ThinLensCamera
 
 from . import yamlio
 
-BAYER = ("RGGB", "BGGR", "GRBG", "GBRG")
 Vec3 = tuple[float, float, float]
 Positive = Annotated[float, Field(gt=0)]
+# A name that becomes a file or folder name: letters, digits, '_', '-', '.', starting with a letter or digit.
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+SAFE_NAME_RULE = ("1-64 characters: letters, digits, '_', '-' and '.', starting with a letter or digit (it "
+                  "becomes a file name)")
+ABSOLUTE_ZERO_C = -273.15
+SCHEMA_ID = "https://camsim.invalid/schema/config-0.1.json"
 
 
 class ConfigError(ValueError):
-    """A config that cannot be used; ``str()`` is the one-line message shown to the user."""
+    """A config that cannot be used; ``lines`` holds one message per problem, ``str()`` joins them."""
+
+    def __init__(self, *lines: str):
+        super().__init__("\n".join(lines))
+        self.lines = list(lines)
+
+
+class Problem(ValueError):
+    """A validator's complaint about the key ``path`` below the model that raises it (so the message can name
+    that key and its line rather than the model)."""
+
+    def __init__(self, path: tuple, message: str):
+        super().__init__(message)
+        self.path = tuple(path)
+
+
+def _accepts_bool(annotation) -> bool:
+    """Whether a field type admits true/false (bool, a model, a dict or Any somewhere in it)."""
+    if annotation is bool or annotation is typing.Any or annotation is dict:
+        return True
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return True
+    origin = typing.get_origin(annotation)
+    if origin is Literal:
+        return any(isinstance(a, bool) for a in typing.get_args(annotation))
+    if origin is dict:
+        return True
+    return any(_accepts_bool(a) for a in typing.get_args(annotation) if not isinstance(a, (int, float, str)))
+
+
+def _has_bool(value) -> bool:
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, (list, tuple)) and any(_has_bool(v) for v in value)
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_booleans_as_numbers(cls, data):
+        if isinstance(data, dict):
+            for key, value in data.items():
+                field = cls.model_fields.get(key)
+                if field is not None and _has_bool(value) and not _accepts_bool(field.annotation):
+                    raise Problem((key,), "true/false is not allowed here (YAML reads yes/no/on/off as booleans "
+                                  "too; quote a name that is one)")
+        return data
+
+
+def _config_file(value: str, info: ValidationInfo, what: str) -> Path:
+    """A file named in the config, resolved relative to the config's folder; it must exist."""
+    base = (info.context or {}).get("base_dir")
+    path = Path(value).expanduser()
+    if not path.is_absolute() and base is not None:
+        path = Path(base) / path
+    if not path.is_file():
+        raise ValueError(f"{what} {value!r} not found" + (f" (looked for {path})" if str(path) != value else ""))
+    return path.resolve()
 
 
 class DistortionConfig(_Strict):
@@ -32,18 +103,14 @@ class DistortionConfig(_Strict):
     alone (``distortion: opencv_sample``) as shorthand for ``{preset: opencv_sample}``."""
 
     preset: Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
-        None, description="Coefficients of a published calibration (renderer.lens.DISTORTION_PRESETS lists "
-                          "the source of each); excludes k1..k3.")
-    k1: float = Field(0.0, description="Radial r^2 coefficient (dimensionless; < 0 barrel, > 0 pincushion).")
-    k2: float = Field(0.0, description="Radial r^4 coefficient (dimensionless).")
-    p1: float = Field(0.0, description="Tangential (decentering) coefficient p1 (dimensionless).")
-    p2: float = Field(0.0, description="Tangential (decentering) coefficient p2 (dimensionless).")
-    k3: float = Field(0.0, description="Radial r^6 coefficient (dimensionless).")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _preset_shorthand(cls, data):
-        return {"preset": data} if isinstance(data, str) else data
+        None, description="Coefficients of a published calibration (camsim.optics.lens.DISTORTION_PRESETS "
+                          "lists the source of each); excludes k1..k3.")
+    k1: Annotated[float, Field(ge=-10, le=10)] = Field(0.0, description="Radial r^2 coefficient (dimensionless; "
+                                                                         "< 0 barrel, > 0 pincushion).")
+    k2: Annotated[float, Field(ge=-100, le=100)] = Field(0.0, description="Radial r^4 coefficient.")
+    p1: Annotated[float, Field(ge=-1, le=1)] = Field(0.0, description="Tangential (decentering) coefficient p1.")
+    p2: Annotated[float, Field(ge=-1, le=1)] = Field(0.0, description="Tangential (decentering) coefficient p2.")
+    k3: Annotated[float, Field(ge=-1000, le=1000)] = Field(0.0, description="Radial r^6 coefficient.")
 
     @model_validator(mode="after")
     def _preset_or_coefficients(self):
@@ -63,17 +130,12 @@ class GlassConfig(_Strict):
     """The lens glass: a catalogue name (Sellmeier equation), or n_d and V_d (Cauchy fit through n_d and
     n_F - n_C). A name may be given alone (``glass: N-BK7``) as shorthand for ``{name: N-BK7}``."""
 
-    name: Literal[tuple(lens_math.GLASSES)] | None = Field(None, description="Catalogue glass (renderer.lens."
-                                                                             "GLASSES).")
+    name: Literal[tuple(lens_math.GLASSES)] | None = Field(None, description="Catalogue glass (camsim.optics."
+                                                                             "lens.GLASSES).")
     n_d: Annotated[float, Field(gt=1, lt=3)] | None = Field(None, description="Refractive index at 587.56 nm "
                                                                               "(d line), dimensionless.")
     V_d: Annotated[float, Field(gt=5, lt=150)] | None = Field(None, description="Abbe number (n_d - 1) / (n_F "
                                                                                 "- n_C), dimensionless.")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _name_shorthand(cls, data):
-        return {"name": data} if isinstance(data, str) else data
 
     @model_validator(mode="after")
     def _name_or_constants(self):
@@ -83,87 +145,101 @@ class GlassConfig(_Strict):
 
     @property
     def glass(self) -> str | tuple[float, float]:
-        """What renderer.lens takes: the name or (n_d, V_d)."""
+        """What camsim.optics.lens takes: the name or (n_d, V_d)."""
         return self.name if self.name is not None else (self.n_d, self.V_d)
 
 
 class ChromaticAberrationConfig(_Strict):
     """Chromatic aberration. Either part on makes the renderer trace one wavelength per ray (hero wavelength)."""
 
-    glass: GlassConfig | None = Field(
+    glass: GlassConfig | Literal[tuple(lens_math.GLASSES)] | None = Field(
         None, description="Lens glass, longitudinal CA: f(lambda) = f_d (n_d - 1)/(n(lambda) - 1), the sensor "
                           "at d1 for 587.6 nm. A catalogue name (Sellmeier) or {n_d, V_d}; null: none.")
-    lateral_ca_per_100nm: float = Field(
+    lateral_ca_per_100nm: Annotated[float, Field(ge=-0.1, le=0.1)] = Field(
         0.0, description="Lateral CA: relative image magnification per 100 nm, m(lambda) = 1 + c (lambda - "
                          "587.6 nm) / 100 nm (e.g. 0.002: red 656 nm imaged 0.14 % larger than the d line).")
+
+    @field_validator("glass", mode="after")
+    @classmethod
+    def _glass_shorthand(cls, glass):
+        return GlassConfig(name=glass) if isinstance(glass, str) else glass
 
 
 class VignettingStopConfig(_Strict):
     """Mechanical vignetting: a circular stop (lens hood, front barrel) in front of the lens."""
 
-    radius_mm: Positive = Field(description="Stop radius, millimetres.")
-    distance_mm: Positive = Field(description="Distance of the stop in front of the lens, millimetres.")
+    radius_mm: Annotated[float, Field(gt=0, le=1e4)] = Field(description="Stop radius, millimetres.")
+    distance_mm: Annotated[float, Field(gt=0, le=1e4)] = Field(description="Distance of the stop in front of "
+                                                                           "the lens, millimetres.")
 
 
 class CameraConfig(_Strict):
     """Thin-lens camera. Defaults: a 1/3-inch 1280x960 machine-vision camera with 3.75 um pixels (the pixel
     format of onsemi's AR0134 and Sony's ICX445) behind an 8 mm C-mount lens at f/4 focused at 0.6 m."""
 
-    resolution: tuple[Annotated[int, Field(ge=16)], Annotated[int, Field(ge=16)]] = Field(
-        (1280, 960), description="Image size [width, height] in pixels.")
-    pixel_pitch_um: Positive | tuple[Positive, Positive] = Field(
-        3.75, description="Pixel pitch in micrometres; [x, y] for non-square pixels.")
-    focal_length_mm: Positive = Field(8.0, description="Focal length f in millimetres.")
-    f_number: Positive = Field(4.0, description="f-number N; aperture diameter A = f / N.")
-    focus_distance_m: Positive = Field(0.6, description="Object distance s in focus, metres from the lens; "
-                                                        "must exceed the focal length.")
+    resolution: tuple[Annotated[int, Field(ge=16, le=65535)], Annotated[int, Field(ge=16, le=65535)]] = Field(
+        (1280, 960), description="Image size [width, height] in pixels (16-65535 each; the memory a run needs "
+                                 "is checked against the machine's).")
+    pixel_pitch_um: Annotated[float, Field(ge=0.1, le=1000)] | tuple[
+        Annotated[float, Field(ge=0.1, le=1000)], Annotated[float, Field(ge=0.1, le=1000)]] = Field(
+        3.75, description="Pixel pitch in micrometres (0.1-1000); [x, y] for non-square pixels.")
+    focal_length_mm: Annotated[float, Field(ge=0.1, le=1e4)] = Field(8.0, description="Focal length f in "
+                                                                                      "millimetres (0.1-10000).")
+    f_number: Annotated[float, Field(ge=0.5, le=1000)] = Field(
+        4.0, description="f-number N (0.5, the limit of a lens in air, to 1000); aperture diameter A = f / N.")
+    focus_distance_m: Annotated[float, Field(gt=0, le=1e6)] = Field(
+        0.6, description="Object distance s in focus, metres from the lens; must exceed the focal length.")
     pinhole: bool = Field(False, description="Point aperture: everything sharp, same geometry as the thin lens.")
     principal_point_offset_px: tuple[float, float] = Field(
-        (0.0, 0.0), description="Optical axis offset from the sensor centre ((W-1)/2, (H-1)/2), pixels.")
-    circle_of_confusion_um: Positive = Field(7.5, description="Acceptable circle of confusion for the depth of "
-                                                              "field in the ground truth, micrometres.")
+        (0.0, 0.0), description="Optical axis offset from the sensor centre ((W-1)/2, (H-1)/2), pixels; at most "
+                                "the image width (x) and height (y).")
+    circle_of_confusion_um: Annotated[float, Field(gt=0, le=1e4)] = Field(
+        7.5, description="Acceptable circle of confusion for the depth of field in the ground truth, "
+                         "micrometres.")
     diffraction: bool = Field(False, description="Convolve each rendered channel with the Airy PSF of the aperture "
                                                  "(working f-number N d1/f), weighted over wavelength by the "
                                                  "channel's response times the scene spectrum, before the sensor "
                                                  "samples it (exact for one illuminant on grey targets); a spectral "
                                                  "cube is convolved band by band.")
-    distortion: DistortionConfig | None = Field(
-        None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3} or a preset name (renderer.lens."
-                          "DISTORTION_PRESETS, each from a published calibration); null: none.")
+    distortion: DistortionConfig | Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
+        None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3} or a preset name (camsim.optics."
+                          "lens.DISTORTION_PRESETS, each from a published calibration); null: none.")
     chromatic_aberration: ChromaticAberrationConfig | None = Field(None, description="Chromatic aberration.")
     vignetting_stop: VignettingStopConfig | None = Field(None, description="Optional mechanical vignetting "
                                                                           "stop; natural cos^4 is always on.")
+
+    @field_validator("distortion", mode="after")
+    @classmethod
+    def _distortion_shorthand(cls, distortion):
+        return DistortionConfig(preset=distortion) if isinstance(distortion, str) else distortion
 
     @property
     def distortion_coefficients(self) -> tuple[float, float, float, float, float]:
         """[k1, k2, p1, p2, k3] of ``distortion`` (zeros without one)."""
         return (0.0,) * 5 if self.distortion is None else self.distortion.coefficients
 
-    @model_validator(mode="after")
-    def _distortion_invertible(self):
-        if any(self.distortion_coefficients):
-            f, s = self.focal_length_mm * 1e-3, self.focus_distance_m
-            d1 = f * s / (s - f)
-            (w, h), (px, py) = self.resolution, self.pitch_um
-            ox, oy = self.principal_point_offset_px
-            K = [[d1 / (px * 1e-6), 0, 0.5 * (w - 1) + ox], [0, d1 / (py * 1e-6), 0.5 * (h - 1) + oy], [0, 0, 1]]
-            problem = lens_math.invertibility_error(self.distortion_coefficients, K, (w, h))
-            if problem:
-                raise ValueError(f"distortion: {problem}")
-        return self
-
     @property
     def pitch_um(self) -> tuple[float, float]:
         p = self.pixel_pitch_um
         return (p, p) if isinstance(p, (int, float)) else tuple(p)
 
-    @field_validator("focus_distance_m")
-    @classmethod
-    def _focus_beyond_focal_length(cls, s, info):
-        f_mm = info.data.get("focal_length_mm")
-        if f_mm is not None and s * 1e3 <= f_mm:
-            raise ValueError(f"must be beyond the focal length ({f_mm} mm = {f_mm / 1e3} m)")
-        return s
+    @model_validator(mode="after")
+    def _physics(self):
+        if self.focus_distance_m * 1e3 <= self.focal_length_mm:
+            raise Problem(("focus_distance_m",), f"must be beyond the focal length ({self.focal_length_mm:g} mm = "
+                          f"{self.focal_length_mm / 1e3:g} m); got {self.focus_distance_m:g}")
+        (w, h), (ox, oy) = self.resolution, self.principal_point_offset_px
+        if abs(ox) > w or abs(oy) > h:
+            raise Problem(("principal_point_offset_px",), f"must stay within the image size ({w}, {h}) px of the "
+                          f"centre; got {[ox, oy]}")
+        if any(self.distortion_coefficients):
+            px, py = self.pitch_um
+            lens = ThinLensCamera(self.focal_length_mm * 1e-3, self.f_number, self.focus_distance_m,
+                                  (px * 1e-6, py * 1e-6), (w, h), (ox, oy))
+            problem = lens_math.invertibility_error(self.distortion_coefficients, lens.K, (w, h))
+            if problem:
+                raise Problem(("distortion",), problem)
+        return self
 
 
 class ShutterConfig(_Strict):
@@ -172,20 +248,21 @@ class ShutterConfig(_Strict):
     type: Literal["global", "rolling", "mechanical"] = Field(
         "global", description="global: one window for all rows; rolling: row r opens at r x line time; "
                               "mechanical: a focal-plane shutter whose curtains cross the rows in curtain_travel_s.")
-    line_time_s: Positive | None = Field(None, description="Rolling shutter: delay between rows, seconds.")
-    frame_readout_s: Positive | None = Field(None, description="Rolling shutter: time to read all rows, seconds "
-                                                               "(line time = frame_readout_s / rows).")
-    curtain_travel_s: Positive = Field(0.003, description="Mechanical shutter: curtain travel time across the "
-                                                          "sensor height, seconds (about 3 ms for a 35 mm "
-                                                          "focal-plane shutter).")
+    line_time_s: Annotated[float, Field(gt=0, le=1)] | None = Field(
+        None, description="Rolling shutter: delay between rows, seconds.")
+    frame_readout_s: Annotated[float, Field(gt=0, le=60)] | None = Field(
+        None, description="Rolling shutter: time to read all rows, seconds (line time = frame_readout_s / rows).")
+    curtain_travel_s: Annotated[float, Field(gt=0, le=10)] = Field(
+        0.003, description="Mechanical shutter: curtain travel time across the sensor height, seconds (about 3 ms "
+                           "for a 35 mm focal-plane shutter).")
 
     @model_validator(mode="after")
     def _line_time(self):
         given = [k for k in ("line_time_s", "frame_readout_s") if getattr(self, k) is not None]
         if self.type == "rolling" and len(given) != 1:
-            raise ValueError("a rolling shutter needs exactly one of line_time_s or frame_readout_s")
+            raise Problem(("type",), "a rolling shutter needs exactly one of line_time_s or frame_readout_s")
         if self.type != "rolling" and given:
-            raise ValueError(f"{given[0]} applies to a rolling shutter only (type is {self.type})")
+            raise Problem((given[0],), f"applies to a rolling shutter only (type is {self.type})")
         return self
 
 
@@ -201,9 +278,10 @@ class AutoExposureConfig(_Strict):
                           "centre_weighted, 0.9 for percentile).")
     percentile: Annotated[float, Field(gt=0, le=100)] = Field(99.0, description="Percentile for highlight "
                                                                                 "metering, percent.")
-    centre_sigma_fraction: Positive = Field(0.25, description="Centre-weighted metering: Gaussian sigma as a "
-                                                              "fraction of the image diagonal.")
-    max_exposure_time_s: Positive | None = Field(None, description="Longest exposure time allowed, seconds.")
+    centre_sigma_fraction: Annotated[float, Field(gt=0, le=10)] = Field(
+        0.25, description="Centre-weighted metering: Gaussian sigma as a fraction of the image diagonal.")
+    max_exposure_time_s: Annotated[float, Field(gt=0, le=3600)] | None = Field(
+        None, description="Longest exposure time allowed, seconds.")
 
 
 class SensorConfig(_Strict):
@@ -213,7 +291,8 @@ class SensorConfig(_Strict):
     sensitivities: str = Field(
         "Nikon 5100 (NPL)", description="Channel spectral sensitivities: a colour-science measured camera "
         "('Nikon 5100 (NPL)', 'Sigma SDMerill (NPL)' = stacked Foveon-type layers), 'mono', 'silicon' (silicon "
-        "QE x model dye filters x IR cut), or a CSV file (wavelength_nm, one column per channel, header row).")
+        "QE x model dye filters x IR cut), or a CSV file (relative to the config's folder: wavelength_nm, one "
+        "column per channel, header row).")
     peak_qe: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="Quantum efficiency at the peak of "
                                                                           "the most sensitive channel (e-/photon).")
     cfa: str | list[list[str]] | None = Field(
@@ -223,54 +302,64 @@ class SensorConfig(_Strict):
         "cfa", description="cfa: one imager behind the CFA; three_chip: a prism onto three imagers (no mosaic, "
         "independent fixed patterns per channel); stacked: three layers per pixel (Foveon-type, no mosaic; use "
         "sensitivities 'Sigma SDMerill (NPL)'). The last two ignore cfa.")
-    exposure_time_s: Positive = Field(0.01, description="Exposure time, seconds.")
-    iso: Positive = Field(100, description="ISO setting; analog gain = iso / base_iso.")
-    base_iso: Positive = Field(100, description="ISO at unity analog gain.")
-    base_gain_dn_per_e: Positive = Field(0.39, description="Conversion gain at base ISO, DN per electron.")
-    full_well_e: Positive = Field(10000, description="Full-well capacity, electrons.")
-    read_noise_e: Annotated[float, Field(ge=0)] = Field(4.0, description="Read noise (Gaussian), electrons rms.")
-    dark_current_e_per_s: Annotated[float, Field(ge=0)] = Field(10.0, description="Dark current, e-/s/pixel.")
+    exposure_time_s: Annotated[float, Field(gt=0, le=3600)] = Field(0.01, description="Exposure time, seconds.")
+    iso: Annotated[float, Field(ge=1, le=1e6)] = Field(100, description="ISO setting; analog gain = iso / "
+                                                                        "base_iso.")
+    base_iso: Annotated[float, Field(ge=1, le=1e6)] = Field(100, description="ISO at unity analog gain.")
+    base_gain_dn_per_e: Annotated[float, Field(gt=0, le=1000)] = Field(0.39, description="Conversion gain at "
+                                                                                         "base ISO, DN per electron.")
+    full_well_e: Annotated[float, Field(ge=1, le=1e8)] = Field(10000, description="Full-well capacity, electrons.")
+    read_noise_e: Annotated[float, Field(ge=0, le=1e4)] = Field(4.0, description="Read noise, electrons rms.")
+    dark_current_e_per_s: Annotated[float, Field(ge=0, le=1e9)] = Field(10.0, description="Dark current, "
+                                                                                          "e-/s/pixel.")
     adc_bits: Annotated[int, Field(ge=8, le=16)] = Field(12, description="ADC bit depth.")
-    black_level_dn: Annotated[int, Field(ge=0)] = Field(64, description="Black level offset, DN.")
+    black_level_dn: Annotated[int, Field(ge=0, le=65534)] = Field(64, description="Black level offset, DN.")
     shot_noise: bool = Field(True, description="Poisson photon (and dark-current) shot noise.")
-    read_noise: bool = Field(True, description="Gaussian read noise.")
+    read_noise: bool = Field(True, description="Read noise.")
     dark_noise: bool = Field(True, description="Dark current.")
     shutter: ShutterConfig = Field(ShutterConfig(), description="Shutter model: the exposure window of each row.")
     auto_exposure: AutoExposureConfig | None = Field(None, description="Auto exposure: choose exposure_time_s "
                                                                        "from the render (metering).")
-    temperature_c: float = Field(25.0, description="Sensor temperature, deg C.")
-    dark_reference_temperature_c: float = Field(25.0, description="Temperature at which dark_current_e_per_s "
-                                                                  "holds, deg C.")
-    dark_doubling_k: Positive = Field(7.0, description="Dark current doubles every this many kelvin, K.")
+    temperature_c: Annotated[float, Field(gt=ABSOLUTE_ZERO_C, le=200)] = Field(
+        25.0, description="Sensor temperature, deg C (above absolute zero, at most 200).")
+    dark_reference_temperature_c: Annotated[float, Field(gt=ABSOLUTE_ZERO_C, le=200)] = Field(
+        25.0, description="Temperature at which dark_current_e_per_s holds, deg C.")
+    dark_doubling_k: Annotated[float, Field(gt=0, le=100)] = Field(7.0, description="Dark current doubles every "
+                                                                                    "this many kelvin, K.")
     prnu_pixel_percent: Annotated[float, Field(ge=0, le=50)] = Field(
         0.0, description="PRNU (gain non-uniformity) per pixel, percent of the signal (rms).")
     prnu_row_percent: Annotated[float, Field(ge=0, le=50)] = Field(0.0, description="PRNU per row, percent (rms).")
     prnu_column_percent: Annotated[float, Field(ge=0, le=50)] = Field(0.0, description="PRNU per column, percent.")
-    dsnu_pixel_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU (dark offset non-uniformity) per "
-                                                                         "pixel, electrons rms.")
-    dsnu_row_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU per row, electrons rms.")
-    dsnu_column_e: Annotated[float, Field(ge=0)] = Field(0.0, description="DSNU per column, electrons rms.")
-    row_noise_e: Annotated[float, Field(ge=0)] = Field(0.0, description="Temporal row noise (one offset per row "
-                                                                        "per frame), electrons rms.")
+    dsnu_pixel_e: Annotated[float, Field(ge=0, le=1e4)] = Field(0.0, description="DSNU (dark offset "
+                                                                                 "non-uniformity) per pixel, e- rms.")
+    dsnu_row_e: Annotated[float, Field(ge=0, le=1e4)] = Field(0.0, description="DSNU per row, electrons rms.")
+    dsnu_column_e: Annotated[float, Field(ge=0, le=1e4)] = Field(0.0, description="DSNU per column, electrons rms.")
+    row_noise_e: Annotated[float, Field(ge=0, le=1e4)] = Field(0.0, description="Temporal row noise (one offset "
+                                                                                "per row per frame), electrons rms.")
     read_noise_distribution: Literal["gaussian", "tukey_lambda"] = Field(
         "gaussian", description="Read noise shape; tukey_lambda is heavy-tailed (Wei et al. CVPR 2020), "
                                 "read_noise_e stays its standard deviation.")
-    tukey_lambda: Annotated[float, Field(gt=-0.5)] = Field(0.0, description="Tukey lambda shape (dimensionless; "
-                                                                            "0 logistic, < 0 heavier tails).")
+    tukey_lambda: Annotated[float, Field(gt=-0.5, le=10)] = Field(0.0, description="Tukey lambda shape "
+                                                                                   "(dimensionless; 0 logistic, < 0 "
+                                                                                   "heavier tails).")
     hot_pixel_fraction: Annotated[float, Field(ge=0, le=1)] = Field(0.0, description="Fraction of hot pixels.")
-    hot_pixel_dark_factor: Annotated[float, Field(ge=1)] = Field(50.0, description="Dark current of a hot pixel "
-                                                                                   "/ that of the others.")
-    preset: str | None = Field(None, description="Sensor preset (sensor/presets/NAME.yaml, sources cited there): "
-                               "its values fill the keys this config leaves out (camera pixel pitch and resolution "
-                               "included).")
+    hot_pixel_dark_factor: Annotated[float, Field(ge=1, le=1e6)] = Field(50.0, description="Dark current of a hot "
+                                                                                           "pixel / the others'.")
+    preset: str | None = Field(None, description="Sensor preset, a name from sensor/presets (sources cited in each "
+                               "file): its values fill the keys this config leaves out (camera pixel pitch and "
+                               "resolution included).")
 
     @field_validator("sensitivities")
     @classmethod
-    def _known_sensitivities(cls, name):
+    def _known_sensitivities(cls, name, info: ValidationInfo):
         import colour
 
-        if name in ("mono", "silicon") or name in colour.MSDS_CAMERA_SENSITIVITIES or name.lower().endswith(".csv"):
+        if name in ("mono", "silicon") or name in colour.MSDS_CAMERA_SENSITIVITIES:
             return name
+        if name.lower().endswith(".csv"):
+            path = _config_file(name, info, "sensitivity file")
+            _check_sensitivity_csv(path)
+            return str(path)
         raise ValueError(f"unknown sensitivities {name!r}; allowed: {list(colour.MSDS_CAMERA_SENSITIVITIES)}, "
                          "'mono', 'silicon' or a .csv file")
 
@@ -282,30 +371,57 @@ class SensorConfig(_Strict):
         if isinstance(cfa, str) and cfa not in PATTERNS:
             raise ValueError(f"unknown CFA {cfa!r}; allowed: {list(PATTERNS)}, a list of rows, or null")
         if isinstance(cfa, list):
-            if not cfa or len({len(r) for r in cfa}) != 1 or not cfa[0]:
-                raise ValueError("a custom CFA is a non-empty list of equally long rows of channel letters")
+            if not cfa or len({len(r) for r in cfa}) != 1 or not cfa[0] or len(cfa) > 16 or len(cfa[0]) > 16:
+                raise ValueError("a custom CFA is a non-empty list of equally long rows of channel letters, at most "
+                                 "16 x 16")
             bad = {c for r in cfa for c in r} - set("RGBWC")
             if bad:
                 raise ValueError(f"custom CFA letters {sorted(bad)} not among R, G, B, W, C")
         return cfa
 
-    @field_validator("black_level_dn")
+    @field_validator("preset")
     @classmethod
-    def _black_below_white(cls, black, info):
-        white = 2 ** info.data.get("adc_bits", 16) - 1
-        if black >= white:
-            raise ValueError(f"must be below the white level 2^adc_bits - 1 = {white}")
-        return black
+    def _known_preset(cls, name):
+        if name is not None and name not in sensor_presets():
+            raise ValueError(f"unknown preset {name!r}; allowed: {', '.join(sensor_presets())}")
+        return name
+
+    @model_validator(mode="after")
+    def _black_below_white(self):
+        white = 2 ** self.adc_bits - 1
+        if self.black_level_dn >= white:
+            raise Problem(("black_level_dn",), f"must be below the white level 2^adc_bits - 1 = {white}; got "
+                          f"{self.black_level_dn}")
+        return self
+
+
+def _check_sensitivity_csv(path: Path) -> None:
+    """A sensitivity table: a header, then rows of wavelength_nm (increasing, 300-1200) and non-negative values."""
+    try:
+        text = path.read_text(encoding="utf-8")
+        header = text.splitlines()[0].split(",") if text.strip() else []
+        table = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"{path}: not a sensitivity CSV ({str(exc).splitlines()[0]})") from None
+    if table.shape[1] < 2 or len(header) != table.shape[1] or table.shape[0] < 2:
+        raise ValueError(f"{path}: needs a header row and columns wavelength_nm, channel... with at least 2 rows")
+    if not np.all(np.isfinite(table)) or np.any(table[:, 1:] < 0) or not table[:, 1:].max() > 0:
+        raise ValueError(f"{path}: values must be finite, non-negative and not all zero")
+    if np.any(np.diff(table[:, 0]) <= 0) or table[0, 0] < 300 or table[-1, 0] > 1200:
+        raise ValueError(f"{path}: wavelengths must increase within 300-1200 nm")
+    if any(not h.strip() or h.strip()[0].upper() not in "RGBWCY" for h in header[1:]):
+        raise ValueError(f"{path}: channel names must start with R, G, B, W, C or Y; got {header[1:]}")
 
 
 class IlluminationConfig(_Strict):
     """A distant light (directional emitter) with a colour-science illuminant spectrum."""
 
     illuminant: str = Field("D65", description="colour-science illuminant name (D65, A, D50, FL2, ...).")
-    illuminance_lux: Annotated[float, Field(ge=0)] = Field(500.0, description="Illuminance on a surface facing "
-                                                                              "the light, lux (0: no light).")
+    illuminance_lux: Annotated[float, Field(ge=0, le=1e6)] = Field(500.0, description="Illuminance on a surface "
+                                                                                      "facing the light, lux (0: no "
+                                                                                      "light; sunlight ~1e5).")
     direction: Vec3 = Field((0.0, 0.0, 1.0), description="Direction the light travels, world frame (+z hits "
-                                                         "targets that face -z).")
+                                                         "targets that face -z); not zero.")
 
     @field_validator("illuminant")
     @classmethod
@@ -317,35 +433,52 @@ class IlluminationConfig(_Strict):
                              "E, FL2, FL11, LED-B1")
         return name
 
+    @field_validator("direction")
+    @classmethod
+    def _nonzero(cls, direction):
+        if not math.hypot(*direction) > 1e-9:
+            raise ValueError(f"must not be the zero vector; got {list(direction)}")
+        return direction
+
+
+Coordinate = Annotated[float, Field(ge=-1e6, le=1e6)]
+Place = tuple[Coordinate, Coordinate, Coordinate]
+Angle = Annotated[float, Field(ge=-3600, le=3600)]
+
 
 class _Placed(_Strict):
-    position_m: Vec3 = Field((0.0, 0.0, 0.0), description="Origin of the target frame in the world, metres.")
-    rotation_deg: Vec3 = Field((0.0, 0.0, 0.0), description="Rotation about world x, y, z (applied x first), deg.")
-    velocity_m_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Velocity during the exposure, world frame, m/s "
-                                                                "(rendered in motion.subframes sub-frames).")
+    position_m: Place = Field((0.0, 0.0, 0.0), description="Origin of the target frame in the world, metres.")
+    rotation_deg: tuple[Angle, Angle, Angle] = Field((0.0, 0.0, 0.0), description="Rotation about world x, y, z "
+                                                                                  "(applied x first), deg.")
+    velocity_m_per_s: tuple[Annotated[float, Field(ge=-1e4, le=1e4)], Annotated[float, Field(ge=-1e4, le=1e4)],
+                            Annotated[float, Field(ge=-1e4, le=1e4)]] = Field(
+        (0.0, 0.0, 0.0), description="Velocity during the exposure, world frame, m/s (rendered in "
+                                     "motion.subframes sub-frames).")
+
+
+Reflectance = Annotated[float, Field(ge=0, le=1)]
+Size = Annotated[float, Field(gt=0, le=1e4)]
 
 
 class CheckerboardTarget(_Placed):
     """Printed checkerboard; inner corner (i, j) at (i, j) * square in its frame, face towards -z."""
 
     type: Literal["checkerboard"]
-    inner_corners: tuple[Annotated[int, Field(ge=2)], Annotated[int, Field(ge=2)]] = Field(
+    inner_corners: tuple[Annotated[int, Field(ge=2, le=200)], Annotated[int, Field(ge=2, le=200)]] = Field(
         (9, 6), description="Inner corners [columns, rows]; one even and one odd make the orientation unique.")
-    square_mm: Positive = Field(25.0, description="Square size, millimetres.")
-    margin_squares: Annotated[int, Field(ge=1)] = Field(1, description="White border width, in squares.")
-    white_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.85, description="Diffuse reflectance of the "
-                                                                                     "white squares (flat).")
-    black_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.04, description="Diffuse reflectance of the "
-                                                                                     "black squares (flat).")
+    square_mm: Annotated[float, Field(gt=0, le=1e5)] = Field(25.0, description="Square size, millimetres.")
+    margin_squares: Annotated[int, Field(ge=1, le=100)] = Field(1, description="White border width, in squares.")
+    white_reflectance: Reflectance = Field(0.85, description="Diffuse reflectance of the white squares (flat).")
+    black_reflectance: Reflectance = Field(0.04, description="Diffuse reflectance of the black squares (flat).")
 
 
 class EmitterTarget(_Placed):
     """A uniform Lambertian emitter (flat field, light box) facing -z of its frame."""
 
     type: Literal["emitter"]
-    size_m: tuple[Positive, Positive] = Field((1.0, 1.0), description="Width and height, metres.")
+    size_m: tuple[Size, Size] = Field((1.0, 1.0), description="Width and height, metres.")
     illuminant: str = Field("D65", description="colour-science illuminant giving the spectrum.")
-    luminance_cd_m2: Positive = Field(100.0, description="Luminance, cd/m^2.")
+    luminance_cd_m2: Annotated[float, Field(gt=0, le=1e9)] = Field(100.0, description="Luminance, cd/m^2.")
 
     _known_illuminant = field_validator("illuminant")(IlluminationConfig._known_illuminant.__func__)
 
@@ -357,10 +490,11 @@ class ColorCheckerTarget(_Placed):
     type: Literal["colorchecker"]
     chart: Literal["BabelColor Average", "ColorChecker N Ohta"] = Field(
         "BabelColor Average", description="colour-science spectral reflectance set (colour.SDS_COLOURCHECKERS).")
-    patch_mm: Positive = Field(40.0, description="Patch side, millimetres.")
-    gap_mm: Annotated[float, Field(ge=0)] = Field(7.0, description="Gap between patches, millimetres.")
-    border_mm: Annotated[float, Field(ge=0)] = Field(12.0, description="Board border around the patches, mm.")
-    background_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(
+    patch_mm: Annotated[float, Field(gt=0, le=1e5)] = Field(40.0, description="Patch side, millimetres.")
+    gap_mm: Annotated[float, Field(ge=0, le=1e5)] = Field(7.0, description="Gap between patches, millimetres.")
+    border_mm: Annotated[float, Field(ge=0, le=1e5)] = Field(12.0, description="Board border around the patches, "
+                                                                               "mm.")
+    background_reflectance: Reflectance = Field(
         0.03, description="Diffuse reflectance of the (black) board between the patches (flat).")
 
 
@@ -369,59 +503,78 @@ class EdgeTarget(_Placed):
     rectangle facing -z of its frame, dark on the side x < y tan(edge_angle) and bright on the other."""
 
     type: Literal["edge"]
-    size_m: tuple[Positive, Positive] = Field((0.2, 0.2), description="Width and height, metres.")
+    size_m: tuple[Size, Size] = Field((0.2, 0.2), description="Width and height, metres.")
     edge_angle_deg: Annotated[float, Field(gt=-45, lt=45)] = Field(
         5.0, description="Angle of the edge from the target's y axis, degrees, through its centre; the rectangle "
                          "stays axis-aligned (a few degrees: the slanted edge of ISO 12233).")
-    dark_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.05, description="Diffuse reflectance of the "
-                                                                                    "dark half (x < 0, flat).")
-    bright_reflectance: Annotated[float, Field(ge=0, le=1)] = Field(0.8, description="Diffuse reflectance of the "
-                                                                                     "bright half (x > 0, flat).")
+    dark_reflectance: Reflectance = Field(0.05, description="Diffuse reflectance of the dark half (x < 0, flat).")
+    bright_reflectance: Reflectance = Field(0.8, description="Diffuse reflectance of the bright half (x > 0, "
+                                                             "flat).")
 
 
 Target = Annotated[Union[CheckerboardTarget, EmitterTarget, ColorCheckerTarget, EdgeTarget], Field(discriminator="type")]
+TARGET_TYPES = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget, "colorchecker": ColorCheckerTarget,
+                "edge": EdgeTarget}
+
+
+def _safe_name(name: str | None) -> str | None:
+    if name is not None and not SAFE_NAME.fullmatch(name):
+        raise ValueError(f"{name!r} is not a usable name; a name is {SAFE_NAME_RULE}")
+    return name
 
 
 class PoseConfig(_Strict):
     """One camera pose: a position and either a point to look at or yaw/pitch/roll."""
 
-    name: str | None = Field(None, description="View name (default view_NNN).")
-    position_m: Vec3 = Field(description="Camera (lens) position in the world, metres.")
-    look_at_m: Vec3 | None = Field(None, description="Point the optical axis passes through.")
-    up: Vec3 = Field((0.0, -1.0, 0.0), description="World direction that appears up in the image (look_at).")
-    yaw_pitch_roll_deg: Vec3 | None = Field(None, description="Yaw about camera y, pitch about x, roll about z, "
-                                                              "degrees, from axes aligned with the world.")
+    name: str | None = Field(None, description="View name (default view_NNN): " + SAFE_NAME_RULE + "; unique.")
+    position_m: Place = Field(description="Camera (lens) position in the world, metres.")
+    look_at_m: Place | None = Field(None, description="Point the optical axis passes through.")
+    up: Vec3 = Field((0.0, -1.0, 0.0), description="World direction that appears up in the image (look_at); not "
+                                                   "parallel to the view.")
+    yaw_pitch_roll_deg: tuple[Angle, Angle, Angle] | None = Field(
+        None, description="Yaw about camera y, pitch about x, roll about z, degrees, from axes aligned with the "
+                          "world.")
+
+    @field_validator("name")
+    @classmethod
+    def _safe(cls, name):
+        return _safe_name(name)
 
     @model_validator(mode="after")
     def _one_orientation(self):
         if (self.look_at_m is None) == (self.yaw_pitch_roll_deg is None):
             raise ValueError("give exactly one of look_at_m or yaw_pitch_roll_deg")
-        if self.look_at_m is not None and math.dist(self.look_at_m, self.position_m) == 0:
-            raise ValueError("look_at_m equals position_m")
+        if self.look_at_m is not None:
+            view = np.subtract(self.look_at_m, self.position_m)
+            if not np.linalg.norm(view) > 1e-9:
+                raise Problem(("look_at_m",), "equals position_m")
+            if np.linalg.norm(np.cross(view / np.linalg.norm(view), self.up)) < 1e-9:  # as poses.look_at
+                raise Problem(("up",), f"must not be zero or parallel to the view direction {view.tolist()}")
         return self
 
 
 class GenerateViews(_Strict):
-    """Random views around the first target, reproducible from the run seed."""
+    """Random views around the first checkerboard target, reproducible from the run seed."""
 
     count: Annotated[int, Field(ge=1, le=500)] = Field(12, description="Number of views.")
-    distance_m: tuple[Positive, Positive] = Field((0.45, 0.75), description="Camera distance range, metres.")
+    distance_m: tuple[Annotated[float, Field(gt=0, le=1e4)], Annotated[float, Field(gt=0, le=1e4)]] = Field(
+        (0.45, 0.75), description="Camera distance range [min, max], metres.")
     max_tilt_deg: Annotated[float, Field(ge=0, lt=80)] = Field(40.0, description="Largest angle between the "
                                                                                   "view axis and the target normal.")
     max_roll_deg: Annotated[float, Field(ge=0, le=180)] = Field(15.0, description="Largest roll, degrees.")
-    look_at_jitter_m: Annotated[float, Field(ge=0)] = Field(0.02, description="Aim point jitter, metres.")
-    margin_px: Annotated[float, Field(ge=0)] = Field(20.0, description="Keep the checkerboard's squares this far "
-                                                                       "inside the image, pixels.")
+    look_at_jitter_m: Annotated[float, Field(ge=0, le=1e3)] = Field(0.02, description="Aim point jitter, metres.")
+    margin_px: Annotated[float, Field(ge=0, le=1e4)] = Field(20.0, description="Keep the checkerboard's squares "
+                                                                               "this far inside the image, pixels.")
 
     @model_validator(mode="after")
     def _ordered(self):
         if self.distance_m[0] > self.distance_m[1]:
-            raise ValueError(f"distance_m must be [min, max]; got {list(self.distance_m)}")
+            raise Problem(("distance_m",), f"must be [min, max]; got {list(self.distance_m)}")
         return self
 
 
 class ViewsConfig(_Strict):
-    poses: list[PoseConfig] | None = Field(None, description="Explicit camera poses.")
+    poses: list[PoseConfig] | None = Field(None, description="Explicit camera poses (1-500).", max_length=500)
     generate: GenerateViews | None = Field(None, description="Generated poses (used when poses is absent).")
 
     @model_validator(mode="after")
@@ -429,27 +582,40 @@ class ViewsConfig(_Strict):
         if (self.poses is None) == (self.generate is None):
             raise ValueError("give exactly one of views.poses or views.generate")
         if self.poses is not None and not self.poses:
-            raise ValueError("views.poses is empty")
+            raise Problem(("poses",), "is empty; give at least one pose")
+        seen: dict[str, int] = {}
+        for i, p in enumerate(self.poses or []):
+            name = (p.name or f"view_{i:03d}").lower()  # file names: unique also on case-insensitive disks
+            if name in seen:
+                raise Problem(("poses", i, "name"), f"{p.name or name!r} is already the name of views.poses"
+                              f"[{seen[name]}]; view names must be unique (case-insensitively: they name files)")
+            if name.endswith("_spectral"):
+                raise Problem(("poses", i, "name"), "must not end in '_spectral' (render/NAME_spectral.exr is the "
+                              "spectral cube of view NAME)")
+            seen[name] = i
         return self
 
 
 class SpectralCubeConfig(_Strict):
     bands: Annotated[int, Field(ge=1, le=200)] = Field(30, description="Number of equal-width bands.")
-    range_nm: tuple[Annotated[float, Field(ge=360)], Annotated[float, Field(le=830)]] = Field(
+    range_nm: tuple[Annotated[float, Field(ge=360, le=830)], Annotated[float, Field(ge=360, le=830)]] = Field(
         (400.0, 700.0), description="Wavelength range, nm (within Mitsuba's 360-830 nm).")
-    spp: Annotated[int, Field(ge=1)] = Field(64, description="Samples per pixel for the cube (it needs more).")
+    spp: Annotated[int, Field(ge=1, le=65536)] = Field(64, description="Samples per pixel for the cube (it needs "
+                                                                       "more; one pass).")
 
     @model_validator(mode="after")
     def _ordered(self):
         if self.range_nm[0] >= self.range_nm[1]:
-            raise ValueError(f"range_nm must be [low, high]; got {list(self.range_nm)}")
+            raise Problem(("range_nm",), f"must be [low, high]; got {list(self.range_nm)}")
         return self
 
 
 class RenderConfig(_Strict):
     spp: Annotated[int, Field(ge=1, le=65536)] | Literal["auto"] = Field(
-        16, description="Samples per pixel for the channel integrals; auto: the fewest that keep the render's "
-        "Monte Carlo variance below 10 % of the photon shot-noise variance at mid-grey (camsim.noise_budget).")
+        32, description="Samples per pixel for the channel integrals, the total of both passes when noise_budget "
+        "is on (each pass must be a count the sampler uses as it is: stratified a square, ldsampler a power of 4, "
+        "multijitter a product a x b with a = floor(sqrt(n))); auto: the fewest that keep the render's Monte Carlo "
+        "variance below 10 % of the photon shot-noise variance at mid-grey (camsim.noise_budget).")
     noise_budget: bool = Field(True, description="Render each view as two independent half-spp passes (their "
                                "mean is the film) and report render variance / shot-noise variance at mid-grey per "
                                "view, warning above 10 % (always on with spp: auto).")
@@ -458,9 +624,28 @@ class RenderConfig(_Strict):
         "stratified", description="Mitsuba sampler.")
     variant: Literal["auto", "llvm_ad_spectral", "cuda_ad_spectral"] = Field(
         "auto", description="Mitsuba variant; auto picks CUDA when a GPU is usable.")
-    wavelength_step_nm: Annotated[float, Field(gt=0, le=20)] = Field(5.0, description="Tabulation step of spectra.")
+    wavelength_step_nm: Annotated[float, Field(ge=0.1, le=20)] = Field(5.0, description="Tabulation step of "
+                                                                                        "spectra, nm (0.1-20).")
     spectral_cube: SpectralCubeConfig | None = Field(None, description="Also write an N-band spectral radiance "
                                                                        "cube (OpenEXR, Fichet et al. 2021 layout).")
+
+    @model_validator(mode="after")
+    def _sample_counts(self):
+        from camsim.renderer.render import sample_count_problem
+
+        if self.spp != "auto":
+            passes = 2 if self.noise_budget else 1
+            if self.spp % passes:
+                raise Problem(("spp",), f"must be even with noise_budget on (two passes of spp/2); got {self.spp}")
+            problem = sample_count_problem(self.sampler, self.spp // passes)
+            if problem:
+                per = " per pass (noise_budget: two passes of spp/2)" if passes == 2 else ""
+                raise Problem(("spp",), f"{self.spp} gives {self.spp // passes}{per}, but {problem}")
+        if self.spectral_cube is not None:
+            problem = sample_count_problem(self.sampler, self.spectral_cube.spp)
+            if problem:
+                raise Problem(("spectral_cube", "spp"), f"{self.spectral_cube.spp}: {problem}")
+        return self
 
 
 class OutputConfig(_Strict):
@@ -483,23 +668,17 @@ class PipelineConfig(_Strict):
 
     demosaic: str = Field("opencv", description="Demosaicing method, a key of sensor.demosaic.METHODS: bilinear, "
                                                 "opencv, opencv_ea, opencv_vng, malvar2004, menon2007, libraw_ahd, "
-                                                "libraw_dcb, libraw_dht, libraw_aahd, libraw_vng, libraw_ppg.")
+                                                "libraw_dcb, libraw_dht, libraw_aahd, libraw_vng, libraw_ppg, "
+                                                "generic.")
     steps: list[dict] | None = Field(None, description="Explicit step list, e.g. [{step: black_level}, {step: "
                                                         "white_balance, method: as_shot}, {step: demosaic}, "
                                                         "{step: colour_correction, method: sensitivities}, "
-                                                        "{step: srgb_png}]; default: that list.")
-
+                                                        "{step: srgb_png}]; default: that list (for a mono sensor "
+                                                        "black_level, demosaic, srgb_png).", max_length=64)
     chart_correction: str | None = Field(
         None, description="colour_correction.json written by `camsim calibrate colour` (white-balance gains, 3x3 "
-                          "and root-polynomial matrices) for the steps with method: chart.")
-
-    @model_validator(mode="after")
-    def _chart_steps_need_file(self):
-        uses_chart = any(step.get("method") == "chart" for step in self.steps or [])
-        if uses_chart and self.chart_correction is None:
-            raise ValueError("steps with method: chart need pipeline.chart_correction (a colour_correction.json "
-                             "from camsim calibrate colour)")
-        return self
+                          "and root-polynomial matrices) for the steps with method: chart; relative to the "
+                          "config's folder.")
 
     @field_validator("demosaic")
     @classmethod
@@ -516,31 +695,75 @@ class PipelineConfig(_Strict):
         from camsim.sensor import pipeline
 
         if steps is not None:
-            pipeline.validate_steps(steps)
+            try:
+                pipeline.validate_steps(steps)
+            except pipeline.StepError as exc:
+                raise Problem((exc.index,) + exc.key, str(exc)) from None
         return steps
+
+    @field_validator("chart_correction")
+    @classmethod
+    def _chart_file(cls, name, info: ValidationInfo):
+        if name is None:
+            return None
+        path = _config_file(name, info, "chart correction")
+        read_chart_correction(path)
+        return str(path)
+
+    @model_validator(mode="after")
+    def _chart_steps_need_file(self):
+        uses_chart = [i for i, step in enumerate(self.steps or []) if step.get("method") == "chart"]
+        if uses_chart and self.chart_correction is None:
+            raise Problem(("steps", uses_chart[0], "method"), "chart needs pipeline.chart_correction (a "
+                          "colour_correction.json from camsim calibrate colour)")
+        return self
+
+
+def read_chart_correction(path: str | Path) -> dict:
+    """A colour_correction.json: {"wb_gains": [3] > 0, "ccm": 3x3, "root_polynomial": 3x6}, finite; ValueError."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ValueError(f"{path}: not a colour_correction.json ({str(exc).splitlines()[0]})") from None
+    shapes = {"wb_gains": (3,), "ccm": (3, 3), "root_polynomial": (3, 6)}
+    if not isinstance(data, dict) or set(data) != set(shapes):
+        raise ValueError(f"{path}: a colour_correction.json has the keys {sorted(shapes)}")
+    for key, shape in shapes.items():
+        try:
+            value = np.asarray(data[key], dtype=np.float64)
+        except (TypeError, ValueError):
+            value = np.zeros(0)
+        if value.shape != shape or not np.all(np.isfinite(value)) or (key == "wb_gains" and np.any(value <= 0)):
+            raise ValueError(f"{path}: {key} must be {' x '.join(map(str, shape))} finite numbers"
+                             + (" > 0" if key == "wb_gains" else ""))
+    return data
 
 
 class CameraMotionConfig(_Strict):
     """Camera motion during the exposure (t = 0 when row 0 opens): velocities, or a second pose reached at
     end_time_s (constant-rate slerp of the rotation, linear in position)."""
 
-    linear_velocity_m_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Velocity of the lens centre, world "
-                                                                       "frame, m/s.")
-    angular_velocity_deg_per_s: Vec3 = Field((0.0, 0.0, 0.0), description="Angular velocity about the camera's "
-                                                                          "own axes (x right, y down, z forward), "
-                                                                          "deg/s.")
+    linear_velocity_m_per_s: tuple[Annotated[float, Field(ge=-1e4, le=1e4)], Annotated[float, Field(ge=-1e4, le=1e4)],
+                                   Annotated[float, Field(ge=-1e4, le=1e4)]] = Field(
+        (0.0, 0.0, 0.0), description="Velocity of the lens centre, world frame, m/s.")
+    angular_velocity_deg_per_s: tuple[Annotated[float, Field(ge=-1e5, le=1e5)],
+                                      Annotated[float, Field(ge=-1e5, le=1e5)],
+                                      Annotated[float, Field(ge=-1e5, le=1e5)]] = Field(
+        (0.0, 0.0, 0.0), description="Angular velocity about the camera's own axes (x right, y down, z forward), "
+                                     "deg/s.")
     end_pose: PoseConfig | None = Field(None, description="Pose at end_time_s (instead of velocities); the view's "
                                                           "pose is the pose at t = 0.")
-    end_time_s: Positive | None = Field(None, description="Time of end_pose, seconds (default: the exposure "
-                                                          "time).")
+    end_time_s: Annotated[float, Field(gt=0, le=3600)] | None = Field(None, description="Time of end_pose, seconds "
+                                                                                        "(default: the exposure "
+                                                                                        "time).")
 
     @model_validator(mode="after")
     def _one_description(self):
         moving = any(self.linear_velocity_m_per_s) or any(self.angular_velocity_deg_per_s)
         if self.end_pose is not None and moving:
-            raise ValueError("give either velocities or end_pose, not both")
+            raise Problem(("end_pose",), "give either velocities or end_pose, not both")
         if self.end_time_s is not None and self.end_pose is None:
-            raise ValueError("end_time_s needs end_pose")
+            raise Problem(("end_time_s",), "needs end_pose")
         return self
 
 
@@ -570,12 +793,13 @@ class FlatFieldConfig(_Strict):
 
 
 class Config(_Strict):
-    name: str = Field("camsim", description="Run name.")
-    seed: Annotated[int, Field(ge=0)] = Field(0, description="Master seed; every stage derives its own stream.")
+    name: str = Field("camsim", description="Run name: " + SAFE_NAME_RULE + ".")
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = Field(0, description="Master seed; every stage derives its "
+                                                                           "own stream.")
     camera: CameraConfig = CameraConfig()
     sensor: SensorConfig = SensorConfig()
     illumination: IlluminationConfig = IlluminationConfig()
-    targets: list[Target] = Field(min_length=1, description="Targets in the scene.")
+    targets: list[Target] = Field(min_length=1, max_length=1000, description="Targets in the scene.")
     views: ViewsConfig
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
@@ -589,37 +813,40 @@ class Config(_Strict):
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
 
+    @field_validator("name")
+    @classmethod
+    def _safe(cls, name):
+        return _safe_name(name)
+
     def error(self, path: tuple, message: str) -> ConfigError:
         """A ConfigError for a problem found after validation (physics, geometry) at key ``path``."""
-        line = yamlio.line_of(self._lines, path)
-        where = f"{self._source}:{line}" if line else self._source
-        return ConfigError(f"{where}: {_format_loc(path)}: {message}")
+        return ConfigError(located(self._source, self._lines, tuple(path), message))
 
     @model_validator(mode="before")
     @classmethod
     def _apply_sensor_preset(cls, data):
         """sensor.preset NAME: the preset's camera and sensor values fill the keys the config leaves out."""
-        if not isinstance(data, dict) or not isinstance(data.get("sensor"), dict) or not data["sensor"].get("preset"):
+        if not isinstance(data, dict) or not isinstance(data.get("sensor"), dict):
             return data
-        preset = load_sensor_preset(data["sensor"]["preset"])
+        name = data["sensor"].get("preset")
+        if not isinstance(name, str) or name not in sensor_presets():
+            return data  # SensorConfig names the problem
+        preset = load_sensor_preset(name)
         data = dict(data)
         for section in ("camera", "sensor"):
-            data[section] = {**preset.get(section, {}), **(data.get(section) or {})}
+            if data.get(section) is None or isinstance(data.get(section), dict):
+                data[section] = {**preset.get(section, {}), **(data.get(section) or {})}
         return data
 
     @model_validator(mode="after")
-    def _dng_size(self):
+    def _cross_checks(self):
         from camsim.sensor.dng import MIN_SIZE_PX
 
         if self.output.dng and min(self.camera.resolution) < MIN_SIZE_PX:
-            raise ValueError(f"output.dng: camera-raw readers need images of at least {MIN_SIZE_PX}x{MIN_SIZE_PX} "
-                             f"px; camera.resolution is {list(self.camera.resolution)} (set output.dng: false)")
-        return self
-
-    @model_validator(mode="after")
-    def _generate_needs_target(self):
+            raise Problem(("output", "dng"), f"camera-raw readers need images of at least {MIN_SIZE_PX}x{MIN_SIZE_PX}"
+                          f" px; camera.resolution is {list(self.camera.resolution)} (set output.dng: false)")
         if self.views.generate is not None and not any(t.type == "checkerboard" for t in self.targets):
-            raise ValueError("views.generate aims at the first checkerboard target; none is configured")
+            raise Problem(("views", "generate"), "aims at the first checkerboard target; none is configured")
         return self
 
 
@@ -633,137 +860,216 @@ def sensor_presets() -> list[str]:
 def load_sensor_preset(name: str) -> dict:
     from camsim.sensor import PRESETS_DIR
 
-    path = Path(PRESETS_DIR) / f"{name}.yaml"
-    if not path.is_file():
-        raise ValueError(f"sensor.preset: unknown {name!r}; allowed: {sensor_presets()}")
-    return yaml.safe_load(path.read_text())
+    return yamlio.read_document(Path(PRESETS_DIR) / f"{name}.yaml")[0]
 
 
-def _format_loc(loc: tuple) -> str:
+# --- error messages -------------------------------------------------------------------------------------------
+
+# Error types that only say the input has another type than one branch of a union wanted.
+_TYPE_ERRORS = {"float_type", "float_parsing", "int_type", "int_parsing", "int_from_float", "string_type",
+                "list_type", "tuple_type", "dict_type", "model_type", "model_attributes_type", "bool_type",
+                "bool_parsing", "none_required", "literal_error", "is_instance_of"}
+
+
+def format_loc(loc: tuple) -> str:
     out = ""
     for part in loc:
         out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
-    return out or "(top level)"
+    return out
 
 
-def _data_path(loc: tuple, data) -> tuple:
-    """Drop pydantic's union tags (e.g. 'checkerboard') that are not keys in the document."""
-    path, node = [], data
-    for part in loc:
+def located(source: str, lines: dict, path: tuple, message: str) -> str:
+    """'source:line: key.path: message' (line of the deepest key of ``path`` the document has)."""
+    line = yamlio.line_of(lines, path)
+    where = f"{source}:{line}" if line else source
+    return f"{where}: {format_loc(path)}: {message}" if path else f"{where}: {message}"
+
+
+def _walk_loc(loc: tuple, data, err_type: str) -> tuple[tuple, int | None]:
+    """(path in the document, how many of its keys precede the first union tag, or None): pydantic's locations
+    also name union branches ('constrained-float', 'tuple[...]', 'checkerboard') that are no keys of the
+    document."""
+    path, node, tag_at = [], data, None
+    for k, part in enumerate(loc):
+        last = k == len(loc) - 1
         if isinstance(node, dict) and part in node:
             node = node[part]
             path.append(part)
-        elif isinstance(node, list) and isinstance(part, int) and part < len(node):
+        elif isinstance(node, (list, tuple)) and isinstance(part, int) and 0 <= part < len(node):
             node = node[part]
             path.append(part)
-        elif isinstance(node, dict) and part not in node and isinstance(part, str) and part in (
-                "checkerboard", "emitter", "colorchecker", "edge", "function-after", "tagged-union", "float",
-                "tuple[float, float]"):
-            continue
-        elif part in ("constrained-int", "literal['auto']"):  # union tags of render.spp (int | "auto")
-            continue
+        elif last and err_type in ("missing", "extra_forbidden") and isinstance(part, str):
+            path.append(part)
+        elif isinstance(part, str) and node is not None:
+            tag_at = len(path) if tag_at is None else tag_at
         else:
             path.append(part)
             node = None
-    return tuple(path)
+    return tuple(path), tag_at
 
 
-def _message(err: dict) -> str:
-    msg = err["msg"]
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
-    if err["type"] == "extra_forbidden":
-        return "unknown key"
-    if err["type"] == "missing":
-        return "required key is missing"
-    if err["type"] == "literal_error":
-        return msg.replace("Input should be", "must be one of") + f"; got {err.get('input')!r}"
-    if "input" in err and err["type"] not in ("model_type",) and not isinstance(err["input"], (dict, list)):
-        msg += f"; got {err['input']!r}"
-    return msg
+def _what(err: dict) -> str:
+    """What a pydantic error asks for, in the config's words."""
+    kind, ctx, msg = err["type"], err.get("ctx", {}), err["msg"]
+    simple = {
+        "finite_number": "must be a finite number (not .nan or .inf)", "float_type": "must be a number",
+        "float_parsing": "must be a number", "int_type": "must be a whole number",
+        "int_parsing": "must be a whole number", "int_from_float": "must be a whole number",
+        "bool_type": "must be true or false", "bool_parsing": "must be true or false",
+        "string_type": "must be text", "list_type": "must be a list", "tuple_type": "must be a list",
+        "dict_type": "must be a mapping of keys", "model_type": "must be a mapping of keys",
+        "model_attributes_type": "must be a mapping of keys", "missing": "required key is missing",
+        "extra_forbidden": "unknown key", "none_required": "must be null",
+    }
+    if kind in ("greater_than", "greater_than_equal", "less_than", "less_than_equal"):
+        op = {"greater_than": ">", "greater_than_equal": ">=", "less_than": "<", "less_than_equal": "<="}[kind]
+        bound = next(iter(ctx.values()))
+        return f"must be {op} {bound:g}" if isinstance(bound, float) else f"must be {op} {bound}"
+    if kind in ("too_short", "too_long"):
+        lo, hi = ctx.get("min_length"), ctx.get("max_length")
+        if lo is not None and lo == hi:
+            return f"must have {lo} entries"
+        return f"must have at least {lo} entries" if kind == "too_short" else f"must have at most {hi} entries"
+    if kind == "literal_error":
+        return f"must be one of {ctx.get('expected', '')}"
+    if kind == "union_tag_invalid":
+        return f"type must be one of {', '.join(TARGET_TYPES)}; got {ctx.get('tag')!r}"
+    if kind == "union_tag_not_found":
+        return f"needs a type: one of {', '.join(TARGET_TYPES)}"
+    if kind == "value_error":
+        error = ctx.get("error")
+        return str(error) if error is not None else msg.removeprefix("Value error, ")
+    return simple.get(kind, msg[0].lower() + msg[1:] if msg else kind)
 
 
-def _allowed_keys(loc: tuple) -> str:
-    """For an unknown key at pydantic location ``loc``: the keys allowed at that place."""
-    model = Config
-    tags = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget, "colorchecker": ColorCheckerTarget,
-            "edge": EdgeTarget}
+def _got(value) -> str:
+    if isinstance(value, (dict, list, tuple)):
+        text = json.dumps(value, default=str)
+        return text if len(text) <= 60 else text[:57] + "..."
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _allowed_keys(model: type[BaseModel], loc: tuple) -> str:
+    """For an unknown key at pydantic location ``loc`` below ``model``: the keys allowed at that place."""
     for part in loc[:-1]:
-        if part in tags:
-            model = tags[part]
+        if part in TARGET_TYPES and model is Config:
+            continue
+        if part in TARGET_TYPES:
+            model = TARGET_TYPES[part]
             continue
         if isinstance(part, int):
             continue
         field = model.model_fields.get(part)
         if field is None:
+            if part in TARGET_TYPES:
+                model = TARGET_TYPES[part]
+                continue
             return ""
         stack, found = [field.annotation], None
         while stack and found is None:
             ann = stack.pop()
             if isinstance(ann, type) and issubclass(ann, BaseModel):
                 found = ann
-            stack.extend(getattr(ann, "__args__", ()))
+            stack.extend(a for a in typing.get_args(ann) if not isinstance(a, (str, int, float)))
         if found is None:
             return ""
         model = found
     return ", ".join(model.model_fields)
 
 
-def parse(data, source: str = "<config>", lines: dict | None = None) -> Config:
-    """Validate plain data; raise ConfigError with 'source:line: key.path: what is wrong' for the first problem."""
+def error_lines(exc: ValidationError, data, source: str, lines: dict, model: type[BaseModel] = None,
+                prefix: tuple = ()) -> list[str]:
+    """One 'source:line: key.path: what is wrong; got X' per problem of a ValidationError, union branches
+    merged, in document order."""
+    model = model or Config
+    groups: dict[tuple, list] = {}
+    for err in exc.errors(include_url=False):
+        loc = tuple(err["loc"])
+        error = err.get("ctx", {}).get("error")
+        if isinstance(error, Problem):
+            loc = loc + error.path
+        path, tag_at = _walk_loc(loc, data, err["type"])
+        # Errors from the branches of one union share the document path up to the first tag.
+        groups.setdefault(path if tag_at is None else path[:tag_at], []).append((path, loc, err))
+    out = []
+    for key, errs in groups.items():
+        specific = [e for e in errs if e[2]["type"] not in _TYPE_ERRORS]
+        if specific and len(errs) > 1:
+            errs = specific
+        if len(errs) > 1 and all(e[2]["type"] in _TYPE_ERRORS for e in errs):
+            wants = list(dict.fromkeys(_what(e[2]) for e in errs))
+            msg = " or ".join(w.removeprefix("must be ") if i else w for i, w in enumerate(wants))
+            inp = errs[0][2].get("input")
+            out.append((key, f"{msg}; got {_got(inp)}"))
+            continue
+        for path, loc, err in errs:
+            msg = _what(err)
+            if err["type"] == "missing" and path and isinstance(path[-1], int):
+                path, msg = path[:-1], f"has too few values (no entry [{path[-1]}])"
+            elif err["type"] == "extra_forbidden":
+                allowed = _allowed_keys(model, loc)
+                msg += f" (allowed here: {allowed})" if allowed else ""
+            elif err["type"] not in ("missing", "value_error", "union_tag_invalid", "union_tag_not_found") and \
+                    "input" in err and not isinstance(err["input"], dict):
+                msg += f"; got {_got(err['input'])}"
+            out.append((path, msg))
+    seen, result = set(), []
+    for path, msg in sorted(out, key=lambda pm: yamlio.line_of(lines, prefix + pm[0]) or 0):
+        text = located(source, lines, prefix + path, msg)
+        if text not in seen:
+            seen.add(text)
+            result.append(text)
+    return result
+
+
+def parse(data, source: str = "<config>", lines: dict | None = None, base_dir: str | Path | None = None) -> Config:
+    """Validate plain data; raise ConfigError with one 'source:line: key.path: what is wrong' per problem.
+    ``base_dir``: the folder that relative file names in the config are relative to."""
     lines = lines or {}
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: the config must be a YAML mapping of keys (name, seed, camera, sensor, "
                           "illumination, targets, views, render, output, pipeline, calibration)")
     try:
-        config = Config.model_validate(data)
-        config._source, config._lines = source, lines
-        return config
+        config = Config.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as exc:
-        err = exc.errors()[0]
-        path = _data_path(tuple(err["loc"]), data)
-        line = yamlio.line_of(lines, path)
-        where = f"{source}:{line}" if line else source
-        msg = _message(err)
-        if err["type"] == "extra_forbidden":
-            allowed = _allowed_keys(tuple(err["loc"]))
-            msg += f" (allowed here: {allowed})" if allowed else ""
-        more = f" (and {len(exc.errors()) - 1} more)" if len(exc.errors()) > 1 else ""
-        raise ConfigError(f"{where}: {_format_loc(path)}: {msg}{more}") from None
+        raise ConfigError(*error_lines(exc, data, source, lines)) from None
+    config._source, config._lines = source, lines
+    return config
 
 
 def read_document(path: str | Path) -> tuple[object, dict]:
     """(data, line map) of a YAML file, loaded safely; ConfigError naming the file (and line) if it cannot be."""
-    path = Path(path)
     try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the config ({exc.strerror})") from None
-    try:
-        return yamlio.load_with_lines(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}" if mark else str(path)
-        raise ConfigError(f"{where}: not valid YAML ({getattr(exc, 'problem', None) or exc})") from None
+        return yamlio.read_document(path)
+    except yamlio.DocumentError as exc:
+        where = f"{path}:{exc.line}" if exc.line else str(path)
+        raise ConfigError(f"{where}: {exc}") from None
 
 
 def load(path: str | Path) -> Config:
     """Read and validate a scene config file."""
     data, lines = read_document(path)
-    return parse(data, str(path), lines)
+    return parse(data, str(path), lines, Path(path).parent)
 
 
 def with_seed(config: Config, seed: int) -> Config:
-    """``config`` with its seed replaced (the ``--seed`` option); ConfigError for a negative seed."""
-    if seed < 0:
-        raise ConfigError(f"--seed must be >= 0; got {seed}")
-    return parse({**config.model_dump(mode="json"), "seed": seed}, config._source, config._lines)
+    """``config`` with its seed replaced (the ``--seed`` option); ConfigError for a seed out of range."""
+    if not 0 <= seed <= 2**63 - 1:
+        raise ConfigError(f"--seed must be an integer in [0, 2^63 - 1]; got {seed}")
+    return config.model_copy(update={"seed": seed})
 
 
-def resolved_yaml(config: Config) -> str:
-    """The config with every default filled in, as YAML (saved with each run)."""
-    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)
+def resolved_yaml(config: Config, **extra) -> str:
+    """The config with every default filled in, as YAML (saved with each run); ``extra`` top-level keys
+    replace the config's (a study writes its validated study block)."""
+    import yaml
+
+    return yaml.safe_dump({**config.model_dump(mode="json"), **extra}, sort_keys=False, allow_unicode=True)
 
 
 def json_schema() -> dict:
-    return Config.model_json_schema()
+    """The config's JSON Schema (draft 2020-12), with defaults, units and ranges in the descriptions."""
+    schema = Config.model_json_schema()
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "$id": SCHEMA_ID,
+            "title": "camsim scene config", **schema}

@@ -29,6 +29,15 @@ def irradiance_factor(f_number, focal_length_m, image_distance_m):
     return np.pi / (4.0 * f_number**2) * (focal_length_m / image_distance_m) ** 2
 
 
+def cos4_falloff(shape, K) -> np.ndarray:
+    """[H, W] natural vignetting cos^4(theta) of each pixel's chief ray (the camera equation's field factor):
+    cos^2(theta) = 1 / (1 + ((u - c_x)/f_x)^2 + ((v - c_y)/f_y)^2) at the OpenCV pixel centres (u, v)."""
+    K = np.asarray(K, np.float64)
+    v, u = np.mgrid[0:shape[0], 0:shape[1]].astype(np.float64)
+    cos2 = 1.0 / (1.0 + ((u - K[0, 2]) / K[0, 0]) ** 2 + ((v - K[1, 2]) / K[1, 1]) ** 2)
+    return cos2 ** 2
+
+
 @dataclass(frozen=True)
 class ThinLensCamera:
     """A thin lens focused at ``focus_distance_m`` in front of a ``resolution`` = (W, H) pixel grid.

@@ -3,7 +3,6 @@ Spectral Images", JCGT 10(3), 2021: one channel per wavelength named ``S0.<wavel
 S0, decimal comma because '.' separates layers), attributes ``spectralLayoutVersion`` and ``emissiveUnits``."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +24,7 @@ def write_spectral(path: Path, cube: np.ndarray, wavelengths_nm) -> None:
                 for i, w in enumerate(wavelengths_nm)}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
               "spectralLayoutVersion": "1.0", "emissiveUnits": EMISSIVE_UNITS, "polarisationHandedness": "right"}
-    tmp = path.with_name(f".{path.stem}.tmp.exr")
-    OpenEXR.File(header, channels).write(str(tmp))
-    os.replace(tmp, path)
+    OpenEXR.File(header, channels).write(str(path))
 
 
 def read_spectral(path: Path) -> tuple[np.ndarray, np.ndarray, dict]:

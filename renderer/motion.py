@@ -2,7 +2,6 @@
 (Dr.Jit) time sample and rotation. The model and its numpy reference are in ``camsim.optics.motion``."""
 from __future__ import annotations
 
-import numpy as np
 
 from ..optics.motion import CameraMotion, Shutter
 from .pose import CV_TO_MITSUBA

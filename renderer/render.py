@@ -1,6 +1,8 @@
 """Rendering one view to channel integrals (specfilm bands) or to a spectral radiance cube."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..optics import lens as lens_math
@@ -9,6 +11,31 @@ from ..optics.thin_lens import ThinLensCamera
 from . import pose, spectra
 
 _MITSUBA_RANGE_NM = (360.0, 830.0)  # the wavelengths Mitsuba's spectral variants sample
+
+
+def _sampler_uses(sampler: str, n: int) -> bool:
+    """Whether Mitsuba 3's ``sampler`` renders ``n`` samples per pixel as given (it rounds other counts up)."""
+    if sampler == "stratified":  # a square n = k^2 (k strata per axis)
+        return math.isqrt(n) ** 2 == n
+    if sampler == "ldsampler":  # a power of 4 from 4 on
+        return n >= 4 and n & (n - 1) == 0 and (n.bit_length() - 1) % 2 == 0
+    if sampler == "multijitter":  # a x b with a = floor(sqrt(n)), b = ceil(n / a)
+        a = math.isqrt(n)
+        return a * -(-n // a) == n
+    return True
+
+
+def sample_count_problem(sampler: str, n: int) -> str | None:
+    """None if Mitsuba's ``sampler`` uses ``n`` samples per pixel as given, else a one-line reason with the
+    nearest counts it does use (it would otherwise round the count up and warn)."""
+    if _sampler_uses(sampler, n):
+        return None
+    below = next((k for k in range(n - 1, 0, -1) if _sampler_uses(sampler, k)), None)
+    above = next(k for k in range(n + 1, 4 * n + 8) if _sampler_uses(sampler, k))
+    rule = {"stratified": "a square", "ldsampler": "a power of 4", "multijitter": "a x b, a = floor(sqrt(n)), "
+            "b = ceil(n / a)"}[sampler]
+    nearest = f"{below} or {above}" if below else f"{above}"
+    return f"the {sampler} sampler uses {rule} per pass (Mitsuba would round {n} up to {above}); nearest: {nearest}"
 
 
 def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: list[tuple[np.ndarray, np.ndarray]],

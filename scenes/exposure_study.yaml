@@ -13,7 +13,7 @@ camera:
   focus_distance_m: 0.6
   circle_of_confusion_um: 15   # one pixel
 sensor:
-  exposure_time_s: 0.004       # replaced by study.exposure_times_s
+  exposure_time_s: 0.002       # a camsim run of this scene; the study takes study.exposure_times_s
   full_well_e: 10000
 illumination:
   illuminant: D65
@@ -45,6 +45,7 @@ motion:
     angular_velocity_deg_per_s: [0.0, 60.0, 0.0]   # pan to the right about the camera's y axis
 render:
   spp: 64                      # the measured motion blur is a sub-pixel edge shift
+  noise_budget: false           # one pass of spp (a square for the stratified sampler)
 calibration:
   enabled: false
 study:

@@ -14,6 +14,7 @@ sensor:
   sensitivities: mono
   cfa: null
   peak_qe: 0.6
+  exposure_time_s: 0.004         # camsim run: about half the full well (the EMVA series sets its own times)
   full_well_e: 10000
   read_noise_e: 4.0
   row_noise_e: 1.0

@@ -19,15 +19,6 @@ def white_level_dn(adc_bits):
     return 2**adc_bits - 1
 
 
-def digitise(electrons, gain_dn_per_e, black_level_dn, adc_bits):
-    """DN = clip(round(K n) + black_level_dn, 0, 2^bits - 1) as uint16 (round half to even, like np.rint).
-
-    The black-level offset keeps negative read-noise excursions representable, as in real raw files.
-    """
-    dn = np.rint(np.asarray(electrons, dtype=np.float32) * np.float32(gain_dn_per_e)) + np.float32(black_level_dn)
-    return np.clip(dn, 0, white_level_dn(adc_bits)).astype(np.uint16)
-
-
 def full_well_dn(full_well_e, gain_dn_per_e, black_level_dn, adc_bits):
     """DN that a full well maps to, min(round(K n_sat) + black, white): the raw saturation level.
 

@@ -16,7 +16,6 @@ import numpy as np
 import tifffile
 
 from .cfa import pattern_array
-from .io import _write_atomic
 from .spectral import channel_response
 
 DNG_VERSION = (1, 4, 0, 0)
@@ -88,9 +87,10 @@ def check_size(shape):
 
 
 def write_dng(path, mosaic_uint16, pattern, black_level_dn, white_level_dn, **tags):
-    """Write ``encode_dng(...)`` to ``path`` atomically (a temporary name, then a rename)."""
+    """Write ``encode_dng(...)`` to ``path``."""
     data = encode_dng(mosaic_uint16, pattern, black_level_dn, white_level_dn, **tags)
-    return _write_atomic(path, lambda temporary: Path(temporary).write_bytes(data))
+    Path(path).write_bytes(data)
+    return Path(path)
 
 
 def encode_dng(mosaic_uint16, pattern, black_level_dn, white_level_dn, *, color_matrix=None,

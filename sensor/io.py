@@ -1,13 +1,10 @@
 """Writers for raw mosaics and developed images: 16-bit PNG, 8-bit sRGB PNG, float32 OpenEXR.
 
-Every writer is atomic (DESIGN.md): it writes a temporary file with the same extension in the destination folder
-(so the encoder picked by extension is the right one and the rename stays on one file system), then
-``os.replace``s it over the destination. Encoders run with fixed settings and no timestamps, so the same input
-gives identical bytes.
+Encoders run with fixed settings and no timestamps, so the same input gives identical bytes. The writers write in
+place: camsim's commands write into a staging folder that appears as a whole when they are done (camsim.outdir),
+which is what keeps a failed or interrupted run from leaving half-written files.
 """
 
-import os
-import uuid
 from pathlib import Path
 
 import cv2
@@ -17,22 +14,10 @@ import OpenEXR
 PNG_COMPRESSION = 6  # zlib level; fixed so the bytes do not depend on OpenCV's default
 
 
-def _write_atomic(path, write):
-    """Call write(temporary_path) and rename the result to ``path``; nothing is left behind on failure."""
-    path = Path(path)
-    temporary = path.with_name(f".{path.stem}.{uuid.uuid4().hex}.tmp{path.suffix}")
-    try:
-        write(str(temporary))
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
-    return path
-
-
 def _imwrite(path, image):
-    if not cv2.imwrite(path, image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION]):
+    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION]):
         raise OSError(f"OpenCV could not write {path}")
+    return Path(path)
 
 
 def write_png16(path, mosaic_uint16):
@@ -44,7 +29,7 @@ def write_png16(path, mosaic_uint16):
     if raw.dtype != np.uint16 or not (raw.ndim == 2 or (raw.ndim == 3 and raw.shape[2] == 3)):
         raise ValueError(f"write_png16: expected uint16 [H, W] or [H, W, 3], got {raw.dtype} {raw.shape}")
     image = raw if raw.ndim == 2 else cv2.cvtColor(raw, cv2.COLOR_RGB2BGR)
-    return _write_atomic(path, lambda tmp: _imwrite(tmp, image))
+    return _imwrite(path, image)
 
 
 def write_srgb_png(path, rgb8):
@@ -53,7 +38,7 @@ def write_srgb_png(path, rgb8):
     if rgb8.dtype != np.uint8 or not (rgb8.ndim == 2 or (rgb8.ndim == 3 and rgb8.shape[2] == 3)):
         raise ValueError(f"write_srgb_png: expected uint8 [H, W, 3] or [H, W], got {rgb8.dtype} {rgb8.shape}")
     image = rgb8 if rgb8.ndim == 2 else cv2.cvtColor(rgb8, cv2.COLOR_RGB2BGR)
-    return _write_atomic(path, lambda tmp: _imwrite(tmp, image))
+    return _imwrite(path, image)
 
 
 def write_exr(path, image, channel_names=("R", "G", "B")):
@@ -67,4 +52,5 @@ def write_exr(path, image, channel_names=("R", "G", "B")):
         raise ValueError(f"write_exr: image {image.shape} does not match channel names {tuple(channel_names)}")
     channels = {name: np.ascontiguousarray(planes[..., c]) for c, name in enumerate(channel_names)}
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
-    return _write_atomic(path, lambda tmp: OpenEXR.File(header, channels).write(tmp))
+    OpenEXR.File(header, channels).write(str(path))
+    return Path(path)

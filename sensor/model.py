@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from . import adc, noise, noise_model, radiometry
+from . import adc, noise_model, radiometry
 from .cfa import mosaic, pattern_array
 from .noise_model import NoiseModel
 from .sensitivities import quantum_efficiency
@@ -124,7 +124,7 @@ class SensorModel:
             signal = electrons_mean if keep_electrons_mean else radiometry.mean_electrons(band_integrals, *optics)
         else:  # mosaic first: the scale then touches one channel per pixel (the same float32 products)
             signal = radiometry.mean_electrons(mosaic(band_integrals, self.cfa_pattern, self.channel_names), *optics)
-        dark_mean_e = noise.dark_electrons_mean(self.dark_current_at_temperature_e_per_s, exposure_time_s)
+        dark_mean_e = self.dark_current_at_temperature_e_per_s * exposure_time_s
         # One child stream per noise source: switching one off leaves the other's draws unchanged.
         dn = noise_model.simulate(
             signal, rng, dark_mean_e=dark_mean_e, full_well_e=self.full_well_e, read_noise_e=self.read_noise_e,

@@ -6,7 +6,9 @@ black level -> white balance (on the mosaic) -> demosaic -> colour correction ->
 
 Steps: black_level; white_balance(method = as_shot | gray_world | chart); demosaic(method); colour_correction
 (method = sensitivities | chart, model = 3x3 | root_polynomial); linear_exr(colourspace = ACES2065-1 | sRGB);
-tiff16(encoding = srgb | linear); srgb_png.
+tiff16(encoding = srgb | linear); srgb_png. ``validate_steps`` checks names, parameters and their values (and that
+a monochrome image gets no colour step) before anything runs. A monochrome image ([H, W, 1]) passes black_level and
+demosaic and is written as grey: a one-channel EXR, a 16-bit grey TIFF, an 8-bit grey PNG.
 """
 
 import inspect
@@ -58,19 +60,17 @@ def white_balance(state, method="as_shot"):
         gains = isp.illuminant_white_balance_gains(*state.spectral, state.channel_names)
     elif method == "gray_world":
         gains = isp.gray_world_gains(state.image, state.pattern, state.channel_names)
-    elif method == "chart":
+    else:
         if not state.chart or "wb_gains" not in state.chart:
             raise ValueError("pipeline white_balance: method 'chart' needs a fitted chart (camsim calibrate colour)")
         gains = np.asarray(state.chart["wb_gains"], np.float32)
-    else:
-        raise ValueError(f"pipeline white_balance: unknown method {method!r}; allowed: as_shot, gray_world, chart")
     state.record["wb_gains"] = np.asarray(gains, np.float64).tolist()
     state.image = isp.apply_white_balance(state.image, gains, state.pattern, state.channel_names)
 
 
 def demosaic(state, method="opencv"):
     """Any method of sensor.demosaic.METHODS; the result is kept as ``state.camera_rgb``. Without a mosaic
-    (3-chip, stacked, or a tile already demosaiced by sensor.demosaic_generic) the image passes through."""
+    (3-chip, stacked, mono, or a tile already demosaiced by sensor.demosaic_generic) the image passes through."""
     if state.pattern is not None:
         state.image = demosaic_image(state.image, state.pattern, method)
     state.camera_rgb = state.image
@@ -80,8 +80,6 @@ def colour_correction(state, method="sensitivities", model="3x3"):
     """Camera RGB -> linear sRGB. sensitivities: fitted on the ColorChecker's spectra through the simulated
     camera (isp.chart_colours; 3x3 white-preserving, or root-polynomial degree 2 by colour-science's
     Finlayson 2015); chart: the correction measured on a rendered or photographed chart."""
-    if model not in ("3x3", "root_polynomial"):
-        raise ValueError(f"pipeline colour_correction: unknown model {model!r}; allowed: 3x3, root_polynomial")
     if method == "sensitivities":
         if state.spectral is None:
             raise ValueError("pipeline colour_correction: method 'sensitivities' needs the camera's sensitivities")
@@ -92,15 +90,13 @@ def colour_correction(state, method="sensitivities", model="3x3"):
             matrix = colour.matrix_colour_correction(camera, target, method="Finlayson 2015",
                                                      degree=ROOT_POLYNOMIAL_DEGREE)
             state.image = apply_root_polynomial(state.image, matrix)
-    elif method == "chart":
+    else:
         key = "ccm" if model == "3x3" else "root_polynomial"
         if not state.chart or state.chart.get(key) is None:
             raise ValueError(f"pipeline colour_correction: method 'chart' needs a fitted {model} correction")
         matrix = np.asarray(state.chart[key])
         state.image = (isp.apply_ccm(state.image, matrix) if model == "3x3"
                        else apply_root_polynomial(state.image, matrix))
-    else:
-        raise ValueError(f"pipeline colour_correction: unknown method {method!r}; allowed: sensitivities, chart")
 
 
 def apply_root_polynomial(rgb, matrix):
@@ -118,11 +114,20 @@ def _output_path(state, suffix):
     return Path(f"{state.out_stem}{suffix}")
 
 
+def _grey(image):
+    """[H, W] of a one-channel image ([H, W, 1] or [H, W]); None for a colour image."""
+    if image.ndim == 2:
+        return image
+    return image[..., 0] if image.shape[2] == 1 else None
+
+
 def linear_exr(state, colourspace="ACES2065-1"):
     """Scene-referred linear OpenEXR (float32): linear sRGB as it is, or converted to ACES2065-1 (AP0, its white
-    ~D60, Bradford-adapted from D65 by colour.RGB_to_RGB)."""
-    if colourspace not in ("ACES2065-1", "sRGB"):
-        raise ValueError(f"pipeline linear_exr: unknown colourspace {colourspace!r}; allowed: ACES2065-1, sRGB")
+    ~D60, Bradford-adapted from D65 by colour.RGB_to_RGB); a monochrome image as one channel "Y"."""
+    grey = _grey(state.image)
+    if grey is not None:
+        sensor_io.write_exr(_output_path(state, ".exr"), grey, ("Y",))
+        return
     image = state.image
     if colourspace == "ACES2065-1":
         image = colour.RGB_to_RGB(image, "sRGB", "ACES2065-1", chromatic_adaptation_transform="Bradford",
@@ -131,47 +136,82 @@ def linear_exr(state, colourspace="ACES2065-1"):
 
 
 def tiff16(state, encoding="srgb"):
-    """16-bit RGB TIFF: sRGB-encoded (IEC 61966-2-1) or linear, clipped to [0, 1], round to nearest."""
-    if encoding not in ("srgb", "linear"):
-        raise ValueError(f"pipeline tiff16: unknown encoding {encoding!r}; allowed: srgb, linear")
-    values = isp.encode_srgb(state.image) if encoding == "srgb" else np.clip(state.image, 0, 1)
+    """16-bit TIFF (RGB, or grey for a monochrome image): sRGB-encoded (IEC 61966-2-1) or linear, clipped to
+    [0, 1], round to nearest."""
+    grey = _grey(state.image)
+    image = state.image if grey is None else grey
+    values = isp.encode_srgb(image) if encoding == "srgb" else np.clip(image, 0, 1)
     data = np.rint(values * 65535).astype(np.uint16)
-    sensor_io._write_atomic(_output_path(state, ".tif"), lambda tmp: tifffile.imwrite(
-        tmp, data, photometric="rgb", metadata=None, software=False))
+    tifffile.imwrite(_output_path(state, ".tif"), data, photometric="rgb" if grey is None else "minisblack",
+                     metadata=None, software=False)
 
 
 def srgb_png(state):
-    """8-bit sRGB PNG (the developed image every run writes)."""
-    sensor_io.write_srgb_png(_output_path(state, ".png"), isp.to_srgb8(state.image))
+    """8-bit sRGB PNG (the developed image every run writes; grey for a monochrome image)."""
+    grey = _grey(state.image)
+    sensor_io.write_srgb_png(_output_path(state, ".png"), isp.to_srgb8(state.image if grey is None else grey))
 
 
 STEPS = {f.__name__: f for f in (black_level, white_balance, demosaic, colour_correction, linear_exr, tiff16,
                                  srgb_png)}
+# The values each step parameter takes (the demosaic methods are the registry's).
+OPTIONS = {
+    ("white_balance", "method"): ("as_shot", "gray_world", "chart"),
+    ("colour_correction", "method"): ("sensitivities", "chart"),
+    ("colour_correction", "model"): ("3x3", "root_polynomial"),
+    ("linear_exr", "colourspace"): ("ACES2065-1", "sRGB"),
+    ("tiff16", "encoding"): ("srgb", "linear"),
+}
+COLOUR_ONLY = ("white_balance", "colour_correction")
+OUTPUT_STEPS = ("linear_exr", "tiff16", "srgb_png")
 
 
-def default_steps(demosaic_method="opencv"):
-    """The run's default: black level, as-shot white balance, demosaic, CCM from the sensitivities, sRGB PNG."""
+class StepError(ValueError):
+    """A step list that cannot run: ``index`` of the step and ``key`` (a parameter name, or empty)."""
+
+    def __init__(self, index: int, key: tuple, message: str):
+        super().__init__(message)
+        self.index, self.key = index, key
+
+
+def default_steps(demosaic_method="opencv", channels=3):
+    """The run's default: black level, as-shot white balance, demosaic, CCM from the sensitivities, sRGB PNG;
+    for one channel (mono) black level, demosaic (a pass-through) and the grey PNG."""
+    if channels == 1:
+        return [{"step": "black_level"}, {"step": "demosaic", "method": demosaic_method}, {"step": "srgb_png"}]
     return [{"step": "black_level"}, {"step": "white_balance", "method": "as_shot"},
             {"step": "demosaic", "method": demosaic_method}, {"step": "colour_correction", "method": "sensitivities"},
             {"step": "srgb_png"}]
 
 
-def validate_steps(steps):
-    """Raise ValueError naming the first step whose name or parameters are unknown."""
+def validate_steps(steps, channels=None):
+    """Raise StepError for the first step whose name, parameters or their values are unknown, or that needs
+    colour when ``channels`` is 1 (a monochrome sensor)."""
+    from .demosaic import METHODS
+
+    if not isinstance(steps, (list, tuple)):
+        raise StepError(0, (), "pipeline steps must be a list of {step: NAME, ...} mappings")
     for i, spec in enumerate(steps):
         name = spec.get("step") if isinstance(spec, dict) else None
         if name not in STEPS:
-            raise ValueError(f"steps[{i}]: unknown step {name!r}; allowed: {', '.join(STEPS)}")
+            raise StepError(i, ("step",), f"unknown step {name!r}; allowed: {', '.join(STEPS)}")
         allowed = list(inspect.signature(STEPS[name]).parameters)[1:]
-        extra = set(spec) - {"step"} - set(allowed)
-        if extra:
-            raise ValueError(f"steps[{i}] ({name}): unknown parameter(s) {sorted(extra)}; allowed: {allowed}")
+        for key, value in spec.items():
+            if key == "step":
+                continue
+            if key not in allowed:
+                raise StepError(i, (key,), f"unknown parameter of {name}; allowed: {', '.join(allowed) or 'none'}")
+            options = tuple(sorted(METHODS)) if (name, key) == ("demosaic", "method") else OPTIONS[(name, key)]
+            if value not in options:
+                raise StepError(i, (key,), f"{name} {key} must be one of {', '.join(options)}; got {value!r}")
+        if channels == 1 and name in COLOUR_ONLY:
+            raise StepError(i, ("step",), f"{name} needs a colour sensor; this one has one channel (mono)")
     return steps
 
 
 def run_steps(state, steps):
-    """Apply each step in order; returns ``state``."""
-    for spec in validate_steps(steps):
+    """Apply each step in order (checked by ``validate_steps`` first); returns ``state``."""
+    for spec in validate_steps(steps, channels=len(state.channel_names)):
         params = {k: v for k, v in spec.items() if k != "step"}
         STEPS[spec["step"]](state, **params)
     return state

@@ -11,23 +11,23 @@ from conftest import small_calibration_config, write_config
 BROKEN = [
     # (override, expected text in the message)
     ({"camera.focus_distance_m": 0.005}, "camera.focus_distance_m: must be beyond the focal length"),
-    ({"camera.f_number": 0}, "camera.f_number: Input should be greater than 0"),
-    ({"camera.f_number": -2.8}, "camera.f_number: Input should be greater than 0"),
+    ({"camera.f_number": 0}, "camera.f_number: must be >= 0.5; got 0"),
+    ({"camera.f_number": -2.8}, "camera.f_number: must be >= 0.5; got -2.8"),
     ({"camera.pixel_pitch_um": 0}, "camera.pixel_pitch_um"),
     ({"camera.resolution": [640]}, "camera.resolution"),
     ({"camera.zoom_mm": 50}, "camera.zoom_mm: unknown key (allowed here: resolution"),
     ({"sensor.cfa": "RGBX"}, "sensor.cfa: unknown CFA 'RGBX'; allowed: ['RGGB', 'BGGR', 'GRBG', 'GBRG', 'RGBW'"),
-    ({"sensor.peak_qe": 1.5}, "sensor.peak_qe: Input should be less than or equal to 1"),
+    ({"sensor.peak_qe": 1.5}, "sensor.peak_qe: must be <= 1; got 1.5"),
     ({"sensor.black_level_dn": 5000}, "sensor.black_level_dn: must be below the white level"),
-    ({"sensor.exposure_time_s": "long"}, "sensor.exposure_time_s: Input should be a valid number"),
+    ({"sensor.exposure_time_s": "long"}, "sensor.exposure_time_s: must be a number; got 'long'"),
     ({"illumination.illuminant": "D66"}, "illumination.illuminant: unknown illuminant 'D66'"),
-    ({"targets": [{"type": "sphere"}]}, "targets[0]: Input tag 'sphere'"),
-    ({"targets": [{"type": "checkerboard", "square_mm": -25}]}, "targets[0].square_mm: Input should be greater"),
+    ({"targets": [{"type": "sphere"}]}, "targets[0]: type must be one of checkerboard, emitter, colorchecker, edge; got 'sphere'"),
+    ({"targets": [{"type": "checkerboard", "square_mm": -25}]}, "targets[0].square_mm: must be > 0; got -25"),
     ({"views": {"poses": [{"position_m": [0, 0, 0.5], "look_at_m": [0, 0, 1]}]}}, "is behind the camera"),
     ({"views": {"poses": [{"position_m": [0, 0, -0.5]}]}}, "give exactly one of look_at_m or yaw_pitch_roll_deg"),
     ({"views": {"generate": {"count": 4, "distance_m": [0.05, 0.06]}}}, "views.generate: could only generate"),
-    ({"render.spp": 0}, "render.spp: Input should be greater than or equal to 1"),
-    ({"seed": -1}, "seed: Input should be greater than or equal to 0"),
+    ({"render.spp": 0}, "render.spp: must be >= 1; got 0"),
+    ({"seed": -1}, "seed: must be >= 0; got -1"),
 ]
 
 
@@ -66,7 +66,7 @@ def test_unreadable_documents(tmp_path, capsys, text, expected):
 
 def test_missing_file(tmp_path, capsys):
     assert main(["validate", str(tmp_path / "nope.yaml")]) == 2
-    assert "cannot read the config" in capsys.readouterr().err
+    assert "nope.yaml: cannot be read (No such file or directory)" in capsys.readouterr().err
 
 
 def test_validate_and_schema(tmp_path, capsys):
@@ -93,6 +93,5 @@ def test_calibrate_cli_bad_input(tmp_path, capsys):
     bogus.write_bytes(b"not an image")
     assert main(["calibrate", str(bogus), "--out", str(tmp_path / "cal")]) == 2
     assert "bogus.png" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        main(["calibrate", str(bogus), "--board", "9by6"])
-    assert exc.value.code == 2
+    assert main(["calibrate", str(bogus), "--board", "9by6"]) == 2
+    assert "--board: must be COLSxROWS" in capsys.readouterr().err

@@ -176,9 +176,8 @@ def test_calibrate_colour_errors(tmp_path, capsys):
     assert "not a run of a colorchecker scene" in capsys.readouterr().err
     assert main(["calibrate", "colour", str(tmp_path / "x.tif"), "--corners", "0,0,1,0,1,1,0,1"]) == 2
     assert "16-bit linear RGB" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["calibrate", "colour", str(tmp_path / "x.tif"), "--corners", "1,2,3"])
-    assert "--corners must be 8 numbers" in capsys.readouterr().err
+    assert main(["calibrate", "colour", str(tmp_path / "x.tif"), "--corners", "1,2,3"]) == 2
+    assert "--corners: must be 8 finite numbers" in capsys.readouterr().err
 
 
 def test_config_errors(tmp_path, capsys):

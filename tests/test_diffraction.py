@@ -76,7 +76,7 @@ def test_cube_band_weights_cover_each_band_once():
 
 def test_run_applies_the_channel_psf_weighted_by_the_scene_illuminant():
     from camsim import config, diffraction as run_diffraction
-    from camsim.run import lens_of, sensor_of
+    from camsim.assemble import lens_of, sensor_of
 
     cfg = config.parse({"camera": {"diffraction": True, "f_number": 11.0, "resolution": [64, 48]},
                         "illumination": {"illuminant": "A"},
@@ -109,7 +109,7 @@ def test_camsim_run_with_diffraction_blurs_channels_and_cube(tmp_path, diffracti
                                  "diffraction": diffraction_on},
            "targets": [{"type": "edge", "size_m": [1.0, 1.0]}],
            "views": {"poses": [{"position_m": [0, 0, -0.6], "look_at_m": [0, 0, 0]}]},
-           "render": {"spp": 16, "spectral_cube": {"bands": 3, "range_nm": [500, 620], "spp": 16}},
+           "render": {"spp": 8, "spectral_cube": {"bands": 3, "range_nm": [500, 620], "spp": 16}},
            "calibration": {"enabled": False}}
     out = tmp_path / "run"
     assert main(["run", str(write_config(tmp_path / "c.yaml", cfg)), "--out", str(out), "--quiet"]) == 0

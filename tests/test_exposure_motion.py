@@ -309,7 +309,7 @@ def test_run_with_motion_rolling_shutter_and_auto_exposure(tmp_path):
     from conftest import small_calibration_config, write_config
 
     cfg = small_calibration_config(**{
-        "camera.resolution": [160, 120], "camera.pixel_pitch_um": 30.0, "render.spp": 4,
+        "camera.resolution": [160, 120], "camera.pixel_pitch_um": 30.0, "render.spp": 8,
         "calibration.enabled": False,
         "views": {"poses": [{"position_m": [0.1, 0.06, -0.5], "look_at_m": [0.1, 0.06, 0.0]}]},
         "sensor.shutter": {"type": "rolling", "frame_readout_s": 0.01},

@@ -236,7 +236,7 @@ def test_undistort_command_reuses_one_map_and_keeps_bit_depth(tmp_path, model, l
     assert a.dtype == np.uint16 and np.array_equal(a, lut.apply(distorted_grid, "bicubic"))
     assert b.dtype == np.uint8 and b.shape == (H, W, 3) and np.array_equal(b, lut.apply(colour8, "bicubic"))
     assert "2 image(s)" in capsys.readouterr().out
-    assert not [p for p in out.iterdir() if p.name.startswith(".")]
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == [".camsim.json"]  # no temporary left
     # The undistorted camera: a pixel of the undistorted image gives the ray its source pixel gives.
     undistorted = CameraModel.read_json(out / "camera.json")
     assert np.array_equal(undistorted.K, K) and not undistorted.dist.any()
@@ -269,8 +269,8 @@ def test_undistort_command_alpha_new_camera_and_forward(tmp_path, model, distort
 
 
 @pytest.mark.parametrize("extra, message", [
-    (["--alpha", "2"], "--alpha must be in [0, 1]; got 2.0"),
-    (["--new-camera", "missing.json"], "--new-camera missing.json: cannot read JSON"),
+    (["--alpha", "2"], "--alpha: must be a number in [0, 1]; got '2'"),
+    (["--new-camera", "missing.json"], "--new-camera missing.json: cannot read it"),
 ])
 def test_undistort_command_bad_arguments(tmp_path, model, capsys, extra, message, monkeypatch):
     from camsim.cli import main
@@ -293,7 +293,6 @@ def test_undistort_command_refuses_a_wrong_image_size(tmp_path, model, capsys):
     err = capsys.readouterr().err
     assert "small.png: undistort: image is 320x240 px but the camera model's image_size is 640x480" in err
     assert not (tmp_path / "o").exists()
-    with pytest.raises(SystemExit) as exc:
-        main(["undistort", str(tmp_path / "small.png"), "--camera", str(tmp_path / "camera.json"),
-              "--interpolation", "spline"])
-    assert exc.value.code == 2 and "invalid choice: 'spline'" in capsys.readouterr().err
+    assert main(["undistort", str(tmp_path / "small.png"), "--camera", str(tmp_path / "camera.json"),
+                 "--interpolation", "spline"]) == 2
+    assert "invalid choice: 'spline'" in capsys.readouterr().err

@@ -60,7 +60,7 @@ def test_plane_parsing_and_rays_that_miss():
     for bad in ("w=1", "1,2,3", "z=abc"):
         with pytest.raises(ValueError, match="--plane must be"):
             projection.Plane.parse(bad)
-    with pytest.raises(ValueError, match="3 values each"):
+    with pytest.raises(ValueError, match="--plane must be"):
         projection.Plane.parse("1,2:3,4,5")
     with pytest.raises(ValueError, match="normal must not be zero"):
         projection.Plane.parse("0,0,0:0,0,0")
@@ -78,7 +78,7 @@ def ground_view(mi, small_run):
     detected in the linear gray image."""
     from camsim.calibrate.detect import detect_checkerboard
     from camsim import config
-    from camsim.run import lens_of, sensor_of
+    from camsim.assemble import lens_of, sensor_of
     from camsim.optics import spectra
     from camsim.optics.targets import target_points_world
     from camsim.renderer import render, scene

@@ -40,7 +40,7 @@ def test_low_spp_warns(tmp_path, mi, capsys):
 
 
 def test_budget_off_renders_a_single_pass(tmp_path, mi):
-    cfg = small(**{"render.noise_budget": False})
+    cfg = small(**{"render.noise_budget": False, "render.spp": 16})
     result = run(cfg, tmp_path / "plain", progress=False)
     assert "ratio_per_view" not in result.render_noise and result.render_noise["spp"] == cfg.render.spp
     assert not (tmp_path / "plain" / "render" / "noise_budget.json").exists()

@@ -93,5 +93,5 @@ def test_tiff16_roundtrip(tmp_path, encoding):
 def test_unknown_step_and_parameter():
     with pytest.raises(ValueError, match="unknown step 'blur'"):
         pipeline.validate_steps([{"step": "blur"}])
-    with pytest.raises(ValueError, match=r"unknown parameter\(s\) \['strength'\]"):
+    with pytest.raises(ValueError, match=r"unknown parameter of demosaic; allowed: method"):
         pipeline.validate_steps([{"step": "demosaic", "strength": 2}])

@@ -6,7 +6,7 @@ import numpy as np
 import OpenEXR
 import pytest
 
-from camsim.sensor import adc, cfa, demosaic, io, isp, noise, radiometry, spectral
+from camsim.sensor import adc, cfa, demosaic, io, isp, noise_model, radiometry, spectral
 from camsim.sensor.model import SensorModel
 
 PLANCK_J_S = 6.62607015e-34  # exact SI values since 2019, written out so the test does not share scipy's
@@ -68,7 +68,7 @@ def test_band_convention_matches_photon_count():
     rendered = np.trapezoid(radiance[:, None] * weights, WAVELENGTHS_NM, axis=0)  # what the film integrates
     f_number, focal_m, image_m, time_s = 4.0, 0.05, 0.052, 0.02
     frame = model.expose(np.broadcast_to(rendered, (2, 3, 3)).astype(np.float32), band_scale, f_number, focal_m,
-                         image_m, time_s, noise.stage_rng(0))
+                         image_m, time_s, np.random.default_rng(0))
     irradiance = np.pi * radiance / (4 * f_number**2) * (focal_m / image_m) ** 2
     qe = model.quantum_efficiency(WAVELENGTHS_NM)[0]
     photons_per_nm = irradiance * 3.45e-6**2 * time_s * WAVELENGTHS_NM * 1e-9 / (PLANCK_J_S * SPEED_OF_LIGHT_M_PER_S)
@@ -79,65 +79,84 @@ def test_band_convention_matches_photon_count():
 # --- noise ---------------------------------------------------------------------------------------------------
 
 
+def collected(signal_e, rng, dark_e=0.0, read_noise_e=0.0, full_well_e=1e9, quantise=True, **switches):
+    """The production noise chain (noise_model.simulate) at unit gain, no black level and a 16-bit ADC, so the
+    DN are the collected electrons (plus read noise, offset by 1000 DN when it is on)."""
+    black = 1000 if read_noise_e else 0
+    dn = noise_model.simulate(np.asarray(signal_e, np.float32), rng, dark_mean_e=dark_e, full_well_e=full_well_e,
+                              read_noise_e=read_noise_e, gain_dn_per_e=1.0, black_level_dn=black,
+                              white_level_dn=65535, noise=noise_model.NoiseModel(quantise=quantise),
+                              read_noise_on=bool(read_noise_e), **switches)
+    return dn.astype(np.float64) - black
+
+
 @pytest.mark.parametrize("signal_e, dark_e", [(0.3, 0.2), (3.0, 2.0), (1000.0, 0.0)])
 def test_poisson_variance_equals_mean(signal_e, dark_e):
-    n = 1_000_000
-    rng = noise.stage_rng(1, "poisson", int(signal_e * 10))
-    electrons = noise.collect_electrons(np.full(n, signal_e, np.float32), dark_e, rng)
+    """Signal and dark current share one exact Poisson draw on the path every run takes (both noises on)."""
+    shape = (1000, 1000)
+    n = shape[0] * shape[1]
+    electrons = collected(np.full(shape, signal_e), np.random.default_rng(int(signal_e * 10)), dark_e)
     mean = signal_e + dark_e
-    assert electrons.dtype == np.float32 and np.all(electrons == np.round(electrons))
+    assert np.all(electrons == np.round(electrons))
     assert abs(electrons.mean() - mean) < 3 * np.sqrt(mean / n)
     assert abs(electrons.var(ddof=1) / mean - 1) < 3 * sample_sigma_of_variance_ratio(mean, n)
 
 
 def test_noise_switches():
-    n = 200_000
-    signal = np.full(n, 50.0, np.float32)
-    quiet = noise.collect_electrons(signal, 7.0, noise.stage_rng(2), shot_noise=False, dark_noise=False)
+    shape = (400, 500)
+    n = shape[0] * shape[1]
+    quiet = collected(np.full(shape, 50.0), np.random.default_rng(2), 7.0, shot_noise=False, dark_noise=False)
     np.testing.assert_array_equal(quiet, 57.0)
-    dark_only = noise.collect_electrons(signal, 7.0, noise.stage_rng(2), shot_noise=False)
+    dark_only = collected(np.full(shape, 50.0), np.random.default_rng(2), 7.0, shot_noise=False)
     assert abs(dark_only.var(ddof=1) / 7.0 - 1) < 3 * sample_sigma_of_variance_ratio(7.0, n)
     assert abs(dark_only.mean() - 57.0) < 3 * np.sqrt(7.0 / n)
 
 
 def test_read_noise_sigma():
-    n, sigma = 1_000_000, 3.0
-    electrons = noise.add_read_noise(np.zeros(n, np.float32), sigma, noise.stage_rng(3, "read"))
-    assert electrons.dtype == np.float32
+    shape, sigma = (1000, 1000), 3.0
+    n = shape[0] * shape[1]
+    electrons = collected(np.zeros(shape), np.random.default_rng(3), read_noise_e=sigma, quantise=False,
+                          shot_noise=False, dark_noise=False)
     assert abs(electrons.mean()) < 3 * sigma / np.sqrt(n)
     assert abs(electrons.std(ddof=1) - sigma) < 3 * sigma / np.sqrt(2 * (n - 1))
 
 
 def test_full_well_clipping():
-    rng = noise.stage_rng(4)
-    electrons = noise.clip_full_well(noise.collect_electrons(np.array([20_000.0, 100.0], np.float32), 0.0, rng),
-                                     10_000)
-    assert electrons[0] == 10_000 and electrons[1] < 10_000
+    electrons = collected(np.array([[20_000.0, 100.0]]), np.random.default_rng(4), full_well_e=10_000)
+    assert electrons[0, 0] == 10_000 and electrons[0, 1] < 10_000
     model = SensorModel(resolution=(4, 2), read_noise=False, dark_noise=False)
-    frame = model.expose(np.full((2, 4, 3), 1e3, np.float32), 1e18, 2.0, 0.05, 0.05, 1.0, noise.stage_rng(5))
+    frame = model.expose(np.full((2, 4, 3), 1e3, np.float32), 1e18, 2.0, 0.05, 0.05, 1.0, np.random.default_rng(5))
     assert frame.metadata["full_well_dn"] == 3949 < frame.white_level_dn
     np.testing.assert_array_equal(frame.dn, 3949)
 
 
 def test_stage_rng_streams():
-    a = noise.stage_rng(7, "sensor", "view_000").standard_normal(5)
-    np.testing.assert_array_equal(a, noise.stage_rng(7, "sensor", "view_000").standard_normal(5))
-    assert not np.array_equal(a, noise.stage_rng(7, "sensor", "view_001").standard_normal(5))
-    assert not np.array_equal(a, noise.stage_rng(8, "sensor", "view_000").standard_normal(5))
+    from camsim.seeds import stage_rng
+
+    a = stage_rng(7, "sensor", 0).standard_normal(5)
+    np.testing.assert_array_equal(a, stage_rng(7, "sensor", 0).standard_normal(5))
+    assert not np.array_equal(a, stage_rng(7, "sensor", 1).standard_normal(5))
+    assert not np.array_equal(a, stage_rng(8, "sensor", 0).standard_normal(5))
+    assert not np.array_equal(a, stage_rng(7, "views", 0).standard_normal(5))
 
 
 # --- ADC -----------------------------------------------------------------------------------------------------
 
 
 def test_adc_gain_black_level_and_clipping():
-    electrons = np.array([0.0, 1000.0, 1e6, -50.0], np.float32)
-    base = adc.digitise(electrons, adc.conversion_gain(0.5, 100, 100), 64, 12)
-    double = adc.digitise(electrons, adc.conversion_gain(0.5, 200, 100), 64, 12)
+    """DN = clip(rint(K n) + black, 0, 2^bits - 1) on the production path (no noise: n is the signal)."""
+    signal = np.array([[0.0, 1000.0, 1e6]], np.float32)
+
+    def dn(gain, black=64, white=4095):
+        return noise_model.simulate(signal, np.random.default_rng(0), dark_mean_e=0.0, full_well_e=1e9,
+                                    read_noise_e=0.0, gain_dn_per_e=gain, black_level_dn=black, white_level_dn=white,
+                                    shot_noise=False, dark_noise=False, read_noise_on=False)
+
+    base, double = dn(adc.conversion_gain(0.5, 100, 100)), dn(adc.conversion_gain(0.5, 200, 100))
     assert base.dtype == np.uint16
-    assert base[0] == 64 and base[1] == 564 and double[1] == 1064  # ISO x2 doubles DN above black
-    assert base[2] == 4095 == adc.white_level_dn(12)
-    assert base[3] == 39 and adc.digitise(np.float32([-1e4]), 0.5, 64, 12)[0] == 0
-    assert adc.digitise(np.float32([1e9]), 1.0, 0, 16)[0] == 65535
+    assert base[0, 0] == 64 and base[0, 1] == 564 and double[0, 1] == 1064  # ISO x2 doubles DN above black
+    assert base[0, 2] == 4095 == adc.white_level_dn(12)
+    assert dn(1.0, 0, 65535)[0, 2] == 65535
     assert adc.full_well_dn(10_000, 0.3, 64, 12) == 3064  # full-well limited
     assert adc.full_well_dn(10_000, 1.2, 64, 12) == 4095  # ADC limited
     with pytest.raises(ValueError, match="adc_bits"):
@@ -228,7 +247,7 @@ def test_white_balance_makes_illuminant_white_neutral(illuminant):
     weights, band_scale = model.bands(WAVELENGTHS_NM)
     rendered = np.trapezoid(spd[:, None] * weights, WAVELENGTHS_NM, axis=0)
     frame = model.expose(np.broadcast_to(rendered, (4, 6, 3)).astype(np.float32), band_scale, 2.8, 0.05, 0.05,
-                         0.01, noise.stage_rng(9))
+                         0.01, np.random.default_rng(9))
     qe = model.quantum_efficiency(WAVELENGTHS_NM)[0]
     gains = isp.illuminant_white_balance_gains(WAVELENGTHS_NM, qe, spd)
     assert gains[1] == 1
@@ -279,7 +298,7 @@ def test_develop_grey_card_end_to_end():
     weights, band_scale = model.bands(WAVELENGTHS_NM)
     rendered = np.trapezoid(0.18 * 4e-5 * spd[:, None] * weights, WAVELENGTHS_NM, axis=0)  # ~300-800 DN
     frame = model.expose(np.broadcast_to(rendered, (24, 32, 3)).astype(np.float32), band_scale, 2.0, 0.05, 0.05,
-                         0.01, noise.stage_rng(10))
+                         0.01, np.random.default_rng(10))
     qe = model.quantum_efficiency(WAVELENGTHS_NM)[0]
     ccm = isp.fit_ccm(*isp.chart_colours(WAVELENGTHS_NM, qe, spd)[:2])
     rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
@@ -293,7 +312,7 @@ def test_develop_grey_card_end_to_end():
 
 def test_mono_sensor_frame_and_develop():
     model = SensorModel(resolution=(5, 4), sensitivities="mono", cfa_pattern=None)
-    frame = model.expose(np.full((4, 5, 1), 1e-3, np.float32), 1e18, 2.0, 0.05, 0.05, 0.01, noise.stage_rng(11))
+    frame = model.expose(np.full((4, 5, 1), 1e-3, np.float32), 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(11))
     assert frame.dn.shape == (4, 5, 1) and frame.channel_names == ("Y",)
     assert isp.develop(frame.dn, None, frame.black_level_dn, frame.white_level_dn).shape == (4, 5)
 
@@ -306,7 +325,7 @@ def test_same_seed_same_frame_different_seed_different():
     bands = np.full((30, 40, 3), 2e-3, np.float32)
 
     def frame(seed):
-        return model.expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, noise.stage_rng(seed, "sensor", "view_000"))
+        return model.expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng([seed, 3, 0]))
 
     first, again, other = frame(1), frame(1), frame(2)
     assert first.dn.dtype == np.uint16 and first.dn.shape == (30, 40)
@@ -319,21 +338,23 @@ def test_same_seed_same_frame_different_seed_different():
 def test_read_noise_draws_independent_of_shot_switch():
     bands = np.full((30, 40, 3), 2e-3, np.float32)
     shot_on, shot_off = (SensorModel(resolution=(40, 30), shot_noise=s, dark_noise=False)
-                         .expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, noise.stage_rng(3)) for s in (True, False))
+                         .expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(3)) for s in (True, False))
     # same read-noise stream: switching shot noise off changes the frame, not the read-noise draws
     assert not np.array_equal(shot_on.dn, shot_off.dn)
     from camsim.sensor.noise_model import CHUNK_ROWS
 
-    chunks = noise.stage_rng(3).spawn(3)[1].spawn(-(-30 // CHUNK_ROWS))  # the read stream, one child per chunk
+    chunks = np.random.default_rng(3).spawn(3)[1].spawn(-(-30 // CHUNK_ROWS))  # the read stream, one child per chunk
     rows = [min(CHUNK_ROWS, 30 - k * CHUNK_ROWS) for k in range(len(chunks))]
     expected = np.concatenate([r.standard_normal((n, 40), dtype=np.float32) for r, n in zip(chunks, rows)]) * \
         np.float32(SensorModel().read_noise_e)
     signal = cfa.mosaic(shot_off.electrons_mean, "RGGB") + np.float32(shot_off.metadata["dark_mean_e"])
-    np.testing.assert_array_equal(shot_off.dn, adc.digitise(signal + expected, shot_off.gain_dn_per_e, 64, 12))
+    k = np.float32(shot_off.gain_dn_per_e)  # DN = clip(rint(K n) + black, 0, 2^12 - 1), written out
+    np.testing.assert_array_equal(shot_off.dn, np.clip(np.rint((signal + expected) * k) + np.float32(64), 0, 4095)
+                                  .astype(np.uint16))
 
 
 def test_writers_roundtrip_and_deterministic(tmp_path):
-    rng = noise.stage_rng(12)
+    rng = np.random.default_rng(12)
     raw = rng.integers(0, 4096, (30, 40), dtype=np.uint16)
     rgb8 = rng.integers(0, 256, (30, 40, 3), dtype=np.uint8)
     linear = rng.random((30, 40, 3), dtype=np.float32)

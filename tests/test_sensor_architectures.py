@@ -4,7 +4,7 @@ import pytest
 import yaml
 
 from camsim import config as cfgmod
-from camsim.run import sensor_of
+from camsim.assemble import sensor_of
 from camsim.sensor import cfa, demosaic, demosaic_generic, sensitivities, spectral
 from camsim.sensor.model import SensorModel
 
@@ -136,7 +136,7 @@ def test_run_develops_every_architecture(tmp_path, mi, sensor_keys):
 
     data = small_calibration_config(**{"views.generate.count": 1, "calibration.enabled": False,
                                        "camera.resolution": [160, 120], "camera.pixel_pitch_um": 30.0,
-                                       "render.spp": 4, **sensor_keys})
+                                       "render.spp": 8, **sensor_keys})
     result = run(cfgmod.parse(data), tmp_path / "out", progress=False)
     import cv2
 

@@ -15,7 +15,7 @@ def _small(name: str, **study) -> dict:
     cfg = yaml.safe_load((ROOT / "scenes" / name).read_text())
     cfg["camera"]["resolution"] = [160, 120]
     cfg["camera"]["pixel_pitch_um"] = 30.0  # same field of view
-    cfg["render"]["spp"] = 8
+    cfg["render"]["spp"] = 9  # one pass of a square (the scenes have noise_budget: false)
     cfg["study"].update(study)
     return cfg
 
@@ -117,7 +117,7 @@ def test_dolly_zoom_keeps_the_subject_size(tmp_path):
 
 
 @pytest.mark.parametrize("study, edit, message", [
-    ("exposure", lambda c: c.pop("study"), "needs a 'study:' section"),
+    ("exposure", lambda c: c.pop("study"), "a study config needs a 'study:' mapping"),
     ("exposure", lambda c: c["study"].update(f_numbers=[]), "study.f_numbers"),
     ("exposure", lambda c: c["study"].update(flat_patches=[0]), "must be an emitter"),
     ("dolly", lambda c: c["study"].update(focal_lengths_mm=[40, 8]), "shortest, longest"),

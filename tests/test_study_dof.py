@@ -25,7 +25,7 @@ def _study(tmp_path, **study):
 
 
 @pytest.mark.parametrize("study, message", [
-    ({"f_numbers": [2, -1], "focus_distances_m": [0.6]}, r"study\.f_numbers\[1\]: Input should be greater than 0"),
+    ({"f_numbers": [2, -1], "focus_distances_m": [0.6]}, r"study\.f_numbers\[1\]: must be >= 0.5; got -1"),
     ({"f_numbers": [2], "focus_distances_m": [0.005]}, r"study\.focus_distances_m\[0\]: must be beyond"),
     ({"f_numbers": [2], "focus_distances_m": [0.6], "zoom": 1}, r"study\.zoom: unknown key"),
 ])

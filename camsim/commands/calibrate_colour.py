@@ -10,15 +10,19 @@ demosaic_quality.csv (CPSNR and Delta E 2000 of every demosaicing method against
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from camsim.sensor.demosaic import METHODS
+
 MODELS = ("3x3", "root_polynomial")
 CROP_PX = 8
+# The charts whose reference chromaticities colour-science ships (its short aliases left out).
+CHARTS = ("BabelColor Average", "ColorChecker 1976", "ColorChecker 2005", "ColorChecker24 - Before November 2014",
+          "ColorChecker24 - After November 2014")
 
 
 def _corners(text):
@@ -26,8 +30,8 @@ def _corners(text):
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 8:
-        raise argparse.ArgumentTypeError("--corners must be 8 numbers x,y of the patch area's top-left, top-right, "
+    if len(values) != 8 or not np.all(np.isfinite(values)):
+        raise argparse.ArgumentTypeError("must be 8 finite numbers x,y of the patch area's top-left, top-right, "
                                          f"bottom-right, bottom-left corners (pixels); got {text!r}")
     return np.array(values).reshape(4, 2)
 
@@ -37,15 +41,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--view", default=None, help="view of a run (default: the first)")
     p.add_argument("--detect", action="store_true", help="find the chart with OpenCV's MCC detector (photos)")
     p.add_argument("--corners", type=_corners, help="x,y x4: outer corners of the patch area (photos)")
-    p.add_argument("--chart", default="BabelColor Average", help="reference chromaticities (colour-science)")
+    p.add_argument("--chart", default="BabelColor Average", choices=CHARTS, metavar="CHART",
+                   help=f"reference chromaticities (colour-science): {', '.join(CHARTS)}")
     p.add_argument("--white-balance", choices=("as_shot", "chart"), default="as_shot",
                    help="as_shot: the file's / illuminant's white; chart: the chart's neutral patches")
-    p.add_argument("--demosaic", default="menon2007", help="demosaicing method for raw input")
+    p.add_argument("--demosaic", default="menon2007", choices=sorted(METHODS), metavar="METHOD",
+                   help=f"demosaicing method for raw input: {', '.join(sorted(METHODS))}")
     p.add_argument("--shading", choices=("cos4", "none"), default=None,
                    help="lens-shading correction before averaging: cos4 from the run's true K (default for runs), "
                         "none (default for photos)")
     p.add_argument("--no-demosaic-study", action="store_true", help="skip the demosaic comparison of a run")
-    p.add_argument("--out", type=Path, help="output folder (default RUN/calibration/colour or ./colour)")
+    p.add_argument("--out", type=Path, help="output folder (default RUN/calibration/colour or ./colour; replaced only "
+                                            "when it holds an earlier camsim output)")
     p.add_argument("--quiet", action="store_true")
 
 
@@ -98,27 +105,21 @@ def demosaic_study(run_dir: Path, view: str, progress: bool):
     from camsim.calibrate import colour as cc
     from camsim.sensor import isp
     from camsim.sensor.cfa import mosaic
-    from camsim.sensor.demosaic import METHODS, demosaic
+    from camsim.sensor.demosaic import demosaic
 
-    from camsim.optics import spectra
-
-    from .. import config, seeds
-    from ..run import lens_of, sensor_of
+    from .. import assemble, config, seeds
 
     cfg = config.load(run_dir / "config.resolved.yaml")
-    lens, sensor = lens_of(cfg), sensor_of(cfg)
+    asm = assemble.assemble(cfg)
+    lens, sensor = asm.lens, asm.sensor
     channels = OpenEXR.File(str(run_dir / "render" / f"{view}.exr")).channels()
     key = "".join(sensor.channel_names)  # OpenEXR 3 groups R, G, B into one "RGB" entry
     integrals = (channels[key].pixels if key in channels else
                  np.stack([channels[c].pixels for c in sensor.channel_names], axis=2)).astype(np.float32)
-    index = [v["name"] for v in json.loads((run_dir / "truth" / "camera.json").read_text())["views"]].index(view)
+    index = [v.name for v in asm.views].index(view)
     frame = sensor.expose(integrals, 1.0, lens.f_number, lens.focal_length_m, lens.image_distance_m,
                           cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", index))
-    wavelengths = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
-    qe = sensor.quantum_efficiency(wavelengths)[0]
-    illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
-    gains = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor.channel_names)
-    ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
+    gains, ccm = asm.colour.wb_gains, asm.colour.ccm
     scale = frame.gain_dn_per_e / (frame.white_level_dn - frame.black_level_dn)
     truth = frame.electrons_mean * np.float32(scale) * gains
     dark_dn = frame.metadata["dark_mean_e"] * frame.gain_dn_per_e  # the developer's black includes the dark mean
@@ -139,7 +140,9 @@ def demosaic_study(run_dir: Path, view: str, progress: bool):
 
 def main(args) -> int:
     from camsim.calibrate import colour as cc
-    from camsim import fsutil
+    from camsim.optics.thin_lens import cos4_falloff
+
+    from .. import outdir
 
     source = args.source
     if not source.exists():
@@ -150,35 +153,40 @@ def main(args) -> int:
         truth_path = source / "truth" / "colorchecker.json"
         if not truth_path.is_file():
             raise ValueError(f"{source}: not a run of a colorchecker scene (no truth/colorchecker.json)")
-        truth = json.loads(truth_path.read_text())
-        view = args.view or sorted(truth["views"])[0]
-        if view not in truth["views"]:
-            raise ValueError(f"--view: {view!r} not in the run; allowed: {', '.join(sorted(truth['views']))}")
-        polygons = np.array(truth["views"][view])
+        try:
+            truth = json.loads(truth_path.read_text(encoding="utf-8"))
+            views = truth["views"]
+        except (UnicodeDecodeError, ValueError, KeyError, TypeError):
+            raise ValueError(f"{truth_path}: not a colorchecker truth file") from None
+        view = args.view or sorted(views)[0]
+        if view not in views:
+            raise ValueError(f"--view: {view!r} not in the run; allowed: {', '.join(sorted(views))}")
+        out_dir = outdir.check(args.out or source / "calibration" / "colour", [truth_path])
         rgb, _ = _develop_raw(source / "raw" / f"{view}.dng", args.demosaic)
+        polygons = cc.check_polygons(views[view], rgb.shape)
         if (args.shading or "cos4") == "cos4":
             K = json.loads((source / "truth" / "camera.json").read_text())["K"]
-            rgb = rgb / cc.cos4_falloff(rgb.shape, K)[..., None]
-        out_dir = args.out or source / "calibration" / "colour"
+            rgb = rgb / cos4_falloff(rgb.shape, K)[..., None]
         if not args.no_demosaic_study:
             study = demosaic_study(source, view, not args.quiet)
     else:
         from camsim.calibrate.images import RAW_SUFFIXES
 
+        out_dir = outdir.check(args.out or Path("colour"), [source])
         if source.suffix.lower() in RAW_SUFFIXES:
             rgb, _ = _develop_raw(source, args.demosaic)
         else:
             rgb = _load_linear_image(source)
         if args.corners is not None:
-            polygons = cc.layout_polygons(args.corners)
+            polygons = cc.check_polygons(cc.layout_polygons(args.corners), rgb.shape)
         elif args.detect:
-            polygons = cc.detect_polygons(rgb)
+            polygons = cc.check_polygons(cc.detect_polygons(rgb), rgb.shape)
         else:
             raise ValueError("a photo needs --detect (cv2.mcc) or --corners (the patch area's four corners)")
         if args.shading == "cos4":
             raise ValueError("--shading cos4 needs a run's true camera matrix; for photos flat-field first")
-        out_dir = args.out or Path("colour")
     camera, counts = cc.patch_means(rgb, polygons)
+    cc.check_neutrals(camera)
     if args.white_balance == "chart":
         chart_gains = cc.chart_white_balance(camera)
         camera = camera * chart_gains
@@ -187,7 +195,6 @@ def main(args) -> int:
     reference, names = cc.reference_xyz(args.chart)
     results = [cc.evaluate(camera, reference, model) for model in MODELS]
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     reference_rgb = cc.xyz_to_linear_srgb(reference)
     summary = {"source": str(source), "chart": args.chart, "output_white": "D65 (linear sRGB)",
                "white_balance": args.white_balance, "demosaic": args.demosaic,
@@ -196,24 +203,26 @@ def main(args) -> int:
                "models": [{k: v for k, v in r.items() if k != "corrected_linear_srgb"} for r in results]}
     if study is not None:
         summary["demosaic_quality"] = {"crop_px": CROP_PX, "rows": study}
-    fsutil.write_text(out_dir / "colour.json", json.dumps(summary, indent=1) + "\n")
-    fsutil.write_text(out_dir / "colour_correction.json", json.dumps(
-        {"wb_gains": chart_gains.tolist(), "ccm": results[0]["matrix"], "root_polynomial": results[1]["matrix"]},
-        indent=1) + "\n")
-    lines = ["patch," + ",".join(f"delta_e_2000_{r['model']},cv_delta_e_2000_{r['model']}" for r in results)]
-    for k, name in enumerate(names):
-        lines.append(f"{name}," + ",".join(f"{r['delta_e_2000'][k]:.4f},{r['cv_delta_e_2000'][k]:.4f}"
-                                           for r in results))
-    fsutil.write_text(out_dir / "patches.csv", "\n".join(lines) + "\n")
-    if study is not None:
-        keys = list(study[0])
-        text = ",".join(keys) + "\n" + "".join(",".join(f"{r[k]:.4f}" if isinstance(r[k], float) else r[k]
-                                                         for k in keys) + "\n" for r in study)
-        fsutil.write_text(out_dir / "demosaic_quality.csv", text)
-    exposure = reference[NEUTRAL_WHITE, 1] / max(cc.linear_srgb_to_xyz(camera)[NEUTRAL_WHITE, 1], 1e-12)
-    cc.plot_chart(out_dir / "chart.png", camera * exposure, results[1]["corrected_linear_srgb"], reference_rgb,
-                  title=f"{source.name}: as rendered (white balanced), root-polynomial corrected, reference")
-    cc.plot_delta_e(out_dir / "delta_e.png", names, results)
+    with outdir.staged(out_dir, "calibrate colour", [source]) as stage:
+        staging = stage.path
+        (staging / "colour.json").write_text(json.dumps(summary, indent=1) + "\n")
+        (staging / "colour_correction.json").write_text(json.dumps(
+            {"wb_gains": chart_gains.tolist(), "ccm": results[0]["matrix"], "root_polynomial": results[1]["matrix"]},
+            indent=1) + "\n")
+        lines = ["patch," + ",".join(f"delta_e_2000_{r['model']},cv_delta_e_2000_{r['model']}" for r in results)]
+        for k, name in enumerate(names):
+            lines.append(f"{name}," + ",".join(f"{r['delta_e_2000'][k]:.4f},{r['cv_delta_e_2000'][k]:.4f}"
+                                               for r in results))
+        (staging / "patches.csv").write_text("\n".join(lines) + "\n")
+        if study is not None:
+            keys = list(study[0])
+            text = ",".join(keys) + "\n" + "".join(",".join(f"{r[k]:.4f}" if isinstance(r[k], float) else r[k]
+                                                             for k in keys) + "\n" for r in study)
+            (staging / "demosaic_quality.csv").write_text(text)
+        exposure = reference[NEUTRAL_WHITE, 1] / max(cc.linear_srgb_to_xyz(camera)[NEUTRAL_WHITE, 1], 1e-12)
+        cc.plot_chart(staging / "chart.png", camera * exposure, results[1]["corrected_linear_srgb"], reference_rgb,
+                      title=f"{source.name}: as rendered (white balanced), root-polynomial corrected, reference")
+        cc.plot_delta_e(staging / "delta_e.png", names, results)
 
     print(f"colour calibration of {source} ({args.chart}, reference adapted to D65, Delta E 2000)")
     print(f"{'model':<18}{'mean':>8}{'max':>8}{'cv mean':>10}{'cv max':>9}")

@@ -137,37 +137,28 @@ def simulate_sequence(sensor, integrals, band_scale, lens, photon_rate, ff, seed
 def render_flat_field(cfg):
     """Render the flat field once: (sensor, lens, integrals [H, W, C], band_scale, photon rate [photons/s/pixel],
     eta truth, rendered relative non-uniformity, render variance / shot-noise variance at mid-grey)."""
-    from camsim.optics import spectra
-    from camsim.renderer import render, variant
     from scipy.constants import c, h
+
+    from camsim.optics import spectra
     from camsim.sensor import radiometry
 
-    from ..run import lens_of, render_setup, resolve_views, sensor_of
+    from .. import assemble, capture, seeds
 
     emitters = [t for t in cfg.targets if t.type == "emitter"]
     if not emitters:
         raise cfg.error(("targets",), "the flat field needs an emitter target (type: emitter)")
-    lens, sensor = lens_of(cfg), sensor_of(cfg)
-    if sensor.cfa_pattern is not None:
+    asm = assemble.assemble(cfg)
+    lens, sensor = asm.lens, asm.sensor
+    if sensor.cfa_pattern is not None or len(sensor.channel_names) != 1:
         raise cfg.error(("sensor", "cfa"), "EMVA 1288 here analyses a monochrome imager; set cfa: null "
-                        "(and sensitivities: mono)")
-    views = resolve_views(cfg, lens)
-    mi = variant.select(cfg.render.variant)
-    setup = render_setup(mi, cfg, sensor)
-    wl, band_scale, bands, scene = setup.wavelengths, setup.band_scale, setup.bands, setup.scene
-    _, R, t = views[0]
-    from .. import noise_budget, seeds
-
-    def render_pass(spp, k):
-        cam = render.make_sensor(mi, lens, R, t, bands, spp, cfg.render.sampler)
-        return render.render(mi, scene, cam, seeds.render_seed(cfg.seed, 0) ^ (0x2545F49 * k))
-
+                        "and sensitivities: mono")
+    cam = capture.Camera.create(asm)
+    view = asm.views[0]
     # Two independent passes: the render's own variance is measured, not assumed (camsim.noise_budget).
-    mid_grey_e = noise_budget.MID_GREY_FRACTION * sensor.full_well_e
-    spp = cfg.render.spp
-    if spp == "auto":
-        spp = noise_budget.choose_spp(render_pass, mid_grey_e, cfg.render.max_spp)[0]
-    integrals, _, render_ratio, _ = noise_budget.render_with_budget(render_pass, spp, mid_grey_e)
+    integrals = cam.film(lens, view.R, view.t, seeds.render_seed(cfg.seed, 0), cfg.sensor.exposure_time_s,
+                         label=view.name)
+    render_ratio = cam.noise.get("ratio_per_view", {}).get(view.name, float("nan"))
+    wl = asm.colour.wavelengths
     emitter = emitters[0]
     radiance = spectra.illuminant_spd(emitter.illuminant, wl, emitter.luminance_cd_m2)  # W m^-2 sr^-1 nm^-1
     photons_per_joule = wl * 1e-9 / (h * c)
@@ -177,13 +168,13 @@ def render_flat_field(cfg):
     xs, ys = (np.arange(w) - cx) * px, (np.arange(hgt) - cy) * py
     r2 = xs[None, :] ** 2 + ys[:, None] ** 2
     cos4 = float(np.mean((lens.image_distance_m**2 / (r2 + lens.image_distance_m**2)) ** 2))
-    geometry = (radiometry.irradiance_factor(lens.f_number, lens.focal_length_m, lens.image_distance_m) * cos4
-                * radiometry.pixel_area_m2(*sensor.pixel_pitch_m))
+    geometry = lens.irradiance_factor * cos4 * radiometry.pixel_area_m2(*sensor.pixel_pitch_m)
     photon_rate = geometry * float(np.trapezoid(radiance * photons_per_joule, wl))
     qe = sensor.quantum_efficiency(wl)[0][:, 0]
     eta = float(np.trapezoid(radiance * photons_per_joule * qe, wl) / np.trapezoid(radiance * photons_per_joule, wl))
     rendered_nonuniformity = float(integrals.std() / integrals.mean())
-    return sensor, lens, integrals, band_scale, photon_rate, eta, rendered_nonuniformity, render_ratio
+    return (sensor, lens, integrals, asm.colour.band_scale, photon_rate, eta, rendered_nonuniformity,
+            render_ratio)
 
 
 def comparison_rows(truth, result):
@@ -222,11 +213,12 @@ def main(args) -> int:
     from camsim.calibrate import emva1288
 
     from .. import config as cfgmod
-    from .. import fsutil
+    from .. import outdir
 
     cfg = cfgmod.load(args.config)
     if args.seed is not None:
         cfg = cfgmod.with_seed(cfg, args.seed)
+    out = outdir.check(args.out, [args.config])
     sensor, lens, integrals, band_scale, photon_rate, eta, nonuniform, render_ratio = render_flat_field(cfg)
     ptc, bright, dark, t_spatial, _, _ = simulate_sequence(sensor, integrals, band_scale, lens, photon_rate,
                                                            cfg.flat_field, cfg.seed, progress=not args.quiet)
@@ -237,9 +229,10 @@ def main(args) -> int:
     text = summary_text(rows, result) + f"\nrendered flat-field non-uniformity (render noise + vignetting): " \
                                         f"{100 * nonuniform:.4f} % rms; render variance / shot-noise " \
                                         f"variance at mid-grey {100 * render_ratio:.2g} %"
-    with fsutil.staged_directory(Path(args.out)) as staging:
-        fsutil.write_text(staging / "config.resolved.yaml", cfgmod.resolved_yaml(cfg))
-        fsutil.write_text(staging / "emva1288.json", json.dumps(
+    with outdir.staged(out, "calibrate radiometric", [args.config]) as stage:
+        staging = stage.path
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+        (staging / "emva1288.json").write_text(json.dumps(
             {"result": result, "truth": truth, "photons_per_pixel_per_s": photon_rate,
              "spatial_exposure_s": t_spatial, "rendered_nonuniformity": nonuniform,
              "render_variance_ratio_mid_grey": render_ratio,
@@ -248,9 +241,9 @@ def main(args) -> int:
         writer = csv.DictWriter(buf, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-        fsutil.write_text(staging / "truth_vs_recovered.csv", buf.getvalue())
-        fsutil.write_text(staging / "summary.txt", text + "\n")
+        (staging / "truth_vs_recovered.csv").write_text(buf.getvalue())
+        (staging / "summary.txt").write_text(text + "\n")
         emva1288.plot(ptc, emva1288.Emva1288Result(**result), staging)
     print(text)
-    print(f"results written to {args.out}/")
+    print(f"results written to {out}/")
     return 0

@@ -3,13 +3,15 @@ known plane (default the ground z = 0) and the distances between them (calibrate
 
 Pixels are in OpenCV's convention ((0, 0) is the centre of the top-left pixel) of the distorted image as taken;
 the camera model (truth or estimate) undistorts them. Prints a table of positions and ranges and one of pairwise
-distances; ``--json`` and ``--csv`` write them too (atomically).
+distances; ``--json`` and ``--csv`` write them too (to a temporary name, then renamed; an existing file is replaced
+only when it is an earlier output of this command).
 """
 from __future__ import annotations
 
 import argparse
 import csv
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -74,29 +76,58 @@ def format_tables(result: dict) -> str:
     return "\n".join(lines)
 
 
+CSV_HEADER = ["point", "u_px", "v_px", "x_m", "y_m", "z_m", "range_m"]
+JSON_KEYS = {"view", "plane", "points", "distances_m", "camera"}
+
+
+def _our_json(path: Path) -> bool:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(data, dict) and set(data) == JSON_KEYS
+
+
+def _our_csv(path: Path) -> bool:
+    try:
+        with path.open(encoding="utf-8") as f:
+            return f.readline().startswith(",".join(CSV_HEADER))
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
 def to_csv(result: dict) -> str:
     n = len(result["points"])
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["point", "u_px", "v_px", "x_m", "y_m", "z_m", "range_m"] + [f"distance_to_P{j}_m" for j in range(n)])
+    writer.writerow(CSV_HEADER + [f"distance_to_P{j}_m" for j in range(n)])
     for i, p in enumerate(result["points"]):
         writer.writerow([f"P{i}", *p["pixel"], *p["position_m"], p["range_m"], *result["distances_m"][i]])
     return buf.getvalue()
 
 
 def main(args) -> int:
-    from camsim.calibrate.camera_model import CameraModel, atomic_target, write_json_atomic
+    from camsim.calibrate.camera_model import CameraModel, json_text
     from camsim.calibrate.projection import Plane
+
+    from .. import outdir
 
     plane = Plane.parse(args.plane)
     pixels = np.array([parse_pixel(s) for s in args.pixels], dtype=np.float64)
     model = CameraModel.read_json(args.camera)
+    targets = [(args.json, _our_json), (args.csv, _our_csv)]
+    for path, ours in targets:
+        if path is not None:
+            outdir.check_file(path, ours)
+            if Path(path).resolve() == Path(args.camera).resolve():
+                raise ValueError(f"{path}: is the --camera file; name a new file")
+    if args.json is not None and args.csv is not None and Path(args.json).resolve() == Path(args.csv).resolve():
+        raise ValueError("--json and --csv name the same file")
     result = measure(model, args.view, pixels, plane)
     result["camera"] = str(args.camera)
     print(format_tables(result))
     if args.json is not None:
-        write_json_atomic(args.json, result)
+        outdir.write_file(args.json, json_text(result))
     if args.csv is not None:
-        with atomic_target(args.csv) as tmp:
-            tmp.write_text(to_csv(result), encoding="utf-8")
+        outdir.write_file(args.csv, to_csv(result))
     return 0

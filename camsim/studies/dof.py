@@ -22,12 +22,8 @@ Reuse: a render depends only on (focal length, f-number, focus distance); the se
 """
 from __future__ import annotations
 
-import argparse
-import csv
 import dataclasses
-import io
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Annotated
@@ -36,35 +32,31 @@ import numpy as np
 from pydantic import Field
 
 from .. import config as cfgmod
-from .. import fsutil, seeds
+from .. import outdir, seeds
 from . import common
-
-Positive = Annotated[float, Field(gt=0)]
-
 
 class DofStudyConfig(cfgmod._Strict):
     """The sweep. Every combination of the lists is one setting."""
 
-    f_numbers: list[Positive] = Field(min_length=1, description="f-numbers N to sweep.")
-    focus_distances_m: list[Positive] = Field(min_length=1, description="Focus distances s, metres.")
-    focal_lengths_mm: list[Positive] | None = Field(None, description="Focal lengths, mm (default: the camera's).")
-    isos: list[Positive] | None = Field(None, description="ISO settings (sensor only: renders are reused; "
-                                                          "default: the sensor's).")
+    f_numbers: list[Annotated[float, Field(ge=0.5, le=1000)]] = Field(
+        min_length=1, max_length=100, description="f-numbers N to sweep (0.5-1000).")
+    focus_distances_m: list[Annotated[float, Field(gt=0, le=1e6)]] = Field(
+        min_length=1, max_length=100, description="Focus distances s, metres.")
+    focal_lengths_mm: list[Annotated[float, Field(ge=0.1, le=1e4)]] | None = Field(
+        None, max_length=100, description="Focal lengths, mm (default: the camera's).")
+    isos: list[Annotated[float, Field(ge=1, le=1e6)]] | None = Field(
+        None, max_length=100, description="ISO settings (sensor only: renders are reused; default: the sensor's).")
     keep_exposure: bool = Field(True, description="Keep the image brightness of the first setting: the exposure "
                                                   "time scales with (N d_1 / f)^2 / ISO (a higher ISO then "
                                                   "collects less light, with more noise).")
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("config", type=Path, help="scene config with a 'study' block (e.g. scenes/dof_study.yaml)")
-    parser.add_argument("--out", type=Path, required=True, help="output folder (replaced when the study succeeds)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+SETTINGS = DofStudyConfig
+add_arguments = common.add_arguments
 
 
-def load(path: Path) -> tuple[cfgmod.Config, DofStudyConfig, dict]:
-    """(scene config, study block, resolved study dict) from a study YAML; ConfigError naming key and line."""
-    cfg, study = common.load_study(path, DofStudyConfig)
-    cfg = cfg.model_copy(update={"study": None})  # the resolved file writes the validated study block instead
+def check(cfg: cfgmod.Config, study: DofStudyConfig) -> None:
+    """What the sweep needs of the scene: focus beyond every focal length, one camera, edge targets."""
     focal_mm = study.focal_lengths_mm or [cfg.camera.focal_length_mm]
     for i, s in enumerate(study.focus_distances_m):
         if s * 1e3 <= max(focal_mm):
@@ -74,6 +66,12 @@ def load(path: Path) -> tuple[cfgmod.Config, DofStudyConfig, dict]:
         raise cfg.error(("views",), "the dof study renders from one camera: give exactly one entry in views.poses")
     if not any(t.type == "edge" for t in cfg.targets):
         raise cfg.error(("targets",), "the dof study measures edge targets; none is configured (type: edge)")
+
+
+def load(path: Path) -> tuple[cfgmod.Config, DofStudyConfig, dict]:
+    """(scene config, study block, resolved study dict) from a study YAML; ConfigError naming key and line."""
+    cfg, study = common.load_study(path, DofStudyConfig, check)
+    cfg = cfg.model_copy(update={"study": None})  # the resolved file writes the validated study block instead
     return cfg, study, study.model_dump(mode="json")
 
 
@@ -111,9 +109,9 @@ def _roi(lens, R, t, outline_world, margin_px: float, max_rows: int = 128):
     over); None if that leaves too little."""
     import cv2
 
-    from ..run import _project
+    from camsim.optics.projection import project
 
-    uv, _ = _project(lens, R, t, outline_world)
+    uv, _ = project(lens.K, lens.distortion, R, t, outline_world)
     w, h = lens.resolution
     mask = np.zeros((h, w), np.uint8)
     cv2.fillPoly(mask, [np.round(uv * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
@@ -162,35 +160,29 @@ def _predicted_mtf50(lens, blur_px, diffraction_on, wavelengths, weights_gray):
 
 
 def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress: bool = True,
-              study_dict: dict | None = None) -> dict:
+              study_dict: dict | None = None, inputs=()) -> dict:
     """Render, expose, measure and plot every setting; all outputs appear in ``out_dir`` at once."""
-    from tqdm import tqdm
-
     from camsim.optics import diffraction as optics_diffraction
-    from camsim.optics import spectra
-    from camsim.renderer import render, variant
     from camsim.optics.targets import target_outline_world
     from camsim.sensor import isp
     from camsim.sensor.cfa import channel_index_map
 
-    from .. import diffraction
-    from ..run import lens_of, render_setup, resolve_views, sensor_of
+    from .. import assemble, capture, diffraction
 
     t_start = time.perf_counter()
-    lens0, sensor0 = lens_of(cfg), sensor_of(cfg)
-    (view_name, R, t), = resolve_views(cfg, lens0)
-    mi = variant.select(cfg.render.variant)
-    setup = render_setup(mi, cfg, sensor0)
-    wavelengths, weights, band_scale = setup.wavelengths, setup.weights, setup.band_scale
-    bands, scene = setup.bands, setup.scene
-    illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
-    qe = sensor0.quantum_efficiency(wavelengths)[0]
-    wb = isp.illuminant_white_balance_gains(wavelengths, qe, illum, sensor0.channel_names)
-    ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illum)[:2])
+    out_dir = outdir.check(out_dir, inputs)
+    asm = assemble.assemble(cfg)
+    cam = capture.Camera.create(asm)
+    lens0, sensor0, colour = asm.lens, asm.sensor, asm.colour
+    view = asm.views[0]
+    R, t = view.R, view.t
+    wavelengths = colour.wavelengths
     # The white-balanced mosaic mixes the channels' PSFs in proportion to their photosites (RGGB: 1/4, 1/2, 1/4).
-    share = np.bincount(channel_index_map(sensor0.cfa_pattern, (2, 2), sensor0.channel_names).ravel(),
-                        minlength=len(sensor0.channel_names)) / 4.0
-    gray_weights = optics_diffraction.channel_weights(wavelengths, weights, diffraction.scene_spectrum(
+    channels = len(sensor0.channel_names)
+    share = (np.full(channels, 1.0 / channels) if sensor0.cfa_pattern is None else
+             np.bincount(channel_index_map(sensor0.cfa_pattern, (2, 2), sensor0.channel_names).ravel(),
+                         minlength=channels) / 4.0)
+    gray_weights = optics_diffraction.channel_weights(wavelengths, colour.band_weights, diffraction.scene_spectrum(
         cfg, wavelengths)) @ share[:, None]
     edges = [(k, tg) for k, tg in enumerate(cfg.targets) if tg.type == "edge"]
     outlines = {k: target_outline_world(tg.model_dump()) for k, tg in edges}
@@ -202,32 +194,31 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     rows, long_rows, thumbs = [], [], []
     renders, current_key, integrals = 0, None, None
     ref: dict = {}  # the first setting's lens gain, exposure time and measured signal (electrons)
-    bar = tqdm(settings, desc=f"dof study {mi.variant()}", unit="setting", disable=not progress, file=sys.stderr)
+    bar = common.progress(settings, f"dof study {cam.mi.variant()}", not progress)
     for st in bar:
         lens = dataclasses.replace(lens0, focal_length_m=st.focal_length_mm * 1e-3, f_number=st.f_number,
                                    focus_distance_m=st.focus_distance_m)
         if st.render_key != current_key:
-            cam = render.make_sensor(mi, lens, R, t, bands, cfg.render.spp, cfg.render.sampler)
-            integrals = render.render(mi, scene, cam, seeds.render_seed(cfg.seed, renders))
-            if cfg.camera.diffraction:
-                integrals = diffraction.apply_to_channels(cfg, lens, integrals, wavelengths, weights)
+            integrals = cam.diffracted(lens, cam.film(lens, R, t, seeds.render_seed(cfg.seed, renders),
+                                                      cfg.sensor.exposure_time_s, label=f"render_{renders:03d}"))
             current_key, renders = st.render_key, renders + 1
         bar.set_postfix(renders=renders, refresh=False)
-        lens_gain = (lens.focal_length_m / lens.image_distance_m / lens.f_number) ** 2
+        lens_gain = lens.irradiance_factor  # sensor irradiance per unit radiance: the camera equation's G
         ref.setdefault("lens_gain", lens_gain)
         exposure_s = cfg.sensor.exposure_time_s * (ref["lens_gain"] / lens_gain * cfg.sensor.iso / st.iso
                                                    if study.keep_exposure else 1.0)
         ref.setdefault("exposure_s", exposure_s)
-        sensor = dataclasses.replace(sensor0, iso=st.iso)
-        frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
-                              exposure_s, seeds.stage_rng(cfg.seed, "sensor", st.index), keep_electrons_mean=False)
-        camera_rgb = isp.develop(frame.dn, frame.cfa_pattern, frame.black_level_dn, frame.white_level_dn,
-                                 wb_gains=wb, channel_names=frame.channel_names)
+        frame = cam.expose(integrals, lens, exposure_s, seeds.stage_rng(cfg.seed, "sensor", st.index), iso=st.iso,
+                           keep_electrons_mean=False)
+        _, srgb = asm.develop(frame)
         # The targets are grey: the white-balanced raw mosaic is a full-resolution gray image without the
         # demosaicing low-pass (which would otherwise dominate the in-focus MTF).
-        gray = isp.apply_white_balance(isp.normalise_raw(frame.dn, frame.black_level_dn, frame.white_level_dn),
-                                       wb, frame.cfa_pattern, frame.channel_names)
-        thumbs.append(isp.to_srgb8(isp.apply_ccm(camera_rgb, ccm))[::2, ::2])
+        gray = isp.normalise_raw(frame.dn, frame.black_level_dn, frame.white_level_dn)
+        if colour.wb_gains is not None:
+            gray = isp.apply_white_balance(gray, colour.wb_gains, frame.cfa_pattern, frame.channel_names)
+        if gray.ndim == 3:
+            gray = gray.mean(axis=2)
+        thumbs.append(srgb[::2, ::2])
 
         predicted = {k: float(lens.blur_diameter_m(depths[k])) / lens.pixel_pitch_m[0] for k, _ in edges}
         airy_px = (optics_diffraction.airy_first_zero_m(700e-9, lens.working_f_number) / lens.pixel_pitch_m[0]
@@ -251,7 +242,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
                "mtf_half_nyquist_focus": fm.get("mtf_half_nyquist", float("nan")), "rendered": renders}
         if fm and fm["high"] > 0:
             # The bright side's level in the gray image, per unit conversion gain: proportional to electrons.
-            signal = fm["high"] / sensor.gain_dn_per_e
+            signal = fm["high"] / frame.gain_dn_per_e
             ref.setdefault("signal", signal)
             row["measured_exposure_change_stops"] = math.log2(signal / ref["signal"])
         for k, _ in edges:
@@ -270,13 +261,12 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
         rows.append(row)
     bar.close()
 
-    with fsutil.staged_directory(Path(out_dir)) as staging:
-        import yaml
-
-        resolved = {**cfg.model_dump(mode="json"), "study": study_dict or study.model_dump(mode="json")}
-        fsutil.write_text(staging / "config.resolved.yaml", yaml.safe_dump(resolved, sort_keys=False))
-        fsutil.write_text(staging / "dof_study.csv", _csv(rows))
-        fsutil.write_text(staging / "targets.csv", _csv(long_rows))
+    with outdir.staged(out_dir, "study dof", inputs) as stage:
+        staging = stage.path
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(
+            cfg, study=study_dict or study.model_dump(mode="json")), encoding="utf-8")
+        (staging / "dof_study.csv").write_text(common.csv_text(rows))
+        (staging / "targets.csv").write_text(common.csv_text(long_rows))
         (staging / "plots").mkdir()
         _plot_blur(staging / "plots" / "blur_vs_distance.png", long_rows, lens0, study, cfg)
         _plot_mtf50(staging / "plots" / "mtf50_vs_f_number.png", long_rows, study, cfg)
@@ -284,33 +274,14 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
         wall = time.perf_counter() - t_start
         summary = (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
                    f"({len(settings) - renders} reused), {len(edges)} edge targets, "
-                   f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {cfg.render.spp} spp, "
+                   f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {cam.spp} spp, "
                    f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s")
-        fsutil.write_text(staging / "summary.txt", summary + "\n")
+        (staging / "summary.txt").write_text(summary + "\n")
     return {"settings": len(settings), "renders": renders, "wall_s": wall, "summary": summary, "rows": rows}
-
-
-def _csv(rows: list[dict]) -> str:
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    for r in rows:
-        writer.writerow({k: (f"{v + 0.0:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
-    return buf.getvalue()
 
 
 def _panels(study, cfg):
     return [(f, s) for f in (study.focal_lengths_mm or [cfg.camera.focal_length_mm]) for s in study.focus_distances_m]
-
-
-def _figure(n_panels, width=6.0, height=4.2):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, n_panels, figsize=(width * n_panels, height), squeeze=False)
-    return plt, fig, axes[0]
 
 
 def _log_ticks(ax, values):
@@ -323,9 +294,12 @@ def _log_ticks(ax, values):
 
 def _plot_blur(path, long_rows, lens0, study, cfg):
     panels = _panels(study, cfg)
-    plt, fig, axes = _figure(len(panels))
+    from matplotlib import colormaps
+
+    fig, axes = common.figure(1, len(panels), size=(6.0, 4.2))
+    axes = axes[0]
     iso0 = (study.isos or [cfg.sensor.iso])[0]
-    colours = plt.cm.viridis(np.linspace(0, 0.9, len(study.f_numbers)))
+    colours = colormaps["viridis"](np.linspace(0, 0.9, len(study.f_numbers)))
     z_all = [r["object_distance_m"] for r in long_rows]
     z = np.geomspace(min(z_all) * 0.8, max(z_all) * 1.25, 400)
     for ax, (f, s) in zip(axes, panels):
@@ -348,16 +322,18 @@ def _plot_blur(path, long_rows, lens0, study, cfg):
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8, ncol=2)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    common.save_figure(fig, path, dpi=110)
 
 
 def _plot_mtf50(path, long_rows, study, cfg):
     panels = _panels(study, cfg)
-    plt, fig, axes = _figure(len(panels))
+    from matplotlib import colormaps
+
+    fig, axes = common.figure(1, len(panels), size=(6.0, 4.2))
+    axes = axes[0]
     iso0 = (study.isos or [cfg.sensor.iso])[0]
     depths = sorted({r["object_distance_m"] for r in long_rows})
-    colours = plt.cm.plasma(np.linspace(0, 0.85, len(depths)))
+    colours = colormaps["plasma"](np.linspace(0, 0.85, len(depths)))
     for ax, (f, s) in zip(axes, panels):
         for colour, z in zip(colours, depths):
             pts = sorted((r for r in long_rows if r["focal_length_mm"] == f and r["focus_distance_m"] == s
@@ -378,36 +354,29 @@ def _plot_mtf50(path, long_rows, study, cfg):
         ax.grid(True, alpha=0.3)
     axes[0].legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    common.save_figure(fig, path, dpi=110)
 
 
 def _contact_sheet(path, thumbs, settings, f_numbers):
     """One row per (focal length, focus distance, ISO), one column per f-number, each image titled."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     row_keys = list(dict.fromkeys((st.focal_length_mm, st.focus_distance_m, st.iso) for st in settings))
     columns = len(f_numbers)
     h, w = thumbs[0].shape[:2]
-    fig, axes = plt.subplots(len(row_keys), columns, figsize=(2.2 * columns, (2.2 * h / w + 0.45) * len(row_keys)),
-                             squeeze=False)
+    fig, axes = common.figure(len(row_keys), columns, size=(2.2, 2.2 * h / w + 0.45))
     for ax in axes.ravel():
         ax.axis("off")
     for img, st in zip(thumbs, settings):
         ax = axes[row_keys.index((st.focal_length_mm, st.focus_distance_m, st.iso)), f_numbers.index(st.f_number)]
-        ax.imshow(img, interpolation="nearest")
+        ax.imshow(img, interpolation="nearest", cmap="gray" if img.ndim == 2 else None, vmin=0, vmax=255)
         ax.set_title(st.label.replace(" ISO", "\nISO"), fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    common.save_figure(fig, path, dpi=110)
 
 
 def main(args) -> int:
     cfg, study, study_dict = load(args.config)
-    result = run_study(cfg, study, args.out, progress=not args.quiet, study_dict=study_dict)
+    out = common.out_folder(args, cfg)
+    result = run_study(cfg, study, out, progress=not args.quiet, study_dict=study_dict, inputs=[args.config])
     print(result["summary"])
-    print(f"results written to {args.out}/ (dof_study.csv, targets.csv, plots/)")
+    print(f"results written to {out}/ (dof_study.csv, targets.csv, plots/)")
     return 0

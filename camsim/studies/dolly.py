@@ -14,9 +14,7 @@ and ``dolly.gif``.
 """
 from __future__ import annotations
 
-import math
 import time
-from pathlib import Path
 from typing import Annotated
 
 import numpy as np
@@ -25,24 +23,25 @@ from pydantic import Field, model_validator
 from .. import config as cfgmod
 from . import common
 
-Positive = Annotated[float, Field(gt=0)]
-
-
 class DollyStudy(cfgmod._Strict):
-    focal_lengths_mm: tuple[Positive, Positive] = Field(description="First and last focal length, mm.")
+    focal_lengths_mm: tuple[Annotated[float, Field(ge=0.1, le=1e4)], Annotated[float, Field(ge=0.1, le=1e4)]] = \
+        Field(description="First and last focal length, mm.")
     frames: Annotated[int, Field(ge=2, le=240)] = Field(12, description="Number of frames.")
     subject_target: Annotated[int, Field(ge=0)] = Field(0, description="Emitter target that keeps its size.")
     background_target: Annotated[int, Field(ge=0)] = Field(1, description="Emitter target behind the subject.")
-    subject_distance_m: Positive = Field(description="Camera-to-subject distance at the first focal length, m.")
-    gif_frame_s: Positive = Field(0.15, description="Duration of one GIF frame, seconds.")
+    subject_distance_m: Annotated[float, Field(gt=0, le=1e6)] = Field(
+        description="Camera-to-subject distance at the first focal length, m.")
+    gif_frame_s: Annotated[float, Field(gt=0, le=60)] = Field(0.15, description="Duration of one GIF frame, s.")
 
     @model_validator(mode="after")
     def _ordered(self):
         if self.focal_lengths_mm[0] >= self.focal_lengths_mm[1]:
-            raise ValueError(f"focal_lengths_mm must be [shortest, longest]; got {list(self.focal_lengths_mm)}")
+            raise cfgmod.Problem(("focal_lengths_mm",), f"must be [shortest, longest]; got "
+                                 f"{list(self.focal_lengths_mm)}")
         return self
 
 
+SETTINGS = DollyStudy
 add_arguments = common.add_arguments
 
 
@@ -58,7 +57,7 @@ def row_width_px(row: np.ndarray, inside: float, outside: float) -> float:
     return float(((row - outside) / (inside - outside)).sum())
 
 
-def _check(cfg, study):
+def check(cfg, study):
     n = len(cfg.targets)
     for key in ("subject_target", "background_target"):
         i = getattr(study, key)
@@ -74,20 +73,22 @@ def _check(cfg, study):
                         "(rotation_deg [0, 0, 0])")
     if study.subject_distance_m * 1e3 <= study.focal_lengths_mm[0]:
         raise cfg.error(("study", "subject_distance_m"), "must exceed the first focal length")
+    if any(cfg.camera.distortion_coefficients) or cfg.camera.chromatic_aberration is not None:
+        raise cfg.error(("camera",), "the dolly study measures image widths through an ideal lens; remove "
+                        "camera.distortion and camera.chromatic_aberration")
 
 
 def main(args) -> int:
     from dataclasses import replace
 
-    from camsim.optics import poses as pose
+    from camsim.optics import poses
+    from camsim.sensor import io as sensor_io
 
-    from .. import fsutil, seeds
-    from ..run import lens_of
+    from .. import assemble, capture, outdir, seeds
 
     t_start = time.perf_counter()
-    cfg, study = common.load_study(args.config, DollyStudy)
-    _check(cfg, study)
-    out = args.out or Path("runs") / cfg.name
+    cfg, study = common.load_study(args.config, DollyStudy, check)
+    out = outdir.check(common.out_folder(args, cfg), [args.config])
     p0 = cfg.views.poses[0]
     subj, back = cfg.targets[study.subject_target], cfg.targets[study.background_target]
     centre = np.asarray(subj.position_m, float)
@@ -99,29 +100,28 @@ def main(args) -> int:
         raise cfg.error(("targets", study.background_target), "the background must lie behind the subject")
     focal = np.linspace(*study.focal_lengths_mm, study.frames) * 1e-3
     distances = dolly_distances_m(focal, focal[0], study.subject_distance_m)
-    cam = common.StudyCamera.create(cfg)
-    base_lens = lens_of(cfg)
+    asm = assemble.assemble(cfg)
+    cam = capture.Camera.create(asm)
     rows, frames_srgb = [], []
     for k in common.progress(range(study.frames), "dolly zoom", args.quiet):
         f, D = float(focal[k]), float(distances[k])
-        lens = replace(base_lens, focal_length_m=f, focus_distance_m=D)
-        R, t = pose.look_at(centre - D * axis, centre, p0.up)
-        film = cam.render(cfg, lens, R, t, cfg.sensor.exposure_time_s, seeds.render_seed(cfg.seed, k))
-        _, srgb = cam.expose(film, lens, cfg.sensor.exposure_time_s, cfg.sensor.iso,
-                             seeds.stage_rng(cfg.seed, "sensor", k))
-        frames_srgb.append(srgb)
+        lens = replace(asm.lens, focal_length_m=f, focus_distance_m=D)
+        R, t = poses.look_at(centre - D * axis, centre, p0.up)
+        film = cam.film(lens, R, t, seeds.render_seed(cfg.seed, k), cfg.sensor.exposure_time_s,
+                        label=f"frame_{k:03d}")
+        frame = cam.expose(film, lens, cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", k))
+        frames_srgb.append(asm.develop(frame)[1])
         rows.append(_measure(cfg, lens, R, t, film, subj, back, D, gap) | {"frame": k})
-    with fsutil.staged_directory(out) as staging:
+    with outdir.staged(out, "study dolly", [args.config]) as stage:
+        staging = stage.path
         (staging / "frames").mkdir()
-        from camsim.sensor import io as sensor_io
-
         for k, img in enumerate(frames_srgb):
             sensor_io.write_srgb_png(staging / "frames" / f"frame_{k:03d}.png", img)
         common.write_gif(frames_srgb, staging / "dolly.gif", study.gif_frame_s)
         ordered = [{"frame": r["frame"], **{k: v for k, v in r.items() if k != "frame"}} for r in rows]
         common.write_csv(staging / "dolly.csv", ordered)
         _plot(rows, staging / "dolly.png")
-        fsutil.write_text(staging / "config.resolved.yaml", cfgmod.resolved_yaml(cfg))
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
         s = np.array([r["subject_width_px"] for r in rows])
         b = np.array([r["background_width_px"] for r in rows])
         summary = (f"{study.frames} frames, f = {focal[0] * 1e3:g}..{focal[-1] * 1e3:g} mm, camera "
@@ -131,7 +131,7 @@ def main(args) -> int:
                    f"background width {b[0]:.2f} -> {b[-1]:.2f} px (magnification x{b[-1] / b[0]:.3f})\n"
                    f"horizontal field of view {rows[0]['fov_h_deg']:.2f} -> {rows[-1]['fov_h_deg']:.2f} deg\n"
                    f"wall time {time.perf_counter() - t_start:.1f} s on {cam.mi.variant()}\n")
-        fsutil.write_text(staging / "summary.txt", summary)
+        (staging / "summary.txt").write_text(summary)
     print(summary + f"results written to {out}/")
     return 0
 
@@ -139,6 +139,8 @@ def main(args) -> int:
 def _measure(cfg, lens, R, t, film, subj, back, D, gap) -> dict:
     """Measured and predicted image widths of subject and background on the noise-free film, divided by the
     cos^4 falloff of each pixel's chief ray (so a uniform emitter gives a flat level)."""
+    from camsim.optics.projection import project
+
     K = lens.K
     h, w = film.shape[:2]
     v, u = np.mgrid[0:h, 0:w]
@@ -149,16 +151,13 @@ def _measure(cfg, lens, R, t, film, subj, back, D, gap) -> dict:
     sw_px = subj.size_m[0] * scale_s / lens.pixel_pitch_m[0]
     bw_px = back.size_m[0] * scale_b / lens.pixel_pitch_m[0]
     # Rows: through the subject's centre, and halfway between the subject's and the background's top edges.
-    cs = (np.asarray(subj.position_m) @ R.T + t)
-    cb = (np.asarray(back.position_m) @ R.T + t)
-    v_s = K[1, 1] * cs[1] / cs[2] + K[1, 2]
+    (u_s, v_s), (_, v_b) = project(K, lens.distortion, R, t, np.array([subj.position_m, back.position_m]))[0]
     top_s = v_s - 0.5 * subj.size_m[1] * scale_s / lens.pixel_pitch_m[1]
-    top_b = K[1, 1] * cb[1] / cb[2] + K[1, 2] - 0.5 * back.size_m[1] * scale_b / lens.pixel_pitch_m[1]
+    top_b = v_b - 0.5 * back.size_m[1] * scale_b / lens.pixel_pitch_m[1]
     r_s, r_b = int(round(v_s)), int(round(0.5 * (top_s + top_b)))
     if not 1 <= top_b + 1 < r_b < top_s - 1:
         raise cfg.error(("targets",), "the background must show above the subject in every frame (make it "
                         "taller or the subject shorter)")
-    u_s = K[0, 0] * cs[0] / cs[2] + K[0, 2]
     band = slice(max(int(u_s - 0.6 * sw_px), 0), min(int(u_s + 0.6 * sw_px) + 1, img.shape[1]))
     bg_level = np.median(img[r_b - 1:r_b + 2, int(round(u_s)) - 2:int(round(u_s)) + 3])
     inner = img[r_s - 1:r_s + 2, int(u_s - 0.25 * sw_px):int(u_s + 0.25 * sw_px)]

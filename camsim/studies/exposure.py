@@ -17,7 +17,6 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from pathlib import Path
 from typing import Annotated
 
 import numpy as np
@@ -26,32 +25,33 @@ from pydantic import Field, model_validator
 from .. import config as cfgmod
 from . import common
 
-Positive = Annotated[float, Field(gt=0)]
-
-
 class ExposureStudy(cfgmod._Strict):
-    f_numbers: list[Positive] = Field(min_length=1, description="f-numbers N of the grid.")
-    exposure_times_s: list[Positive] = Field(min_length=1, description="Exposure times of the grid, seconds.")
-    isos: list[Positive] = Field([100.0], min_length=1, description="ISO settings of the grid.")
-    flat_patches: list[Annotated[int, Field(ge=0)]] = Field([], description="Indices of uniform emitter targets "
-                                                                            "whose interior gives the SNR.")
+    f_numbers: list[Annotated[float, Field(ge=0.5, le=1000)]] = Field(min_length=1, max_length=100,
+                                                                      description="f-numbers N of the grid.")
+    exposure_times_s: list[Annotated[float, Field(gt=0, le=3600)]] = Field(
+        min_length=1, max_length=100, description="Exposure times of the grid, seconds.")
+    isos: list[Annotated[float, Field(ge=1, le=1e6)]] = Field([100.0], min_length=1, max_length=100,
+                                                              description="ISO settings of the grid.")
+    flat_patches: list[Annotated[int, Field(ge=0)]] = Field([], max_length=100, description="Indices of uniform "
+                                                            "emitter targets whose interior gives the SNR.")
     motion_target: Annotated[int, Field(ge=0)] = Field(0, description="Target whose motion blur is reported.")
     depth_target: Annotated[int, Field(ge=0)] = Field(0, description="Target whose defocus blur is reported.")
-    margin_px: Annotated[float, Field(ge=0)] = Field(3.0, description="Flat patch: pixels kept clear of its "
-                                                                      "(blurred) edge.")
+    margin_px: Annotated[float, Field(ge=0, le=1e4)] = Field(3.0, description="Flat patch: pixels kept clear of "
+                                                                              "its (blurred) edge.")
 
     @model_validator(mode="after")
     def _distinct(self):
-        for key in ("f_numbers", "exposure_times_s", "isos"):
+        for key in ("f_numbers", "exposure_times_s", "isos", "flat_patches"):
             if len(set(getattr(self, key))) != len(getattr(self, key)):
-                raise ValueError(f"{key} has repeated values")
+                raise cfgmod.Problem((key,), "has repeated values")
         return self
 
 
+SETTINGS = ExposureStudy
 add_arguments = common.add_arguments
 
 
-def _check(cfg, study):
+def check(cfg, study):
     n = len(cfg.targets)
     for key in ("motion_target", "depth_target"):
         if getattr(study, key) >= n:
@@ -64,9 +64,10 @@ def _check(cfg, study):
 
 
 def _project(lens, R, t, pts):
-    cam = pts @ R.T + t
-    K = lens.K
-    return np.stack([K[0, 0] * cam[:, 0] / cam[:, 2] + K[0, 2], K[1, 1] * cam[:, 1] / cam[:, 2] + K[1, 2]], 1)
+    """Pixels of world points through the lens, distortion included (camsim.optics.projection)."""
+    from camsim.optics.projection import project
+
+    return project(lens.K, lens.distortion, R, t, pts)[0]
 
 
 def _target_at(target: dict, time_s: float, pts):
@@ -139,27 +140,23 @@ def flat_patch_snr(frames, sensor, rows, cols, channel_index: int):
 def main(args) -> int:
     from dataclasses import replace
 
+    from camsim.optics.targets import target_outline_world
     from camsim.sensor import exposure as ex
 
-    from camsim.optics.targets import target_outline_world
-
-    from .. import capture, fsutil, seeds
-    from ..run import lens_of, resolve_views
+    from .. import assemble, capture, outdir, seeds
 
     t_start = time.perf_counter()
-    cfg, study = common.load_study(args.config, ExposureStudy)
-    _check(cfg, study)
-    base_lens = lens_of(cfg)
-    (name, R, t), = resolve_views(cfg, base_lens)
-    out = args.out or Path("runs") / cfg.name
-    cam = common.StudyCamera.create(cfg)
-    sensor = cam.sensor
+    cfg, study = common.load_study(args.config, ExposureStudy, check)
+    out = outdir.check(common.out_folder(args, cfg), [args.config])
+    asm = assemble.assemble(cfg)
+    cam = capture.Camera.create(asm)
+    base_lens, sensor, band_scale = asm.lens, asm.sensor, asm.colour.band_scale
+    R, t = asm.views[0].R, asm.views[0].t
     targets = [tg.model_dump() for tg in cfg.targets]
     green = list(sensor.channel_names).index("G") if "G" in sensor.channel_names else 0
     settings = list(itertools.product(study.isos, study.f_numbers, study.exposure_times_s))
     films, rows, sheet, labels = {}, [], [], []
     render_s = 0.0
-    scene_params = cam.mi.traverse(cam.scene) if capture.moving_targets(cfg) else None
     # Measured motion blur: the first flat patch's left edge against a render without motion (one per N), with a
     # global shutter (a rolling one adds the rows' offsets to the shift).
     measure_blur = capture.time_matters(cfg) and study.flat_patches and cfg.sensor.shutter.type == "global"
@@ -170,27 +167,29 @@ def main(args) -> int:
         reused = key in films
         if not reused:
             t0 = time.perf_counter()
-            films[key] = cam.render(cfg, lens, R, t, t_exp, seeds.render_seed(cfg.seed, len(films)), scene_params)
+            films[key] = cam.film(lens, R, t, seeds.render_seed(cfg.seed, len(films)), t_exp,
+                                  label=f"render_{len(films):03d}")
             render_s += time.perf_counter() - t0
         film = films[key]
         idx = settings.index((iso, n, t_exp))
-        frames = [cam.expose(film, lens, t_exp, iso, seeds.stage_rng(cfg.seed, "sensor", idx, k)) for k in (0, 1)]
-        frame, srgb = frames[0]
+        frames = [cam.expose(film, lens, t_exp, seeds.stage_rng(cfg.seed, "sensor", idx, k), iso=iso) for k in (0, 1)]
+        frame = frames[0]
+        srgb = asm.develop(frame)[1]
         sens_iso = replace(sensor, iso=iso)
-        charge = capture.expected_charge_e(sens_iso, lens, film, cam.band_scale, t_exp)
+        charge = capture.expected_charge_e(sens_iso, lens, film, band_scale, t_exp)
         depth = targets[study.depth_target]
         z = float((np.asarray(depth["position_m"]) @ R.T + t)[2])
         dof = lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6)
         row = {"f_number": n, "exposure_time_s": t_exp, "iso": iso, "ev": float(ex.exposure_value(n, t_exp)),
                "render_id": list(films).index(key), "render_reused": reused,
-               "mean_signal_e": float(capture.signal_rate_e_per_s(sens_iso, lens, film, cam.band_scale).mean()
+               "mean_signal_e": float(capture.signal_rate_e_per_s(sens_iso, lens, film, band_scale).mean()
                                       * t_exp),
                "mean_signal_dn": float(frame.dn.mean() - frame.black_level_dn),
                "clipped_fraction": ex.clipped_fraction(charge, sensor.full_well_e, sens_iso.gain_dn_per_e,
                                                        sensor.black_level_dn, sensor.white_level_dn)}
         for p in study.flat_patches:
             rs, cs = patch_pixels(cfg, lens, R, t, targets[p], t_exp, study.margin_px)
-            measured, predicted, mu = flat_patch_snr([f for f, _ in frames], sens_iso, rs, cs, green)
+            measured, predicted, mu = flat_patch_snr(frames, sens_iso, rs, cs, green)
             row.update({f"patch{p}_signal_e": mu, f"patch{p}_snr_measured": measured,
                         f"patch{p}_snr_predicted": predicted})
         p0 = study.flat_patches[0] if study.flat_patches else None
@@ -200,7 +199,7 @@ def main(args) -> int:
         if measure_blur:
             if n not in statics:
                 t0 = time.perf_counter()
-                statics[n] = cam.render_static(lens, R, t, seeds.render_seed(cfg.seed, 10_000 + len(statics)))
+                statics[n] = render_static(cam, lens, R, t, seeds.render_seed(cfg.seed, 10_000 + len(statics)))
                 render_s += time.perf_counter() - t0
             patch = targets[study.flat_patches[0]]
             rs, _ = patch_pixels(cfg, lens, R, t, patch, t_exp, study.margin_px)
@@ -216,23 +215,31 @@ def main(args) -> int:
         sheet.append(srgb)
         labels.append(f"f/{n:g} {_time_label(t_exp)} ISO{iso:g}\nEV {row['ev']:.1f} clip {row['clipped_fraction']:.0%}")
 
-    with fsutil.staged_directory(out) as staging:
+    with outdir.staged(out, "study exposure", [args.config]) as stage:
+        staging = stage.path
         common.write_csv(staging / "exposure.csv", rows)
         _plots(rows, study, staging / "exposure.png")
         common.contact_sheet(sheet, labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
                              title=f"{cfg.name}: f-number x exposure time x ISO")
-        fsutil.write_text(staging / "config.resolved.yaml", cfgmod.resolved_yaml(cfg))
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
         wall = time.perf_counter() - t_start
         summary = (f"{len(settings)} settings, {len(films)} renders "
                    + (f"+ {len(statics)} without motion (measured blur) " if statics else "")
-                   + 
-                   f"({'exposure time matters: something moves' if capture.time_matters(cfg) else 'static scene'}; "
+                   + f"({'exposure time matters: something moves' if capture.time_matters(cfg) else 'static scene'}; "
                    "renders keyed by f-number" + (" and exposure time" if capture.time_matters(cfg) else "")
                    + ", ISO never re-renders)\n"
                    f"wall time {wall:.1f} s (render {render_s:.1f} s) on {cam.mi.variant()}\n")
-        fsutil.write_text(staging / "summary.txt", summary)
+        (staging / "summary.txt").write_text(summary)
     print(summary + f"results written to {out}/", end="\n")
     return 0
+
+
+def render_static(cam, lens, R, t, seed: int):
+    """Film of the scene at t = 0 with nothing moving (the reference for the measured motion blur)."""
+    from camsim.renderer import render
+
+    return render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, cam.spp,
+                                                               cam.cfg.render.sampler), seed)
 
 
 def _time_label(t: float) -> str:

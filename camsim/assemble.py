@@ -1,0 +1,401 @@
+"""Config -> the objects each stage takes, in one place: the lens, the sensor and its noise model, the views, the
+spectral set-up (wavelength grid, film bands, illuminant, the colour pipeline's inputs), the pipeline steps, the
+DNG tags, the ground truth. ``camsim run``, every study and command, and ``camsim validate`` build through
+``assemble``, which turns every construction error into a config error naming the key; ``check`` adds what a run
+would find out only later: targets behind the camera, the board out of view, exposure that clips, a run that
+cannot fit in memory or on disk.
+
+Nothing here imports Mitsuba; the render set-up (the Mitsuba scene) is ``camsim.capture``'s.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from camsim.calibrate import camera_model
+from camsim.optics import poses, projection, spectra
+from camsim.optics import targets as target_geometry
+from camsim.optics.thin_lens import ThinLensCamera
+from camsim.sensor import demosaic_generic, dng, isp
+from camsim.sensor import pipeline as sensor_pipeline
+from camsim.sensor.cfa import BAYER_PATTERNS, pattern_array
+from camsim.sensor.model import SensorModel
+from camsim.sensor.noise_model import NoiseModel
+
+from . import config as cfgmod
+from . import limits, seeds
+
+MIN_CALIBRATION_VIEWS = 3
+
+
+@dataclass(frozen=True)
+class View:
+    """One camera pose: name, R (world -> camera), t (m), and where it came from in the config."""
+
+    name: str
+    R: np.ndarray
+    t: np.ndarray
+    key: tuple
+
+
+@dataclass(frozen=True)
+class Colour:
+    """The spectral side of the camera: wavelength grid [nm], the sensor's film band weights [n_wl, C] and their
+    scale [e-/J], the illuminant's relative spectrum, the camera-RGB quantum efficiency [n_wl, 3] (for a non-Bayer
+    tile: its channels mapped to RGB), the tile's channels and that map (None for Bayer or no mosaic), and the
+    as-shot white balance gains and colour matrix (None for a monochrome sensor)."""
+
+    wavelengths: np.ndarray
+    band_weights: np.ndarray
+    band_scale: float
+    illuminant: np.ndarray
+    qe_rgb: np.ndarray
+    tile_channels: tuple | None
+    to_rgb: np.ndarray | None
+    wb_gains: np.ndarray | None
+    ccm: np.ndarray | None
+
+    @property
+    def bands(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The film's (wavelengths, weights) pairs, one per sensor channel."""
+        return [(self.wavelengths, self.band_weights[:, c]) for c in range(self.band_weights.shape[1])]
+
+    @property
+    def spectral(self) -> tuple:
+        """(wavelengths, QE, illuminant) for the pipeline's as-shot white balance and sensitivity CCM."""
+        return (self.wavelengths, self.qe_rgb, self.illuminant)
+
+
+@dataclass(frozen=True)
+class Assembly:
+    """Everything a config builds, before anything is rendered."""
+
+    cfg: cfgmod.Config
+    lens: ThinLensCamera
+    sensor: SensorModel
+    views: list[View]
+    colour: Colour
+    steps: list[dict]
+    chart: dict | None
+    dng_tags: dict | None
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def truth(self) -> camera_model.CameraModel:
+        return truth_model(self.cfg, self.lens, self.views)
+
+    @property
+    def board(self):
+        """The first checkerboard target (what calibration measures), or None."""
+        return next((t for t in self.cfg.targets if t.type == "checkerboard"), None)
+
+    @property
+    def calibrates(self) -> bool:
+        return self.cfg.calibration.enabled and self.board is not None
+
+    def develop(self, frame, out_stem=None):
+        """The configured pipeline on a RawFrame: (PipelineState, sRGB uint8 image). ``out_stem`` None skips the
+        output steps (a study's contact sheet)."""
+        raw, pattern, names = frame.dn, frame.cfa_pattern, frame.channel_names
+        if self.colour.to_rgb is not None:  # a non-Bayer tile: demosaic to camera RGB in DN, then no mosaic
+            raw = demosaic_generic.mosaic_to_rgb_dn(raw, pattern, frame.black_level_dn, self.colour.tile_channels,
+                                                    self.colour.to_rgb)
+            pattern, names = None, ("R", "G", "B")
+        steps = self.steps if out_stem is not None else [s for s in self.steps
+                                                         if s["step"] not in sensor_pipeline.OUTPUT_STEPS]
+        state = sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
+            image=raw, pattern=pattern, black_level_dn=frame.black_level_dn, white_level_dn=frame.white_level_dn,
+            channel_names=names, spectral=self.colour.spectral, chart=self.chart, out_stem=out_stem), steps)
+        image = state.image[..., 0] if state.image.ndim == 3 and state.image.shape[2] == 1 else state.image
+        return state, isp.to_srgb8(image)
+
+
+def lens_of(cfg: cfgmod.Config) -> ThinLensCamera:
+    cam = cfg.camera
+    px, py = cam.pitch_um
+    ca, stop = cam.chromatic_aberration, cam.vignetting_stop
+    return ThinLensCamera(
+        focal_length_m=cam.focal_length_mm * 1e-3, f_number=cam.f_number, focus_distance_m=cam.focus_distance_m,
+        pixel_pitch_m=(px * 1e-6, py * 1e-6), resolution=tuple(cam.resolution),
+        principal_point_offset_px=tuple(cam.principal_point_offset_px), pinhole=cam.pinhole,
+        distortion=cam.distortion_coefficients,
+        glass=None if ca is None or ca.glass is None else ca.glass.glass,
+        lateral_ca_per_100nm=0.0 if ca is None else ca.lateral_ca_per_100nm,
+        vignetting_stop_m=None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3))
+
+
+def noise_model_of(cfg: cfgmod.Config) -> NoiseModel:
+    s = cfg.sensor
+    return NoiseModel(
+        temperature_c=s.temperature_c, dark_reference_temperature_c=s.dark_reference_temperature_c,
+        dark_doubling_k=s.dark_doubling_k, prnu_pixel=s.prnu_pixel_percent / 100, prnu_row=s.prnu_row_percent / 100,
+        prnu_column=s.prnu_column_percent / 100, dsnu_pixel_e=s.dsnu_pixel_e, dsnu_row_e=s.dsnu_row_e,
+        dsnu_column_e=s.dsnu_column_e, row_noise_e=s.row_noise_e, read_noise_distribution=s.read_noise_distribution,
+        tukey_lambda=s.tukey_lambda, hot_pixel_fraction=s.hot_pixel_fraction,
+        hot_pixel_dark_factor=s.hot_pixel_dark_factor, fpn_seed=cfg.seed)
+
+
+def sensor_of(cfg: cfgmod.Config) -> SensorModel:
+    s, cam = cfg.sensor, cfg.camera
+    px, py = cam.pitch_um
+    cfa = None if s.architecture != "cfa" or s.cfa is None else (
+        s.cfa if isinstance(s.cfa, str) else tuple(tuple(row) for row in s.cfa))
+    try:
+        return SensorModel(
+            resolution=tuple(cam.resolution), pixel_pitch_m=(px * 1e-6, py * 1e-6), sensitivities=s.sensitivities,
+            peak_qe=s.peak_qe, cfa_pattern=cfa, full_well_e=s.full_well_e, read_noise_e=s.read_noise_e,
+            dark_current_e_per_s=s.dark_current_e_per_s, base_gain_dn_per_e=s.base_gain_dn_per_e,
+            base_iso=s.base_iso, iso=s.iso, adc_bits=s.adc_bits, black_level_dn=s.black_level_dn,
+            shot_noise=s.shot_noise, read_noise=s.read_noise, dark_noise=s.dark_noise, noise_model=noise_model_of(cfg),
+            architecture=s.architecture)
+    except ValueError as exc:  # the CFA asks for channels the sensitivities do not have
+        raise cfg.error(("sensor", "cfa"), f"{exc} (sensitivities {s.sensitivities!r})") from None
+
+
+def _pose(p: cfgmod.PoseConfig) -> tuple[np.ndarray, np.ndarray]:
+    if p.look_at_m is not None:
+        return poses.look_at(p.position_m, p.look_at_m, p.up)
+    return poses.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg)
+
+
+def views_of(cfg: cfgmod.Config, lens: ThinLensCamera) -> list[View]:
+    """Every view's pose, with the physical checks: every target in front of the lens."""
+    dumped = [t.model_dump() for t in cfg.targets]
+    if cfg.views.poses is not None:
+        views = []
+        for i, p in enumerate(cfg.views.poses):
+            R, t = _pose(p)
+            key = ("views", "poses", i)
+            for k, target in enumerate(dumped):
+                depth = (target_geometry.target_outline_world(target) @ R.T + t)[:, 2]
+                if depth.max() <= lens.focal_length_m:
+                    raise cfg.error(key, f"target {k} ({target['type']}) is behind the camera (nearest point at "
+                                    f"z = {depth.max():.3f} m in the camera frame)")
+                if depth.min() <= lens.focal_length_m:
+                    raise cfg.error(key, f"target {k} ({target['type']}) reaches behind the lens (z = "
+                                    f"{depth.min():.3f} m); move the camera back")
+            views.append(View(p.name or f"view_{i:03d}", R, t, key))
+        return views
+    gen = cfg.views.generate
+    board = next(t for t in dumped if t["type"] == "checkerboard")
+    # The squares must stay inside the image (the detector needs them); the white margin may be cut.
+    outline = target_geometry.target_outline_world(board, pattern_only=True)
+    (w, h), m = lens.resolution, gen.margin_px
+
+    def accept(R, t):
+        uv, z = projection.project(lens.K, lens.distortion, R, t, outline)
+        return bool(np.all(z > lens.focal_length_m) and np.all((uv >= m) & (uv <= [w - 1 - m, h - 1 - m])))
+
+    try:
+        found = poses.generate_views(gen.count, outline.mean(axis=0), gen.distance_m, gen.max_tilt_deg,
+                                     gen.max_roll_deg, gen.look_at_jitter_m, seeds.stage_rng(cfg.seed, "views"),
+                                     accept)
+    except ValueError as exc:
+        raise cfg.error(("views", "generate"), f"{exc}{_why_no_views(cfg, lens, board, outline)}") from None
+    return [View(f"view_{i:03d}", R, t, ("views", "generate")) for i, (R, t) in enumerate(found)]
+
+
+def _why_no_views(cfg, lens, board, outline) -> str:
+    """The likely reason no generated view keeps the board in the image: its size at the farthest distance."""
+    gen = cfg.views.generate
+    R, t = poses.look_at(outline.mean(axis=0) + np.array([0.0, 0.0, -gen.distance_m[1]]), outline.mean(axis=0))
+    uv, _ = projection.project(lens.K, lens.distortion, R, t, outline)
+    span = uv.max(axis=0) - uv.min(axis=0)
+    (w, h), m = lens.resolution, gen.margin_px
+    if span[0] > w - 2 * m or span[1] > h - 2 * m:
+        return (f" (facing the camera at {gen.distance_m[1]:g} m the board's squares span {span[0]:.0f} x "
+                f"{span[1]:.0f} px, more than the {w:.0f} x {h:.0f} px image less margin_px {m:g})")
+    return ""
+
+
+def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> camera_model.CameraModel:
+    board = next((t for t in cfg.targets if t.type == "checkerboard"), None)
+    return camera_model.CameraModel(
+        image_size=tuple(lens.resolution), K=lens.K, dist=np.array(lens.distortion, dtype=np.float64),
+        views=[camera_model.View(name=v.name, R=v.R, t=v.t) for v in views],
+        lens=lens.lens_record(), pixel_pitch_um=[p * 1e6 for p in lens.pixel_pitch_m], fov_deg=lens.fov_deg(),
+        depth_of_field=lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6),
+        board=None if board is None else {"inner_corners": list(board.inner_corners), "square_mm": board.square_mm,
+                                          "position_m": list(board.position_m),
+                                          "rotation_deg": list(board.rotation_deg)})
+
+
+def colorchecker_truth(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> dict | None:
+    """Where each ColorChecker patch lands in each view: its four corners in pixels (OpenCV convention, through
+    the lens's distortion), from the known scene layout; None without a colorchecker target."""
+    import colour
+
+    charts = [t.model_dump() for t in cfg.targets if t.type == "colorchecker"]
+    if not charts:
+        return None
+    chart = charts[0]
+    corners = target_geometry.colorchecker_patches_world(chart)
+    out = {"chart": chart["chart"], "patch_names": list(colour.SDS_COLOURCHECKERS[chart["chart"]]),
+           "illuminant": cfg.illumination.illuminant, "views": {}}
+    for v in views:
+        uv, _ = projection.project(lens.K, lens.distortion, v.R, v.t, corners.reshape(-1, 3))
+        out["views"][v.name] = uv.reshape(corners.shape[0], 4, 2).round(4).tolist()
+    return out
+
+
+def colour_of(cfg: cfgmod.Config, sensor: SensorModel) -> Colour:
+    wavelengths = spectra.wavelength_grid(cfg.render.wavelength_step_nm)
+    weights, band_scale = sensor.bands(wavelengths)
+    if not np.all(weights.max(axis=0) > 0):
+        raise cfg.error(("sensor", "sensitivities"), "a channel has no response between 360 and 830 nm")
+    illuminant = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
+    qe = sensor.quantum_efficiency(wavelengths)[0]
+    names, to_rgb = None, None
+    if sensor.cfa_pattern is not None:
+        tile = pattern_array(sensor.cfa_pattern)
+        if not any(np.array_equal(tile, b) for b in BAYER_PATTERNS.values()):
+            # Any other tile: its channels mapped to the sensitivities' R, G, B (they come first in every set).
+            names = demosaic_generic.pattern_channels(tile)
+            qe_tile = qe[:, [sensor.channel_names.index(c) for c in names]]
+            to_rgb = demosaic_generic.channels_to_rgb_matrix(qe_tile, names, qe[:, :3])
+            qe = qe_tile @ to_rgb.T
+    if len(sensor.channel_names) == 1:
+        return Colour(wavelengths, weights, band_scale, illuminant, qe, None, None, None, None)
+    if "G" not in sensor.channel_names[:3] or qe.shape[1] != 3:
+        raise cfg.error(("sensor", "sensitivities"), f"a colour camera needs R, G and B channels; "
+                        f"{cfg.sensor.sensitivities!r} gives {list(sensor.channel_names)}")
+    channel_names = ("R", "G", "B")
+    wb = isp.illuminant_white_balance_gains(wavelengths, qe, illuminant, channel_names)
+    ccm = isp.fit_ccm(*isp.chart_colours(wavelengths, qe, illuminant)[:2])
+    return Colour(wavelengths, weights, band_scale, illuminant, qe, names, to_rgb, wb, ccm)
+
+
+def steps_of(cfg: cfgmod.Config, sensor: SensorModel) -> list[dict]:
+    channels = len(sensor.channel_names)
+    steps = cfg.pipeline.steps or sensor_pipeline.default_steps(cfg.pipeline.demosaic, channels)
+    try:
+        sensor_pipeline.validate_steps(steps, channels=channels)
+    except sensor_pipeline.StepError as exc:
+        raise cfg.error(("pipeline", "steps", exc.index) + exc.key, str(exc)) from None
+    if not any(step["step"] == "demosaic" for step in steps):
+        raise cfg.error(("pipeline", "steps"), "needs a demosaic step (geometry is measured on its camera RGB)")
+    bayer = sensor.cfa_pattern is not None and any(np.array_equal(pattern_array(sensor.cfa_pattern), b)
+                                                   for b in BAYER_PATTERNS.values())
+    methods = {s.get("method", cfg.pipeline.demosaic) for s in steps if s["step"] == "demosaic"}
+    if sensor.cfa_pattern is not None and not bayer and methods - {"generic", "bilinear"} and (
+            "demosaic" in cfg.pipeline.model_fields_set or cfg.pipeline.steps is not None):
+        raise cfg.error(("pipeline", "demosaic"), f"{sorted(methods)[0]} works on Bayer tiles; the CFA "
+                        f"{cfg.sensor.cfa} is demosaiced by the generic method (leave pipeline.demosaic out)")
+    return steps
+
+
+def dng_tags_of(cfg: cfgmod.Config, lens: ThinLensCamera, sensor: SensorModel, colour: Colour) -> dict | None:
+    """The DNG tags of every view, or None when no DNG is written (output.dng off, or a CFA the writer does not
+    export)."""
+    if not cfg.output.dng or not dng.supports_pattern(sensor.cfa_pattern):
+        return None
+    wl, qe, illum = colour.spectral
+    return {"color_matrix": dng.xyz_to_camera_matrix(wl, qe, illum),
+            "calibration_illuminant": cfg.illumination.illuminant,
+            "as_shot_neutral": dng.as_shot_neutral(wl, qe, illum), "f_number": lens.f_number, "iso": sensor.iso,
+            "focal_length_mm": lens.focal_length_m * 1e3}
+
+
+def assemble(cfg: cfgmod.Config) -> Assembly:
+    """Build everything a run of ``cfg`` needs before it renders; ConfigError naming the key for what cannot be
+    built (and for a run that cannot fit in memory)."""
+    lens = lens_of(cfg)
+    sensor = sensor_of(cfg)
+    limits.check_memory(cfg, len(sensor.channel_names))
+    colour = colour_of(cfg, sensor)
+    steps = steps_of(cfg, sensor)
+    chart = None if cfg.pipeline.chart_correction is None else cfgmod.read_chart_correction(
+        cfg.pipeline.chart_correction)
+    views = views_of(cfg, lens)
+    asm = Assembly(cfg, lens, sensor, views, colour, steps, chart, dng_tags_of(cfg, lens, sensor, colour))
+    asm.warnings.extend(check_views(asm))
+    asm.warnings.extend(check_exposure(asm))
+    return asm
+
+
+def check_views(asm: Assembly) -> list[str]:
+    """Warnings for views that do not show the whole board (calibration), and a ConfigError when fewer than
+    MIN_CALIBRATION_VIEWS do."""
+    if not asm.calibrates:
+        return []
+    cfg, lens = asm.cfg, asm.lens
+    board = asm.board.model_dump()
+    outline = target_geometry.target_outline_world(board, pattern_only=True)
+    normal = target_geometry.target_to_world(board)[:3, :3] @ np.array([0.0, 0.0, -1.0])
+    (w, h), out, seen = lens.resolution, [], []
+    for v in asm.views:
+        centre = poses.camera_center(v.R, v.t)
+        uv, z = projection.project(lens.K, lens.distortion, v.R, v.t, outline)
+        if np.dot(centre - outline.mean(axis=0), normal) <= 0:
+            why = "sees the board from behind (its printed face looks away)"
+        elif np.any(z <= lens.focal_length_m) or not np.all((uv >= 0) & (uv <= [w - 1, h - 1])):
+            why = "does not show the whole board (its squares leave the image)"
+        else:
+            seen.append(v.name)
+            continue
+        out.append(cfgmod.located(cfg._source, cfg._lines, v.key, f"view {v.name!r} {why}; calibration skips it"))
+    if len(seen) < MIN_CALIBRATION_VIEWS:
+        raise cfg.error(("views",), f"calibration needs the whole board in at least {MIN_CALIBRATION_VIEWS} views; "
+                        f"{len(seen)} of {len(asm.views)} show it (set calibration.enabled: false to render "
+                        "without calibrating)")
+    return out
+
+
+def _brightest_radiance(cfg: cfgmod.Config, wavelengths: np.ndarray):
+    """(spectral radiance [n_wl] W m^-2 sr^-1 nm^-1 of the brightest surface, its key) over the targets: a white
+    square, patch or bright half under the light (at its incidence on the target), or an emitter."""
+    import colour
+
+    best, key, best_y = None, None, -1.0
+    light = cfg.illumination
+    irradiance = spectra.illuminant_spd(light.illuminant, wavelengths, light.illuminance_lux) \
+        if light.illuminance_lux > 0 else None
+    d = np.asarray(light.direction, float) / np.linalg.norm(light.direction)
+    for i, t in enumerate(cfg.targets):
+        if t.type == "emitter":
+            radiance = spectra.illuminant_spd(t.illuminant, wavelengths, t.luminance_cd_m2)
+        elif irradiance is None:
+            continue
+        else:
+            normal = target_geometry.target_to_world(t.model_dump())[:3, :3] @ np.array([0.0, 0.0, -1.0])
+            cos_i = max(0.0, -float(d @ normal))
+            if t.type == "checkerboard":
+                rho = np.full_like(wavelengths, t.white_reflectance)
+            elif t.type == "edge":
+                rho = np.full_like(wavelengths, t.bright_reflectance)
+            else:
+                patches = colour.SDS_COLOURCHECKERS[t.chart]
+                rho = np.max([np.asarray(patches[n][wavelengths], float) for n in patches], axis=0)
+            radiance = rho * irradiance * cos_i / math.pi
+        y = float(np.trapezoid(radiance, wavelengths))
+        if y > best_y:
+            best, key, best_y = radiance, ("targets", i), y
+    return best, key
+
+
+def check_exposure(asm: Assembly) -> list[str]:
+    """A warning when the brightest surface, seen on the axis (cos^4 = 1), collects more than the full well or
+    the ADC's top code at the configured exposure (auto exposure chooses its own time: no check)."""
+    cfg, lens, sensor, colour = asm.cfg, asm.lens, asm.sensor, asm.colour
+    if cfg.sensor.auto_exposure is not None:
+        return []
+    radiance, key = _brightest_radiance(cfg, colour.wavelengths)
+    if radiance is None:
+        return []
+    band = np.trapezoid(radiance[:, None] * colour.band_weights, colour.wavelengths, axis=0)
+    from camsim.sensor import radiometry
+
+    electrons = float(radiometry.mean_electrons(band, colour.band_scale, lens.f_number, lens.focal_length_m,
+                                                lens.image_distance_m, radiometry.pixel_area_m2(*lens.pixel_pitch_m),
+                                                cfg.sensor.exposure_time_s).max())
+    electrons += sensor.dark_current_at_temperature_e_per_s * cfg.sensor.exposure_time_s
+    limit = min(sensor.full_well_e, (sensor.white_level_dn - sensor.black_level_dn) / sensor.gain_dn_per_e)
+    if electrons < limit:
+        return []
+    what = "full well" if limit == sensor.full_well_e else "ADC's top code"
+    return [cfgmod.located(cfg._source, cfg._lines, ("sensor", "exposure_time_s"),
+                           f"the brightest target (targets[{key[1]}]) collects {electrons:.0f} e- on the axis, "
+                           f"{100 * electrons / limit:.0f} % of the {what} ({limit:.0f} e-): it clips (shorten the "
+                           "exposure, stop down or lower the ISO)")]

@@ -1,0 +1,77 @@
+"""``camsim calibrate [geometric] IMAGES... --board 9x6 --square-mm 25``: Zhang calibration of a camera from
+photos of a checkerboard (JPEG/PNG/TIFF or camera raw), no renderer needed; with ``--truth camera.json`` the
+estimate is compared with a known camera. Writes geometric.json, camera.yml and camera.json to ``--out``."""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import re
+from pathlib import Path
+
+import numpy as np
+
+
+def _board(text: str) -> tuple[int, int]:
+    m = re.fullmatch(r"(\d{1,3})[xX](\d{1,3})", text)
+    if not m or min(int(m.group(1)), int(m.group(2))) < 2:
+        raise argparse.ArgumentTypeError(f"must be COLSxROWS of inner corners, 2..999 each, e.g. 9x6; got {text!r}")
+    return int(m.group(1)), int(m.group(2))
+
+
+def _square(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (np.isfinite(value) and 0 < value <= 1e5):
+        raise argparse.ArgumentTypeError(f"must be the square size in millimetres, > 0 and at most 1e5; got {text!r}")
+    return value
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("images", nargs="+", type=Path, help="JPEG/PNG/TIFF or camera raw files, one view each")
+    p.add_argument("--board", type=_board, default=(9, 6), help="inner corners COLSxROWS (default 9x6)")
+    p.add_argument("--square-mm", type=_square, default=25.0, help="square size in mm (default 25)")
+    p.add_argument("--out", type=Path, default=Path("calibration"), help="output folder (default ./calibration; "
+                   "replaced only when it holds an earlier camsim output)")
+    p.add_argument("--truth", type=Path, help="camera.json to compare the estimate with")
+    p.add_argument("--fix-aspect-ratio", action="store_true", help="constrain fx/fy (OpenCV FIX_ASPECT_RATIO)")
+    p.add_argument("--detector", choices=("sb", "classic"), default="sb")
+    p.add_argument("--quiet", action="store_true")
+
+
+def check_images(paths: list[Path]) -> None:
+    """ValueError for a missing file, a folder, an empty file, or the same image given twice (by path or by
+    content): every view must be its own photo."""
+    seen: dict[str, Path] = {}
+    for path in paths:
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such file")
+        if not path.is_file():
+            raise ValueError(f"{path}: not a file")
+        if path.stat().st_size == 0:
+            raise ValueError(f"{path}: the file is empty")
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        if digest in seen:
+            same = "the same file" if seen[digest].resolve() == path.resolve() else "identical images"
+            raise ValueError(f"{seen[digest]} and {path} are {same}; each view must be a different photo")
+        seen[digest] = path
+
+
+def main(args) -> int:
+    from camsim.calibrate import pipeline
+    from camsim.calibrate.camera_model import CameraModel
+
+    from .. import outdir
+
+    check_images(list(args.images))
+    truth = None if args.truth is None else CameraModel.read_json(args.truth)
+    inputs = list(args.images) + ([args.truth] if args.truth else [])
+    out = outdir.check(args.out, inputs)
+    with outdir.staged(out, "calibrate", inputs) as stage:
+        result = pipeline.calibrate_images(args.images, pattern=args.board, square_mm=args.square_mm,
+                                           out_dir=stage.path, truth_path=truth, fix_aspect_ratio=args.fix_aspect_ratio,
+                                           detector=args.detector, progress=not args.quiet)
+    print(result.summary())
+    print(f"results written to {out}/")
+    return 0

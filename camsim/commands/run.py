@@ -1,0 +1,27 @@
+"""``camsim run CONFIG --out DIR``: render every view, simulate the sensor, write the images, calibrate and compare
+with the ground truth (``camsim.run``)."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("config", type=Path, help="scene config (YAML), e.g. scenes/calibration_checkerboard.yaml")
+    p.add_argument("--out", type=Path, required=True, help="output folder (replaced only when it holds an earlier "
+                                                           "camsim output; appears when the run is done)")
+    p.add_argument("--seed", type=int, help="override the config's seed")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def main(args) -> int:
+    from .. import config
+    from ..report import run_summary
+    from ..run import run
+
+    cfg = config.load(args.config)
+    if args.seed is not None:
+        cfg = config.with_seed(cfg, args.seed)
+    result = run(cfg, args.out, progress=not args.quiet, config_path=args.config)
+    print(run_summary(cfg, result))
+    return 0
