@@ -15,7 +15,8 @@ import numpy as np
 from scipy.signal import fftconvolve
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from camsim.calibrate import mtf  # noqa: E402
+from camsim.calibrate import mtf
+from camsim.optics.diffraction import diffraction_otf  # noqa: E402
 from camsim.optics import diffraction  # noqa: E402
 
 PITCH = 3.75e-6
@@ -53,7 +54,7 @@ def main():
             res = mtf.slanted_edge_mtf(out[400:560, 560:720, 1])
             f = res.frequency_cy_px
             band = (f > 0) & (f <= f_lim)
-            model = mtf.diffraction_mtf(f[band], WL[0] * 1e-9 / PITCH, n) * mtf.pixel_aperture_mtf(f[band])
+            model = diffraction_otf(f[band], WL[0] * 1e-9 / PITCH, n) * mtf.pixel_aperture_mtf(f[band])
             errors.append(np.max(np.abs(res.mtf[band] / model - 1)))
         print(f"f/{n:g}: OTF product {t1 - t0:.3f} s, scipy fftconvolve (sampled PSF) {t2 - t1:.3f} s, "
               f"ratio {(t2 - t1) / (t1 - t0):.2f}x; max MTF error up to {f_lim:.2f} cy/px: "

@@ -99,7 +99,8 @@ def slanted_edge_mtf(image: np.ndarray, pixel_pitch_um: float | None = None, bin
                      pixel_pitch_mm=None if pixel_pitch_um is None else pixel_pitch_um * 1e-3)
 
 
-# Analytic MTFs the measurements are compared with (frequency in cycles per unit of the length given).
+# Analytic MTFs the measurements are compared with (frequency in cycles per unit of the length given); the
+# diffraction-limited one is camsim.optics.diffraction.diffraction_otf.
 
 def gaussian_mtf(frequency, sigma):
     """MTF of a Gaussian blur of standard deviation ``sigma``: exp(-2 pi^2 sigma^2 f^2)."""
@@ -109,14 +110,6 @@ def gaussian_mtf(frequency, sigma):
 def pixel_aperture_mtf(frequency_cy_px):
     """A square pixel of full fill factor along a pixel axis: |sinc(f)| (f in cycles/pixel)."""
     return np.abs(np.sinc(np.asarray(frequency_cy_px, dtype=float)))
-
-
-def diffraction_mtf(frequency, wavelength, f_number):
-    """Diffraction-limited incoherent MTF of a circular aperture (Goodman, Introduction to Fourier Optics,
-    eq. 6-32): (2/pi) (acos x - x sqrt(1 - x^2)), x = f / f_c, cutoff f_c = 1 / (lambda N); 0 beyond the cutoff.
-    ``frequency`` in cycles per the unit of ``wavelength``."""
-    x = np.clip(np.asarray(frequency, dtype=float) * wavelength * f_number, 0.0, 1.0)
-    return 2.0 / np.pi * (np.arccos(x) - x * np.sqrt(1.0 - x * x))
 
 
 def defocus_mtf(frequency, blur_diameter):

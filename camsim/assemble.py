@@ -150,8 +150,14 @@ def sensor_of(cfg: cfgmod.Config) -> SensorModel:
             base_iso=s.base_iso, iso=s.iso, adc_bits=s.adc_bits, black_level_dn=s.black_level_dn,
             shot_noise=s.shot_noise, read_noise=s.read_noise, dark_noise=s.dark_noise, noise_model=noise_model_of(cfg),
             architecture=s.architecture)
-    except ValueError as exc:  # the CFA asks for channels the sensitivities do not have
-        raise cfg.error(("sensor", "cfa"), f"{exc} (sensitivities {s.sensitivities!r})") from None
+    except ValueError:  # the CFA asks for channels the sensitivities do not have
+        from camsim.sensor.sensitivities import quantum_efficiency
+
+        have = quantum_efficiency([550.0], s.sensitivities)[1]
+        tile = sorted(set(np.asarray(pattern_array(cfa)).ravel()) - set(have) - {"W", "C"})
+        raise cfg.error(("sensor", "cfa"), f"the CFA needs channels {', '.join(tile)}, which sensitivities "
+                        f"{s.sensitivities!r} does not have (it has {', '.join(have)}); a monochrome sensor takes "
+                        "cfa: null") from None
 
 
 def _pose(p: cfgmod.PoseConfig) -> tuple[np.ndarray, np.ndarray]:

@@ -31,7 +31,7 @@ SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 SAFE_NAME_RULE = ("1-64 characters: letters, digits, '_', '-' and '.', starting with a letter or digit (it "
                   "becomes a file name)")
 ABSOLUTE_ZERO_C = -273.15
-SCHEMA_ID = "https://camsim.invalid/schema/config-0.1.json"
+SCHEMA_ID = "urn:camsim:config-schema:0.1"  # a name, not a download location: editors take the file path
 
 
 class ConfigError(ValueError):
@@ -1072,4 +1072,4 @@ def json_schema() -> dict:
     """The config's JSON Schema (draft 2020-12), with defaults, units and ranges in the descriptions."""
     schema = Config.model_json_schema()
     return {"$schema": "https://json-schema.org/draft/2020-12/schema", "$id": SCHEMA_ID,
-            "title": "camsim scene config", **schema}
+            **schema, "title": "camsim scene config"}

@@ -131,9 +131,15 @@ def undistort(xd, yd, dist, steps: int = NEWTON_STEPS):
     return x, y, a * d - b * c
 
 
-def invertibility_error(dist, K, image_size) -> str | None:
-    """None if the radial part of ``dist`` maps radius one-to-one over the image (r_d(r) increasing up to the
-    undistorted radius of the farthest image corner), else a one-line reason. Newton needs that."""
+def invertibility_error(dist, K, image_size, tolerance_px: float = 1e-3) -> str | None:
+    """None if the camera plugin can invert ``dist`` over the image, else a one-line reason. Two checks:
+
+    * the radial part maps radius one-to-one up to the undistorted radius of the farthest image corner (r_d(r)
+      increasing; past its maximum the lens folds the image over);
+    * with the tangential terms, every pixel of a grid over the image (every 8th pixel and the border) inverts
+      in the kernel's NEWTON_STEPS Newton steps to a point that ``distort`` sends back within ``tolerance_px``
+      and where the areal magnification det J is positive (det J <= 0: the image folds over there).
+    """
     k1, k2, _, _, k3 = dist
     K = np.asarray(K, dtype=np.float64)
     w, h = image_size
@@ -146,6 +152,19 @@ def invertibility_error(dist, K, image_size) -> str | None:
     if rd[: stop + 1].max() < rd_max:
         return (f"the radial distortion folds over inside the image: r_d(r) stops increasing at r_d = "
                 f"{rd[: stop + 1].max():.4f}, below the image corner's r_d = {rd_max:.4f} (normalised)")
+    u, v = np.meshgrid(np.unique(np.r_[np.arange(0, w, 8), w - 1]), np.unique(np.r_[np.arange(0, h, 8), h - 1]))
+    xd, yd = (u.ravel() - K[0, 2]) / K[0, 0], (v.ravel() - K[1, 2]) / K[1, 1]
+    with np.errstate(all="ignore"):
+        x, y, det = undistort(xd, yd, dist)
+        xr, yr = distort(x, y, dist)
+        error_px = np.hypot((xr - xd) * K[0, 0], (yr - yd) * K[1, 1])
+    bad = ~(error_px <= tolerance_px) | ~(det > 0)
+    if np.any(bad):
+        i = int(np.argmax(bad))
+        why = "folds the image over (det J <= 0)" if error_px[i] <= tolerance_px else \
+            f"cannot be inverted in {NEWTON_STEPS} Newton steps (residual {error_px[i]:.3g} px)"
+        return f"the distortion {why} at pixel ({u.ravel()[i]:.0f}, {v.ravel()[i]:.0f}); the tangential or " \
+               "radial terms are too strong for this field of view"
     return None
 
 

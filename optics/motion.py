@@ -62,9 +62,6 @@ class Shutter:
             line = curtain_travel_s / rows
         return cls(kind, exposure_time_s, float(line), rows)
 
-    def row_open_s(self, rows) -> np.ndarray:
-        return np.asarray(rows, float) * self.line_time_s
-
     @property
     def frame_span_s(self) -> float:
         """From the first row opening to the last row closing."""
@@ -108,16 +105,6 @@ class CameraMotion:
     linear_velocity_m_per_s: tuple = (0.0, 0.0, 0.0)
     angular_velocity_rad_per_s: tuple = (0.0, 0.0, 0.0)
 
-    @property
-    def is_static(self) -> bool:
-        return not (np.any(self.linear_velocity_m_per_s) or np.any(self.angular_velocity_rad_per_s))
-
-    @classmethod
-    def from_world_angular(cls, R: np.ndarray, linear_velocity_m_per_s, angular_velocity_world_rad_per_s):
-        """Angular velocity given about world axes: w_cam = R w_world (R world -> camera)."""
-        return cls(tuple(map(float, linear_velocity_m_per_s)),
-                   tuple(map(float, np.asarray(R) @ np.asarray(angular_velocity_world_rad_per_s, float))))
-
     @classmethod
     def from_poses(cls, R0, t0, R1, t1, duration_s: float) -> "CameraMotion":
         """The constant-rate motion taking pose (R0, t0) at t = 0 to (R1, t1) at ``duration_s`` (slerp + lerp).
@@ -132,9 +119,3 @@ class CameraMotion:
         c = -R0.T @ t0 + np.asarray(self.linear_velocity_m_per_s) * time_s
         C = R0.T @ rotation_matrix(np.asarray(self.angular_velocity_rad_per_s) * time_s)
         return C.T, -C.T @ c
-
-    def image_velocity_px_per_s(self, fx_px: float, fy_px: float) -> tuple[float, float]:
-        """Image velocity at the principal point for a pure rotation (points at infinity): a camera turning
-        about its y axis by +w moves the image by -w f_x (the view turns right, the scene moves left)."""
-        wx, wy, _ = self.angular_velocity_rad_per_s
-        return (-wy * fx_px, wx * fy_px)

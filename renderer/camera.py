@@ -116,18 +116,7 @@ class PhysicalCamera(mi.Sensor):
         lens = mi.warp.square_to_uniform_disk_concentric(sample3) * self.aperture_radius
         direction = dr.normalize(mi.Vector3f(film_xy.x * self.focus_over_d1 - lens.x,
                                              film_xy.y * self.focus_over_d1 - lens.y, self.focus_distance))
-        to_world = self.world_transform()
-        if self.motion:
-            # The film row gives the shutter window; the pose at the ray's time turns and shifts the ray.
-            row = dr.floor(sample2.y * self.rows) + self.row_offset
-            time, time_weight = motion_math.ray_time(time, row, *self.shutter)
-            weight *= time_weight
-            turn = self.angular_velocity * time
-            origin = to_world @ mi.Point3f(motion_math.rotate(mi.Vector3f(lens.x, lens.y, 0.0), turn))
-            ray = mi.Ray3f(origin + self.velocity * time, to_world @ motion_math.rotate(direction, turn), time,
-                           wavelengths)
-        else:
-            ray = mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths)
+        ray, weight = self._world_ray(time, sample2, lens, direction, wavelengths, weight)
         if self.irradiance_weight:
             # cos^2 of the chief ray (film point to lens centre); weight by cos^4.
             d1_sq = dr.square(self.image_distance)

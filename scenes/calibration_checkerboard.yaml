@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../camsim/config.schema.json
 # Default calibration run: a 9x6 checkerboard (25 mm squares) seen from 20 generated views by a 1/3-inch
 # industrial camera: 1280x960 pixels of 3.75 um (the pixel format of onsemi's AR0134 / Sony's ICX445),
 # an 8 mm C-mount lens at f/4 focused at 0.6 m, D65 light at 500 lux (a bright office / lab bench).

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../camsim/config.schema.json
 # Distorted-lens calibration run: the default camera body (1/3-inch, 1280x960, 3.75 um pixels) behind a 4 mm
 # wide-angle lens whose distortion is that of the lens in OpenCV's sample calibration photos (preset
 # opencv_sample: k1 -0.266, k2 -0.039, p1 0.0018, p2 -0.0003, k3 0.238, measured at the same 62 deg horizontal

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../camsim/config.schema.json
 # Colour calibration scene: the 24-patch ColorChecker (colour-science's BabelColor average spectral
 # reflectances, 40 mm patches) under CIE D50 at 500 lux (the illuminant the reference chromaticities are given
 # for), seen square-on from 0.75 m by the default 8 mm f/4 camera at 640x480 with 7.5 um pixels (the field of

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../camsim/config.schema.json
 # Depth-of-field study: six slanted edges (5 deg) at 0.3 to 2.4 m, side by side, seen by
 # a 640x480 crop of the default 1/3-inch camera (3.75 um pixels, 8 mm lens) with diffraction on. The sweep
 # covers f/1.4 to f/22 focused at 0.6 m and at 1.2 m, at ISO 100 and 800 (the second only re-exposes the same render).

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../camsim/config.schema.json
 # Dolly zoom (perspective versus viewpoint): a bright card (the subject, 8 x 4 cm) 1.5 m in front of a dimmer
 # panel (the background, 50 x 38 cm). The camera starts 0.6 m from the subject at 8 mm and backs away to 3 m
 # while zooming to 40 mm, focused on the subject: the subject keeps its size in the image, the background grows

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../camsim/config.schema.json
 # Exposure study: f-number x exposure time x ISO over a scene with depth and motion. A near checkerboard in
 # focus at 0.6 m, a far one at 2 m (defocus grows as the aperture opens), two uniform grey patches (bright and
 # dark) for the SNR, and the camera panning at 60 deg/s during the exposure (a hand-held pan: 4.5 px of blur at

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../camsim/config.schema.json
 # EMVA 1288 flat field (camsim calibrate radiometric): a uniform equal-energy (CIE E) emitter fills the view of a
 # monochrome 640x480 imager behind a 100 mm lens at f/8 (corner cos^4 falloff 0.09 %, so the field is flat to
 # well below the configured PRNU). Rendered once; the irradiation series is made by the exposure time.

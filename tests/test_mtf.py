@@ -7,6 +7,7 @@ import pytest
 from scipy.special import erf
 
 from camsim.calibrate import mtf
+from camsim.optics.diffraction import diffraction_otf
 from camsim.optics import diffraction, poses as pose, spectra
 from camsim.optics.thin_lens import ThinLensCamera
 from camsim.renderer import render, scene
@@ -83,7 +84,7 @@ def test_diffraction_limited_lens_gives_the_analytic_diffraction_mtf(mi, edge_sc
     cutoff_cy_px = PITCH_M / (550e-9 * lens.working_f_number)
     f = result.frequency_cy_px
     band = (f > 0) & (f <= 0.5 * cutoff_cy_px)
-    analytic = mtf.diffraction_mtf(f[band], 550e-9 / PITCH_M, lens.working_f_number)
+    analytic = diffraction_otf(f[band], 550e-9 / PITCH_M, lens.working_f_number)
     measured = result.mtf[band] / mtf.pixel_aperture_mtf(f[band])
     rel = measured / analytic - 1
     print(f"\nf/{f_number}: cutoff {cutoff_cy_px:.3f} cy/px, max |error| up to cutoff/2 {100 * np.abs(rel).max():.2f} %"
@@ -102,7 +103,7 @@ def test_stopping_down_sharpens_then_diffraction_softens(mi, edge_scene):
                                             lens.working_f_number, [550.0], [[1.0]])
         measured.append(mtf.slanted_edge_mtf(img).mtf50_cy_px)
         c_px = float(lens.blur_diameter_m(0.45)) / PITCH_M
-        model = (mtf.defocus_mtf(F, c_px) * mtf.diffraction_mtf(F, 550e-9 / PITCH_M, lens.working_f_number)
+        model = (mtf.defocus_mtf(F, c_px) * diffraction_otf(F, 550e-9 / PITCH_M, lens.working_f_number)
                  * mtf.pixel_aperture_mtf(F))
         predicted.append(mtf.frequency_at(F, model))
     print("\n   N   MTF50 measured  predicted (cy/px)")
