@@ -65,7 +65,7 @@ def calibrate_images(paths: list[str | os.PathLike], pattern: tuple[int, int] = 
     if not paths:
         raise ValueError("no images given")
     corners, image_size = [], None
-    for p in tqdm(paths, desc="detecting board", unit="image", disable=not progress):
+    for p in tqdm(paths, desc="detecting board", unit="image", disable=None if progress else True):
         image = load_gray(p)
         size = (image.shape[1], image.shape[0])
         if image_size is not None and size != image_size:

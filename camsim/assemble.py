@@ -330,7 +330,7 @@ def check_views(asm: Assembly) -> list[str]:
     board = asm.board.model_dump()
     outline = target_geometry.target_outline_world(board, pattern_only=True)
     normal = target_geometry.target_to_world(board)[:3, :3] @ np.array([0.0, 0.0, -1.0])
-    (w, h), out, seen = lens.resolution, [], []
+    (w, h), out, seen, reasons = lens.resolution, [], [], []
     for v in asm.views:
         centre = poses.camera_center(v.R, v.t)
         uv, z = projection.project(lens.K, lens.distortion, v.R, v.t, outline)
@@ -342,10 +342,12 @@ def check_views(asm: Assembly) -> list[str]:
             seen.append(v.name)
             continue
         out.append(cfgmod.located(cfg._source, cfg._lines, v.key, f"view {v.name!r} {why}; calibration skips it"))
+        reasons.append(f"{v.name} {why}")
     if len(seen) < MIN_CALIBRATION_VIEWS:
         raise cfg.error(("views",), f"calibration needs the whole board in at least {MIN_CALIBRATION_VIEWS} views; "
-                        f"{len(seen)} of {len(asm.views)} show it (set calibration.enabled: false to render "
-                        "without calibrating)")
+                        f"{len(seen)} of {len(asm.views)} show it ({reasons[0]}"
+                        + (f"; and {len(reasons) - 1} more" if len(reasons) > 1 else "")
+                        + "; set calibration.enabled: false to render without calibrating)")
     return out
 
 

@@ -108,8 +108,8 @@ def _normalise(argv: list[str]) -> list[str]:
 
 
 def fail(message: str, status: int = USAGE_ERROR) -> int:
-    for line in str(message).splitlines() or [""]:
-        print(f"camsim: error: {clean(line)}", file=sys.stderr)
+    """Print ``message`` as one line (newlines and control characters escaped) and return ``status``."""
+    print(f"camsim: error: {clean(message)}", file=sys.stderr)
     return status
 
 
@@ -117,6 +117,8 @@ def _run(args) -> int:
     from .config import ConfigError
     from .outdir import INSTALLED, OutError, RunFailed
 
+    INSTALLED.clear()
+    _RECEIVED.clear()
     try:
         return args.handler(args)
     except ConfigError as exc:
@@ -130,16 +132,14 @@ def _run(args) -> int:
     except RunFailed as exc:
         return fail(str(exc), FAILED)
     except (KeyboardInterrupt, Interrupted) as exc:
-        signum = exc.signum if isinstance(exc, Interrupted) else signal.SIGINT
-        name = signal.Signals(signum).name
-        done = f"the results were already written to {INSTALLED[-1]}/" if INSTALLED else \
-            "nothing was written (an earlier output at --out is kept as it was)"
-        return fail(f"interrupted by {name}; {done}", 128 + signum)
+        return _interrupted(exc.signum if isinstance(exc, Interrupted) else signal.SIGINT)
     except MemoryError:
         return fail("out of memory; use a smaller camera.resolution or fewer spectral bands", FAILED)
     except Exception as exc:  # noqa: BLE001 - one line instead of a traceback; CAMSIM_TRACEBACK=1 shows it
         from camsim.renderer.variant import RendererUnavailable
 
+        if _RECEIVED:  # the signal's exception surfaced wrapped (raised inside Dr.Jit's render callback)
+            return _interrupted(_RECEIVED[-1])
         if isinstance(exc, RendererUnavailable):
             return fail(str(exc), FAILED)
         if os.environ.get("CAMSIM_TRACEBACK"):
@@ -148,12 +148,24 @@ def _run(args) -> int:
                     "where)", FAILED)
 
 
+def _interrupted(signum: int) -> int:
+    from .outdir import INSTALLED
+
+    done = f"the results were already written to {INSTALLED[-1]}/" if INSTALLED else \
+        "nothing was written (an earlier output at --out is kept as it was)"
+    return fail(f"interrupted by {signal.Signals(signum).name}; {done}", 128 + signum)
+
+
 def _oserror_text(exc: OSError) -> str:
     name = f"{exc.filename}: " if exc.filename else ""
     return f"{name}{exc.strerror or exc}"
 
 
+_RECEIVED: list[int] = []  # signals this command received (an exception raised in a native callback gets wrapped)
+
+
 def _raise_interrupted(signum, frame):
+    _RECEIVED.append(signum)
     raise Interrupted(signum)
 
 
@@ -185,7 +197,7 @@ def main(argv=None) -> int:
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - the reader went away; exit quietly
 
 
-_SIGNALS_HANDLED = ("SIGTERM", "SIGHUP")
+_SIGNALS_HANDLED = ("SIGINT", "SIGTERM", "SIGHUP")
 
 
 if __name__ == "__main__":

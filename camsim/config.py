@@ -24,7 +24,8 @@ from camsim.optics.thin_lens import ThinLensCamera
 
 from . import yamlio
 
-Vec3 = tuple[float, float, float]
+Component = Annotated[float, Field(ge=-1e6, le=1e6)]
+Direction = tuple[Component, Component, Component]
 Positive = Annotated[float, Field(gt=0)]
 # A name that becomes a file or folder name: letters, digits, '_', '-', '.', starting with a letter or digit.
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
@@ -420,8 +421,8 @@ class IlluminationConfig(_Strict):
     illuminance_lux: Annotated[float, Field(ge=0, le=1e6)] = Field(500.0, description="Illuminance on a surface "
                                                                                       "facing the light, lux (0: no "
                                                                                       "light; sunlight ~1e5).")
-    direction: Vec3 = Field((0.0, 0.0, 1.0), description="Direction the light travels, world frame (+z hits "
-                                                         "targets that face -z); not zero.")
+    direction: Direction = Field((0.0, 0.0, 1.0), description="Direction the light travels, world frame (+z "
+                                                                "hits targets that face -z); not zero.")
 
     @field_validator("illuminant")
     @classmethod
@@ -526,10 +527,11 @@ def _safe_name(name: str | None) -> str | None:
 class PoseConfig(_Strict):
     """One camera pose: a position and either a point to look at or yaw/pitch/roll."""
 
-    name: str | None = Field(None, description="View name (default view_NNN): " + SAFE_NAME_RULE + "; unique.")
+    name: str | None = Field(None, description="View name (default view_NNN): " + SAFE_NAME_RULE + "; unique.",
+                             json_schema_extra={"pattern": f"^{SAFE_NAME.pattern}$"})
     position_m: Place = Field(description="Camera (lens) position in the world, metres.")
     look_at_m: Place | None = Field(None, description="Point the optical axis passes through.")
-    up: Vec3 = Field((0.0, -1.0, 0.0), description="World direction that appears up in the image (look_at); not "
+    up: Direction = Field((0.0, -1.0, 0.0), description="World direction that appears up in the image (look_at); not "
                                                    "parallel to the view.")
     yaw_pitch_roll_deg: tuple[Angle, Angle, Angle] | None = Field(
         None, description="Yaw about camera y, pitch about x, roll about z, degrees, from axes aligned with the "
@@ -793,7 +795,8 @@ class FlatFieldConfig(_Strict):
 
 
 class Config(_Strict):
-    name: str = Field("camsim", description="Run name: " + SAFE_NAME_RULE + ".")
+    name: str = Field("camsim", description="Run name: " + SAFE_NAME_RULE + ".",
+                      json_schema_extra={"pattern": f"^{SAFE_NAME.pattern}$"})
     seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = Field(0, description="Master seed; every stage derives its "
                                                                            "own stream.")
     camera: CameraConfig = CameraConfig()
@@ -986,14 +989,19 @@ def error_lines(exc: ValidationError, data, source: str, lines: dict, model: typ
     groups: dict[tuple, list] = {}
     for err in exc.errors(include_url=False):
         loc = tuple(err["loc"])
-        error = err.get("ctx", {}).get("error")
-        if isinstance(error, Problem):
-            loc = loc + error.path
         path, tag_at = _walk_loc(loc, data, err["type"])
+        error = err.get("ctx", {}).get("error")
+        if isinstance(error, Problem):  # a validator's own key below the model (it may be absent: a default)
+            path, loc = path + error.path, loc + error.path
         # Errors from the branches of one union share the document path up to the first tag.
         groups.setdefault(path if tag_at is None else path[:tag_at], []).append((path, loc, err))
     out = []
     for key, errs in groups.items():
+        # A union branch that took the input's shape and failed inside it (a mapping or list) says more than the
+        # branches that wanted another type altogether.
+        deeper = [e for e in errs if len(e[0]) > len(key)]
+        if deeper and len(errs) > 1:
+            errs = deeper
         specific = [e for e in errs if e[2]["type"] not in _TYPE_ERRORS]
         if specific and len(errs) > 1:
             errs = specific

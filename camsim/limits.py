@@ -21,7 +21,7 @@ import os
 import shutil
 from pathlib import Path
 
-BASE_BYTES = 1 << 30
+BASE_BYTES = 512 << 20  # measured: about 300 MiB before the first pixel
 FILM_BYTES_PER_BAND = 16 + 24
 FIXED_BYTES_PER_PIXEL = 16 + 96
 CUBE_BYTES_PER_BAND = 16 + 8

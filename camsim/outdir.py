@@ -57,6 +57,15 @@ class RunFailed(Exception):
     """What ``staged`` raises after keeping the output of a StageFailed (the CLI exits with status 1)."""
 
 
+def path_argument(text: str) -> Path:
+    """argparse type of --out and other output names: a path, not blank (Path('') would mean the current folder)."""
+    import argparse
+
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must name a folder or file; got an empty name")
+    return Path(text)
+
+
 def _version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 

@@ -3,10 +3,13 @@ from __future__ import annotations
 
 
 def run_summary(cfg, result) -> str:
+    from .cli import clean
+
     t = result.timings_s
-    lines = [f"camsim run '{cfg.name}': {len(result.views)} views, {cfg.camera.resolution[0]}x"
+    n = len(result.views)
+    lines = [f"camsim run '{cfg.name}': {n} view{'s' if n != 1 else ''}, {cfg.camera.resolution[0]}x"
              f"{cfg.camera.resolution[1]} px, {result.render_noise.get('spp', cfg.render.spp)} spp -> "
-             f"{result.out_dir}/"]
+             f"{clean(result.out_dir)}/"]
     noise = result.render_noise
     if noise.get("max_ratio") is not None:
         lines.append(f"render noise: variance / photon shot-noise variance at mid-grey = "

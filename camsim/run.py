@@ -119,7 +119,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
             cube_centres, _ = render.spectral_cube_bands(cfg.render.spectral_cube.range_nm,
                                                          cfg.render.spectral_cube.bands)
         image_paths, exposure_records = [], {}
-        bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=not progress, file=sys.stderr)
+        bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=None if progress else True, file=sys.stderr)
         for i, view in enumerate(bar):
             t0 = time.perf_counter()
             integrals, exposure_time_s, exposure_records[view.name] = camera.capture(

@@ -20,7 +20,9 @@ import yaml
 MAX_BYTES = 1 << 20
 MAX_DEPTH = 32
 MAX_NODES = 100_000
+MAX_SCALAR_CHARS = 4000  # Python refuses to parse integers of more than 4300 digits; no config value is this long
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+_STR_TAG = "tag:yaml.org,2002:str"
 
 
 class DocumentError(ValueError):
@@ -106,12 +108,18 @@ def _walk(root) -> dict[tuple, int]:
         if id(node) in visited:
             return
         visited.add(id(node))
+        if isinstance(node, yaml.ScalarNode) and len(node.value) > MAX_SCALAR_CHARS:
+            raise DocumentError(f"holds a value of {len(node.value)} characters; the longest a config takes is "
+                                f"{MAX_SCALAR_CHARS}", node.start_mark.line + 1)
         if isinstance(node, yaml.MappingNode):
             seen: dict[tuple, int] = {}
             for key_node, value_node in node.value:
                 if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == _MERGE_TAG:
                     continue
                 line = key_node.start_mark.line + 1
+                if key_node.tag != _STR_TAG:
+                    raise DocumentError(f"key {key_node.value!r} is not text (YAML reads it as "
+                                        f"{key_node.tag.rsplit(':', 1)[-1]}; quote it)", line)
                 ident = (key_node.tag, key_node.value)
                 name = ".".join(str(p) for p in path + (key_node.value,))
                 if ident in seen:
@@ -144,8 +152,13 @@ def load_with_lines(text: str) -> tuple[object, dict[tuple, int]]:
             loader.dispose()
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None) or getattr(exc, "context_mark", None)
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise DocumentError(f"not valid YAML ({problem})", mark.line + 1 if mark else None) from None
+        line = mark.line + 1 if mark else None
+        if isinstance(exc, yaml.reader.ReaderError):
+            line = text[:exc.position].count("\n") + 1
+            problem = f"the character #x{exc.character:04x} is not allowed in YAML text"
+        else:
+            problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise DocumentError(f"not valid YAML ({problem})", line) from None
     except (ValueError, OverflowError, RecursionError) as exc:  # e.g. an integer of more than 4300 digits
         if isinstance(exc, DocumentError):
             raise

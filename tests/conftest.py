@@ -53,3 +53,46 @@ def small_run(tmp_path_factory):
     config = write_config(work / "scene.yaml", small_calibration_config())
     assert main(["run", str(config), "--out", str(work / "out"), "--quiet"]) == 0
     return work
+
+
+def tiny_config(**overrides) -> dict:
+    """The smallest config that renders: one view of a uniform emitter at 32x24 px, 2 spp, no calibration (for
+    tests of what happens around a run rather than in it)."""
+    cfg = {"name": "tiny", "seed": 3, "camera": {"resolution": [32, 24], "pixel_pitch_um": 40.0},
+           "sensor": {"exposure_time_s": 0.005},
+           "illumination": {"illuminance_lux": 0},
+           "targets": [{"type": "emitter", "size_m": [2.0, 2.0], "position_m": [0.0, 0.0, 1.0]}],
+           "views": {"poses": [{"name": "v", "position_m": [0.0, 0.0, 0.0], "look_at_m": [0.0, 0.0, 1.0]}]},
+           "render": {"spp": 2}, "calibration": {"enabled": False}}
+    for dotted, value in overrides.items():
+        node = cfg
+        *head, last = dotted.split(".")
+        for key in head:
+            node = node.setdefault(key, {})
+        node[last] = value
+    return cfg
+
+
+def snapshot(root: Path) -> dict:
+    """{relative path: (size, mtime_ns)} of everything below ``root`` (folders with size -1), hidden files too."""
+    out = {}
+    for p in sorted(Path(root).rglob("*")):
+        st = p.lstat()
+        out[p.relative_to(root).as_posix()] = (-1 if p.is_dir() else st.st_size, st.st_mtime_ns)
+    return out
+
+
+def refused(argv, capsys, contains: str | None = None, status: int = 2) -> str:
+    """Run the CLI in-process; assert exit ``status`` with exactly one stderr line 'camsim: error: ...' and no
+    traceback; return that line."""
+    from camsim.cli import main
+
+    code = main([str(a) for a in argv])
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if not line.startswith("camsim: warning:")]
+    assert code == status, (code, err)
+    assert "Traceback" not in err, err
+    assert len(lines) == 1 and lines[0].startswith("camsim: error: "), err
+    if contains is not None:
+        assert contains in lines[0], lines[0]
+    return lines[0]

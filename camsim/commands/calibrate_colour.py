@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from camsim.sensor.demosaic import METHODS
+from ..outdir import path_argument
 
 MODELS = ("3x3", "root_polynomial")
 CROP_PX = 8
@@ -51,7 +52,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="lens-shading correction before averaging: cos4 from the run's true K (default for runs), "
                         "none (default for photos)")
     p.add_argument("--no-demosaic-study", action="store_true", help="skip the demosaic comparison of a run")
-    p.add_argument("--out", type=Path, help="output folder (default RUN/calibration/colour or ./colour; replaced only "
+    p.add_argument("--out", type=path_argument, help="output folder (default RUN/calibration/colour or ./colour; replaced only "
                                             "when it holds an earlier camsim output)")
     p.add_argument("--quiet", action="store_true")
 
@@ -128,7 +129,7 @@ def demosaic_study(run_dir: Path, view: str, progress: bool):
     clean = mosaic(truth, frame.cfa_pattern)
     truth_srgb = isp.apply_ccm(truth, ccm)
     rows = []
-    for method in tqdm(sorted(METHODS), desc="demosaic study", disable=not progress, file=sys.stderr):
+    for method in tqdm(sorted(METHODS), desc="demosaic study", disable=None if progress else True, file=sys.stderr):
         row = {"method": method}
         for label, cfa in (("noise_free", clean), ("noisy", noisy)):
             out = demosaic(cfa.astype(np.float32), frame.cfa_pattern, method)

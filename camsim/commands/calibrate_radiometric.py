@@ -20,6 +20,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from ..outdir import path_argument
 
 TOLERANCES_PERCENT = {"K_dn_per_e": 1.0, "eta": 2.0, "sigma_d_e": 5.0, "saturation_capacity_e": 2.0,
                       "dsnu_e": 10.0, "prnu_percent": 10.0, "dark_current_e_per_s": 5.0}
@@ -27,7 +28,7 @@ TOLERANCES_PERCENT = {"K_dn_per_e": 1.0, "eta": 2.0, "sigma_d_e": 5.0, "saturati
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", type=Path, help="flat-field scene, e.g. scenes/flat_field.yaml")
-    parser.add_argument("--out", type=Path, required=True, help="output folder (replaced when the run succeeds)")
+    parser.add_argument("--out", type=path_argument, required=True, help="output folder (replaced when the run succeeds)")
     parser.add_argument("--seed", type=int, help="override the config's seed")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -118,7 +119,7 @@ def simulate_sequence(sensor, integrals, band_scale, lens, photon_rate, ff, seed
 
     bright_pairs, dark_pairs = [], []
     total = len(times) + ff.spatial_frames
-    bar = tqdm(total=total, desc="flat field", unit="exposure", disable=not progress, file=sys.stderr)
+    bar = tqdm(total=total, desc="flat field", unit="exposure", disable=None if progress else True, file=sys.stderr)
     for t in times:
         bright_pairs.append((expose(integrals, t), expose(integrals, t)))
         dark_pairs.append((expose(dark, t), expose(dark, t)))

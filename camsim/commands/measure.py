@@ -15,6 +15,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+from ..outdir import path_argument
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -23,8 +24,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--pixels", nargs="+", required=True, metavar="U,V", help="pixel positions, e.g. 412.5,300")
     p.add_argument("--plane", default="z=0", help="'x=A', 'y=A', 'z=A' (metres) or 'PX,PY,PZ:NX,NY,NZ' "
                                                   "(a point and the normal, world frame); default z=0")
-    p.add_argument("--json", type=Path, help="write the points and distances as JSON")
-    p.add_argument("--csv", type=Path, help="write one row per point (and its distances to the others) as CSV")
+    p.add_argument("--json", type=path_argument, help="write the points and distances as JSON")
+    p.add_argument("--csv", type=path_argument, help="write one row per point (and its distances to the others) as CSV")
 
 
 def parse_pixel(text: str) -> tuple[float, float]:

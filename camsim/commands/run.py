@@ -5,10 +5,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..outdir import path_argument
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", type=Path, help="scene config (YAML), e.g. scenes/calibration_checkerboard.yaml")
-    p.add_argument("--out", type=Path, required=True, help="output folder (replaced only when it holds an earlier "
+    p.add_argument("--out", type=path_argument, required=True, help="output folder (replaced only when it holds an earlier "
                                                            "camsim output; appears when the run is done)")
     p.add_argument("--seed", type=int, help="override the config's seed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")

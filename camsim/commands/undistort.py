@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from ..outdir import path_argument
 
 SUFFIXES = (".png", ".tif", ".tiff", ".jpg", ".jpeg")
 PNG_COMPRESSION = 6  # fixed, so the bytes do not depend on OpenCV's default
@@ -27,7 +28,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("images", nargs="+", type=Path, help="PNG/TIFF/JPEG images taken with the camera")
     p.add_argument("--camera", type=Path, required=True, help="camera.json (truth or estimate) with K and dist")
-    p.add_argument("--out", type=Path, default=Path("undistorted"), help="output folder (default ./undistorted; "
+    p.add_argument("--out", type=path_argument, default=Path("undistorted"), help="output folder (default ./undistorted; "
                    "replaced only when it holds an earlier camsim output)")
     p.add_argument("--interpolation", choices=tuple(INTERPOLATION), default="bilinear",
                    help="resampling of the backward mapping (default bilinear; forward splats to the nearest pixel)")
@@ -138,7 +139,7 @@ def main(args) -> int:
     t0 = time.perf_counter()
     with outdir.staged(out, "undistort", inputs) as stage:
         for path, name in tqdm(list(zip(args.images, names)), desc=f"undistort ({args.method})", unit="image",
-                               disable=args.quiet, file=sys.stderr):
+                               disable=True if args.quiet else None, file=sys.stderr):
             image = read_image(path)
             try:
                 if args.method == "backward":

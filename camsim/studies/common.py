@@ -17,12 +17,13 @@ import numpy as np
 from pydantic import ValidationError
 
 from .. import config as cfgmod
+from ..outdir import path_argument
 
 
 def add_arguments(p) -> None:
     """The arguments of every ``camsim study NAME``."""
     p.add_argument("config", type=Path, help="study config: a scene config with a 'study:' section")
-    p.add_argument("--out", type=Path, help="output folder (default runs/<config name>; replaced only when it "
+    p.add_argument("--out", type=path_argument, help="output folder (default runs/<config name>; replaced only when it "
                                             "holds an earlier camsim output)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -57,7 +58,7 @@ def load_study(path: str | Path, study_model, check=None):
 def progress(iterable, desc: str, quiet: bool, total: int | None = None):
     from tqdm import tqdm
 
-    return tqdm(iterable, desc=desc, total=total, disable=quiet, file=sys.stderr, unit="setting")
+    return tqdm(iterable, desc=desc, total=total, disable=True if quiet else None, file=sys.stderr, unit="setting")
 
 
 def csv_text(rows: list[dict]) -> str:
