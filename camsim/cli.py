@@ -78,8 +78,13 @@ def _version() -> str:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    width = max(len(" ".join(w)) for w, _, _ in COMMANDS) + 8
+    every = "\n".join(f"  camsim {' '.join(w) + (' (' + ', '.join(ALIASES[w]) + ')' if w in ALIASES else ''):<{width}}{h}"
+                      for w, _, h in COMMANDS)
     parser = _Parser(prog="camsim", description="Physically based camera simulator: spectral rendering through a "
-                     "physical lens, sensor model, calibration against ground truth.")
+                     "physical lens, sensor model, calibration against ground truth.",
+                     epilog=f"every command (each has --help):\n{every}",
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"camsim {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     groups = {}

@@ -513,7 +513,8 @@ class EdgeTarget(_Placed):
                                                              "flat).")
 
 
-Target = Annotated[Union[CheckerboardTarget, EmitterTarget, ColorCheckerTarget, EdgeTarget], Field(discriminator="type")]
+Target = Annotated[Union[CheckerboardTarget, EmitterTarget, ColorCheckerTarget, EdgeTarget],
+                   Field(discriminator="type")]
 TARGET_TYPES = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget, "colorchecker": ColorCheckerTarget,
                 "edge": EdgeTarget}
 

@@ -63,7 +63,8 @@ def channel_calibration(asm: assemble.Assembly, corners_per_view, names, out_dir
         "reference": result.reference, "lateral_ca_per_100nm": lens.lateral_ca_per_100nm,
         "magnification_expected": expected, "magnification_from_focal_length": result.magnification_from_focal_length,
         "magnification_from_corners": result.magnification_from_corners,
-        "channels": {c: {"K": r.K, "dist": r.dist, "std": r.std, "rms_px": r.rms_px} for c, r in result.results.items()}})
+        "channels": {c: {"K": r.K, "dist": r.dist, "std": r.std, "rms_px": r.rms_px}
+                     for c, r in result.results.items()}})
     return result.summary(expected)
 
 
@@ -119,7 +120,8 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
             cube_centres, _ = render.spectral_cube_bands(cfg.render.spectral_cube.range_nm,
                                                          cfg.render.spectral_cube.bands)
         image_paths, exposure_records = [], {}
-        bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=None if progress else True, file=sys.stderr)
+        bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=None if progress else True,
+                   file=sys.stderr)
         for i, view in enumerate(bar):
             t0 = time.perf_counter()
             integrals, exposure_time_s, exposure_records[view.name] = camera.capture(
@@ -143,8 +145,10 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
             camera.noise["max_ratio"] = max(ratios.values())
             over = [r for r in ratios.values() if r > noise_budget.TARGET_RATIO]
             if over:
+                span = f"{100 * min(over):.0f}" if round(100 * min(over)) == round(100 * max(over)) else \
+                    f"{100 * min(over):.0f}-{100 * max(over):.0f}"
                 warn([f"in {len(over)} of {len(ratios)} views the render's own variance is "
-                      f"{100 * min(over):.0f}-{100 * max(over):.0f} % of the photon shot-noise variance at mid-grey "
+                      f"{span} % of the photon shot-noise variance at mid-grey "
                       f"(limit {100 * noise_budget.TARGET_RATIO:.0f} %); raise render.spp or use spp: auto"])
             (staging / "render" / "noise_budget.json").write_text(json.dumps(camera.noise, indent=2))
         if asm.calibrates:

@@ -274,7 +274,7 @@ def test_top_help_lists_every_command_and_version(capsys):
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
     for words, _, _ in COMMANDS:
-        assert words[0] in out
+        assert f"camsim {' '.join(words)} " in out, words
     assert main(["calibrate", "--help"]) == 0
     out = capsys.readouterr().out
     assert all(w in out for w in ("geometric", "colour", "radiometric"))

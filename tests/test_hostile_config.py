@@ -129,7 +129,7 @@ def test_the_mutations_cover_the_config():
 def test_mutated_value_is_refused_naming_its_key(tmp_path, capsys, base_name, base, path, bad):
     cfg_path = write_config(tmp_path / "scene.yaml", with_value(base, path, bad))
     line = refused(["validate", cfg_path], capsys)
-    assert f"scene.yaml:" in line and f": {field_of(path)}" in line, (path, line)
+    assert "scene.yaml:" in line and f": {field_of(path)}" in line, (path, line)
     assert not any(s in line for s in PYDANTIC_INTERNALS), line
 
 

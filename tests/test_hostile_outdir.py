@@ -58,6 +58,22 @@ def test_earlier_run_is_replaced_whole(work, capsys):
     assert sorted(p.name for p in work.iterdir()) == ["cfg", "out"]
 
 
+def test_replacing_exchanges_the_two_folders_atomically(work, monkeypatch):
+    """The earlier run stays at --out until the new one takes its place in one exchange (renameat2)."""
+    assert run("out") == 0
+    seen = []
+    exchange = outdir._exchange
+
+    def watch(a, b):
+        seen.append((Path(a).name, (Path(b) / outdir.MANIFEST).is_file(), (Path(a) / outdir.MANIFEST).is_file()))
+        return exchange(a, b)
+
+    monkeypatch.setattr(outdir, "_exchange", watch)
+    assert run("out", "--seed", "4") == 0
+    assert len(seen) == 1 and seen[0][0].startswith(".out.camsim-staging-") and seen[0][1:] == (True, True)
+    assert "seed: 4" in (work / "out" / "config.resolved.yaml").read_text()
+
+
 @pytest.mark.parametrize("name, make, expected", [
     ("user folder", lambda p: (p.mkdir(), (p / "thesis.tex").write_text("years of work")),
      "is a folder that is not a camsim output and not empty"),

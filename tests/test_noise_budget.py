@@ -1,7 +1,6 @@
 """Monte Carlo noise budget in a run: per-view render variance vs photon shot noise, spp: auto, the warning."""
 import json
 
-import pytest
 
 from camsim import config as cfgmod
 from camsim import noise_budget

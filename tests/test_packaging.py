@@ -40,12 +40,13 @@ def test_wheel_installs_under_the_camsim_namespace(tmp_path):
     assert install.returncode == 0, install.stderr
     # The dependencies (numpy, mitsuba, ...) come from this environment's site-packages, as a path entry only:
     # its camsim is an editable install whose finder a plain path does not load.
-    site = Path(subprocess.check_output([str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                                        text=True).strip())
+    site = Path(subprocess.check_output(
+        [str(python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], text=True).strip())
     (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
     probe = ("import importlib, json, camsim, camsim.sensor.model, camsim.calibrate.pipeline, camsim.optics.lens, "
              "camsim.renderer.scene, camsim.config\n"
-             "found = {n: importlib.util.find_spec(n) is not None for n in ('sensor', 'renderer', 'calibrate', 'optics')}\n"
+             "found = {n: importlib.util.find_spec(n) is not None\n"
+             "         for n in ('sensor', 'renderer', 'calibrate', 'optics')}\n"
              "print(json.dumps({'file': camsim.__file__, 'top': found, "
              "'presets': camsim.config.sensor_presets()}))")
     out = subprocess.run([str(python), "-c", probe], capture_output=True, text=True, timeout=300, cwd=tmp_path)

@@ -52,8 +52,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="lens-shading correction before averaging: cos4 from the run's true K (default for runs), "
                         "none (default for photos)")
     p.add_argument("--no-demosaic-study", action="store_true", help="skip the demosaic comparison of a run")
-    p.add_argument("--out", type=path_argument, help="output folder (default RUN/calibration/colour or ./colour; replaced only "
-                                            "when it holds an earlier camsim output)")
+    p.add_argument("--out", type=path_argument, help="output folder (default RUN/calibration/colour or ./colour; "
+                                                     "replaced only when it holds an earlier camsim output)")
     p.add_argument("--quiet", action="store_true")
 
 

@@ -33,8 +33,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("images", nargs="+", type=Path, help="JPEG/PNG/TIFF or camera raw files, one view each")
     p.add_argument("--board", type=_board, default=(9, 6), help="inner corners COLSxROWS (default 9x6)")
     p.add_argument("--square-mm", type=_square, default=25.0, help="square size in mm (default 25)")
-    p.add_argument("--out", type=path_argument, default=Path("calibration"), help="output folder (default ./calibration; "
-                   "replaced only when it holds an earlier camsim output)")
+    p.add_argument("--out", type=path_argument, default=Path("calibration"),
+                   help="output folder (default ./calibration; replaced only when it holds an earlier camsim output)")
     p.add_argument("--truth", type=Path, help="camera.json to compare the estimate with")
     p.add_argument("--fix-aspect-ratio", action="store_true", help="constrain fx/fy (OpenCV FIX_ASPECT_RATIO)")
     p.add_argument("--detector", choices=("sb", "classic"), default="sb")

@@ -28,7 +28,8 @@ TOLERANCES_PERCENT = {"K_dn_per_e": 1.0, "eta": 2.0, "sigma_d_e": 5.0, "saturati
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", type=Path, help="flat-field scene, e.g. scenes/flat_field.yaml")
-    parser.add_argument("--out", type=path_argument, required=True, help="output folder (replaced when the run succeeds)")
+    parser.add_argument("--out", type=path_argument, required=True,
+                        help="output folder (replaced only when it holds an earlier camsim output)")
     parser.add_argument("--seed", type=int, help="override the config's seed")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 

@@ -10,8 +10,9 @@ from ..outdir import path_argument
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("config", type=Path, help="scene config (YAML), e.g. scenes/calibration_checkerboard.yaml")
-    p.add_argument("--out", type=path_argument, required=True, help="output folder (replaced only when it holds an earlier "
-                                                           "camsim output; appears when the run is done)")
+    p.add_argument("--out", type=path_argument, required=True,
+                   help="output folder (replaced only when it holds an earlier camsim output; it appears when the "
+                        "run is done)")
     p.add_argument("--seed", type=int, help="override the config's seed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
 
@@ -20,8 +21,10 @@ def main(args) -> int:
     from .. import config
     from ..report import run_summary
     from ..run import run
+    from ..studies import check_study
 
     cfg = config.load(args.config)
+    check_study(cfg, args.config)  # a study block the run ignores is still checked, as validate does
     if args.seed is not None:
         cfg = config.with_seed(cfg, args.seed)
     result = run(cfg, args.out, progress=not args.quiet, config_path=args.config)

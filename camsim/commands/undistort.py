@@ -28,8 +28,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
     p.add_argument("images", nargs="+", type=Path, help="PNG/TIFF/JPEG images taken with the camera")
     p.add_argument("--camera", type=Path, required=True, help="camera.json (truth or estimate) with K and dist")
-    p.add_argument("--out", type=path_argument, default=Path("undistorted"), help="output folder (default ./undistorted; "
-                   "replaced only when it holds an earlier camsim output)")
+    p.add_argument("--out", type=path_argument, default=Path("undistorted"),
+                   help="output folder (default ./undistorted; replaced only when it holds an earlier camsim output)")
     p.add_argument("--interpolation", choices=tuple(INTERPOLATION), default="bilinear",
                    help="resampling of the backward mapping (default bilinear; forward splats to the nearest pixel)")
     g = p.add_mutually_exclusive_group()

@@ -24,9 +24,10 @@ def check_study(cfg, path) -> str | None:
 
     name = max(modules, key=lambda n: score(modules[n]))
     if score(modules[name]) == 0:
+        required = {n: ", ".join(k for k, f in m.SETTINGS.model_fields.items() if f.is_required())
+                    for n, m in modules.items()}
         raise cfg.error(("study",), "matches no study; a study block holds the keys of one of: "
-                        + "; ".join(f"{n} ({', '.join(k for k, f in m.SETTINGS.model_fields.items() if f.is_required())})"
-                                    for n, m in modules.items()))
+                        + "; ".join(f"{n} ({keys})" for n, keys in required.items()))
     data, lines = cfgmod.read_document(path)
     settings = common.parse_study(data, modules[name].SETTINGS, str(path), lines)
     modules[name].check(cfg, settings)

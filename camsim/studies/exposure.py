@@ -5,7 +5,8 @@ SNR on each flat patch, measured the EMVA 1288 way from two frames (mean of thei
 noise sqrt(var(A - B) / 2)) next to the model's mu / sqrt(mu + mu_dark + sigma_read^2 + 1/(12 K^2)); the clipped
 fraction; the motion blur of the motion target and of the first flat patch (image displacement over the
 exposure, from the camera and target motion), and the patch's blur measured on its left edge against a render
-without motion (global shutter); the defocus blur circle c = A d1 |1/z - 1/s| of the depth target and the depth of field.
+without motion (global shutter); the defocus blur circle c = A d1 |1/z - 1/s| of the depth target and the depth of
+field; patch regions and blur go through the lens's distortion (camsim.optics.projection).
 Plots (``exposure.png``), a contact sheet of the developed images (``contact_sheet.png``), ``summary.txt``.
 
 Renders are reused by the rule in ``camsim.capture``: the film depends on the f-number (aperture, depth of
