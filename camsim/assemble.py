@@ -321,12 +321,29 @@ def assemble(cfg: cfgmod.Config) -> Assembly:
     return asm
 
 
+def _in_view(lens: ThinLensCamera, view: View, outline: np.ndarray) -> bool:
+    """Whether any part of a target's outline (four corners, in front of the lens) reaches the image: the corners'
+    bounding box in pixels overlaps it (a coarse test; it never misses a target that is in view)."""
+    uv, z = projection.project(lens.K, lens.distortion, view.R, view.t, outline)
+    if not np.all(z > lens.focal_length_m):
+        return bool(np.any(z > lens.focal_length_m))  # reaches behind the lens: may be in view
+    (w, h), lo, hi = lens.resolution, uv.min(axis=0), uv.max(axis=0)
+    return bool(lo[0] <= w - 0.5 and lo[1] <= h - 0.5 and hi[0] >= -0.5 and hi[1] >= -0.5)
+
+
 def check_views(asm: Assembly) -> list[str]:
-    """Warnings for views that do not show the whole board (calibration), and a ConfigError when fewer than
-    MIN_CALIBRATION_VIEWS do."""
-    if not asm.calibrates:
-        return []
+    """Warnings for views that see no target at all, and, when calibrating, for views that do not show the whole
+    board, with a ConfigError when fewer than MIN_CALIBRATION_VIEWS do."""
     cfg, lens = asm.cfg, asm.lens
+    outlines = [target_geometry.target_outline_world(t.model_dump()) for t in cfg.targets]
+    empty = [v for v in asm.views if not any(_in_view(lens, v, o) for o in outlines)]
+    warnings = [cfgmod.located(cfg._source, cfg._lines, v.key, f"view {v.name!r} sees no target (its image is "
+                               "black)") for v in empty]
+    if not asm.calibrates:
+        return warnings
+    if cfg.calibration.per_channel and "G" not in asm.sensor.channel_names:
+        raise cfg.error(("calibration", "per_channel"), "calibrates the R, G and B planes against G: it needs a "
+                        f"colour sensor; this one has {', '.join(asm.sensor.channel_names)}")
     board = asm.board.model_dump()
     outline = target_geometry.target_outline_world(board, pattern_only=True)
     normal = target_geometry.target_to_world(board)[:3, :3] @ np.array([0.0, 0.0, -1.0])
@@ -344,11 +361,11 @@ def check_views(asm: Assembly) -> list[str]:
         out.append(cfgmod.located(cfg._source, cfg._lines, v.key, f"view {v.name!r} {why}; calibration skips it"))
         reasons.append(f"{v.name} {why}")
     if len(seen) < MIN_CALIBRATION_VIEWS:
+        why = "" if not reasons else f"{reasons[0]}" + (f"; and {len(reasons) - 1} more" if len(reasons) > 1 else "")
         raise cfg.error(("views",), f"calibration needs the whole board in at least {MIN_CALIBRATION_VIEWS} views; "
-                        f"{len(seen)} of {len(asm.views)} show it ({reasons[0]}"
-                        + (f"; and {len(reasons) - 1} more" if len(reasons) > 1 else "")
-                        + "; set calibration.enabled: false to render without calibrating)")
-    return out
+                        f"{len(seen)} of {len(asm.views)} show it ({why + '; ' if why else ''}set calibration.enabled: "
+                        "false to render without calibrating)")
+    return warnings + out
 
 
 def _brightest_radiance(cfg: cfgmod.Config, wavelengths: np.ndarray):
@@ -384,13 +401,18 @@ def _brightest_radiance(cfg: cfgmod.Config, wavelengths: np.ndarray):
 
 
 def check_exposure(asm: Assembly) -> list[str]:
-    """A warning when the brightest surface, seen on the axis (cos^4 = 1), collects more than the full well or
-    the ADC's top code at the configured exposure (auto exposure chooses its own time: no check)."""
+    """Warnings when the brightest surface, seen on the axis (cos^4 = 1), collects more than the full well or the
+    ADC's top code at the configured exposure, or less than ten times the read noise (auto exposure chooses its
+    own time: no check), and when nothing is lit; a ConfigError when the board to calibrate gets no light."""
     cfg, lens, sensor, colour = asm.cfg, asm.lens, asm.sensor, asm.colour
-    if cfg.sensor.auto_exposure is not None:
-        return []
     radiance, key = _brightest_radiance(cfg, colour.wavelengths)
-    if radiance is None:
+    if radiance is None or not np.trapezoid(radiance, colour.wavelengths) > 0:
+        if asm.calibrates:
+            raise cfg.error(("illumination",), "no light reaches the checkerboard (illuminance_lux is 0, or the "
+                            "light falls on its back) and nothing emits: calibration would find no board")
+        return [cfgmod.located(cfg._source, cfg._lines, ("illumination",), "nothing in the scene is lit or emits: "
+                               "every image is black")]
+    if cfg.sensor.auto_exposure is not None:
         return []
     band = np.trapezoid(radiance[:, None] * colour.band_weights, colour.wavelengths, axis=0)
     from camsim.sensor import radiometry
@@ -400,6 +422,11 @@ def check_exposure(asm: Assembly) -> list[str]:
                                                 cfg.sensor.exposure_time_s).max())
     electrons += sensor.dark_current_at_temperature_e_per_s * cfg.sensor.exposure_time_s
     limit = min(sensor.full_well_e, (sensor.white_level_dn - sensor.black_level_dn) / sensor.gain_dn_per_e)
+    noise_e = max(sensor.read_noise_e if sensor.read_noise else 0.0, 1.0)
+    if electrons < 10 * noise_e:
+        return [cfgmod.located(cfg._source, cfg._lines, ("sensor", "exposure_time_s"),
+                               f"the brightest target (targets[{key[1]}]) collects only {electrons:.3g} e- on the axis, "
+                               f"less than 10 times the {noise_e:g} e- read noise: the images are mostly noise")]
     if electrons < limit:
         return []
     what = "full well" if limit == sensor.full_well_e else "ADC's top code"

@@ -325,8 +325,8 @@ class SensorConfig(_Strict):
         25.0, description="Sensor temperature, deg C (above absolute zero, at most 200).")
     dark_reference_temperature_c: Annotated[float, Field(gt=ABSOLUTE_ZERO_C, le=200)] = Field(
         25.0, description="Temperature at which dark_current_e_per_s holds, deg C.")
-    dark_doubling_k: Annotated[float, Field(gt=0, le=100)] = Field(7.0, description="Dark current doubles every "
-                                                                                    "this many kelvin, K.")
+    dark_doubling_k: Annotated[float, Field(ge=1, le=100)] = Field(7.0, description="Dark current doubles every "
+                                                                                    "this many kelvin, K (1-100).")
     prnu_pixel_percent: Annotated[float, Field(ge=0, le=50)] = Field(
         0.0, description="PRNU (gain non-uniformity) per pixel, percent of the signal (rms).")
     prnu_row_percent: Annotated[float, Field(ge=0, le=50)] = Field(0.0, description="PRNU per row, percent (rms).")
@@ -393,6 +393,11 @@ class SensorConfig(_Strict):
         if self.black_level_dn >= white:
             raise Problem(("black_level_dn",), f"must be below the white level 2^adc_bits - 1 = {white}; got "
                           f"{self.black_level_dn}")
+        doublings = (self.temperature_c - self.dark_reference_temperature_c) / self.dark_doubling_k
+        if doublings > 0 and self.dark_current_e_per_s > 0 and \
+                math.log2(self.dark_current_e_per_s) + doublings > math.log2(1e9):
+            raise Problem(("temperature_c",), f"makes the dark current {self.dark_current_e_per_s:g} x 2^{doublings:.3g} "
+                          f"e-/s, more than 1e9 e-/s (it doubles every dark_doubling_k = {self.dark_doubling_k:g} K)")
         return self
 
 
@@ -433,6 +438,14 @@ class IlluminationConfig(_Strict):
             raise ValueError(f"unknown illuminant {name!r}; allowed: colour-science names such as D65, A, D50, "
                              "E, FL2, FL11, LED-B1")
         return name
+
+    @field_validator("illuminance_lux")
+    @classmethod
+    def _not_vanishing(cls, lux):
+        if 0 < lux < 1e-6:
+            raise ValueError(f"must be 0 (no light) or at least 1e-6 lux (starlight is 1e-4; the render's float32 "
+                             f"spectra vanish below); got {lux:g}")
+        return lux
 
     @field_validator("direction")
     @classmethod
@@ -479,7 +492,8 @@ class EmitterTarget(_Placed):
     type: Literal["emitter"]
     size_m: tuple[Size, Size] = Field((1.0, 1.0), description="Width and height, metres.")
     illuminant: str = Field("D65", description="colour-science illuminant giving the spectrum.")
-    luminance_cd_m2: Annotated[float, Field(gt=0, le=1e9)] = Field(100.0, description="Luminance, cd/m^2.")
+    luminance_cd_m2: Annotated[float, Field(ge=1e-6, le=1e9)] = Field(100.0, description="Luminance, cd/m^2 "
+                                                                                         "(1e-6 to 1e9).")
 
     _known_illuminant = field_validator("illuminant")(IlluminationConfig._known_illuminant.__func__)
 

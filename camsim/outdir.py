@@ -262,10 +262,7 @@ def staged(out: Path | str, command: str, inputs=()) -> Iterator[Staging]:
     try:
         yield Staging(staging, out)
     except StageFailed as exc:
-        with _signals_blocked():
-            _finish(staging, command, {"status": "failed", "stage": exc.stage, "reason": exc.reason})
-            _install(staging, out)
-            INSTALLED.append(out)
+        _put_in_place(staging, out, command, {"status": "failed", "stage": exc.stage, "reason": exc.reason})
         raise RunFailed(f"{exc.stage} failed: {exc.reason}; what was done is kept in {out}/ (status.json)") from None
     except BaseException:
         with _signals_blocked():
@@ -274,13 +271,20 @@ def staged(out: Path | str, command: str, inputs=()) -> Iterator[Staging]:
                 with contextlib.suppress(OSError):
                     folder.rmdir()
         raise
+    _put_in_place(staging, out, command, {"status": "ok"})
+
+
+def _put_in_place(staging: Path, out: Path, command: str, status: dict) -> None:
+    """Finish the staging folder (status, manifest) and install it at ``out``, signals deferred; OutError (and
+    the staging folder removed) when the file system refuses."""
     with _signals_blocked():
-        _finish(staging, command, {"status": "ok"})
         try:
+            _finish(staging, command, status)
             _install(staging, out)
-        except OSError as exc:
+        except (OSError, OutError) as exc:
             shutil.rmtree(staging, ignore_errors=True)
-            raise OutError(f"--out {out}: the results could not be put in place ({exc.strerror or exc})") from None
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+            raise OutError(f"--out {out}: the results could not be put in place ({reason})") from None
         INSTALLED.append(out)
 
 
