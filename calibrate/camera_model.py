@@ -98,7 +98,8 @@ class View:
             raise ValueError(f"views: a view name must be a non-empty string; got {self.name!r}")
         self.R = _numbers(self.R, (3, 3), f"view {self.name!r}: R")
         self.t = _numbers(self.t, (3,), f"view {self.name!r}: t", vector=True)
-        if not np.allclose(self.R @ self.R.T, np.eye(3), atol=1e-6) or not np.linalg.det(self.R) > 0:
+        if np.abs(self.R).max() > 1 + 1e-6 or not np.allclose(self.R @ self.R.T, np.eye(3), atol=1e-6) \
+                or not np.linalg.det(self.R) > 0:
             raise ValueError(f"view {self.name!r}: R must be a rotation (orthonormal, determinant +1)")
 
     @property

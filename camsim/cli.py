@@ -174,7 +174,14 @@ def _raise_interrupted(signum, frame):
     raise Interrupted(signum)
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Library warnings (numpy, OpenCV bindings) as one 'camsim: warning:' line, not two with the source line."""
+    print(f"camsim: warning: {category.__name__}: {clean(message)}", file=sys.stderr)
+
+
 def main(argv=None) -> int:
+    import warnings
+
     argv = _normalise(list(sys.argv[1:] if argv is None else argv))
     parser = build_parser()
     if not argv:
@@ -185,7 +192,8 @@ def main(argv=None) -> int:
     except SystemExit as exc:  # --help, --version, or a usage error already reported in one line
         return exc.code if isinstance(exc.code, int) else 0
     handled = [s for s in _SIGNALS_HANDLED if hasattr(signal, s)]
-    previous = {}
+    previous, show = {}, warnings.showwarning
+    warnings.showwarning = _one_line_warning
     try:
         for name in handled:
             previous[name] = signal.signal(getattr(signal, name), _raise_interrupted)
@@ -194,6 +202,7 @@ def main(argv=None) -> int:
     try:
         return _run(args)
     finally:
+        warnings.showwarning = show
         for name, handler in previous.items():
             signal.signal(getattr(signal, name), handler)
         try:

@@ -137,5 +137,7 @@ def apply_diffraction(image: np.ndarray, pixel_pitch_m: tuple[float, float], f_n
     spectrum = fft.rfft2(padded, axes=(0, 1), workers=-1) * otf
     out = fft.irfft2(spectrum, s=padded.shape[:2], axes=(0, 1), workers=-1)
     out = out[pads[0][0]:pads[0][0] + h, pads[1][0]:pads[1][0] + w]
-    out = out.astype(np.float32)
+    # The Airy PSF is non-negative, so is the irradiance; the discrete product with the tabulated OTF rings by
+    # ~1e-4 of the peak next to black regions, which would be negative photon counts.
+    out = np.maximum(out, 0.0).astype(np.float32)
     return out[..., 0] if squeeze else out

@@ -118,3 +118,14 @@ def test_camsim_run_with_diffraction_blurs_channels_and_cube(tmp_path, diffracti
     for image in (green, cube[..., 1]):
         mtf50 = mtf.slanted_edge_mtf(image).mtf50_cy_px
         assert (mtf50 < 0.2) if diffraction_on else (mtf50 > 0.5)
+
+
+def test_diffracted_irradiance_is_never_negative():
+    """Next to black the FFT product rings (a few 1e-5 of the peak, negative): the result is clipped at 0, so the
+    sensor never gets a negative photon count (found by fuzzing: a camera turned sideways to dark edges)."""
+    from camsim.optics.diffraction import apply_diffraction
+
+    image = np.zeros((64, 80, 1), np.float32)
+    image[20:40, 30:50] = 1.0
+    out = apply_diffraction(image, (3.75e-6, 3.75e-6), 22.0, np.array([550.0]), np.ones((1, 1)))
+    assert out.min() >= 0.0 and 0.9 < out.max() < 1.0
