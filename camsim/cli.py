@@ -45,7 +45,7 @@ GROUPS = {"calibrate": "calibrate a camera: geometric (the default), colour, rad
 
 
 class Interrupted(BaseException):
-    """SIGTERM or SIGHUP, handled like Ctrl-C."""
+    """Ctrl-C (SIGINT), SIGTERM or SIGHUP: unwinds like KeyboardInterrupt, so every staging folder is removed."""
 
     def __init__(self, signum: int):
         super().__init__(signum)
@@ -71,12 +71,6 @@ def clean(text: str) -> str:
     return "".join(out)
 
 
-def _version() -> str:
-    from .outdir import _version as version
-
-    return version()
-
-
 def build_parser() -> argparse.ArgumentParser:
     width = max(len(" ".join(w)) for w, _, _ in COMMANDS) + 8
     every = "\n".join(f"  camsim {' '.join(w) + (' (' + ', '.join(ALIASES[w]) + ')' if w in ALIASES else ''):<{width}}{h}"
@@ -85,7 +79,9 @@ def build_parser() -> argparse.ArgumentParser:
                      "physical lens, sensor model, calibration against ground truth.",
                      epilog=f"every command (each has --help):\n{every}",
                      formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--version", action="version", version=f"camsim {_version()}")
+    from .outdir import camsim_version
+
+    parser.add_argument("--version", action="version", version=f"camsim {camsim_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True, parser_class=_Parser)
     groups = {}
     for words, module_name, help_text in COMMANDS:
@@ -119,38 +115,43 @@ def fail(message: str, status: int = USAGE_ERROR) -> int:
 
 
 def _run(args) -> int:
-    from .config import ConfigError
-    from .outdir import INSTALLED, OutError, RunFailed
+    from .outdir import INSTALLED
 
     INSTALLED.clear()
     _RECEIVED.clear()
     try:
         return args.handler(args)
-    except ConfigError as exc:
+    except BaseException as exc:  # noqa: BLE001 - every failure is one line; CAMSIM_TRACEBACK=1 shows where
+        if _RECEIVED:  # a signal, however its exception surfaced (Dr.Jit wraps one raised in its render callback)
+            return _interrupted(_RECEIVED[-1])
+        return _report(exc)
+
+
+def _report(exc: BaseException) -> int:
+    """The one line (and exit status) of a command's failure."""
+    from camsim.renderer.variant import RendererUnavailable
+
+    from .config import ConfigError
+    from .outdir import OutError, RunFailed
+
+    if isinstance(exc, ConfigError):
         for line in exc.lines:
             fail(line)
         return USAGE_ERROR
-    except (OutError, ValueError, OSError) as exc:
-        if isinstance(exc, BrokenPipeError):
-            return 0
+    if isinstance(exc, BrokenPipeError):  # the reader of stdout went away (camsim schema | head)
+        return 0
+    if isinstance(exc, (OutError, ValueError, OSError)):
         return fail(_oserror_text(exc) if isinstance(exc, OSError) else str(exc))
-    except RunFailed as exc:
+    if isinstance(exc, (RunFailed, RendererUnavailable)):
         return fail(str(exc), FAILED)
-    except (KeyboardInterrupt, Interrupted) as exc:
+    if isinstance(exc, (KeyboardInterrupt, Interrupted)):
         return _interrupted(exc.signum if isinstance(exc, Interrupted) else signal.SIGINT)
-    except MemoryError:
+    if isinstance(exc, MemoryError):
         return fail("out of memory; use a smaller camera.resolution or fewer spectral bands", FAILED)
-    except Exception as exc:  # noqa: BLE001 - one line instead of a traceback; CAMSIM_TRACEBACK=1 shows it
-        from camsim.renderer.variant import RendererUnavailable
-
-        if _RECEIVED:  # the signal's exception surfaced wrapped (raised inside Dr.Jit's render callback)
-            return _interrupted(_RECEIVED[-1])
-        if isinstance(exc, RendererUnavailable):
-            return fail(str(exc), FAILED)
-        if os.environ.get("CAMSIM_TRACEBACK"):
-            raise
-        return fail(f"internal error ({type(exc).__name__}: {exc}); please report it (CAMSIM_TRACEBACK=1 shows "
-                    "where)", FAILED)
+    if os.environ.get("CAMSIM_TRACEBACK") or not isinstance(exc, Exception):
+        raise exc
+    return fail(f"internal error ({type(exc).__name__}: {exc}); please report it (CAMSIM_TRACEBACK=1 shows where)",
+                FAILED)
 
 
 def _interrupted(signum: int) -> int:

@@ -825,7 +825,7 @@ class Config(_Strict):
     calibration: CalibrationConfig = CalibrationConfig()
     motion: MotionConfig = MotionConfig()
     study: dict | None = Field(None, description="Settings of a `camsim study ...` command (checked by that "
-                                                 "command); camsim run ignores them.")
+                                                 "command, by validate and by run, which does not sweep).")
     flat_field: FlatFieldConfig = Field(FlatFieldConfig(), description="EMVA 1288 flat-field sequence "
                                         "(camsim calibrate radiometric).")
     _source: str = PrivateAttr("<config>")

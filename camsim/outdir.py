@@ -66,7 +66,7 @@ def path_argument(text: str) -> Path:
     return Path(text)
 
 
-def _version() -> str:
+def camsim_version() -> str:
     from importlib.metadata import PackageNotFoundError, version
 
     try:
@@ -225,7 +225,7 @@ class Staging:
 def _finish(staging: Path, command: str, status: dict) -> None:
     (staging / STATUS).write_text(json.dumps(status, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     files = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
-    manifest = {"camsim": _version(), "command": command, "files": files}
+    manifest = {"camsim": camsim_version(), "command": command, "files": files}
     (staging / MANIFEST).write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
 
 
