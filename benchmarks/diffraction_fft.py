@@ -1,4 +1,4 @@
-"""Diffraction convolution: camsim's OTF product on the DFT grid (renderer.diffraction.apply_diffraction) against
+"""Diffraction convolution: camsim's OTF product on the DFT grid (optics.diffraction.apply_diffraction) against
 the library baseline scipy.signal.fftconvolve with the sampled channel PSF, on a 1280x960x3 image; prints both
 times, the ratio, and each one's error on a slanted edge's MTF against the analytic diffraction MTF.
 

@@ -1,7 +1,7 @@
 """The cost of camsim's own distortion inversion against OpenCV's, and of the lens aberrations in the render.
 
 1. Undistortion of every pixel centre of the default 1280x960 image through the opencv_sample lens (the
-   distorted scene's 4 mm lens): renderer.lens.undistort (Newton, 6 steps, numpy float64; the same code runs in
+   distorted scene's 4 mm lens): optics.lens.undistort (Newton, 6 steps, numpy float64; the same code runs in
    the plugin's Dr.Jit kernel) against cv2.undistortPoints with its default 5 fixed-point steps and with 100
    steps. Prints time, largest error in pixels against a converged reference, and the time ratio.
 2. Render throughput of the camera plugin on the distorted scene's first view: ideal lens, with distortion, and
@@ -57,13 +57,13 @@ def main() -> None:
     cv_100 = lambda: cv2.undistortPoints(pix, K, dist, criteria=(  # noqa: E731
         cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)).reshape(-1, 2)
     rows = {}
-    for name, fn in (("renderer.lens.undistort (Newton x6)", newton), ("cv2.undistortPoints (5 steps)", cv_default),
+    for name, fn in (("optics.lens.undistort (Newton x6)", newton), ("cv2.undistortPoints (5 steps)", cv_default),
                      ("cv2.undistortPoints (<=100 steps)", cv_100)):
         t, xy = _timed(fn, args.repeats)
         rows[name] = t
         print(f"{name:38s} {t * 1e3:8.1f} ms  max error {err_px(xy):.2e} px  ({w * h} points)")
     base = rows["cv2.undistortPoints (<=100 steps)"]
-    print(f"time ratio cv2 (converged) / Newton: {base / rows['renderer.lens.undistort (Newton x6)']:.2f}")
+    print(f"time ratio cv2 (converged) / Newton: {base / rows['optics.lens.undistort (Newton x6)']:.2f}")
 
     from camsim.renderer import render, variant
 

@@ -1,5 +1,5 @@
 """Blur-circle (circle of confusion) diameter measured on an image, to compare with the thin lens'
-c = A d_1 |1/z - 1/s| (``renderer.optics``).
+c = A d_1 |1/z - 1/s| (``camsim.optics.thin_lens``).
 
 Two estimators, both unbiased for a defocus point spread function that is a uniform disc of diameter c:
 

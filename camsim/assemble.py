@@ -160,7 +160,8 @@ def sensor_of(cfg: cfgmod.Config) -> SensorModel:
                         "cfa: null") from None
 
 
-def _pose(p: cfgmod.PoseConfig) -> tuple[np.ndarray, np.ndarray]:
+def pose_of(p: cfgmod.PoseConfig) -> tuple[np.ndarray, np.ndarray]:
+    """(R, t) of a configured pose: look-at or yaw/pitch/roll."""
     if p.look_at_m is not None:
         return poses.look_at(p.position_m, p.look_at_m, p.up)
     return poses.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg)
@@ -172,7 +173,7 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera) -> list[View]:
     if cfg.views.poses is not None:
         views = []
         for i, p in enumerate(cfg.views.poses):
-            R, t = _pose(p)
+            R, t = pose_of(p)
             key = ("views", "poses", i)
             for k, target in enumerate(dumped):
                 depth = (target_geometry.target_outline_world(target) @ R.T + t)[:, 2]

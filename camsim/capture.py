@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from camsim.optics import motion, poses
+from camsim.optics import motion
 from camsim.renderer import render
 from camsim.renderer import scene as scene_builder
 from camsim.renderer.motion import plugin_properties
@@ -28,7 +28,7 @@ from camsim.sensor.cfa import mosaic
 
 from . import config as cfgmod
 from . import diffraction, noise_budget, seeds
-from .assemble import Assembly
+from .assemble import Assembly, pose_of
 
 PASS_SEED_STRIDE = 0x2545F49  # pass k of a view renders with its seed ^ (k x this): independent passes
 
@@ -43,9 +43,7 @@ def camera_motion_of(cfg: cfgmod.Config, R: np.ndarray, t: np.ndarray, exposure_
     """The camera's motion for a view whose pose at t = 0 is (R, t)."""
     cam = cfg.motion.camera
     if cam.end_pose is not None:
-        p = cam.end_pose
-        R1, t1 = (poses.look_at(p.position_m, p.look_at_m, p.up) if p.look_at_m is not None
-                  else poses.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg))
+        R1, t1 = pose_of(cam.end_pose)
         return motion.CameraMotion.from_poses(R, t, R1, t1, cam.end_time_s or exposure_time_s)
     return motion.CameraMotion(tuple(cam.linear_velocity_m_per_s),
                                tuple(math.radians(w) for w in cam.angular_velocity_deg_per_s))

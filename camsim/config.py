@@ -969,21 +969,17 @@ def _got(value) -> str:
 
 
 def _allowed_keys(model: type[BaseModel], loc: tuple) -> str:
-    """For an unknown key at pydantic location ``loc`` below ``model``: the keys allowed at that place."""
+    """For an unknown key at pydantic location ``loc`` below ``model``: the keys allowed at that place (parts of
+    ``loc`` that are no field, union branch tags such as 'checkerboard' or 'DistortionConfig', are passed over)."""
     for part in loc[:-1]:
-        if part in TARGET_TYPES and model is Config:
+        if isinstance(part, int):
             continue
         if part in TARGET_TYPES:
             model = TARGET_TYPES[part]
             continue
-        if isinstance(part, int):
-            continue
         field = model.model_fields.get(part)
         if field is None:
-            if part in TARGET_TYPES:
-                model = TARGET_TYPES[part]
-                continue
-            return ""
+            continue
         stack, found = [field.annotation], None
         while stack and found is None:
             ann = stack.pop()

@@ -1,5 +1,5 @@
 """Diffraction in a run: the scene spectrum that weights the Airy PSF, and its application to the rendered channel
-integrals and spectral cube (``renderer.diffraction`` holds the optics and says which form is exact)."""
+integrals and spectral cube (``camsim.optics.diffraction`` holds the optics and says which form is exact)."""
 from __future__ import annotations
 
 import numpy as np

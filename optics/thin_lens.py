@@ -53,7 +53,7 @@ class ThinLensCamera:
     resolution: tuple[int, int]
     principal_point_offset_px: tuple[float, float] = (0.0, 0.0)
     pinhole: bool = False
-    # Aberrations (renderer.lens): Brown-Conrady [k1, k2, p1, p2, k3]; lens glass (catalogue name or (n_d, V_d),
+    # Aberrations (camsim.optics.lens): Brown-Conrady [k1, k2, p1, p2, k3]; lens glass (catalogue name or (n_d, V_d),
     # None: no dispersion); lateral CA, relative magnification per 100 nm; a vignetting stop (radius, distance) m.
     distortion: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
     glass: str | tuple[float, float] | None = None

@@ -17,7 +17,7 @@ Mitsuba's sensor frame has x left and y up; ``to_world`` follows that convention
 OpenCV film coordinates are flipped to it here, in one place. Every number that can change between renders is
 held as an opaque Dr.Jit value so a new camera setting reuses the compiled kernel.
 
-Lens aberrations (``renderer.lens``, each optional; without any of them the kernel is exactly the ideal lens's):
+Lens aberrations (``camsim.optics.lens``, each optional; without any of them the kernel is exactly the ideal lens's):
 the film point is a distorted position, inverted by Newton iterations to the undistorted chief ray (Brown-Conrady
 ``k1 k2 k3 p1 p2``), first divided by the lateral-CA magnification m(lambda) (``lateral_ca_per_100nm``); the
 glass's dispersion (``power_ratio_table``: (n(lambda) - 1) / (n_d - 1) on a wavelength grid) moves the plane of
