@@ -23,6 +23,11 @@ def ci_sized_config(scene: str, **overrides) -> dict:
     cfg["camera"]["resolution"] = [640, 480]
     cfg["camera"]["pixel_pitch_um"] = 7.5
     cfg["sensor"]["exposure_time_s"] /= 4  # 4x the pixel area: same electrons per pixel
+    return with_overrides(cfg, overrides)
+
+
+def with_overrides(cfg: dict, overrides: dict) -> dict:
+    """``cfg`` with dotted-key overrides applied (``{"camera.f_number": 8}``), missing sections created."""
     for dotted, value in overrides.items():
         node = cfg
         *head, last = dotted.split(".")
@@ -64,13 +69,7 @@ def tiny_config(**overrides) -> dict:
            "targets": [{"type": "emitter", "size_m": [2.0, 2.0], "position_m": [0.0, 0.0, 1.0]}],
            "views": {"poses": [{"name": "v", "position_m": [0.0, 0.0, 0.0], "look_at_m": [0.0, 0.0, 1.0]}]},
            "render": {"spp": 2}, "calibration": {"enabled": False}}
-    for dotted, value in overrides.items():
-        node = cfg
-        *head, last = dotted.split(".")
-        for key in head:
-            node = node.setdefault(key, {})
-        node[last] = value
-    return cfg
+    return with_overrides(cfg, overrides)
 
 
 def snapshot(root: Path) -> dict:

@@ -12,7 +12,7 @@ import pytest
 import yaml
 
 from camsim import config as cfgmod
-from conftest import refused, small_calibration_config, snapshot, tiny_config, write_config
+from conftest import refused, small_calibration_config, snapshot, tiny_config, with_overrides, write_config
 
 PYDANTIC_INTERNALS = ("constrained-", "function-after", "function-before", "tagged-union", "Input should",
                       "(and ", "(top level)", "literal[", "tuple[", ".str:", "lax-or-strict", "[type=", "pydantic")
@@ -258,14 +258,7 @@ NAMES = [
 
 
 def _edited(edits: dict) -> dict:
-    cfg = small_calibration_config()
-    for dotted, value in edits.items():
-        node = cfg
-        *head, last = dotted.split(".")
-        for key in head:
-            node = node.setdefault(key, {})
-        node[last] = value
-    return cfg
+    return with_overrides(small_calibration_config(), edits)
 
 
 @pytest.mark.parametrize("edits, expected", PHYSICS, ids=[m[:60] for _, m in PHYSICS])
