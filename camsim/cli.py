@@ -56,8 +56,7 @@ class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors (no usage block)."""
 
     def error(self, message):
-        print(f"camsim: error: {self.prog}: {clean(message)} (see {self.prog} --help)", file=sys.stderr)
-        sys.exit(USAGE_ERROR)
+        sys.exit(fail(f"{self.prog}: {message} (see {self.prog} --help)"))
 
 
 def clean(text: str) -> str:

@@ -29,7 +29,6 @@ import secrets
 import shutil
 import signal
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
@@ -214,14 +213,6 @@ def _signals_blocked():
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-@dataclass
-class Staging:
-    """The folder a command writes into (``path``) and where it will appear (``out``)."""
-
-    path: Path
-    out: Path
-
-
 def _finish(staging: Path, command: str, status: dict) -> None:
     (staging / STATUS).write_text(json.dumps(status, indent=2, sort_keys=True) + "\n", encoding="utf-8")
     files = sorted(p.relative_to(staging).as_posix() for p in staging.rglob("*") if p.is_file())
@@ -249,8 +240,8 @@ def _install(staging: Path, out: Path) -> None:
 
 
 @contextlib.contextmanager
-def staged(out: Path | str, command: str, inputs=()) -> Iterator[Staging]:
-    """Yield a Staging whose ``path`` receives the command's files; on success they appear at ``out`` (module
+def staged(out: Path | str, command: str, inputs=()) -> Iterator[Path]:
+    """Yield the staging folder that receives the command's files; on success they appear at ``out`` (module
     docstring). ``inputs``: files the command reads (``out`` must not hold them)."""
     out = check(out, inputs)
     created = [p for p in reversed(out.parents) if not p.exists()]
@@ -260,7 +251,7 @@ def staged(out: Path | str, command: str, inputs=()) -> Iterator[Staging]:
     staging = out.parent / f".{out.name}.camsim-staging-{pid}-{_start_ticks(pid)}-{secrets.token_hex(4)}"
     staging.mkdir()
     try:
-        yield Staging(staging, out)
+        yield staging
     except StageFailed as exc:
         _put_in_place(staging, out, command, {"status": "failed", "stage": exc.stage, "reason": exc.reason})
         raise RunFailed(f"{exc.stage} failed: {exc.reason}; what was done is kept in {out}/ (status.json)") from None

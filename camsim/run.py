@@ -94,7 +94,8 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
     """Execute a validated config; every output appears in ``out_dir`` at once when the run is done, or is kept
     with status 'failed' when calibration fails after the views were rendered (outdir.RunFailed)."""
     t_start = time.perf_counter()
-    out_dir = outdir.check(out_dir, config_inputs(cfg, config_path))
+    inputs = config_inputs(cfg, config_path)
+    out_dir = outdir.check(out_dir, inputs)
     asm = assemble.assemble(cfg)
     warn(asm.warnings)
     existing = next(p for p in [out_dir, *out_dir.parents] if p.exists())
@@ -105,8 +106,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
     timings = {"render_s": 0.0, "sensor_s": 0.0}
     per_channel = cfg.calibration.per_channel and asm.calibrates
     channel_corners = []
-    with outdir.staged(out_dir, "run", config_inputs(cfg, config_path)) as stage:
-        staging = stage.path
+    with outdir.staged(out_dir, "run", inputs) as staging:
         for sub in ("truth", "render", "raw", "images", "images/gray"):
             (staging / sub).mkdir()
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")

@@ -4,7 +4,6 @@ and the numpy physics is one function per formula."""
 from __future__ import annotations
 
 import json
-import resource
 import subprocess
 import sys
 
@@ -107,7 +106,6 @@ def test_memory_rule_bounds_a_real_run(tmp_path):
     peak = int(proc.stdout.strip().splitlines()[-1])
     estimate = limits.memory_needed(config.parse(cfg), 3)
     assert peak < estimate, (peak, estimate)
-    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss > 0
 
 
 def test_one_function_per_formula():

@@ -162,8 +162,9 @@ def main(args) -> int:
         view = args.view or sorted(views)[0]
         if view not in views:
             raise ValueError(f"--view: {view!r} not in the run; allowed: {', '.join(sorted(views))}")
-        out_dir = outdir.check(args.out or source / "calibration" / "colour", [truth_path])
-        rgb, _ = _develop_raw(source / "raw" / f"{view}.dng", args.demosaic)
+        inputs = [truth_path, source / "raw" / f"{view}.dng"]
+        out_dir = outdir.check(args.out or source / "calibration" / "colour", inputs)
+        rgb, _ = _develop_raw(inputs[1], args.demosaic)
         polygons = cc.check_polygons(views[view], rgb.shape)
         if (args.shading or "cos4") == "cos4":
             K = json.loads((source / "truth" / "camera.json").read_text())["K"]
@@ -173,7 +174,8 @@ def main(args) -> int:
     else:
         from camsim.calibrate.images import RAW_SUFFIXES
 
-        out_dir = outdir.check(args.out or Path("colour"), [source])
+        inputs = [source]
+        out_dir = outdir.check(args.out or Path("colour"), inputs)
         if source.suffix.lower() in RAW_SUFFIXES:
             rgb, _ = _develop_raw(source, args.demosaic)
         else:
@@ -204,8 +206,7 @@ def main(args) -> int:
                "models": [{k: v for k, v in r.items() if k != "corrected_linear_srgb"} for r in results]}
     if study is not None:
         summary["demosaic_quality"] = {"crop_px": CROP_PX, "rows": study}
-    with outdir.staged(out_dir, "calibrate colour", [source]) as stage:
-        staging = stage.path
+    with outdir.staged(out_dir, "calibrate colour", inputs) as staging:
         (staging / "colour.json").write_text(json.dumps(summary, indent=1) + "\n")
         (staging / "colour_correction.json").write_text(json.dumps(
             {"wb_gains": chart_gains.tolist(), "ccm": results[0]["matrix"], "root_polynomial": results[1]["matrix"]},

@@ -69,9 +69,9 @@ def main(args) -> int:
     truth = None if args.truth is None else CameraModel.read_json(args.truth)
     inputs = list(args.images) + ([args.truth] if args.truth else [])
     out = outdir.check(args.out, inputs)
-    with outdir.staged(out, "calibrate", inputs) as stage:
+    with outdir.staged(out, "calibrate", inputs) as staging:
         result = pipeline.calibrate_images(args.images, pattern=args.board, square_mm=args.square_mm,
-                                           out_dir=stage.path, truth_path=truth, fix_aspect_ratio=args.fix_aspect_ratio,
+                                           out_dir=staging, truth_path=truth, fix_aspect_ratio=args.fix_aspect_ratio,
                                            detector=args.detector, progress=not args.quiet)
     print(result.summary())
     print(f"results written to {out}/")

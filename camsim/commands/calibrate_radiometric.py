@@ -231,8 +231,7 @@ def main(args) -> int:
     text = summary_text(rows, result) + f"\nrendered flat-field non-uniformity (render noise + vignetting): " \
                                         f"{100 * nonuniform:.4f} % rms; render variance / shot-noise " \
                                         f"variance at mid-grey {100 * render_ratio:.2g} %"
-    with outdir.staged(out, "calibrate radiometric", [args.config]) as stage:
-        staging = stage.path
+    with outdir.staged(out, "calibrate radiometric", [args.config]) as staging:
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
         (staging / "emva1288.json").write_text(json.dumps(
             {"result": result, "truth": truth, "photons_per_pixel_per_s": photon_rate,

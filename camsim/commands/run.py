@@ -24,7 +24,7 @@ def main(args) -> int:
     from ..studies import check_study
 
     cfg = config.load(args.config)
-    check_study(cfg, args.config)  # a study block the run ignores is still checked, as validate does
+    check_study(cfg)  # a study block the run ignores is still checked, as validate does
     if args.seed is not None:
         cfg = config.with_seed(cfg, args.seed)
     result = run(cfg, args.out, progress=not args.quiet, config_path=args.config)

@@ -137,7 +137,7 @@ def main(args) -> int:
     build_s = time.perf_counter() - t0
     hole_fractions = []
     t0 = time.perf_counter()
-    with outdir.staged(out, "undistort", inputs) as stage:
+    with outdir.staged(out, "undistort", inputs) as staging:
         for path, name in tqdm(list(zip(args.images, names)), desc=f"undistort ({args.method})", unit="image",
                                disable=True if args.quiet else None, file=sys.stderr):
             image = read_image(path)
@@ -148,12 +148,12 @@ def main(args) -> int:
                     fwd = lut.apply(image)
                     result = fwd.image
                     hole_fractions.append(fwd.hole_fraction)
-                    write_image(stage.path / "holes" / f"{Path(name).stem}.png", fwd.holes.astype(np.uint8) * 255)
+                    write_image(staging / "holes" / f"{Path(name).stem}.png", fwd.holes.astype(np.uint8) * 255)
             except ValueError as e:
                 raise ValueError(f"{path}: {e}") from None
-            write_image(stage.path / name, result)
+            write_image(staging / name, result)
         per_image_ms = 1e3 * (time.perf_counter() - t0) / len(names)
-        dataclasses.replace(model, image_size=size, K=K_new, dist=np.zeros(5)).write_json(stage.path / "camera.json")
+        dataclasses.replace(model, image_size=size, K=K_new, dist=np.zeros(5)).write_json(staging / "camera.json")
     how = "look-up table" if args.method == "backward" else "forward map"
     print(f"{len(names)} image(s) -> {out}/ ({size[0]}x{size[1]} px, fx' = {K_new[0, 0]:.2f} px, "
           f"fy' = {K_new[1, 1]:.2f} px, c' = ({K_new[0, 2]:.2f}, {K_new[1, 2]:.2f}) px; "

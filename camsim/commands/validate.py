@@ -17,7 +17,7 @@ def main(args) -> int:
     from ..studies import check_study
 
     cfg = config.load(args.config)
-    study = check_study(cfg, args.config)
+    study = check_study(cfg)
     asm = assemble.assemble(cfg)
     warn(asm.warnings)
     w, h = cfg.camera.resolution

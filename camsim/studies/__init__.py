@@ -8,10 +8,9 @@ import importlib
 STUDIES = {"dof": "camsim.studies.dof", "exposure": "camsim.studies.exposure", "dolly": "camsim.studies.dolly"}
 
 
-def check_study(cfg, path) -> str | None:
+def check_study(cfg) -> str | None:
     """The name of the study whose block ``cfg`` holds, after checking the block as that study would (ConfigError);
     None without a study block. The study is the one whose required keys the block has."""
-    from .. import config as cfgmod
     from . import common
 
     if cfg.study is None:
@@ -28,7 +27,6 @@ def check_study(cfg, path) -> str | None:
                     for n, m in modules.items()}
         raise cfg.error(("study",), "matches no study; a study block holds the keys of one of: "
                         + "; ".join(f"{n} ({keys})" for n, keys in required.items()))
-    data, lines = cfgmod.read_document(path)
-    settings = common.parse_study(data, modules[name].SETTINGS, str(path), lines)
+    settings = common.parse_study(cfg, modules[name].SETTINGS)
     modules[name].check(cfg, settings)
     return name

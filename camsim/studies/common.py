@@ -32,24 +32,22 @@ def out_folder(args, cfg: cfgmod.Config) -> Path:
     return args.out if args.out is not None else Path("runs") / cfg.name
 
 
-def parse_study(data: dict, study_model, source: str, lines: dict):
-    """The ``study`` section of a loaded document validated by ``study_model``; ConfigError naming key and line."""
-    section = data.get("study")
-    if not isinstance(section, dict):
-        raise cfgmod.ConfigError(f"{source}: study: required key is missing (a study config needs a 'study:' "
+def parse_study(cfg: cfgmod.Config, study_model):
+    """The config's ``study`` block validated by ``study_model``; ConfigError naming key and line."""
+    if cfg.study is None:
+        raise cfgmod.ConfigError(f"{cfg._source}: study: required key is missing (a study config needs a 'study:' "
                                  "mapping next to the scene keys)")
     try:
-        return study_model.model_validate(section)
+        return study_model.model_validate(cfg.study)
     except ValidationError as exc:
-        raise cfgmod.ConfigError(*cfgmod.error_lines(exc, section, source, lines, study_model, ("study",))) from None
+        raise cfgmod.ConfigError(*cfgmod.error_lines(exc, cfg.study, cfg._source, cfg._lines, study_model,
+                                                     ("study",))) from None
 
 
 def load_study(path: str | Path, study_model, check=None):
     """(scene Config, study settings) from a study file; ``check(cfg, study)`` adds the study's own checks."""
-    path = Path(path)
-    data, lines = cfgmod.read_document(path)
-    cfg = cfgmod.parse(data, str(path), lines, path.parent)
-    study = parse_study(data, study_model, str(path), lines)
+    cfg = cfgmod.load(path)
+    study = parse_study(cfg, study_model)
     if check is not None:
         check(cfg, study)
     return cfg, study

@@ -261,8 +261,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
         rows.append(row)
     bar.close()
 
-    with outdir.staged(out_dir, "study dof", inputs) as stage:
-        staging = stage.path
+    with outdir.staged(out_dir, "study dof", inputs) as staging:
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(
             cfg, study=study_dict or study.model_dump(mode="json")), encoding="utf-8")
         (staging / "dof_study.csv").write_text(common.csv_text(rows))

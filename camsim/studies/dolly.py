@@ -112,8 +112,7 @@ def main(args) -> int:
         frame = cam.expose(film, lens, cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", k))
         frames_srgb.append(asm.develop(frame)[1])
         rows.append(_measure(cfg, lens, R, t, film, subj, back, D, gap) | {"frame": k})
-    with outdir.staged(out, "study dolly", [args.config]) as stage:
-        staging = stage.path
+    with outdir.staged(out, "study dolly", [args.config]) as staging:
         (staging / "frames").mkdir()
         for k, img in enumerate(frames_srgb):
             sensor_io.write_srgb_png(staging / "frames" / f"frame_{k:03d}.png", img)

@@ -216,8 +216,7 @@ def main(args) -> int:
         sheet.append(srgb)
         labels.append(f"f/{n:g} {_time_label(t_exp)} ISO{iso:g}\nEV {row['ev']:.1f} clip {row['clipped_fraction']:.0%}")
 
-    with outdir.staged(out, "study exposure", [args.config]) as stage:
-        staging = stage.path
+    with outdir.staged(out, "study exposure", [args.config]) as staging:
         common.write_csv(staging / "exposure.csv", rows)
         _plots(rows, study, staging / "exposure.png")
         common.contact_sheet(sheet, labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
