@@ -95,10 +95,12 @@ def check_polygons(polygons, image_shape) -> np.ndarray:
         raise ValueError("the chart's patch corners must be 24 x 4 finite (x, y) pixels")
     if np.any(polygons < -0.5) or np.any(polygons[..., 0] > w - 0.5) or np.any(polygons[..., 1] > h - 0.5):
         raise ValueError(f"the chart reaches outside the {w}x{h} image")
-    edges = np.roll(polygons, -1, axis=1) - polygons
-    cross = edges[:, :, 0] * np.roll(edges, -1, axis=1)[:, :, 1] - edges[:, :, 1] * np.roll(edges, -1, axis=1)[:, :, 0]
-    area = 0.5 * np.abs(np.sum(polygons[:, :, 0] * np.roll(polygons[:, :, 1], -1, axis=1)
-                               - np.roll(polygons[:, :, 0], -1, axis=1) * polygons[:, :, 1], axis=1))
+    following = np.roll(polygons, -1, axis=1)  # each corner's successor
+    edges = following - polygons
+    turn = np.roll(edges, -1, axis=1)
+    cross = edges[:, :, 0] * turn[:, :, 1] - edges[:, :, 1] * turn[:, :, 0]
+    area = 0.5 * np.abs(np.sum(polygons[:, :, 0] * following[:, :, 1] - following[:, :, 0] * polygons[:, :, 1],
+                               axis=1))
     if np.any(area < 4.0) or not np.all((cross > 0).all(axis=1) | (cross < 0).all(axis=1)):
         raise ValueError("the chart's patches are degenerate (smaller than 2x2 px, or corners that fold over); "
                          "give the four outer corners in the order top-left, top-right, bottom-right, bottom-left")

@@ -49,8 +49,7 @@ def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list
     """Write geometric.json and camera.yml into ``out_dir``; return their paths by name."""
     out = Path(out_dir)
     paths = {"geometric.json": out / "geometric.json", "camera.yml": out / "camera.yml"}
-    write_json(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px,
-                                                                 truth_reprojection_rms_px))
+    write_json(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px, truth_reprojection_rms_px))
     result.to_camera_model().write_opencv_yaml(paths["camera.yml"], extra={
         "flags": result.flags,
         "avg_reprojection_error": result.rms_px,

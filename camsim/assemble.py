@@ -87,9 +87,8 @@ class Assembly:
         return truth_model(self.cfg, self.lens, self.views)
 
     @property
-    def board(self):
-        """The first checkerboard target (what calibration measures), or None."""
-        return next((t for t in self.cfg.targets if t.type == "checkerboard"), None)
+    def board(self) -> cfgmod.CheckerboardTarget | None:
+        return self.cfg.board
 
     @property
     def calibrates(self) -> bool:
@@ -108,8 +107,7 @@ class Assembly:
         state = sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
             image=raw, pattern=pattern, black_level_dn=frame.black_level_dn, white_level_dn=frame.white_level_dn,
             channel_names=names, spectral=self.colour.spectral, chart=self.chart, out_stem=out_stem), steps)
-        image = state.image[..., 0] if state.image.ndim == 3 and state.image.shape[2] == 1 else state.image
-        return state, isp.to_srgb8(image)
+        return state, isp.to_srgb8(sensor_pipeline.squeeze_mono(state.image))
 
 
 def lens_of(cfg: cfgmod.Config) -> ThinLensCamera:
@@ -169,8 +167,8 @@ def pose_of(p: cfgmod.PoseConfig) -> tuple[np.ndarray, np.ndarray]:
 
 def views_of(cfg: cfgmod.Config, lens: ThinLensCamera) -> list[View]:
     """Every view's pose, with the physical checks: every target in front of the lens."""
-    dumped = [t.model_dump() for t in cfg.targets]
     if cfg.views.poses is not None:
+        dumped = [t.model_dump() for t in cfg.targets]
         views = []
         for i, p in enumerate(cfg.views.poses):
             R, t = pose_of(p)
@@ -186,7 +184,7 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera) -> list[View]:
             views.append(View(p.name or f"view_{i:03d}", R, t, key))
         return views
     gen = cfg.views.generate
-    board = next(t for t in dumped if t["type"] == "checkerboard")
+    board = cfg.board.model_dump()
     # The squares must stay inside the image (the detector needs them); the white margin may be cut.
     outline = target_geometry.target_outline_world(board, pattern_only=True)
     (w, h), m = lens.resolution, gen.margin_px
@@ -218,7 +216,7 @@ def _why_no_views(cfg, lens, board, outline) -> str:
 
 
 def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> camera_model.CameraModel:
-    board = next((t for t in cfg.targets if t.type == "checkerboard"), None)
+    board = cfg.board
     return camera_model.CameraModel(
         image_size=tuple(lens.resolution), K=lens.K, dist=np.array(lens.distortion, dtype=np.float64),
         views=[camera_model.View(name=v.name, R=v.R, t=v.t) for v in views],
@@ -338,8 +336,7 @@ def check_views(asm: Assembly) -> list[str]:
     cfg, lens = asm.cfg, asm.lens
     outlines = [target_geometry.target_outline_world(t.model_dump()) for t in cfg.targets]
     empty = [v for v in asm.views if not any(_in_view(lens, v, o) for o in outlines)]
-    warnings = [cfgmod.located(cfg._source, cfg._lines, v.key, f"view {v.name!r} sees no target (its image is "
-                               "black)") for v in empty]
+    warnings = [cfg.locate(v.key, f"view {v.name!r} sees no target (its image is black)") for v in empty]
     if not asm.calibrates:
         return warnings
     if cfg.calibration.per_channel and "G" not in asm.sensor.channel_names:
@@ -347,7 +344,7 @@ def check_views(asm: Assembly) -> list[str]:
                         f"colour sensor; this one has {', '.join(asm.sensor.channel_names)}")
     board = asm.board.model_dump()
     outline = target_geometry.target_outline_world(board, pattern_only=True)
-    normal = target_geometry.target_to_world(board)[:3, :3] @ np.array([0.0, 0.0, -1.0])
+    normal = target_geometry.face_normal_world(board)
     (w, h), out, seen, reasons = lens.resolution, [], [], []
     for v in asm.views:
         centre = poses.camera_center(v.R, v.t)
@@ -359,7 +356,7 @@ def check_views(asm: Assembly) -> list[str]:
         else:
             seen.append(v.name)
             continue
-        out.append(cfgmod.located(cfg._source, cfg._lines, v.key, f"view {v.name!r} {why}; calibration skips it"))
+        out.append(cfg.locate(v.key, f"view {v.name!r} {why}; calibration skips it"))
         reasons.append(f"{v.name} {why}")
     if len(seen) < MIN_CALIBRATION_VIEWS:
         why = "" if not reasons else f"{reasons[0]}" + (f"; and {len(reasons) - 1} more" if len(reasons) > 1 else "")
@@ -385,8 +382,7 @@ def _brightest_radiance(cfg: cfgmod.Config, wavelengths: np.ndarray):
         elif irradiance is None:
             continue
         else:
-            normal = target_geometry.target_to_world(t.model_dump())[:3, :3] @ np.array([0.0, 0.0, -1.0])
-            cos_i = max(0.0, -float(d @ normal))
+            cos_i = max(0.0, -float(d @ target_geometry.face_normal_world(t.model_dump())))
             if t.type == "checkerboard":
                 rho = np.full_like(wavelengths, t.white_reflectance)
             elif t.type == "edge":
@@ -411,8 +407,7 @@ def check_exposure(asm: Assembly) -> list[str]:
         if asm.calibrates:
             raise cfg.error(("illumination",), "no light reaches the checkerboard (illuminance_lux is 0, or the "
                             "light falls on its back) and nothing emits: calibration would find no board")
-        return [cfgmod.located(cfg._source, cfg._lines, ("illumination",), "nothing in the scene is lit or emits: "
-                               "every image is black")]
+        return [cfg.locate(("illumination",), "nothing in the scene is lit or emits: every image is black")]
     if cfg.sensor.auto_exposure is not None:
         return []
     band = np.trapezoid(radiance[:, None] * colour.band_weights, colour.wavelengths, axis=0)
@@ -425,13 +420,13 @@ def check_exposure(asm: Assembly) -> list[str]:
     limit = min(sensor.full_well_e, (sensor.white_level_dn - sensor.black_level_dn) / sensor.gain_dn_per_e)
     noise_e = max(sensor.read_noise_e if sensor.read_noise else 0.0, 1.0)
     if electrons < 10 * noise_e:
-        return [cfgmod.located(cfg._source, cfg._lines, ("sensor", "exposure_time_s"),
-                               f"the brightest target (targets[{key[1]}]) collects only {electrons:.3g} e- on the axis, "
-                               f"less than 10 times the {noise_e:g} e- read noise: the images are mostly noise")]
+        return [cfg.locate(("sensor", "exposure_time_s"),
+                           f"the brightest target (targets[{key[1]}]) collects only {electrons:.3g} e- on the axis, "
+                           f"less than 10 times the {noise_e:g} e- read noise: the images are mostly noise")]
     if electrons < limit:
         return []
     what = "full well" if limit == sensor.full_well_e else "ADC's top code"
-    return [cfgmod.located(cfg._source, cfg._lines, ("sensor", "exposure_time_s"),
-                           f"the brightest target (targets[{key[1]}]) collects {electrons:.0f} e- on the axis, "
-                           f"{100 * electrons / limit:.0f} % of the {what} ({limit:.0f} e-): it clips (shorten the "
-                           "exposure, stop down or lower the ISO)")]
+    return [cfg.locate(("sensor", "exposure_time_s"),
+                       f"the brightest target (targets[{key[1]}]) collects {electrons:.0f} e- on the axis, "
+                       f"{100 * electrons / limit:.0f} % of the {what} ({limit:.0f} e-): it clips (shorten the "
+                       "exposure, stop down or lower the ISO)")]

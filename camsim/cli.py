@@ -191,27 +191,25 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already reported in one line
         return exc.code if isinstance(exc.code, int) else 0
-    handled = [s for s in _SIGNALS_HANDLED if hasattr(signal, s)]
+    from .outdir import SIGNALS
+
     previous, show = {}, warnings.showwarning
     warnings.showwarning = _one_line_warning
     try:
-        for name in handled:
-            previous[name] = signal.signal(getattr(signal, name), _raise_interrupted)
+        for signum in SIGNALS:
+            previous[signum] = signal.signal(signum, _raise_interrupted)
     except ValueError:  # not the main thread (an embedding application): leave its signals alone
         previous = {}
     try:
         return _run(args)
     finally:
         warnings.showwarning = show
-        for name, handler in previous.items():
-            signal.signal(getattr(signal, name), handler)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
         try:
             sys.stdout.flush()
         except BrokenPipeError:
             sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - the reader went away; exit quietly
-
-
-_SIGNALS_HANDLED = ("SIGINT", "SIGTERM", "SIGHUP")
 
 
 if __name__ == "__main__":

@@ -836,9 +836,18 @@ class Config(_Strict):
     def _safe(cls, name):
         return _safe_name(name)
 
+    @property
+    def board(self) -> CheckerboardTarget | None:
+        """The first checkerboard target (what views.generate aims at and calibration measures), or None."""
+        return next((t for t in self.targets if t.type == "checkerboard"), None)
+
+    def locate(self, path: tuple, message: str) -> str:
+        """'file:line: key.path: message' for key ``path`` of this config (a warning, or an error's text)."""
+        return located(self._source, self._lines, tuple(path), message)
+
     def error(self, path: tuple, message: str) -> ConfigError:
         """A ConfigError for a problem found after validation (physics, geometry) at key ``path``."""
-        return ConfigError(located(self._source, self._lines, tuple(path), message))
+        return ConfigError(self.locate(path, message))
 
     @model_validator(mode="before")
     @classmethod
@@ -863,7 +872,7 @@ class Config(_Strict):
         if self.output.dng and min(self.camera.resolution) < MIN_SIZE_PX:
             raise Problem(("output", "dng"), f"camera-raw readers need images of at least {MIN_SIZE_PX}x{MIN_SIZE_PX}"
                           f" px; camera.resolution is {list(self.camera.resolution)} (set output.dng: false)")
-        if self.views.generate is not None and not any(t.type == "checkerboard" for t in self.targets):
+        if self.views.generate is not None and self.board is None:
             raise Problem(("views", "generate"), "aims at the first checkerboard target; none is configured")
         return self
 
@@ -961,10 +970,7 @@ def _what(err: dict) -> str:
 
 
 def _got(value) -> str:
-    if isinstance(value, (dict, list, tuple)):
-        text = json.dumps(value, default=str)
-        return text if len(text) <= 60 else text[:57] + "..."
-    text = repr(value)
+    text = json.dumps(value, default=str) if isinstance(value, (dict, list, tuple)) else repr(value)
     return text if len(text) <= 60 else text[:57] + "..."
 
 

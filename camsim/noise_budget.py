@@ -21,7 +21,6 @@ mid-grey), the 32-spp pilot 0.13, the auto choice 128 spp (rho 0.003 typical, 0.
 """
 from __future__ import annotations
 
-
 import numpy as np
 
 TARGET_RATIO = 0.1

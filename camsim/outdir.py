@@ -36,7 +36,8 @@ MANIFEST = ".camsim.json"
 STATUS = "status.json"
 _STAGING = re.compile(r"^\.(?P<name>.+)\.camsim-(?:staging|old)-(?P<pid>\d+)-(?P<start>\d+)-[0-9a-f]{8}$")
 INSTALLED: list[Path] = []  # outputs this process has put in place (for the message after a late signal)
-_SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
+# The signals a command turns into a clean exit (camsim.cli) and defers while results are put in place.
+SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGHUP", None)) if s is not None)
 
 
 class OutError(ValueError):
@@ -206,7 +207,7 @@ def _signals_blocked():
     if not hasattr(signal, "pthread_sigmask"):
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
     try:
         yield
     finally:

@@ -59,20 +59,27 @@ def target_to_world(target: dict) -> np.ndarray:
     return m
 
 
+def _to_world(target: dict, points: np.ndarray) -> np.ndarray:
+    """Points [..., 3] of the target's own frame in the world."""
+    m = target_to_world(target)
+    return points @ m[:3, :3].T + m[:3, 3]
+
+
+def face_normal_world(target: dict) -> np.ndarray:
+    """Unit normal of the printed or emitting face in the world: -z of the target frame."""
+    return target_to_world(target)[:3, :3] @ np.array([0.0, 0.0, -1.0])
+
+
 def target_points_world(target: dict) -> np.ndarray | None:
     """World positions of a checkerboard's inner corners (None for targets without corners)."""
     if target["type"] != "checkerboard":
         return None
-    pts = object_points(target["inner_corners"], target["square_mm"] * 1e-3)
-    m = target_to_world(target)
-    return pts @ m[:3, :3].T + m[:3, 3]
+    return _to_world(target, object_points(target["inner_corners"], target["square_mm"] * 1e-3))
 
 
 def colorchecker_patches_world(target: dict) -> np.ndarray:
     """[24, 4, 3] world positions of each ColorChecker patch's corners (colorchecker_patch_corners)."""
-    corners = colorchecker_patch_corners(target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3)
-    m = target_to_world(target)
-    return corners @ m[:3, :3].T + m[:3, 3]
+    return _to_world(target, colorchecker_patch_corners(target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3))
 
 
 def target_outline_world(target: dict, pattern_only: bool = False) -> np.ndarray:
@@ -87,6 +94,4 @@ def target_outline_world(target: dict, pattern_only: bool = False) -> np.ndarray
     else:
         w, h = target["size_m"]
         x0, x1, y0, y1 = -w / 2, w / 2, -h / 2, h / 2
-    pts = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], float)
-    m = target_to_world(target)
-    return pts @ m[:3, :3].T + m[:3, 3]
+    return _to_world(target, np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]], float))

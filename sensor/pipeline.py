@@ -114,21 +114,18 @@ def _output_path(state, suffix):
     return Path(f"{state.out_stem}{suffix}")
 
 
-def _grey(image):
-    """[H, W] of a one-channel image ([H, W, 1] or [H, W]); None for a colour image."""
-    if image.ndim == 2:
-        return image
-    return image[..., 0] if image.shape[2] == 1 else None
+def squeeze_mono(image):
+    """A one-channel image [H, W, 1] as [H, W] (what is written as grey); any other image as it is."""
+    return image[..., 0] if image.ndim == 3 and image.shape[2] == 1 else image
 
 
 def linear_exr(state, colourspace="ACES2065-1"):
     """Scene-referred linear OpenEXR (float32): linear sRGB as it is, or converted to ACES2065-1 (AP0, its white
     ~D60, Bradford-adapted from D65 by colour.RGB_to_RGB); a monochrome image as one channel "Y"."""
-    grey = _grey(state.image)
-    if grey is not None:
-        sensor_io.write_exr(_output_path(state, ".exr"), grey, ("Y",))
+    image = squeeze_mono(state.image)
+    if image.ndim == 2:
+        sensor_io.write_exr(_output_path(state, ".exr"), image, ("Y",))
         return
-    image = state.image
     if colourspace == "ACES2065-1":
         image = colour.RGB_to_RGB(image, "sRGB", "ACES2065-1", chromatic_adaptation_transform="Bradford",
                                   apply_cctf_decoding=False, apply_cctf_encoding=False).astype(np.float32)
@@ -138,18 +135,16 @@ def linear_exr(state, colourspace="ACES2065-1"):
 def tiff16(state, encoding="srgb"):
     """16-bit TIFF (RGB, or grey for a monochrome image): sRGB-encoded (IEC 61966-2-1) or linear, clipped to
     [0, 1], round to nearest."""
-    grey = _grey(state.image)
-    image = state.image if grey is None else grey
+    image = squeeze_mono(state.image)
     values = isp.encode_srgb(image) if encoding == "srgb" else np.clip(image, 0, 1)
     data = np.rint(values * 65535).astype(np.uint16)
-    tifffile.imwrite(_output_path(state, ".tif"), data, photometric="rgb" if grey is None else "minisblack",
+    tifffile.imwrite(_output_path(state, ".tif"), data, photometric="minisblack" if image.ndim == 2 else "rgb",
                      metadata=None, software=False)
 
 
 def srgb_png(state):
     """8-bit sRGB PNG (the developed image every run writes; grey for a monochrome image)."""
-    grey = _grey(state.image)
-    sensor_io.write_srgb_png(_output_path(state, ".png"), isp.to_srgb8(state.image if grey is None else grey))
+    sensor_io.write_srgb_png(_output_path(state, ".png"), isp.to_srgb8(squeeze_mono(state.image)))
 
 
 STEPS = {f.__name__: f for f in (black_level, white_balance, demosaic, colour_correction, linear_exr, tiff16,

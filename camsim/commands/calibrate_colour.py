@@ -88,8 +88,12 @@ def _develop_raw(path: Path, method: str):
 def _load_linear_image(path: Path):
     import cv2
 
-    buffer = np.fromfile(path, dtype=np.uint8)
-    img = cv2.imdecode(buffer, cv2.IMREAD_UNCHANGED) if buffer.size else None
+    from camsim.calibrate.images import read_image
+
+    try:
+        img = read_image(path)
+    except ValueError:  # empty, or not an image
+        img = None
     if img is None or img.ndim != 3 or img.dtype != np.uint16:
         raise ValueError(f"{path}: expected a 16-bit linear RGB TIFF/PNG, or a camera raw file")
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB).astype(np.float64) / 65535

@@ -142,6 +142,7 @@ def render_flat_field(cfg):
     from scipy.constants import c, h
 
     from camsim.optics import spectra
+    from camsim.optics.thin_lens import cos4_falloff
     from camsim.sensor import radiometry
 
     from .. import assemble, capture, seeds
@@ -165,11 +166,7 @@ def render_flat_field(cfg):
     radiance = spectra.illuminant_spd(emitter.illuminant, wl, emitter.luminance_cd_m2)  # W m^-2 sr^-1 nm^-1
     photons_per_joule = wl * 1e-9 / (h * c)
     # mean cos^4 of the chief rays over the pixel centres (the plugin's natural vignetting)
-    (w, hgt), (px, py) = lens.resolution, lens.pixel_pitch_m
-    cx, cy = lens.principal_point_px
-    xs, ys = (np.arange(w) - cx) * px, (np.arange(hgt) - cy) * py
-    r2 = xs[None, :] ** 2 + ys[:, None] ** 2
-    cos4 = float(np.mean((lens.image_distance_m**2 / (r2 + lens.image_distance_m**2)) ** 2))
+    cos4 = float(cos4_falloff(lens.resolution[::-1], lens.K).mean())
     geometry = lens.irradiance_factor * cos4 * radiometry.pixel_area_m2(*sensor.pixel_pitch_m)
     photon_rate = geometry * float(np.trapezoid(radiance * photons_per_joule, wl))
     qe = sensor.quantum_efficiency(wl)[0][:, 0]

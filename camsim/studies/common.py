@@ -35,8 +35,8 @@ def out_folder(args, cfg: cfgmod.Config) -> Path:
 def parse_study(cfg: cfgmod.Config, study_model):
     """The config's ``study`` block validated by ``study_model``; ConfigError naming key and line."""
     if cfg.study is None:
-        raise cfgmod.ConfigError(f"{cfg._source}: study: required key is missing (a study config needs a 'study:' "
-                                 "mapping next to the scene keys)")
+        raise cfg.error(("study",), "required key is missing (a study config needs a 'study:' mapping next to the "
+                        "scene keys)")
     try:
         return study_model.model_validate(cfg.study)
     except ValidationError as exc:
