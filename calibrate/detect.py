@@ -1,9 +1,12 @@
 """Checkerboard inner-corner detection with a canonical corner order.
 
 Detectors
-- ``"sb"`` (default): cv2.findChessboardCornersSB with EXHAUSTIVE | ACCURACY, a localized Radon-transform
-  saddle detector that is sub-pixel by itself [1]; only where that finds no board, again with NORMALIZE_IMAGE
-  added. NORMALIZE_IMAGE equalizes the histogram, a strongly non-linear tone map that moves the saddle points
+- ``"sb"`` (default): cv2.findChessboardCornersSB with EXHAUSTIVE, a localized Radon-transform saddle
+  detector [1], whose corners ``refine_saddles`` then refines; only where that finds no board, again with
+  NORMALIZE_IMAGE added. SB's own sub-pixel step (ACCURACY) takes 4x the time (0.45 s against 0.11 s for a
+  1.2 MP image) and is superseded by the refinement: with and without it the refined corners agree within
+  1.2e-4 px on the default scene's 20 views and within 6e-5 px on 25 of OpenCV's 26 sample photos (0.04 px in one
+  corner of left11.jpg, where the refinement's window differs). It is used when ``sb_refine`` is off. NORMALIZE_IMAGE equalizes the histogram, a strongly non-linear tone map that moves the saddle points
   of blurred, foreshortened corners: on a drawn board it raises the corner error from 0.05 px RMS to
   0.2-1 px RMS (with ACCURACY), and on OpenCV's sample photos the calibration RMS from 0.239 to 0.256 px,
   but it finds boards in some images that the plain call misses (left05.jpg there).
@@ -46,8 +49,9 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-SB_FLAGS = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
-SB_FALLBACK_FLAGS = SB_FLAGS | cv2.CALIB_CB_NORMALIZE_IMAGE
+SB_FLAGS = cv2.CALIB_CB_EXHAUSTIVE  # with refine_saddles after it
+SB_ACCURACY_FLAGS = SB_FLAGS | cv2.CALIB_CB_ACCURACY  # without
+NORMALIZE = cv2.CALIB_CB_NORMALIZE_IMAGE
 CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
 METHODS = ("sb", "classic")
 REFINE_SIGMA_PX = 1.0
@@ -68,9 +72,10 @@ def detect_checkerboard(image: np.ndarray, pattern: tuple[int, int] = (9, 6), me
         raise ValueError(f"image must be 2-D uint8 or uint16, got {image.dtype} with shape {image.shape}")
     img8 = to_uint8(image)
     if method == "sb":
-        found, corners = cv2.findChessboardCornersSB(img8, (nx, ny), flags=SB_FLAGS)
+        flags = SB_FLAGS if sb_refine else SB_ACCURACY_FLAGS
+        found, corners = cv2.findChessboardCornersSB(img8, (nx, ny), flags=flags)
         if not found:
-            found, corners = cv2.findChessboardCornersSB(img8, (nx, ny), flags=SB_FALLBACK_FLAGS)
+            found, corners = cv2.findChessboardCornersSB(img8, (nx, ny), flags=flags | NORMALIZE)
         if found and sb_refine:
             corners = refine_saddles(image, corners.reshape(-1, 2), subpix_half_window_px)
     else:

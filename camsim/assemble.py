@@ -95,8 +95,7 @@ class Assembly:
         return self.cfg.calibration.enabled and self.board is not None
 
     def develop(self, frame, out_stem=None):
-        """The configured pipeline on a RawFrame: (PipelineState, sRGB uint8 image). ``out_stem`` None skips the
-        output steps (a study's contact sheet)."""
+        """The configured pipeline on a RawFrame: its PipelineState. ``out_stem`` None skips the output steps."""
         raw, pattern, names = frame.dn, frame.cfa_pattern, frame.channel_names
         if self.colour.to_rgb is not None:  # a non-Bayer tile: demosaic to camera RGB in DN, then no mosaic
             raw = demosaic_generic.mosaic_to_rgb_dn(raw, pattern, frame.black_level_dn, self.colour.tile_channels,
@@ -104,10 +103,13 @@ class Assembly:
             pattern, names = None, ("R", "G", "B")
         steps = self.steps if out_stem is not None else [s for s in self.steps
                                                          if s["step"] not in sensor_pipeline.OUTPUT_STEPS]
-        state = sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
+        return sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
             image=raw, pattern=pattern, black_level_dn=frame.black_level_dn, white_level_dn=frame.white_level_dn,
             channel_names=names, spectral=self.colour.spectral, chart=self.chart, out_stem=out_stem), steps)
-        return state, isp.to_srgb8(sensor_pipeline.squeeze_mono(state.image))
+
+    def preview(self, frame):
+        """The developed sRGB uint8 image of a RawFrame, written nowhere (a study's contact sheet)."""
+        return isp.to_srgb8(sensor_pipeline.squeeze_mono(self.develop(frame).image))
 
 
 def lens_of(cfg: cfgmod.Config) -> ThinLensCamera:

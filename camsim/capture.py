@@ -240,8 +240,10 @@ class Camera:
         return diffraction.apply_to_cube(self.cfg, lens, cube, spectra.box_bands(cc.range_nm, cc.bands)[1],
                                          self.asm.colour.wavelengths)
 
-    def expose(self, film, lens, exposure_time_s: float, rng, iso: float | None = None, keep_electrons_mean=True):
+    def expose(self, film, lens, exposure_time_s: float, rng, iso: float | None = None, keep_electrons_mean=True,
+               threads=None):
         """RawFrame of ``film`` through the sensor (at ``iso``, default the configured one)."""
         sensor = self.asm.sensor if iso is None else dataclasses.replace(self.asm.sensor, iso=iso)
         return sensor.expose(film, self.asm.colour.band_scale, lens.f_number, lens.focal_length_m,
-                             lens.image_distance_m, exposure_time_s, rng, keep_electrons_mean=keep_electrons_mean)
+                             lens.image_distance_m, exposure_time_s, rng, keep_electrons_mean=keep_electrons_mean,
+                             threads=threads)

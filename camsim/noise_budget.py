@@ -15,9 +15,10 @@ rho < 0.1 keeps render noise under sqrt(1.1) - 1 = 4.9 % of the total noise stan
 the smallest spp = 2 x 4^k (two passes whose count is a square power of two, the counts Mitsuba's stratified
 sampler stratifies well) with PILOT_SPP rho_pilot / spp < 0.1, within [PILOT_SPP, render.max_spp].
 Monte Carlo variance falls at least as 1 / spp (stratified sampling of a smooth integrand, such as the
-wavelength dimension, falls faster), so the choice errs towards more samples. Measured on the default
-checkerboard scene at 320x240 (2 views): 16 spp gives rho = 1.2 (render noise larger than shot noise at
-mid-grey), the 32-spp pilot 0.13, the auto choice 128 spp (rho 0.003 typical, 0.06 including edge pixels).
+wavelength dimension, falls faster: spp^-3 for the camera's quarter-placed wavelengths), so the choice errs
+towards more samples. Measured on the default checkerboard scene at 320x240 (2 views): 8 spp gives rho = 0.52,
+18 spp 0.058, the 32-spp pilot 0.011 (0.32 including edge pixels), which auto keeps; before the camera placed its
+wavelengths by quarters, 16 spp gave 1.2, the pilot 0.13 and auto 128 spp.
 """
 from __future__ import annotations
 
@@ -29,21 +30,27 @@ PILOT_SPP = 32
 PASSES = 2
 
 
-def relative_variance(passes, typical=True) -> float:
-    """c from [P, H, W, C] independent passes: the typical (median-based, unbiased for chi^2 scatter) relative
-    variance of their mean, or with ``typical=False`` sum Var / sum mean^2 over the lit pixels."""
+def relative_variance(passes) -> tuple[float, float]:
+    """(c, c_mean) from [P, H, W, C] independent passes: the typical (median-based, unbiased for chi^2 scatter)
+    relative variance of their mean, and sum Var / sum mean^2 over the lit pixels.
+
+    Computed in float32 on values divided by their peak (relative quantities: no overflow, and a 1.2 MP view
+    costs 0.1 s instead of the 0.4 s of float64 ``var``); the sums accumulate in float64."""
     from scipy import stats
 
-    passes = np.asarray(passes, dtype=np.float64)
+    passes = np.asarray(passes, dtype=np.float32)
     n = passes.shape[0]
     mean = passes.mean(axis=0)
-    var_of_mean = passes.var(axis=0, ddof=1) / n
-    lit = mean > 1e-6 * mean.max() if mean.max() > 0 else mean > 0
+    peak = float(mean.max())
+    lit = mean > 1e-6 * peak if peak > 0 else mean > 0
     if not np.any(lit):
-        return 0.0
-    if not typical:
-        return float(var_of_mean[lit].sum() / np.square(mean[lit]).sum())
-    return float(np.median(var_of_mean[lit] / np.square(mean[lit])) / (stats.chi2.median(n - 1) / (n - 1)))
+        return 0.0, 0.0
+    m = mean[lit] / np.float32(peak)
+    dev_sq = sum(np.square(p[lit] / np.float32(peak) - m) for p in passes)  # (n - 1) x sample variance
+    var_of_mean = dev_sq / np.float32((n - 1) * n)
+    m_sq = np.square(m)
+    typical = float(np.median(var_of_mean / m_sq) / (stats.chi2.median(n - 1) / (n - 1)))
+    return typical, float(var_of_mean.sum(dtype=np.float64) / m_sq.sum(dtype=np.float64))
 
 
 def shot_noise_ratio(c, mid_grey_e) -> float:
@@ -72,7 +79,7 @@ def render_with_budget(render_pass, spp, mid_grey_e):
     (their mean, c, rho, rho from the signal-weighted mean c_mean)."""
     per_pass = max(1, spp // PASSES)
     passes = [render_pass(per_pass, k) for k in range(PASSES)]
-    c = relative_variance(passes)
-    rho_mean = shot_noise_ratio(relative_variance(passes, typical=False), mid_grey_e)
-    return (np.mean(passes, axis=0, dtype=np.float64).astype(np.float32), c, shot_noise_ratio(c, mid_grey_e),
-            rho_mean)
+    c, c_mean = relative_variance(passes)
+    # PASSES = 2: the float32 sum halved is the exact mean rounded once, as a float64 mean cast to float32.
+    mean = (passes[0] + passes[1]) * np.float32(0.5)
+    return mean, c, shot_noise_ratio(c, mid_grey_e), shot_noise_ratio(c_mean, mid_grey_e)

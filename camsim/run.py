@@ -3,8 +3,10 @@ into a staging folder that appears at ``--out`` when the run is done (``camsim.o
 from __future__ import annotations
 
 import json
+import os
 import sys
 import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -14,6 +16,7 @@ from tqdm import tqdm
 
 from camsim.calibrate import camera_model, pipeline
 from camsim.calibrate import per_channel as per_channel_mod
+from camsim.calibrate.detect import detect_checkerboard
 from camsim.optics import lens as lens_math
 from camsim.renderer import exr, render
 from camsim.sensor import dng
@@ -21,6 +24,9 @@ from camsim.sensor import io as sensor_io
 
 from . import assemble, capture, limits, noise_budget, outdir, seeds
 from . import config as cfgmod
+
+
+WORKERS = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
 @dataclass
@@ -68,11 +74,11 @@ def channel_calibration(asm: assemble.Assembly, corners_per_view, names, out_dir
     return result.summary(expected)
 
 
-def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, frame, exposure_time_s: float) -> Path:
+def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, frame, exposure_time_s: float):
     """The view's files: radiance EXR, raw PNG and DNG, the developed images (pipeline steps) and the 16-bit
-    linear gray image calibration measures; returns the gray image's path."""
+    linear gray image calibration measures; returns the gray image (uint16) and its path."""
     cfg = asm.cfg
-    state, _ = asm.develop(frame, out_stem=staging / "images" / name)
+    state = asm.develop(frame, out_stem=staging / "images" / name)
     if cfg.output.radiance_exr:
         sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(asm.colour.band_scale),
                             list(asm.sensor.channel_names))
@@ -86,8 +92,41 @@ def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, fra
     # measured on the default scene).
     gray = state.camera_rgb.mean(axis=2)
     path = staging / "images" / "gray" / f"{name}.png"
-    sensor_io.write_png16(path, np.clip(gray * 65535.0 + 0.5, 0, 65535).astype(np.uint16))
-    return path
+    gray16 = np.clip(gray * 65535.0 + 0.5, 0, 65535).astype(np.uint16)
+    sensor_io.write_png16(path, gray16)
+    return gray16, path
+
+
+@dataclass
+class ViewOutput:
+    """What the sensor stage made of one view: the gray image's path, the board corners found in it (and per
+    channel of the render), and its CPU time."""
+
+    path: Path
+    corners: np.ndarray | None = None
+    channel_corners: list | None = None
+    seconds: float = 0.0
+
+
+def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly, index: int, name: str, integrals,
+                  exposure_time_s: float, per_channel: bool) -> ViewOutput:
+    """Expose, develop and write one view, and find the board in it: all of it numpy, OpenCV and encoders that
+    release the GIL, so it runs on a worker thread while the next view renders."""
+    t0 = time.perf_counter()
+    cfg = asm.cfg
+    # One noise thread: the run's parallelism is the worker threads and the render (same draws for any count).
+    frame = camera.expose(integrals, asm.lens, exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", index),
+                          keep_electrons_mean=False, threads=1)
+    gray16, path = _write_view(staging, asm, name, integrals, frame, exposure_time_s)
+    out = ViewOutput(path)
+    if asm.calibrates:
+        # The array the PNG holds (lossless): what calibrate_images would read back from the file.
+        out.corners = detect_checkerboard(gray16, tuple(asm.board.inner_corners), cfg.calibration.detector)
+        if per_channel:
+            out.channel_corners = per_channel_mod.detect_channels(integrals, tuple(asm.board.inner_corners),
+                                                                  cfg.calibration.detector)
+    out.seconds = time.perf_counter() - t0
+    return out
 
 
 def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: Path | None = None) -> RunResult:
@@ -103,9 +142,8 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
     camera = capture.Camera.create(asm)
     lens, views = asm.lens, asm.views
     result = RunResult(out_dir=Path(out_dir), views=[v.name for v in views], render_noise=camera.noise)
-    timings = {"render_s": 0.0, "sensor_s": 0.0}
+    timings = {"render_s": 0.0}
     per_channel = cfg.calibration.per_channel and asm.calibrates
-    channel_corners = []
     with outdir.staged(out_dir, "run", inputs) as staging:
         for sub in ("truth", "render", "raw", "images", "images/gray"):
             (staging / sub).mkdir()
@@ -119,26 +157,38 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
         if cfg.render.spectral_cube is not None:
             cube_centres, _ = render.spectral_cube_bands(cfg.render.spectral_cube.range_nm,
                                                          cfg.render.spectral_cube.bands)
-        image_paths, exposure_records = [], {}
+        exposure_records, pending = {}, []
         bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=None if progress else True,
                    file=sys.stderr)
-        for i, view in enumerate(bar):
-            t0 = time.perf_counter()
-            integrals, exposure_time_s, exposure_records[view.name] = camera.capture(
-                lens, view.R, view.t, seeds.render_seed(cfg.seed, i), label=view.name)
-            if cfg.render.spectral_cube is not None:
-                exr.write_spectral(staging / "render" / f"{view.name}_spectral.exr",
-                                   camera.cube(lens, view.R, view.t, i, exposure_time_s), cube_centres)
-            t1 = time.perf_counter()
-            if per_channel:
-                channel_corners.append(per_channel_mod.detect_channels(integrals, tuple(asm.board.inner_corners),
-                                                                       cfg.calibration.detector))
-            frame = camera.expose(integrals, lens, exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", i),
-                                  keep_electrons_mean=False)
-            image_paths.append(_write_view(staging, asm, view.name, integrals, frame, exposure_time_s))
-            timings["render_s"] += t1 - t0
-            timings["sensor_s"] += time.perf_counter() - t1
+        # The sensor stage of view i runs on worker threads while view i + 1 renders; at most WORKERS + 1 views
+        # wait, which bounds memory. Each view's noise has its own seed stream, so the order of completion does
+        # not change a byte.
+        with ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="camsim-sensor") as pool:
+            try:
+                for i, view in enumerate(bar):
+                    t0 = time.perf_counter()
+                    integrals, exposure_time_s, exposure_records[view.name] = camera.capture(
+                        lens, view.R, view.t, seeds.render_seed(cfg.seed, i), label=view.name)
+                    if cfg.render.spectral_cube is not None:
+                        exr.write_spectral(staging / "render" / f"{view.name}_spectral.exr",
+                                           camera.cube(lens, view.R, view.t, i, exposure_time_s), cube_centres)
+                    timings["render_s"] += time.perf_counter() - t0
+                    while len(busy := [f for f in pending if not f.done()]) > WORKERS:
+                        wait(busy, return_when=FIRST_COMPLETED)
+                    pending.append(pool.submit(_sensor_stage, staging, camera, asm, i, view.name, integrals,
+                                               exposure_time_s, per_channel))
+                    for f in pending:
+                        if f.done() and f.exception() is not None:
+                            raise f.exception()
+                t0 = time.perf_counter()
+                outputs = [f.result() for f in pending]
+                timings["sensor_wait_s"] = time.perf_counter() - t0
+            except BaseException:
+                for f in pending:
+                    f.cancel()
+                raise
         bar.close()
+        timings["sensor_s"] = sum(o.seconds for o in outputs)
         (staging / "exposure.json").write_text(json.dumps(exposure_records, indent=2) + "\n")
         ratios = camera.noise.get("ratio_per_view")
         if ratios:
@@ -154,15 +204,15 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
         if asm.calibrates:
             t0 = time.perf_counter()
             board = asm.board
+            names = [o.path.stem for o in outputs]
             try:
-                result.calibration = pipeline.calibrate_images(
-                    image_paths, pattern=tuple(board.inner_corners), square_mm=board.square_mm,
-                    out_dir=staging / "calibration", truth_path=staging / "truth" / "camera.json",
-                    fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, detector=cfg.calibration.detector,
-                    progress=progress)
+                result.calibration = pipeline.calibrate_detections(
+                    [o.corners for o in outputs], tuple(lens.resolution), tuple(board.inner_corners),
+                    board.square_mm, names=names, out_dir=staging / "calibration",
+                    truth=staging / "truth" / "camera.json", fix_aspect_ratio=cfg.calibration.fix_aspect_ratio)
                 summary = result.calibration.summary() + "\n"
                 if per_channel:
-                    summary += "\n" + channel_calibration(asm, channel_corners, result.views,
+                    summary += "\n" + channel_calibration(asm, [o.channel_corners for o in outputs], names,
                                                            staging / "calibration") + "\n"
             except (ValueError, cv2.error) as exc:
                 raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None

@@ -108,7 +108,13 @@ class PhysicalCamera(mi.Sensor):
         self.aberrated = self.distortion or self.hero_wavelength or self.stop
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
-        wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), sample1, active)
+        # Mitsuba shifts the four wavelengths of a ray by quarters of the film's CDF: (u + j/4) mod 1. Given u/4
+        # they become (u + j) / 4, one per quarter, so the sampler's stratification of u over a pixel's samples
+        # stratifies the CDF in 4 spp strata instead of spp: 13x less render variance than Mitsuba's thinlens on
+        # the default scene, 7x on a D65 flat field (stratified, 2 x 16 spp; benchmarks/render_noise.py). The hero
+        # wavelength of a dispersive lens must cover the whole CDF on its own, so it keeps u.
+        u = sample1 if self.hero_wavelength else sample1 * 0.25
+        wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), u, active)
         film_xy = dr.fma(sample2, self.film_scale, self.film_offset)  # on the virtual image plane z = d1
         if self.aberrated:
             return self._sample_aberrated_ray(time, wavelengths, weight, film_xy, sample2, sample3)

@@ -67,8 +67,9 @@ def clipped_fraction(expected_e, full_well_e: float, gain_dn_per_e: float | None
                      white_level_dn: int | None = None) -> float:
     """Fraction of pixels whose expected charge (signal + dark) reaches the full well, or whose expected DN
     reaches the ADC's white level."""
-    expected_e = np.asarray(expected_e, float)
+    expected_e = np.asarray(expected_e)
     clipped = expected_e >= full_well_e
     if gain_dn_per_e is not None and white_level_dn is not None:
-        clipped |= expected_e * gain_dn_per_e + black_level_dn >= white_level_dn
+        # DN >= white  <=>  e >= (white - black) / gain: one comparison, in the array's own precision
+        clipped |= expected_e >= (white_level_dn - black_level_dn) / gain_dn_per_e
     return float(clipped.mean())

@@ -6,6 +6,8 @@ black-level subtraction and normalisation, white balance on the mosaic, demosaic
 (camera RGB -> linear sRGB), brightness, sRGB encoding (IEC 61966-2-1).
 """
 
+import functools
+
 import colour
 import numpy as np
 
@@ -130,9 +132,46 @@ def encode_srgb(linear):
     return colour.cctf_encoding(np.clip(linear, 0.0, 1.0), function="sRGB").astype(np.float32)
 
 
+def to_srgb8_reference(linear):
+    """Linear sRGB -> 8-bit encoded sRGB, uint8: round(255 x encode_srgb(x)) through colour-science, float64."""
+    return np.rint(encode_srgb(linear) * 255).astype(np.uint8)
+
+
+@functools.lru_cache(maxsize=1)
+def _srgb8_tables():
+    """The exact decision points of ``to_srgb8_reference`` on float32 inputs, as two tables indexed by the top 16
+    bits of a float32 in [0, 1] (sign, exponent, 7 mantissa bits): the code at the bin's start and the float32
+    at which the next code begins (NaN if none: no input compares >= to it, inf included). Found by bisection over float32 bit patterns (ordered like
+    the values for x >= 0), so the fast path reproduces the reference bit for bit; every bin holds at most one
+    decision point (the smallest code step, 1 / (255 x 12.92) near black, spans more than a bin)."""
+    bits = np.arange(256, dtype=np.int64)
+    # threshold[k]: smallest x >= 0 with code(x) >= k, by bisection on bit patterns in [0, bits(1.0)].
+    lo, hi = np.zeros(256, np.int64), np.full(256, np.float32(1.0).view(np.int32), np.int64)
+    code = lambda b: to_srgb8_reference(b.astype(np.int32).view(np.float32)).astype(np.int64)
+    for _ in range(31):
+        mid = (lo + hi) // 2
+        above = code(mid) >= bits
+        hi, lo = np.where(above, mid, hi), np.where(above, lo, mid + 1)
+    threshold = lo.astype(np.int32).view(np.float32)
+    starts = (np.arange(0x3F81, dtype=np.int64) << 16).astype(np.int32).view(np.float32)
+    start_code = to_srgb8_reference(starts)
+    next_threshold = np.append(threshold, np.float32(np.nan))[start_code.astype(np.int64) + 1]
+    ends = np.append(starts[1:], np.float32(1.0))
+    assert np.all(to_srgb8_reference(ends).astype(int) - start_code <= 1), "a bin holds two decision points"
+    return start_code, next_threshold.astype(np.float32)
+
+
 def to_srgb8(linear_rgb):
-    """Linear sRGB -> 8-bit encoded sRGB, uint8 (round to nearest)."""
-    return np.rint(encode_srgb(linear_rgb) * 255).astype(np.uint8)
+    """Linear sRGB -> 8-bit encoded sRGB, uint8 (round to nearest): equal to ``to_srgb8_reference`` for every
+    float32 input (NaN gives 0), by table lookup on the float's bits (4-5x faster; benchmarks/srgb_encode.py)."""
+    x = np.asarray(linear_rgb, dtype=np.float32)
+    start_code, next_threshold = _srgb8_tables()
+    # Negatives -> bin 0 (code 0); above 1 (and inf, NaN) -> the bin of 1.0 (code 255, no next threshold).
+    index = np.clip(x.view(np.int32) >> 16, 0, 0x3F80)
+    out = start_code[index]
+    out += x >= next_threshold[index]
+    out[np.isnan(x)] = 0
+    return out
 
 
 def develop(dn, pattern, black_level_dn, white_level_dn, *, wb_gains=None, ccm=None, demosaic_method="opencv",

@@ -111,8 +111,9 @@ class SensorModel:
         return weights / band_scale, band_scale
 
     def expose(self, band_integrals, band_scale, f_number, focal_length_m, image_distance_m, exposure_time_s, rng,
-               keep_electrons_mean=True):
-        """Band integrals [H, W, C] (as rendered with ``bands``) -> RawFrame; all draws from ``rng``."""
+               keep_electrons_mean=True, threads=None):
+        """Band integrals [H, W, C] (as rendered with ``bands``) -> RawFrame; all draws from ``rng``, the same
+        for any number of ``threads`` (None: the cores)."""
         width, height = self.resolution
         expected = (height, width, len(self.channel_names))
         if np.shape(band_integrals) != expected:
@@ -130,7 +131,7 @@ class SensorModel:
             signal, rng, dark_mean_e=dark_mean_e, full_well_e=self.full_well_e, read_noise_e=self.read_noise_e,
             gain_dn_per_e=self.gain_dn_per_e, black_level_dn=self.black_level_dn,
             white_level_dn=self.white_level_dn, noise=self.noise_model, shot_noise=self.shot_noise,
-            dark_noise=self.dark_noise, read_noise_on=self.read_noise)
+            dark_noise=self.dark_noise, read_noise_on=self.read_noise, threads=threads)
         metadata = {"exposure_time_s": exposure_time_s, "iso": self.iso, "f_number": f_number,
                     "focal_length_m": focal_length_m, "image_distance_m": image_distance_m, "band_scale": band_scale,
                     "dark_mean_e": dark_mean_e, "full_well_dn": self.full_well_dn,

@@ -11,6 +11,14 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 
 
+def pytest_collection_modifyitems(items):
+    """Every test that renders through Mitsuba (it takes the ``mi`` fixture) is marked ``gpu``: it must also pass
+    on cuda_ad_spectral, where benchmarks/gpu_check.sh runs it."""
+    for item in items:
+        if "mi" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.gpu)
+
+
 def small_calibration_config(**overrides) -> dict:
     """The default calibration scene at 640x480 with 7.5 um pixels (same field of view and exposure)."""
     return ci_sized_config("calibration_checkerboard.yaml", **{"name": "ci_calibration", **overrides})

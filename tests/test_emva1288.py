@@ -136,8 +136,14 @@ def test_noise_budget_relative_variance_and_auto_spp():
     sigma = 0.05  # relative noise of one pass
     passes = signal * (1 + sigma * rng.standard_normal((2, 200, 300, 3)))
     # mean of 2 passes has relative variance sigma^2 / 2 (sum-weighted over pixels: same for every pixel)
-    assert noise_budget.relative_variance(passes, typical=False) == pytest.approx(sigma**2 / 2, rel=0.02)
-    assert noise_budget.relative_variance(passes) == pytest.approx(sigma**2 / 2, rel=0.03)  # chi^2 median corrected
+    typical, weighted = noise_budget.relative_variance(passes)
+    assert weighted == pytest.approx(sigma**2 / 2, rel=0.02)
+    assert typical == pytest.approx(sigma**2 / 2, rel=0.03)  # chi^2 median corrected
+    # the float32 computation against a float64 one written out here
+    p = np.asarray(passes, np.float64)
+    mean, var = p.mean(axis=0), p.var(axis=0, ddof=1) / 2
+    assert typical == pytest.approx(np.median(var / mean**2) / 0.454936423119572, rel=1e-4)  # chi2(1) median
+    assert weighted == pytest.approx(var.sum() / np.square(mean).sum(), rel=1e-4)
     assert noise_budget.shot_noise_ratio(1e-4, 1800.0) == pytest.approx(0.18)
     assert noise_budget.auto_spp(0.5, 32, 1024) == 512  # needs spp > 32 x 0.5 / 0.1 = 160: 2 x 4^4
     assert noise_budget.auto_spp(0.01, 32, 1024) == 32 and noise_budget.auto_spp(100.0, 32, 256) == 128

@@ -57,3 +57,25 @@ def test_another_seed_changes_the_images(small_run, tmp_path):
     a = cv2.imread(str(small_run / "out" / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
     b = cv2.imread(str(tmp_path / "other" / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
     assert a.shape == b.shape and not np.array_equal(a, b)
+
+
+def test_one_worker_thread_gives_the_same_bytes(small_run, tmp_path, monkeypatch):
+    """The sensor stage's worker threads finish views in any order; the files do not depend on it."""
+    from camsim import run as run_mod
+
+    monkeypatch.setattr(run_mod, "WORKERS", 1)
+    assert main(["run", str(small_run / "scene.yaml"), "--out", str(tmp_path / "serial"), "--quiet"]) == 0
+    first, second = small_run / "out", tmp_path / "serial"
+    files = sorted(p.relative_to(first) for p in first.rglob("*") if p.is_file())
+    assert [str(f) for f in files if not filecmp.cmp(first / f, second / f, shallow=False)] == []
+
+
+def test_calibrating_the_written_images_gives_the_runs_estimate(small_run, tmp_path):
+    """The run detects corners on the in-memory gray images; calibrating the PNGs it wrote gives the same."""
+    out = small_run / "out"
+    images = sorted((out / "images" / "gray").glob("*.png"))
+    assert main(["calibrate", "geometric", *map(str, images), "--out", str(tmp_path / "cal"),
+                 "--truth", str(out / "truth" / "camera.json")]) == 0
+    run_est = json.loads((out / "calibration" / "camera.json").read_text())
+    file_est = json.loads((tmp_path / "cal" / "camera.json").read_text())
+    assert run_est["K"] == file_est["K"] and run_est["dist"] == file_est["dist"]

@@ -291,6 +291,26 @@ def test_srgb_encoding_and_luminance():
     assert isp.brightness_scale(np.full((2, 2, 3), 0.09, np.float32), "mean") == pytest.approx(2.0, rel=1e-6)
 
 
+def test_fast_srgb8_equals_colour_science_for_every_decision_point():
+    """The table lookup of ``to_srgb8`` against colour-science's encoding rounded to 8 bits: every float32 within
+    two ulps of each of the 255 code boundaries (where a wrong table would show first), a million random values
+    over [-0.5, 1.5], near black (the linear segment) and the specials."""
+    import warnings
+
+    _, boundaries = isp._srgb8_tables()
+    bits = np.unique(boundaries[np.isfinite(boundaries)]).view(np.int32)
+    assert len(bits) == 255  # one boundary per code step
+    near = (bits[:, None] + np.arange(-2, 3)[None, :]).ravel().view(np.float32)
+    rng = np.random.default_rng(0)
+    x = np.concatenate([near, rng.uniform(-0.5, 1.5, 1_000_000).astype(np.float32),
+                        rng.uniform(0, 0.01, 100_000).astype(np.float32),
+                        np.float32([0.0, -0.0, 1.0, np.nextafter(np.float32(1), np.float32(2)), 1e-45, 3e38,
+                                    np.inf, -np.inf, np.nan, -np.nan])])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the reference casts NaN to uint8
+        np.testing.assert_array_equal(isp.to_srgb8(x), isp.to_srgb8_reference(x))
+
+
 def test_develop_grey_card_end_to_end():
     """Noiseless 18 % grey card under A, developed with illuminant white balance and the CCM: neutral sRGB."""
     model = SensorModel(resolution=(32, 24), shot_noise=False, read_noise=False, dark_noise=False)

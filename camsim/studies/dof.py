@@ -210,7 +210,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
         ref.setdefault("exposure_s", exposure_s)
         frame = cam.expose(integrals, lens, exposure_s, seeds.stage_rng(cfg.seed, "sensor", st.index), iso=st.iso,
                            keep_electrons_mean=False)
-        _, srgb = asm.develop(frame)
+        srgb = asm.preview(frame)
         # The targets are grey: the white-balanced raw mosaic is a full-resolution gray image without the
         # demosaicing low-pass (which would otherwise dominate the in-focus MTF).
         gray = isp.normalise_raw(frame.dn, frame.black_level_dn, frame.white_level_dn)

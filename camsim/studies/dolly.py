@@ -110,7 +110,7 @@ def main(args) -> int:
         film = cam.film(lens, R, t, seeds.render_seed(cfg.seed, k), cfg.sensor.exposure_time_s,
                         label=f"frame_{k:03d}")
         frame = cam.expose(film, lens, cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", k))
-        frames_srgb.append(asm.develop(frame)[1])
+        frames_srgb.append(asm.preview(frame))
         rows.append(_measure(cfg, lens, R, t, film, subj, back, D, gap) | {"frame": k})
     with outdir.staged(out, "study dolly", [args.config]) as staging:
         (staging / "frames").mkdir()

@@ -175,7 +175,7 @@ def main(args) -> int:
         idx = settings.index((iso, n, t_exp))
         frames = [cam.expose(film, lens, t_exp, seeds.stage_rng(cfg.seed, "sensor", idx, k), iso=iso) for k in (0, 1)]
         frame = frames[0]
-        srgb = asm.develop(frame)[1]
+        srgb = asm.preview(frame)
         sens_iso = replace(sensor, iso=iso)
         charge = capture.expected_charge_e(sens_iso, lens, film, band_scale, t_exp)
         depth = targets[study.depth_target]
