@@ -39,11 +39,19 @@ print(f"time: render {time.perf_counter() - t0:.1f} s")
 """
 
 
+def fail(message: str):
+    print(f"main_job: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def export(rev: str, into: Path) -> Path:
     """``rev``'s tree under ``into``/tree and an import root ``into``/site whose ``camsim`` package is it."""
     tree, site = into / "tree", into / "site" / "camsim"
     tree.mkdir(parents=True)
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], check=True, capture_output=True).stdout
+    proc = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True)
+    if proc.returncode != 0:
+        fail(f"--baseline {rev}: {proc.stderr.decode(errors='replace').strip().splitlines()[-1]}")
+    archive = proc.stdout
     subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
     site.mkdir(parents=True)
     for entry in (tree / "camsim").iterdir():
@@ -64,7 +72,7 @@ def timed(cmd, cwd, env) -> tuple[float, float, dict]:
         out.seek(0), err.seek(0)
         stdout, stderr = out.read(), err.read()
     if proc.returncode != 0:
-        sys.exit(f"main_job: {' '.join(map(str, cmd))} failed ({proc.returncode}):\n{stderr[-2000:]}")
+        fail(f"{' '.join(map(str, cmd))} failed ({proc.returncode}):\n{stderr[-2000:]}")
     line = next((ln for ln in stdout.splitlines() if ln.startswith("time:")), "")
     stages = {m[0]: float(m[1]) for m in re.findall(r"(\w+) ([0-9.]+) s", line)}
     return wall, usage.ru_maxrss / 1024, stages
