@@ -3,11 +3,13 @@
 Detectors
 - ``"sb"`` (default): cv2.findChessboardCornersSB with EXHAUSTIVE, a localized Radon-transform saddle
   detector [1], whose corners ``refine_saddles`` then refines; only where that finds no board, again with
-  NORMALIZE_IMAGE added. SB's own sub-pixel step (ACCURACY) takes 4x the time (0.45 s against 0.11 s for a
-  1.2 MP image) and is superseded by the refinement: with and without it the refined corners agree within
-  1.2e-4 px on the default scene's 20 views and within 6e-5 px on 25 of OpenCV's 26 sample photos (0.04 px in one
-  corner of left11.jpg, where the refinement's window differs). It is used when ``sb_refine`` is off. NORMALIZE_IMAGE equalizes the histogram, a strongly non-linear tone map that moves the saddle points
-  of blurred, foreshortened corners: on a drawn board it raises the corner error from 0.05 px RMS to
+  NORMALIZE_IMAGE added. SB's own sub-pixel step (ACCURACY) takes 4-6x the time (0.45-0.50 s against
+  0.07-0.11 s for a 1.2 MP image) and is superseded by the refinement: with and without it the refined corners
+  agree within 1.2e-4 px on the default scene's 20 views and within 6e-5 px on 25 of OpenCV's 26 sample photos
+  (0.04 px in one corner of left11.jpg, where the refinement's window differs). It is used when ``sb_refine``
+  is off.
+  NORMALIZE_IMAGE equalizes the histogram, a strongly non-linear tone map that moves the saddle points of
+  blurred, foreshortened corners: on a drawn board it raises the corner error from 0.05 px RMS to
   0.2-1 px RMS (with ACCURACY), and on OpenCV's sample photos the calibration RMS from 0.239 to 0.256 px,
   but it finds boards in some images that the plain call misses (left05.jpg there).
 - ``"classic"``: cv2.findChessboardCorners (ADAPTIVE_THRESH | NORMALIZE_IMAGE) followed by cv2.cornerSubPix,

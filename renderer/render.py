@@ -95,11 +95,15 @@ def render(mi, scene, sensor, seed: int) -> np.ndarray:
 
 def spectral_cube_bands(range_nm, count: int) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]]]:
     """Box bands of weight 1/width, so a band value is the mean spectral radiance over the band in
-    W m^-2 sr^-1 nm^-1; returns (band centres, bands for ``make_sensor``)."""
+    W m^-2 sr^-1 nm^-1; returns (band centres, bands for ``make_sensor``).
+
+    Mitsuba's spectra are piecewise linear, so each box edge is a ramp of 1e-3 x the width centred on the edge:
+    the band still integrates to exactly 1 (the ramps gain and lose the same area) and neighbouring bands sum to
+    1/width across their shared edge."""
     centres, edges = spectra_math.box_bands(range_nm, count)
-    eps = 1e-3 * (edges[1] - edges[0])
+    half = 0.5e-3 * (edges[1] - edges[0])
     bands = []
     for lo, hi in zip(edges[:-1], edges[1:]):
-        wl = np.array([lo - eps, lo, hi, hi + eps])
+        wl = np.array([lo - half, lo + half, hi - half, hi + half])
         bands.append((wl, np.array([0.0, 1.0, 1.0, 0.0]) / (hi - lo)))
     return centres, bands

@@ -141,9 +141,10 @@ def to_srgb8_reference(linear):
 def _srgb8_tables():
     """The exact decision points of ``to_srgb8_reference`` on float32 inputs, as two tables indexed by the top 16
     bits of a float32 in [0, 1] (sign, exponent, 7 mantissa bits): the code at the bin's start and the float32
-    at which the next code begins (NaN if none: no input compares >= to it, inf included). Found by bisection over float32 bit patterns (ordered like
-    the values for x >= 0), so the fast path reproduces the reference bit for bit; every bin holds at most one
-    decision point (the smallest code step, 1 / (255 x 12.92) near black, spans more than a bin)."""
+    at which the next code begins (NaN if none: no input compares >= to it, inf included). Found by bisection
+    over float32 bit patterns (ordered like the values for x >= 0), so the fast path reproduces the reference bit
+    for bit; every bin holds at most one decision point (the smallest code step, 1 / (255 x 12.92) near black,
+    spans more than a bin)."""
     bits = np.arange(256, dtype=np.int64)
     # threshold[k]: smallest x >= 0 with code(x) >= k, by bisection on bit patterns in [0, bits(1.0)].
     lo, hi = np.zeros(256, np.int64), np.full(256, np.float32(1.0).view(np.int32), np.int64)

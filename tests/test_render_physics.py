@@ -155,11 +155,12 @@ def test_spectral_cube_exr_layout_and_values(mi, tmp_path):
 
     from camsim.renderer import exr
 
-    lens = _lens(0.5, resolution=(40, 30), pitch=120e-6)
+    lens = _lens(0.5, resolution=(80, 60), pitch=60e-6)
     sc = _scene(mi, [_emitter(10.0, 10.0, 0.5, luminance=50.0, illuminant="A")])
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
     centres, bands = render.spectral_cube_bands((400.0, 700.0), 10)
-    cube = render.render(mi, sc, render.make_sensor(mi, lens, R, t, bands, spp=64, irradiance_weight=False), seed=1)
+    cube = render.render(mi, sc, render.make_sensor(mi, lens, R, t, bands, spp=256, irradiance_weight=False),
+                         seed=1)
     path = tmp_path / "cube.exr"
     exr.write_spectral(path, cube, centres)
     f = OpenEXR.File(str(path))
@@ -171,11 +172,19 @@ def test_spectral_cube_exr_layout_and_values(mi, tmp_path):
         assert re.fullmatch(r"S0\." + PATTERN_FICHET2021, name), name
     wl_back, cube_back, _ = exr.read_spectral(path)
     np.testing.assert_array_equal(wl_back, centres)
-    # Band means of the emitter's spectral radiance (illuminant A is smooth: the linear grid is exact enough).
-    fine = np.arange(400.0, 700.01, 0.5)
-    spd = np.interp(fine, spectra.wavelength_grid(), spectra.illuminant_spd("A", spectra.wavelength_grid(), 50.0))
-    expected = [spd[(fine >= lo) & (fine <= hi)].mean() for lo, hi in zip(centres - 15, centres + 15)]
-    np.testing.assert_allclose(cube_back.reshape(-1, 10).mean(axis=0), expected, rtol=0.01)
+    # Band means of the emitter's spectral radiance (linear between its 5 nm grid points, as Mitsuba evaluates it),
+    # integrated exactly on a fine grid; the rendered means must agree within 4.5 standard errors of the pixels'
+    # scatter, and that test must be able to see a bias of 1e-3 (each band's old excess integral).
+    grid = spectra.wavelength_grid()
+    fine = np.linspace(400.0, 700.0, 30001)
+    spd = np.interp(fine, grid, spectra.illuminant_spd("A", grid, 50.0))
+    expected = np.array([np.trapezoid(spd[(fine >= lo) & (fine <= hi)], fine[(fine >= lo) & (fine <= hi)]) / 30.0
+                         for lo, hi in zip(centres - 15, centres + 15)])
+    pixels = cube_back.reshape(-1, 10).astype(np.float64)
+    se = pixels.std(axis=0, ddof=1) / np.sqrt(len(pixels))
+    z = (pixels.mean(axis=0) - expected) / se
+    assert np.all(np.abs(z) < 4.5), z
+    assert np.all(4.5 * se < 1e-3 * expected)
 
 
 def test_new_camera_values_reuse_the_compiled_kernel(mi):
