@@ -15,8 +15,11 @@ assert mi.variant() == 'cuda_ad_spectral', 'gpu_check: camsim did not select the
 echo "== tests marked gpu, on CUDA"
 "$py" -m pytest -q -m gpu -p no:cacheprovider
 echo "== main job on CUDA"
-out=$(mktemp -d)/run
-/usr/bin/time -f "wall %e s, peak RSS %M KiB" .venv/bin/camsim run scenes/calibration_checkerboard.yaml --out "$out" --quiet | tail -3
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+job=(.venv/bin/camsim run scenes/calibration_checkerboard.yaml --out "$tmp/run" --quiet)
+if [ -x /usr/bin/time ]; then /usr/bin/time -f "wall %e s, peak RSS %M KiB" "${job[@]}" | tail -3
+else time "${job[@]}" | tail -3; fi
 echo "== camera plugin throughput: CUDA, then CPU"
 gpu=$("$py" benchmarks/camera_plugin.py --repeats 5 | tee /dev/stderr | awk '/camsim_camera/ {print $(NF-1)}')
 cpu=$(CAMSIM_NO_CUDA=1 "$py" benchmarks/camera_plugin.py --repeats 3 | tee /dev/stderr | awk '/camsim_camera/ {print $(NF-1)}')
