@@ -28,6 +28,43 @@ def test_shot_noise_variance_to_mean_ratio_is_one(mean_e):
     assert abs(x.mean() - mean_e) < 3 * np.sqrt(mean_e / n)
 
 
+@pytest.mark.parametrize("signal_e", [0.3, 1.0, 5.0])
+def test_shot_and_dark_noise_are_exactly_poisson_on_the_production_branch(signal_e):
+    """With dark noise on (every real run) signal and dark charge are one Poisson draw of mean signal + dark. A
+    chi-square goodness of fit over the counts must not reject Poisson(mu) at p = 1e-3, and the same test with the
+    same number of samples rejects a Gaussian of the same mean and variance, rounded, at p < 1e-6 (its power)."""
+    dark_e, n = 0.2, 512 * 512
+    mu = signal_e + dark_e
+    dn = chain(np.full((512, 512), signal_e, np.float32), np.random.default_rng(11), dark_mean_e=dark_e,
+               dark_noise=True).ravel().astype(np.int64)
+
+    def p_value(counts):
+        k_max = int(stats.poisson.ppf(1 - 1e-4, mu))  # bins 0..k_max-1 and a tail bin, each expecting >= ~26
+        observed = np.append(np.bincount(np.minimum(counts, k_max), minlength=k_max + 1)[:k_max],
+                             np.sum(counts >= k_max))
+        expected = n * np.append(stats.poisson.pmf(np.arange(k_max), mu), stats.poisson.sf(k_max - 1, mu))
+        return stats.chisquare(observed, expected).pvalue
+
+    assert p_value(dn) > 1e-3
+    gaussian = np.rint(np.random.default_rng(12).normal(mu, np.sqrt(mu), n)).clip(0).astype(np.int64)
+    assert p_value(gaussian) < 1e-6
+
+
+def test_saturated_pixels_keep_read_noise_and_dsnu():
+    """The full well clips the collected charge; read noise and DSNU come after it (readout), so a saturated
+    pixel's DN still scatters by the read noise and carries its offset."""
+    noise = NoiseModel(dsnu_pixel_e=3.0, fpn_seed=5)
+    shape = (256, 256)
+    dn = chain(np.full(shape, 1e6, np.float32), np.random.default_rng(3), noise=noise, full_well_e=10000.0,
+               read_noise_e=5.0, read_noise_on=True, black_level_dn=100, white_level_dn=65535)
+    frame_minus_offset = dn.astype(np.float64) - 100 - 10000 - fixed_pattern(noise, shape).offset_e
+    n = frame_minus_offset.size
+    # read noise 5 e- plus the DN rounding (uniform, variance 1/12), K = 1; SD of a sample SD ~ sigma / sqrt(2 n)
+    sigma = np.sqrt(25 + 1 / 12)
+    assert abs(frame_minus_offset.std() - sigma) < 5 * sigma / np.sqrt(2 * n)
+    assert abs(frame_minus_offset.mean()) < 5 * sigma / np.sqrt(n)
+
+
 def test_fixed_pattern_identical_across_frames_and_different_for_another_seed():
     noise = NoiseModel(prnu_pixel=0.01, prnu_row=0.003, prnu_column=0.004, dsnu_pixel_e=2.0, dsnu_row_e=0.5,
                        dsnu_column_e=1.0, hot_pixel_fraction=0.01, fpn_seed=5)
