@@ -70,4 +70,129 @@ OWN = [
 ]
 
 
-MUTANTS = OWN
+SENSOR = [{'id': 'sensor-dark-temperature-sign',
+  'path': 'sensor/noise_model.py',
+  'old': '    return dark_current_e_per_s * 2.0 ** ((temperature_c - reference_temperature_c) / doubling_k)\n',
+  'new': '    return dark_current_e_per_s * 2.0 ** ((reference_temperature_c - temperature_c) / doubling_k)\n',
+  'tests': ['tests/test_noise_model.py::test_dark_current_doubles_every_doubling_temperature'],
+  'what': 'sign error in the Arrhenius-style doubling law: dark current halves (instead of doubles) every T_d '
+          'kelvin above the reference temperature, so a hot sensor looks cooler than a cold one'},
+ {'id': 'sensor-tukey-read-noise-unnormalised',
+  'path': 'sensor/noise_model.py',
+  'old': '    return (tukey_lambda_quantile(u, lam) * (sigma_e / tukey_lambda_sd(lam))).astype(np.float32)\n',
+  'new': '    return (tukey_lambda_quantile(u, lam) * sigma_e).astype(np.float32)\n',
+  'tests': ['tests/test_noise_model.py::test_tukey_lambda_shape_recovered_from_a_dark_frame'],
+  'what': 'missing correction: Tukey-lambda read noise scaled by sigma_r without dividing by the standard Tukey '
+          'SD, so the read-noise standard deviation is sd(lambda) x sigma_r (1.81x at lambda = 0)'},
+ {'id': 'sensor-fpn-row-part-along-columns',
+  'path': 'sensor/noise_model.py',
+  'old': '        out += np.float32(row) * r_rng.standard_normal((height, 1) + extra, dtype=np.float32)\n',
+  'new': '        out += np.float32(row) * r_rng.standard_normal((1, width) + extra, dtype=np.float32)\n',
+  'tests': ['tests/test_noise_model.py::test_fixed_pattern_parts_have_their_configured_sigma'],
+  'what': 'row/column axis mix-up in the fixed-pattern split: the per-row PRNU/DSNU component is drawn as one '
+          'value per column, so row banding vanishes and column banding gets the row sigma added'},
+ {'id': 'sensor-analog-gain-before-read-noise',
+  'path': 'sensor/noise_model.py',
+  'old': '        if read_noise_on and read_noise_e > 0:\n'
+         '            e += read_noise(e.shape, read_noise_e, read_rngs[i], noise.read_noise_distribution, '
+         'noise.tukey_lambda)\n'
+         '        e *= k\n',
+  'new': '        e *= k\n'
+         '        if read_noise_on and read_noise_e > 0:\n'
+         '            e += read_noise(e.shape, read_noise_e, read_rngs[i], noise.read_noise_distribution, '
+         'noise.tukey_lambda)\n',
+  'tests': ['tests/test_noise_model.py::test_tukey_lambda_shape_recovered_from_a_dark_frame',
+            'tests/test_sensor.py::test_read_noise_draws_independent_of_shot_switch'],
+  'what': 'gain applied in the wrong place: the conversion gain K multiplies the charge before the read noise is '
+          'added, so read noise (specified in e-) lands in DN and no longer scales with ISO'},
+ {'id': 'adc-iso-gain-inverted',
+  'path': 'sensor/adc.py',
+  'old': '    return base_gain_dn_per_e * iso / base_iso\n',
+  'new': '    return base_gain_dn_per_e * base_iso / iso\n',
+  'tests': ['tests/test_sensor.py::test_adc_gain_black_level_and_clipping'],
+  'what': 'inverted ISO ratio in the conversion gain: doubling ISO halves K [DN/e-] instead of doubling it, so '
+          'higher ISO gives darker raw frames'},
+ {'id': 'adc-full-well-dn-without-black',
+  'path': 'sensor/adc.py',
+  'old': '    return int(min(np.rint(full_well_e * gain_dn_per_e) + black_level_dn, white_level_dn(adc_bits)))\n',
+  'new': '    return int(min(np.rint(full_well_e * gain_dn_per_e), white_level_dn(adc_bits)))\n',
+  'tests': ['tests/test_sensor.py::test_adc_gain_black_level_and_clipping',
+            'tests/test_sensor.py::test_full_well_clipping',
+            'tests/test_noise_model.py::test_full_well_and_adc_clip_are_separate_limits'],
+  'what': 'missing black-level offset in the raw saturation level: the reported full-well DN is black_level_dn '
+          "too low, so real saturated pixels sit above the metadata's saturation code"},
+ {'id': 'radiometry-band-scale-divided',
+  'path': 'sensor/radiometry.py',
+  'old': '    scale = (irradiance_factor(f_number, focal_length_m, image_distance_m) * band_scale * '
+         'pixel_area_m2\n',
+  'new': '    scale = (irradiance_factor(f_number, focal_length_m, image_distance_m) / band_scale * '
+         'pixel_area_m2\n',
+  'tests': ['tests/test_sensor.py::test_mean_electrons_flat_band_image',
+            'tests/test_sensor.py::test_band_convention_matches_photon_count'],
+  'what': 'inverted band-normalisation convention: the rendered band integrals (B_c / band_scale) are divided by '
+          'band_scale again instead of multiplied back, so the electron count is off by band_scale^2'},
+ {'id': 'exposure-ev-fnumber-not-squared',
+  'path': 'sensor/exposure.py',
+  'old': '    return np.log2(np.asarray(f_number, float) ** 2 / np.asarray(exposure_time_s, float))\n',
+  'new': '    return np.log2(np.asarray(f_number, float) / np.asarray(exposure_time_s, float))\n',
+  'tests': ['tests/test_exposure_motion.py::test_exposure_value_stops'],
+  'what': 'wrong exponent in EV = log2(N^2 / t): with N instead of N^2 a full stop of aperture (sqrt 2 in N) '
+          'counts as half a stop, breaking reciprocity between aperture and shutter'},
+ {'id': 'exposure-centre-weight-half-pixel',
+  'path': 'sensor/exposure.py',
+  'old': '    return np.exp(-(((x - 0.5 * (w - 1)) ** 2 + (y - 0.5 * (h - 1)) ** 2) / (2.0 * sigma * sigma)))\n',
+  'new': '    return np.exp(-(((x - 0.5 * w) ** 2 + (y - 0.5 * h) ** 2) / (2.0 * sigma * sigma)))\n',
+  'tests': ['tests/test_exposure_motion.py::test_auto_exposure_modes_hit_their_targets'],
+  'what': 'off-by-one (half pixel) in the centre-weighted metering centre: the Gaussian is centred at (W/2, H/2) '
+          'instead of the pixel-centre midpoint ((W-1)/2, (H-1)/2), biasing the metered exposure'},
+ {'id': 'isp-gray-world-equal-photosite-counts',
+  'path': 'sensor/isp.py',
+  'old': '                 / np.bincount(index, minlength=len(channel_names)))\n',
+  'new': '                 / (index.size / len(channel_names)))\n',
+  'tests': ['tests/test_sensor.py::test_white_balance_makes_illuminant_white_neutral'],
+  'what': "biased gray-world estimator on a mosaic: each channel's sum is divided by N/C as if every channel had "
+          'the same number of photosites; on Bayer the greens (half the sites) are over-counted and R/B gains '
+          'come out 2x too large'},
+ {'id': 'isp-ccm-not-transposed',
+  'path': 'sensor/isp.py',
+  'old': '    return np.linalg.solve(kkt, rhs)[:3].T\n',
+  'new': '    return np.linalg.solve(kkt, rhs)[:3]\n',
+  'tests': ['tests/test_sensor.py::test_ccm_on_colorchecker',
+            'tests/test_sensor.py::test_develop_grey_card_end_to_end'],
+  'what': 'swapped order (missing transpose) of the white-preserving constrained CCM: the KKT solution m (a @ m = '
+          't) is returned as M instead of m^T, so rgb @ M.T applies the transposed matrix, colours are wrong and '
+          'white is no longer preserved'},
+ {'id': 'cfa-mosaic-transposed-tile',
+  'path': 'sensor/cfa.py',
+  'old': '            out[dy::th, dx::tw] = channels[dy::th, dx::tw, list(channel_names).index(tile[dy, dx])]\n',
+  'new': '            out[dy::th, dx::tw] = channels[dy::th, dx::tw, list(channel_names).index(tile[dx, dy])]\n',
+  'tests': ['tests/test_sensor.py::test_mosaic_picks_pattern_channel',
+            'tests/test_noise_model.py::test_mosaic_matches_index_map_for_every_named_pattern'],
+  'what': 'row/column swap in the CFA tile lookup: each photosite records the channel of the transposed tile '
+          '(GRBG behaves as GBRG, X-Trans and RGBW scrambled; RGGB/BGGR unaffected), so colours swap'},
+ {'id': 'spectral-qe-peak-of-grid',
+  'path': 'sensor/spectral.py',
+  'old': '    return peak_qe * relative / table.max(), names\n',
+  'new': '    return peak_qe * relative / relative.max(), names\n',
+  'tests': ['tests/test_sensor.py::test_quantum_efficiency_scaling_and_mono'],
+  'what': 'QE normalised by the peak of the requested wavelength grid instead of the tabulated peak: QE then '
+          'depends on the sampling (a coarse grid that misses the peak inflates every channel; a grid outside the '
+          'table gives 0/0)'},
+ {'id': 'demosaic-bayer-green-phases-swapped',
+  'path': 'sensor/demosaic_bayer.py',
+  'old': '    return {"R": (ry, rx), "B": (by, bx), "Gr": (ry, 1 - rx), "Gb": (by, 1 - bx)}\n',
+  'new': '    return {"R": (ry, rx), "B": (by, bx), "Gr": (1 - ry, rx), "Gb": (1 - by, bx)}\n',
+  'tests': ['tests/test_dng_demosaic.py::test_own_malvar_menon_equal_colour_demosaicing',
+            'tests/test_dng_demosaic.py::test_every_method_every_bayer_order'],
+  'what': "off-by-one in the Bayer phase offsets: 'green in the red row' is taken one row down (the green in the "
+          'red column), swapping Gr and Gb, so Malvar/Menon interpolate R and B along the wrong axis at green '
+          'sites (colour fringing)'},
+ {'id': 'model-dark-mean-ignores-temperature',
+  'path': 'sensor/model.py',
+  'old': '        dark_mean_e = self.dark_current_at_temperature_e_per_s * exposure_time_s\n',
+  'new': '        dark_mean_e = self.dark_current_e_per_s * exposure_time_s\n',
+  'tests': ['tests/test_noise_model.py::test_dark_current_doubles_every_doubling_temperature'],
+  'what': 'missing temperature correction: the exposure uses the reference-temperature dark current, so the dark '
+          'charge does not grow with sensor temperature (4x too little at T_ref + 2 T_d)'}]
+
+MUTANTS = OWN + SENSOR
