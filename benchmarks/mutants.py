@@ -316,4 +316,103 @@ OPTICS = [{'id': 'optics-irradiance-missing-square',
   'what': 'Bin-edge vs bin-centre convention: spectral-cube bands are labelled half a band width short (415 nm '
           'band written as 400 nm).'}]
 
-MUTANTS = OWN + SENSOR + OPTICS
+CALIBRATE = [{'id': 'emva-temporal-var-no-half',
+  'path': 'calibrate/emva1288.py',
+  'old': '    return 0.5 * (mean_a + mean_b), 0.5 * (np.mean(diff * diff) - (mean_a - mean_b) ** 2)',
+  'new': '    return 0.5 * (mean_a + mean_b), np.mean(diff * diff) - (mean_a - mean_b) ** 2',
+  'tests': ['tests/test_emva1288.py::test_temporal_stats_of_a_pair',
+            'tests/test_emva1288.py::test_recovers_the_configured_truth'],
+  'what': 'var(A - B) = 2 sigma_y^2 but the 1/2 is dropped: every temporal variance doubles, so K doubles and '
+          'eta, saturation capacity, sigma_d, DSNU and dark current shrink.'},
+ {'id': 'emva-spatial-stack-var-ddof0',
+  'path': 'calibrate/emva1288.py',
+  'old': 'var_stack = stack.var(axis=0, ddof=1).mean()',
+  'new': 'var_stack = stack.var(axis=0).mean()',
+  'tests': ['tests/test_emva1288.py::test_spatial_stats_split_row_column_pixel'],
+  'what': 'biased (1/L) temporal variance of the L-frame stack: too little temporal noise sigma^2/L is removed, '
+          'so s_y^2 and the pixel part of DSNU/PRNU come out high (+2 % on s_y.pixel).'},
+ {'id': 'emva-spatial-row-col-axes-swapped',
+  'path': 'calibrate/emva1288.py',
+  'old': '    s2_cav = np.mean((avg.mean(axis=0) - mu) ** 2) - var_stack / (n_frames * m)\n'
+         '    s2_rav = np.mean((avg.mean(axis=1) - mu) ** 2) - var_stack / (n_frames * n)',
+  'new': '    s2_cav = np.mean((avg.mean(axis=1) - mu) ** 2) - var_stack / (n_frames * m)\n'
+         '    s2_rav = np.mean((avg.mean(axis=0) - mu) ** 2) - var_stack / (n_frames * n)',
+  'tests': ['tests/test_emva1288.py::test_spatial_stats_split_row_column_pixel'],
+  'what': 'column means taken over the wrong axis (row means, and vice versa): the row and column non-uniformity '
+          'are exchanged in the DSNU/PRNU split (and mis-corrected for temporal noise).'},
+ {'id': 'emva-dark-var-polyfit-order-swapped',
+  'path': 'calibrate/emva1288.py',
+  'old': 'var_slope, var_dark0 = np.polyfit(times, ptc.var_y_dark, 1)',
+  'new': 'var_dark0, var_slope = np.polyfit(times, ptc.var_y_dark, 1)',
+  'tests': ['tests/test_emva1288.py::test_recovers_the_configured_truth',
+            'tests/test_emva1288.py::test_command_end_to_end'],
+  'what': 'np.polyfit returns [slope, intercept]; unpacked the other way the slope of sigma_y.dark^2(t) is taken '
+          'as the t -> 0 dark variance: sigma_d, mu_e.min and DR wrong, variance dark current wrong.'},
+ {'id': 'emva-mu-e-min-no-half',
+  'path': 'calibrate/emva1288.py',
+  'old': 'mu_e_min = 0.5 + np.sqrt(0.25 + (sigma_y_dark / k) ** 2)',
+  'new': 'mu_e_min = np.sqrt(0.25 + (sigma_y_dark / k) ** 2)',
+  'tests': ['tests/test_emva1288.py::test_recovers_the_configured_truth',
+            'tests/test_emva1288.py::test_command_end_to_end'],
+  'what': 'the leading 1/2 of the SNR = 1 root mu_e.min = 1/2 + sqrt(1/4 + sigma_d.tot^2) is dropped: absolute '
+          'sensitivity threshold 10 % low, mu_p.min low, dynamic range ~1 dB high.'},
+ {'id': 'mtf-freq-axis-not-oversampled',
+  'path': 'calibrate/mtf.py',
+  'old': 'freq = np.fft.rfftfreq(n, d=bin_px)',
+  'new': 'freq = np.fft.rfftfreq(n)',
+  'tests': ['tests/test_mtf.py::test_gaussian_edge_gives_the_analytic_mtf50',
+            'tests/test_mtf.py::test_point_sampled_gaussian_edge_has_no_pixel_aperture'],
+  'what': 'FFT frequencies of the 4x oversampled LSF left in cycles per 1/4-px bin instead of cycles per pixel: '
+          'every frequency (MTF50, lp/mm) is reported 4x too low, the bin/diff corrections mis-scaled.'},
+ {'id': 'mtf50-interpolation-sign',
+  'path': 'calibrate/mtf.py',
+  'old': '(mtf[k - 1] - level) * (frequency[k] - frequency[k - 1]) / (mtf[k - 1] - mtf[k])',
+  'new': '(level - mtf[k - 1]) * (frequency[k] - frequency[k - 1]) / (mtf[k - 1] - mtf[k])',
+  'tests': ['tests/test_mtf.py::test_gaussian_edge_gives_the_analytic_mtf50',
+            'tests/test_mtf.py::test_point_sampled_gaussian_edge_has_no_pixel_aperture'],
+  'what': 'sign error in the linear interpolation of the 0.5 crossing: it steps back from the last sample above '
+          '0.5 instead of forward, so MTF50 (and MTF10 etc.) is biased low by up to two FFT bins.'},
+ {'id': 'mtf-no-estimator-filter-correction',
+  'path': 'calibrate/mtf.py',
+  'old': 'mtf = spectrum / spectrum[0] / (np.sinc(freq * bin_px) * h_diff)',
+  'new': 'mtf = spectrum / spectrum[0]',
+  'tests': ['tests/test_mtf.py::test_diffraction_limited_lens_gives_the_analytic_diffraction_mtf'],
+  'what': 'the 1/4-px binning (sinc(f/4)) and central-difference (sin(pi f/2)/(pi f/2)) filters of the estimator '
+          'are not divided out: the system MTF reads low, 3 % at Nyquist/2 and ~9 % at 0.42 cy/px.'},
+ {'id': 'blur-second-moment-no-pixel-box',
+  'path': 'calibrate/blur.py',
+  'old': 'diameter_px=float(4.0 * np.sqrt(max(var - 1.0 / 12.0, 0.0)))',
+  'new': 'diameter_px=float(4.0 * np.sqrt(var))',
+  'tests': ['tests/test_blur.py::test_second_moment_of_a_pixelated_disc_gives_its_diameter'],
+  'what': "the pixel box's 1/12 px^2 is not subtracted from the point image's second moment: the blur-circle "
+          'diameter c = 4 sqrt(var) reads high (+7.7 % at 3 px, +0.7 % at 10 px).'},
+ {'id': 'projection-rays-not-normalised',
+  'path': 'calibrate/projection.py',
+  'old': '    return rays / np.linalg.norm(rays, axis=1, keepdims=True)\n',
+  'new': '    return rays\n',
+  'tests': ['tests/test_measure.py::test_rays_and_plane_points_invert_the_projection'],
+  'what': 'the ray (x, y, 1) is not normalised: the plane points are unchanged but lambda, reported as the '
+          'distance from the camera centre, is |(x, y, 1)| times too short off-axis.'},
+ {'id': 'compare-rotation-error-missing-transpose',
+  'path': 'calibrate/compare.py',
+  'old': 'cv2.Rodrigues(e.R @ t.R.T)[0]',
+  'new': 'cv2.Rodrigues(e.R @ t.R)[0]',
+  'tests': ['tests/test_calibrate_unit.py::test_compare_identical_is_zero_and_projection_rms_sees_perturbation'],
+  'what': 'the relative rotation is formed as R_est R_true instead of R_est R_true^T: the reported per-view '
+          'rotation error is the angle of the composed rotation, not of the difference.'},
+ {'id': 'geometric-fix-aspect-std-copied-wrong-way',
+  'path': 'calibrate/geometric.py',
+  'old': '        std_int[0] = std_int[1] * K[0, 0] / K[1, 1]\n',
+  'new': '        std_int[1] = std_int[0] * K[1, 1] / K[0, 0]\n',
+  'tests': ['tests/test_calibrate_real.py::test_classic_matches_published_within_3_sigma'],
+  'what': 'with the aspect ratio fixed OpenCV reports std 0 for the tied fx; propagating in the wrong direction '
+          'copies that 0 onto fy: both focal-length standard deviations reported as 0.'},
+ {'id': 'colour-cv-tests-on-training-patches',
+  'path': 'calibrate/colour.py',
+  'old': '        test = np.setdiff1d(np.arange(len(camera_rgb)), idx)\n',
+  'new': '        test = idx\n',
+  'tests': ['tests/test_colour_calibration.py::test_calibrate_colour_targets'],
+  'what': "cross-validation leaks: each half-fit is scored on the patches it was fitted to, so the 'held-out' "
+          'Delta E 2000 (cv_mean, cv_max) is optimistic, below even the full-fit mean.'}]
+
+MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE
