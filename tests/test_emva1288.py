@@ -72,6 +72,71 @@ def test_recovers_the_configured_truth(sequence):
     assert result["snr_max"] == pytest.approx(np.sqrt(result["saturation_capacity_e"]))
 
 
+def _intercept_and_slope_weights(x):
+    """The coefficients c, d with intercept = sum c_i y_i and slope = sum d_i y_i of an unweighted line fit."""
+    dx = x - x.mean()
+    d = dx / np.sum(dx**2)
+    return 1.0 / len(x) - x.mean() * d, d
+
+
+def test_derived_figures_match_the_truth_within_their_standard_errors(sequence):
+    """sigma_y.dark, sigma_d (without the 1/12 DN^2 quantisation term), mu_e.min, mu_p.min, the dynamic range
+    and the SNR in dB against the configured sensor, each within 5 standard errors derived here from the series.
+
+    Truth: sigma_d^2 = read^2 + row^2 (the t -> 0 temporal dark noise), sigma_y.dark^2 = K^2 sigma_d^2 + 1/12
+    (uniform quantisation). mu_e.min is where SNR(mu_e) = mu_e / sqrt(sigma_y.dark^2 / K^2 + mu_e) = 1 (EMVA 1288
+    R4.0, absolute sensitivity threshold): the positive root of mu^2 - mu - sigma_y.dark^2 / K^2 = 0, found by
+    np.roots. mu_p.min = mu_e.min / eta, DR = mu_e.sat / mu_e.min, DR_dB = 20 log10 DR, SNR_max = sqrt(mu_e.sat),
+    in dB 20 log10 SNR_max.
+    Standard errors: a variance from the difference of a frame pair over n pixels has relative SE sqrt(2 / n) for
+    the pixel-independent part; the temporal row noise (sigma_r, shared along a row) adds 2 sigma_r^4 / rows. The
+    dark variance at t = 0 is the intercept of a line through the series, so its SE combines the points' with the
+    fit's coefficients; K's SE is that of the slope through the origin of the photon-transfer points."""
+    sensor, ptc, bright, dark, _, _, rate_e = sequence
+    r = emva1288.analyse(ptc, bright, dark)
+    k, noise = sensor.gain_dn_per_e, sensor.noise_model
+    rows, n = bright.shape[1], bright.shape[1] * bright.shape[2]
+    row_var_dn2 = (k * noise.row_noise_e) ** 2
+
+    def var_of_variance(v):  # of one pair's temporal variance estimate [DN^4]
+        return 2 * (v - row_var_dn2) ** 2 / n + 2 * row_var_dn2**2 / rows
+
+    c, _ = _intercept_and_slope_weights(ptc.exposure_time_s)
+    se_var0 = np.sqrt(np.sum(c**2 * var_of_variance(ptc.var_y_dark)))
+    used = np.flatnonzero((ptc.mu_y - ptc.mu_y_dark) <= emva1288.FIT_FRACTION * (ptc.mu_y - ptc.mu_y_dark)[
+        r.saturation_index])[:r.fit_points]
+    x = (ptc.mu_y - ptc.mu_y_dark)[used]
+    rel_se_k = np.sqrt(np.sum(x**2 * (var_of_variance(ptc.var_y[used]) + var_of_variance(ptc.var_y_dark[used]))))
+    rel_se_k /= np.sum(x**2) * k
+
+    sigma_d = np.hypot(sensor.read_noise_e, noise.row_noise_e)
+    var0 = (k * sigma_d) ** 2 + 1 / 12
+    rel_se_sigma_y = 0.5 * se_var0 / var0
+    assert abs(r.sigma_y_dark_dn / np.sqrt(var0) - 1) < 5 * rel_se_sigma_y
+    rel_se_sigma_d = np.hypot(0.5 * se_var0 / (var0 - 1 / 12), rel_se_k)
+    assert abs(r.sigma_d_e / sigma_d - 1) < 5 * rel_se_sigma_d
+    # power: keeping the quantisation term in sigma_d would be seen
+    assert np.sqrt(var0) / k / sigma_d - 1 > 5 * rel_se_sigma_d
+
+    s = var0 / k**2
+    mu_e_min = max(np.roots([1.0, -1.0, -s]).real)
+    assert mu_e_min * (mu_e_min - 1) == pytest.approx(s)
+    rel_se_s = np.hypot(2 * rel_se_sigma_y, 2 * rel_se_k)
+    rel_se_mu_min = s / (2 * np.sqrt(0.25 + s)) / mu_e_min * rel_se_s
+    assert abs(r.mu_e_min / mu_e_min - 1) < 5 * rel_se_mu_min
+    assert abs(r.mu_p_min / (mu_e_min / ETA) - 1) < 5 * np.hypot(rel_se_mu_min, rel_se_k)  # eta's SE is K's
+
+    sat = cr.expected_saturation_e(sensor, rate_e, ptc.exposure_time_s, bright.shape[1:])
+    # the saturation point is a point of the exposure grid: allow one step there, and eta's error
+    step = np.diff(ptc.exposure_time_s)[r.saturation_index - 1] / ptc.exposure_time_s[r.saturation_index]
+    rel_tol_sat = step + 5 * rel_se_k
+    assert abs(r.saturation_capacity_e / sat - 1) < rel_tol_sat
+    rel_tol_dr = rel_tol_sat + 5 * rel_se_mu_min
+    assert abs(r.dynamic_range / (sat / mu_e_min) - 1) < rel_tol_dr
+    assert abs(r.dynamic_range_db - 20 * np.log10(sat / mu_e_min)) < 20 * np.log10(1 + rel_tol_dr)
+    assert abs(r.snr_max_db - 20 * np.log10(np.sqrt(sat))) < 20 * np.log10(1 + rel_tol_sat / 2)
+
+
 def test_agrees_with_the_emva1288_package(sequence, monkeypatch):
     pytest.importorskip("emva1288")
     # emva1288 1.0.2 calls np.asfarray, which NumPy 2 removed: restore it for the package only, as it was.
