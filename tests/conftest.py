@@ -11,6 +11,16 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
 
 
+def reference_data(*parts: str, expect: str = "*") -> Path:
+    """A folder of ../shared/data (DESIGN.md, "Reference data") that holds files matching ``expect``; a test that
+    needs it fails with the path and what was looked for when it is missing, rather than skipping unseen."""
+    path = SHARED.joinpath("data", *parts)
+    if not any(path.glob(expect)):
+        pytest.fail(f"reference data missing: no {expect} in {path} (the project's ../shared/data, DESIGN.md)",
+                    pytrace=False)
+    return path
+
+
 def pytest_collection_modifyitems(items):
     """Every test that renders through Mitsuba (it takes the ``mi`` fixture) is marked ``gpu``: it must also pass
     on cuda_ad_spectral, where benchmarks/gpu_check.sh runs it."""

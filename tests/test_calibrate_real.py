@@ -17,11 +17,12 @@ from camsim.calibrate.camera_model import CameraModel, View
 from camsim.calibrate.detect import detect_checkerboard
 from camsim.calibrate.images import load_gray
 from camsim.calibrate.pipeline import calibrate_detections, calibrate_images
+from conftest import reference_data
 
-DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv_stereo"
+DATA = reference_data("opencv_stereo", expect="left_intrinsics.yml")
 PATHS = sorted(DATA.glob("left*.jpg"))
-pytestmark = pytest.mark.skipif(len(PATHS) != 13 or not (DATA / "left_intrinsics.yml").is_file(),
-                                reason=f"OpenCV sample images and left_intrinsics.yml not found in {DATA}")
+if len(PATHS) != 13:
+    pytest.fail(f"reference data incomplete: {len(PATHS)} of OpenCV's 13 left*.jpg in {DATA}", pytrace=False)
 NAMES = [p.stem for p in PATHS]
 
 

@@ -193,12 +193,11 @@ def test_real_photos_board_rows_are_straight_after_undistortion():
     """OpenCV's sample photos (left*.jpg) undistorted with OpenCV's published calibration of them: the rows
     and columns of detected corners bend by 1.3-3.1 px before and lie on straight lines within the corner noise
     after (the published RMS reprojection error of this set is 0.39 px)."""
-    from pathlib import Path
-
     from camsim.calibrate.detect import detect_checkerboard
     from camsim.calibrate.images import load_gray
+    from conftest import reference_data
 
-    data = Path(__file__).resolve().parents[2] / "shared" / "data" / "opencv_stereo"
+    data = reference_data("opencv_stereo", expect="left*.jpg")
     fs = cv2.FileStorage(str(data / "left_intrinsics.yml"), cv2.FILE_STORAGE_READ)
     model = CameraModel((640, 480), fs.getNode("camera_matrix").mat(),
                         fs.getNode("distortion_coefficients").mat().ravel())
