@@ -11,7 +11,7 @@ and per run the solve's setup; they are estimated as the intercept f of the leas
 through the three points, and the exponent k is the slope of log(t - f) against log n (raw: of log t).
 Linear cost gives k = 1.
 
-    python benchmarks/scaling.py [--views 4]
+    python benchmarks/scaling.py [--views 8]
 """
 from __future__ import annotations
 
@@ -81,7 +81,7 @@ def exponents(n, t) -> tuple[float, float, float]:
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--views", type=int, default=4, help="views for the pixel and spp axes")
+    ap.add_argument("--views", type=int, default=8, help="views for the pixel and spp axes")
     a = ap.parse_args()
     gen = {"views.generate.count": a.views}
     axes = {
