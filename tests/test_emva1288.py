@@ -63,8 +63,9 @@ def test_recovers_the_configured_truth(sequence):
     result = emva1288.analyse(ptc, bright, dark).as_dict()
     truth = cr.truth_of(sensor, ETA, cr.expected_saturation_e(sensor, rate_e, ptc.exposure_time_s, bright.shape[1:]))
     rows = {r["quantity"]: r for r in cr.comparison_rows(truth, result)}
-    for key, tol in cr.TOLERANCES_PERCENT.items():
-        assert abs(rows[key]["error_percent"]) <= tol, rows[key]
+    se = _standard_errors(sensor, ptc, emva1288.analyse(ptc, bright, dark), bright, dark)
+    for key in cr.TOLERANCES_PERCENT:  # each within 5 standard errors, derived in _standard_errors
+        assert abs(rows[key]["error_percent"]) <= 500 * se[key], (rows[key], se[key])
     assert truth["dark_current_e_per_s"] == pytest.approx(100.0)  # 50 e-/s doubled by +7 K
     assert truth["sigma_d_e"] == pytest.approx(np.hypot(4.0, 1.0))
     # the saturation point lies below the full well (PRNU: the brightest pixels fill first)
@@ -77,6 +78,60 @@ def _intercept_and_slope_weights(x):
     dx = x - x.mean()
     d = dx / np.sum(dx**2)
     return 1.0 / len(x) - x.mean() * d, d
+
+
+def _standard_errors(sensor, ptc, r, bright, dark) -> dict:
+    """Relative standard errors of the EMVA 1288 estimates from this series, derived from the sampling of the
+    frames (not from the code under test):
+    * a temporal variance from a frame pair over n pixels: Var = 2 v_pix^2 / n + 2 v_row^2 / rows (the temporal
+      row noise v_row is shared along a row); a pair's mean: v / (2 n) + v_row / (2 rows);
+    * a line fit's intercept or slope: sum c_i^2 Var(y_i) with its coefficients; K: the slope through the origin
+      of the photon-transfer points, sum x^2 Var(y) / (sum x^2)^2;
+    * a spatial variance of the averaged stack: 2 v_pix^2 / n + 2 v_row^2 / rows + 2 v_col^2 / columns, each
+      component the configured map's variance plus the temporal residual 1 / frames of the pixel term (the
+      estimate sees one realisation of the map: its row and column parts have only rows and columns samples).
+    """
+    k, noise = sensor.gain_dn_per_e, sensor.noise_model
+    frames, rows, cols = bright.shape
+    n = rows * cols
+    row_t = (k * noise.row_noise_e) ** 2
+
+    def var_of_variance(v):
+        return 2 * (v - row_t) ** 2 / n + 2 * row_t**2 / rows
+
+    signal = ptc.mu_y - ptc.mu_y_dark
+    used = np.flatnonzero(signal <= emva1288.FIT_FRACTION * signal[r.saturation_index])[:r.fit_points]
+    x = signal[used]
+    rel_k = np.sqrt(np.sum(x**2 * (var_of_variance(ptc.var_y[used]) + var_of_variance(ptc.var_y_dark[used]))))
+    rel_k /= np.sum(x**2) * k
+    mean_var = (ptc.var_y[used] - row_t) / (2 * n) + row_t / (2 * rows)  # of a signal mean [DN^2]
+    rel_r = np.sqrt(np.sum(ptc.mu_p[used] ** 2 * mean_var)) / np.sum(ptc.mu_p[used] * x)
+    c, d = _intercept_and_slope_weights(ptc.exposure_time_s)
+    var0 = float(np.sum(c * ptc.var_y_dark))
+    se_var0 = np.sqrt(np.sum(c**2 * var_of_variance(ptc.var_y_dark)))
+    dark_mean_var = (ptc.var_y_dark - row_t) / (2 * n) + row_t / (2 * rows)
+    slope = np.sum(d * ptc.mu_y_dark)
+
+    def spatial(pix, row, col, temporal):
+        pix = pix + temporal / frames
+        return np.sqrt(2 * pix**2 / n + 2 * row**2 / rows + 2 * col**2 / cols), pix + row + col
+
+    dsnu_var = [(k * v) ** 2 for v in (noise.dsnu_pixel_e, noise.dsnu_row_e, noise.dsnu_column_e)]
+    se_dark, dark_total = spatial(*dsnu_var, dark.var(axis=0, ddof=1).mean())
+    mu_b = bright.mean() - dark.mean()  # [DN]
+    prnu_var = [(mu_b * p) ** 2 for p in (noise.prnu_pixel, noise.prnu_row, noise.prnu_column)]
+    se_bright, _ = spatial(*(a + b for a, b in zip(prnu_var, dsnu_var)), bright.var(axis=0, ddof=1).mean())
+    step = np.diff(ptc.exposure_time_s)[r.saturation_index - 1] / ptc.exposure_time_s[r.saturation_index]
+    return {
+        "K_dn_per_e": rel_k,
+        "eta": np.hypot(rel_r, rel_k),
+        "sigma_d_e": np.hypot(0.5 * se_var0 / (var0 - emva1288.QUANTISATION_VAR_DN2), rel_k),
+        "sigma_y_dark_dn": 0.5 * se_var0 / var0,
+        "saturation_capacity_e": step / 5 + np.hypot(rel_r, rel_k),  # one exposure step, and eta's error
+        "dark_current_e_per_s": np.hypot(np.sqrt(np.sum(d**2 * dark_mean_var)) / slope, rel_k),
+        "dsnu_e": np.hypot(0.5 * se_dark / dark_total, rel_k),
+        "prnu_percent": 0.5 * np.hypot(se_bright, se_dark) / sum(prnu_var),
+    }
 
 
 def test_derived_figures_match_the_truth_within_their_standard_errors(sequence):
@@ -95,25 +150,14 @@ def test_derived_figures_match_the_truth_within_their_standard_errors(sequence):
     sensor, ptc, bright, dark, _, _, rate_e = sequence
     r = emva1288.analyse(ptc, bright, dark)
     k, noise = sensor.gain_dn_per_e, sensor.noise_model
-    rows, n = bright.shape[1], bright.shape[1] * bright.shape[2]
-    row_var_dn2 = (k * noise.row_noise_e) ** 2
-
-    def var_of_variance(v):  # of one pair's temporal variance estimate [DN^4]
-        return 2 * (v - row_var_dn2) ** 2 / n + 2 * row_var_dn2**2 / rows
-
-    c, _ = _intercept_and_slope_weights(ptc.exposure_time_s)
-    se_var0 = np.sqrt(np.sum(c**2 * var_of_variance(ptc.var_y_dark)))
-    used = np.flatnonzero((ptc.mu_y - ptc.mu_y_dark) <= emva1288.FIT_FRACTION * (ptc.mu_y - ptc.mu_y_dark)[
-        r.saturation_index])[:r.fit_points]
-    x = (ptc.mu_y - ptc.mu_y_dark)[used]
-    rel_se_k = np.sqrt(np.sum(x**2 * (var_of_variance(ptc.var_y[used]) + var_of_variance(ptc.var_y_dark[used]))))
-    rel_se_k /= np.sum(x**2) * k
+    se = _standard_errors(sensor, ptc, r, bright, dark)
+    rel_se_k = se["K_dn_per_e"]
 
     sigma_d = np.hypot(sensor.read_noise_e, noise.row_noise_e)
     var0 = (k * sigma_d) ** 2 + 1 / 12
-    rel_se_sigma_y = 0.5 * se_var0 / var0
+    rel_se_sigma_y = se["sigma_y_dark_dn"]
     assert abs(r.sigma_y_dark_dn / np.sqrt(var0) - 1) < 5 * rel_se_sigma_y
-    rel_se_sigma_d = np.hypot(0.5 * se_var0 / (var0 - 1 / 12), rel_se_k)
+    rel_se_sigma_d = se["sigma_d_e"]
     assert abs(r.sigma_d_e / sigma_d - 1) < 5 * rel_se_sigma_d
     # power: keeping the quantisation term in sigma_d would be seen
     assert np.sqrt(var0) / k / sigma_d - 1 > 5 * rel_se_sigma_d
@@ -124,12 +168,10 @@ def test_derived_figures_match_the_truth_within_their_standard_errors(sequence):
     rel_se_s = np.hypot(2 * rel_se_sigma_y, 2 * rel_se_k)
     rel_se_mu_min = s / (2 * np.sqrt(0.25 + s)) / mu_e_min * rel_se_s
     assert abs(r.mu_e_min / mu_e_min - 1) < 5 * rel_se_mu_min
-    assert abs(r.mu_p_min / (mu_e_min / ETA) - 1) < 5 * np.hypot(rel_se_mu_min, rel_se_k)  # eta's SE is K's
+    assert abs(r.mu_p_min / (mu_e_min / ETA) - 1) < 5 * np.hypot(rel_se_mu_min, se["eta"])
 
     sat = cr.expected_saturation_e(sensor, rate_e, ptc.exposure_time_s, bright.shape[1:])
-    # the saturation point is a point of the exposure grid: allow one step there, and eta's error
-    step = np.diff(ptc.exposure_time_s)[r.saturation_index - 1] / ptc.exposure_time_s[r.saturation_index]
-    rel_tol_sat = step + 5 * rel_se_k
+    rel_tol_sat = 5 * se["saturation_capacity_e"]  # one exposure step (the grid's) and eta's error
     assert abs(r.saturation_capacity_e / sat - 1) < rel_tol_sat
     rel_tol_dr = rel_tol_sat + 5 * rel_se_mu_min
     assert abs(r.dynamic_range / (sat / mu_e_min) - 1) < rel_tol_dr
