@@ -46,8 +46,6 @@ def test_missing_study_block_is_an_error(tmp_path, capsys):
 
 
 def test_small_sweep_writes_table_and_plots_and_reuses_renders(tmp_path, capsys):
-    from camsim.optics.thin_lens import ThinLensCamera
-
     out = tmp_path / "dof"
     assert main(["study", "dof", str(_study(tmp_path)), "--out", str(out), "--quiet"]) == 0
     assert "4 settings, 2 renders (2 reused)" in capsys.readouterr().out
@@ -57,10 +55,13 @@ def test_small_sweep_writes_table_and_plots_and_reuses_renders(tmp_path, capsys)
     rows = list(csv.DictReader((out / "dof_study.csv").open()))
     assert [int(r["rendered"]) for r in rows] == [1, 1, 2, 2]  # ISO 400 re-exposes the same render
     for r in rows:
-        lens = ThinLensCamera(0.008, float(r["f_number"]), 0.6, (7.5e-6, 7.5e-6), (320, 240))
-        dof = lens.depth_of_field(7.5e-6)
-        assert float(r["dof_near_m"]) == pytest.approx(dof["near_m"], rel=1e-5)
-        assert float(r["hyperfocal_m"]) == pytest.approx(dof["hyperfocal_m"], rel=1e-5)
+        # Thin-lens depth of field from its definition (f = 8 mm, s = 0.6 m, c = 7.5 um): the near limit is where
+        # the blur circle A d1 (1/z - 1/s) (A = f/N, d1 = f s / (s - f)) reaches c; focused at the hyperfocal
+        # distance H the far limit is infinity, so A d1_H / H = c with d1_H = f H / (H - f).
+        f, s, c, n = 0.008, 0.6, 7.5e-6, float(r["f_number"])
+        aperture, near, hyperfocal = f / n, float(r["dof_near_m"]), float(r["hyperfocal_m"])
+        assert aperture * f * s / (s - f) * (1 / near - 1 / s) == pytest.approx(c, rel=1e-5)
+        assert aperture * f * hyperfocal / (hyperfocal - f) / hyperfocal == pytest.approx(c, rel=1e-5)
         # keep_exposure: the exposure time undoes the aperture and the ISO; the image level stays, H drops 2 stops
         assert float(r["lens_exposure_change_stops"]) == pytest.approx(
             2 * math.log2(2 / float(r["f_number"])), abs=1e-4)
