@@ -3,7 +3,6 @@ into a staging folder that appears at ``--out`` when the run is done (``camsim.o
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
@@ -19,14 +18,14 @@ from camsim.calibrate import per_channel as per_channel_mod
 from camsim.calibrate.detect import detect_checkerboard
 from camsim.optics import lens as lens_math
 from camsim.renderer import exr, render
-from camsim.sensor import dng
+from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
 from . import assemble, capture, limits, noise_budget, outdir, seeds
 from . import config as cfgmod
 
 
-WORKERS = min(2, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+WORKERS = min(2, noise_model.usable_cores())
 
 
 @dataclass

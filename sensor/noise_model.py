@@ -163,8 +163,9 @@ def fixed_pattern(noise: NoiseModel, shape: tuple) -> FixedPattern:
     return FixedPattern(gain, offset, hot)
 
 
-def _workers():
-    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(), 8))
+def usable_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS has one)."""
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
 
 
 def simulate(signal_e, rng, *, dark_mean_e, full_well_e, read_noise_e, gain_dn_per_e, black_level_dn, white_level_dn,
@@ -222,7 +223,7 @@ def simulate(signal_e, rng, *, dark_mean_e, full_well_e, read_noise_e, gain_dn_p
         np.clip(e, 0, white, out=e)
         out[rows] = e
 
-    threads = _workers() if threads is None else threads
+    threads = min(usable_cores(), 8) if threads is None else threads
     if threads == 1 or n_chunks == 1:
         for i in range(n_chunks):
             chunk(i)
