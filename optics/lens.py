@@ -198,19 +198,6 @@ def power_ratio(wavelength_nm, glass) -> np.ndarray:
     return (refractive_index(wavelength_nm, glass) - 1.0) / (n_d - 1.0)
 
 
-def focal_length_m(wavelength_nm, focal_length_d_m: float, glass) -> np.ndarray:
-    """Lensmaker scaling f(lambda) = f_d (n_d - 1) / (n(lambda) - 1)."""
-    return focal_length_d_m / power_ratio(wavelength_nm, glass)
-
-
-def focus_distance_m(wavelength_nm, focal_length_d_m: float, image_distance_m: float, glass) -> np.ndarray:
-    """Object distance imaged sharply on the sensor at d_1 for this wavelength: 1/s = 1/f(lambda) - 1/d_1
-    (infinite or virtual, i.e. negative, when f(lambda) >= d_1)."""
-    inv = 1.0 / focal_length_m(wavelength_nm, focal_length_d_m, glass) - 1.0 / image_distance_m
-    with np.errstate(divide="ignore"):
-        return 1.0 / inv
-
-
 # --- lateral chromatic aberration -----------------------------------------------------------------------------
 
 def lateral_magnification(wavelength_nm, lateral_ca_per_100nm: float):

@@ -88,8 +88,15 @@ def test_run_applies_the_channel_psf_weighted_by_the_scene_illuminant():
     img = np.zeros((48, 64, 3), np.float32)
     img[:, 32:] = 1.0
     out = run_diffraction.apply_to_channels(cfg, lens, img, wl, bands)
-    q = diffraction.channel_weights(wl, bands, spectra.illuminant_spd("A", wl, 1.0))
-    assert np.allclose(out, diffraction.apply_diffraction(img, lens.pixel_pitch_m, lens.working_f_number, wl, q))
+    # The weights written out here: CIE 15 illuminant A, S_A = 100 (560/l)^5 (e^(c2 / 2848 560) - 1) /
+    # (e^(c2 / 2848 l) - 1), c2 = 1.435e7 nm K, times each channel's band, times the trapezoid rule's dl.
+    s_a = 100 * (560 / wl) ** 5 * np.expm1(1.435e7 / (2848 * 560)) / np.expm1(1.435e7 / (2848 * wl))
+    dl = np.full(wl.size, wl[1] - wl[0])  # the grid is even: the end points get half
+    dl[[0, -1]] *= 0.5
+    q = bands * (s_a * dl)[:, None]
+    q /= q.sum(axis=0)
+    assert np.allclose(out, diffraction.apply_diffraction(img, lens.pixel_pitch_m, lens.working_f_number, wl, q),
+                       rtol=1e-6, atol=1e-7)
     assert lens.working_f_number == pytest.approx(11.0 * lens.image_distance_m / 0.008)
     assert out[:, 31].mean() > 0.01 and out[:, 32].mean() < 0.99
 

@@ -204,12 +204,18 @@ def test_agrees_with_the_emva1288_package(sequence, monkeypatch):
     assert ours.eta == pytest.approx(theirs.QE / 100, rel=0.005)
 
 
-def test_command_end_to_end(tmp_path, mi):
+def test_command_end_to_end(tmp_path, mi, monkeypatch):
+    """The command on the shipped flat-field scene (rendered field, configured sensor): every figure within 5
+    standard errors of the truth, derived as in the unit test from the very frames the command analysed."""
+    from camsim import assemble, config as cfgmod
     from camsim.cli import main
 
     cfg = yaml.safe_load((ROOT / "scenes" / "flat_field.yaml").read_text())
     cfg["camera"]["resolution"] = [320, 240]  # the shipped 640x480 at a quarter of the frames' cost
     config = write_config(tmp_path / "ff.yaml", cfg)
+    seen = []
+    analyse = emva1288.analyse
+    monkeypatch.setattr(emva1288, "analyse", lambda *a: seen.append(a) or analyse(*a))
     assert main(["calibrate", "radiometric", str(config), "--out", str(tmp_path / "out"), "--quiet"]) == 0
     out = tmp_path / "out"
     for name in ("emva1288.json", "truth_vs_recovered.csv", "summary.txt", "photon_transfer.png", "snr.png",
@@ -217,8 +223,11 @@ def test_command_end_to_end(tmp_path, mi):
         assert (out / name).is_file(), name
     report = json.loads((out / "emva1288.json").read_text())
     result, truth = report["result"], report["truth"]
-    for key, tol in cr.TOLERANCES_PERCENT.items():
-        assert abs(result[key] / truth[key] - 1) * 100 <= tol, (key, result[key], truth[key])
+    (ptc, bright, dark), = seen
+    sensor = assemble.sensor_of(cfgmod.load(config))
+    se = _standard_errors(sensor, ptc, analyse(ptc, bright, dark), bright, dark)
+    for key in cr.TOLERANCES_PERCENT:
+        assert abs(result[key] / truth[key] - 1) <= 5 * se[key], (key, result[key], truth[key], se[key])
     assert report["rendered_nonuniformity"] < 1e-3  # the rendered field is flat: no render noise posing as PRNU
 
 

@@ -6,8 +6,11 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from camsim.cli import main
+
+from conftest import small_calibration_config, write_config
 
 
 def _rows(run_dir: Path) -> dict:
@@ -39,35 +42,46 @@ def test_calibration_recovers_the_camera(small_run):
     assert data["rms_px"] < 0.2
 
 
-def test_same_seed_gives_identical_bytes(small_run, tmp_path):
-    config = small_run / "scene.yaml"
-    assert main(["run", str(config), "--out", str(tmp_path / "again"), "--quiet"]) == 0
-    first, second = small_run / "out", tmp_path / "again"
-    files = sorted(p.relative_to(first) for p in first.rglob("*") if p.is_file())
-    assert files == sorted(p.relative_to(second) for p in second.rglob("*") if p.is_file())
-    different = [str(f) for f in files if not filecmp.cmp(first / f, second / f, shallow=False)]
-    assert not different
+def _same_files(first: Path, second: Path) -> list[str]:
+    """The relative paths that differ in content or exist on one side only."""
+    files = {p.relative_to(first) for p in first.rglob("*") if p.is_file()}
+    other = {p.relative_to(second) for p in second.rglob("*") if p.is_file()}
+    return sorted(str(f) for f in files ^ other) + sorted(
+        str(f) for f in files & other if not filecmp.cmp(first / f, second / f, shallow=False))
 
 
-def test_another_seed_changes_the_images(small_run, tmp_path):
-    import cv2
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    """The CI-sized default scene with 4 views instead of 20 (reproducibility needs runs, not many views), its
+    sensor stage on two worker threads even where one core is usable."""
+    from camsim import run as run_mod
 
-    assert main(["run", str(small_run / "scene.yaml"), "--out", str(tmp_path / "other"), "--seed", "8",
-                 "--quiet"]) == 0
-    a = cv2.imread(str(small_run / "out" / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
-    b = cv2.imread(str(tmp_path / "other" / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
-    assert a.shape == b.shape and not np.array_equal(a, b)
+    work = tmp_path_factory.mktemp("short_run")
+    config = write_config(work / "scene.yaml", small_calibration_config(**{"views.generate.count": 4}))
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(run_mod, "WORKERS", 2)
+        assert main(["run", str(config), "--out", str(work / "out"), "--quiet"]) == 0
+    return work
 
 
-def test_one_worker_thread_gives_the_same_bytes(small_run, tmp_path, monkeypatch):
-    """The sensor stage's worker threads finish views in any order; the files do not depend on it."""
+def test_same_seed_gives_identical_bytes_with_one_worker_thread(short_run, tmp_path, monkeypatch):
+    """Same config and seed, run again with the sensor stage on one worker thread instead of two (the threads
+    finish views in any order): every file the same, byte for byte."""
     from camsim import run as run_mod
 
     monkeypatch.setattr(run_mod, "WORKERS", 1)
-    assert main(["run", str(small_run / "scene.yaml"), "--out", str(tmp_path / "serial"), "--quiet"]) == 0
-    first, second = small_run / "out", tmp_path / "serial"
-    files = sorted(p.relative_to(first) for p in first.rglob("*") if p.is_file())
-    assert [str(f) for f in files if not filecmp.cmp(first / f, second / f, shallow=False)] == []
+    assert main(["run", str(short_run / "scene.yaml"), "--out", str(tmp_path / "again"), "--quiet"]) == 0
+    assert _same_files(short_run / "out", tmp_path / "again") == []
+
+
+def test_another_seed_changes_the_images(short_run, tmp_path):
+    import cv2
+
+    assert main(["run", str(short_run / "scene.yaml"), "--out", str(tmp_path / "other"), "--seed", "8",
+                 "--quiet"]) == 0
+    a = cv2.imread(str(short_run / "out" / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
+    b = cv2.imread(str(tmp_path / "other" / "raw" / "view_000.png"), cv2.IMREAD_UNCHANGED)
+    assert a.shape == b.shape and not np.array_equal(a, b)
 
 
 def test_calibrating_the_written_images_gives_the_runs_estimate(small_run, tmp_path):

@@ -84,19 +84,24 @@ def test_sellmeier_glasses_give_their_catalogue_nd_and_abbe_number(glass):
     assert np.abs(lm.refractive_index(wl, (n_d, v_d)) - lm.refractive_index(wl, glass)).max() < 0.07 * (n_f - n_c)
 
 
-def test_focal_length_follows_the_lensmaker_equation():
-    # A biconvex lens R1 = -R2 = R: 1/f = (n - 1) 2 / R; the scaling uses only f_d and n(lambda).
+def _f2_index(wavelength_nm):
+    """SCHOTT F2 from its data sheet, written out here (not camsim's table): Sellmeier
+    n^2 = 1 + sum B_i l^2 / (l^2 - C_i), l in um."""
+    l2 = (wavelength_nm * 1e-3) ** 2
+    b, c = (1.34533359, 0.209073176, 0.937357162), (0.00997743871, 0.0470450767, 111.886764)
+    return math.sqrt(1 + sum(bi * l2 / (l2 - ci) for bi, ci in zip(b, c)))
+
+
+def test_power_ratio_follows_the_lensmaker_equation():
+    """The renderer's dispersion table f_d / f(lambda) for F2 against the lensmaker equation of a biconvex
+    singlet R1 = -R2 = R, 1/f = (n - 1) 2 / R, with n from the data-sheet Sellmeier written out in _f2_index:
+    the ratio depends only on n, and blue (shorter f) focuses a nearer object on the sensor."""
     radius_m = 0.0082
-    for wl in (450.0, 587.5618, 700.0):
-        n = lm.refractive_index(wl, "F2")
-        f_lensmaker = 1.0 / ((n - 1.0) * 2.0 / radius_m)
-        f_d = 1.0 / ((lm.refractive_index(lm.LAMBDA_D_NM, "F2") - 1.0) * 2.0 / radius_m)
-        assert lm.focal_length_m(wl, f_d, "F2") == pytest.approx(f_lensmaker, rel=1e-12)
-    # f(blue) < f_d, so with the sensor at d1 for 587.6 nm blue is sharp for an object nearer than s.
-    cam = ThinLensCamera(0.008, 4.0, 0.5, (1e-6, 1e-6), (2, 2), glass="F2")
-    assert lm.focus_distance_m(450.0, 0.008, cam.image_distance_m, "F2") < 0.5 < \
-        lm.focus_distance_m(650.0, 0.008, cam.image_distance_m, "F2")
-    assert lm.focus_distance_m(lm.LAMBDA_D_NM, 0.008, cam.image_distance_m, "F2") == pytest.approx(0.5, rel=1e-9)
+    f_d = 1.0 / ((_f2_index(587.5618) - 1.0) * 2.0 / radius_m)
+    for wl in (420.0, 450.0, 587.5618, 656.2725, 700.0):
+        f_lensmaker = 1.0 / ((_f2_index(wl) - 1.0) * 2.0 / radius_m)
+        assert lm.power_ratio(wl, "F2") == pytest.approx(f_d / f_lensmaker, rel=1e-9)
+    assert lm.power_ratio(450.0, "F2") > 1.0 > lm.power_ratio(650.0, "F2")
 
 
 def test_circle_overlap_area_limits():
@@ -194,7 +199,9 @@ def _edge_width_px(img, row_band):
 
 
 def test_longitudinal_ca_blur_follows_the_lensmaker_focus_shift(mi):
-    """An F2 singlet focused at s for 587.6 nm: an object at s is blurred by c = A d1 |1/s - 1/s(lambda)|."""
+    """An F2 singlet focused at s for 587.6 nm: an object at s is blurred by c = A d1 |1/s - 1/s(lambda)|.
+    Independent of camsim's optics: lensmaker 1/f(l) = (n(l) - 1) / (n_d - 1) / f_d for a thin singlet, the
+    sensor at d1 = 1 / (1/f_d - 1/s), and s(l) = 1 / (1/f(l) - 1/d1) the distance in focus at l."""
     lens = ThinLensCamera(0.008, 2.0, 0.3, (2.5e-6, 2.5e-6), (320, 24), glass="F2")  # a strip
     emitter = {"type": "emitter", "size_m": (0.02, 0.02), "illuminant": "E", "luminance_cd_m2": 100.0,
                "position_m": (0.0, 0.0, 0.3), "rotation_deg": (0.0, 0.0, 0.0)}
@@ -204,8 +211,10 @@ def test_longitudinal_ca_blur_follows_the_lensmaker_focus_shift(mi):
     for wl in (420.0, 587.5618, 700.0):
         band = [(np.array([wl - 1.5, wl - 1.0, wl + 1.0, wl + 1.5]), np.array([0.0, 1.0, 1.0, 0.0]))]
         img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, band, spp=256), seed=4)[..., 0]
-        s_wl = lm.focus_distance_m(wl, lens.focal_length_m, lens.image_distance_m, "F2")
-        c_px = lens.aperture_diameter_m * lens.image_distance_m * abs(1 / 0.3 - 1 / s_wl) / 2.5e-6
+        d1 = 1 / (1 / 0.008 - 1 / 0.3)
+        f_wl = 0.008 * (_f2_index(587.5618) - 1) / (_f2_index(wl) - 1)
+        s_wl = 1 / (1 / f_wl - 1 / d1)
+        c_px = (0.008 / 2.0) * d1 * abs(1 / 0.3 - 1 / s_wl) / 2.5e-6
         width = _edge_width_px(img, slice(4, 20))
         assert abs(width - _disc_edge_width(c_px)) <= 2.0, (wl, width, c_px)
         if wl != 587.5618:
@@ -241,7 +250,11 @@ def test_hero_wavelength_is_unbiased_and_its_noise_cost(mi):
 
 
 def test_vignetting_stop_matches_two_circle_overlap(mi):
-    lens_kw = dict(focal_length_m=0.008, f_number=2.0, focus_distance_m=0.5, pixel_pitch_m=(30e-6, 30e-6),
+    """The rendered fraction of each pixel's bundle that passes the stop against the two-circle overlap of the
+    truth (camsim.optics.lens.vignetting_fraction). Focused at 0.1 m, the bundle at the stop 8 mm in front has
+    narrowed to 0.92 of the pupil, so the convergence is part of what is checked. Tolerance: each column's
+    fraction is a mean over 13 rows x 1024 samples, each passing or not: 5 binomial standard errors."""
+    lens_kw = dict(focal_length_m=0.008, f_number=2.0, focus_distance_m=0.1, pixel_pitch_m=(30e-6, 30e-6),
                    resolution=(160, 13))   # a strip through the axis
     stop = (2.5e-3, 8e-3)   # 2.5 mm radius, 8 mm in front of the 2 mm-radius pupil
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
@@ -255,8 +268,25 @@ def test_vignetting_stop_matches_two_circle_overlap(mi):
     tan_field = np.hypot((u - lens.K[0, 2]) / lens.K[0, 0], (np.arange(13)[:, None] - lens.K[1, 2]) / lens.K[1, 1])
     expected = lm.vignetting_fraction(tan_field, lens.aperture_radius_m, lens.focus_distance_m, *stop).mean(axis=0)
     measured = cut[:, u].mean(axis=0) / free[:, u].mean(axis=0)
-    assert expected.max() == pytest.approx(1.0) and expected.min() < 0.5   # from unvignetted to half cut
-    np.testing.assert_allclose(measured, expected, atol=0.02)
+    assert expected.max() == pytest.approx(1.0) and expected.min() < 0.6   # from unvignetted to nearly half cut
+    se = np.sqrt(expected * (1 - expected) / (13 * 1024))
+    assert np.all(np.abs(measured - expected) <= 5 * se + 1e-6), np.max(np.abs(measured - expected) / (se + 1e-9))
+
+
+def test_configured_vignetting_stop_reaches_the_truth_and_the_renderer():
+    """camera.vignetting_stop in mm: the lens, the truth record (camera.json) and the camera plugin's properties
+    carry the same radius and distance (SI inside), not a diameter or a distance behind the lens."""
+    from camsim import config
+    from camsim.assemble import lens_of
+
+    cfg = config.parse({"camera": {"vignetting_stop": {"radius_mm": 2.5, "distance_mm": 8.0}},
+                        "targets": [{"type": "emitter"}],
+                        "views": {"poses": [{"position_m": [0, 0, -0.6], "look_at_m": [0, 0, 0]}]}})
+    lens = lens_of(cfg)
+    assert lens.vignetting_stop_m == pytest.approx((2.5e-3, 8e-3), rel=1e-12)
+    assert lens.lens_record()["vignetting_stop"] == pytest.approx({"radius_mm": 2.5, "distance_mm": 8.0}, rel=1e-12)
+    props = render.aberration_properties(lens)
+    assert (props["stop_radius_m"], props["stop_distance_m"]) == pytest.approx((2.5e-3, 8e-3), rel=1e-12)
 
 
 def test_new_aberration_values_reuse_the_compiled_kernel(mi):

@@ -17,19 +17,65 @@ def spectral(illuminant="D65"):
     return WAVELENGTHS, SensorModel().quantum_efficiency(WAVELENGTHS)[0], illuminant_spd(illuminant, WAVELENGTHS)
 
 
-def test_default_steps_equal_develop(tmp_path):
-    """The default step list gives exactly the image isp.develop + the sensitivity CCM gave before."""
-    rng = np.random.default_rng(5)
-    dn = rng.integers(64, 4000, (48, 64)).astype(np.uint16)
-    wl, qe, ill = spec = spectral()
+def _srgb_oetf(x):
+    """IEC 61966-2-1: 12.92 x below 0.0031308, else 1.055 x^(1/2.4) - 0.055."""
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.maximum(x, 0), 1 / 2.4) - 0.055)
+
+
+def _raw_of(reflectance, wl, qe, ill, level, pattern="RGGB", shape=(48, 64)):
+    """Noise-free raw DN of a uniform surface of spectral ``reflectance`` under ``ill``: the channel responses
+    integral E rho QE_c lambda dlambda (the sensor's electrons-per-joule curves, written out here), scaled so
+    that the perfect white's green is ``level`` of the range above black (64 .. 4095)."""
+    w = qe * wl[:, None]
+    cam = np.trapezoid(ill[:, None] * reflectance[:, None] * w, wl, axis=0) / np.trapezoid(ill * w[:, 1], wl)
+    return np.rint(mosaic(np.broadcast_to(cam * level, shape + (3,)), pattern) * 4031 + 64).astype(np.uint16)
+
+
+@pytest.mark.parametrize("illuminant", ["D65", "A"])
+def test_default_steps_develop_a_spectrally_flat_grey_to_its_srgb_value(tmp_path, illuminant):
+    """An 18 % grey (flat spectrum) under any illuminant: as-shot white balance makes it neutral and the
+    white-preserving CCM keeps it so, so the linear sRGB is 0.18 x level in every channel, and the PNG holds the
+    IEC 61966-2-1 encoding of it. Tolerance: the raw's rounding, 0.5 DN of 4031 (1.2e-4 in linear)."""
+    wl, qe, ill = spec = spectral(illuminant)
+    level = 0.6
+    dn = _raw_of(np.full(wl.size, 0.18), wl, qe, ill, level)
     state = pipeline.run_steps(pipeline.PipelineState(dn, "RGGB", 64, 4095, spectral=spec, out_stem=tmp_path / "a"),
                                pipeline.default_steps())
-    wb = isp.illuminant_white_balance_gains(wl, qe, ill)
-    camera_rgb = isp.develop(dn, "RGGB", 64, 4095, wb_gains=wb)
-    np.testing.assert_array_equal(state.camera_rgb, camera_rgb)
-    expected = isp.to_srgb8(isp.apply_ccm(camera_rgb, isp.fit_ccm(*isp.chart_colours(wl, qe, ill)[:2])))
-    np.testing.assert_array_equal(isp.to_srgb8(state.image), expected)
-    assert (tmp_path / "a.png").is_file()
+    linear = 0.18 * level
+    np.testing.assert_allclose(state.image[4:-4, 4:-4], linear, atol=3 * 0.5 / 4031)
+    from PIL import Image
+
+    png = np.asarray(Image.open(tmp_path / "a.png"))
+    assert np.abs(png[4:-4, 4:-4].astype(int) - np.round(255 * _srgb_oetf(linear))).max() <= 1
+
+
+def test_default_steps_develop_the_colorchecker_to_its_colorimetric_srgb():
+    """Each ColorChecker patch under D65 through the default steps against colour-science's colorimetry of the
+    same reflectance (CIE 1931 2 deg, D65, sRGB): CIE 2000 Delta E. A 3x3 matrix cannot be exact (the camera's
+    curves are not a linear combination of the CMFs, the Luther condition), so the bound is the 3x3 limit for
+    this sensor, mean 2 and max 5 (measured 1.1 and 4.1); the neutral patches, flat-ish spectra, within 1."""
+    import colour
+
+    wl, qe, ill = spec = spectral("D65")
+    patches = colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"]
+    level = 0.5
+    shape = colour.SpectralShape(360, 780, 5)  # where the CMFs, D65 and the chart's data all are tabulated
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape)
+    d65 = colour.SDS_ILLUMINANTS["D65"].copy().align(shape)
+    lab_pipeline, lab_truth = [], []
+    for name, sd in patches.items():
+        refl = sd.copy().align(colour.SpectralShape(360, 830, 5), extrapolator_kwargs={"method": "Constant"})
+        dn = _raw_of(refl.values, wl, qe, ill, level, shape=(16, 16))
+        state = pipeline.run_steps(pipeline.PipelineState(dn, "RGGB", 64, 4095, spectral=spec),
+                                   [st for st in pipeline.default_steps() if st["step"] != "srgb_png"])
+        rgb = state.image[4:-4, 4:-4].reshape(-1, 3).mean(axis=0) / level
+        lab_pipeline.append(colour.XYZ_to_Lab(colour.sRGB_to_XYZ(rgb, apply_cctf_decoding=False)))
+        xyz = colour.sd_to_XYZ(sd.copy().align(shape, extrapolator_kwargs={"method": "Constant"}), cmfs, d65) / 100
+        lab_truth.append(colour.XYZ_to_Lab(xyz))
+    de = colour.delta_E(np.array(lab_pipeline), np.array(lab_truth), method="CIE 2000")
+    print(f"default steps vs colorimetry, ColorChecker under D65: mean dE00 {de.mean():.2f}, max {de.max():.2f}")
+    assert de.mean() < 2.0 and de.max() < 5.0
+    assert de[18:].max() < 1.0, de[18:]  # the six neutral patches
 
 
 @pytest.mark.parametrize("illuminant", ["D65", "A"])

@@ -71,9 +71,19 @@ def test_exposure_study_physics(exposure_study):
         for p in (2, 3):
             measured, predicted = float(r[f"patch{p}_snr_measured"]), float(r[f"patch{p}_snr_predicted"])
             if not math.isnan(measured):
-                assert measured == pytest.approx(predicted, rel=0.12)  # ~500 pixels: 3 % std of the estimate
-    # Depth of field: the blur circle of the far board scales as 1/N.
-    assert float(a["defocus_blur_px"]) / float(b["defocus_blur_px"]) == pytest.approx(math.sqrt(2), rel=1e-4)
+                # ~500 pixels: the SNR estimate from n pixels has relative SE 1/sqrt(2 n) = 3.2 %; 4 SE
+                assert measured == pytest.approx(predicted, rel=0.12)
+    # Depth of field, written out here: the far board's blur circle c = (f / N) d1 |1/s - 1/z| (thin lens, sensor
+    # at d1 = f s / (s - f)), in 30 um pixels; at the near and far limits it equals the 15 um circle of confusion
+    # (the CSV holds 6 significant digits: 5e-6 relative).
+    f, s = 8e-3, 0.6
+    d1 = f * s / (s - f)
+    for r in rows:
+        n, z = float(r["f_number"]), float(r["depth_target_z_m"])
+        assert float(r["defocus_blur_px"]) == pytest.approx(f / n * d1 * abs(1 / s - 1 / z) / 30e-6, rel=1e-5)
+        for limit in ("dof_near_m", "dof_far_m"):
+            assert f / n * d1 * abs(1 / s - 1 / float(r[limit])) == pytest.approx(15e-6, rel=1e-5), limit
+    assert 1.9 < float(a["depth_target_z_m"]) < 2.1  # the far board (2 m, seen a little off-axis)
 
 
 def test_static_scene_renders_once_per_f_number(tmp_path):
