@@ -482,4 +482,72 @@ CALIBRATE = [{'id': 'emva-temporal-var-no-half',
   'what': "cross-validation leaks: each half-fit is scored on the patches it was fitted to, so the 'held-out' "
           'Delta E 2000 (cv_mean, cv_max) is optimistic, below even the full-fit mean.'}]
 
-MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE
+# Bugs the old self-referential tests could not see (their expectation came from the function under test); each
+# is caught by the test's independent expectation now.
+AUDIT = [
+    {"id": "spectra-km-680", "path": "optics/spectra.py",
+     "old": "K_M_LM_PER_W = 683.002",
+     "new": "K_M_LM_PER_W = 680.0",
+     "tests": ["tests/test_render_physics.py::test_uniform_emitter_gives_camera_equation_electrons_and_cos4"],
+     "what": "maximum luminous efficacy 680 lm/W instead of 683.002: every emitter and illuminant 0.44 % too "
+             "bright for its stated cd/m^2 or lux (photometric(illuminant_spd(L)) still reads L)"},
+    {"id": "thin-lens-image-distance-sign", "path": "optics/thin_lens.py",
+     "old": "return f * s / (s - f)",
+     "new": "return f * s / (s + f)",
+     "tests": ["tests/test_render_physics.py::test_field_of_view_measured_matches_thin_lens"],
+     "what": "thin-lens equation with a sign-convention slip, 1/d1 = 1/f + 1/s: the sensor sits at f s / (s + f), "
+             "field of view 6 % too wide at 0.25 m, consistently in K, the renderer and fov_deg"},
+    {"id": "diffraction-otf-slit-triangle", "path": "optics/diffraction.py",
+     "old": "    return 2.0 / np.pi * (np.arccos(x) - x * np.sqrt(1.0 - x * x))\n",
+     "new": "    return 1.0 - x\n",
+     "tests": ["tests/test_mtf.py::test_diffraction_limited_lens_gives_the_analytic_diffraction_mtf",
+               "tests/test_mtf.py::test_stopping_down_sharpens_then_diffraction_softens"],
+     "what": "the slit (1-D pupil) triangle 1 - x as the circular pupil's OTF: the applied diffraction blur too "
+             "weak, 28 % too much contrast at half the cutoff"},
+    {"id": "mtf-frequency-at-squared-curve", "path": "calibrate/mtf.py",
+     "old": "    frequency, mtf = np.asarray(frequency, float), np.asarray(mtf, float)\n",
+     "new": "    frequency, mtf = np.asarray(frequency, float), np.asarray(mtf, float) ** 2\n",
+     "tests": ["tests/test_mtf.py::test_gaussian_edge_gives_the_analytic_mtf50",
+               "tests/test_mtf.py::test_point_sampled_gaussian_edge_has_no_pixel_aperture"],
+     "what": "the level crossing searched on the squared curve (a power spectrum taken for the MTF): every MTF50 "
+             "is where the MTF falls to 0.71, in measurements and in predictions made with frequency_at alike"},
+    {"id": "lens-det-j-cross-term-sign", "path": "optics/lens.py",
+     "old": "    a, b, c, d = distortion_jacobian(x, y, dist)\n    return x, y, a * d - b * c\n",
+     "new": "    a, b, c, d = distortion_jacobian(x, y, dist)\n    return x, y, a * d + b * c\n",
+     "tests": ["tests/test_lens.py::test_flat_field_falls_off_as_cos4_over_det_j"],
+     "what": "det J = ad + bc (the cross term's sign): the distorted lens's areal magnification, and the corner "
+             "irradiance cos^4 / det J, 5e-4 (barrel) to 1 % (pincushion) off"},
+    {"id": "lens-det-j-at-distorted-point", "path": "optics/lens.py",
+     "old": "    a, b, c, d = distortion_jacobian(x, y, dist)\n    return x, y, a * d - b * c\n",
+     "new": "    a, b, c, d = distortion_jacobian(xd, yd, dist)\n    return x, y, a * d - b * c\n",
+     "tests": ["tests/test_lens.py::test_flat_field_falls_off_as_cos4_over_det_j"],
+     "what": "det J evaluated at the distorted point (xd, yd) instead of the undistorted (x, y) it belongs to: the "
+             "flat field's corners several % off cos^4 / det J"},
+    {"id": "isp-chart-cat-xyz-scaling", "path": "sensor/isp.py",
+     "old": "chromatic_adaptation_VonKries(xyz, xyz_white, D65_XYZ, transform=cat)",
+     "new": "chromatic_adaptation_VonKries(xyz, xyz_white, D65_XYZ, transform=\"XYZ Scaling\")",
+     "tests": ["tests/test_sensor.py::test_ccm_on_colorchecker"],
+     "what": "the chart targets adapted from the illuminant to D65 by von Kries in XYZ instead of Bradford cone "
+             "space: under A the CCM is fitted to wrong colours, mean dE00 4.1 against the chart's colorimetry"},
+    {"id": "mono-normalised-by-channel-peak", "path": "sensor/spectral.py",
+     "old": "        table = table.sum(axis=1)\n",
+     "new": "        table = table.max(axis=1)\n",
+     "tests": ["tests/test_sensor_architectures.py::test_rgbw_and_rccc_channels_and_clear_sensitivity"],
+     "what": "the mono / clear curve S_R + S_G + S_B scaled by the largest single channel's peak instead of its "
+             "own: the clear channel's QE peaks at 1.44 x peak_qe (above 1 for peak_qe > 0.7)"},
+    {"id": "auto-spp-above-the-pilot", "path": "camsim/noise_budget.py",
+     "old": "while PASSES * per_pass < pilot_spp or",
+     "new": "while PASSES * per_pass <= pilot_spp or",
+     "tests": ["tests/test_noise_budget.py::test_auto_spp_keeps_render_noise_below_a_tenth_of_shot_noise"],
+     "what": "spp: auto never keeps the pilot's sample count even when its ratio is within the budget: 4 x the "
+             "samples (128 instead of 32 spp on the CI scene)"},
+    {"id": "compare-error-sign", "path": "calibrate/compare.py",
+     "old": "    error = float(estimate - truth)\n",
+     "new": "    error = float(truth - estimate)\n",
+     "tests": ["tests/test_calibrate_unit.py::test_recovers_synthetic_camera_within_3_sigma",
+               "tests/test_end_to_end.py::test_calibration_recovers_the_camera"],
+     "what": "the comparison reports truth - estimate as the error (and its error/std): every signed error in "
+             "geometric.json, summary.txt and the report has the wrong sign; |error/std| checks cannot see it"},
+]
+
+MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE + AUDIT

@@ -2,7 +2,7 @@
 apart), with the fitted exponents.
 
 The default scene, one stage at a time in this process (serially, so the stages do not share the cores): the
-render (``Camera.capture``: both noise-budget passes and their statistics), the sensor stage (``camsim.run``'s
+render (``Camera.capture``: both noise-budget passes and their statistics), the sensor stage (``camsim.runner``'s
 per-view expose, develop, write and corner detection into a temporary folder), the detection alone (the part of
 the sensor stage calibration needs, timed again on its own) and the calibration solve. Each
 configuration is rendered once before timing, so kernel compilation (a per-configuration fixed cost, printed)
@@ -32,7 +32,7 @@ def stage_times(overrides: dict) -> dict:
     and one view), not counted in 'render'."""
     from camsim import assemble, capture, seeds
     from camsim import config as cfgmod
-    from camsim import run as run_mod
+    from camsim import runner as run_mod
     from camsim.calibrate import pipeline
     from camsim.calibrate.detect import detect_checkerboard
     from camsim.calibrate.images import load_gray

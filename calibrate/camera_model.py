@@ -1,4 +1,6 @@
-"""Camera model shared by ground truth and estimates: camera.json (camsim schema) and OpenCV FileStorage YAML.
+"""Camera model shared by ground truth and estimates: camera.json (camsim schema) and the YAML files other tools
+read: OpenCV FileStorage with the node names of OpenCV's calibration sample (camera.yml), and ROS's camera_info
+YAML as camera_calibration_parsers writes it (camera_ros.yaml).
 
 Pinhole camera with OpenCV's 5-coefficient Brown-Conrady distortion [1, 2]:
 
@@ -9,7 +11,8 @@ Pinhole camera with OpenCV's 5-coefficient Brown-Conrady distortion [1, 2]:
     u = fx x' + cx,  v = fy y' + cy     (pixels; (0, 0) is the centre of the top-left pixel)
 
 camera.json is written with sorted keys and Python's float repr (the shortest text that reads back to the same
-float64), so reading gives the same bits and the same model always gives a byte-identical file.
+float64), so reading gives the same bits and the same model always gives a byte-identical file. Its format is
+the JSON Schema (draft 2020-12) shipped beside this module, camera.schema.json (``SCHEMA_PATH``, ``json_schema()``).
 
 [1] D. C. Brown, "Decentering distortion of lenses", Photogrammetric Engineering 32(3), 444-462, 1966.
 [2] OpenCV calib3d documentation, "Camera Calibration and 3D Reconstruction".
@@ -18,35 +21,46 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
+import yaml
 
 from camsim.optics import projection
 
 MAX_IMAGE_SIZE_PX = 65535
 _OPTIONAL = ("lens", "pixel_pitch_um", "fov_deg", "depth_of_field", "board")
 _REQUIRED = ("image_size", "K", "dist")
+SCHEMA_PATH = Path(__file__).with_name("camera.schema.json")
+SCHEMA_ID = "urn:camsim:camera-schema:0.1"   # camera.json has no version key (the reader refuses unknown keys)
+
+
+def json_schema() -> dict:
+    """The JSON Schema (draft 2020-12) of camera.json, as shipped in camera.schema.json."""
+    return json.loads(SCHEMA_PATH.read_text(encoding="utf-8"))
 
 
 def _numbers(value, shape: tuple, what: str, vector: bool = False) -> np.ndarray:
-    """``value`` as a float64 array of ``shape`` with finite entries (not booleans), else ValueError; ``vector``
-    also takes a row or column of that many values (OpenCV's (1, 5) and (3, 1))."""
+    """``value`` as a float64 array of ``shape`` with finite entries (not booleans or text), else ValueError;
+    ``vector`` also takes a row or column of that many values (OpenCV's (1, 5) and (3, 1))."""
     try:
         array = np.asarray(value, dtype=np.float64)
         if vector and array.size == shape[0] and max(array.shape, default=0) == array.size:
             array = array.reshape(shape)
     except (TypeError, ValueError):
         array = None
-    if array is None or array.shape != shape or not np.all(np.isfinite(array)) or _has_bool(value):
+    if array is None or array.shape != shape or not np.all(np.isfinite(array)) or _has_non_number(value):
         raise ValueError(f"{what} must be {' x '.join(map(str, shape))} finite numbers; got {_short(value)}")
     return array
 
 
-def _has_bool(value) -> bool:
-    return isinstance(value, bool) or (isinstance(value, (list, tuple)) and any(_has_bool(v) for v in value))
+def _has_non_number(value) -> bool:
+    """A boolean or text anywhere in ``value`` (numpy would read True as 1 and "640" as 640.0)."""
+    return isinstance(value, (bool, str, bytes)) or (isinstance(value, (list, tuple))
+                                                     and any(_has_non_number(v) for v in value))
 
 
 def _short(value) -> str:
@@ -111,7 +125,7 @@ class View:
 @dataclass
 class CameraModel:
     """Intrinsics (image_size (W, H) px, K 3x3 px, dist [k1, k2, p1, p2, k3]), per-view extrinsics and the
-    optional physical description of the camera.json schema (docs/interfaces.md)."""
+    optional physical description of the camera.json schema (camera.schema.json, docs/interfaces.md)."""
 
     image_size: tuple[int, int]
     K: np.ndarray
@@ -222,6 +236,39 @@ class CameraModel:
                 fs.write(name, value)
         finally:
             fs.release()
+
+    def ros_camera_info(self, camera_name: str = "camsim") -> dict:
+        """The camera as ROS's camera_info YAML (camera_calibration_parsers' writeCalibrationYml), keys in the order
+        it writes them: image_width, image_height, camera_name, camera_matrix (K), distortion_model plumb_bob,
+        distortion_coefficients (1x5 [k1, k2, p1, p2, k3], OpenCV's order and convention), rectification_matrix
+        (identity: a monocular camera) and projection_matrix P = [K | 0] (3x4: the rectified image keeps K;
+        Tx = Ty = 0). Matrices are {rows, cols, data} with data row-major. ``camera_name`` keeps only
+        letters, digits and '_' (camera_info_manager's rule), others become '_'."""
+        name = re.sub(r"[^A-Za-z0-9_]", "_", str(camera_name)) or "camera"
+
+        def matrix(m) -> dict:
+            m = np.asarray(m, dtype=np.float64)
+            return {"rows": int(m.shape[0]), "cols": int(m.shape[1]), "data": [float(x) for x in m.reshape(-1)]}
+
+        return {
+            "image_width": int(self.image_size[0]),
+            "image_height": int(self.image_size[1]),
+            "camera_name": name,
+            "camera_matrix": matrix(self.K),
+            "distortion_model": "plumb_bob",
+            "distortion_coefficients": matrix(self.dist.reshape(1, 5)),
+            "rectification_matrix": matrix(np.eye(3)),
+            "projection_matrix": matrix(np.c_[self.K, np.zeros(3)]),
+        }
+
+    def write_ros_yaml(self, path: str | os.PathLike, camera_name: str = "camsim") -> None:
+        """``ros_camera_info(camera_name)`` as plain YAML (block maps, each data list on one line in flow style,
+        Python's float repr: reads back to the same float64), the file camera_calibration_parsers and
+        camera_info_manager read (ROS 1 and 2)."""
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        text = yaml.safe_dump(self.ros_camera_info(camera_name), sort_keys=False, default_flow_style=None,
+                              width=100000)
+        Path(path).write_text(text, encoding="utf-8")
 
     def project(self, points_world: np.ndarray, view_index: int) -> np.ndarray:
         """Pixel positions (N, 2) of world points (N, 3, metres) seen in view ``view_index``."""

@@ -45,10 +45,6 @@ class Line:
     def max_deviation_px(self) -> float:
         return float(np.abs(self.deviations).max())
 
-    @property
-    def rms_deviation_px(self) -> float:
-        return float(np.sqrt(np.mean(self.deviations ** 2)))
-
 
 @dataclass(frozen=True)
 class Straightness:

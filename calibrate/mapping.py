@@ -76,10 +76,6 @@ class UndistortMap:
     source_size: tuple[int, int]
 
     @property
-    def size(self) -> tuple[int, int]:
-        return self.map_x.shape[1], self.map_x.shape[0]
-
-    @property
     def valid(self) -> np.ndarray:
         """Output pixels whose source position lies on the source image (centres of the edge pixels included)."""
         w, h = self.source_size

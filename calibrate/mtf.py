@@ -68,13 +68,6 @@ class MTFResult:
     def mtf50_lp_mm(self) -> float:
         return self.to_lp_mm(self.mtf50_cy_px)
 
-    def summary(self) -> dict:
-        out = {"edge_angle_deg": self.angle_deg, "mtf50_cy_px": self.mtf50_cy_px,
-               "mtf_at_half_nyquist": self.mtf_half_nyquist}
-        if self.pixel_pitch_mm is not None:
-            out.update(mtf50_lp_mm=self.mtf50_lp_mm, half_nyquist_lp_mm=self.to_lp_mm(0.5 * NYQUIST_CY_PX))
-        return out
-
 
 def slanted_edge_mtf(image: np.ndarray, pixel_pitch_um: float | None = None, bin_px: float = 0.25,
                      max_frequency_cy_px: float = 1.0, pad_factor: int = 4) -> MTFResult:
@@ -101,11 +94,6 @@ def slanted_edge_mtf(image: np.ndarray, pixel_pitch_um: float | None = None, bin
 
 # Analytic MTFs the measurements are compared with (frequency in cycles per unit of the length given); the
 # diffraction-limited one is camsim.optics.diffraction.diffraction_otf.
-
-def gaussian_mtf(frequency, sigma):
-    """MTF of a Gaussian blur of standard deviation ``sigma``: exp(-2 pi^2 sigma^2 f^2)."""
-    return np.exp(-2.0 * np.pi ** 2 * sigma ** 2 * np.asarray(frequency, dtype=float) ** 2)
-
 
 def pixel_aperture_mtf(frequency_cy_px):
     """A square pixel of full fill factor along a pixel axis: |sinc(f)| (f in cycles/pixel)."""

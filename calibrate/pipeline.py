@@ -58,9 +58,10 @@ class CalibrationRun:
 def calibrate_images(paths: list[str | os.PathLike], pattern: tuple[int, int] = (9, 6), square_mm: float = 25.0,
                      out_dir: str | os.PathLike | None = None, truth_path: str | os.PathLike | None = None,
                      fix_aspect_ratio: bool = False, detector: str = "sb", progress: bool = True,
-                     flags: int = 0) -> CalibrationRun:
+                     flags: int = 0, yaml: str = "both") -> CalibrationRun:
     """Load each image (calibrate.images.load_gray), detect the board (``detector`` "sb" or "classic"),
-    calibrate from the images where it was found and compare with the camera.json at ``truth_path``."""
+    calibrate from the images where it was found and compare with the camera.json at ``truth_path``; ``yaml``
+    as in ``calibrate_detections``."""
     paths = [Path(p) for p in paths]
     if not paths:
         raise ValueError("no images given")
@@ -74,16 +75,18 @@ def calibrate_images(paths: list[str | os.PathLike], pattern: tuple[int, int] = 
         image_size = size
         corners.append(detect_checkerboard(image, pattern, detector))
     return calibrate_detections(corners, image_size, pattern, square_mm, names=[p.stem for p in paths],
-                                out_dir=out_dir, truth=truth_path, fix_aspect_ratio=fix_aspect_ratio, flags=flags)
+                                out_dir=out_dir, truth=truth_path, fix_aspect_ratio=fix_aspect_ratio, flags=flags,
+                                yaml=yaml)
 
 
 def calibrate_detections(corners_per_view: list[np.ndarray | None], image_size: tuple[int, int],
                          pattern: tuple[int, int] = (9, 6), square_mm: float = 25.0, names: list[str] | None = None,
                          out_dir: str | os.PathLike | None = None,
                          truth: CameraModel | str | os.PathLike | None = None, fix_aspect_ratio: bool = False,
-                         flags: int = 0) -> CalibrationRun:
+                         flags: int = 0, yaml: str = "both") -> CalibrationRun:
     """Calibrate from corners found elsewhere ((nx * ny, 2) px in canonical order, None where no board was
-    found); ``truth`` is a CameraModel or a camera.json path."""
+    found); ``truth`` is a CameraModel or a camera.json path; ``yaml``: which YAML conventions of the estimate
+    ``out_dir`` gets (report.write_report: "opencv", "ros" or "both")."""
     names = list(names) if names is not None else [f"view_{k:03d}" for k in range(len(corners_per_view))]
     if len(names) != len(corners_per_view):
         raise ValueError(f"{len(names)} names for {len(corners_per_view)} views")
@@ -101,7 +104,8 @@ def calibrate_detections(corners_per_view: list[np.ndarray | None], image_size: 
         run.projection_rms_px = projection_rms(result, truth_model)
         run.truth_reprojection_rms_px = truth_reprojection_rms(result, truth_model)
     if out_dir is not None:
-        run.files = write_report(out_dir, result, run.rows, run.projection_rms_px, run.truth_reprojection_rms_px)
+        run.files = write_report(out_dir, result, run.rows, run.projection_rms_px, run.truth_reprojection_rms_px,
+                                 yaml=yaml)
         run.files["camera.json"] = Path(out_dir) / "camera.json"
         result.to_camera_model().write_json(run.files["camera.json"])
     return run

@@ -3,6 +3,7 @@
 - geometric.json: the estimate with its standard deviations, per-view errors and outlier flags, and, when a
   truth was given, the comparison rows (error and error/std per parameter) and the projection RMS.
 - camera.yml: OpenCV FileStorage, the node names of OpenCV's calibration sample.
+- camera_ros.yaml: ROS camera_info YAML (camera_calibration_parsers' keys and order; CameraModel.write_ros_yaml).
 """
 from __future__ import annotations
 
@@ -12,6 +13,10 @@ from pathlib import Path
 from .camera_model import write_json
 from .compare import Row
 from .geometric import GeometricResult
+
+# The YAML conventions of the estimate and their files: ``write_report(yaml=...)`` takes a key or "both".
+YAML_FILES = {"opencv": "camera.yml", "ros": "camera_ros.yaml"}
+YAML_CHOICES = (*YAML_FILES, "both")
 
 
 def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
@@ -45,14 +50,23 @@ def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
 
 def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list[Row] | None = None,
                  projection_rms_px: float | None = None,
-                 truth_reprojection_rms_px: float | None = None) -> dict[str, Path]:
-    """Write geometric.json and camera.yml into ``out_dir``; return their paths by name."""
+                 truth_reprojection_rms_px: float | None = None, yaml: str = "both") -> dict[str, Path]:
+    """Write geometric.json and the estimate's YAML (``yaml``: "opencv" camera.yml, "ros" camera_ros.yaml, or
+    "both") into ``out_dir``; return their paths by name."""
+    if yaml not in YAML_CHOICES:
+        raise ValueError(f"yaml must be one of {', '.join(YAML_CHOICES)}; got {yaml!r}")
     out = Path(out_dir)
-    paths = {"geometric.json": out / "geometric.json", "camera.yml": out / "camera.yml"}
+    paths = {"geometric.json": out / "geometric.json"}
     write_json(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px, truth_reprojection_rms_px))
-    result.to_camera_model().write_opencv_yaml(paths["camera.yml"], extra={
-        "flags": result.flags,
-        "avg_reprojection_error": result.rms_px,
-        "per_view_reprojection_errors": result.per_view_rms_px.reshape(-1, 1),
-    })
+    model = result.to_camera_model()
+    if yaml in ("opencv", "both"):
+        paths["camera.yml"] = out / YAML_FILES["opencv"]
+        model.write_opencv_yaml(paths["camera.yml"], extra={
+            "flags": result.flags,
+            "avg_reprojection_error": result.rms_px,
+            "per_view_reprojection_errors": result.per_view_rms_px.reshape(-1, 1),
+        })
+    if yaml in ("ros", "both"):
+        paths["camera_ros.yaml"] = out / YAML_FILES["ros"]
+        model.write_ros_yaml(paths["camera_ros.yaml"])
     return paths

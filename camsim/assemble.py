@@ -91,11 +91,17 @@ class Assembly:
         return self.cfg.board
 
     @property
+    def saturation_dn(self) -> float:
+        return sensor_pipeline.saturation_dn(self.sensor)
+
+    @property
     def calibrates(self) -> bool:
         return self.cfg.calibration.enabled and self.board is not None
 
     def develop(self, frame, out_stem=None):
-        """The configured pipeline on a RawFrame: its PipelineState. ``out_stem`` None skips the output steps."""
+        """The configured pipeline on a RawFrame: its PipelineState. ``out_stem`` None skips the output steps.
+        The raw is normalised by the level where the pixels saturate (sensor.pipeline.saturation_dn, the DNG's
+        WhiteLevel), not the ADC's maximum, as a raw developer reading the DNG does: a clipped white is 1.0."""
         raw, pattern, names = frame.dn, frame.cfa_pattern, frame.channel_names
         if self.colour.to_rgb is not None:  # a non-Bayer tile: demosaic to camera RGB in DN, then no mosaic
             raw = demosaic_generic.mosaic_to_rgb_dn(raw, pattern, frame.black_level_dn, self.colour.tile_channels,
@@ -104,7 +110,7 @@ class Assembly:
         steps = self.steps if out_stem is not None else [s for s in self.steps
                                                          if s["step"] not in sensor_pipeline.OUTPUT_STEPS]
         return sensor_pipeline.run_steps(sensor_pipeline.PipelineState(
-            image=raw, pattern=pattern, black_level_dn=frame.black_level_dn, white_level_dn=frame.white_level_dn,
+            image=raw, pattern=pattern, black_level_dn=frame.black_level_dn, white_level_dn=self.saturation_dn,
             channel_names=names, spectral=self.colour.spectral, chart=self.chart, out_stem=out_stem), steps)
 
     def preview(self, frame):
@@ -275,12 +281,18 @@ def colour_of(cfg: cfgmod.Config, sensor: SensorModel) -> Colour:
 
 
 def steps_of(cfg: cfgmod.Config, sensor: SensorModel) -> list[dict]:
+    """The pipeline steps: pipeline.steps or the default list, with the highlights step of pipeline.highlights
+    (sensor.pipeline.with_highlights) and the sensor's saturation level (sensor.pipeline.saturation_dn: the
+    full well, below the white level on a full-well-limited sensor) for it."""
     channels = len(sensor.channel_names)
-    steps = cfg.pipeline.steps or sensor_pipeline.default_steps(cfg.pipeline.demosaic, channels)
+    steps = cfg.pipeline.steps or sensor_pipeline.default_steps(cfg.pipeline.demosaic, channels,
+                                                                 cfg.pipeline.highlights)
     try:
         sensor_pipeline.validate_steps(steps, channels=channels)
     except sensor_pipeline.StepError as exc:
         raise cfg.error(("pipeline", "steps", exc.index) + exc.key, str(exc)) from None
+    steps = sensor_pipeline.with_highlights(steps, cfg.pipeline.highlights, sensor_pipeline.saturation_dn(sensor))
+    sensor_pipeline.validate_steps(steps, channels=channels)
     if not any(step["step"] == "demosaic" for step in steps):
         raise cfg.error(("pipeline", "steps"), "needs a demosaic step (geometry is measured on its camera RGB)")
     bayer = sensor.cfa_pattern is not None and any(np.array_equal(pattern_array(sensor.cfa_pattern), b)
@@ -294,15 +306,32 @@ def steps_of(cfg: cfgmod.Config, sensor: SensorModel) -> list[dict]:
 
 
 def dng_tags_of(cfg: cfgmod.Config, lens: ThinLensCamera, sensor: SensorModel, colour: Colour) -> dict | None:
-    """The DNG tags of every view, or None when no DNG is written (output.dng off, or a CFA the writer does not
-    export)."""
+    """The DNG tags every view shares, or None when no DNG is written (output.dng off, or a CFA the writer does not
+    export); the per-view ones (exposure time, NoiseProfile) come with each frame. Model and UniqueCameraModel
+    name the sensor: "camsim PRESET" for a sensor.preset, else "camsim SENSITIVITIES CFA PITCH um". WhiteLevel is
+    where the pixels saturate (sensor.pipeline.saturation_dn: the full well less 4 sigma of the readout noise when
+    it fills before the ADC's maximum), so a raw developer clips, and with it neutralises, what the sensor
+    clipped, as camsim's own highlights step does."""
     if not cfg.output.dng or not dng.supports_pattern(sensor.cfa_pattern):
         return None
     wl, qe, illum = colour.spectral
-    return {"color_matrix": dng.xyz_to_camera_matrix(wl, qe, illum),
-            "calibration_illuminant": cfg.illumination.illuminant,
-            "as_shot_neutral": dng.as_shot_neutral(wl, qe, illum), "f_number": lens.f_number, "iso": sensor.iso,
-            "focal_length_mm": lens.focal_length_m * 1e3}
+    s = cfg.sensor
+    if s.preset is not None:
+        name = s.preset
+    else:
+        sens = s.sensitivities
+        sens = sens.replace("\\", "/").rsplit("/", 1)[-1].rsplit(".", 1)[0] if sens.lower().endswith(".csv") else sens
+        (px, py), tile = cfg.camera.pitch_um, "".join(np.asarray(pattern_array(sensor.cfa_pattern)).ravel())
+        name = f"{sens} {tile} {px:g} um" if px == py else f"{sens} {tile} {px:g}x{py:g} um"
+    f_mm, n = lens.focal_length_m * 1e3, lens.f_number
+    matrix, neutral = dng.xyz_to_camera_matrix(wl, qe, illum), dng.as_shot_neutral(wl, qe, illum)
+    return {"color_matrix": matrix, "calibration_illuminant": cfg.illumination.illuminant,
+            "as_shot_neutral": neutral, "forward_matrix": dng.forward_matrix(matrix, neutral), "f_number": n,
+            "iso": sensor.iso, "focal_length_mm": f_mm, "camera_model": f"camsim {name}",
+            "lens_model": f"camsim {'pinhole' if cfg.camera.pinhole else 'thin lens'} {f_mm:g} mm f/{n:g}",
+            "lens_info": (f_mm, f_mm, n, n), "pixel_pitch_m": tuple(sensor.pixel_pitch_m),
+            "datetime_original": cfg.output.datetime_original,
+            "white_level_dn": int(sensor_pipeline.saturation_dn(sensor))}  # = Assembly.saturation_dn
 
 
 def assemble(cfg: cfgmod.Config) -> Assembly:

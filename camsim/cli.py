@@ -191,10 +191,14 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, or a usage error already reported in one line
         return exc.code if isinstance(exc.code, int) else 0
+    from .log import command_line_handler, logger
     from .outdir import SIGNALS
 
     previous, show = {}, warnings.showwarning
     warnings.showwarning = _one_line_warning
+    handler, propagate = command_line_handler(), logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False  # the command's own line only, not also the root logger's
     try:
         for signum in SIGNALS:
             previous[signum] = signal.signal(signum, _raise_interrupted)
@@ -204,6 +208,8 @@ def main(argv=None) -> int:
         return _run(args)
     finally:
         warnings.showwarning = show
+        logger.removeHandler(handler)
+        logger.propagate = propagate
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         try:

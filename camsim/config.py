@@ -665,11 +665,33 @@ class RenderConfig(_Strict):
         return self
 
 
+EXIF_DATETIME = r"^\d{4}:\d\d:\d\d \d\d:\d\d:\d\d$"  # EXIF 2.3 DateTimeOriginal, 'YYYY:MM:DD HH:MM:SS'
+DEFAULT_DATETIME_ORIGINAL = "2000:01:01 00:00:00"
+
+
 class OutputConfig(_Strict):
     radiance_exr: bool = Field(True, description="Write the rendered channel integrals as OpenEXR.")
     raw_png: bool = Field(True, description="Write the raw mosaic as 16-bit PNG (the sRGB PNG is always written).")
     dng: bool = Field(True, description="Write the raw mosaic as a DNG per view (raw/view_NNN.dng; Bayer CFAs, "
                                         "at least 22x22 px, which camera-raw readers need).")
+    datetime_original: str = Field(
+        DEFAULT_DATETIME_ORIGINAL, description="The DNGs' EXIF DateTimeOriginal, 'YYYY:MM:DD HH:MM:SS' (colons, "
+        "not dashes); a fixed default so that a rerun writes the same bytes.",
+        json_schema_extra={"pattern": EXIF_DATETIME})
+
+    @field_validator("datetime_original")
+    @classmethod
+    def _exif_datetime(cls, value):
+        import datetime
+
+        try:
+            if not re.fullmatch(EXIF_DATETIME, value):
+                raise ValueError
+            datetime.datetime.strptime(value, "%Y:%m:%d %H:%M:%S")
+        except ValueError:
+            raise ValueError(f"must be a date and time 'YYYY:MM:DD HH:MM:SS' (EXIF DateTimeOriginal), e.g. "
+                             f"{DEFAULT_DATETIME_ORIGINAL!r}; got {value!r}") from None
+        return value
 
 
 class CalibrationConfig(_Strict):
@@ -691,7 +713,19 @@ class PipelineConfig(_Strict):
                                                         "white_balance, method: as_shot}, {step: demosaic}, "
                                                         "{step: colour_correction, method: sensitivities}, "
                                                         "{step: srgb_png}]; default: that list (for a mono sensor "
-                                                        "black_level, demosaic, srgb_png).", max_length=64)
+                                                        "black_level, demosaic, srgb_png), with the highlights "
+                                                        "step of pipeline.highlights.", max_length=64)
+    highlights: Literal["clip", "blend", "reconstruct"] = Field(
+        "clip", description="What white balance does to clipped raw values (else clipped whites turn magenta), "
+                            "after dcraw's -H: clip (-H 0): every white-balanced value clipped at the smallest "
+                            "white-balanced saturation level L (the most every channel can record), so saturated "
+                            "pixels become neutral; values below L stay as they are; blend (-H 2): pixels above L "
+                            "keep their lightness and take the chroma of their values clipped at L; reconstruct: "
+                            "clipped channels rebuilt from the unclipped ones with the colour ratios of the "
+                            "unclipped surroundings, neutral where every channel clipped. A "
+                            "highlights step goes right after white_balance (clip) or after demosaic (blend, "
+                            "reconstruct), also into a pipeline.steps list that has white_balance and no "
+                            "highlights step of its own.")
     chart_correction: str | None = Field(
         None, description="colour_correction.json written by `camsim calibrate colour` (white-balance gains, 3x3 "
                           "and root-polynomial matrices) for the steps with method: chart; relative to the "
@@ -733,6 +767,11 @@ class PipelineConfig(_Strict):
         if uses_chart and self.chart_correction is None:
             raise Problem(("steps", uses_chart[0], "method"), "chart needs pipeline.chart_correction (a "
                           "colour_correction.json from camsim calibrate colour)")
+        own = [(i, step.get("mode", "clip")) for i, step in enumerate(self.steps or [])
+               if step.get("step") == "highlights"]
+        if own and "highlights" in self.model_fields_set and own[0][1] != self.highlights:
+            raise Problem(("highlights",), f"is {self.highlights}, but pipeline.steps[{own[0][0]}] is a highlights "
+                          f"step with mode {own[0][1]}; set one of them")
         return self
 
 

@@ -16,20 +16,15 @@ def wavelength_grid(step_nm: float = 5.0, range_nm: tuple[float, float] = (360.0
     return np.arange(range_nm[0], range_nm[1] + 0.5 * step_nm, step_nm)
 
 
-def illuminant_names() -> list[str]:
-    import colour
-
-    return sorted(colour.SDS_ILLUMINANTS.keys())
-
-
 def _resample(sd, wavelengths_nm: np.ndarray) -> np.ndarray:
     import colour
 
     sd = sd.copy()
     shape = colour.SpectralShape(wavelengths_nm[0], wavelengths_nm[-1], wavelengths_nm[1] - wavelengths_nm[0])
     sd.interpolator = colour.LinearInterpolator
-    sd.extrapolator_kwargs = {"method": "Constant", "left": 0.0, "right": 0.0}
-    return sd.align(shape).values.astype(np.float64)
+    # Beyond its table a spectrum keeps its end value (CIE D65 is tabulated to 780 nm by colour-science; the
+    # CIE's own table runs on to 830 nm at about that level, so holding it is nearer the truth than zero).
+    return sd.align(shape, extrapolator_kwargs={"method": "Constant"}).values.astype(np.float64)
 
 
 def photopic_efficiency(wavelengths_nm: np.ndarray) -> np.ndarray:

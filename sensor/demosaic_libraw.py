@@ -41,7 +41,3 @@ def libraw_demosaic(raw, pattern, method):
             user_wb=[1.0, 1.0, 1.0, 1.0], user_black=0, user_sat=_TOP, highlight_mode=rawpy.HighlightMode.Clip,
             adjust_maximum_thr=0.0, four_color_rgb=False)
     return rgb.astype(np.float32) * np.float32(span / _TOP) + np.float32(low)
-
-
-def methods():
-    return tuple(_ALGORITHMS)

@@ -1,10 +1,13 @@
-"""Writers for raw mosaics and developed images: 16-bit PNG, 8-bit sRGB PNG, float32 OpenEXR.
+"""Writers for raw mosaics and developed images: 16-bit PNG, 8-bit sRGB PNG, float32 OpenEXR (with header
+attributes saying what the channels hold), and the ICC profiles the 16-bit TIFFs embed.
 
 Encoders run with fixed settings and no timestamps, so the same input gives identical bytes. The writers write in
 place: camsim's commands write into a staging folder that appears as a whole when they are done (camsim.outdir),
 which is what keeps a failed or interrupted run from leaving half-written files.
 """
 
+import hashlib
+import struct
 from pathlib import Path
 
 import cv2
@@ -52,9 +55,12 @@ def write_srgb_png(path, rgb8):
     return _imwrite(path, image)
 
 
-def write_exr(path, image, channel_names=("R", "G", "B")):
+def write_exr(path, image, channel_names=("R", "G", "B"), attributes=None):
     """Float32 scanline OpenEXR, RLE compression (lossless), one named channel per plane of [H, W, C] ([H, W]: one).
 
+    ``attributes``: extra header attributes {name: value} as the OpenEXR package types them (a str is a string
+    attribute, a tuple of 8 floats under "chromaticities" the standard chromaticities). Without them the file
+    says nothing about its channels (and holds no ``chromaticities``: readers then assume Rec. 709 primaries).
     OpenEXR 3.x API: OpenEXR.File(header, {name: [H, W] float32 array}).write(path).
     """
     image = np.asarray(image, dtype=np.float32)
@@ -63,5 +69,99 @@ def write_exr(path, image, channel_names=("R", "G", "B")):
         raise ValueError(f"write_exr: image {image.shape} does not match channel names {tuple(channel_names)}")
     channels = {name: np.ascontiguousarray(planes[..., c]) for c, name in enumerate(channel_names)}
     header = {"compression": EXR_COMPRESSION, "type": OpenEXR.scanlineimage}
+    clash = set(attributes or ()) & set(header)
+    if clash:
+        raise ValueError(f"write_exr: attributes {sorted(clash)} are set by the writer")
+    header.update(attributes or {})
     OpenEXR.File(header, channels).write(str(path))
     return Path(path)
+
+
+# What render/view_NNN.exr holds: the sensor's channel integrals (README "What a run does"), not colour, so the
+# file carries no ``chromaticities``; the three string attributes say what it is instead.
+CHANNEL_INTEGRAL_QUANTITY = ("sensor channel integrals B_c = integral of L(lambda) cos^4(theta) QE_c(lambda) "
+                             "lambda / (h c) dlambda (L spectral radiance, QE_c the channel's quantum efficiency); "
+                             "not colour")
+CHANNEL_INTEGRAL_UNITS = "electrons s^-1 m^-2 sr^-1"
+
+
+def channel_integral_attributes(channel_names):
+    """Header attributes of a channel-integral EXR: quantity, units and the sensor's channel names (comma
+    separated, in the order of its channels), all OpenEXR string attributes."""
+    return {"quantity": CHANNEL_INTEGRAL_QUANTITY, "units": CHANNEL_INTEGRAL_UNITS,
+            "sensorChannels": ",".join(channel_names)}
+
+
+def write_channel_integrals(path, integrals, channel_names):
+    """The rendered channel integrals B_c [H, W, C] (electrons s^-1 m^-2 sr^-1), one EXR channel per sensor
+    channel, with ``channel_integral_attributes``."""
+    return write_exr(path, integrals, tuple(channel_names), attributes=channel_integral_attributes(channel_names))
+
+
+def exr_chromaticities(colourspace):
+    """The OpenEXR ``chromaticities`` attribute (red, green, blue, white xy) of a colour-science RGB colourspace:
+    "ACES2065-1" (AP0, ACES white ~D60 (0.32168, 0.33767)) or "sRGB" (Rec. 709 primaries, D65)."""
+    import colour
+
+    space = colour.RGB_COLOURSPACES[colourspace]
+    return tuple(float(v) for v in np.concatenate([np.ravel(space.primaries), np.ravel(space.whitepoint)]))
+
+
+# ICC display profiles (ICC.1:2022, version 4.3: matrix/TRC), built here rather than by LittleCMS (Pillow's
+# ImageCms.createProfile("sRGB")): LittleCMS stamps the creation time into the header, so a rerun would write a
+# different TIFF, and it has no linear-sRGB profile. Colorants are sRGB's (IEC 61966-2-1: Rec. 709 primaries,
+# D65) adapted to the PCS white D50 by Bradford, the adaptation recorded in ``chad`` (ICC.1 Annex E), as
+# LittleCMS's sRGB has them; the tone curves are ``para`` functions (ICC.1 10.18).
+ICC_D50 = (0.9642, 1.0, 0.8249)  # PCS illuminant, ICC.1 7.2.16
+ICC_DATE = (2024, 1, 1, 0, 0, 0)  # fixed, so the bytes do not depend on when they were made
+ICC_PROFILES = {  # encoding -> (description, grey description, para function type, its parameters)
+    "srgb": ("sRGB IEC61966-2.1 (camsim)", "grey, sRGB tone curve (IEC 61966-2-1), D65 (camsim)", 3,
+             (2.4, 1 / 1.055, 0.055 / 1.055, 1 / 12.92, 0.04045)),
+    "linear": ("linear sRGB: Rec. 709 primaries, D65, gamma 1.0 (camsim)", "linear grey, D65, gamma 1.0 (camsim)", 0,
+               (1.0,)),
+}
+
+
+def _s15f16(values):
+    return b"".join(struct.pack(">i", int(round(float(v) * 65536))) for v in values)
+
+
+def _mluc(text):
+    utf16 = text.encode("utf-16-be")
+    return b"mluc\0\0\0\0" + struct.pack(">II", 1, 12) + b"enUS" + struct.pack(">II", len(utf16), 28) + utf16
+
+
+def icc_profile(encoding="srgb", grey=False):
+    """ICC v4.3 display profile (bytes) of sRGB-encoded (``encoding`` "srgb") or linear ("linear") sRGB: an RGB
+    matrix/TRC profile, or with ``grey`` a grey profile (kTRC) with the same tone curve and D65 white."""
+    import colour
+
+    description, grey_description, function, params = ICC_PROFILES[encoding]
+    description = grey_description if grey else description
+    srgb = colour.RGB_COLOURSPACES["sRGB"]
+    chad = colour.adaptation.matrix_chromatic_adaptation_VonKries(colour.xy_to_XYZ(srgb.whitepoint),
+                                                                  np.array(ICC_D50), transform="Bradford")
+    trc = b"para\0\0\0\0" + struct.pack(">HH", function, 0) + _s15f16(params)
+    tags = [(b"desc", _mluc(description)), (b"cprt", _mluc("No copyright, use freely")),
+            (b"wtpt", b"XYZ \0\0\0\0" + _s15f16(ICC_D50)), (b"chad", b"sf32\0\0\0\0" + _s15f16(chad.ravel()))]
+    if grey:
+        tags.append((b"kTRC", trc))
+    else:
+        # columns: R, G, B in PCS XYZ; the matrix from the primaries themselves (the same the EXRs' chromaticities
+        # give), not IEC 61966-2-1's 4-decimal one
+        colorants = chad @ colour.normalised_primary_matrix(srgb.primaries, srgb.whitepoint)
+        tags += [(sig, b"XYZ \0\0\0\0" + _s15f16(colorants[:, c])) for c, sig in enumerate((b"rXYZ", b"gXYZ", b"bXYZ"))]
+        tags += [(sig, trc) for sig in (b"rTRC", b"gTRC", b"bTRC")]
+    offset, table, data, placed = 128 + 4 + 12 * len(tags), b"", b"", {}
+    for sig, body in tags:
+        if body not in placed:  # the three TRCs share one element (ICC.1 7.3.4)
+            placed[body] = offset + len(data)
+            data += body + b"\0" * (-len(body) % 4)
+        table += sig + struct.pack(">II", placed[body], len(body))
+    size = offset + len(data)
+    header = (struct.pack(">I", size) + b"\0" * 4 + struct.pack(">I", 0x04300000) + b"mntr"
+              + (b"GRAY" if grey else b"RGB ") + b"XYZ " + struct.pack(">6H", *ICC_DATE) + b"acsp"
+              + b"\0" * 28 + _s15f16(ICC_D50) + b"\0" * 4)
+    profile = bytearray(header + b"\0" * (128 - len(header)) + struct.pack(">I", len(tags)) + table + data)
+    profile[84:100] = hashlib.md5(bytes(profile)).digest()  # profile ID (ICC.1 7.2.18): flags, intent, ID are 0
+    return bytes(profile)

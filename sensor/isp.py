@@ -55,6 +55,118 @@ def apply_white_balance(raw, gains, pattern=None, channel_names=RGB):
     return raw * gains[channel_index_map(pattern, raw.shape, channel_names)]
 
 
+def clip_highlights(image, level):
+    """min(x, L) (float32) for every value, L = min_c S_c the smallest white-balanced saturation level: dcraw's
+    -H 0 (it scales so that the least amplified channel's saturation is full scale and clips there). A pixel
+    saturated in every channel becomes (L, L, L), neutral; values below L are returned as they are, bit for
+    bit."""
+    return np.minimum(image, np.float32(level))
+
+
+def blend_highlights(rgb, level):
+    """dcraw's -H 2 (blend_highlights) on white-balanced camera RGB [H, W, 3]: for each pixel with a channel above
+    the clip level L (``clip_highlights``), both its values c0 and the clipped c1 = min(c0, L) go to the opponent
+    space (R + G + B, sqrt(3) (R - G), 2B - R - G); the pixel keeps c0's lightness R + G + B and the hue of c0's
+    chroma, with the chroma magnitude of c1, then comes back. A pixel clipped in every channel has c1 = (L, L, L),
+    no chroma, so it becomes neutral at its mean (R + G + B) / 3; pixels with every value at or below L are
+    unchanged (the blend is continuous there: c1 = c0)."""
+    rgb = np.asarray(rgb, dtype=np.float32)
+    over = np.any(rgb > np.float32(level), axis=-1)
+    if not over.any():
+        return rgb
+    forward = np.array([[1.0, 1.0, 1.0], [np.sqrt(3.0), -np.sqrt(3.0), 0.0], [-1.0, -1.0, 2.0]])
+    c0 = rgb[over].astype(np.float64)
+    lab0, lab1 = c0 @ forward.T, np.minimum(c0, level) @ forward.T
+    chroma0, chroma1 = (lab0[:, 1:] ** 2).sum(axis=1), (lab1[:, 1:] ** 2).sum(axis=1)
+    ratio = np.sqrt(np.divide(chroma1, chroma0, out=np.zeros_like(chroma0), where=chroma0 > 0))
+    lab0[:, 1:] *= ratio[:, None]
+    out = rgb.copy()
+    out[over] = lab0 @ np.linalg.inv(forward).T
+    return out
+
+
+def _push_pull(weighted, weight, fill):
+    """Fill a sparse field (pull-push, Gortler et al. 1996, "The Lumigraph"): ``weighted`` [H, W, C] = w v and
+    ``weight`` [H, W] = w >= 0; returns [H, W, C], at each pixel the weighted mean of v over the finest
+    neighbourhood (2x2 sums, level by level) that holds weight 1, blended with the coarser level's estimate
+    (bilinear) where it holds less; ``fill`` [C] where no pixel has weight."""
+    import cv2
+
+    levels = [(weighted.astype(np.float64), weight.astype(np.float64))]
+    while max(levels[-1][1].shape) > 1:
+        v, w = levels[-1]
+        h, wd = w.shape
+        pad = ((0, h % 2), (0, wd % 2))
+        v, w = np.pad(v, pad + ((0, 0),)), np.pad(w, pad)
+        levels.append((v.reshape(v.shape[0] // 2, 2, v.shape[1] // 2, 2, -1).sum(axis=(1, 3)),
+                       w.reshape(w.shape[0] // 2, 2, w.shape[1] // 2, 2).sum(axis=(1, 3))))
+    v, w = levels[-1]
+    estimate = np.where(w[..., None] > 0, v / np.maximum(w, 1e-300)[..., None], np.asarray(fill, np.float64))
+    for v, w in reversed(levels[:-1]):
+        h, wd = w.shape
+        up = cv2.resize(estimate, (2 * estimate.shape[1], 2 * estimate.shape[0]), interpolation=cv2.INTER_LINEAR)
+        up = up.reshape(up.shape[0], up.shape[1], -1)[:h, :wd]
+        alpha = np.minimum(w, 1.0)[..., None]
+        estimate = alpha * (v / np.maximum(w, 1e-300)[..., None]) + (1.0 - alpha) * up
+    return estimate
+
+
+def reconstruct_highlights(rgb, levels, threshold=0.99, guard_px=2):
+    """Rebuild clipped channels of white-balanced camera RGB [H, W, 3] (in the manner of dcraw's -H 3+ and
+    LibRaw's highlight recovery: the clipped channel from the unclipped ones and the colour ratios of the
+    neighbourhood). ``levels`` [3]: each channel's white-balanced saturation level S_c; a value at or above
+    ``threshold`` S_c counts as clipped.
+
+    1. Sources: pixels with no clipped channel within ``guard_px`` (demosaicing blends a clipped neighbour into
+       them) and positive; their chromaticity k = rgb / (R + G + B), weighted by brightness (R + G + B) / sum S_c
+       (at most 1: the light nearest the highlight is the most like it).
+    2. That chromaticity is spread into the clipped areas by pull-push (``_push_pull``): each clipped pixel gets
+       the weighted mean chromaticity k^ of the nearest neighbourhood that holds sources (neutral if none has).
+    3. A pixel with some channels clipped: scale t = sum of its unclipped values / sum of k^ over those channels
+       (neutral k^ where that sum is under 0.05), clipped channel c -> max(value, t k^_c), never below what
+       was recorded.
+    4. A pixel clipped in every channel holds no colour: neutral, at its brightest channel (each channel is at
+       least its S_c, so a neutral is at least max_c S_c) or, where brighter, at the mean channel value of the
+       rebuilt pixels of step 3 around it (pull-push again), so the core of a coloured highlight is no darker
+       than its rim.
+    Pixels with no clipped channel are unchanged (bit for bit)."""
+    import cv2
+
+    rgb = np.asarray(rgb, dtype=np.float32)
+    levels = np.asarray(levels, dtype=np.float32)
+    clipped = rgb >= np.float32(threshold) * levels
+    partial = clipped.any(axis=-1)
+    if not partial.any():
+        return rgb
+    every = clipped.all(axis=-1)
+    partial &= ~every
+    size = 2 * guard_px + 1
+    near = cv2.dilate(clipped.any(axis=-1).astype(np.uint8), np.ones((size, size), np.uint8)) > 0
+    positive = np.maximum(rgb, 0).astype(np.float64)
+    total = positive.sum(axis=-1)
+    weight = np.where(~near & (total > 0), np.minimum(total / float(levels.sum()), 1.0), 0.0)
+    chroma = positive / np.maximum(total, 1e-300)[..., None]
+    neutral = np.full(3, 1.0 / 3.0)
+    estimate = _push_pull(chroma * weight[..., None], weight, neutral)
+    out = rgb.copy()
+    if partial.any():
+        k = estimate[partial]
+        values, mask = rgb[partial].astype(np.float64), clipped[partial]
+        known = (k * ~mask).sum(axis=1)
+        k = np.where((known >= 0.05)[:, None], k, neutral)
+        scale = (values * ~mask).sum(axis=1) / (k * ~mask).sum(axis=1)
+        rebuilt = np.where(mask, np.maximum(values, scale[:, None] * k), values)
+        out[partial] = rebuilt.astype(np.float32)
+    if every.any():
+        level = rgb[every].max(axis=1).astype(np.float64)
+        if partial.any():
+            rim = np.zeros(rgb.shape[:2] + (1,))
+            rim[partial, 0] = out[partial].mean(axis=1)
+            level = np.maximum(level, _push_pull(rim, partial.astype(np.float64), [0.0])[every, 0])
+        out[every] = level.astype(np.float32)[:, None]
+    return out
+
+
 def chart_colours(wavelengths_nm, qe, illuminant, chart="ColorChecker N Ohta", cat="Bradford"):
     """Camera RGB and linear-sRGB targets of a colour chart's patches under ``illuminant``.
 

@@ -109,7 +109,7 @@ def test_extrinsics_match_published(runs):
 
 def test_result_files_exist_and_parse(runs):
     for det, run in runs.items():
-        assert set(run.files) == {"geometric.json", "camera.yml", "camera.json"}
+        assert set(run.files) == {"geometric.json", "camera.yml", "camera_ros.yaml", "camera.json"}
         g = json.loads(run.files["geometric.json"].read_text())
         assert g["images"] == NAMES and len(g["views"]) == 13 and len(g["comparison"]) == 13
         assert g["rms_px"] == run.result.rms_px

@@ -45,15 +45,23 @@ def test_recovers_synthetic_camera_within_3_sigma():
     noisy = [c + rng.normal(0, noise_px, c.shape) for c in corners]
     run = calibrate_detections(noisy, SIZE, PATTERN, SQUARE_M * 1e3, names=[v.name for v in truth.views],
                                truth=truth)
-    for row in run.rows[:9]:
-        assert abs(row.error_over_std) < 3, row
+    # Errors computed here against the known K_TRUE, DIST_TRUE over the estimate's own std, not read from
+    # calibrate.compare's rows; the rows must agree with them (the same float64 subtraction and division).
+    res = run.result
+    estimate = np.r_[res.K[0, 0], res.K[1, 1], res.K[0, 2], res.K[1, 2], res.dist]
+    error = estimate - np.r_[K_TRUE[0, 0], K_TRUE[1, 1], K_TRUE[0, 2], K_TRUE[1, 2], DIST_TRUE]
+    z = error / res.std_intrinsics
+    assert np.all(np.abs(z) < 3), z
+    for row, name, e, value in zip(run.rows[:9], ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"), error, z):
+        assert row.parameter == name
+        assert row.error == pytest.approx(e, rel=1e-12, abs=1e-15), row
+        assert row.error_over_std == pytest.approx(value, rel=1e-12, abs=1e-12), row
     # Per-corner RMS of 2-D Gaussian noise, less the degrees of freedom the fit absorbs.
     n_obs = 2 * sum(len(c) for c in corners)
     n_par = 9 + 6 * len(corners)
     expected = noise_px * np.sqrt(2 * (n_obs - n_par) / n_obs)
     assert abs(run.result.rms_px - expected) < 0.05 * expected
     # Poses within 4 of their std per component (96 of them; 3 would be exceeded by chance ~25 % of the time).
-    res = run.result
     t_true = np.array([v.t for v in truth.views])
     assert np.all(np.abs(res.t - t_true) < 4 * res.std_t)
     angle_rad = [np.linalg.norm(cv2.Rodrigues(R @ v.R.T)[0]) for R, v in zip(res.R, truth.views)]

@@ -20,9 +20,10 @@ def _rows(run_dir: Path) -> dict:
 
 def test_run_writes_every_output(small_run):
     out = small_run / "out"
-    for rel in ["config.resolved.yaml", "truth/camera.json", "truth/camera.yml", "calibration/geometric.json",
-                "calibration/camera.yml", "calibration/camera.json", "images/view_000.png", "raw/view_000.png",
-                "render/view_000.exr"]:
+    for rel in ["config.resolved.yaml", "truth/camera.json", "truth/camera.yml", "truth/camera_ros.yaml",
+                "calibration/geometric.json", "calibration/camera.yml", "calibration/camera_ros.yaml",
+                "calibration/camera.json", "images/view_000.png", "raw/view_000.png", "render/view_000.exr",
+                "report.html"]:
         assert (out / rel).is_file(), rel
     assert not [p for p in small_run.iterdir() if p.name.startswith(".")]  # no staging left behind
     truth = json.loads((out / "truth" / "camera.json").read_text())
@@ -31,14 +32,29 @@ def test_run_writes_every_output(small_run):
 
 
 def test_calibration_recovers_the_camera(small_run):
+    """The errors computed here from the files, not read from calibrate.compare's rows: the estimate's K and dist
+    (calibration/camera.json) minus the truth's (truth/camera.json), over the estimate's std (geometric.json);
+    the comparison rows in geometric.json must then agree with these to rounding."""
+    out = small_run / "out"
+    names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+
+    def intrinsics(path):  # [fx, fy, cx, cy, k1, k2, p1, p2, k3] of a camera.json
+        model = json.loads(path.read_text())
+        K = np.array(model["K"], dtype=np.float64)
+        return np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.array(model["dist"], dtype=np.float64)]
+
+    truth = intrinsics(out / "truth" / "camera.json")
+    error = intrinsics(out / "calibration" / "camera.json") - truth
+    data = json.loads((out / "calibration" / "geometric.json").read_text())
+    z = error / np.array([data["std"][name] for name in names])
+    assert abs(error[0]) < 0.002 * truth[0] and abs(error[1]) < 0.002 * truth[1]
+    assert abs(error[2]) < 1.0 and abs(error[3]) < 1.0
+    for name, value in zip(names, z):
+        assert abs(value) < 3.0, (name, value)
     rows = _rows(small_run)
-    truth = {k: rows[k]["truth"] for k in ("fx", "fy", "cx", "cy")}
-    assert abs(rows["fx"]["error"]) < 0.002 * truth["fx"]
-    assert abs(rows["fy"]["error"]) < 0.002 * truth["fy"]
-    assert abs(rows["cx"]["error"]) < 1.0 and abs(rows["cy"]["error"]) < 1.0
-    for name in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"):
-        assert abs(rows[name]["error_over_std"]) < 3.0, (name, rows[name])
-    data = json.loads((small_run / "out" / "calibration" / "geometric.json").read_text())
+    for name, e, value in zip(names, error, z):  # the report agrees with this (the same float64 operations)
+        assert rows[name]["error"] == pytest.approx(e, rel=1e-12, abs=1e-15), (name, rows[name])
+        assert rows[name]["error_over_std"] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, rows[name])
     assert data["rms_px"] < 0.2
 
 
@@ -54,7 +70,7 @@ def _same_files(first: Path, second: Path) -> list[str]:
 def short_run(tmp_path_factory):
     """The CI-sized default scene with 4 views instead of 20 (reproducibility needs runs, not many views), its
     sensor stage on two worker threads even where one core is usable."""
-    from camsim import run as run_mod
+    from camsim import runner as run_mod
 
     work = tmp_path_factory.mktemp("short_run")
     config = write_config(work / "scene.yaml", small_calibration_config(**{"views.generate.count": 4}))
@@ -67,7 +83,7 @@ def short_run(tmp_path_factory):
 def test_same_seed_gives_identical_bytes_with_one_worker_thread(short_run, tmp_path, monkeypatch):
     """Same config and seed, run again with the sensor stage on one worker thread instead of two (the threads
     finish views in any order): every file the same, byte for byte."""
-    from camsim import run as run_mod
+    from camsim import runner as run_mod
 
     monkeypatch.setattr(run_mod, "WORKERS", 1)
     assert main(["run", str(short_run / "scene.yaml"), "--out", str(tmp_path / "again"), "--quiet"]) == 0

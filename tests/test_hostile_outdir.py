@@ -128,7 +128,7 @@ def test_out_above_the_config_elsewhere(tmp_path, capsys, monkeypatch):
 def test_a_failing_run_keeps_the_earlier_output(work, capsys, monkeypatch):
     assert run("out") == 0
     before = snapshot(work)
-    from camsim import run as run_module
+    from camsim import runner as run_module
 
     def boom(*a, **k):
         raise KeyboardInterrupt
@@ -140,7 +140,7 @@ def test_a_failing_run_keeps_the_earlier_output(work, capsys, monkeypatch):
 
 
 def test_a_failing_run_removes_the_parents_it_created(work, capsys, monkeypatch):
-    from camsim import run as run_module
+    from camsim import runner as run_module
 
     monkeypatch.setattr(run_module, "_write_view", lambda *a, **k: 1 / 0)
     refused(["run", "cfg/scene.yaml", "--out", "new/deeper/out", "--quiet"], capsys, "internal error "

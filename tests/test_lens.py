@@ -164,18 +164,64 @@ def test_distorted_render_lands_on_the_truth_projection(mi):
 
 @pytest.mark.parametrize("preset", ["opencv_sample", "rgbd_pincushion"])
 def test_flat_field_falls_off_as_cos4_over_det_j(mi, preset):
+    """A uniform emitter through a distorted lens: irradiance ~ cos^4(theta) / det J, theta the field angle of the
+    undistorted ray (x, y, 1) and J the Jacobian of the Brown-Conrady map there (the flux of an area dA lands on
+    det J dA). Independent of camsim.optics.lens: (x, y) from cv2.undistortPoints iterated to 1e-12 (residual
+    1e-12 px), det J by central differences of the forward map written out here (h = 1e-6: truncation ~h^2,
+    rounding ~1e-16 / h, both below 1e-9), each pixel's model averaged over its area (4 x 4 sub-points: the box
+    filter integrates it; at pixel centres alone the corners read 2-4e-4 off)."""
     dist = lm.preset_distortion(preset)
     lens = ThinLensCamera(0.004, 4.0, 0.5, (30e-6, 30e-6), (160, 120), distortion=dist)
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
     img = render.render(mi, _flat_scene(mi), render.make_sensor(mi, lens, R, t, _flat_band(), spp=256),
-                        seed=2)[..., 0]
+                        seed=2)[..., 0].astype(np.float64)
     K = lens.K
-    centre = img[58:62, 78:82].mean()
+    k1, k2, p1, p2, k3 = dist
+
+    def forward(x, y):  # Brown-Conrady, OpenCV's order [k1, k2, p1, p2, k3]
+        r2 = x * x + y * y
+        radial = 1.0 + k1 * r2 + k2 * r2 ** 2 + k3 * r2 ** 3
+        return (x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+                y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
+
+    def model(u, v):  # (cos^4 theta / det J, det J) at pixel positions u, v (OpenCV convention)
+        pts = np.stack([np.ravel(u), np.ravel(v)], axis=-1).reshape(-1, 1, 2).astype(np.float64)
+        xy = cv2.undistortPoints(pts, K, np.array(dist), R=None, P=None,
+                                 criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12))
+        x, y = xy.reshape(-1, 2).T
+        h = 1e-6
+        (xd_px, yd_px), (xd_mx, yd_mx) = forward(x + h, y), forward(x - h, y)
+        (xd_py, yd_py), (xd_my, yd_my) = forward(x, y + h), forward(x, y - h)
+        det_j = ((xd_px - xd_mx) * (yd_py - yd_my) - (xd_py - xd_my) * (yd_px - yd_mx)) / (2.0 * h) ** 2
+        return (1.0 / (1.0 + x * x + y * y) ** 2 / det_j).reshape(np.shape(u)), det_j.reshape(np.shape(u))
+
+    def area_mean(rows, cols):  # the model over pixels rows x cols, each averaged over 4 x 4 sub-points
+        sub = (np.arange(4) + 0.5) / 4 - 0.5
+        v, u = np.meshgrid((np.asarray(rows)[:, None] + sub).ravel(), (np.asarray(cols)[:, None] + sub).ravel(),
+                           indexing="ij")
+        return model(u, v)[0].mean()
+
+    rows_c, cols_c = np.arange(58, 62), np.arange(78, 82)
+    centre_px = img[58:62, 78:82]
+    centre = centre_px.mean() / area_mean(rows_c, cols_c)
+
+    def rel_sd(rows, cols):  # per-pixel relative scatter of the render about the model (its Monte Carlo noise)
+        v, u = np.meshgrid(rows, cols, indexing="ij")
+        flat = img[v, u] / model(u, v)[0]
+        return flat.std(ddof=1) / flat.mean()
+
+    # Tolerance: 4.5 standard errors of the ratio of the 3 x 3 block mean to the 4 x 4 centre mean, each pixel's
+    # relative scatter (1.5e-5 on the axis, 4-6e-5 in the corners) measured about the model in a 7 x 7 window
+    # (clipped at the border; a wrong model varies too slowly to inflate it there), plus the worst-case float32
+    # rounding of each pixel's sum of 256 samples, 256 x 2^-24 per block.
+    sd_centre = rel_sd(rows_c, cols_c)
     for (v, u) in [(1, 1), (1, 158), (118, 1), (118, 158), (60, 1)]:
-        x, y, det_j = lm.undistort((u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], dist)
-        expected = 1.0 / (1.0 + x * x + y * y) ** 2 / det_j
-        assert img[v - 1:v + 2, u - 1:u + 2].mean() / centre == pytest.approx(expected, rel=0.01)
-    x, y, det_j = lm.undistort((1 - K[0, 2]) / K[0, 0], (1 - K[1, 2]) / K[1, 1], dist)
+        measured = img[v - 1:v + 2, u - 1:u + 2].mean() / centre
+        expected = area_mean(np.arange(v - 1, v + 2), np.arange(u - 1, u + 2))
+        sd = rel_sd(np.arange(max(v - 3, 0), min(v + 4, 120)), np.arange(max(u - 3, 0), min(u + 4, 160)))
+        tol = 4.5 * math.sqrt(sd ** 2 / 9 + sd_centre ** 2 / 16) + 2 * 256 * 2.0 ** -24
+        assert abs(measured / expected - 1) < tol, (v, u, measured / expected - 1, tol)
+    det_j = model(np.array([1.0]), np.array([1.0]))[1][0]
     if preset == "opencv_sample":
         assert 1 / det_j > 1.15   # barrel: the corner is 15+ % brighter than cos^4 alone
     else:

@@ -4,17 +4,55 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.special import erf
+from scipy.optimize import brentq
+from scipy.special import erf, j1
 
 from camsim.calibrate import mtf
-from camsim.optics.diffraction import diffraction_otf
 from camsim.optics import diffraction, poses as pose, spectra
 from camsim.optics.thin_lens import ThinLensCamera
 from camsim.renderer import render, scene
 
 PITCH_M = 3.75e-6
 SLANT_DEG = 5.0
-F = np.linspace(0.0, 1.0, 20001)
+
+# The analytic MTFs the measurements are held to, written out here (not camsim.calibrate.mtf's or
+# camsim.optics.diffraction's): frequencies f in cycles per pixel.
+
+
+def _gauss(f, sigma_px):
+    """Gaussian LSF of standard deviation sigma px: exp(-2 pi^2 sigma^2 f^2)."""
+    return np.exp(-2.0 * np.pi ** 2 * sigma_px ** 2 * np.asarray(f, float) ** 2)
+
+
+def _pixel_box(f):
+    """Full-fill square pixel along a pixel axis: |sin(pi f) / (pi f)| (np.sinc is sin(pi x) / (pi x))."""
+    return np.abs(np.sinc(np.asarray(f, float)))
+
+
+def _airy_otf(f, wavelength_m, n_w):
+    """Incoherent OTF of an aberration-free circular pupil (Goodman, Fourier Optics, 6.3):
+    (2/pi)(acos x - x sqrt(1 - x^2)), x = f lambda N_w / p (p the pitch), 0 beyond the cutoff x = 1."""
+    x = np.minimum(np.asarray(f, float) * wavelength_m * n_w / PITCH_M, 1.0)
+    return 2.0 / np.pi * (np.arccos(x) - x * np.sqrt(1.0 - x * x))
+
+
+def _disc(f, c_px):
+    """Uniform blur disc of diameter c px (geometric defocus): |2 J1(v) / v|, v = pi c f."""
+    v = np.pi * c_px * np.asarray(f, float)
+    return np.abs(np.where(v > 1e-12, 2.0 * j1(v) / np.where(v > 1e-12, v, 1.0), 1.0))
+
+
+def _working_f_number(n, focus_m, focal_m=0.008):
+    """N_w = N d1 / f with the thin-lens image distance d1 = f s / (s - f)."""
+    return n * (focal_m * focus_m / (focus_m - focal_m)) / focal_m
+
+
+def _mtf50(model):
+    """Lowest f where model(f) = 0.5: the first grid step (1e-3 cy/px) where it falls below 0.5, then brentq to
+    1e-12 cy/px (far below the tolerances the measurements are held to)."""
+    grid = np.linspace(0.0, 1.0, 1001)
+    k = int(np.nonzero(model(grid) < 0.5)[0][0])
+    return brentq(lambda f: float(model(f)) - 0.5, grid[k - 1], grid[k], xtol=1e-12)
 
 
 def _gaussian_edge(sigma_px, shape=(100, 64), pixel_box=True, ss=8):
@@ -28,21 +66,26 @@ def _gaussian_edge(sigma_px, shape=(100, 64), pixel_box=True, ss=8):
 
 @pytest.mark.parametrize("sigma_px", [0.6, 1.2, 2.5])
 def test_gaussian_edge_gives_the_analytic_mtf50(sigma_px):
+    """MTF50 of a Gaussian LSF times the pixel box: the root of exp(-2 pi^2 sigma^2 f^2) sinc(f) = 0.5 (brentq);
+    the estimator on this noiseless edge is 0.1, 0.3 and 1.5 % off at sigma 0.6, 1.2, 2.5 px (its own window and
+    binning biases), inside the 5 % bound."""
     result = mtf.slanted_edge_mtf(_gaussian_edge(sigma_px), pixel_pitch_um=3.75)
-    analytic = mtf.frequency_at(F, mtf.gaussian_mtf(F, sigma_px) * mtf.pixel_aperture_mtf(F))
+    analytic = _mtf50(lambda f: _gauss(f, sigma_px) * _pixel_box(f))
+    half_nyquist = float(_gauss(0.25, sigma_px) * _pixel_box(0.25))
     print(f"\nsigma {sigma_px} px: MTF50 {result.mtf50_cy_px:.4f} cy/px (analytic {analytic:.4f}), "
           f"{result.mtf50_lp_mm:.1f} lp/mm; MTF(Nyquist/2) {result.mtf_half_nyquist:.4f} (analytic "
-          f"{np.interp(0.25, F, mtf.gaussian_mtf(F, sigma_px) * mtf.pixel_aperture_mtf(F)):.4f})")
+          f"{half_nyquist:.4f})")
     assert result.angle_deg == pytest.approx(SLANT_DEG, abs=0.05)
     assert result.mtf50_cy_px == pytest.approx(analytic, rel=0.05)
     assert result.mtf50_lp_mm == pytest.approx(result.mtf50_cy_px / 3.75e-3)
-    assert result.mtf_half_nyquist == pytest.approx(
-        np.interp(0.25, F, mtf.gaussian_mtf(F, sigma_px) * mtf.pixel_aperture_mtf(F)), rel=0.05, abs=2e-3)
+    assert result.mtf_half_nyquist == pytest.approx(half_nyquist, rel=0.05, abs=2e-3)
 
 
 def test_point_sampled_gaussian_edge_has_no_pixel_aperture():
+    """Without the pixel box the MTF50 is closed-form: exp(-2 pi^2 sigma^2 f^2) = 1/2 -> f = sqrt(ln 2 / 2)/(pi sigma),
+    0.18739 cy/px at sigma = 1 px (measured 0.014 % off)."""
     result = mtf.slanted_edge_mtf(_gaussian_edge(1.0, pixel_box=False))
-    assert result.mtf50_cy_px == pytest.approx(mtf.frequency_at(F, mtf.gaussian_mtf(F, 1.0)), rel=0.02)
+    assert result.mtf50_cy_px == pytest.approx(np.sqrt(np.log(2.0) / 2.0) / (np.pi * 1.0), rel=0.02)
 
 
 def test_horizontal_edge_and_reversed_polarity_give_the_same_mtf():
@@ -76,16 +119,18 @@ def _render(mi, edge_scene, lens, distance_m, spp=256):
 @pytest.mark.parametrize("f_number", [8.0, 16.0])
 def test_diffraction_limited_lens_gives_the_analytic_diffraction_mtf(mi, edge_scene, f_number):
     """In focus (no defocus), 550 nm: measured / pixel aperture = (2/pi)(acos x - x sqrt(1 - x^2)), x = f/f_c,
-    f_c = 1 / (lambda N_w), within 5 % up to half the cutoff."""
+    f_c = p / (lambda N_w), N_w = N d1 / f (written out in the helpers above), within 5 % up to half the cutoff
+    (measured: 1.1 % at f/8, 2.0 % at f/16)."""
     lens = ThinLensCamera(0.008, f_number, 0.6, (PITCH_M, PITCH_M), (128, 96))
     img = diffraction.apply_diffraction(_render(mi, edge_scene, lens, 0.6), lens.pixel_pitch_m,
                                         lens.working_f_number, [550.0], [[1.0]])
     result = mtf.slanted_edge_mtf(img, pixel_pitch_um=3.75)
-    cutoff_cy_px = PITCH_M / (550e-9 * lens.working_f_number)
+    n_w = _working_f_number(f_number, 0.6)
+    cutoff_cy_px = PITCH_M / (550e-9 * n_w)
     f = result.frequency_cy_px
     band = (f > 0) & (f <= 0.5 * cutoff_cy_px)
-    analytic = diffraction_otf(f[band], 550e-9 / PITCH_M, lens.working_f_number)
-    measured = result.mtf[band] / mtf.pixel_aperture_mtf(f[band])
+    analytic = _airy_otf(f[band], 550e-9, n_w)
+    measured = result.mtf[band] / _pixel_box(f[band])
     rel = measured / analytic - 1
     print(f"\nf/{f_number}: cutoff {cutoff_cy_px:.3f} cy/px, max |error| up to cutoff/2 {100 * np.abs(rel).max():.2f} %"
           f", MTF50 {result.mtf50_cy_px:.4f} cy/px = {result.mtf50_lp_mm:.1f} lp/mm")
@@ -94,18 +139,21 @@ def test_diffraction_limited_lens_gives_the_analytic_diffraction_mtf(mi, edge_sc
 
 def test_stopping_down_sharpens_then_diffraction_softens(mi, edge_scene):
     """An edge at 0.45 m with focus at 0.6 m: defocus falls as 1/N, diffraction grows as N; the measured MTF50
-    peaks at an interior f-number and follows the analytic product defocus x diffraction x pixel within 5 %."""
+    peaks at an interior f-number and follows the analytic product defocus x diffraction x pixel within 5 %
+    (measured: 1.1 to 2.4 % high). The model is written out: blur disc c = A d1 |1/z - 1/s| with A = f/N and
+    d1 = f s / (s - f), the Airy OTF at N_w = N d1 / f, the pixel box, and its MTF50 by brentq."""
     f_numbers = (1.4, 2.8, 4.0, 5.6, 8.0, 11.0, 16.0, 22.0)
+    focal_m, focus_m, edge_m = 0.008, 0.6, 0.45
+    d1 = focal_m * focus_m / (focus_m - focal_m)
     measured, predicted = [], []
     for n in f_numbers:
-        lens = ThinLensCamera(0.008, n, 0.6, (PITCH_M, PITCH_M), (128, 96))
-        img = diffraction.apply_diffraction(_render(mi, edge_scene, lens, 0.45, spp=64), lens.pixel_pitch_m,
+        lens = ThinLensCamera(focal_m, n, focus_m, (PITCH_M, PITCH_M), (128, 96))
+        img = diffraction.apply_diffraction(_render(mi, edge_scene, lens, edge_m, spp=64), lens.pixel_pitch_m,
                                             lens.working_f_number, [550.0], [[1.0]])
         measured.append(mtf.slanted_edge_mtf(img).mtf50_cy_px)
-        c_px = float(lens.blur_diameter_m(0.45)) / PITCH_M
-        model = (mtf.defocus_mtf(F, c_px) * diffraction_otf(F, 550e-9 / PITCH_M, lens.working_f_number)
-                 * mtf.pixel_aperture_mtf(F))
-        predicted.append(mtf.frequency_at(F, model))
+        c_px = (focal_m / n) * d1 * abs(1.0 / edge_m - 1.0 / focus_m) / PITCH_M
+        n_w = _working_f_number(n, focus_m, focal_m)
+        predicted.append(_mtf50(lambda f: _disc(f, c_px) * _airy_otf(f, 550e-9, n_w) * _pixel_box(f)))
     print("\n   N   MTF50 measured  predicted (cy/px)")
     for n, m, p in zip(f_numbers, measured, predicted):
         print(f"{n:5.1f} {m:10.4f} {p:10.4f}")

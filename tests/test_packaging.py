@@ -29,7 +29,7 @@ def test_wheel_installs_under_the_camsim_namespace(tmp_path):
     assert tops == {"camsim"}, tops
     for module in ("camsim/sensor/model.py", "camsim/renderer/camera.py", "camsim/calibrate/geometric.py",
                    "camsim/optics/thin_lens.py", "camsim/config.schema.json",
-                   "camsim/sensor/presets/imx250_global_shutter.yaml"):
+                   "camsim/sensor/presets/imx250_global_shutter.yaml", "camsim/calibrate/camera.schema.json"):
         assert module in names, module
 
     env_dir = tmp_path / "venv"

@@ -64,17 +64,27 @@ def test_field_of_view_measured_matches_thin_lens(mi, focus_m):
     widths = np.array([np.subtract(*_edges(r)[::-1]) for r in rows])
     width_px = widths.mean()
     d1_measured = width_px * lens.pixel_pitch_m[0] * focus_m / width
-    fov_measured = math.degrees(2 * math.atan(sensor_w / (2 * d1_measured)))
-    assert fov_measured == pytest.approx(lens.fov_deg()["horizontal"], rel=2e-4)
-    # The breathing between the two focus settings is ~2 %, two orders above this tolerance.
-    assert abs(lens.image_distance_m / ThinLensCamera(0.008, 4, 1e9, (1, 1), (1, 1)).image_distance_m - 1) > \
-        (0.02 if focus_m < 1 else 0.002)
+    # Thin lens written out (not lens.fov_deg): 2 atan(W p / (2 d1)), d1 = f s / (s - f), W = 320 px, p = 15 um.
+    f, s, p, w_px = 0.008, focus_m, 15e-6, 320
+    fov_measured = math.degrees(2 * math.atan(w_px * p / (2 * d1_measured)))
+    fov_thin_lens = math.degrees(2 * math.atan(w_px * p / (2 * f * s / (s - f))))
+    # 2e-4: the sub-pixel edge estimate reads the width 4.4e-5 short at both focus settings (a systematic of the
+    # 64-sample box-filtered edge pixels: the 40 rows' standard error is 4e-7), and a hundredth of the breathing.
+    assert fov_measured == pytest.approx(fov_thin_lens, rel=2e-4)
+    # The breathing d1(s) / d1(inf) - 1 = f / (s - f) is 3.3 % at 0.25 m and 0.27 % at 3 m, above this tolerance.
+    assert f / (s - f) > (0.02 if focus_m < 1 else 0.002)
 
 
 def _analytic_electrons(lens, wavelengths, radiance, qe, exposure_s):
-    """pi/(4 N^2) (f/d1)^2 t A_pix integral L(lambda) QE(lambda) lambda/(h c) dlambda, per channel."""
-    photons_per_joule = wavelengths * 1e-9 / (const.h * const.c)
-    integral = np.trapezoid(radiance[:, None] * qe * photons_per_joule[:, None], wavelengths, axis=0)
+    """pi/(4 N^2) (f/d1)^2 t A_pix integral L(lambda) QE(lambda) lambda/(h c) dlambda, per channel, on the axis.
+
+    Mitsuba evaluates the emitter's spectrum and the film's band response as linear interpolants of their tables,
+    so the integral is the exact one of the product of two piecewise-linear functions: on [a, b] of width h,
+    h/6 (2 L_a w_a + L_a w_b + L_b w_a + 2 L_b w_b) (the trapezoid rule of the product is 2e-4 off here)."""
+    w = qe * (wavelengths * 1e-9 / (const.h * const.c))[:, None]
+    L = radiance[:, None]
+    h = np.diff(wavelengths)[:, None]
+    integral = (h / 6 * (2 * L[:-1] * w[:-1] + L[:-1] * w[1:] + L[1:] * w[:-1] + 2 * L[1:] * w[1:])).sum(axis=0)
     g = math.pi / (4 * lens.f_number ** 2) * (lens.focal_length_m / lens.image_distance_m) ** 2
     return g * exposure_s * lens.pixel_pitch_m[0] * lens.pixel_pitch_m[1] * integral
 
@@ -94,26 +104,52 @@ def test_uniform_emitter_gives_camera_equation_electrons_and_cos4(mi):
     integrals = render.render(mi, sc, cam, seed=11)
     frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m, 0.01,
                           np.random.default_rng(0))
-    e = frame.electrons_mean
+    e = frame.electrons_mean.astype(np.float64)
 
-    # The expected value from colour-science's data directly, not from the sensor module.
-    radiance = spectra.illuminant_spd("D65", wl, 100.0)
-    assert spectra.photometric(wl, radiance) == pytest.approx(100.0)
+    # The emitter's spectral radiance built here from colour-science's tables, not from camsim.optics.spectra:
+    # L(lambda) = S_D65(lambda) L_v / (K_m integral S_D65 V dlambda), K_m = 683.002 lm/W (CIE 15:2018), the integral
+    # by the trapezoid rule on the 5 nm grid. V is tabulated 360-830 nm at 1 nm and D65 at 5 nm, so the grid
+    # samples are table values; colour's D65 ends at 780 nm and np.interp holds its last value out to 830 nm.
+    d65 = colour.SDS_ILLUMINANTS["D65"]
+    lef = colour.colorimetry.SDS_LEFS_PHOTOPIC["CIE 1924 Photopic Standard Observer"]
+    s_d65 = np.interp(wl, d65.wavelengths, d65.values)
+    v = np.interp(wl, lef.wavelengths, lef.values)
+    radiance = s_d65 * 100.0 / (683.002 * np.trapezoid(s_d65 * v, wl))
+    # The same float64 sums in another order differ by ~1e-15; 1e-12 is rounding with margin (a K_m of 680: 4e-3).
+    np.testing.assert_allclose(spectra.illuminant_spd("D65", wl, 100.0), radiance, rtol=1e-12, atol=0)
     sens = colour.MSDS_CAMERA_SENSITIVITIES["Nikon 5100 (NPL)"].copy().align(
         colour.SpectralShape(wl[0], wl[-1], 5.0), extrapolator_kwargs={"method": "Constant", "left": 0, "right": 0})
     qe = sens.values / sens.values.max() * sensor.peak_qe
     expected = _analytic_electrons(lens, wl, radiance, qe, 0.01)
-    centre = e[56:64, 76:84].reshape(-1, 3).mean(axis=0)  # pixels within 0.08 deg of the axis: cos^4 > 0.99999
-    np.testing.assert_allclose(centre, expected, rtol=0.01)
 
-    # cos^4 falloff: corner pixels against the centre, theta from the corner pixel's chief ray.
+    # cos^4 of each pixel's chief ray, tan(theta) = r / d1 from the principal point; the 8 x 8 centre block reaches
+    # 0.95 deg off the axis (cos^4 = 0.99933, mean 0.99971), so the expectation carries it.
     K = lens.K
-    for (v, u) in [(0, 0), (0, 159), (119, 0), (119, 159)]:
-        r = math.hypot((u - K[0, 2]) * lens.pixel_pitch_m[0], (v - K[1, 2]) * lens.pixel_pitch_m[1])
-        cos4 = (lens.image_distance_m / math.hypot(r, lens.image_distance_m)) ** 4
-        corner = e[max(v - 1, 0):v + 2, max(u - 1, 0):u + 2].reshape(-1, 3).mean(axis=0)
-        np.testing.assert_allclose(corner / centre, cos4, rtol=0.01)
-    assert cos4 < 0.8  # a 22 % falloff, so a 1 % tolerance is sensitive to it
+    vs, us = np.mgrid[0:lens.resolution[1], 0:lens.resolution[0]]
+    r = np.hypot((us - K[0, 2]) * lens.pixel_pitch_m[0], (vs - K[1, 2]) * lens.pixel_pitch_m[1])
+    cos4 = (lens.image_distance_m / np.hypot(r, lens.image_distance_m)) ** 4
+    flat = e / cos4[..., None]  # uniform under the camera equation; its scatter is the render's Monte Carlo noise
+    block = np.s_[56:64, 76:84]
+    centre = e[block].reshape(-1, 3).mean(axis=0)
+    n_centre = flat[block].size // 3
+    rel_sd = flat[block].reshape(-1, 3).std(axis=0, ddof=1) / flat[block].reshape(-1, 3).mean(axis=0)
+    # Tolerance: 4.5 standard errors of the block mean (from its own pixels' scatter, ~1e-5 to 5e-5) plus the
+    # worst-case float32 rounding of Mitsuba's accumulation of 529 samples per pixel, 529 x 2^-24 = 3.2e-5.
+    fp32 = 529 * 2.0 ** -24
+    z_tol = 4.5 * rel_sd / math.sqrt(n_centre) + fp32
+    np.testing.assert_array_less(np.abs(centre / (expected * cos4[block].mean()) - 1), z_tol)
+
+    # cos^4 falloff: corner blocks (clipped at the image edge) against the centre, each expected as the mean cos^4
+    # of its own pixels; tolerance 4.5 standard errors of the ratio (the centre block's relative scatter, which a
+    # wrong falloff law does not inflate there, over both blocks' pixel counts) plus float32 rounding of each.
+    for (v0, u0) in [(0, 0), (0, 159), (119, 0), (119, 159)]:
+        corner_block = np.s_[max(v0 - 1, 0):v0 + 2, max(u0 - 1, 0):u0 + 2]
+        corner = e[corner_block].reshape(-1, 3).mean(axis=0)
+        n_corner = e[corner_block].size // 3
+        predicted = cos4[corner_block].mean() / cos4[block].mean()
+        tol = 4.5 * rel_sd * math.sqrt(1 / n_corner + 1 / n_centre) + 2 * fp32
+        np.testing.assert_array_less(np.abs(corner / centre / predicted - 1), tol)
+    assert predicted < 0.8  # a 22 % falloff; cos^3 instead of cos^4 would be 6.4 % off, over 50x the tolerance
 
 
 def test_truth_projection_lands_on_detected_corners(mi):
@@ -163,10 +199,10 @@ def test_spectral_cube_exr_layout_and_values(mi, tmp_path):
                          seed=1)
     path = tmp_path / "cube.exr"
     exr.write_spectral(path, cube, centres)
-    f = OpenEXR.File(str(path))
+    f = OpenEXR.File(str(path), separate_channels=True)
     header = f.header()
     assert header["spectralLayoutVersion"] == "1.0" and header["emissiveUnits"] == "W.m^-2.sr^-1"
-    names = list(f.channels())
+    names = [n for n in f.channels() if n not in ("R", "G", "B")]  # the RGB preview, below
     assert "S0.415nm" in names and "S0.685nm" in names
     for name in names:
         assert re.fullmatch(r"S0\." + PATTERN_FICHET2021, name), name
@@ -185,6 +221,22 @@ def test_spectral_cube_exr_layout_and_values(mi, tmp_path):
     z = (pixels.mean(axis=0) - expected) / se
     assert np.all(np.abs(z) < 4.5), z
     assert np.all(4.5 * se < 1e-3 * expected)
+    # The RGB preview (linear sRGB, Y in cd m^-2): the cube's band means through the CIE 1931 CMFs at the band
+    # centres (30 nm each) and IEC 61966-2-1's XYZ -> sRGB, written out here; its luminance is the emitter's
+    # 50 cd m^-2 to the banding's 1 %, its chromaticity illuminant A's.
+    import colour
+
+    assert {"R", "G", "B"} <= set(f.channels()) and header["whiteLuminance"] == 1.0
+    rgb = np.stack([f.channels()[c].pixels for c in "RGB"], axis=-1).astype(np.float64)
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"]
+    xyz_bar = cmfs.values[[int(np.flatnonzero(cmfs.wavelengths == c)[0]) for c in centres]]
+    xyz = 683.0 * 30.0 * cube_back.astype(np.float64) @ xyz_bar
+    srgb_matrix = np.array([[3.2406, -1.5372, -0.4986], [-0.9689, 1.8758, 0.0415], [0.0557, -0.2040, 1.0570]])
+    np.testing.assert_allclose(rgb, xyz @ srgb_matrix.T, rtol=5e-4, atol=1e-3)
+    mean_xyz = colour.sRGB_to_XYZ(rgb.reshape(-1, 3).mean(axis=0), apply_cctf_decoding=False)
+    assert abs(mean_xyz[1] / 50.0 - 1) < 0.01, mean_xyz
+    np.testing.assert_allclose(colour.XYZ_to_xy(mean_xyz),
+                               colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["A"], atol=2e-3)
 
 
 def test_new_camera_values_reuse_the_compiled_kernel(mi):

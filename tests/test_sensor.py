@@ -260,13 +260,27 @@ def test_white_balance_makes_illuminant_white_neutral(illuminant):
 
 @pytest.mark.parametrize("illuminant", ["D65", "A"])
 def test_ccm_on_colorchecker(illuminant):
+    """The CCM fitted on the chart (isp.chart_colours, isp.fit_ccm) against the chart's colorimetry computed here
+    with colour-science: each ColorChecker N Ohta patch's XYZ under the illuminant (sd_to_XYZ, ASTM E308, on
+    360-780 nm at 5 nm), / 100 so the perfect white has Y = 1 (the camera's perfect white reads (1, 1, 1)),
+    adapted from the illuminant's white to D65 by von Kries in Bradford cone space. Measured: D65 mean dE00 1.09,
+    max 4.15, white 0.69; A mean 1.18, max 4.16, white 0.42."""
     qe = spectral.quantum_efficiency(WAVELENGTHS_NM)[0]
     spd = spectral.illuminant_spd(illuminant, WAVELENGTHS_NM)
-    camera, target, xyz_d65, names = isp.chart_colours(WAVELENGTHS_NM, qe, spd)
+    camera, target, _, names = isp.chart_colours(WAVELENGTHS_NM, qe, spd)
     ccm = isp.fit_ccm(camera, target)
     np.testing.assert_allclose(ccm @ np.ones(3), 1.0, rtol=1e-12)  # perfect white -> sRGB white exactly
     predicted = isp.apply_ccm(camera.astype(np.float32), ccm)
     lab_predicted = colour.XYZ_to_Lab(colour.RGB_to_XYZ(predicted, isp.SRGB), isp.SRGB.whitepoint)
+    shape = colour.SpectralShape(360, 780, 5)
+    cmfs = colour.MSDS_CMFS["CIE 1931 2 Degree Standard Observer"].copy().align(shape)
+    light = colour.SDS_ILLUMINANTS[illuminant].copy().align(shape)
+    chart = colour.SDS_COLOURCHECKERS["ColorChecker N Ohta"]
+    assert tuple(chart) == tuple(names)
+    xyz = np.array([colour.sd_to_XYZ(chart[name].copy().align(shape), cmfs, light) for name in chart]) / 100
+    xyz_white = colour.sd_to_XYZ(colour.sd_ones(shape), cmfs, light) / 100
+    xyz_d65_white = colour.xy_to_XYZ(colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"])
+    xyz_d65 = colour.chromatic_adaptation(xyz, xyz_white, xyz_d65_white, method="Von Kries", transform="Bradford")
     lab_target = colour.XYZ_to_Lab(xyz_d65, isp.SRGB.whitepoint)
     delta_e = colour.delta_E(lab_predicted, lab_target, method="CIE 2000")
     white = names.index("white 9.5 (.05 D)")

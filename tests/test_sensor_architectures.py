@@ -5,7 +5,7 @@ import yaml
 
 from camsim import config as cfgmod
 from camsim.assemble import sensor_of
-from camsim.sensor import cfa, demosaic, demosaic_generic, sensitivities, spectral
+from camsim.sensor import cfa, demosaic, demosaic_generic, sensitivities
 from camsim.sensor.model import SensorModel
 
 from conftest import small_calibration_config
@@ -26,9 +26,19 @@ def test_rgbw_and_rccc_channels_and_clear_sensitivity():
     rccc = SensorModel(resolution=(8, 8), cfa_pattern="RCCC")
     assert rgbw.channel_names == ("R", "G", "B", "W") and rccc.channel_names == ("R", "G", "B", "C")
     qe = rgbw.quantum_efficiency(WL)[0]
-    mono = spectral.quantum_efficiency(WL, "mono", 0.5)[0][:, 0]
-    np.testing.assert_allclose(qe[:, 3], mono)  # clear = the colour dyes removed (the mono curve)
-    np.testing.assert_allclose(qe[:, :3], spectral.quantum_efficiency(WL)[0])  # colour channels unchanged
+    # Written out from colour-science's table (sensor/sensitivities.py, sensor/spectral.py "mono"): colour channels
+    # QE_c = peak_qe S_c / max_{c, k} S_c(lambda_k); clear = the dyes removed, S_R + S_G + S_B of the Nikon 5100
+    # (NPL) set scaled so that its own tabulated peak is peak_qe (0.5, the SensorModel default). Linear
+    # interpolation, zero outside the table (380-780 nm at 5 nm: WL hits its points).
+    import colour
+
+    nikon = colour.MSDS_CAMERA_SENSITIVITIES["Nikon 5100 (NPL)"]
+    table = np.stack([np.interp(WL, nikon.wavelengths, nikon.values[:, c], left=0.0, right=0.0) for c in range(3)],
+                     axis=1)
+    clear = 0.5 * table.sum(axis=1) / nikon.values.sum(axis=1).max()
+    np.testing.assert_allclose(qe[:, 3], clear, rtol=1e-12, atol=0)  # float64 rounding of the same sums
+    np.testing.assert_allclose(qe[:, :3], 0.5 * table / nikon.values.max(), rtol=1e-12, atol=0)
+    assert qe[:, 3].max() == pytest.approx(0.5, rel=1e-12)  # the table's peak is on WL
     frame = rccc.expose(np.full((8, 8, 4), 1e-3, np.float32), 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(0))
     assert frame.dn.shape == (8, 8)
 
@@ -132,7 +142,7 @@ def test_config_noise_keys_reach_the_sensor_and_defaults_are_off():
                                           "sensor.sensitivities": "Sigma SDMerill (NPL)"},
                                          {"sensor.architecture": "three_chip"}])
 def test_run_develops_every_architecture(tmp_path, mi, sensor_keys):
-    from camsim.run import run
+    from camsim.runner import run
 
     data = small_calibration_config(**{"views.generate.count": 1, "calibration.enabled": False,
                                        "camera.resolution": [160, 120], "camera.pixel_pitch_um": 30.0,

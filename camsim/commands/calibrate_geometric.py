@@ -1,6 +1,7 @@
 """``camsim calibrate [geometric] IMAGES... --board 9x6 --square-mm 25``: Zhang calibration of a camera from
 photos of a checkerboard (JPEG/PNG/TIFF or camera raw), no renderer needed; with ``--truth camera.json`` the
-estimate is compared with a known camera. Writes geometric.json, camera.yml and camera.json to ``--out``."""
+estimate is compared with a known camera. Writes geometric.json, camera.json and the YAML of ``--yaml`` (camera.yml,
+OpenCV FileStorage; camera_ros.yaml, ROS camera_info; default both) to ``--out``."""
 from __future__ import annotations
 
 import argparse
@@ -38,6 +39,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--truth", type=Path, help="camera.json to compare the estimate with")
     p.add_argument("--fix-aspect-ratio", action="store_true", help="constrain fx/fy (OpenCV FIX_ASPECT_RATIO)")
     p.add_argument("--detector", choices=("sb", "classic"), default="sb")
+    p.add_argument("--yaml", choices=("opencv", "ros", "both"), default="both",
+                   help="YAML of the estimate: opencv (camera.yml, OpenCV FileStorage), ros (camera_ros.yaml, ROS "
+                        "camera_info) or both (default)")
     p.add_argument("--quiet", action="store_true")
 
 
@@ -72,7 +76,7 @@ def main(args) -> int:
     with outdir.staged(out, "calibrate", inputs) as staging:
         result = pipeline.calibrate_images(args.images, pattern=args.board, square_mm=args.square_mm,
                                            out_dir=staging, truth_path=truth, fix_aspect_ratio=args.fix_aspect_ratio,
-                                           detector=args.detector, progress=not args.quiet)
+                                           detector=args.detector, progress=not args.quiet, yaml=args.yaml)
     print(result.summary())
     print(f"results written to {out}/")
     return 0

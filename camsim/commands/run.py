@@ -1,5 +1,5 @@
 """``camsim run CONFIG --out DIR``: render every view, simulate the sensor, write the images, calibrate and compare
-with the ground truth (``camsim.run``)."""
+with the ground truth (``camsim.runner``)."""
 from __future__ import annotations
 
 import argparse
@@ -20,7 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args) -> int:
     from .. import config
     from ..report import run_summary
-    from ..run import run
+    from ..runner import run
     from ..studies import check_study
 
     cfg = config.load(args.config)

@@ -13,7 +13,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args) -> int:
     from .. import assemble, config
-    from ..run import warn
+    from ..log import warn
     from ..studies import check_study
 
     cfg = config.load(args.config)

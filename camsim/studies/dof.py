@@ -32,7 +32,7 @@ import numpy as np
 from pydantic import Field
 
 from .. import config as cfgmod
-from .. import outdir, seeds
+from .. import html_report, outdir, seeds
 from . import common
 
 class DofStudyConfig(cfgmod._Strict):
@@ -276,6 +276,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
                    f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {cam.spp} spp, "
                    f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s")
         (staging / "summary.txt").write_text(summary + "\n")
+        html_report.write(staging, f"camsim study dof '{cfg.name}'", study=True)
     return {"settings": len(settings), "renders": renders, "wall_s": wall, "summary": summary, "rows": rows}
 
 

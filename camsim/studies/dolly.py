@@ -84,7 +84,7 @@ def main(args) -> int:
     from camsim.optics import poses
     from camsim.sensor import io as sensor_io
 
-    from .. import assemble, capture, outdir, seeds
+    from .. import assemble, capture, html_report, outdir, seeds
 
     t_start = time.perf_counter()
     cfg, study = common.load_study(args.config, DollyStudy, check)
@@ -131,6 +131,7 @@ def main(args) -> int:
                    f"horizontal field of view {rows[0]['fov_h_deg']:.2f} -> {rows[-1]['fov_h_deg']:.2f} deg\n"
                    f"wall time {time.perf_counter() - t_start:.1f} s on {cam.mi.variant()}\n")
         (staging / "summary.txt").write_text(summary)
+        html_report.write(staging, f"camsim study dolly '{cfg.name}'", study=True)
     print(summary + f"results written to {out}/")
     return 0
 

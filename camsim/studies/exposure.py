@@ -144,7 +144,7 @@ def main(args) -> int:
     from camsim.optics.targets import target_outline_world
     from camsim.sensor import exposure as ex
 
-    from .. import assemble, capture, outdir, seeds
+    from .. import assemble, capture, html_report, outdir, seeds
 
     t_start = time.perf_counter()
     cfg, study = common.load_study(args.config, ExposureStudy, check)
@@ -230,6 +230,7 @@ def main(args) -> int:
                    + ", ISO never re-renders)\n"
                    f"wall time {wall:.1f} s (render {render_s:.1f} s) on {cam.mi.variant()}\n")
         (staging / "summary.txt").write_text(summary)
+        html_report.write(staging, f"camsim study exposure '{cfg.name}'", study=True)
     print(summary + f"results written to {out}/", end="\n")
     return 0
 

@@ -21,7 +21,8 @@ from camsim.renderer import exr, render
 from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
-from . import assemble, capture, limits, noise_budget, outdir, seeds
+from . import assemble, capture, html_report, limits, noise_budget, outdir, seeds
+from .log import warn
 from . import config as cfgmod
 
 
@@ -35,11 +36,6 @@ class RunResult:
     timings_s: dict = field(default_factory=dict)
     calibration: object | None = None
     render_noise: dict = field(default_factory=dict)
-
-
-def warn(lines) -> None:
-    for line in lines:
-        print(f"camsim: warning: {line}", file=sys.stderr)
 
 
 def config_inputs(cfg: cfgmod.Config, config_path: Path | None) -> list[Path]:
@@ -79,13 +75,14 @@ def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, fra
     cfg = asm.cfg
     state = asm.develop(frame, out_stem=staging / "images" / name)
     if cfg.output.radiance_exr:
-        sensor_io.write_exr(staging / "render" / f"{name}.exr", integrals * np.float32(asm.colour.band_scale),
-                            list(asm.sensor.channel_names))
+        sensor_io.write_channel_integrals(staging / "render" / f"{name}.exr",
+                                          integrals * np.float32(asm.colour.band_scale), asm.sensor.channel_names)
     if cfg.output.raw_png:
         sensor_io.write_png16(staging / "raw" / f"{name}.png", frame.dn)
     if asm.dng_tags is not None:
+        profile = dng.noise_profile(asm.sensor, exposure_time_s, asm.dng_tags["white_level_dn"])
         dng.write_dng(staging / "raw" / f"{name}.dng", frame.dn, frame.cfa_pattern, frame.black_level_dn,
-                      frame.white_level_dn, exposure_time_s=exposure_time_s, **asm.dng_tags)
+                      exposure_time_s=exposure_time_s, noise_profile=profile, **asm.dng_tags)
     # Geometry is measured on linear gray from white-balanced camera RGB: the colour correction's negative terms
     # amplify demosaicing error at sharp edges (corner error 0.17 px RMS on the sRGB image, 0.05 px on this one,
     # measured on the default scene).
@@ -150,6 +147,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
         truth = asm.truth
         truth.write_json(staging / "truth" / "camera.json")
         truth.write_opencv_yaml(staging / "truth" / "camera.yml")
+        truth.write_ros_yaml(staging / "truth" / "camera_ros.yaml", camera_name=cfg.name)
         chart_truth = assemble.colorchecker_truth(cfg, lens, views)
         if chart_truth is not None:
             (staging / "truth" / "colorchecker.json").write_text(json.dumps(chart_truth, indent=1) + "\n")
@@ -217,6 +215,9 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
                 raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None
             (staging / "calibration" / "summary.txt").write_text(summary)
             timings["calibrate_s"] = time.perf_counter() - t0
+        html_report.write(staging, f"camsim run '{cfg.name}'", summary=(
+            f"{len(views)} view{'s' if len(views) != 1 else ''} of {lens.resolution[0]}x{lens.resolution[1]} px, "
+            f"{camera.noise.get('spp', cfg.render.spp)} spp, seed {cfg.seed}, renderer {camera.mi.variant()}"))
     timings["total_s"] = time.perf_counter() - t_start
     result.timings_s = timings
     return result

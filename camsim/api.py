@@ -1,0 +1,82 @@
+"""The Python API: what the ``camsim`` commands do, as functions over config objects.
+
+    import camsim
+    cfg = camsim.load("scenes/calibration_checkerboard.yaml", overrides={"camera.f_number": 5.6})
+    parts = camsim.assembly(cfg)          # .lens (ThinLensCamera), .sensor (SensorModel), .views, .truth
+    result = camsim.run(cfg, "runs/f5.6")  # RunResult: .out_dir, .views, .calibration, .render_noise
+    result.calibration.result.K            # the estimate (calibrate.geometric.GeometricResult)
+
+Errors are the commands' own exceptions: ``camsim.ConfigError`` (bad config, naming the key and line),
+``camsim.OutError`` (an --out folder that cannot be used). Warnings about a run go to the ``camsim`` logger;
+misuse of these functions raises TypeError or warns with ``warnings.warn``.
+"""
+from __future__ import annotations
+
+import copy
+import warnings
+from collections.abc import Mapping
+from pathlib import Path
+
+from . import config as cfgmod
+from .config import Config, ConfigError
+
+
+def load(source: str | Path | Mapping, overrides: Mapping | None = None) -> Config:
+    """A validated scene config from a YAML file (or a mapping of the same keys), with ``overrides`` applied
+    first as dotted keys (``{"camera.f_number": 5.6, "views.generate.count": 4}``, missing sections created).
+    ConfigError names the key (and the file's line) of each problem."""
+    if isinstance(source, Mapping):
+        data, lines, name, base_dir = copy.deepcopy(dict(source)), {}, "<config>", None
+    elif isinstance(source, (str, Path)):
+        data, lines = cfgmod.read_document(source)
+        name, base_dir = str(source), Path(source).parent
+    else:
+        raise TypeError(f"camsim.load: a path or a mapping, not {type(source).__name__}")
+    for dotted, value in (overrides or {}).items():
+        if not isinstance(data, dict):
+            break  # parse() reports a document that is not a mapping
+        node, keys = data, str(dotted).split(".")
+        for i, key in enumerate(keys[:-1]):
+            node = node.setdefault(key, {})
+            if not isinstance(node, dict):
+                raise ConfigError(f"{name}: override {dotted}: {'.'.join(keys[:i + 1])} is not a mapping")
+        node[keys[-1]] = copy.deepcopy(value)
+    return cfgmod.parse(data, name, lines, base_dir)
+
+
+def _config_of(cfg, caller: str) -> Config:
+    if isinstance(cfg, Config):
+        return cfg
+    if isinstance(cfg, (str, Path, Mapping)):
+        return load(cfg)
+    raise TypeError(f"camsim.{caller}: a Config (camsim.load), a path or a mapping, not {type(cfg).__name__}")
+
+
+def assembly(cfg: Config | str | Path | Mapping):
+    """Everything a run builds before it renders (camsim.assemble.Assembly): ``lens`` (the physical thin lens,
+    SI units: focal_length_m, f_number, image_distance_m, K, distortion), ``sensor`` (SensorModel: pixel pitch,
+    QE, full well, gain, noise model), ``views`` (name, R, t per view), ``truth`` (the CameraModel written to
+    truth/camera.json), ``warnings``. ConfigError for what cannot be built."""
+    from .assemble import assemble
+
+    return assemble(_config_of(cfg, "assembly"))
+
+
+def run(cfg: Config | str | Path | Mapping, out: str | Path, *, seed: int | None = None, progress: bool = False):
+    """``camsim run``: render every view, simulate the sensor, write the images, calibrate, compare with the
+    truth; every output appears in ``out`` when it is done (``out`` is replaced only when it holds an earlier
+    camsim output). Returns the RunResult (out_dir, views, timings_s, calibration: calibrate.pipeline.
+    CalibrationRun or None, render_noise)."""
+    from .runner import run as run_config
+    from .studies import check_study
+
+    cfg = _config_of(cfg, "run")
+    if cfg.study is not None:
+        check_study(cfg)
+        warnings.warn("camsim.run renders the scene of a study config once and ignores its study: block; "
+                      "`camsim study NAME CONFIG` runs the study", UserWarning, stacklevel=2)
+    if seed is not None:
+        cfg = cfgmod.with_seed(cfg, seed)
+    source = getattr(cfg, "_source", None)
+    config_path = Path(source) if source and Path(source).is_file() else None
+    return run_config(cfg, Path(out), progress=progress, config_path=config_path)

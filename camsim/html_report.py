@@ -1,0 +1,215 @@
+"""``report.html``: one page to look at what a run or a study made, written next to its outputs.
+
+Built only from the files in the output folder (so it shows what was written, not what was meant): the
+contact sheet of the developed views (linked, relative), the truth-vs-estimate table with standard deviations,
+the per-view reprojection error, the error in standard deviations of each parameter, the exposure and
+render-noise figures, a study's plots and tables, the image files (DNG, EXR, PNG) and the resolved config.
+Plots are inlined as PNG (data URIs), so the page needs nothing but its folder. A small script marks the
+page once every image has loaded (``data-images-loaded`` / ``data-images-failed`` on ``<body>``), which the
+browser test reads.
+"""
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import json
+from pathlib import Path
+
+REPORT = "report.html"
+MAX_TABLE_ROWS = 200  # a study table longer than this is cut in the page (the CSV holds all of it)
+MAX_SHEET_VIEWS = 60
+
+_STYLE = """
+body { font: 14px/1.45 system-ui, sans-serif; margin: 24px auto; max-width: 1200px; color: #222; }
+h1 { font-size: 22px; } h2 { font-size: 17px; margin-top: 28px; border-bottom: 1px solid #ddd; }
+table { border-collapse: collapse; margin: 8px 0; } td, th { padding: 3px 9px; border-bottom: 1px solid #eee; }
+th { text-align: left; background: #f4f4f4; } td.n { text-align: right; font-variant-numeric: tabular-nums; }
+.sheet { display: flex; flex-wrap: wrap; gap: 6px; } .sheet figure { margin: 0; font-size: 12px; }
+.sheet img { width: 220px; display: block; border: 1px solid #ccc; }
+img.plot { max-width: 100%; border: 1px solid #eee; }
+pre { background: #f7f7f7; padding: 10px; overflow-x: auto; font-size: 12px; }
+.bad { color: #b00; font-weight: 600; }
+"""
+_SCRIPT = """
+window.addEventListener('load', function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
+  document.body.setAttribute('data-images-loaded', ok);
+  document.body.setAttribute('data-images-failed', imgs.length - ok);
+});
+"""
+
+
+def _esc(value) -> str:
+    return html.escape(str(value), quote=True)
+
+
+def _num(value, digits: int = 6) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.{digits}g}"
+    return _esc(value)
+
+
+def _table(header: list[str], rows: list[list], numeric: set[int] = frozenset()) -> str:
+    head = "".join(f"<th>{_esc(h)}</th>" for h in header)
+    body = "".join("<tr>" + "".join(f"<td class='n'>{_num(v)}</td>" if i in numeric else f"<td>{_esc(v)}</td>"
+                                    for i, v in enumerate(r)) + "</tr>" for r in rows)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _figure_uri(fig) -> str:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, metadata={"Software": None})
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _integer_ticks(ax) -> None:
+    from matplotlib.ticker import MaxNLocator
+
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+
+
+def _plot(uri: str, alt: str) -> str:
+    return f"<img class='plot' src='{uri}' alt='{_esc(alt)}'>"
+
+
+def _calibration_section(out: Path) -> str:
+    path = out / "calibration" / "geometric.json"
+    if not path.is_file():
+        return ""
+    from matplotlib.figure import Figure
+
+    data = json.loads(path.read_text())
+    rows = [[r["parameter"], r.get("unit", ""), r.get("truth"), r.get("estimate"), r.get("error"), r.get("std"),
+             r.get("error_over_std")] for r in data.get("comparison", [])]
+    parts = ["<h2>Calibration: truth vs estimate</h2>",
+             f"<p>RMS reprojection error {data['rms_px']:.4f} px over {len(data['views'])} views"
+             + (f"; outliers: {_esc(', '.join(data['outliers']))}" if data.get("outliers") else "")
+             + (f"; the estimated model projects within {data['projection_rms_px']:.3f} px RMS of the true one"
+                if data.get("projection_rms_px") is not None else "") + ".</p>",
+             _table(["parameter", "unit", "truth", "estimate", "error", "std", "error / std"], rows,
+                    numeric={2, 3, 4, 5, 6})]
+    views = data["views"]
+    fig = Figure(figsize=(11, 3.2))
+    ax = fig.add_subplot(1, 2, 1)
+    colours = ["tab:red" if v.get("outlier") else "tab:blue" for v in views]
+    ax.bar(range(len(views)), [v["rms_px"] for v in views], color=colours)
+    ax.set(xlabel="view", ylabel="RMS reprojection error (px)", title="Residuals per view (red: outlier)")
+    _integer_ticks(ax)
+    z = [(r["parameter"], r["error_over_std"]) for r in data.get("comparison", [])
+         if r.get("error_over_std") is not None]
+    ax = fig.add_subplot(1, 2, 2)
+    if z:
+        ax.axhspan(-3, 3, color="0.92")
+        ax.bar(range(len(z)), [v for _, v in z], color="tab:green")
+        ax.set_xticks(range(len(z)), [p for p, _ in z], rotation=45, ha="right")
+    ax.axhline(0, color="k", lw=0.8)
+    ax.set(ylabel="(estimate - truth) / std", title="Error in standard deviations (grey: within 3)")
+    fig.tight_layout()
+    parts.append(_plot(_figure_uri(fig), "residuals and uncertainty"))
+    return "\n".join(parts)
+
+
+def _exposure_section(out: Path) -> str:
+    exposure = out / "exposure.json"
+    budget = out / "render" / "noise_budget.json"
+    if not exposure.is_file() and not budget.is_file():
+        return ""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 3.0))
+    parts = ["<h2>Exposure and render noise</h2>"]
+    if exposure.is_file():
+        rec = json.loads(exposure.read_text())
+        names = list(rec)
+        ax = fig.add_subplot(1, 2, 1)
+        ax.plot(range(len(names)), [rec[n]["ev"] for n in names], "o-")
+        ax.set(xlabel="view", ylabel="EV = log2(N² / t)", title="Exposure value per view")
+        _integer_ticks(ax)
+        first = rec[names[0]] if names else {}
+        parts.append(f"<p>f/{first.get('f_number', '?')}, {1e3 * first.get('exposure_time_s', float('nan')):.3g} "
+                     f"ms, ISO {first.get('iso', '?')}, {first.get('shutter', '')} shutter (first view).</p>")
+    if budget.is_file():
+        noise = json.loads(budget.read_text())
+        ratios = noise.get("ratio_per_view", {})
+        ax = fig.add_subplot(1, 2, 2)
+        ax.bar(range(len(ratios)), [100 * v for v in ratios.values()])
+        ax.axhline(10, color="tab:red", ls="--", label="limit 10 %")
+        ax.set(xlabel="view", ylabel="% of shot-noise variance", title=f"Render noise at mid-grey "
+                                                                        f"({noise.get('spp', '?')} spp)")
+        ax.legend(loc="upper right")
+        _integer_ticks(ax)
+    fig.tight_layout()
+    parts.append(_plot(_figure_uri(fig), "exposure and render noise"))
+    return "\n".join(parts)
+
+
+def _contact_sheet(out: Path) -> str:
+    images = sorted((out / "images").glob("*.png")) if (out / "images").is_dir() else []
+    if not images:
+        return ""
+    shown = images[:MAX_SHEET_VIEWS]
+    figures = "".join(f"<figure><a href='{_esc(p.relative_to(out).as_posix())}'><img src='"
+                      f"{_esc(p.relative_to(out).as_posix())}' alt='{_esc(p.stem)}' loading='eager'></a>"
+                      f"<figcaption>{_esc(p.stem)}</figcaption></figure>" for p in shown)
+    more = f"<p>{len(images) - len(shown)} more in images/.</p>" if len(images) > len(shown) else ""
+    return f"<h2>Developed views (sRGB)</h2><div class='sheet'>{figures}</div>{more}"
+
+
+def _study_section(out: Path) -> str:
+    """A study's plots (PNG and GIF at the top of its folder and in plots/) and its CSV tables."""
+    parts = []
+    plots = sorted(p for folder in (out, out / "plots") if folder.is_dir() for p in folder.iterdir()
+                   if p.suffix.lower() in (".png", ".gif") and p.is_file())
+    if plots:
+        parts.append("<h2>Plots</h2>")
+        parts += [f"<p><img class='plot' src='{_esc(p.relative_to(out).as_posix())}' alt='{_esc(p.stem)}'></p>"
+                  for p in plots]
+    for table in sorted(out.glob("*.csv")):
+        with open(table, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+        if not rows:
+            continue
+        header, body = rows[0], rows[1:]
+        cut = f" (first {MAX_TABLE_ROWS} of {len(body)} rows)" if len(body) > MAX_TABLE_ROWS else ""
+        parts.append(f"<h2>Table {_esc(table.name)}{cut}</h2>")
+        parts.append(_table(header, body[:MAX_TABLE_ROWS]))
+    return "\n".join(parts)
+
+
+def _files_section(out: Path) -> str:
+    kinds = {".dng": "raw mosaic (DNG)", ".exr": "OpenEXR", ".png": "PNG", ".tif": "TIFF", ".tiff": "TIFF",
+             ".json": "JSON", ".yml": "YAML", ".yaml": "YAML", ".csv": "CSV", ".gif": "GIF", ".txt": "text"}
+    files = sorted(p for p in out.rglob("*") if p.is_file() and not p.name.startswith(".") and p.name != REPORT)
+    rows = [[f"<a href='{_esc(p.relative_to(out).as_posix())}'>{_esc(p.relative_to(out).as_posix())}</a>",
+             kinds.get(p.suffix.lower(), p.suffix), p.stat().st_size] for p in files]
+    head = "<tr><th>file</th><th>kind</th><th>bytes</th></tr>"
+    body = "".join(f"<tr><td>{r[0]}</td><td>{_esc(r[1])}</td><td class='n'>{r[2]}</td></tr>" for r in rows)
+    return f"<h2>Files</h2><table><thead>{head}</thead><tbody>{body}</tbody></table>"
+
+
+def write(out: Path, title: str, summary: str = "", study: bool = False) -> Path:
+    """Write ``out/report.html`` from the files in ``out`` (a run's or, with ``study``, a study's staging
+    folder). Nothing in it depends on the time or the folder's name: the same outputs give the same page."""
+    out = Path(out)
+    config = out / "config.resolved.yaml"
+    if study:
+        sections = [_study_section(out), _files_section(out)]
+    else:
+        sections = [_contact_sheet(out), _calibration_section(out), _exposure_section(out), _files_section(out)]
+    if config.is_file():
+        sections.append(f"<h2>Config</h2><pre>{_esc(config.read_text(encoding='utf-8'))}</pre>")
+    page = (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{_esc(title)}</title>"
+            f"<style>{_STYLE}</style><script>{_SCRIPT}</script></head><body>\n<h1>{_esc(title)}</h1>\n"
+            + (f"<pre>{_esc(summary)}</pre>\n" if summary else "")
+            + "\n".join(s for s in sections if s) + "\n</body></html>\n")
+    path = out / REPORT
+    path.write_text(page, encoding="utf-8")
+    return path
