@@ -10,6 +10,7 @@ Nothing here imports Mitsuba; the render set-up (the Mitsuba scene) is ``camsim.
 from __future__ import annotations
 
 import math
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -81,6 +82,7 @@ class Assembly:
     chart: dict | None
     dng_tags: dict | None
     warnings: list[str] = field(default_factory=list)
+    user: object | None = None  # the user's Mitsuba scene (scene: block; loaded in the run's variant), or None
 
     @property
     def truth(self) -> camera_model.CameraModel:
@@ -344,11 +346,48 @@ def assemble(cfg: cfgmod.Config) -> Assembly:
     steps = steps_of(cfg, sensor)
     chart = None if cfg.pipeline.chart_correction is None else cfgmod.read_chart_correction(
         cfg.pipeline.chart_correction)
-    views = views_of(cfg, lens)
-    asm = Assembly(cfg, lens, sensor, views, colour, steps, chart, dng_tags_of(cfg, lens, sensor, colour))
+    user = None
+    if cfg.scene is not None:
+        user, scene_view = load_user_scene(cfg)
+        if scene_view is not None:
+            R, t, focus = scene_view
+            if focus is not None and "focus_distance_m" not in cfg.camera.model_fields_set:
+                lens = dataclasses.replace(lens, focus_distance_m=focus)
+            views = [View("view_000", R, t, ("scene", "camera_from_scene"))]
+    if cfg.views is not None:
+        views = views_of(cfg, lens)
+    asm = Assembly(cfg, lens, sensor, views, colour, steps, chart, dng_tags_of(cfg, lens, sensor, colour),
+                   user=user)
     asm.warnings.extend(check_views(asm))
     asm.warnings.extend(check_exposure(asm))
     return asm
+
+
+def load_user_scene(cfg: cfgmod.Config):
+    """(the user's Mitsuba scene, (R, t, focus distance or None) of its sensor with camera_from_scene else None):
+    loaded in the run's Mitsuba variant; ConfigError for a file Mitsuba cannot load (its reason, with the file's
+    line), a scene far too large for its unit_m, one without any light, or camera_from_scene without a sensor."""
+    from camsim.renderer import user_scene, variant
+
+    sc = cfg.scene
+    mi = variant.select(cfg.render.variant)
+    key = ("scene", "file" if sc.file is not None else "builtin")
+    try:
+        user = user_scene.load(mi, sc.file, sc.builtin)
+        user_scene.check_extent(user, sc.unit_m, f"scene {sc.file or sc.builtin}")
+    except user_scene.SceneError as exc:
+        raise cfg.error(key if "across" not in str(exc) else ("scene", "unit_m"), str(exc)) from None
+    lit = "illumination" in cfg.model_fields_set and cfg.illumination.illuminance_lux > 0
+    if not user.emitters() and not lit and not any(t.type == "emitter" for t in cfg.targets):
+        raise cfg.error(key, "the scene has no light (no emitter in it, no emitter target and no illumination:); "
+                        "every image would be black")
+    if not sc.camera_from_scene:
+        return user, None
+    pose = user_scene.sensor_pose(mi, user, sc.unit_m)
+    if pose is None:
+        raise cfg.error(("scene", "camera_from_scene"), "the scene has no sensor to take the view from; give "
+                        "views: instead")
+    return user, pose
 
 
 def _in_view(lens: ThinLensCamera, view: View, outline: np.ndarray) -> bool:
@@ -366,7 +405,9 @@ def check_views(asm: Assembly) -> list[str]:
     board, with a ConfigError when fewer than MIN_CALIBRATION_VIEWS do."""
     cfg, lens = asm.cfg, asm.lens
     outlines = [target_geometry.target_outline_world(t.model_dump()) for t in cfg.targets]
-    empty = [v for v in asm.views if not any(_in_view(lens, v, o) for o in outlines)]
+    # In a scene a view sees the scene even where it sees no target.
+    empty = [] if cfg.scene is not None else [v for v in asm.views if not any(_in_view(lens, v, o)
+                                                                              for o in outlines)]
     warnings = [cfg.locate(v.key, f"view {v.name!r} sees no target (its image is black)") for v in empty]
     if not asm.calibrates:
         return warnings
@@ -433,6 +474,8 @@ def check_exposure(asm: Assembly) -> list[str]:
     ADC's top code at the configured exposure, or less than ten times the read noise (auto exposure chooses its
     own time: no check), and when nothing is lit; a ConfigError when the board to calibrate gets no light."""
     cfg, lens, sensor, colour = asm.cfg, asm.lens, asm.sensor, asm.colour
+    if cfg.scene is not None:
+        return []  # a scene's light is known once it renders: each view's exposure.json gives its clipping
     radiance, key = _brightest_radiance(cfg, colour.wavelengths)
     if radiance is None or not np.trapezoid(radiance, colour.wavelengths) > 0:
         if asm.calibrates:

@@ -71,9 +71,10 @@ def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed
                 sampler: str = "stratified", scene_params=None, irradiance_weight: bool = True):
     """The film [H, W, C] for one exposure: a single static render when nothing moves (the kernel without any
     time dependence), else the sum of ``motion.subframes`` sub-frame renders (1 when only the camera moves)."""
+    unit_m = cfg.scene.unit_m if cfg.scene is not None else 1.0
     if not time_matters(cfg):
-        return render.render(mi, scene, render.make_sensor(mi, lens, R, t, bands, spp, sampler, irradiance_weight),
-                             seed)
+        return render.render(mi, scene, render.make_sensor(mi, lens, R, t, bands, spp, sampler, irradiance_weight,
+                                                           unit_m=unit_m), seed)
     shutter = shutter_of(cfg, exposure_time_s)
     cam_motion = camera_motion_of(cfg, R, t, exposure_time_s)
     moving = moving_targets(cfg)
@@ -86,7 +87,7 @@ def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed
         if moving:
             scene_builder.place_targets(mi, scene_params, scene_dict, 0.5 * (window[0] + window[1]))
         sensor = render.make_sensor(mi, lens, R, t, bands, spp, sampler, irradiance_weight,
-                                    motion=plugin_properties(cam_motion, shutter, window))
+                                    motion=plugin_properties(cam_motion, shutter, window), unit_m=unit_m)
         film = render.render(mi, scene, sensor, seed if k == 0 else (seed + 7919 * k) & 0x7FFFFFFF)
         total = film if total is None else total + film
     if moving:
@@ -94,11 +95,44 @@ def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed
     return total
 
 
-def build_scene(mi, asm: Assembly):
-    """The Mitsuba scene of an assembly's targets and light, tabulated on its wavelength grid."""
+def scene_parts(cfg: cfgmod.Config):
+    """(camsim's targets and light as the dict ``renderer.scene.build`` takes, the integrator spec). With a scene:
+    block camsim's distant light shines only when the config sets illumination: itself (the scene has its own)."""
+    light = cfg.illumination.model_dump() if cfg.scene is None or "illumination" in cfg.model_fields_set else None
+    ig = cfg.render.integrator
+    return ({"illumination": light, "targets": [t.model_dump() for t in cfg.targets]},
+            scene_builder.integrator_spec(cfg.integrator, ig.max_depth, ig.rr_depth))
+
+
+def build_scene(mi, asm: Assembly, user=None):
+    """The Mitsuba scene of an assembly's targets and light, tabulated on its wavelength grid, inside the user's
+    loaded scene ``user`` (``renderer.user_scene.load``) for a config with a scene: block."""
     cfg = asm.cfg
-    return scene_builder.build(mi, {"illumination": cfg.illumination.model_dump(),
-                                    "targets": [t.model_dump() for t in cfg.targets]}, asm.colour.wavelengths)
+    parts, integrator = scene_parts(cfg)
+    return scene_builder.build(mi, parts, asm.colour.wavelengths, integrator, user,
+                               cfg.scene.unit_m if cfg.scene is not None else 1.0)
+
+
+def meter_scale(mi, cfg: cfgmod.Config, user, wavelengths_nm) -> tuple[float, dict | None]:
+    """(factor every render is multiplied by, the meter's record): scene.emitters.scale, or the ratio of the
+    requested to the measured illuminance at scene.emitters.meter (radiance is linear in every light's
+    emission, so scaling the film is scaling every light). 1 and None without a scene."""
+    if cfg.scene is None:
+        return 1.0, None
+    em = cfg.scene.emitters
+    if em.meter is None:
+        return (em.scale if em.scale is not None else 1.0), None
+    from camsim.renderer import user_scene
+
+    parts, integrator = scene_parts(cfg)
+    extra = scene_builder.entries(mi, parts, wavelengths_nm)
+    measured = user_scene.meter_lux(mi, user, extra, cfg.scene.unit_m, em.meter.position_m, em.meter.normal,
+                                    integrator, wavelengths_nm, seed=seeds.render_seed(cfg.seed, 999_983))
+    if not measured > 0:
+        raise cfg.error(("scene", "emitters", "meter"), f"the meter at {list(em.meter.position_m)} m facing "
+                        f"{list(em.meter.normal)} sees no light (it reads {measured:.3g} lux); move or turn it")
+    scale = em.meter.illuminance_lux / measured
+    return scale, {"requested_lux": em.meter.illuminance_lux, "measured_unscaled_lux": measured, "scale": scale}
 
 
 def signal_rate_e_per_s(sensor, lens, integrals, band_scale) -> np.ndarray:
@@ -156,14 +190,18 @@ class Camera:
     scene_params: object = None
     spp: int | None = None
     noise: dict = field(default_factory=dict)
+    emission_scale: float = 1.0   # every render times this (scene.emitters: meter or scale)
+    meter: dict | None = None     # the lux meter's record
 
     @classmethod
     def create(cls, asm: Assembly) -> "Camera":
         from camsim.renderer import variant
 
         mi = variant.select(asm.cfg.render.variant)
-        scene = build_scene(mi, asm)
+        user = asm.user
+        scene = build_scene(mi, asm, user)
         camera = cls(asm, mi, scene, mi.traverse(scene) if moving_targets(asm.cfg) else None)
+        camera.emission_scale, camera.meter = meter_scale(mi, asm.cfg, user, asm.colour.wavelengths)
         if asm.cfg.render.spp != "auto":
             camera.spp = asm.cfg.render.spp
             camera.noise["spp"] = camera.spp
@@ -172,6 +210,11 @@ class Camera:
     @property
     def cfg(self) -> cfgmod.Config:
         return self.asm.cfg
+
+    @property
+    def unit_m(self) -> float:
+        """Metres per unit of the scene rendered (1 for the targets alone)."""
+        return self.cfg.scene.unit_m if self.cfg.scene is not None else 1.0
 
     @property
     def budget(self) -> bool:
@@ -184,8 +227,28 @@ class Camera:
     def render_pass(self, lens, R, t, spp: int, seed: int, exposure_time_s: float, bands=None,
                     irradiance_weight: bool = True):
         """One render of ``spp`` samples (no noise budget): the film [H, W, C]."""
-        return render_view(self.mi, self.scene, self.cfg, lens, R, t, bands or self.asm.colour.bands, spp, seed,
+        film = render_view(self.mi, self.scene, self.cfg, lens, R, t, bands or self.asm.colour.bands, spp, seed,
                            exposure_time_s, self.cfg.render.sampler, self.scene_params, irradiance_weight)
+        return film if self.emission_scale == 1.0 else film * np.float32(self.emission_scale)
+
+    def brightest_luminance(self, lens, R, t, seed: int, exposure_time_s: float) -> float:
+        """The brightest luminance the view sees, cd/m^2: the 99.9th percentile of a 16-spp radiance render
+        weighted by K_m V(lambda) at about 160 px across (a scene's light is only known once it renders)."""
+        import dataclasses as dc
+
+        from camsim.optics import spectra
+
+        w, h = lens.resolution
+        f = max(1, round(w / 160))
+        small = dc.replace(lens, resolution=(max(1, w // f), max(1, h // f)),
+                           pixel_pitch_m=(lens.pixel_pitch_m[0] * w / max(1, w // f),
+                                          lens.pixel_pitch_m[1] * h / max(1, h // f)),
+                           principal_point_offset_px=(0.0, 0.0))
+        wl = self.asm.colour.wavelengths
+        band = [(wl, 683.002 * spectra.photopic_efficiency(wl))]
+        film = self.render_pass(small, R, t, 16, seed ^ 0x1F1F1F, exposure_time_s, bands=band,
+                                irradiance_weight=False)
+        return float(np.percentile(film, 99.9))
 
     def _passes(self, lens, R, t, seed, exposure_time_s):
         return lambda n, k: self.render_pass(lens, R, t, n, seed ^ (PASS_SEED_STRIDE * k), exposure_time_s)

@@ -627,6 +627,18 @@ class SpectralCubeConfig(_Strict):
         return self
 
 
+class IntegratorConfig(_Strict):
+    """Mitsuba's light transport: ``direct`` (one bounce: exact for camsim's flat targets under its directional
+    light), ``path`` (unidirectional path tracing, interreflection) or ``volpath`` (path tracing through media)."""
+
+    type: Literal["auto", "direct", "path", "volpath"] = Field(
+        "auto", description="auto: path with a scene: block, else direct.")
+    max_depth: Annotated[int, Field(ge=-1, le=1024)] = Field(
+        8, description="Longest path, in vertices (Mitsuba's max_depth; -1 unbounded; path and volpath).")
+    rr_depth: Annotated[int, Field(ge=1, le=1024)] = Field(
+        5, description="Depth at which Russian roulette starts ending paths (path and volpath).")
+
+
 class RenderConfig(_Strict):
     spp: Annotated[int, Field(ge=1, le=65536)] | Literal["auto"] = Field(
         32, description="Samples per pixel for the channel integrals, the total of both passes when noise_budget "
@@ -645,6 +657,7 @@ class RenderConfig(_Strict):
                                                                                         "spectra, nm (0.1-20).")
     spectral_cube: SpectralCubeConfig | None = Field(None, description="Also write an N-band spectral radiance "
                                                                        "cube (OpenEXR, Fichet et al. 2021 layout).")
+    integrator: IntegratorConfig = Field(IntegratorConfig(), description="Light transport (Mitsuba integrator).")
 
     @model_validator(mode="after")
     def _sample_counts(self):
@@ -674,6 +687,10 @@ class OutputConfig(_Strict):
     raw_png: bool = Field(True, description="Write the raw mosaic as 16-bit PNG (the sRGB PNG is always written).")
     dng: bool = Field(True, description="Write the raw mosaic as a DNG per view (raw/view_NNN.dng; Bayer CFAs, "
                                         "at least 22x22 px, which camera-raw readers need).")
+    truth_maps: bool | None = Field(
+        None, description="Write per-pixel truth per view (truth/view_NNN_truth.exr: depth along the optical axis, "
+        "ray length, normal, shape index and blur-circle diameter of the chief ray through each pixel centre); "
+        "default on with a scene: block, off for the targets alone (their geometry is in camera.json).")
     datetime_original: str = Field(
         DEFAULT_DATETIME_ORIGINAL, description="The DNGs' EXIF DateTimeOriginal, 'YYYY:MM:DD HH:MM:SS' (colons, "
         "not dashes); a fixed default so that a rerun writes the same bytes.",
@@ -848,6 +865,62 @@ class FlatFieldConfig(_Strict):
                                                                                "fraction of t_sat.")
 
 
+class MeterConfig(_Strict):
+    """A virtual lux meter: every light in the scene is scaled so that it reads ``illuminance_lux``."""
+
+    position_m: Place = Field(description="Where the meter sits, metres (world frame, as targets and views).")
+    normal: Direction = Field(description="The way the meter faces (its receiving side); not zero.")
+    illuminance_lux: Annotated[float, Field(gt=0, le=1e6)] = Field(description="What it must read, lux.")
+
+    @field_validator("normal")
+    @classmethod
+    def _nonzero(cls, normal):
+        if not math.hypot(*normal) > 1e-9:
+            raise ValueError(f"must not be the zero vector; got {list(normal)}")
+        return normal
+
+
+class SceneEmittersConfig(_Strict):
+    """Absolute radiometry of a scene file's lights (their values are unitless in most files)."""
+
+    meter: MeterConfig | None = Field(None, description="Scale every light so a lux meter reads a given "
+                                                        "illuminance (measured in the spectral variant, V(lambda)).")
+    scale: Annotated[float, Field(gt=0, le=1e30)] | None = Field(
+        None, description="Take the scene's emitted radiance as W m^-2 sr^-1 nm^-1 times this factor.")
+
+    @model_validator(mode="after")
+    def _one(self):
+        if self.meter is not None and self.scale is not None:
+            raise ValueError("give either meter or scale, not both")
+        return self
+
+
+class SceneConfig(_Strict):
+    """A Mitsuba 3 scene to put the camera in (camsim replaces its sensor, film, sampler and integrator)."""
+
+    file: str | None = Field(None, description="Mitsuba 3 XML scene, relative to the config's folder (its meshes, "
+                                               "textures and includes relative to the XML, as Mitsuba does).")
+    builtin: Literal["cornell_box"] | None = Field(None, description="A scene Mitsuba ships: cornell_box "
+                                                                     "(mi.cornell_box()).")
+    unit_m: Annotated[float, Field(gt=0, le=1e3)] = Field(1.0, description="Length of one scene unit, metres "
+                                                                          "(0.01 for a scene in centimetres).")
+    camera_from_scene: bool = Field(False, description="Take the view (and the focus distance, when the scene "
+                                                       "sets one) from the scene's own sensor instead of views:.")
+    emitters: SceneEmittersConfig = Field(SceneEmittersConfig(), description="Absolute units for its lights "
+                                                                             "(default: scale 1).")
+
+    @field_validator("file")
+    @classmethod
+    def _exists(cls, value, info: ValidationInfo):
+        return None if value is None else str(_config_file(value, info, "scene file"))
+
+    @model_validator(mode="after")
+    def _one_source(self):
+        if (self.file is None) == (self.builtin is None):
+            raise ValueError("give a scene file: or a builtin: scene (one of them)")
+        return self
+
+
 class Config(_Strict):
     name: str = Field("camsim", description="Run name: " + SAFE_NAME_RULE + ".",
                       json_schema_extra={"pattern": f"^{SAFE_NAME.pattern}$"})
@@ -856,8 +929,11 @@ class Config(_Strict):
     camera: CameraConfig = CameraConfig()
     sensor: SensorConfig = SensorConfig()
     illumination: IlluminationConfig = IlluminationConfig()
-    targets: list[Target] = Field(min_length=1, max_length=1000, description="Targets in the scene.")
-    views: ViewsConfig
+    scene: SceneConfig | None = Field(None, description="A Mitsuba 3 scene the targets and the camera are put "
+                                                       "in (default: the targets alone in a black void).")
+    targets: list[Target] = Field([], max_length=1000, description="Targets in the scene (at least one without "
+                                                                   "a scene: block).")
+    views: ViewsConfig | None = Field(None, description="Camera poses (required unless scene.camera_from_scene).")
     render: RenderConfig = RenderConfig()
     output: OutputConfig = OutputConfig()
     pipeline: PipelineConfig = PipelineConfig()
@@ -911,9 +987,23 @@ class Config(_Strict):
         if self.output.dng and min(self.camera.resolution) < MIN_SIZE_PX:
             raise Problem(("output", "dng"), f"camera-raw readers need images of at least {MIN_SIZE_PX}x{MIN_SIZE_PX}"
                           f" px; camera.resolution is {list(self.camera.resolution)} (set output.dng: false)")
-        if self.views.generate is not None and self.board is None:
+        if self.scene is None and not self.targets:
+            raise Problem(("targets",), "needs at least one target (or a scene: block to render)")
+        from_scene = self.scene is not None and self.scene.camera_from_scene
+        if self.views is None and not from_scene:
+            raise Problem(("views",), "is required (the camera poses), unless scene.camera_from_scene is true")
+        if self.views is not None and from_scene:
+            raise Problem(("views",), "scene.camera_from_scene takes the view from the scene's sensor; remove views: "
+                          "or set camera_from_scene: false")
+        if self.views is not None and self.views.generate is not None and self.board is None:
             raise Problem(("views", "generate"), "aims at the first checkerboard target; none is configured")
         return self
+
+    @property
+    def integrator(self) -> str:
+        """The integrator a render uses: render.integrator.type, auto resolved (path with a scene, else direct)."""
+        kind = self.render.integrator.type
+        return ("path" if self.scene is not None else "direct") if kind == "auto" else kind
 
 
 def sensor_presets() -> list[str]:

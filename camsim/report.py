@@ -16,6 +16,15 @@ def run_summary(cfg, result) -> str:
                      f"{100 * noise['max_ratio']:.2f} % (worst view; limit 10 %)"
                      + (f"; spp auto from a {noise['pilot']['spp']}-spp pilot at {100 * noise['pilot']['ratio']:.1f} %"
                         if "pilot" in noise else ""))
+    sc = result.scene
+    if sc:
+        meter = sc.get("meter")
+        lum = sc.get("brightest_luminance_cd_m2", {})
+        lines.append(f"scene {sc['source']} ({sc['integrator']} integrator, 1 unit = {sc['unit_m']:g} m; camsim's "
+                     "camera, film, sampler and integrator replace the scene's): "
+                     + (f"lights scaled x{sc['emission_scale']:.4g} so the meter reads {meter['requested_lux']:g} lux"
+                        if meter else f"lights x{sc['emission_scale']:g}")
+                     + (f"; brightest visible luminance {max(lum.values()):.4g} cd/m^2" if lum else ""))
     if result.calibration is not None:
         lines += ["", result.calibration.summary()]
     parts = [f"{k[:-2]} {v:.1f} s" for k, v in t.items() if k not in ("sensor_s", "sensor_wait_s")]

@@ -17,7 +17,7 @@ from camsim.calibrate import camera_model, pipeline
 from camsim.calibrate import per_channel as per_channel_mod
 from camsim.calibrate.detect import detect_checkerboard
 from camsim.optics import lens as lens_math
-from camsim.renderer import exr, render
+from camsim.renderer import exr, render, truth_maps
 from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
@@ -36,6 +36,7 @@ class RunResult:
     timings_s: dict = field(default_factory=dict)
     calibration: object | None = None
     render_noise: dict = field(default_factory=dict)
+    scene: dict = field(default_factory=dict)  # with a scene: block: its source, unit, integrator, meter, luminance
 
 
 def config_inputs(cfg: cfgmod.Config, config_path: Path | None) -> list[Path]:
@@ -155,6 +156,12 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
             cube_centres, _ = render.spectral_cube_bands(cfg.render.spectral_cube.range_nm,
                                                          cfg.render.spectral_cube.bands)
         exposure_records, pending = {}, []
+        truth_maps_on = cfg.output.truth_maps if cfg.output.truth_maps is not None else cfg.scene is not None
+        scene_record = {} if cfg.scene is None else {"source": cfg.scene.file or cfg.scene.builtin,
+                                                     "unit_m": cfg.scene.unit_m, "integrator": cfg.integrator,
+                                                     "emission_scale": camera.emission_scale,
+                                                     "meter": camera.meter}
+        result.scene = scene_record
         bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=None if progress else True,
                    file=sys.stderr)
         # The sensor stage of view i runs on worker threads while view i + 1 renders; at most WORKERS + 1 views
@@ -169,6 +176,13 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
                     if cfg.render.spectral_cube is not None:
                         exr.write_spectral(staging / "render" / f"{view.name}_spectral.exr",
                                            camera.cube(lens, view.R, view.t, i, exposure_time_s), cube_centres)
+                    if cfg.scene is not None:
+                        scene_record.setdefault("brightest_luminance_cd_m2", {})[view.name] = \
+                            camera.brightest_luminance(lens, view.R, view.t, seeds.render_seed(cfg.seed, i),
+                                                       exposure_time_s)
+                    if truth_maps_on:
+                        truth_maps.write_truth_exr(staging / "truth" / f"{view.name}_truth.exr", truth_maps.truth_maps(
+                            camera.mi, camera.scene, lens, view.R, view.t, camera.unit_m))
                     timings["render_s"] += time.perf_counter() - t0
                     while len(busy := [f for f in pending if not f.done()]) > WORKERS:
                         wait(busy, return_when=FIRST_COMPLETED)
@@ -187,6 +201,8 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
         bar.close()
         timings["sensor_s"] = sum(o.seconds for o in outputs)
         (staging / "exposure.json").write_text(json.dumps(exposure_records, indent=2) + "\n")
+        if scene_record:
+            (staging / "render" / "scene.json").write_text(json.dumps(scene_record, indent=2) + "\n")
         ratios = camera.noise.get("ratio_per_view")
         if ratios:
             camera.noise["max_ratio"] = max(ratios.values())

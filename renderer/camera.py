@@ -73,6 +73,8 @@ class PhysicalCamera(mi.Sensor):
         self.m_needs_sample_3 = True
         self._init_aberrations(props, d1, focus)
         self.motion = props.get("motion", False)
+        # to_world scales metres into the units of a user's scene: directions need normalising after it
+        self.scaled = props.get("scaled_to_scene", False)
         if self.motion:
             self.rows, self.row_offset = dr.opaque(mi.Float, size[1]), dr.opaque(mi.Float, offset[1])
             self.velocity = dr.opaque(mi.Vector3f, list(props.get("velocity_m_per_s")))
@@ -168,13 +170,19 @@ class PhysicalCamera(mi.Sensor):
         """The ray from lens point ``lens`` along ``direction`` (camera frame) in the world, at the ray's time."""
         to_world = self.world_transform()
         if not self.motion:
-            return mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), to_world @ direction, time, wavelengths), weight
+            world_direction = to_world @ direction
+            if self.scaled:
+                world_direction = dr.normalize(world_direction)
+            return mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), world_direction, time, wavelengths), weight
         # The film row gives the shutter window; the pose at the ray's time turns and shifts the ray.
         row = dr.floor(sample2.y * self.rows) + self.row_offset
         time, time_weight = motion_math.ray_time(time, row, *self.shutter)
         turn = self.angular_velocity * time
         origin = to_world @ mi.Point3f(motion_math.rotate(mi.Vector3f(lens.x, lens.y, 0.0), turn))
-        ray = mi.Ray3f(origin + self.velocity * time, to_world @ motion_math.rotate(direction, turn), time, wavelengths)
+        world_direction = to_world @ motion_math.rotate(direction, turn)
+        if self.scaled:
+            world_direction = dr.normalize(world_direction)
+        ray = mi.Ray3f(origin + self.velocity * time, world_direction, time, wavelengths)
         return ray, weight * time_weight
 
     def sample_ray_differential(self, time, sample1, sample2, sample3, active=True):

@@ -39,12 +39,14 @@ def sample_count_problem(sampler: str, n: int) -> str | None:
 
 
 def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: list[tuple[np.ndarray, np.ndarray]],
-                spp: int, sampler: str = "stratified", irradiance_weight: bool = True, motion: dict | None = None):
+                spp: int, sampler: str = "stratified", irradiance_weight: bool = True, motion: dict | None = None,
+                unit_m: float = 1.0):
     """The camsim camera for one view, its film recording one specfilm band per (wavelengths_nm, weights) pair in
     ``bands``: band c stores integral L(lambda) w_c(lambda) dlambda per pixel, box-filtered.
     ``irradiance_weight`` applies the cos^4 factor (sensor irradiance); off, the film records plain radiance.
     ``motion``: camera motion and shutter window properties from ``renderer.motion.plugin_properties`` (the film
-    then records the time average over each pixel's window)."""
+    then records the time average over each pixel's window). ``unit_m``: metres per unit of the scene the camera
+    is put in (its pose and lens stay in metres; ``to_world`` maps them into the scene's units)."""
     from . import camera  # defines a Mitsuba class: needs the variant chosen first (renderer.variant.select)
 
     camera.register()
@@ -64,7 +66,8 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
         "pitch_x_m": lens.pixel_pitch_m[0], "pitch_y_m": lens.pixel_pitch_m[1],
         "cx_px": cx, "cy_px": cy,
         "irradiance_weight": irradiance_weight,
-        "to_world": mi.ScalarTransform4f(pose.mitsuba_to_world(R, t)),
+        "to_world": mi.ScalarTransform4f(np.diag([1 / unit_m] * 3 + [1.0]) @ pose.mitsuba_to_world(R, t)),
+        "scaled_to_scene": unit_m != 1.0,
         "film": film,
         "sampler": {"type": sampler, "sample_count": spp},
     })

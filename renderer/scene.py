@@ -40,16 +40,41 @@ def place_targets(mi, params, scene: dict, time_s: float) -> None:
     params.update()
 
 
-def build(mi, scene: dict, wavelengths_nm: np.ndarray):
-    """Load the Mitsuba scene for ``scene`` = {"illumination": {...}, "targets": [...]}.
+DIRECT = {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0}
+
+
+def integrator_spec(kind: str, max_depth: int = 8, rr_depth: int = 5) -> dict:
+    """Mitsuba integrator of ``kind``: direct (one light sample per hit, exact for flat targets under a distant
+    light), path or volpath (with max_depth and the Russian-roulette depth)."""
+    if kind == "direct":
+        return dict(DIRECT)
+    return {"type": kind, "max_depth": max_depth, "rr_depth": rr_depth}
+
+
+def build(mi, scene: dict, wavelengths_nm: np.ndarray, integrator: dict | None = None, user=None,
+          unit_m: float = 1.0):
+    """Load the Mitsuba scene for ``scene`` = {"illumination": {...} or None, "targets": [...]}, rendered by
+    ``integrator`` (default ``direct``), inside the user's loaded Mitsuba scene ``user`` (``renderer.user_scene``,
+    ``unit_m`` metres per scene unit) when given.
 
     Illumination is a directional emitter shining along the world +z axis (onto targets facing -z) whose spectral
     irradiance is the named illuminant scaled to ``illuminance_lux`` on a surface facing it. Direct lighting
     suffices for planar targets, so the ``direct`` integrator is exact here and keeps Monte Carlo noise low.
     """
+    spec = {"type": "scene", "integrator": integrator or dict(DIRECT), **entries(mi, scene, wavelengths_nm)}
+    if user is None:
+        return mi.load_dict(spec)
+    from . import user_scene
+
+    return user_scene.composed(mi, user, {k: v for k, v in spec.items() if k not in ("type", "integrator")},
+                               unit_m, spec["integrator"])
+
+
+def entries(mi, scene: dict, wavelengths_nm: np.ndarray) -> dict:
+    """The Mitsuba dict entries (lights and shapes, in metres) of camsim's own targets and distant light."""
     light = scene["illumination"]
-    spec: dict = {"type": "scene", "integrator": {"type": "direct", "emitter_samples": 1, "bsdf_samples": 0}}
-    if light["illuminance_lux"] > 0:
+    spec: dict = {}
+    if light is not None and light["illuminance_lux"] > 0:
         irradiance = spectra_math.illuminant_spd(light["illuminant"], wavelengths_nm, light["illuminance_lux"])
         spec["sun"] = {"type": "directional", "direction": list(light["direction"]),
                        "irradiance": spectra.to_mitsuba(wavelengths_nm, irradiance)}
@@ -72,4 +97,4 @@ def build(mi, scene: dict, wavelengths_nm: np.ndarray):
         else:
             radiance = spectra_math.illuminant_spd(target["illuminant"], wavelengths_nm, target["luminance_cd_m2"])
             spec[f"target_{i}"] = targets.emitter_shape(mi, target["size_m"], radiance, to_world, wavelengths_nm)
-    return mi.load_dict(spec)
+    return spec

@@ -24,8 +24,11 @@ def _runnable(scene: str) -> dict:
     cfg = yaml.safe_load((ROOT / "scenes" / scene).read_text())
     if cfg.get("camera", {}).get("resolution") == [1280, 960]:
         cfg = ci_sized_config(scene)
-    if "generate" in cfg["views"]:
+    if "generate" in cfg.get("views", {}):
         cfg["views"]["generate"]["count"] = 3
+    if "scene" in cfg:  # a path-traced scene: 64 px across at the same field of view
+        (w, h), pitch = cfg["camera"]["resolution"], cfg["camera"]["pixel_pitch_um"]
+        cfg["camera"]["resolution"], cfg["camera"]["pixel_pitch_um"] = [64, 64 * h // w], pitch * w / 64
     cfg.setdefault("render", {})["spp"] = 2 if cfg["render"].get("noise_budget", True) else 4
     return cfg
 

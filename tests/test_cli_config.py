@@ -54,7 +54,7 @@ def test_error_names_the_line(tmp_path, capsys):
 @pytest.mark.parametrize("text,expected", [
     ("camera: [1, 2\n", "not valid YAML"),
     ("- 1\n- 2\n", "must be a YAML mapping"),
-    ("views: {generate: {}}\n", "targets: required key is missing"),
+    ("views: {generate: {}}\n", "targets: needs at least one target"),
     ("!!python/object/apply:os.system ['echo unsafe']\n", "not valid YAML"),
 ])
 def test_unreadable_documents(tmp_path, capsys, text, expected):

@@ -180,7 +180,7 @@ PHYSICS = [
     ({"illumination.illuminant": "D66"}, "illumination.illuminant: unknown illuminant 'D66'"),
     ({"illumination.direction": [0, 0, 0]}, "illumination.direction: must not be the zero vector"),
     ({"illumination.illuminance_lux": -1}, "illumination.illuminance_lux: must be >= 0"),
-    ({"targets": []}, "targets: must have at least 1 entries"),
+    ({"targets": []}, "targets: needs at least one target (or a scene: block to render)"),
     ({"targets": [{"type": "sphere"}]}, "targets[0]: type must be one of checkerboard, emitter, colorchecker, edge"),
     ({"targets": [{"square_mm": 25}]}, "targets[0]: needs a type"),
     ({"targets": [{"type": "checkerboard", "square_mm": -25}]}, "targets[0].square_mm: must be > 0; got -25"),

@@ -1,0 +1,133 @@
+"""A user's Mitsuba 3 scene (an XML file or ``mi.cornell_box()``) with camsim's camera in it.
+
+camsim keeps the scene's geometry, materials and lights and replaces its sensor, film, sampler and integrator by
+its own. Lengths: the scene is in its own units, ``unit_m`` metres each; camsim's camera and targets are in
+metres and are mapped into the scene by the scale 1 / unit_m (``to_scene``), so the lens, the focus and the
+pixel geometry keep their physical values. Radiance does not depend on the length unit (W m^-2 sr^-1 nm^-1 per
+scene-unit area and per metre area alike, as camsim's films are ratios of radiance), so only lights defined by
+intensity (points, spots) change with the unit; ``emitters.meter`` calibrates all of them against a lux meter.
+"""
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from camsim.optics import spectra as spectra_math
+
+from . import spectra
+
+MAX_EXTENT_M = 5000.0  # a scene wider than this (in metres, at its unit_m) has the wrong unit
+METER_SPP = 65536
+KM_LM_PER_W = 683.002  # luminous efficacy at 555 nm (CIE)
+
+
+class SceneError(ValueError):
+    """A scene file that cannot be used (the message names the file and what is wrong)."""
+
+
+def to_scene(unit_m: float) -> np.ndarray:
+    """4x4 map from metres to scene units."""
+    return np.diag([1.0 / unit_m, 1.0 / unit_m, 1.0 / unit_m, 1.0])
+
+
+def load(mi, file: str | None, builtin: str | None):
+    """The user's scene as Mitsuba loads it; SceneError with Mitsuba's own reason (file and line) when it cannot."""
+    if builtin == "cornell_box":
+        return mi.load_dict(mi.cornell_box())
+    path = Path(file)
+    try:
+        return mi.load_file(str(path))
+    except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError with the parser's message
+        raise SceneError(f"scene.file {path}: {_mitsuba_reason(exc)}") from None
+
+
+def _mitsuba_reason(exc: Exception) -> str:
+    text = " ".join(str(exc).split())
+    text = re.sub(r"\x1b\[[0-9;]*m", "", text)
+    return text[:400] or type(exc).__name__
+
+
+def composed(mi, user, extra: dict, unit_m: float, integrator: dict):
+    """The scene camsim renders: the user's shapes (with their area lights) and other lights, ``extra`` (camsim's
+    targets and light as Mitsuba dict entries, in metres: moved into scene units here) and ``integrator``."""
+    spec = {"type": "scene", "integrator": integrator}
+    for i, shape in enumerate(user.shapes()):
+        spec[f"user_shape_{i}"] = shape
+    for i, emitter in enumerate(user.emitters()):
+        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Surface):  # area lights come with their shapes
+            spec[f"user_emitter_{i}"] = emitter
+    scale = to_scene(unit_m)
+    for key, entry in extra.items():
+        if isinstance(entry, dict) and "to_world" in entry:
+            entry = {**entry, "to_world": mi.ScalarTransform4f(scale) @ entry["to_world"]}
+        spec[key] = entry
+    return mi.load_dict(spec)
+
+
+def extent_m(scene, unit_m: float) -> float:
+    """The largest side of the scene's bounding box (its finite shapes), metres."""
+    box = scene.bbox()
+    size = np.array(box.max) - np.array(box.min)
+    return float(np.max(size)) * unit_m if np.all(np.isfinite(size)) else math.inf
+
+
+def check_extent(scene, unit_m: float, source: str) -> None:
+    size = extent_m(scene, unit_m)
+    if not size <= MAX_EXTENT_M:
+        raise SceneError(f"{source}: the scene is {size:.4g} m across at scene.unit_m = {unit_m:g} (more than "
+                         f"{MAX_EXTENT_M:g} m); is unit_m the length of one scene unit in metres?")
+
+
+def sensor_pose(mi, user, unit_m: float):
+    """(R, t) in metres (OpenCV extrinsics) of the scene's first sensor, and its focus distance in metres when the
+    scene sets one (a thinlens sensor), else None. None for a scene without a sensor."""
+    sensors = user.sensors()
+    if not sensors:
+        return None
+    m = np.array(sensors[0].world_transform().matrix, dtype=np.float64).reshape(4, 4)
+    rot = m[:3, :3]
+    scale = np.cbrt(abs(np.linalg.det(rot)))
+    cv_to_world = rot / scale @ np.diag([-1.0, -1.0, 1.0])  # Mitsuba's camera frame: x left, y up, z forward
+    u, _, vt = np.linalg.svd(cv_to_world)
+    R = (u @ vt).T
+    centre = m[:3, 3] * unit_m
+    focus = None
+    params = mi.traverse(sensors[0])
+    for key in params.keys():
+        if key.endswith("focus_distance"):
+            focus = float(np.ravel(params[key])[0]) * unit_m
+    return R, -R @ centre, focus
+
+
+def meter_lux(mi, user, extra: dict, unit_m: float, position_m, normal, integrator: dict,
+              wavelengths_nm: np.ndarray, seed: int = 0) -> float:
+    """Illuminance [lux] a lux meter at ``position_m`` facing ``normal`` reads in the scene: Mitsuba's
+    ``irradiancemeter`` on a 1 mm disk there, its film weighted by K_m V(lambda), so the film value is
+    E_v = K_m integral E_lambda V(lambda) dlambda (scene radiance taken as W m^-2 sr^-1 nm^-1)."""
+    n = np.asarray(normal, float) / np.linalg.norm(normal)
+    z = np.array([0.0, 0.0, 1.0])
+    axis = np.cross(z, n)
+    if np.linalg.norm(axis) < 1e-12:
+        rot = np.eye(3) if n[2] > 0 else np.diag([1.0, -1.0, -1.0])
+    else:
+        axis /= np.linalg.norm(axis)
+        angle = math.acos(float(np.clip(n @ z, -1.0, 1.0)))
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        rot = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+    disk = np.eye(4)
+    disk[:3, :3] = rot * 1e-3  # a 1 mm disk (metres here; composed() maps it into scene units)
+    disk[:3, 3] = np.asarray(position_m, float) + n * 1e-6
+    v = KM_LM_PER_W * spectra_math.photopic_efficiency(wavelengths_nm)
+    meter = {"type": "disk", "to_world": mi.ScalarTransform4f(disk),
+             "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": 0.0}},
+             "sensor": {"type": "irradiancemeter",
+                        "film": {"type": "specfilm", "width": 1, "height": 1, "rfilter": {"type": "box"},
+                                 "component_format": "float32", "band": spectra.to_mitsuba(wavelengths_nm, v)},
+                        "sampler": {"type": "independent", "sample_count": METER_SPP}}}
+    scene = composed(mi, user, {**extra, "camsim_meter": meter}, unit_m, integrator)
+    sensor = scene.sensors()[0]  # the meter: composed() takes no sensor from the user's scene
+    value = np.array(mi.render(scene, sensor=sensor, seed=seed), dtype=np.float64).ravel()
+    return float(value[0])
