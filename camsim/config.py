@@ -995,6 +995,11 @@ class Config(_Strict):
         if self.views is not None and from_scene:
             raise Problem(("views",), "scene.camera_from_scene takes the view from the scene's sensor; remove views: "
                           "or set camera_from_scene: false")
+        if self.scene is not None and self.scene.unit_m != 1.0:
+            cam = self.motion.camera
+            if any(cam.linear_velocity_m_per_s) or any(getattr(t, "velocity_m_per_s", (0, 0, 0)) for t in self.targets):
+                raise Problem(("scene", "unit_m"), "moving cameras and targets are simulated in metres; with a scene "
+                              "in other units (unit_m not 1) only turning (angular_velocity_deg_per_s) is supported")
         if self.views is not None and self.views.generate is not None and self.board is None:
             raise Problem(("views", "generate"), "aims at the first checkerboard target; none is configured")
         return self

@@ -41,7 +41,7 @@ def load(mi, file: str | None, builtin: str | None):
     try:
         return mi.load_file(str(path))
     except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError with the parser's message
-        raise SceneError(f"scene.file {path}: {_mitsuba_reason(exc)}") from None
+        raise SceneError(f"{path}: {_mitsuba_reason(exc)}") from None
 
 
 def _mitsuba_reason(exc: Exception) -> str:
@@ -104,9 +104,11 @@ def sensor_pose(mi, user, unit_m: float):
 
 def meter_lux(mi, user, extra: dict, unit_m: float, position_m, normal, integrator: dict,
               wavelengths_nm: np.ndarray, seed: int = 0) -> float:
-    """Illuminance [lux] a lux meter at ``position_m`` facing ``normal`` reads in the scene: Mitsuba's
-    ``irradiancemeter`` on a 1 mm disk there, its film weighted by K_m V(lambda), so the film value is
-    E_v = K_m integral E_lambda V(lambda) dlambda (scene radiance taken as W m^-2 sr^-1 nm^-1)."""
+    """Illuminance [lux] a lux meter at ``position_m`` facing ``normal`` reads in the scene: a white Lambertian
+    disk of 1 mm there (reflectance 1) seen by Mitsuba's ``radiancemeter`` from 0.1 mm in front, its film weighted
+    by K_m V(lambda). A perfect diffuser lit by E reflects L = E / pi, so E_v = pi x the film value. (Mitsuba's
+    ``irradiancemeter`` only gathers light its rays reach, so it never sees point, spot or distant lights; the
+    disk is lit by the integrator's light sampling, every kind of light included.)"""
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     z = np.array([0.0, 0.0, 1.0])
     axis = np.cross(z, n)
@@ -117,17 +119,19 @@ def meter_lux(mi, user, extra: dict, unit_m: float, position_m, normal, integrat
         angle = math.acos(float(np.clip(n @ z, -1.0, 1.0)))
         k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
         rot = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+    position = np.asarray(position_m, float) + n * 1e-6
     disk = np.eye(4)
     disk[:3, :3] = rot * 1e-3  # a 1 mm disk (metres here; composed() maps it into scene units)
-    disk[:3, 3] = np.asarray(position_m, float) + n * 1e-6
+    disk[:3, 3] = position
     v = KM_LM_PER_W * spectra_math.photopic_efficiency(wavelengths_nm)
-    meter = {"type": "disk", "to_world": mi.ScalarTransform4f(disk),
-             "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": 0.0}},
-             "sensor": {"type": "irradiancemeter",
-                        "film": {"type": "specfilm", "width": 1, "height": 1, "rfilter": {"type": "box"},
-                                 "component_format": "float32", "band": spectra.to_mitsuba(wavelengths_nm, v)},
-                        "sampler": {"type": "independent", "sample_count": METER_SPP}}}
-    scene = composed(mi, user, {**extra, "camsim_meter": meter}, unit_m, integrator)
-    sensor = scene.sensors()[0]  # the meter: composed() takes no sensor from the user's scene
-    value = np.array(mi.render(scene, sensor=sensor, seed=seed), dtype=np.float64).ravel()
-    return float(value[0])
+    white = {"type": "disk", "to_world": mi.ScalarTransform4f(disk),
+             "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": 1.0}}}
+    scene = composed(mi, user, {**extra, "camsim_meter_disk": white}, unit_m, integrator)
+    eye = (position + n * 1e-4) / unit_m  # 0.1 mm in front, looking back at the disk's centre
+    meter = mi.load_dict({"type": "radiancemeter", "origin": mi.ScalarPoint3f(eye),
+                          "direction": mi.ScalarVector3f(-n),
+                          "film": {"type": "specfilm", "width": 1, "height": 1, "rfilter": {"type": "box"},
+                                   "component_format": "float32", "band": spectra.to_mitsuba(wavelengths_nm, v)},
+                          "sampler": {"type": "independent", "sample_count": METER_SPP}})
+    value = np.array(mi.render(scene, sensor=meter, seed=seed), dtype=np.float64).ravel()
+    return math.pi * float(value[0])
