@@ -26,9 +26,14 @@ def _runnable(scene: str) -> dict:
         cfg = ci_sized_config(scene)
     if "generate" in cfg.get("views", {}):
         cfg["views"]["generate"]["count"] = 3
-    if "scene" in cfg:  # a path-traced scene: 64 px across at the same field of view
+    if "scene" in cfg:  # a path-traced scene: 64 px across at the same field of view, rendering only
         (w, h), pitch = cfg["camera"]["resolution"], cfg["camera"]["pixel_pitch_um"]
         cfg["camera"]["resolution"], cfg["camera"]["pixel_pitch_um"] = [64, 64 * h // w], pitch * w / 64
+        if "file" in cfg["scene"]:  # relative to the shipped config's folder; the copy is written elsewhere
+            cfg["scene"]["file"] = str(ROOT / "scenes" / cfg["scene"]["file"])
+        if "generate" in cfg.get("views", {}):
+            cfg["views"]["generate"]["margin_px"] = 0
+        cfg.setdefault("calibration", {})["enabled"] = False
     cfg.setdefault("render", {})["spp"] = 2 if cfg["render"].get("noise_budget", True) else 4
     return cfg
 
