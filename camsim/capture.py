@@ -234,13 +234,11 @@ class Camera:
     def brightest_luminance(self, lens, R, t, seed: int, exposure_time_s: float) -> float:
         """The brightest luminance the view sees, cd/m^2: the 99.9th percentile of a 16-spp radiance render
         weighted by K_m V(lambda) at about 160 px across (a scene's light is only known once it renders)."""
-        import dataclasses as dc
-
         from camsim.optics import spectra
 
         w, h = lens.resolution
         f = max(1, round(w / 160))
-        small = dc.replace(lens, resolution=(max(1, w // f), max(1, h // f)),
+        small = dataclasses.replace(lens, resolution=(max(1, w // f), max(1, h // f)),
                            pixel_pitch_m=(lens.pixel_pitch_m[0] * w / max(1, w // f),
                                           lens.pixel_pitch_m[1] * h / max(1, h // f)),
                            principal_point_offset_px=(0.0, 0.0))

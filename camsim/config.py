@@ -98,6 +98,13 @@ def _config_file(value: str, info: ValidationInfo, what: str) -> Path:
     return path.resolve()
 
 
+def _nonzero_vector(vector):
+    """A direction or normal: any length but zero."""
+    if not math.hypot(*vector) > 1e-9:
+        raise ValueError(f"must not be the zero vector; got {list(vector)}")
+    return vector
+
+
 class DistortionConfig(_Strict):
     """Brown-Conrady distortion in OpenCV's convention (normalised coordinates, dimensionless coefficients);
     the same numbers appear as ``dist`` [k1, k2, p1, p2, k3] in truth/camera.json. A preset name may be given
@@ -450,9 +457,7 @@ class IlluminationConfig(_Strict):
     @field_validator("direction")
     @classmethod
     def _nonzero(cls, direction):
-        if not math.hypot(*direction) > 1e-9:
-            raise ValueError(f"must not be the zero vector; got {list(direction)}")
-        return direction
+        return _nonzero_vector(direction)
 
 
 Coordinate = Annotated[float, Field(ge=-1e6, le=1e6)]
@@ -875,9 +880,7 @@ class MeterConfig(_Strict):
     @field_validator("normal")
     @classmethod
     def _nonzero(cls, normal):
-        if not math.hypot(*normal) > 1e-9:
-            raise ValueError(f"must not be the zero vector; got {list(normal)}")
-        return normal
+        return _nonzero_vector(normal)
 
 
 class SceneEmittersConfig(_Strict):

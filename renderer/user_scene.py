@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from camsim.optics import motion
 from camsim.optics import spectra as spectra_math
 
 from . import spectra
@@ -110,15 +111,12 @@ def meter_lux(mi, user, extra: dict, unit_m: float, position_m, normal, integrat
     ``irradiancemeter`` only gathers light its rays reach, so it never sees point, spot or distant lights; the
     disk is lit by the integrator's light sampling, every kind of light included.)"""
     n = np.asarray(normal, float) / np.linalg.norm(normal)
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, n)
-    if np.linalg.norm(axis) < 1e-12:
-        rot = np.eye(3) if n[2] > 0 else np.diag([1.0, -1.0, -1.0])
-    else:
-        axis /= np.linalg.norm(axis)
-        angle = math.acos(float(np.clip(n @ z, -1.0, 1.0)))
-        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
-        rot = np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * k @ k
+    # The rotation taking the disk's +z to n (about z x n; a half turn about x when n is -z).
+    axis = np.cross([0.0, 0.0, 1.0], n)
+    sin_angle = float(np.linalg.norm(axis))
+    rotation_vector = axis / sin_angle * math.atan2(sin_angle, n[2]) if sin_angle > 1e-12 else \
+        np.array([math.pi if n[2] < 0 else 0.0, 0.0, 0.0])
+    rot = motion.rotation_matrix(rotation_vector)
     position = np.asarray(position_m, float) + n * 1e-6
     disk = np.eye(4)
     disk[:3, :3] = rot * 1e-3  # a 1 mm disk (metres here; composed() maps it into scene units)
