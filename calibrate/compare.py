@@ -18,7 +18,7 @@ import numpy as np
 from .camera_model import CameraModel
 from .geometric import INTRINSIC_NAMES, GeometricResult, intrinsic_vector
 
-UNITS = {"fx": "px", "fy": "px", "cx": "px", "cy": "px", "k1": "", "k2": "", "p1": "", "p2": "", "k3": ""}
+UNITS = {"fx": "px", "fy": "px", "cx": "px", "cy": "px"}
 # Iterate the undistortion to convergence (OpenCV's default is a fixed 5 steps, inexact for strong distortion).
 _UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 
@@ -40,7 +40,8 @@ class Row:
 
 
 def compare(estimate: CameraModel | GeometricResult, truth: CameraModel) -> list[Row]:
-    """Rows for fx, fy, cx, cy, k1, k2, p1, p2, k3, then the mean and max rotation (deg) and translation (mm)
+    """Rows for fx, fy, cx, cy, k1, k2, p1, p2, k3 (an estimate's ``dist``, its std; a fisheye estimate: fx..cy
+    only; a rational or thin-prism one: also k4.. s4 against 0), then the mean and max rotation (deg) and translation (mm)
     errors over the views whose names appear in both (none if no name matches)."""
     if isinstance(estimate, GeometricResult):
         std = estimate.std_intrinsics
@@ -50,7 +51,14 @@ def compare(estimate: CameraModel | GeometricResult, truth: CameraModel) -> list
         model = estimate
     est = intrinsic_vector(model.K, model.dist)
     tru = intrinsic_vector(truth.K, truth.dist)
-    rows = [_row(name, t, e, s, UNITS[name]) for name, t, e, s in zip(INTRINSIC_NAMES, tru, est, std)]
+    rows = [_row(name, t, e, s, UNITS.get(name, "")) for name, t, e, s in zip(INTRINSIC_NAMES, tru, est, std)]
+    if isinstance(estimate, GeometricResult) and estimate.model_spec.fisheye:
+        # Kannala-Brandt coefficients are not the truth's Brown-Conrady ones: compare K only (and the projection).
+        rows = rows[:4]
+    elif isinstance(estimate, GeometricResult):
+        # The model's coefficients beyond k3 (rational, thin prism) against the truth's 0.
+        rows += [_row(name, 0.0, value, estimate.std[name], "")
+                 for name, value in list(estimate.values.items())[len(INTRINSIC_NAMES):]]
 
     truth_views = {v.name: v for v in truth.views}
     pairs = [(v, truth_views[v.name]) for v in model.views if v.name in truth_views]
@@ -78,15 +86,16 @@ def projection_rms(estimate: CameraModel | GeometricResult, truth: CameraModel, 
     fitted between the two camera frames: a principal-point error that the calibration offset by tilting
     every pose counts here in full, so expect about the std of fx, cx, cy even for a consistent estimate.
     """
-    if isinstance(estimate, GeometricResult):
-        estimate = estimate.to_camera_model()
     w, h = truth.image_size
     u, v = np.meshgrid(np.linspace(0, w - 1, n_grid), np.linspace(0, h - 1, n_grid))
     pixels = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
     xy = cv2.undistortPoints(pixels, truth.K, truth.dist, criteria=_UNDISTORT_CRITERIA).reshape(-1, 2)
     rays = np.concatenate([xy, np.ones((len(xy), 1))], axis=1).reshape(-1, 1, 3)
     zero = np.zeros(3)
-    uv_est = cv2.projectPoints(rays, zero, zero, estimate.K, estimate.dist)[0].reshape(-1, 2)
+    if isinstance(estimate, GeometricResult):   # the fitted model itself, whatever its coefficients
+        uv_est = estimate.project_camera(rays.reshape(-1, 3))
+    else:
+        uv_est = cv2.projectPoints(rays, zero, zero, estimate.K, estimate.dist)[0].reshape(-1, 2)
     uv_true = cv2.projectPoints(rays, zero, zero, truth.K, truth.dist)[0].reshape(-1, 2)
     return float(np.sqrt(np.mean(np.sum((uv_est - uv_true) ** 2, axis=1))))
 
@@ -100,7 +109,8 @@ def truth_reprojection_rms(estimate: GeometricResult, truth: CameraModel) -> flo
 
     truth_views = {v.name: k for k, v in enumerate(truth.views)}
     obj = board_object_points(estimate.pattern, estimate.square_m).astype(np.float64)
-    residuals = [c - truth.project(obj, truth_views[n]) for n, c in zip(estimate.names, estimate.corners)
+    objs = estimate.object_points or [obj] * len(estimate.names)
+    residuals = [c - truth.project(o, truth_views[n]) for n, c, o in zip(estimate.names, estimate.corners, objs)
                  if n in truth_views]
     if not residuals:
         return None

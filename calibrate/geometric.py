@@ -1,10 +1,13 @@
-"""Geometric calibration from views of a planar checkerboard (Zhang's method [1] as implemented by OpenCV).
+"""Geometric calibration from views of a planar target (Zhang's method [1] as implemented by OpenCV).
 
-cv2.calibrateCameraExtended initialises K from the plane homographies, then minimises with Levenberg-Marquardt
-the reprojection error sum_v sum_i || u_vi - pi(K, dist, R_v, t_v; X_i) ||^2 over K, the 5 distortion
-coefficients (camera_model) and the per-view poses. The standard deviations it returns are the square roots of
-the diagonal of sigma^2 (J^T J)^-1 with sigma^2 = (residual sum of squares) / (2 N - n_params): they assume
-independent, equal corner noise and say nothing about detector bias.
+cv2.calibrateCameraExtended (cv2.fisheye.calibrate for the fisheye model) initialises K from the plane
+homographies, then minimises with Levenberg-Marquardt the reprojection error
+sum_v sum_i || u_vi - pi(K, dist, R_v, t_v; X_i) ||^2 over K, the distortion model's free coefficients
+(calibrate.models) and the per-view poses. The standard deviations are camsim's own (calibrate.covariance):
+sigma^2 (J^T J)^-1 from the Jacobian at the solution, column-equilibrated and fully inverted, sigma^2 = RSS /
+(2 N - n_free). They assume independent, equal corner noise and say nothing about detector bias; OpenCV's own
+stdDeviationsIntrinsics (a pseudo-inverse of the unscaled normal matrix, which drops the weakest direction) is
+kept as ``std_opencv`` for comparison only. ``model="auto"`` chooses the model by BIC (choose_model).
 
 RMS errors are per corner: sqrt(sum ||residual||^2 / N), overall and per view (OpenCV's convention).
 
@@ -13,14 +16,16 @@ RMS errors are per corner: sqrt(sum ||residual||^2 / N), overall and per view (O
 from __future__ import annotations
 
 import contextlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
 from camsim.optics.targets import object_points
 
+from . import covariance, models
 from .camera_model import CameraModel, View
+from .covariance import Covariance
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
 CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
@@ -35,7 +40,17 @@ _REJECTED_FLAGS = {
 
 @dataclass
 class GeometricResult:
-    """Calibration estimate with OpenCV's standard deviations. Per-view arrays are indexed like ``names``."""
+    """Calibration estimate with camsim's own standard deviations (calibrate.covariance: the Jacobian of the
+    residuals at the solution, column-equilibrated, full inverse, scaled by the residual variance). Per-view
+    arrays are indexed like ``names``.
+
+    ``dist`` is always [k1, k2, p1, p2, k3] (camera.json, camera.yml, undistortion): the model's own coefficients
+    for the Brown-Conrady models up to 5 coefficients, else (rational, thin_prism, fisheye) the 5-coefficient
+    model closest to it over the image (``dist_approximation_rms_px`` says how close); ``coefficients`` is the
+    model's own vector (models.MODELS[model].coefficients). ``std_intrinsics`` holds the std of INTRINSIC_NAMES
+    (0 for a parameter held fixed or not in the model, NaN for the Brown coefficients of a fisheye model);
+    ``std`` / ``values`` are keyed by the model's parameter names. ``std_opencv``: OpenCV's
+    stdDeviationsIntrinsics for INTRINSIC_NAMES, kept for comparison only (None for fisheye)."""
 
     image_size: tuple[int, int]
     pattern: tuple[int, int]
@@ -44,7 +59,7 @@ class GeometricResult:
     names: list[str]
     K: np.ndarray                 # 3x3, px
     dist: np.ndarray              # [k1, k2, p1, p2, k3]
-    std_intrinsics: np.ndarray    # std of INTRINSIC_NAMES (px, then dimensionless)
+    std_intrinsics: np.ndarray    # std of INTRINSIC_NAMES (px, then dimensionless), own covariance
     rvecs: np.ndarray             # (n, 3) Rodrigues vectors, rad
     R: np.ndarray                 # (n, 3, 3) world -> camera
     t: np.ndarray                 # (n, 3) m
@@ -54,14 +69,40 @@ class GeometricResult:
     rms_px: float
     outliers: np.ndarray          # (n,) bool, flag_outliers(per_view_rms_px)
     corners: list[np.ndarray]     # the (N, 2) detections used, px
+    model: str = "k1k2p1p2k3"
+    coefficients: np.ndarray | None = None
+    fixed: tuple[str, ...] = ()   # intrinsic names held: by the model, ``fix`` or flags (their std is 0)
+    std_model: dict | None = None  # std of every model parameter (``std``)
+    std_opencv: np.ndarray | None = None
+    covariance: Covariance | None = None
+    object_points: list[np.ndarray] | None = None
+    selection: list[dict] | None = None   # model: auto: every candidate's BIC, and which was chosen
+    dist_approximation_rms_px: float | None = None
+    warnings: list[str] = field(default_factory=list)
+
+    def __post_init__(self):
+        if self.coefficients is None:
+            self.coefficients = np.asarray(self.dist, dtype=np.float64).reshape(-1)[:5].copy()
+
+    @property
+    def model_spec(self) -> models.Model:
+        return models.get(self.model)
+
+    @property
+    def parameter_names(self) -> list[str]:
+        """fx, fy, cx, cy and the model's coefficients (Brown models: at least k1, k2, p1, p2, k3)."""
+        return list(models.K_NAMES) + list(self.model_spec.coefficients)
 
     @property
     def std(self) -> dict[str, float]:
+        if self.std_model is not None:
+            return dict(self.std_model)
         return dict(zip(INTRINSIC_NAMES, map(float, self.std_intrinsics)))
 
     @property
     def values(self) -> dict[str, float]:
-        return dict(zip(INTRINSIC_NAMES, map(float, intrinsic_vector(self.K, self.dist))))
+        return dict(zip(self.parameter_names, map(float, np.r_[self.K[0, 0], self.K[1, 1], self.K[0, 2],
+                                                               self.K[1, 2], self.coefficients])))
 
     def to_camera_model(self) -> CameraModel:
         return CameraModel(
@@ -70,6 +111,13 @@ class GeometricResult:
             board={"inner_corners": list(self.pattern), "square_mm": self.square_m * 1e3},
         )
 
+    def project_camera(self, points_camera: np.ndarray) -> np.ndarray:
+        """Pixels (N, 2) of camera-frame points (N, 3) through the fitted model (its own coefficients)."""
+        return models.project(self.model_spec, self.K, self.coefficients, points_camera)
+
+    def unproject(self, pixels: np.ndarray) -> np.ndarray:
+        """Normalized image points (N, 2) of ``pixels`` through the fitted model."""
+        return models.unproject(self.model_spec, self.K, self.coefficients, pixels)
 
 def intrinsic_vector(K: np.ndarray, dist: np.ndarray) -> np.ndarray:
     """[fx, fy, cx, cy, k1, k2, p1, p2, k3] (the order of INTRINSIC_NAMES and of OpenCV's std output)."""
@@ -115,52 +163,194 @@ def flag_outliers(per_view_rms_px: np.ndarray, factor: float = 3.0, z: float = 5
 
 def calibrate_camera(corners_per_view: list[np.ndarray], image_size: tuple[int, int], pattern: tuple[int, int],
                      square_m: float, flags: int = 0, fix_aspect_ratio: bool = False,
-                     names: list[str] | None = None) -> GeometricResult:
-    """Calibrate K, the 5 distortion coefficients and one pose per view from canonical-order corners.
+                     names: list[str] | None = None, model: str = "k1k2p1p2k3", fix=()) -> GeometricResult:
+    """Calibrate K, the distortion ``model`` (calibrate.models; "auto": choose_model) and one pose per view from
+    canonical-order corners.
 
     ``image_size`` (W, H) px; ``pattern`` (nx, ny) inner corners; ``square_m`` square side in metres;
-    ``flags`` cv2.CALIB_* (FIX_PRINCIPAL_POINT, ZERO_TANGENT_DIST, FIX_K1..3, ...). ``fix_aspect_ratio``
-    adds CALIB_FIX_ASPECT_RATIO with fx / fy = 1: OpenCV then estimates fy and sets fx = fy, so the std of
-    fx is that of fy (times the ratio) rather than the 0 OpenCV reports for the tied parameter.
+    ``flags`` cv2.CALIB_* (FIX_PRINCIPAL_POINT, ZERO_TANGENT_DIST, FIX_K1..3, ...); ``fix`` names held
+    (models.check_fix: cx with cy at the image centre, coefficients at 0). ``fix_aspect_ratio`` adds
+    CALIB_FIX_ASPECT_RATIO with fx / fy = 1: OpenCV then estimates fy and sets fx = fy, so the std of fx is that
+    of fy (times the ratio).
     """
     nx, ny = pattern
     n_views = len(corners_per_view)
     names = list(names) if names is not None else [f"view_{k:03d}" for k in range(n_views)]
     if len(names) != n_views:
         raise ValueError(f"{len(names)} names for {n_views} views")
+    image_points = []
+    for name, c in zip(names, corners_per_view):
+        c = np.asarray(c, dtype=np.float64).reshape(-1, 2)
+        if len(c) != nx * ny:
+            raise ValueError(f"view {name!r}: {len(c)} corners, pattern {nx}x{ny} needs {nx * ny}")
+        image_points.append(c)
+    obj = board_object_points(pattern, square_m).astype(np.float64)
+    return calibrate_points([obj] * n_views, image_points, image_size, flags=flags, fix_aspect_ratio=fix_aspect_ratio,
+                            names=names, model=model, fix=fix, pattern=(nx, ny), square_m=square_m)
+
+
+def calibrate_points(object_points: list[np.ndarray], image_points: list[np.ndarray], image_size: tuple[int, int],
+                     flags: int = 0, fix_aspect_ratio: bool = False, names: list[str] | None = None,
+                     model: str = "k1k2p1p2k3", fix=(), pattern: tuple[int, int] = (0, 0),
+                     square_m: float = 0.0) -> GeometricResult:
+    """calibrate_camera for any planar target: per view the target's points (N, 3, z = 0, metres) and where they
+    were seen (N, 2, px). ``pattern`` and ``square_m`` only describe the board in the result files."""
+    n_views = len(image_points)
+    names = list(names) if names is not None else [f"view_{k:03d}" for k in range(n_views)]
     if n_views < 3:
         raise ValueError(f"calibration needs at least 3 views of the board, got {n_views}")
     bad = [name for name, value in _REJECTED_FLAGS.items() if flags & value]
     if bad:
-        raise ValueError(f"flags {bad} are not supported: the model is [k1, k2, p1, p2, k3] and K is "
-                         "initialised from the homographies")
+        raise ValueError(f"flags {bad} are not supported: choose the distortion model with model= "
+                         f"({', '.join(models.MODEL_CHOICES)}); K is initialised from the homographies")
+    if model == "auto":
+        return choose_model(object_points, image_points, image_size, flags, fix_aspect_ratio, names, fix,
+                            pattern, square_m)
+    spec = models.get(model)
+    fix = models.check_fix(spec, fix)
+    if spec.fisheye and fix_aspect_ratio:
+        raise ValueError("the fisheye model (cv2.fisheye.calibrate) cannot fix the aspect ratio")
+    return _fit(spec, fix, object_points, image_points, image_size, flags, fix_aspect_ratio, names, pattern,
+                square_m)
+
+
+def _fit(spec: models.Model, fix: tuple[str, ...], object_points, image_points, image_size, flags: int,
+         fix_aspect_ratio: bool, names, pattern, square_m) -> GeometricResult:
+    n_views = len(image_points)
+    size = tuple(int(v) for v in image_size)
+    obj = [np.asarray(o, dtype=np.float64).reshape(-1, 3) for o in object_points]
+    img = [np.asarray(c, dtype=np.float64).reshape(-1, 2) for c in image_points]
+    flags = int(flags) | models.opencv_flags(spec, fix)
     if fix_aspect_ratio:
         flags |= cv2.CALIB_FIX_ASPECT_RATIO
-    image_points = []
-    for name, c in zip(names, corners_per_view):
-        c = np.asarray(c, dtype=np.float32).reshape(-1, 1, 2)
-        if len(c) != nx * ny:
-            raise ValueError(f"view {name!r}: {len(c)} corners, pattern {nx}x{ny} needs {nx * ny}")
-        image_points.append(c)
-    obj = board_object_points(pattern, square_m)
-
-    K0 = np.eye(3)  # with FIX_ASPECT_RATIO OpenCV keeps fx / fy of this matrix: 1
+    std_opencv = None
     with single_threaded():
-        rms, K, dist, rvecs, tvecs, std_int, std_ext, per_view = cv2.calibrateCameraExtended(
-            [obj] * n_views, image_points, tuple(int(v) for v in image_size), K0, np.zeros(5),
-            flags=flags, criteria=CRITERIA)
+        if spec.fisheye:
+            rms, K, coeffs, rvecs, tvecs = cv2.fisheye.calibrate(
+                [o.reshape(-1, 1, 3) for o in obj], [c.reshape(-1, 1, 2) for c in img], size, np.eye(3),
+                np.zeros(4), flags=flags, criteria=CRITERIA)
+        else:
+            K0 = np.eye(3)  # with FIX_ASPECT_RATIO OpenCV keeps fx / fy of this matrix: 1
+            rms, K, coeffs, rvecs, tvecs, std_int, _, _ = cv2.calibrateCameraExtended(
+                [o.astype(np.float32) for o in obj], [c.astype(np.float32).reshape(-1, 1, 2) for c in img], size,
+                K0, np.zeros(spec.n_coefficients), flags=flags, criteria=CRITERIA)
+            std_opencv = std_int.reshape(-1)[:9].copy()
+            if flags & cv2.CALIB_FIX_ASPECT_RATIO:
+                std_opencv[0] = std_opencv[1] * K[0, 0] / K[1, 1]
+    coeffs = np.asarray(coeffs, dtype=np.float64).reshape(-1)[:spec.n_coefficients]
+    rvecs = np.array([np.asarray(r, dtype=np.float64).reshape(3) for r in rvecs])
+    tvecs = np.array([np.asarray(t, dtype=np.float64).reshape(3) for t in tvecs])
+    held = models.held_by_flags(spec, flags) | set(fix)
+    aspect = bool(flags & cv2.CALIB_FIX_ASPECT_RATIO) and not spec.fisheye
+    free = covariance.free_intrinsics(spec, held, aspect)
+    residuals, J = covariance.residual_jacobian(spec, K, coeffs, rvecs, tvecs, obj, img, free, aspect)
+    pose_names = [f"{n}.{p}" for n in names for p in ("rx", "ry", "rz", "tx", "ty", "tz")]
+    with single_threaded():   # one summation order: the same bits on any number of cores
+        cov = covariance.covariance_from_jacobian(J, residuals, free + pose_names, len(free))
+    std = cov.std
+    param_std = {n: 0.0 for n in (*models.K_NAMES, *spec.coefficients)}
+    param_std.update(dict(zip(free, map(float, std[:len(free)]))))
+    if aspect:
+        param_std["fx"] = param_std["fy"] * K[0, 0] / K[1, 1]
+    if spec.fisheye:
+        std_int = np.r_[[param_std[n] for n in models.K_NAMES], np.full(5, np.nan)]
+    else:
+        std_int = np.array([param_std.get(n, 0.0) for n in INTRINSIC_NAMES])
+    pose_std = std[len(free):].reshape(n_views, 6)
+    per_view = np.array([np.sqrt(np.mean(np.sum(r ** 2, axis=1))) for r in np.split(
+        residuals.reshape(-1, 2), np.cumsum([len(c) for c in img])[:-1])])
+    dist5 = models.to_brown5(spec, coeffs)
+    approx = None
+    if dist5 is None:
+        dist5, approx = brown5_approximation(spec, K, coeffs, size)
+    result = GeometricResult(
+        image_size=size, pattern=tuple(int(v) for v in pattern), square_m=float(square_m), flags=int(flags),
+        names=list(names), K=np.asarray(K, dtype=np.float64), dist=dist5, std_intrinsics=std_int, rvecs=rvecs,
+        R=np.array([cv2.Rodrigues(r)[0] for r in rvecs]), t=tvecs, std_rvecs=pose_std[:, :3].copy(),
+        std_t=pose_std[:, 3:].copy(), per_view_rms_px=per_view, rms_px=float(rms), outliers=flag_outliers(per_view),
+        corners=img, model=spec.name, coefficients=coeffs,
+        fixed=tuple(n for n in (*models.K_NAMES, *spec.coefficients) if n in held),
+        std_model=param_std, std_opencv=std_opencv, covariance=cov, object_points=obj,
+        dist_approximation_rms_px=approx)
+    result.warnings = cov.warnings()
+    return result
 
-    std_int = std_int.reshape(-1)[:9].copy()
-    if flags & cv2.CALIB_FIX_ASPECT_RATIO:
-        std_int[0] = std_int[1] * K[0, 0] / K[1, 1]
-    std_ext = std_ext.reshape(n_views, 6)
-    rvecs = np.array([r.reshape(3) for r in rvecs])
-    per_view = per_view.reshape(-1).astype(np.float64)
-    return GeometricResult(
-        image_size=tuple(int(v) for v in image_size), pattern=(nx, ny), square_m=float(square_m),
-        flags=int(flags), names=names, K=K, dist=dist.reshape(-1)[:5], std_intrinsics=std_int,
-        rvecs=rvecs, R=np.array([cv2.Rodrigues(r)[0] for r in rvecs]),
-        t=np.array([t.reshape(3) for t in tvecs]), std_rvecs=std_ext[:, :3].copy(), std_t=std_ext[:, 3:].copy(),
-        per_view_rms_px=per_view, rms_px=float(rms), outliers=flag_outliers(per_view),
-        corners=[c.reshape(-1, 2).astype(np.float64) for c in image_points],
-    )
+
+def bic(result: GeometricResult) -> float:
+    """Bayesian information criterion of a fit with Gaussian corner noise of unknown variance [3]:
+    BIC = m ln(RSS / m) + k ln(m), m = 2N residuals, k = free parameters (intrinsics and poses)."""
+    cov = result.covariance
+    m = cov.dof + len(cov.names)
+    rss = cov.sigma2 * cov.dof
+    return float(m * np.log(rss / m) + len(cov.names) * np.log(m))
+
+
+def choose_model(object_points, image_points, image_size, flags: int = 0, fix_aspect_ratio: bool = False,
+                 names=None, fix=(), pattern=(0, 0), square_m: float = 0.0,
+                 candidates=models.AUTO_CANDIDATES) -> GeometricResult:
+    """``model: auto``: fit every candidate (models.AUTO_CANDIDATES, the nested Brown-Conrady chain) and keep the
+    one of least BIC [3] among those whose every free parameter the data determine (no undetermined and no poorly
+    determined parameter, calibrate.covariance); ``fix`` applies to each candidate where it names a free parameter.
+
+    BIC rather than held-out views: it needs no second solve per fold, and its penalty ln(2N) per parameter
+    (7.7 for 20 views of 54 corners) keeps a coefficient only when it lowers the residual sum by more than
+    about 7.7 sigma^2, far beyond what fitting noise does (a chi-square with 1 degree of freedom). A coefficient
+    that only fits noise in the middle of the image is what makes the model extrapolate badly into the corners
+    the views leave empty.
+
+    [3] G. Schwarz, "Estimating the dimension of a model", Annals of Statistics 6(2), 461-464, 1978.
+    """
+    fix = tuple(fix or ())
+    every = set().union(*(models.fixable(models.get(c)) for c in candidates))
+    bad = [n for n in fix if n not in every]
+    if bad:
+        raise ValueError(f"cannot fix {', '.join(map(repr, bad))}; it can fix {', '.join(sorted(every))}")
+    fits, table, errors = {}, [], []
+    for name in candidates:
+        spec = models.get(name)
+        own = tuple(n for n in fix if n in models.fixable(spec))
+        try:
+            own = models.check_fix(spec, own)
+            fit = _fit(spec, own, object_points, image_points, image_size, flags, fix_aspect_ratio, names, pattern,
+                       square_m)
+        except (ValueError, cv2.error) as exc:
+            errors.append(f"{name}: {str(exc).strip().splitlines()[-1]}")
+            continue
+        usable = not fit.covariance.undetermined and not fit.covariance.poorly_determined
+        fits[name] = fit
+        table.append({"model": name, "bic": bic(fit), "rms_px": fit.rms_px, "n_free": len(fit.covariance.names),
+                      "condition_number": fit.covariance.condition, "usable": usable,
+                      "reason": "" if usable else "; ".join(fit.covariance.warnings())})
+    usable = [row for row in table if row["usable"]]
+    if not usable:
+        if not table:
+            raise ValueError("no distortion model could be fitted: " + "; ".join(errors))
+        usable = table   # every candidate has a weak parameter: the least BIC, with its warning
+    best = min(usable, key=lambda row: row["bic"])
+    for row in table:
+        row["chosen"] = row is best
+    chosen = fits[best["model"]]
+    chosen.selection = table
+    return chosen
+
+
+def brown5_approximation(spec: models.Model, K: np.ndarray, coefficients: np.ndarray, image_size,
+                         n_grid: int = 32) -> tuple[np.ndarray, float]:
+    """([k1, k2, p1, p2, k3], RMS px) of the 5-coefficient Brown-Conrady model nearest to ``spec`` over an n_grid x
+    n_grid grid of the image: each pixel's ray (x, y) under the model, and the least-squares coefficients of the
+    (linear in them) Brown-Conrady map (x, y) -> K^-1 pixel; the RMS distance of its projection from the pixels."""
+    w, h = image_size
+    u, v = np.meshgrid(np.linspace(0, w - 1, n_grid), np.linspace(0, h - 1, n_grid))
+    pixels = np.stack([u.ravel(), v.ravel()], axis=1)
+    xy = models.unproject(spec, K, coefficients, pixels)
+    ok = np.all(np.isfinite(xy), axis=1)
+    x, y, px = xy[ok, 0], xy[ok, 1], pixels[ok]
+    xd = (px[:, 0] - K[0, 2]) / K[0, 0]
+    yd = (px[:, 1] - K[1, 2]) / K[1, 1]
+    r2 = x * x + y * y
+    A = np.concatenate([np.stack([x * r2, x * r2 ** 2, 2 * x * y, r2 + 2 * x * x, x * r2 ** 3], axis=1),
+                        np.stack([y * r2, y * r2 ** 2, r2 + 2 * y * y, 2 * x * y, y * r2 ** 3], axis=1)])
+    b = np.r_[xd - x, yd - y]
+    d5 = np.linalg.lstsq(A, b, rcond=None)[0]
+    uv = models.project(models.get("k1k2p1p2k3"), K, d5, np.c_[x, y, np.ones_like(x)])
+    return d5, float(np.sqrt(np.mean(np.sum((uv - px) ** 2, axis=1))))

@@ -1,7 +1,11 @@
 """Result files of a geometric calibration.
 
-- geometric.json: the estimate with its standard deviations, per-view errors and outlier flags, and, when a
-  truth was given, the comparison rows (error and error/std per parameter) and the projection RMS.
+- geometric.json: the estimate (``model``, its ``coefficients``; ``dist`` always the 5 Brown-Conrady ones) with
+  camsim's own standard deviations (``std``; 0 for a parameter held fixed, listed in ``fixed``), OpenCV's for
+  comparison only (``std_opencv``), the covariance's condition number, strong correlations and undetermined
+  parameters (``covariance``), ``auto``'s model selection table, the projection uncertainty (``uncertainty``:
+  calibrate.uncertainty), per-view errors and outlier flags, and, when a truth was given, the comparison rows
+  (error and error/std per parameter) and the projection RMS.
 - camera.yml: OpenCV FileStorage, the node names of OpenCV's calibration sample.
 - camera_ros.yaml: ROS camera_info YAML (camera_calibration_parsers' keys and order; CameraModel.write_ros_yaml).
 """
@@ -9,6 +13,8 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+
+import numpy as np
 
 from .camera_model import write_json
 from .compare import Row
@@ -20,7 +26,10 @@ YAML_CHOICES = (*YAML_FILES, "both")
 
 
 def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
-                   projection_rms_px: float | None = None, truth_reprojection_rms_px: float | None = None) -> dict:
+                   projection_rms_px: float | None = None, truth_reprojection_rms_px: float | None = None,
+                   uncertainty: dict | None = None) -> dict:
+    from .geometric import INTRINSIC_NAMES
+
     d = {
         "image_size": list(result.image_size),
         "pattern": list(result.pattern),
@@ -31,6 +40,13 @@ def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
         "dist": result.dist,
         "estimate": result.values,
         "std": result.std,
+        "model": result.model,
+        "coefficients": result.coefficients,
+        "coefficient_names": list(result.model_spec.coefficients),
+        "fixed": list(result.fixed),
+        "std_opencv": None if result.std_opencv is None else dict(zip(INTRINSIC_NAMES, result.std_opencv)),
+        "covariance": None if result.covariance is None else result.covariance.to_dict(),
+        "warnings": list(result.warnings),
         "rms_px": result.rms_px,
         "outliers": [n for n, o in zip(result.names, result.outliers) if o],
         "views": [
@@ -39,6 +55,12 @@ def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
                                              result.rvecs, result.t, result.std_rvecs, result.std_t)
         ],
     }
+    if result.selection is not None:
+        d["model_selection"] = {"criterion": "BIC", "candidates": result.selection}
+    if result.dist_approximation_rms_px is not None:
+        d["dist_approximation_rms_px"] = result.dist_approximation_rms_px
+    if uncertainty is not None:
+        d["uncertainty"] = uncertainty
     if rows is not None:
         d["comparison"] = [r.to_dict() for r in rows]
     if projection_rms_px is not None:
@@ -50,14 +72,16 @@ def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
 
 def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list[Row] | None = None,
                  projection_rms_px: float | None = None,
-                 truth_reprojection_rms_px: float | None = None, yaml: str = "both") -> dict[str, Path]:
+                 truth_reprojection_rms_px: float | None = None, yaml: str = "both",
+                 uncertainty: dict | None = None) -> dict[str, Path]:
     """Write geometric.json and the estimate's YAML (``yaml``: "opencv" camera.yml, "ros" camera_ros.yaml, or
     "both") into ``out_dir``; return their paths by name."""
     if yaml not in YAML_CHOICES:
         raise ValueError(f"yaml must be one of {', '.join(YAML_CHOICES)}; got {yaml!r}")
     out = Path(out_dir)
     paths = {"geometric.json": out / "geometric.json"}
-    write_json(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px, truth_reprojection_rms_px))
+    write_json(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px, truth_reprojection_rms_px,
+                                                             uncertainty))
     model = result.to_camera_model()
     if yaml in ("opencv", "both"):
         paths["camera.yml"] = out / YAML_FILES["opencv"]
@@ -65,6 +89,8 @@ def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list
             "flags": result.flags,
             "avg_reprojection_error": result.rms_px,
             "per_view_reprojection_errors": result.per_view_rms_px.reshape(-1, 1),
+            "distortion_model": result.model,
+            "model_coefficients": np.asarray(result.coefficients, dtype=np.float64).reshape(-1, 1),
         })
     if yaml in ("ros", "both"):
         paths["camera_ros.yaml"] = out / YAML_FILES["ros"]

@@ -2,12 +2,13 @@
 calibration against the ground truth the simulation knows).
 
 The Python API (``camsim.api``): ``camsim.load(path, overrides=None)`` -> Config, ``camsim.assembly(cfg)`` -> the
-lens, sensor, views and truth a run builds, ``camsim.run(cfg, out)`` -> RunResult; ``camsim.ConfigError``,
+lens, sensor, views and truth a run builds, ``camsim.run(cfg, out)`` -> RunResult; ``camsim.mitsuba(variant)`` ->
+the ``mitsuba`` module in camsim's variant (to build a ``scene: {mitsuba_dict: ...}``); ``camsim.ConfigError``,
 ``camsim.OutError``. They are imported on first use, so ``import camsim.calibrate`` stays light.
 """
 from __future__ import annotations
 
-_API = {"load": "api", "run": "api", "assembly": "api", "Config": "config", "ConfigError": "config",
+_API = {"load": "api", "run": "api", "assembly": "api", "mitsuba": "api", "Config": "config", "ConfigError": "config",
         "OutError": "outdir"}
 __all__ = sorted(_API)
 

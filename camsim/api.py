@@ -3,6 +3,8 @@
     import camsim
     cfg = camsim.load("scenes/calibration_checkerboard.yaml", overrides={"camera.f_number": 5.6})
     parts = camsim.assembly(cfg)          # .lens (ThinLensCamera), .sensor (SensorModel), .views, .truth
+    mi = camsim.mitsuba()                 # Mitsuba in the run's variant, for a scene in mi.load_dict form:
+    cfg = camsim.load({"scene": {"mitsuba_dict": {"type": "scene", ...}}, "views": ...})
     result = camsim.run(cfg, "runs/f5.6")  # RunResult: .out_dir, .views, .calibration, .render_noise
     result.calibration.result.K            # the estimate (calibrate.geometric.GeometricResult)
 
@@ -12,7 +14,6 @@ misuse of these functions raises TypeError or warns with ``warnings.warn``.
 """
 from __future__ import annotations
 
-import copy
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -21,12 +22,22 @@ from . import config as cfgmod
 from .config import Config, ConfigError
 
 
+def _copy_tree(value):
+    """A copy of the dicts and lists of a config (the caller's mapping is never changed); other values are
+    shared: a mitsuba_dict holds Mitsuba objects, which cannot be deep-copied."""
+    if isinstance(value, Mapping):
+        return {k: _copy_tree(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_copy_tree(v) for v in value]
+    return value
+
+
 def load(source: str | Path | Mapping, overrides: Mapping | None = None) -> Config:
     """A validated scene config from a YAML file (or a mapping of the same keys), with ``overrides`` applied
     first as dotted keys (``{"camera.f_number": 5.6, "views.generate.count": 4}``, missing sections created).
     ConfigError names the key (and the file's line) of each problem."""
     if isinstance(source, Mapping):
-        data, lines, name, base_dir = copy.deepcopy(dict(source)), {}, "<config>", None
+        data, lines, name, base_dir = _copy_tree(dict(source)), {}, "<config>", None
     elif isinstance(source, (str, Path)):
         data, lines = cfgmod.read_document(source)
         name, base_dir = str(source), Path(source).parent
@@ -40,8 +51,17 @@ def load(source: str | Path | Mapping, overrides: Mapping | None = None) -> Conf
             node = node.setdefault(key, {})
             if not isinstance(node, dict):
                 raise ConfigError(f"{name}: override {dotted}: {'.'.join(keys[:i + 1])} is not a mapping")
-        node[keys[-1]] = copy.deepcopy(value)
+        node[keys[-1]] = _copy_tree(value)
     return cfgmod.parse(data, name, lines, base_dir)
+
+
+def mitsuba(variant: str = "auto"):
+    """The ``mitsuba`` module with the variant a run uses selected ('auto': cuda_ad_spectral when a GPU is usable,
+    else llvm_ad_spectral, with a suitable libLLVM found): build a ``scene: {mitsuba_dict: ...}`` with its types
+    (``mi.ScalarTransform4f``), which belong to one variant."""
+    from camsim.renderer import variant as variant_mod
+
+    return variant_mod.select(variant)
 
 
 def _config_of(cfg, caller: str) -> Config:
@@ -66,7 +86,8 @@ def run(cfg: Config | str | Path | Mapping, out: str | Path, *, seed: int | None
     """``camsim run``: render every view, simulate the sensor, write the images, calibrate, compare with the
     truth; every output appears in ``out`` when it is done (``out`` is replaced only when it holds an earlier
     camsim output). Returns the RunResult (out_dir, views, timings_s, calibration: calibrate.pipeline.
-    CalibrationRun or None, render_noise)."""
+    CalibrationRun or None, render_noise); for a config with a rig: block the RigResult (camsim.rig: out_dir,
+    cameras: name -> RunResult, pairs: the extrinsics records of rig.json, summary)."""
     from .runner import run as run_config
     from .studies import check_study
 
@@ -79,4 +100,8 @@ def run(cfg: Config | str | Path | Mapping, out: str | Path, *, seed: int | None
         cfg = cfgmod.with_seed(cfg, seed)
     source = getattr(cfg, "_source", None)
     config_path = Path(source) if source and Path(source).is_file() else None
+    if cfg.rig is not None:
+        from .rig import run as run_rig
+
+        return run_rig(cfg, Path(out), progress=progress, config_path=config_path)
     return run_config(cfg, Path(out), progress=progress, config_path=config_path)

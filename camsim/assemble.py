@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from camsim.calibrate import camera_model
+from camsim.optics import boards as board_geometry
 from camsim.optics import poses, projection, spectra
 from camsim.optics import targets as target_geometry
 from camsim.optics.thin_lens import ThinLensCamera
@@ -131,7 +132,8 @@ def lens_of(cfg: cfgmod.Config) -> ThinLensCamera:
         distortion=cam.distortion_coefficients,
         glass=None if ca is None or ca.glass is None else ca.glass.glass,
         lateral_ca_per_100nm=0.0 if ca is None else ca.lateral_ca_per_100nm,
-        vignetting_stop_m=None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3))
+        vignetting_stop_m=None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3),
+        fisheye=cam.fisheye_coefficients)
 
 
 def noise_model_of(cfg: cfgmod.Config) -> NoiseModel:
@@ -175,8 +177,9 @@ def pose_of(p: cfgmod.PoseConfig) -> tuple[np.ndarray, np.ndarray]:
     return poses.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg)
 
 
-def views_of(cfg: cfgmod.Config, lens: ThinLensCamera) -> list[View]:
-    """Every view's pose, with the physical checks: every target in front of the lens."""
+def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
+    """Every view's pose, with the physical checks: every target in front of the lens. ``others``: (lens, R, t)
+    of more cameras fixed to this one (a rig: X_other = R X_this + t); generated views show the board to all."""
     if cfg.views.poses is not None:
         dumped = [t.model_dump() for t in cfg.targets]
         views = []
@@ -194,29 +197,53 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera) -> list[View]:
             views.append(View(p.name or f"view_{i:03d}", R, t, key))
         return views
     gen = cfg.views.generate
-    board = cfg.board.model_dump()
+    board = cfg.corner_target.model_dump()
     # The squares must stay inside the image (the detector needs them); the white margin may be cut.
     outline = target_geometry.target_outline_world(board, pattern_only=True)
     (w, h), m = lens.resolution, gen.margin_px
+    corners = target_geometry.target_points_world(board)
+    fraction = 1.0 if board["type"] == "checkerboard" else (gen.min_visible_fraction or 0.5)
+
+    def inside(uv, size=(w, h)):
+        return np.all((uv >= m) & (uv <= [size[0] - 1 - m, size[1] - 1 - m]), axis=-1)
+
+    def sees(lens_, R, t):
+        if fraction < 1.0:  # a coded board may be cut by the image border: enough of its corners must show
+            uv, z = projection.project_lens(lens_, R, t, corners)
+            return bool(np.all(z > lens_.focal_length_m) and inside(uv, lens_.resolution).mean() >= fraction)
+        uv, z = projection.project_lens(lens_, R, t, outline)
+        return bool(np.all(z > lens_.focal_length_m) and np.all(inside(uv, lens_.resolution)))
 
     def accept(R, t):
-        uv, z = projection.project(lens.K, lens.distortion, R, t, outline)
-        return bool(np.all(z > lens.focal_length_m) and np.all((uv >= m) & (uv <= [w - 1 - m, h - 1 - m])))
+        return sees(lens, R, t) and all(sees(lens_, Ro @ R, Ro @ t + to) for lens_, Ro, to in others)
 
+    def cells(R, t):
+        uv, _ = projection.project_lens(lens, R, t, corners)
+        return board_geometry.coverage_map(uv[inside(uv)], (w, h), gen.coverage_grid)
+
+    # generate_views looks at a board facing world -z: it works in the board's rotated frame F (X_world = Rm X_F),
+    # whose poses (R_F, t) are (R_F Rm^T, t) in the world.
+    Rm = target_geometry.target_to_world(board)[:3, :3]
+    rotated = any(board.get("rotation_deg", ()))
+    world = (lambda R: R @ Rm.T) if rotated else (lambda R: R)
     try:
-        found = poses.generate_views(gen.count, outline.mean(axis=0), gen.distance_m, gen.max_tilt_deg,
+        found = poses.generate_views(gen.count, Rm.T @ outline.mean(axis=0) if rotated else outline.mean(axis=0),
+                                     gen.distance_m, gen.max_tilt_deg,
                                      gen.max_roll_deg, gen.look_at_jitter_m, seeds.stage_rng(cfg.seed, "views"),
-                                     accept)
+                                     lambda R, t: accept(world(R), t),
+                                     cells=(lambda R, t: cells(world(R), t)) if gen.coverage else None)
     except ValueError as exc:
         raise cfg.error(("views", "generate"), f"{exc}{_why_no_views(cfg, lens, board, outline)}") from None
-    return [View(f"view_{i:03d}", R, t, ("views", "generate")) for i, (R, t) in enumerate(found)]
+    return [View(f"view_{i:03d}", world(R), t, ("views", "generate")) for i, (R, t) in enumerate(found)]
 
 
 def _why_no_views(cfg, lens, board, outline) -> str:
     """The likely reason no generated view keeps the board in the image: its size at the farthest distance."""
     gen = cfg.views.generate
-    R, t = poses.look_at(outline.mean(axis=0) + np.array([0.0, 0.0, -gen.distance_m[1]]), outline.mean(axis=0))
-    uv, _ = projection.project(lens.K, lens.distortion, R, t, outline)
+    Rm = target_geometry.target_to_world(board)[:3, :3]   # facing the board's printed side (its -z)
+    R, t = poses.look_at(outline.mean(axis=0) + Rm @ [0.0, 0.0, -gen.distance_m[1]], outline.mean(axis=0),
+                         up=Rm @ [0.0, -1.0, 0.0])
+    uv, _ = projection.project_lens(lens, R, t, outline)
     span = uv.max(axis=0) - uv.min(axis=0)
     (w, h), m = lens.resolution, gen.margin_px
     if span[0] > w - 2 * m or span[1] > h - 2 * m:
@@ -250,7 +277,7 @@ def colorchecker_truth(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[Vie
     out = {"chart": chart["chart"], "patch_names": list(colour.SDS_COLOURCHECKERS[chart["chart"]]),
            "illuminant": cfg.illumination.illuminant, "views": {}}
     for v in views:
-        uv, _ = projection.project(lens.K, lens.distortion, v.R, v.t, corners.reshape(-1, 3))
+        uv, _ = projection.project_lens(lens, v.R, v.t, corners.reshape(-1, 3))
         out["views"][v.name] = uv.reshape(corners.shape[0], 4, 2).round(4).tolist()
     return out
 
@@ -371,10 +398,10 @@ def load_user_scene(cfg: cfgmod.Config):
 
     sc = cfg.scene
     mi = variant.select(cfg.render.variant)
-    key = ("scene", "file" if sc.file is not None else "builtin")
+    key = ("scene", "file" if sc.file is not None else "builtin" if sc.builtin is not None else "mitsuba_dict")
     try:
-        user = user_scene.load(mi, sc.file, sc.builtin)
-        user_scene.check_extent(user, sc.unit_m, f"scene {sc.file or sc.builtin}")
+        user = user_scene.load(mi, sc.file, sc.builtin, sc.mitsuba_dict)
+        user_scene.check_extent(user, sc.unit_m, f"scene {sc.source}")
     except user_scene.SceneError as exc:
         raise cfg.error(key if "across" not in str(exc) else ("scene", "unit_m"), str(exc)) from None
     lit = "illumination" in cfg.model_fields_set and cfg.illumination.illuminance_lux > 0
@@ -393,7 +420,7 @@ def load_user_scene(cfg: cfgmod.Config):
 def _in_view(lens: ThinLensCamera, view: View, outline: np.ndarray) -> bool:
     """Whether any part of a target's outline (four corners, in front of the lens) reaches the image: the corners'
     bounding box in pixels overlaps it (a coarse test; it never misses a target that is in view)."""
-    uv, z = projection.project(lens.K, lens.distortion, view.R, view.t, outline)
+    uv, z = projection.project_lens(lens, view.R, view.t, outline)
     if not np.all(z > lens.focal_length_m):
         return bool(np.any(z > lens.focal_length_m))  # reaches behind the lens: may be in view
     (w, h), lo, hi = lens.resolution, uv.min(axis=0), uv.max(axis=0)
@@ -420,7 +447,7 @@ def check_views(asm: Assembly) -> list[str]:
     (w, h), out, seen, reasons = lens.resolution, [], [], []
     for v in asm.views:
         centre = poses.camera_center(v.R, v.t)
-        uv, z = projection.project(lens.K, lens.distortion, v.R, v.t, outline)
+        uv, z = projection.project_lens(lens, v.R, v.t, outline)
         if np.dot(centre - outline.mean(axis=0), normal) <= 0:
             why = "sees the board from behind (its printed face looks away)"
         elif np.any(z <= lens.focal_length_m) or not np.all((uv >= 0) & (uv <= [w - 1, h - 1])):
@@ -455,7 +482,7 @@ def _brightest_radiance(cfg: cfgmod.Config, wavelengths: np.ndarray):
             continue
         else:
             cos_i = max(0.0, -float(d @ target_geometry.face_normal_world(t.model_dump())))
-            if t.type == "checkerboard":
+            if t.type in ("checkerboard", "charuco", "aprilgrid"):
                 rho = np.full_like(wavelengths, t.white_reflectance)
             elif t.type == "edge":
                 rho = np.full_like(wavelengths, t.bright_reflectance)

@@ -9,12 +9,22 @@ target (``velocity_m_per_s``); otherwise every exposure time and line time gives
 the render (it is gain after the charge is collected), and the f-number enters only through the aperture radius
 (depth of field). So a render is keyed by (f-number, and exposure time + line time when ``time_matters``), and
 settings that share a key share one render.
+
+The render cache (``camsim.cache``) keys a render by the same rule, over everything the film depends on and
+nothing else: ``Camera.render_key_of`` hashes the scene (camsim's targets and light, the wavelength grid, the
+integrator, a scene: block with the bytes of its file and every file that file names), the lens (optics, focus,
+aperture, distortion, aberrations, resolution and pitch), the pose, the sensor's spectral bands (the QE and
+filter curves the film integrates; not ISO, noise, CFA layout or exposure), spp, sampler and seed, the time
+window and motion only when ``time_matters``, and the versions (camsim, Mitsuba, Dr.Jit, the variant, and a
+fingerprint of the renderer's and optics' source, so an edited renderer never serves old films).
 """
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -65,6 +75,70 @@ def render_key(cfg: cfgmod.Config, f_number: float, exposure_time_s: float) -> t
     if not time_matters(cfg):
         return (f_number,)
     return (f_number, exposure_time_s, shutter_of(cfg, exposure_time_s).line_time_s)
+
+
+def _scene_files(path: Path, seen: set | None = None) -> list[Path]:
+    """A Mitsuba XML scene file and every file it names (meshes, textures, included XML, recursively)."""
+    import xml.etree.ElementTree as ET
+
+    seen = set() if seen is None else seen
+    path = path.resolve()
+    if path in seen or not path.is_file():
+        return []
+    seen.add(path)
+    out = [path]
+    if path.suffix.lower() != ".xml":
+        return out
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError):
+        return out
+    for el in root.iter():
+        name = el.get("filename") if el.tag == "include" else (el.get("value") if el.get("name") == "filename"
+                                                                 else None)
+        if name and "$" not in name:
+            out += _scene_files(path.parent / name, seen)
+    return out
+
+
+def source_fingerprint() -> str:
+    """SHA-256 over the source of the code a render runs through (renderer, optics, this module)."""
+    if "source" not in _FINGERPRINT:
+        import camsim.optics
+        import camsim.renderer
+
+        from . import cache
+
+        files = [Path(__file__)]
+        for pkg in (camsim.renderer, camsim.optics):
+            files += sorted(Path(pkg.__file__).parent.glob("*.py"))
+        _FINGERPRINT["source"] = cache.digest([[f.name, cache.file_digest(f)] for f in files])
+    return _FINGERPRINT["source"]
+
+
+_FINGERPRINT: dict = {}
+
+
+def scene_key(mi, cfg: cfgmod.Config, wavelengths_nm) -> dict:
+    """What every render of a config shares in its key: the scene, the versions, the motion when time matters."""
+    import drjit
+
+    from . import cache
+    from .outdir import camsim_version
+
+    parts, integrator = scene_parts(cfg)
+    key = {"camsim": camsim_version(), "source": source_fingerprint(), "mitsuba": mi.__version__,
+           "drjit": drjit.__version__, "variant": mi.variant(), "scene": parts, "integrator": integrator,
+           "wavelengths_nm": np.asarray(wavelengths_nm, dtype=np.float64), "step_nm": cfg.render.wavelength_step_nm}
+    if cfg.scene is not None:
+        sc = cfg.scene.model_dump(mode="json")
+        sc["files"] = [] if cfg.scene.file is None else [[f.name, cache.file_digest(f)]
+                                                         for f in _scene_files(Path(cfg.scene.file))]
+        key["user_scene"] = sc
+    if time_matters(cfg):
+        key["motion"] = cfg.motion.model_dump(mode="json")
+        key["shutter"] = cfg.sensor.shutter.model_dump(mode="json")
+    return key
 
 
 def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed: int, exposure_time_s: float,
@@ -192,16 +266,21 @@ class Camera:
     noise: dict = field(default_factory=dict)
     emission_scale: float = 1.0   # every render times this (scene.emitters: meter or scale)
     meter: dict | None = None     # the lux meter's record
+    store: object = None          # camsim.cache.Stores: renders looked up and kept by their render key
+    _scene_key: dict | None = None
 
     @classmethod
-    def create(cls, asm: Assembly) -> "Camera":
+    def create(cls, asm: Assembly, store=None) -> "Camera":
+        """``store``: a ``camsim.cache.Stores`` that renders are looked up in and kept in (None: render all)."""
         from camsim.renderer import variant
 
         mi = variant.select(asm.cfg.render.variant)
         user = asm.user
         scene = build_scene(mi, asm, user)
-        camera = cls(asm, mi, scene, mi.traverse(scene) if moving_targets(asm.cfg) else None)
-        camera.emission_scale, camera.meter = meter_scale(mi, asm.cfg, user, asm.colour.wavelengths)
+        camera = cls(asm, mi, scene, mi.traverse(scene) if moving_targets(asm.cfg) else None, store=store)
+        camera.emission_scale, camera.meter = camera._cached(
+            lambda: meter_scale(mi, asm.cfg, user, asm.colour.wavelengths), asm.cfg.scene is not None
+            and asm.cfg.scene.emitters.meter is not None)
         if asm.cfg.render.spp != "auto":
             camera.spp = asm.cfg.render.spp
             camera.noise["spp"] = camera.spp
@@ -224,12 +303,63 @@ class Camera:
     def mid_grey_e(self) -> float:
         return noise_budget.MID_GREY_FRACTION * self.asm.sensor.full_well_e
 
+    def render_key_of(self, kind: str, **parts) -> str:
+        """The render cache's key (module docstring) of a ``kind`` of render with its own ``parts``."""
+        from . import cache
+
+        if self._scene_key is None:
+            self._scene_key = scene_key(self.mi, self.cfg, self.asm.colour.wavelengths)
+        return cache.digest({"kind": kind, "scene": self._scene_key, **parts})
+
+    def _cached(self, make, wanted: bool = True):
+        """(emission scale, meter record) from the store, else made by ``make`` and stored."""
+        if self.store is None or not wanted:
+            return make()
+        key = self.render_key_of("meter", meter=self.cfg.scene.emitters.model_dump(mode="json"),
+                                 seed=seeds.render_seed(self.cfg.seed, 999_983))
+        hit = self.store.get(key)
+        if hit is not None:
+            return float(hit["scale"][()]), json.loads(hit["record"].tobytes().decode())
+        scale, record = make()
+        self.store.put(key, {"scale": np.array(scale, dtype=np.float64),
+                             "record": np.frombuffer(json.dumps(record).encode(), dtype=np.uint8)})
+        return scale, record
+
     def render_pass(self, lens, R, t, spp: int, seed: int, exposure_time_s: float, bands=None,
                     irradiance_weight: bool = True):
-        """One render of ``spp`` samples (no noise budget): the film [H, W, C]."""
-        film = render_view(self.mi, self.scene, self.cfg, lens, R, t, bands or self.asm.colour.bands, spp, seed,
-                           exposure_time_s, self.cfg.render.sampler, self.scene_params, irradiance_weight)
+        """One render of ``spp`` samples (no noise budget): the film [H, W, C]; from the render cache when
+        ``store`` holds it."""
+        bands = bands or self.asm.colour.bands
+        key = None
+        if self.store is not None:
+            key = self.render_key_of(
+                "film", lens=dataclasses.asdict(lens), R=np.asarray(R, dtype=np.float64),
+                t=np.asarray(t, dtype=np.float64), bands=[[np.asarray(w, dtype=np.float64),
+                                                           np.asarray(v, dtype=np.float64)] for w, v in bands],
+                spp=spp, seed=seed, sampler=self.cfg.render.sampler, irradiance_weight=irradiance_weight,
+                unit_m=self.unit_m, exposure_time_s=exposure_time_s if time_matters(self.cfg) else None)
+            hit = self.store.get(key)
+            film = None if hit is None else hit["film"]
+        if key is None or film is None:
+            film = render_view(self.mi, self.scene, self.cfg, lens, R, t, bands, spp, seed, exposure_time_s,
+                               self.cfg.render.sampler, self.scene_params, irradiance_weight)
+            if key is not None:
+                self.store.put(key, {"film": film})
         return film if self.emission_scale == 1.0 else film * np.float32(self.emission_scale)
+
+    def truth_maps(self, lens, R, t) -> dict:
+        """Per-pixel truth of one view (``renderer.truth_maps``), from the store when it holds them."""
+        from camsim.renderer import truth_maps
+
+        if self.store is None:
+            return truth_maps.truth_maps(self.mi, self.scene, lens, R, t, self.unit_m)
+        key = self.render_key_of("truth", lens=dataclasses.asdict(lens), R=np.asarray(R, dtype=np.float64),
+                                 t=np.asarray(t, dtype=np.float64), unit_m=self.unit_m)
+        hit = self.store.get(key)
+        if hit is None:
+            hit = truth_maps.truth_maps(self.mi, self.scene, lens, R, t, self.unit_m)
+            self.store.put(key, hit)
+        return hit
 
     def brightest_luminance(self, lens, R, t, seed: int, exposure_time_s: float) -> float:
         """The brightest luminance the view sees, cd/m^2: the 99.9th percentile of a 16-spp radiance render

@@ -33,15 +33,21 @@ COMMANDS = (
     (("calibrate", "colour"), "camsim.commands.calibrate_colour", "colour calibration from a ColorChecker image"),
     (("calibrate", "radiometric"), "camsim.commands.calibrate_radiometric",
      "EMVA 1288 radiometric calibration from rendered flat fields"),
+    (("calibrate", "coverage"), "camsim.commands.calibrate_coverage",
+     "Monte Carlo check of the reported calibration uncertainty over N noise realisations"),
     (("study", "dof"), "camsim.studies.dof", "depth-of-field sweep: f-number x focus distance"),
     (("study", "exposure"), "camsim.studies.exposure", "exposure sweep: f-number x exposure time x ISO"),
     (("study", "dolly"), "camsim.studies.dolly", "dolly zoom: perspective versus viewpoint"),
     (("undistort",), "camsim.commands.undistort", "undistort (and rectify) images with a camera model"),
     (("measure",), "camsim.commands.measure", "pixels -> 3D points on a known plane, and distances"),
+    (("sweep",), "camsim.commands.sweep", "sweep config keys (axes): one run per cell, one table; Dask, resumable"),
+    (("cache", "info"), "camsim.commands.cache", "the render cache: folder, entries, size and limit"),
+    (("cache", "clear"), "camsim.commands.cache", "remove the render cache's entries"),
 )
 ALIASES = {("calibrate", "colour"): ["color"]}
-GROUPS = {"calibrate": "calibrate a camera: geometric (the default), colour, radiometric",
-          "study": "parameter sweeps with tables and plots"}
+GROUPS = {"calibrate": "calibrate a camera: geometric (the default), colour, radiometric; coverage",
+          "study": "parameter sweeps with tables and plots",
+          "cache": "the render cache (renders reused by content): info, clear"}
 
 
 class Interrupted(BaseException):
@@ -115,8 +121,10 @@ def fail(message: str, status: int = USAGE_ERROR) -> int:
 
 def _run(args) -> int:
     from .outdir import INSTALLED
+    from .resume import KEPT
 
     INSTALLED.clear()
+    KEPT.clear()
     _RECEIVED.clear()
     try:
         return args.handler(args)
@@ -156,8 +164,10 @@ def _report(exc: BaseException) -> int:
 def _interrupted(signum: int) -> int:
     from .outdir import INSTALLED
 
+    from .resume import kept_message
+
     done = f"the results were already written to {INSTALLED[-1]}/" if INSTALLED else \
-        "nothing was written (an earlier output at --out is kept as it was)"
+        "nothing was written (an earlier output at --out is kept as it was)" + kept_message()
     return fail(f"interrupted by {signal.Signals(signum).name}; {done}", 128 + signum)
 
 

@@ -13,12 +13,13 @@ import math
 import re
 import typing
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, ValidationInfo, field_validator,
-                      model_validator)
+from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, ValidationInfo, field_serializer,
+                      field_validator, model_validator)
 
+from camsim.optics import boards as board_geometry
 from camsim.optics import lens as lens_math
 from camsim.optics.thin_lens import ThinLensCamera
 
@@ -98,6 +99,23 @@ def _config_file(value: str, info: ValidationInfo, what: str) -> Path:
     return path.resolve()
 
 
+def _plain_data(value):
+    """A mi.load_dict entry as YAML/JSON data: a transform as its 4x4 matrix, an array as a list, any other
+    object by its type name (the record of a Python-made scene; rebuilding it needs the Python API)."""
+    if isinstance(value, dict):
+        return {str(k): _plain_data(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain_data(v) for v in value]
+    if value is None or isinstance(value, (bool, int, float, str)):
+        return value
+    if hasattr(value, "matrix"):
+        return {"matrix": np.asarray(value.matrix, dtype=np.float64).reshape(4, 4).tolist()}
+    try:
+        return np.asarray(value, dtype=np.float64).tolist()
+    except (TypeError, ValueError):
+        return f"<{type(value).__name__}>"
+
+
 def _nonzero_vector(vector):
     """A direction or normal: any length but zero."""
     if not math.hypot(*vector) > 1e-9:
@@ -106,32 +124,68 @@ def _nonzero_vector(vector):
 
 
 class DistortionConfig(_Strict):
-    """Brown-Conrady distortion in OpenCV's convention (normalised coordinates, dimensionless coefficients);
-    the same numbers appear as ``dist`` [k1, k2, p1, p2, k3] in truth/camera.json. A preset name may be given
-    alone (``distortion: opencv_sample``) as shorthand for ``{preset: opencv_sample}``."""
+    """Lens distortion in normalised coordinates (dimensionless coefficients). ``model: brown_conrady`` (default):
+    OpenCV's convention, the same numbers as ``dist`` [k1, k2, p1, p2, k3] in truth/camera.json.
+    ``model: kannala_brandt``: a fisheye, r = f theta_d with theta_d = theta (1 + k1 theta^2 + k2 theta^4 +
+    k3 theta^6 + k4 theta^8) (cv2.fisheye, Kalibr's equidistant; fields of view to 180 degrees and beyond). A
+    preset name may be given alone (``distortion: opencv_sample``) as shorthand for ``{preset: opencv_sample}``;
+    a fisheye preset (camsim.optics.lens.FISHEYE_PRESETS) implies kannala_brandt."""
 
-    preset: Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
-        None, description="Coefficients of a published calibration (camsim.optics.lens.DISTORTION_PRESETS "
-                          "lists the source of each); excludes k1..k3.")
+    model: Literal["brown_conrady", "kannala_brandt"] | None = Field(
+        None, description="brown_conrady (k1, k2, p1, p2, k3) or kannala_brandt (fisheye: k1..k4); default: the "
+                          "preset's model, else brown_conrady.")
+    preset: Literal[tuple(lens_math.DISTORTION_PRESETS) + tuple(lens_math.FISHEYE_PRESETS)] | None = Field(
+        None, description="Coefficients of a published calibration (camsim.optics.lens.DISTORTION_PRESETS and "
+                          "FISHEYE_PRESETS list the source of each); excludes k1..k4.")
     k1: Annotated[float, Field(ge=-10, le=10)] = Field(0.0, description="Radial r^2 coefficient (dimensionless; "
-                                                                         "< 0 barrel, > 0 pincushion).")
-    k2: Annotated[float, Field(ge=-100, le=100)] = Field(0.0, description="Radial r^4 coefficient.")
+                                                                         "< 0 barrel, > 0 pincushion); fisheye: "
+                                                                         "theta^3.")
+    k2: Annotated[float, Field(ge=-100, le=100)] = Field(0.0, description="Radial r^4 coefficient; fisheye: "
+                                                                           "theta^5.")
     p1: Annotated[float, Field(ge=-1, le=1)] = Field(0.0, description="Tangential (decentering) coefficient p1.")
     p2: Annotated[float, Field(ge=-1, le=1)] = Field(0.0, description="Tangential (decentering) coefficient p2.")
-    k3: Annotated[float, Field(ge=-1000, le=1000)] = Field(0.0, description="Radial r^6 coefficient.")
+    k3: Annotated[float, Field(ge=-1000, le=1000)] = Field(0.0, description="Radial r^6 coefficient; fisheye: "
+                                                                             "theta^7.")
+    k4: Annotated[float, Field(ge=-1000, le=1000)] = Field(0.0, description="Fisheye theta^9 coefficient "
+                                                                             "(kannala_brandt only).")
 
     @model_validator(mode="after")
     def _preset_or_coefficients(self):
-        if self.preset is not None and any((self.k1, self.k2, self.p1, self.p2, self.k3)):
-            raise ValueError("give either a preset or coefficients k1, k2, p1, p2, k3, not both")
+        if self.preset is not None and any((self.k1, self.k2, self.p1, self.p2, self.k3, self.k4)):
+            raise ValueError("give either a preset or coefficients k1, k2, p1, p2, k3, k4, not both")
+        preset_model = None if self.preset is None else \
+            "kannala_brandt" if self.preset in lens_math.FISHEYE_PRESETS else "brown_conrady"
+        if self.model is not None and preset_model is not None and self.model != preset_model:
+            raise Problem(("model",), f"preset {self.preset!r} is a {preset_model} calibration; got model "
+                          f"{self.model!r}")
+        if self.fisheye and (self.p1 or self.p2):
+            raise Problem(("p1",), "kannala_brandt has no tangential terms; remove p1 and p2")
+        if not self.fisheye and self.k4:
+            raise Problem(("k4",), "is a kannala_brandt (fisheye) coefficient; set model: kannala_brandt")
         return self
 
     @property
+    def fisheye(self) -> bool:
+        return (self.model or ("kannala_brandt" if self.preset in lens_math.FISHEYE_PRESETS else None)) \
+            == "kannala_brandt"
+
+    @property
     def coefficients(self) -> tuple[float, float, float, float, float]:
-        """[k1, k2, p1, p2, k3] (OpenCV order)."""
+        """[k1, k2, p1, p2, k3] (OpenCV order); zeros for a fisheye (see ``kannala_brandt``)."""
+        if self.fisheye:
+            return (0.0,) * 5
         if self.preset is not None:
             return lens_math.preset_distortion(self.preset)
         return (self.k1, self.k2, self.p1, self.p2, self.k3)
+
+    @property
+    def kannala_brandt(self) -> tuple[float, float, float, float] | None:
+        """[k1, k2, k3, k4] of a fisheye (cv2.fisheye order), None for Brown-Conrady."""
+        if not self.fisheye:
+            return None
+        if self.preset is not None:
+            return tuple(lens_math.FISHEYE_PRESETS[self.preset]["kb"])
+        return (self.k1, self.k2, self.k3, self.k4)
 
 
 class GlassConfig(_Strict):
@@ -209,9 +263,11 @@ class CameraConfig(_Strict):
                                                  "channel's response times the scene spectrum, before the sensor "
                                                  "samples it (exact for one illuminant on grey targets); a spectral "
                                                  "cube is convolved band by band.")
-    distortion: DistortionConfig | Literal[tuple(lens_math.DISTORTION_PRESETS)] | None = Field(
-        None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3} or a preset name (camsim.optics."
-                          "lens.DISTORTION_PRESETS, each from a published calibration); null: none.")
+    distortion: DistortionConfig | Literal[tuple(lens_math.DISTORTION_PRESETS) + tuple(lens_math.FISHEYE_PRESETS)] \
+        | None = Field(None, description="Lens distortion: coefficients {k1, k2, p1, p2, k3}, a fisheye {model: "
+                                         "kannala_brandt, k1..k4} or a preset name (camsim.optics.lens."
+                                         "DISTORTION_PRESETS, FISHEYE_PRESETS, each from a published calibration); "
+                                         "null: none.")
     chromatic_aberration: ChromaticAberrationConfig | None = Field(None, description="Chromatic aberration.")
     vignetting_stop: VignettingStopConfig | None = Field(None, description="Optional mechanical vignetting "
                                                                           "stop; natural cos^4 is always on.")
@@ -227,6 +283,11 @@ class CameraConfig(_Strict):
         return (0.0,) * 5 if self.distortion is None else self.distortion.coefficients
 
     @property
+    def fisheye_coefficients(self) -> tuple[float, float, float, float] | None:
+        """Kannala-Brandt [k1, k2, k3, k4] of a fisheye ``distortion``, else None."""
+        return None if self.distortion is None else self.distortion.kannala_brandt
+
+    @property
     def pitch_um(self) -> tuple[float, float]:
         p = self.pixel_pitch_um
         return (p, p) if isinstance(p, (int, float)) else tuple(p)
@@ -240,6 +301,16 @@ class CameraConfig(_Strict):
         if abs(ox) > w or abs(oy) > h:
             raise Problem(("principal_point_offset_px",), f"must stay within the image size ({w}, {h}) px of the "
                           f"centre; got {[ox, oy]}")
+        if self.fisheye_coefficients is not None:
+            if self.chromatic_aberration is not None or self.vignetting_stop is not None:
+                raise Problem(("distortion",), "a kannala_brandt fisheye renders without chromatic_aberration and "
+                              "vignetting_stop (not implemented for it); remove those")
+            px, py = self.pitch_um
+            lens = ThinLensCamera(self.focal_length_mm * 1e-3, self.f_number, self.focus_distance_m,
+                                  (px * 1e-6, py * 1e-6), (w, h), (ox, oy))
+            problem = lens_math.kb_invertibility_error(self.fisheye_coefficients, lens.K, (w, h))
+            if problem:
+                raise Problem(("distortion",), problem)
         if any(self.distortion_coefficients):
             px, py = self.pitch_um
             lens = ThinLensCamera(self.focal_length_mm * 1e-3, self.f_number, self.focus_distance_m,
@@ -532,10 +603,79 @@ class EdgeTarget(_Placed):
                                                              "flat).")
 
 
-Target = Annotated[Union[CheckerboardTarget, EmitterTarget, ColorCheckerTarget, EdgeTarget],
-                   Field(discriminator="type")]
+class CharucoTarget(_Placed):
+    """OpenCV ChArUco board (cv2.aruco.CharucoBoard, OpenCV >= 4.6 layout; camsim.optics.boards): squares of side
+    square_mm, the top-left one black, ArUco markers in the white squares; origin at the top-left outer corner,
+    chessboard corner ids row by row. Drawn exactly: the marker cells must fall on whole texels."""
+
+    type: Literal["charuco"]
+    squares: tuple[Annotated[int, Field(ge=3, le=100)], Annotated[int, Field(ge=3, le=100)]] = Field(
+        (10, 7), description="Squares [columns, rows] (OpenCV's squaresX, squaresY).")
+    square_mm: Annotated[float, Field(gt=0, le=1e5)] = Field(25.0, description="Square side, millimetres.")
+    marker_mm: Annotated[float, Field(gt=0, le=1e5)] = Field(18.75, description="Marker side, millimetres "
+                                                                                "(less than square_mm).")
+    dictionary: Literal[tuple(board_geometry.ARUCO_DICTIONARIES)] = Field(
+        "DICT_4X4_50", description="OpenCV predefined ArUco dictionary of the markers.")
+    first_id: Annotated[int, Field(ge=0, le=100000)] = Field(0, description="Id of the first marker.")
+    margin_mm: Annotated[float, Field(ge=0, le=1e5)] = Field(10.0, description="White border, millimetres (rounded "
+                                                                               "to whole texels).")
+    white_reflectance: Reflectance = Field(0.85, description="Diffuse reflectance of white (flat).")
+    black_reflectance: Reflectance = Field(0.04, description="Diffuse reflectance of black (flat).")
+
+    @model_validator(mode="after")
+    def _drawable(self):
+        if not self.marker_mm < self.square_mm:
+            raise Problem(("marker_mm",), f"must be less than square_mm ({self.square_mm:g}); got {self.marker_mm:g}")
+        bits, size = board_geometry.ARUCO_DICTIONARIES[self.dictionary]
+        need = self.first_id + board_geometry.charuco_marker_count(self.squares)
+        if need > size:
+            raise Problem(("squares",), f"needs marker ids up to {need - 1}; {self.dictionary} has {size} (ids "
+                          f"0-{size - 1}): use fewer squares, a lower first_id or a larger dictionary")
+        if board_geometry.charuco_texels_per_square(self.square_mm, self.marker_mm, bits) is None:
+            raise Problem(("marker_mm",), f"marker_mm / square_mm = {self.marker_mm / self.square_mm:.6g} puts the "
+                          f"marker's {bits + 2} cells off whole texels (up to {board_geometry.MAX_TEXELS} per square); "
+                          "use a simple ratio such as 0.75 or 0.8")
+        return self
+
+
+class AprilGridTarget(_Placed):
+    """Kalibr's AprilGrid of AprilTag 36h11 tags (camsim.optics.boards: Kalibr's point order and coordinates, in
+    camsim's frame (X, -Y, 0) with tag 0 at the bottom-left). Detected with OpenCV's DICT_APRILTAG_36h11."""
+
+    type: Literal["aprilgrid"]
+    tags: tuple[Annotated[int, Field(ge=1, le=100)], Annotated[int, Field(ge=1, le=100)]] = Field(
+        (6, 5), description="Tags [columns, rows] (Kalibr's tagCols, tagRows).")
+    tag_size_mm: Annotated[float, Field(gt=0, le=1e5)] = Field(30.0, description="Tag side edge to edge of its "
+                                                                                 "black border (Kalibr's tagSize), mm.")
+    tag_spacing: Annotated[float, Field(gt=0, le=10)] = Field(0.3, description="Gap between tags as a fraction of "
+                                                                               "the tag size (Kalibr's tagSpacing).")
+    first_id: Annotated[int, Field(ge=0, le=586)] = Field(0, description="Id of tag 0 (36h11 has ids 0-586).")
+    corner_squares: bool = Field(False, description="Draw Kalibr's black squares in the gaps' crossings. They touch "
+                                                    "the tag corners: OpenCV's detector finds the tags when they are "
+                                                    "large in the image and loses most when small (fisheye).")
+    margin_mm: Annotated[float, Field(ge=0, le=1e5)] = Field(10.0, description="White border, millimetres (rounded "
+                                                                               "to whole texels).")
+    white_reflectance: Reflectance = Field(0.85, description="Diffuse reflectance of white (flat).")
+    black_reflectance: Reflectance = Field(0.04, description="Diffuse reflectance of black (flat).")
+
+    @model_validator(mode="after")
+    def _drawable(self):
+        count = self.tags[0] * self.tags[1]
+        size = board_geometry.ARUCO_DICTIONARIES[board_geometry.APRILGRID_DICTIONARY][1]
+        if self.first_id + count > size:
+            raise Problem(("tags",), f"needs tag ids up to {self.first_id + count - 1}; AprilTag 36h11 has ids "
+                          f"0-{size - 1}")
+        if board_geometry.aprilgrid_texels_per_cell(self.tag_spacing) is None:
+            raise Problem(("tag_spacing",), f"{self.tag_spacing:g} x 8 cells is not a whole number of texels (up to "
+                          f"{board_geometry.MAX_TEXELS} per cell); use a ratio such as 0.25 or 0.3")
+        return self
+
+
+Target = Annotated[Union[CheckerboardTarget, EmitterTarget, ColorCheckerTarget, EdgeTarget, CharucoTarget,
+                         AprilGridTarget], Field(discriminator="type")]
 TARGET_TYPES = {"checkerboard": CheckerboardTarget, "emitter": EmitterTarget, "colorchecker": ColorCheckerTarget,
-                "edge": EdgeTarget}
+                "edge": EdgeTarget, "charuco": CharucoTarget, "aprilgrid": AprilGridTarget}
+CORNER_TARGETS = ("checkerboard", "charuco", "aprilgrid")
 
 
 def _safe_name(name: str | None) -> str | None:
@@ -587,6 +727,14 @@ class GenerateViews(_Strict):
     look_at_jitter_m: Annotated[float, Field(ge=0, le=1e3)] = Field(0.02, description="Aim point jitter, metres.")
     margin_px: Annotated[float, Field(ge=0, le=1e4)] = Field(20.0, description="Keep the checkerboard's squares "
                                                                                "this far inside the image, pixels.")
+    coverage: bool = Field(False, description="Aim for corners over the whole image: each view is the best of 16 "
+                                              "random ones, the one adding the most coverage_grid cells no "
+                                              "earlier view put corners in (greedy set cover).")
+    coverage_grid: tuple[Annotated[int, Field(ge=1, le=100)], Annotated[int, Field(ge=1, le=100)]] = Field(
+        (8, 6), description="Cells [columns, rows] over the image for coverage and its report.")
+    min_visible_fraction: Annotated[float, Field(gt=0, le=1)] | None = Field(
+        None, description="ChArUco/AprilGrid: least fraction of the board's corners inside the image (partly "
+                          "visible boards; default 0.5); a checkerboard is always whole (1).")
 
     @model_validator(mode="after")
     def _ordered(self):
@@ -722,6 +870,41 @@ class CalibrationConfig(_Strict):
     fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
     per_channel: bool = Field(False, description="Also calibrate the raw R, G, B planes separately and report "
                                                  "their relative magnification (lateral chromatic aberration).")
+    model: Literal["auto", "k1k2", "k1k2p1p2", "k1k2p1p2k3", "rational", "thin_prism", "fisheye"] = Field(
+        "auto", description="Distortion model fitted (calibrate.models): k1k2, k1k2p1p2, k1k2p1p2k3 (OpenCV's 5 "
+                            "coefficients), rational (k1-k6, p1, p2), thin_prism (5 coefficients + s1-s4), fisheye "
+                            "(Kannala-Brandt k1-k4, cv2.fisheye); auto: the Brown-Conrady model of least BIC among "
+                            "those whose every parameter the data determine (stated in the summary).")
+    fix: list[Literal["cx", "cy", "k1", "k2", "k3", "k4", "k5", "k6", "p1", "p2", "s1", "s2", "s3", "s4"]] = Field(
+        [], description="Parameters held fixed (no std, excluded from the covariance): distortion coefficients at "
+                        "0, cx with cy at the image centre; p1 only with p2 and s1-s4 together (OpenCV's rule); "
+                        "each must be free in the model (with auto: in one of its candidates).", max_length=14)
+
+    @model_validator(mode="after")
+    def _fix_fits_model(self):
+        from camsim.calibrate import models
+
+        if len(set(self.fix)) != len(self.fix):
+            raise Problem(("fix",), f"names a parameter twice: {list(self.fix)}")
+        if self.model == "fisheye" and self.fix_aspect_ratio:
+            raise Problem(("fix_aspect_ratio",), "the fisheye model (cv2.fisheye.calibrate) cannot fix the aspect "
+                          "ratio; set it to false or choose another calibration.model")
+        candidates = models.AUTO_CANDIDATES if self.model == "auto" else (self.model,)
+        try:
+            if self.model == "auto":
+                every = set().union(*(models.fixable(models.get(c)) for c in candidates))
+                bad = [n for n in self.fix if n not in every]
+                if bad:
+                    raise ValueError(f"cannot fix {', '.join(bad)}: not in any model auto chooses from")
+                for n in self.fix:
+                    missing = [m for m in models.FIX_GROUPS.get(n, ()) if m not in self.fix]
+                    if missing:
+                        raise ValueError(f"{n} can only be fixed together with {', '.join(missing)}")
+            else:
+                models.check_fix(models.get(self.model), self.fix)
+        except ValueError as exc:
+            raise Problem(("fix",), f"{exc} (calibration.model is {self.model})") from None
+        return self
 
 
 class PipelineConfig(_Strict):
@@ -905,6 +1088,9 @@ class SceneConfig(_Strict):
                                                "textures and includes relative to the XML, as Mitsuba does).")
     builtin: Literal["cornell_box"] | None = Field(None, description="A scene Mitsuba ships: cornell_box "
                                                                      "(mi.cornell_box()).")
+    mitsuba_dict: dict[str, Any] | None = Field(None, description="A scene in mi.load_dict form ({'type': 'scene', "
+                                                                 "...}); from the Python API, where its entries "
+                                                                 "may hold Mitsuba objects (transforms).")
     unit_m: Annotated[float, Field(gt=0, le=1e3)] = Field(1.0, description="Length of one scene unit, metres "
                                                                           "(0.01 for a scene in centimetres).")
     camera_from_scene: bool = Field(False, description="Take the view (and the focus distance, when the scene "
@@ -917,10 +1103,70 @@ class SceneConfig(_Strict):
     def _exists(cls, value, info: ValidationInfo):
         return None if value is None else str(_config_file(value, info, "scene file"))
 
+    @field_validator("mitsuba_dict")
+    @classmethod
+    def _scene_dict(cls, value):
+        if value is not None and value.get("type") != "scene":
+            raise ValueError("a mi.load_dict scene: its 'type' must be 'scene'")
+        return value
+
+    @field_serializer("mitsuba_dict")
+    def _plain(self, value):
+        return None if value is None else _plain_data(value)
+
     @model_validator(mode="after")
     def _one_source(self):
-        if (self.file is None) == (self.builtin is None):
-            raise ValueError("give a scene file: or a builtin: scene (one of them)")
+        if sum(v is not None for v in (self.file, self.builtin, self.mitsuba_dict)) != 1:
+            raise ValueError("give one of a scene file:, a builtin: scene or a mitsuba_dict:")
+        return self
+
+    @property
+    def source(self) -> str:
+        """The scene's name in messages and records."""
+        return self.file or self.builtin or "mitsuba_dict"
+
+
+class RigCameraConfig(_Strict):
+    """One camera of a rig: its pose relative to the first camera and what differs from the config's camera:
+    and sensor: blocks."""
+
+    name: str = Field(description="Camera name (its output folder): " + SAFE_NAME_RULE + "; unique in the rig.",
+                      json_schema_extra={"pattern": f"^{SAFE_NAME.pattern}$"})
+    position_m: Place = Field((0.0, 0.0, 0.0), description="Lens centre in the FIRST camera's frame (OpenCV: x "
+                                                          "right, y down, z forward), metres; the first: 0.")
+    yaw_pitch_roll_deg: tuple[Angle, Angle, Angle] = Field(
+        (0.0, 0.0, 0.0), description="Orientation in the first camera's frame: yaw about y, pitch about x, roll "
+                                     "about z, degrees (as a view's yaw_pitch_roll_deg); the first: 0.")
+    camera: dict[str, Any] = Field({}, description="camera: keys that differ from the config's (focal_length_mm, "
+                                                    "distortion, ...).")
+    sensor: dict[str, Any] = Field({}, description="sensor: keys that differ from the config's (no preset).")
+
+    @field_validator("name")
+    @classmethod
+    def _safe(cls, name):
+        return _safe_name(name)
+
+
+class RigConfig(_Strict):
+    """Cameras with known extrinsics: every view renders every camera, each camera is calibrated on its own and
+    the extrinsics are recovered (camsim.rig)."""
+
+    cameras: list[RigCameraConfig] = Field(min_length=2, max_length=8, description="The cameras; the first is "
+                                           "the rig's reference (views: give its poses).")
+
+    @model_validator(mode="after")
+    def _reference_and_names(self):
+        first = self.cameras[0]
+        if any(first.position_m) or any(first.yaw_pitch_roll_deg):
+            raise Problem(("cameras", 0), "the first camera is the rig's frame: position_m and yaw_pitch_roll_deg "
+                          "must be 0")
+        names = [c.name for c in self.cameras]
+        for i, name in enumerate(names):
+            if name in names[:i]:
+                raise Problem(("cameras", i, "name"), f"{name!r} is used twice")
+        for i, cam in enumerate(self.cameras):
+            if "preset" in cam.sensor:
+                raise Problem(("cameras", i, "sensor", "preset"), "a rig camera takes sensor keys, not a preset")
         return self
 
 
@@ -946,6 +1192,8 @@ class Config(_Strict):
                                                  "command, by validate and by run, which does not sweep).")
     flat_field: FlatFieldConfig = Field(FlatFieldConfig(), description="EMVA 1288 flat-field sequence "
                                         "(camsim calibrate radiometric).")
+    rig: RigConfig | None = Field(None, description="A stereo or multi-camera rig: cameras with known extrinsics "
+                                                    "relative to the first, all rendered from every view.")
     _source: str = PrivateAttr("<config>")
     _lines: dict = PrivateAttr(default_factory=dict)
 
@@ -953,6 +1201,11 @@ class Config(_Strict):
     @classmethod
     def _safe(cls, name):
         return _safe_name(name)
+
+    @property
+    def corner_target(self) -> CheckerboardTarget | CharucoTarget | AprilGridTarget | None:
+        """The first checkerboard, ChArUco or AprilGrid target (what views.generate aims at), or None."""
+        return next((t for t in self.targets if t.type in CORNER_TARGETS), None)
 
     @property
     def board(self) -> CheckerboardTarget | None:
@@ -1003,9 +1256,35 @@ class Config(_Strict):
             if any(cam.linear_velocity_m_per_s) or any(getattr(t, "velocity_m_per_s", (0, 0, 0)) for t in self.targets):
                 raise Problem(("scene", "unit_m"), "moving cameras and targets are simulated in metres; with a scene "
                               "in other units (unit_m not 1) only turning (angular_velocity_deg_per_s) is supported")
-        if self.views is not None and self.views.generate is not None and self.board is None:
-            raise Problem(("views", "generate"), "aims at the first checkerboard target; none is configured")
+        if self.camera.fisheye_coefficients is not None and self.calibration.enabled and self.board is not None:
+            raise Problem(("camera", "distortion"), "a kannala_brandt fisheye renders, but truth/camera.json cannot "
+                          "hold its coefficients yet, so the run cannot compare a calibration with the truth; set "
+                          "calibration.enabled: false")
+        if self.views is not None and self.views.generate is not None and self.corner_target is None:
+            raise Problem(("views", "generate"), "aims at the first checkerboard target; none is configured (nor a "
+                          "charuco or aprilgrid target)")
+        if self.views is not None and self.views.generate is not None and \
+                self.views.generate.min_visible_fraction not in (None, 1.0) and self.corner_target.type == "checkerboard":
+            raise Problem(("views", "generate", "min_visible_fraction"), "a checkerboard is detected only whole (1); "
+                          "partly visible boards need a charuco or aprilgrid target")
+        if self.rig is not None:
+            self._check_rig()
         return self
+
+    def _check_rig(self):
+        """Each rig camera's camera: and sensor: blocks (the config's with its keys) must validate."""
+        if self.views is None or (self.scene is not None and self.scene.camera_from_scene):
+            raise Problem(("rig",), "the rig's first camera takes its poses from views: (not camera_from_scene)")
+        for i, cam in enumerate(self.rig.cameras):
+            for part, model in (("camera", CameraConfig), ("sensor", SensorConfig)):
+                try:
+                    model.model_validate({**getattr(self, part).model_dump(), **getattr(cam, part)})
+                except ValidationError as exc:
+                    first = exc.errors()[0]
+                    raise Problem(("rig", "cameras", i, part, *first["loc"]),
+                                  f"{first['msg']}; got {first.get('input')!r}") from None
+        if self.motion.camera.end_pose is not None:
+            raise Problem(("rig",), "a rig moves as one: give motion.camera as velocities, not an end_pose")
 
     @property
     def integrator(self) -> str:

@@ -13,11 +13,13 @@ from . import config as cfgmod
 def scene_spectrum(cfg: cfgmod.Config, wavelengths_nm: np.ndarray) -> np.ndarray:
     """Relative spectral power of the scene's light: the illuminant when the light reaches reflective targets,
     else the first emitter's spectrum. With grey targets under one illuminant (or emitters of one spectrum) the
-    scene radiance is this spectrum times a grey image, the case in which the channel PSF is exact."""
+    scene radiance is this spectrum times a grey image, the case in which the channel PSF is exact. A scene file's
+    lights have spectra camsim does not read: there (and with no emitter target) the illumination's illuminant
+    (default D65) stands for them."""
     reflective = any(t.type != "emitter" for t in cfg.targets)
-    if cfg.illumination.illuminance_lux > 0 and reflective:
+    emitter = next((t for t in cfg.targets if t.type == "emitter"), None)
+    if (cfg.illumination.illuminance_lux > 0 and reflective) or emitter is None:
         return spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths_nm, 1.0)
-    emitter = next(t for t in cfg.targets if t.type == "emitter")
     return spectra.illuminant_spd(emitter.illuminant, wavelengths_nm, 1.0)
 
 

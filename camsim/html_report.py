@@ -114,6 +114,10 @@ def _calibration_section(out: Path) -> str:
     ax.set(ylabel="(estimate - truth) / std", title="Error in standard deviations (grey: within 3)")
     fig.tight_layout()
     parts.append(_plot(_figure_uri(fig), "residuals and uncertainty"))
+    # calibrate.plots' PNGs in the run folder (residuals, projection uncertainty, error against the truth)
+    parts += [f"<p><img class='plot' src='calibration/{name}' alt='{_esc(name)}'></p>"
+              for name in ("residuals.png", "uncertainty.png", "error_vs_truth.png")
+              if (out / "calibration" / name).is_file()]
     return "\n".join(parts)
 
 

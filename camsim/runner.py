@@ -21,7 +21,8 @@ from camsim.renderer import exr, render, truth_maps
 from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
-from . import assemble, capture, html_report, limits, noise_budget, outdir, seeds
+from . import assemble, board_outputs, capture, html_report, limits, noise_budget, outdir, seeds
+from . import resume as journals
 from .log import warn
 from . import config as cfgmod
 
@@ -37,6 +38,7 @@ class RunResult:
     calibration: object | None = None
     render_noise: dict = field(default_factory=dict)
     scene: dict = field(default_factory=dict)  # with a scene: block: its source, unit, integrator, meter, luminance
+    renders: dict = field(default_factory=dict)  # render cache and resume journal: hits, misses (renders made)
 
 
 def config_inputs(cfg: cfgmod.Config, config_path: Path | None) -> list[Path]:
@@ -103,6 +105,7 @@ class ViewOutput:
     corners: np.ndarray | None = None
     channel_corners: list | None = None
     seconds: float = 0.0
+    detection: object | None = None   # a ChArUco / AprilGrid board's corners (camsim.board_outputs)
 
 
 def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly, index: int, name: str, integrals,
@@ -122,13 +125,20 @@ def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly,
         if per_channel:
             out.channel_corners = per_channel_mod.detect_channels(integrals, tuple(asm.board.inner_corners),
                                                                   cfg.calibration.detector)
+    elif board_outputs.coded_target(asm) is not None:
+        out.detection = board_outputs.detect(asm, gray16)
     out.seconds = time.perf_counter() - t0
     return out
 
 
-def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: Path | None = None) -> RunResult:
+def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: Path | None = None,
+        cache=None, journal: bool = False, resume: bool = False) -> RunResult:
     """Execute a validated config; every output appears in ``out_dir`` at once when the run is done, or is kept
-    with status 'failed' when calibration fails after the views were rendered (outdir.RunFailed)."""
+    with status 'failed' when calibration fails after the views were rendered (outdir.RunFailed).
+
+    ``cache``: a ``camsim.cache.RenderStore`` renders are looked up in and kept in (None: none). ``journal``:
+    keep every render in the resume journal beside ``out_dir`` until the outputs are in place (``camsim.resume``);
+    ``resume``: continue from an earlier interrupted run's journal. Neither changes a byte of the outputs."""
     t_start = time.perf_counter()
     inputs = config_inputs(cfg, config_path)
     out_dir = outdir.check(out_dir, inputs)
@@ -136,7 +146,33 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
     warn(asm.warnings)
     existing = next(p for p in [out_dir, *out_dir.parents] if p.exists())
     limits.check_disk(cfg, len(asm.sensor.channel_names), len(asm.views), existing)
-    camera = capture.Camera.create(asm)
+    from . import cache as cache_mod
+
+    journal_store = None
+    if journal or resume:
+        folder, _ = journals.open_journal(out_dir, "run", resume)
+        journal_store = cache_mod.RenderStore(folder, None, marker=(journals.MARKER, journals.marker_text("run")),
+                                              label=("resume journal", "keeping renders for --resume"))
+    store = cache_mod.Stores(journal_store, cache)
+    with journals.kept_on_failure(journal_store.root if journal_store else Path(),
+                                lambda: journal_store is not None and len(journal_store.entries()) and
+                                f"{len(journal_store.entries())} renders"):
+        result = _run(cfg, out_dir, progress, inputs, asm, store, t_start)
+    if journal_store is not None:
+        journals.discard(out_dir)
+    return result
+
+
+def _run(cfg, out_dir, progress, inputs, asm, store, t_start) -> RunResult:
+    try:
+        camera = capture.Camera.create(asm, store)
+        return _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start)
+    except outdir.RunFailed:
+        journals.discard(out_dir)  # the outputs are in place (status failed): nothing left to resume
+        raise
+
+
+def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResult:
     lens, views = asm.lens, asm.views
     result = RunResult(out_dir=Path(out_dir), views=[v.name for v in views], render_noise=camera.noise)
     timings = {"render_s": 0.0}
@@ -157,7 +193,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
                                                          cfg.render.spectral_cube.bands)
         exposure_records, pending = {}, []
         truth_maps_on = cfg.output.truth_maps if cfg.output.truth_maps is not None else cfg.scene is not None
-        scene_record = {} if cfg.scene is None else {"source": cfg.scene.file or cfg.scene.builtin,
+        scene_record = {} if cfg.scene is None else {"source": cfg.scene.source,
                                                      "unit_m": cfg.scene.unit_m, "integrator": cfg.integrator,
                                                      "emission_scale": camera.emission_scale,
                                                      "meter": camera.meter}
@@ -181,9 +217,11 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
                             camera.brightest_luminance(lens, view.R, view.t, seeds.render_seed(cfg.seed, i),
                                                        exposure_time_s)
                     if truth_maps_on:
-                        truth_maps.write_truth_exr(staging / "truth" / f"{view.name}_truth.exr", truth_maps.truth_maps(
-                            camera.mi, camera.scene, lens, view.R, view.t, camera.unit_m))
+                        truth_maps.write_truth_exr(staging / "truth" / f"{view.name}_truth.exr",
+                                                   camera.truth_maps(lens, view.R, view.t))
                     timings["render_s"] += time.perf_counter() - t0
+                    if camera.store is not None:
+                        bar.set_postfix_str(f"{camera.store.stats.hits} cached", refresh=False)
                     while len(busy := [f for f in pending if not f.done()]) > WORKERS:
                         wait(busy, return_when=FIRST_COMPLETED)
                     pending.append(pool.submit(_sensor_stage, staging, camera, asm, i, view.name, integrals,
@@ -222,7 +260,9 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
                 result.calibration = pipeline.calibrate_detections(
                     [o.corners for o in outputs], tuple(lens.resolution), tuple(board.inner_corners),
                     board.square_mm, names=names, out_dir=staging / "calibration",
-                    truth=staging / "truth" / "camera.json", fix_aspect_ratio=cfg.calibration.fix_aspect_ratio)
+                    truth=staging / "truth" / "camera.json", fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
+                    model=cfg.calibration.model, fix=tuple(cfg.calibration.fix), plots_out=True)
+                warn(result.calibration.warnings)
                 summary = result.calibration.summary() + "\n"
                 if per_channel:
                     summary += "\n" + channel_calibration(asm, [o.channel_corners for o in outputs], names,
@@ -231,9 +271,15 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
                 raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None
             (staging / "calibration" / "summary.txt").write_text(summary)
             timings["calibrate_s"] = time.perf_counter() - t0
+        board_lines = board_outputs.write(staging, asm, outputs, result.calibration)
+        if board_lines:
+            with open(staging / "calibration" / "summary.txt", "a", encoding="utf-8") as f:
+                f.write("\n".join(board_lines) + "\n")
         html_report.write(staging, f"camsim run '{cfg.name}'", summary=(
             f"{len(views)} view{'s' if len(views) != 1 else ''} of {lens.resolution[0]}x{lens.resolution[1]} px, "
             f"{camera.noise.get('spp', cfg.render.spp)} spp, seed {cfg.seed}, renderer {camera.mi.variant()}"))
     timings["total_s"] = time.perf_counter() - t_start
     result.timings_s = timings
+    if camera.store is not None:
+        result.renders = {**camera.store.stats.as_dict(), "corrupt": camera.store.corrupt}
     return result

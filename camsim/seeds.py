@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-STAGES = {"views": 1, "render": 2, "sensor": 3}
+STAGES = {"views": 1, "render": 2, "sensor": 3, "rig": 4}
 
 
 def stage_sequence(seed: int, stage: str, *keys: int) -> np.random.SeedSequence:

@@ -236,3 +236,105 @@ def vignetting_fraction(tan_field, pupil_radius_m: float, focus_distance_m: floa
     bundle = pupil_radius_m * abs(1.0 - stop_distance_m / focus_distance_m)
     centre = stop_distance_m * np.asarray(tan_field, dtype=np.float64)
     return circle_overlap_area(bundle, stop_radius_m, centre) / (math.pi * bundle ** 2)
+
+
+# --- fisheye: Kannala-Brandt -------------------------------------------------------------------------------------
+#
+# Kannala and Brandt's generic model [7] as OpenCV's cv2.fisheye and Kalibr's "equidistant" use it: a ray at angle
+# theta from the optical axis, azimuth phi, lands at normalised radius
+#
+#     r_d = theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)      (equidistant: r = f theta_d)
+#
+# i.e. pixel (u, v) = (f_x theta_d cos phi + c_x, f_y theta_d sin phi + c_y). theta may reach and pass 90 degrees
+# (a 180-degree or wider field of view): nothing in the mapping divides by cos theta. The inverse (film point ->
+# ray) is Newton's method on theta_d(theta) = r_d from theta = r_d, a fixed number of steps, as for Brown-Conrady.
+#
+# Radiometry: the flux from a scene solid angle dOmega = sin theta dtheta dphi through an entrance pupil of
+# projected area A_p(theta) lands on the image area dA = f^2 theta_d theta_d'(theta) dtheta dphi, so the image
+# irradiance is E = L A_p(theta) sin theta / (f^2 theta_d theta_d'). camsim's fisheye has a pupil that faces the
+# field (the disc perpendicular to each chief ray, A_p = A: a fisheye's entrance pupil turns towards the field,
+# and a pupil fixed in the lens plane would see nothing at 90 degrees), so relative to the axis
+#
+#     E(theta) / E(0) = sin theta / (theta_d theta_d'(theta))                                            [8]
+#
+# (the ideal equidistant fisheye, k = 0: sin theta / theta, 0.64 at 90 degrees; the same pupil behind the
+# rectilinear mapping r = f tan theta would give cos^3 theta, and a pupil fixed in the lens plane the thin lens's
+# cos^4 theta).
+#
+# [7] J. Kannala, S. S. Brandt, "A generic camera model and calibration method for conventional, wide-angle, and
+#     fish-eye lenses", IEEE TPAMI 28(8), 1335-1340, 2006.
+# [8] S. F. Ray, Applied Photographic Optics, 3rd ed., sec. 44 (illumination of fisheye images; the cos^4 law as
+#     the rectilinear case of image irradiance = L x pupil area x dOmega / dA).
+
+KB_NEWTON_STEPS = 8      # fixed count; tests/test_fisheye.py shows convergence to < 1e-9 rad for every preset
+
+# Published Kannala-Brandt calibrations [k1, k2, k3, k4] (cv2.fisheye / Kalibr "equidistant" order).
+FISHEYE_PRESETS: dict[str, dict] = {
+    "tum_vi_cam0": {
+        "kb": (0.0034823894022493434, 0.0007150348452162257, -0.0020532361418706202, 0.00020293673591811182),
+        "source": "TUM VI visual-inertial dataset, cam0 (uEye UI-3241LE-M-GL, 195 deg lens, 512x512 px, "
+                  "fx 190.978 px): Schubert et al., IROS 2018, camchain 'equidistant' (dataset-calib-cam*_512_16)",
+    },
+}
+
+
+def kb_theta_d(theta, kb):
+    """theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)."""
+    k1, k2, k3, k4 = kb
+    t2 = theta * theta
+    return theta * (1.0 + t2 * (k1 + t2 * (k2 + t2 * (k3 + t2 * k4))))
+
+
+def kb_theta_d_derivative(theta, kb):
+    """d theta_d / d theta = 1 + 3 k1 theta^2 + 5 k2 theta^4 + 7 k3 theta^6 + 9 k4 theta^8."""
+    k1, k2, k3, k4 = kb
+    t2 = theta * theta
+    return 1.0 + t2 * (3.0 * k1 + t2 * (5.0 * k2 + t2 * (7.0 * k3 + t2 * 9.0 * k4)))
+
+
+def kb_theta(theta_d, kb, steps: int = KB_NEWTON_STEPS):
+    """theta with kb_theta_d(theta) = theta_d: ``steps`` Newton iterations from theta = theta_d."""
+    theta = theta_d
+    for _ in range(steps):
+        theta = theta - (kb_theta_d(theta, kb) - theta_d) / kb_theta_d_derivative(theta, kb)
+    return theta
+
+
+def kb_relative_irradiance(theta, kb):
+    """E(theta) / E(0) = sin theta / (theta_d theta_d') (numpy), 1 on the axis (the limit theta -> 0)."""
+    theta = np.asarray(theta, np.float64)
+    td = kb_theta_d(theta, kb)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(theta > 0, np.sin(theta) / (td * kb_theta_d_derivative(theta, kb)), 1.0)
+
+
+def kb_project(K, kb, R, t, points_world) -> tuple[np.ndarray, np.ndarray]:
+    """(pixels [N, 2], depth Z_c [N]) of world points through the Kannala-Brandt camera (any theta < pi)."""
+    K = np.asarray(K, dtype=np.float64)
+    cam = np.asarray(points_world, np.float64).reshape(-1, 3) @ np.asarray(R, np.float64).T + np.reshape(t, 3)
+    rho = np.hypot(cam[:, 0], cam[:, 1])
+    theta = np.arctan2(rho, cam[:, 2])
+    td = kb_theta_d(theta, np.asarray(kb, np.float64))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        scale = np.where(rho > 0, td / rho, 0.0)
+    return np.stack([K[0, 0] * cam[:, 0] * scale + K[0, 2], K[1, 1] * cam[:, 1] * scale + K[1, 2]], 1), cam[:, 2]
+
+
+def kb_invertibility_error(kb, K, image_size) -> str | None:
+    """None if theta_d(theta) rises monotonically up to the image corner's theta_d (the kernel's inverse is
+    unique there), else a one-line reason."""
+    K = np.asarray(K, np.float64)
+    w, h = image_size
+    corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
+    td_max = np.max(np.hypot((corners[:, 0] - K[0, 2]) / K[0, 0], (corners[:, 1] - K[1, 2]) / K[1, 1]))
+    theta = np.linspace(0.0, math.pi, 20001)
+    td = kb_theta_d(theta, np.asarray(kb, np.float64))
+    rising = np.diff(td) > 0
+    stop = len(rising) if rising.all() else int(np.argmin(rising))
+    if rising.all() and td[-1] < td_max:
+        return (f"the image corner's theta_d = {td_max:.4f} needs a field angle beyond 180 deg (theta_d(pi) = "
+                f"{td[-1]:.4f}): use a longer focal length or fewer or smaller pixels")
+    if td[: stop + 1].max() < td_max:
+        return (f"theta_d(theta) stops increasing at theta_d = {td[: stop + 1].max():.4f} (theta = "
+                f"{math.degrees(theta[stop]):.1f} deg), below the image corner's theta_d = {td_max:.4f}")
+    return None

@@ -57,15 +57,30 @@ def camera_center(R: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def generate_views(count: int, look_at_m, distance_m: tuple[float, float], max_tilt_deg: float,
                    max_roll_deg: float, look_at_jitter_m: float, rng: np.random.Generator,
-                   accept=None, max_tries: int = 2000) -> list[tuple[np.ndarray, np.ndarray]]:
+                   accept=None, max_tries: int = 2000, cells=None,
+                   candidates: int = 16) -> list[tuple[np.ndarray, np.ndarray]]:
     """Random calibration views around a target centre: distance uniform in ``distance_m``, viewing direction
     tilted from the target normal (world -z side) by up to ``max_tilt_deg`` with a uniform azimuth, roll up to
-    ``max_roll_deg``, aim point jittered. ``accept(R, t)`` rejects views (e.g. the board leaving the image)."""
+    ``max_roll_deg``, aim point jittered. ``accept(R, t)`` rejects views (e.g. the board leaving the image).
+
+    Coverage: with ``cells(R, t)`` (a boolean grid over the image, True where the view puts corners, e.g.
+    ``boards.coverage_map``) each view is the best of ``candidates`` accepted random views: the one that adds
+    the most cells not yet covered by the views before it (ties: the first), a greedy set cover that spreads
+    corners over the whole image, image corners included, as a calibration needs to pin the distortion there."""
     centre = np.asarray(look_at_m, float)
     views: list[tuple[np.ndarray, np.ndarray]] = []
-    for _ in range(max_tries):
+    pool: list[tuple[int, tuple[np.ndarray, np.ndarray]]] = []
+    covered = None
+    for _ in range(max_tries * (1 if cells is None else candidates)):
         if len(views) == count:
             return views
+        if cells is not None and len(pool) == candidates:
+            gain = [int(np.sum(c & ~covered)) if covered is not None else int(np.sum(c)) for c, _ in pool]
+            best = int(np.argmax(gain))
+            covered = pool[best][0] if covered is None else covered | pool[best][0]
+            views.append(pool[best][1])
+            pool = []
+            continue
         tilt = math.radians(max_tilt_deg) * math.sqrt(rng.uniform())  # more views near the largest tilts
         azimuth = rng.uniform(0.0, 2.0 * math.pi)
         dist = rng.uniform(*distance_m)
@@ -76,6 +91,9 @@ def generate_views(count: int, look_at_m, distance_m: tuple[float, float], max_t
         roll = _rot(2, math.radians(rng.uniform(-max_roll_deg, max_roll_deg)))
         R, t = roll @ R, roll @ t
         if accept is None or accept(R, t):
-            views.append((R, t))
+            if cells is None:
+                views.append((R, t))
+            else:
+                pool.append((np.asarray(cells(R, t), bool), (R, t)))
     raise ValueError(f"could only generate {len(views)} of {count} views that keep the target in the image; "
                      "widen distance_m or reduce max_tilt_deg")

@@ -24,3 +24,17 @@ def project(K, dist, R, t, points_world) -> tuple[np.ndarray, np.ndarray]:
     with np.errstate(divide="ignore", invalid="ignore"):
         xd, yd = distort(cam[:, 0] / cam[:, 2], cam[:, 1] / cam[:, 2], np.asarray(dist, dtype=np.float64))
     return np.stack([K[0, 0] * xd + K[0, 2], K[1, 1] * yd + K[1, 2]], axis=1), cam[:, 2]
+
+
+def project_lens(lens, R, t, points_world) -> tuple[np.ndarray, np.ndarray]:
+    """``project`` through a ``ThinLensCamera``'s own model: its K and Brown-Conrady ``distortion``, or with
+    ``lens.fisheye`` the Kannala-Brandt projection (``lens.kb_project``, any angle below 180 degrees). The second
+    value is the depth Z_c for the rectilinear lens and the distance from the lens for the fisheye (which sees
+    points beside and behind the lens plane): either way positive for a point the camera can see."""
+    if getattr(lens, "fisheye", None) is None:
+        return project(lens.K, lens.distortion, R, t, points_world)
+    from .lens import kb_project
+
+    uv, _ = kb_project(lens.K, lens.fisheye, R, t, points_world)
+    cam = np.asarray(points_world, dtype=np.float64).reshape(-1, 3) @ np.asarray(R, np.float64).T + np.reshape(t, 3)
+    return uv, np.linalg.norm(cam, axis=1)

@@ -71,10 +71,15 @@ def face_normal_world(target: dict) -> np.ndarray:
 
 
 def target_points_world(target: dict) -> np.ndarray | None:
-    """World positions of a checkerboard's inner corners (None for targets without corners)."""
-    if target["type"] != "checkerboard":
-        return None
-    return _to_world(target, object_points(target["inner_corners"], target["square_mm"] * 1e-3))
+    """World positions of a board's corners in id order (checkerboard inner corners; ChArUco chessboard
+    corners and AprilGrid tag corners: ``camsim.optics.boards``); None for targets without corners."""
+    if target["type"] == "checkerboard":
+        return _to_world(target, object_points(target["inner_corners"], target["square_mm"] * 1e-3))
+    if target["type"] in ("charuco", "aprilgrid"):
+        from .boards import board_object_points
+
+        return _to_world(target, board_object_points(target))
+    return None
 
 
 def colorchecker_patches_world(target: dict) -> np.ndarray:
@@ -88,6 +93,10 @@ def target_outline_world(target: dict, pattern_only: bool = False) -> np.ndarray
     if target["type"] == "checkerboard":
         x0, x1, y0, y1 = checkerboard_extent_m(target["inner_corners"], target["square_mm"] * 1e-3,
                                                        0 if pattern_only else target["margin_squares"])
+    elif target["type"] in ("charuco", "aprilgrid"):
+        from .boards import board_extent_m
+
+        x0, x1, y0, y1 = board_extent_m(target, pattern_only)
     elif target["type"] == "colorchecker":
         x0, x1, y0, y1 = colorchecker_extent_m(target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3,
                                                        0.0 if pattern_only else target["border_mm"] * 1e-3)

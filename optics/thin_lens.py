@@ -59,6 +59,8 @@ class ThinLensCamera:
     glass: str | tuple[float, float] | None = None
     lateral_ca_per_100nm: float = 0.0
     vignetting_stop_m: tuple[float, float] | None = None
+    # Kannala-Brandt fisheye [k1, k2, k3, k4] (camsim.optics.lens; r = f theta_d): None for the rectilinear lens.
+    fisheye: tuple[float, float, float, float] | None = None
 
     @property
     def image_distance_m(self) -> float:

@@ -17,6 +17,10 @@ Mitsuba's sensor frame has x left and y up; ``to_world`` follows that convention
 OpenCV film coordinates are flipped to it here, in one place. Every number that can change between renders is
 held as an opaque Dr.Jit value so a new camera setting reuses the compiled kernel.
 
+Fisheye (``fisheye`` with ``kb1``..``kb4``): the Kannala-Brandt projection r = f theta_d, theta_d = theta (1 + k1
+theta^2 + ... + k4 theta^8), inverted by Newton's method in the kernel, fields of view to 180 degrees and beyond
+(``_sample_fisheye_ray``); it is its own kernel, so the other paths do not change.
+
 Lens aberrations (``camsim.optics.lens``, each optional; without any of them the kernel is exactly the ideal lens's):
 the film point is a distorted position, inverted by Newton iterations to the undistorted chief ray (Brown-Conrady
 ``k1 k2 k3 p1 p2``), first divided by the lateral-CA magnification m(lambda) (``lateral_ca_per_100nm``); the
@@ -108,6 +112,9 @@ class PhysicalCamera(mi.Sensor):
         self.stop_distance = dr.opaque(mi.Float, props.get("stop_distance_m", 0.0))
         self.hero_wavelength = self.dispersion or self.lateral_ca
         self.aberrated = self.distortion or self.hero_wavelength or self.stop
+        # Fisheye (Kannala-Brandt): a different projection, so a different kernel; off, nothing above changes.
+        self.fisheye = props.get("fisheye", False)
+        self.kb = [dr.opaque(mi.Float, props.get(k, 0.0)) for k in ("kb1", "kb2", "kb3", "kb4")]
 
     def sample_ray(self, time, sample1, sample2, sample3, active=True):
         # Mitsuba shifts the four wavelengths of a ray by quarters of the film's CDF: (u + j/4) mod 1. Given u/4
@@ -118,6 +125,8 @@ class PhysicalCamera(mi.Sensor):
         u = sample1 if self.hero_wavelength else sample1 * 0.25
         wavelengths, weight = self.sample_wavelengths(dr.zeros(mi.SurfaceInteraction3f), u, active)
         film_xy = dr.fma(sample2, self.film_scale, self.film_offset)  # on the virtual image plane z = d1
+        if self.fisheye:
+            return self._sample_fisheye_ray(time, wavelengths, weight, film_xy, sample2, sample3)
         if self.aberrated:
             return self._sample_aberrated_ray(time, wavelengths, weight, film_xy, sample2, sample3)
         # The ray through the aperture point that reaches the focus-plane point on the chief ray.
@@ -166,19 +175,44 @@ class PhysicalCamera(mi.Sensor):
             weight *= mi.Spectrum(4.0, 0.0, 0.0, 0.0)
         return ray, weight
 
-    def _world_ray(self, time, sample2, lens, direction, wavelengths, weight):
-        """The ray from lens point ``lens`` along ``direction`` (camera frame) in the world, at the ray's time."""
+    def _sample_fisheye_ray(self, time, wavelengths, weight, film_xy, sample2, sample3):
+        """Kannala-Brandt fisheye (``camsim.optics.lens``): the film point's normalised radius is theta_d; the
+        chief ray w leaves at theta = theta_d^-1 (Newton) along the film point's azimuth, so any theta < pi works
+        (no division by cos theta). The entrance pupil (radius A/2) faces the field: it is the disc through the
+        lens centre perpendicular to w (a fisheye's pupil turns towards the field), and the thin lens images the
+        sphere of radius s sharply, so every ray from the pupil goes to the point s w. Weight: the fisheye
+        irradiance sin theta / (theta_d theta_d') relative to the axis (``lens.kb_relative_irradiance``)."""
+        xd, yd = -film_xy.x * self.inv_d1, -film_xy.y * self.inv_d1   # OpenCV normalised (Mitsuba x, y flipped)
+        theta_d = dr.sqrt(dr.square(xd) + dr.square(yd))
+        theta = lens_math.kb_theta(theta_d, self.kb)
+        sin_t, cos_t = dr.sincos(theta)
+        # sin(theta) / theta_d, -> 1 on the axis (theta_d'(0) = 1): the azimuth's unit vector times sin theta.
+        ratio = dr.select(theta_d > 1e-7, sin_t / theta_d, 1.0)
+        chief = mi.Vector3f(-xd * ratio, -yd * ratio, cos_t)           # Mitsuba frame (x left, y up, z forward)
+        disc = mi.warp.square_to_uniform_disk_concentric(sample3) * self.aperture_radius
+        pupil = mi.Frame3f(chief).to_world(mi.Vector3f(disc.x, disc.y, 0.0))
+        direction = dr.normalize(chief * self.focus_distance - pupil)
+        ray, weight = self._world_ray(time, sample2, pupil, direction, wavelengths, weight, pupil.z)
+        if self.irradiance_weight:
+            weight *= dr.select(theta_d > 1e-7, sin_t / (theta_d * lens_math.kb_theta_d_derivative(theta, self.kb)),
+                                1.0)
+        return ray, weight
+
+    def _world_ray(self, time, sample2, lens, direction, wavelengths, weight, lens_z=None):
+        """The ray from lens point ``lens`` (in the plane z = 0, or at ``lens_z``) along ``direction`` (camera
+        frame) in the world, at the ray's time."""
         to_world = self.world_transform()
+        z = 0.0 if lens_z is None else lens_z
         if not self.motion:
             world_direction = to_world @ direction
             if self.scaled:
                 world_direction = dr.normalize(world_direction)
-            return mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, 0.0), world_direction, time, wavelengths), weight
+            return mi.Ray3f(to_world @ mi.Point3f(lens.x, lens.y, z), world_direction, time, wavelengths), weight
         # The film row gives the shutter window; the pose at the ray's time turns and shifts the ray.
         row = dr.floor(sample2.y * self.rows) + self.row_offset
         time, time_weight = motion_math.ray_time(time, row, *self.shutter)
         turn = self.angular_velocity * time
-        origin = to_world @ mi.Point3f(motion_math.rotate(mi.Vector3f(lens.x, lens.y, 0.0), turn))
+        origin = to_world @ mi.Point3f(motion_math.rotate(mi.Vector3f(lens.x, lens.y, z), turn))
         world_direction = to_world @ motion_math.rotate(direction, turn)
         if self.scaled:
             world_direction = dr.normalize(world_direction)

@@ -76,6 +76,8 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
 def aberration_properties(lens: ThinLensCamera, step_nm: float = 1.0) -> dict:
     """Camera-plugin properties of the lens aberrations that are configured (none for an ideal lens)."""
     props = {}
+    if getattr(lens, "fisheye", None) is not None:
+        props.update(fisheye=True, **dict(zip(("kb1", "kb2", "kb3", "kb4"), map(float, lens.fisheye))))
     if any(lens.distortion):
         props.update(zip(("k1", "k2", "p1", "p2", "k3"), map(float, lens.distortion)))
     if lens.lateral_ca_per_100nm:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..optics import spectra as spectra_math
+from ..optics.boards import board_extent_m
 from ..optics.targets import checkerboard_extent_m, target_to_world
 from . import spectra, targets
 
@@ -18,6 +19,8 @@ def shape_to_world(target: dict, time_s: float = 0.0) -> np.ndarray:
     if target["type"] == "checkerboard":
         extent = checkerboard_extent_m(target["inner_corners"], target["square_mm"] * 1e-3,
                                                target["margin_squares"])
+    elif target["type"] in ("charuco", "aprilgrid"):
+        extent = board_extent_m(target)
     else:
         w, h = target["size_m"]
         extent = (-w / 2, w / 2, -h / 2, h / 2)
@@ -84,6 +87,8 @@ def entries(mi, scene: dict, wavelengths_nm: np.ndarray) -> dict:
             spec[f"target_{i}"] = targets.checkerboard_shape(
                 mi, target["inner_corners"], target["square_mm"] * 1e-3, target["margin_squares"],
                 target["white_reflectance"], target["black_reflectance"], to_world, wavelengths_nm)
+        elif target["type"] in ("charuco", "aprilgrid"):
+            spec[f"target_{i}"] = targets.coded_board_shape(mi, target, to_world, wavelengths_nm)
         elif target["type"] == "colorchecker":
             for key, shape in targets.colorchecker_shapes(
                     mi, target["chart"], target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3,

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..optics import boards as board_geometry
 from ..optics.targets import checkerboard_extent_m, colorchecker_extent_m, colorchecker_patch_corners
 from . import spectra
 
@@ -110,4 +111,78 @@ def edge_shape(mi, size_m: tuple[float, float], dark_reflectance: float, bright_
         "bsdf": {"type": "blendbsdf", "weight": texture,
                  "bsdf_0": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, dark_reflectance)},
                  "bsdf_1": {"type": "diffuse", "reflectance": spectra.to_mitsuba(wavelengths_nm, bright_reflectance)}},
+    }
+
+
+# --- coded boards (geometry: camsim.optics.boards) ------------------------------------------------------------
+
+def _marker_cells(dictionary: str, marker_id: int) -> np.ndarray:
+    """(bits + 2)^2 cells of an ArUco/AprilTag marker, 1 white, 0 black, one-cell black border: OpenCV's own
+    drawing (generateImageMarker at one pixel per cell, which is exact)."""
+    import cv2
+
+    d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary))
+    cells = d.markerSize + 2
+    return (cv2.aruco.generateImageMarker(d, int(marker_id), cells, borderBits=1) > 127).astype(np.float32)
+
+
+def charuco_mask(target: dict) -> np.ndarray:
+    """Texture of a ChArUco board (1 white), row 0 at the board's top, one texel of ``boards.board_texel_m``:
+    squares black where column + row is even, marker k (id first_id + k) centred in the k-th white square."""
+    nx, ny = target["squares"]
+    bits = board_geometry.ARUCO_DICTIONARIES[target["dictionary"]][0]
+    k = int(round(target["square_mm"] * 1e-3 / board_geometry.board_texel_m(target)))
+    a = np.arange(nx * k)[None, :] // k
+    b = np.arange(ny * k)[:, None] // k
+    mask = ((a + b) % 2 == 1).astype(np.float32)
+    marker_tx = int(round(k * target["marker_mm"] / target["square_mm"]))
+    cell_tx = marker_tx // (bits + 2)
+    off = (k - marker_tx) // 2
+    for n, (col, row) in enumerate(board_geometry.charuco_white_squares((nx, ny))):
+        cells = _marker_cells(target["dictionary"], target["first_id"] + n)
+        y0, x0 = row * k + off, col * k + off
+        mask[y0:y0 + marker_tx, x0:x0 + marker_tx] = np.kron(cells, np.ones((cell_tx, cell_tx), np.float32))
+    m = board_geometry.drawn_margin_texels(target)
+    return np.pad(mask, m, constant_values=1.0)
+
+
+def aprilgrid_mask(target: dict) -> np.ndarray:
+    """Texture of a Kalibr AprilGrid (1 white), row 0 at the board's top (-y, Kalibr's top): tag i (id
+    first_id + i) at tag column i mod C, tag row i div C counted from the bottom, each AprilTag 36h11 upright;
+    with ``corner_squares`` Kalibr's black squares of side g in the gaps' crossings and around the outside."""
+    cols, rows = target["tags"]
+    k = board_geometry.aprilgrid_texels_per_cell(target["tag_spacing"])
+    tag_tx = board_geometry.APRILTAG_CELLS * k
+    gap_tx = int(round(target["tag_spacing"] * tag_tx))
+    pitch = tag_tx + gap_tx
+    pad = gap_tx if target.get("corner_squares", False) else 0
+    w, h = cols * pitch - gap_tx + 2 * pad, rows * pitch - gap_tx + 2 * pad
+    mask = np.ones((h, w), np.float32)
+    for i in range(cols * rows):
+        cells = _marker_cells(board_geometry.APRILGRID_DICTIONARY, target["first_id"] + i)
+        y0, x0 = pad + (rows - 1 - i // cols) * pitch, pad + (i % cols) * pitch
+        mask[y0:y0 + tag_tx, x0:x0 + tag_tx] = np.kron(cells, np.ones((k, k), np.float32))
+    if pad:
+        for r in range(rows + 1):
+            for c in range(cols + 1):
+                mask[r * pitch:r * pitch + gap_tx, c * pitch:c * pitch + gap_tx] = 0.0
+    m = board_geometry.drawn_margin_texels(target)
+    return np.pad(mask, m, constant_values=1.0)
+
+
+def coded_board_shape(mi, target: dict, board_to_world: np.ndarray, wavelengths_nm) -> dict:
+    """A ChArUco or AprilGrid board: one rectangle over ``boards.board_extent_m`` with the binary texture
+    (nearest lookup, exact edges) blending the black and the white diffuse reflectance."""
+    mask = charuco_mask(target) if target["type"] == "charuco" else aprilgrid_mask(target)
+    texture = {"type": "bitmap", "bitmap": mi.Bitmap(mask[:, :, None]), "raw": True,
+               "filter_type": "nearest", "wrap_mode": "clamp"}
+    return {
+        "type": "rectangle",
+        "to_world": mi.ScalarTransform4f(_rectangle_to_world(board_geometry.board_extent_m(target),
+                                                             board_to_world)),
+        "bsdf": {"type": "blendbsdf", "weight": texture,
+                 "bsdf_0": {"type": "diffuse", "reflectance": spectra.to_mitsuba(
+                     wavelengths_nm, target["black_reflectance"])},
+                 "bsdf_1": {"type": "diffuse", "reflectance": spectra.to_mitsuba(
+                     wavelengths_nm, target["white_reflectance"])}},
     }

@@ -17,8 +17,10 @@ Maps ([H, W] float32 unless said, row v, column u):
 * ``distance_m``: length of the chief ray from C to the hit point, metres;
 * ``normal`` [H, W, 3]: the GEOMETRIC surface normal si.n (not the shading normal, so no interpolated vertex
   normals or normal maps) in the OpenCV camera frame, unit length, flipped to face the camera (n . ray < 0);
-* ``shape_index``: index of the hit shape in ``scene.shapes()`` (float32 holding an integer; a hit on a shape
-  inside an instanced ``shapegroup`` gets the index of its ``instance``);
+* ``shape_index``: index of the hit shape in ``shape_order(scene)``, the scene's shapes sorted by Mitsuba id
+  and then by bounding box (``scene.shapes()`` itself comes in a different order from one load of the same file
+  to the next); float32 holding an integer; a hit on a shape inside an instanced ``shapegroup`` gets the index
+  of its ``instance``. ``shape_ids`` lists the ids in that order (the EXR's ``shapeIds`` attribute);
 * ``coc_px``: blur-circle diameter c = A d_1 |1/z - 1/s| (``ThinLensCamera.blur_diameter_m`` at z = depth_m) in
   pixels of the x pitch; 0 for a pinhole lens.
 
@@ -27,6 +29,7 @@ shape_index is -1. ``np.isfinite(maps["depth_m"])`` is the hit mask.
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -50,7 +53,8 @@ CHANNELS = {
                            "0 where no surface"),
     "normal.Y": ("normal", "as normal.X, y component (down)"),
     "normal.Z": ("normal", "as normal.X, z component (forward)"),
-    "shape.index": ("shape_index", "index of the hit shape in Mitsuba's scene.shapes() (an integer stored as "
+    "shape.index": ("shape_index", "index of the hit shape in the shapeIds attribute's list (the scene's "
+                                   "shapes sorted by Mitsuba id, then bounding box; an integer stored as "
                                    "float32; the instance's index for shapes in an instanced shapegroup); -1 "
                                    "where no surface"),
     "coc.Y": ("coc_px", "thin-lens blur-circle diameter c = A d1 |1/z - 1/s| at z = depth, in pixels of the "
@@ -108,8 +112,16 @@ def chief_rays(lens, R, t, unit_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]
     return np.broadcast_to(origin, d_world.shape).copy(), d_world
 
 
+def shape_order(scene) -> list[int]:
+    """Positions in ``scene.shapes()`` sorted by (id, bounding box min, max): an order that does not change
+    between loads of one scene."""
+    from .user_scene import _ordered
+
+    return _ordered(scene.shapes())
+
+
 def _shape_indices(mi, scene, si) -> np.ndarray:
-    """Index in ``scene.shapes()`` of each hit's shape (-1 for no hit). JIT variants store a shape pointer as its
+    """Index in ``shape_order(scene)`` of each hit's shape (-1 for no hit). JIT variants store a shape pointer as its
     Dr.Jit registry id, so ``reinterpret_array(UInt32, ...)`` of ``si.shape`` / ``si.instance`` is compared with
     that of ``scene.shapes_dr()`` (same order as ``scene.shapes()``); an instanced hit maps to its instance."""
     import drjit as dr
@@ -127,13 +139,17 @@ def _shape_indices(mi, scene, si) -> np.ndarray:
         pos = np.minimum(np.searchsorted(table[order], hit), len(table) - 1)
         found = (hit != 0) & (table[order][pos] == hit)
         index[found] = order[pos[found]]
+        rank = np.empty(len(table), np.int64)
+        rank[shape_order(scene)] = np.arange(len(table))
+        index[found] = rank[index[found]]
     return index
 
 
 def truth_maps(mi, scene, lens, R, t, unit_m: float = 1.0) -> dict[str, np.ndarray]:
     """Per-pixel truth of the view (R, t) through ``lens`` over the loaded Mitsuba ``scene`` (in scene units of
     ``unit_m`` metres), from one ``scene.ray_intersect`` of the chief rays (``chief_rays``) in the active variant
-    ``mi``: dict of float32 maps depth_m, distance_m, shape_index, coc_px [H, W] and normal [H, W, 3]; see the
+    ``mi``: dict of float32 maps depth_m, distance_m, shape_index, coc_px [H, W] and normal [H, W, 3] and the
+    ``shape_ids`` list that shape_index indexes; see the
     module docstring for the exact definitions, frames and the no-surface values (inf / 0 / -1).
 
     Only the scene's shapes matter (sensors, films, emitters without a shape are ignored), so the scene may hold
@@ -175,7 +191,8 @@ def truth_maps(mi, scene, lens, R, t, unit_m: float = 1.0) -> dict[str, np.ndarr
             "distance_m": distance.reshape(h, w).astype(np.float32),
             "normal": n_cam.reshape(h, w, 3).astype(np.float32),
             "shape_index": index.reshape(h, w).astype(np.float32),
-            "coc_px": coc.reshape(h, w).astype(np.float32)}
+            "coc_px": coc.reshape(h, w).astype(np.float32),
+            "shape_ids": [scene.shapes()[i].id() for i in shape_order(scene)]}
 
 
 def write_truth_exr(path, maps: dict[str, np.ndarray]) -> Path:
@@ -200,6 +217,8 @@ def write_truth_exr(path, maps: dict[str, np.ndarray]) -> Path:
               "units": "depth.Z, distance.Z: m; normal: unit vector; shape.index: index; coc.Y: pixels "
                        "(horizontal pitch)"}
     header.update({f"channel.{name}": text for name, (_, text) in CHANNELS.items()})
+    if "shape_ids" in maps:
+        header["shapeIds"] = json.dumps(list(maps["shape_ids"]))
     path = Path(path)
     OpenEXR.File(header, channels).write(str(path))
     return path

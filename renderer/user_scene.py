@@ -34,10 +34,16 @@ def to_scene(unit_m: float) -> np.ndarray:
     return np.diag([1.0 / unit_m, 1.0 / unit_m, 1.0 / unit_m, 1.0])
 
 
-def load(mi, file: str | None, builtin: str | None):
-    """The user's scene as Mitsuba loads it; SceneError with Mitsuba's own reason (file and line) when it cannot."""
+def load(mi, file: str | None, builtin: str | None, spec: dict | None = None):
+    """The user's scene as Mitsuba loads it (an XML file, a builtin, or a mi.load_dict ``spec``); SceneError with
+    Mitsuba's own reason (file and line) when it cannot."""
     if builtin == "cornell_box":
         return mi.load_dict(mi.cornell_box())
+    if spec is not None:
+        try:
+            return mi.load_dict(spec)
+        except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError or TypeError with its reason
+            raise SceneError(f"mitsuba_dict: {_mitsuba_reason(exc)}") from None
     path = Path(file)
     try:
         return mi.load_file(str(path))
@@ -55,17 +61,31 @@ def composed(mi, user, extra: dict, unit_m: float, integrator: dict):
     """The scene camsim renders: the user's shapes (with their area lights) and other lights, ``extra`` (camsim's
     targets and light as Mitsuba dict entries, in metres: moved into scene units here) and ``integrator``."""
     spec = {"type": "scene", "integrator": integrator}
-    for i, shape in enumerate(user.shapes()):
-        spec[f"user_shape_{i}"] = shape
-    for i, emitter in enumerate(user.emitters()):
-        if not mi.has_flag(emitter.flags(), mi.EmitterFlags.Surface):  # area lights come with their shapes
-            spec[f"user_emitter_{i}"] = emitter
+    # Mitsuba lists a loaded scene's shapes in an order that changes from load to load: sorted here (and keyed
+    # by their own ids, which the dict keys replace), the composed scene and its truth maps are the same each run.
+    shapes = user.shapes()
+    for rank, i in enumerate(_ordered(shapes)):
+        name = shapes[i].id()
+        key = name if name and name not in spec and name not in extra else f"user_shape_{rank}"
+        spec[key] = shapes[i]
+    emitters = [e for e in user.emitters() if not mi.has_flag(e.flags(), mi.EmitterFlags.Surface)]
+    for i in sorted(range(len(emitters)), key=lambda i: emitters[i].id()):  # area lights come with their shapes
+        spec[f"user_emitter_{i}"] = emitters[i]
     scale = to_scene(unit_m)
     for key, entry in extra.items():
         if isinstance(entry, dict) and "to_world" in entry:
             entry = {**entry, "to_world": mi.ScalarTransform4f(scale) @ entry["to_world"]}
         spec[key] = entry
     return mi.load_dict(spec)
+
+
+def _ordered(shapes) -> list[int]:
+    """Positions of ``shapes`` sorted by (id, bounding box): the same for every load of one scene."""
+    def key(i):
+        box = shapes[i].bbox()
+        return (shapes[i].id(), tuple(float(v) for v in box.min), tuple(float(v) for v in box.max))
+
+    return sorted(range(len(shapes)), key=key)
 
 
 def extent_m(scene, unit_m: float) -> float:
@@ -126,10 +146,16 @@ def meter_lux(mi, user, extra: dict, unit_m: float, position_m, normal, integrat
              "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": 1.0}}}
     scene = composed(mi, user, {**extra, "camsim_meter_disk": white}, unit_m, integrator)
     eye = (position + n * 1e-4) / unit_m  # 0.1 mm in front, looking back at the disk's centre
-    meter = mi.load_dict({"type": "radiancemeter", "origin": mi.ScalarPoint3f(eye),
-                          "direction": mi.ScalarVector3f(-n),
-                          "film": {"type": "specfilm", "width": 1, "height": 1, "rfilter": {"type": "box"},
+    # An orthographic view of the disk's middle (0.5 mm square) with one sample in each of METER_SPP pixels, not
+    # a radiancemeter's one pixel: Mitsuba adds a pixel's samples with atomics in whatever order its threads run,
+    # which changes the last bits from run to run; numpy's mean over the pixels does not.
+    side = int(round(math.sqrt(METER_SPP)))
+    up = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    view = mi.ScalarTransform4f().look_at(origin=eye.tolist(), target=(eye - n).tolist(), up=up.tolist())
+    meter = mi.load_dict({"type": "orthographic", "near_clip": 1e-7 / unit_m, "far_clip": 1e7 / unit_m,
+                          "to_world": view @ mi.ScalarTransform4f().scale([0.25e-3 / unit_m, 0.25e-3 / unit_m, 1.0]),
+                          "film": {"type": "specfilm", "width": side, "height": side, "rfilter": {"type": "box"},
                                    "component_format": "float32", "band": spectra.to_mitsuba(wavelengths_nm, v)},
-                          "sampler": {"type": "independent", "sample_count": METER_SPP}})
-    value = np.array(mi.render(scene, sensor=meter, seed=seed), dtype=np.float64).ravel()
-    return math.pi * float(value[0])
+                          "sampler": {"type": "independent", "sample_count": 1}})
+    value = np.array(mi.render(scene, sensor=meter, seed=seed), dtype=np.float64)
+    return math.pi * float(value.mean())

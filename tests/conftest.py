@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import copy
+import os
+import tempfile
 from pathlib import Path
 
 import pytest
@@ -9,6 +11,10 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared"
+# The render cache (camsim.cache) is off unless a test names its folder (--cache DIR), so tests that compare two
+# renders really render twice, and it never writes into the user's ~/.cache (subprocesses inherit both).
+os.environ["CAMSIM_NO_CACHE"] = "1"
+os.environ["CAMSIM_CACHE_DIR"] = str(Path(tempfile.gettempdir()) / f"camsim-test-cache-{os.getpid()}")
 
 
 def reference_data(*parts: str, expect: str = "*") -> Path:

@@ -48,7 +48,9 @@ def test_every_shipped_scene_runs(tmp_path, capsys, scene):
     assert code == 0, err
     status = json.loads((tmp_path / "out" / "status.json").read_text())
     assert status == {"status": "ok"}
-    assert list((tmp_path / "out" / "images").glob("*.png"))
+    cameras = [c["name"] for c in yaml.safe_load(path.read_text()).get("rig", {"cameras": [{"name": "."}]})["cameras"]]
+    for camera in cameras:  # a rig's cameras each write a run folder
+        assert list((tmp_path / "out" / camera / "images").glob("*.png")), camera
 
 
 def test_mono_sensor_end_to_end(tmp_path, capsys):
@@ -132,3 +134,29 @@ def test_one_function_per_formula():
                                   targets.object_points((9, 6), 0.025).astype(np.float32))
     cfg = config.parse(ci_sized_config("calibration_distorted.yaml"))
     assert np.array_equal(assemble.lens_of(cfg).K, assemble.truth_model(cfg, assemble.lens_of(cfg), []).K)
+
+
+@pytest.mark.parametrize("rotation_deg", [[90.0, 0.0, 0.0], [30.0, -50.0, 20.0]])
+def test_generated_views_find_a_turned_board(rotation_deg):
+    """views.generate looks at the board's printed side wherever it faces: every corner of a board turned and
+    moved away from the origin projects (OpenCV's pinhole, independently) inside the image, in front."""
+    import cv2
+    import numpy as np
+
+    import camsim
+    from camsim.optics.targets import object_points, rotation_from_euler_deg
+
+    board = {"type": "checkerboard", "inner_corners": [9, 6], "square_mm": 25, "margin_squares": 1,
+             "position_m": [0.3, -0.2, 1.0], "rotation_deg": rotation_deg}
+    cfg = camsim.load(ROOT / "scenes" / "calibration_checkerboard.yaml", overrides={"targets": [board]})
+    parts = camsim.assembly(cfg)
+    Rm = rotation_from_euler_deg(*rotation_deg)
+    world = object_points((9, 6), 0.025) @ Rm.T + board["position_m"]
+    normal = Rm @ [0.0, 0.0, -1.0]                       # the printed side faces the board frame's -z
+    assert len(parts.views) == 20
+    for v in parts.views:
+        uv = cv2.projectPoints(world, cv2.Rodrigues(v.R)[0], v.t, parts.lens.K, np.zeros(5))[0].reshape(-1, 2)
+        assert np.all((world @ v.R.T + v.t)[:, 2] > 0)
+        assert np.all((uv >= 0) & (uv <= [1279, 959]))
+        centre = -v.R.T @ v.t
+        assert (centre - world.mean(axis=0)) @ normal > 0  # in front of the printed side

@@ -21,7 +21,7 @@ BROKEN = [
     ({"sensor.black_level_dn": 5000}, "sensor.black_level_dn: must be below the white level"),
     ({"sensor.exposure_time_s": "long"}, "sensor.exposure_time_s: must be a number; got 'long'"),
     ({"illumination.illuminant": "D66"}, "illumination.illuminant: unknown illuminant 'D66'"),
-    ({"targets": [{"type": "sphere"}]}, "targets[0]: type must be one of checkerboard, emitter, colorchecker, edge; got 'sphere'"),
+    ({"targets": [{"type": "sphere"}]}, "targets[0]: type must be one of checkerboard, emitter, colorchecker, edge, charuco, aprilgrid; got 'sphere'"),
     ({"targets": [{"type": "checkerboard", "square_mm": -25}]}, "targets[0].square_mm: must be > 0; got -25"),
     ({"views": {"poses": [{"position_m": [0, 0, 0.5], "look_at_m": [0, 0, 1]}]}}, "is behind the camera"),
     ({"views": {"poses": [{"position_m": [0, 0, -0.5]}]}}, "give exactly one of look_at_m or yaw_pitch_roll_deg"),

@@ -46,15 +46,19 @@ def test_calibration_recovers_the_camera(small_run):
     truth = intrinsics(out / "truth" / "camera.json")
     error = intrinsics(out / "calibration" / "camera.json") - truth
     data = json.loads((out / "calibration" / "geometric.json").read_text())
-    z = error / np.array([data["std"][name] for name in names])
+    std = np.array([data["std"][name] for name in names])
+    held = np.array([name in data["fixed"] for name in names])  # held by calibration.model / fix: std 0
+    assert np.all((std == 0) == held) and np.all(error[held] == 0)  # held at the truth's 0 (no distortion)
+    z = error / np.where(held, np.nan, std)
     assert abs(error[0]) < 0.002 * truth[0] and abs(error[1]) < 0.002 * truth[1]
     assert abs(error[2]) < 1.0 and abs(error[3]) < 1.0
-    for name, value in zip(names, z):
-        assert abs(value) < 3.0, (name, value)
+    for name, value, h in zip(names, z, held):
+        assert h or abs(value) < 3.0, (name, value)
     rows = _rows(small_run)
-    for name, e, value in zip(names, error, z):  # the report agrees with this (the same float64 operations)
+    for name, e, value, h in zip(names, error, z, held):  # the report agrees with this (the same float64 operations)
         assert rows[name]["error"] == pytest.approx(e, rel=1e-12, abs=1e-15), (name, rows[name])
-        assert rows[name]["error_over_std"] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, rows[name])
+        if not h:
+            assert rows[name]["error_over_std"] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, rows[name])
     assert data["rms_px"] < 0.2
 
 

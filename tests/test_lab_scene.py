@@ -59,16 +59,20 @@ def test_lab_scene_calibrates_to_the_default_bars(lab_run):
     truth = _intrinsics(lab_run / "truth" / "camera.json")
     error = _intrinsics(lab_run / "calibration" / "camera.json") - truth
     data = json.loads((lab_run / "calibration" / "geometric.json").read_text())
-    z = error / np.array([data["std"][name] for name in NAMES])
+    std = np.array([data["std"][name] for name in NAMES])
+    held = np.array([name in data["fixed"] for name in NAMES])  # held by calibration.model / fix: std 0
+    assert np.all((std == 0) == held) and np.all(error[held] == 0)  # held at the truth's 0 (no distortion)
+    z = error / np.where(held, np.nan, std)
     assert abs(error[0]) < 0.002 * truth[0] and abs(error[1]) < 0.002 * truth[1], error[:2] / truth[:2]
     assert abs(error[2]) < 1.0 and abs(error[3]) < 1.0, error[2:4]
     assert data["truth_reprojection_rms_px"] < 0.05, data["truth_reprojection_rms_px"]
-    for name, value in zip(NAMES, z):
-        assert abs(value) < 3.0, (name, value)
+    for name, value, h in zip(NAMES, z, held):
+        assert h or abs(value) < 3.0, (name, value)
     rows = {row["parameter"]: row for row in data["comparison"]}
-    for name, e, value in zip(NAMES, error, z):  # the report says the same
+    for name, e, value, h in zip(NAMES, error, z, held):  # the report says the same
         assert rows[name]["error"] == pytest.approx(e, rel=1e-12, abs=1e-15), (name, rows[name])
-        assert rows[name]["error_over_std"] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, rows[name])
+        if not h:
+            assert rows[name]["error_over_std"] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, rows[name])
     # every view calibrated (the objects round the board hide none of its squares in these views)
     assert len(data["views"]) == VIEWS and not data["outliers"]
 

@@ -60,7 +60,8 @@ def test_tilted_plane_depth_distance_normal_index(mi, pose):
     m = plane_matrix(**PLANE)
     maps = truth_maps(mi, mi.load_dict({"type": "scene", "plane": rectangle(mi, m)}), lens, R, t)
     assert maps["depth_m"].shape == (H, W) and maps["normal"].shape == (H, W, 3)
-    assert all(a.dtype == np.float32 for a in maps.values())
+    assert all(a.dtype == np.float32 for k, a in maps.items() if k != "shape_ids")
+    assert maps["shape_ids"] == ["plane"]  # the one shape, by its dict key
 
     rays = chief_rays(lens, R, t)
     s, on, off, n = analytic_plane(m, rays)
@@ -123,7 +124,7 @@ def test_two_shapes_and_instance(mi, pose):
     near = plane_matrix(centre=[-0.02, 0.0, 0.45], euler_deg=(0, 20, 0), half_size=(0.03, 0.03))
     far = plane_matrix(centre=[0.02, 0.01, 0.6], euler_deg=(-15, 0, 5), half_size=(0.05, 0.05))
     scene = mi.load_dict({"type": "scene", "near": rectangle(mi, near), "far": rectangle(mi, far)})
-    index = {s.id(): i for i, s in enumerate(scene.shapes())}
+    index = {name: i for i, name in enumerate(sorted(s.id() for s in scene.shapes()))}  # ids sort the index
     maps = truth_maps(mi, scene, lens, R, t)
     rays = chief_rays(lens, R, t)
     s_near, on_near, off_near, _ = analytic_plane(near, rays)
@@ -142,7 +143,7 @@ def test_two_shapes_and_instance(mi, pose):
     scene2 = mi.load_dict({"type": "scene", "group": group, "far": rectangle(mi, far),
                            "inst": {"type": "instance", "shapegroup": {"type": "ref", "id": "group"},
                                     "to_world": mi.ScalarTransform4f(near.tolist())}})
-    index2 = {s.id(): i for i, s in enumerate(scene2.shapes())}
+    index2 = {name: i for i, name in enumerate(sorted(s.id() for s in scene2.shapes()))}
     idx2 = truth_maps(mi, scene2, lens, R, t)["shape_index"].ravel()
     assert (idx2[near_wins] == index2["inst"]).all() and (idx2[far_only] == index2["far"]).all()
 

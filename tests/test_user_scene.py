@@ -13,12 +13,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
 
-from conftest import refused, write_config
+from conftest import ROOT, refused, write_config
 
 KM = 683.002          # lm/W, the CIE's K_m (user_scene.KM_LM_PER_W)
 CORNELL_FOV_DEG = 39.3077
@@ -453,3 +454,55 @@ def test_cornell_run_truth_and_meter_scaling(mi, tmp_path, capsys):
     print(f"\n[7] meter {m1['measured_unscaled_lux']:.1f} lux unscaled; raw signal above black {s1:.2f} DN at 100 lux, "
           f"{s2:.2f} DN at 200 lux: ratio {ratio:.4f} (sigma {sigma:.4f}); mean charge ratio {q2 / q1:.6f}")
     assert abs(ratio - 2) < 4 * sigma
+
+
+# 8. A scene in mi.load_dict form from the Python API -------------------------------------------------------------
+
+def test_scene_dict_from_the_api(mi, tmp_path):
+    """mi.cornell_box() given as a dict (with its ScalarTransform4f entries) renders the very bytes of the builtin;
+    the resolved config records its transforms as matrices; a dict Mitsuba cannot load is a ConfigError."""
+    import camsim
+
+    mi_api = camsim.mitsuba()
+    assert mi_api.variant() == mi.variant()
+    spec = mi_api.cornell_box()
+    raws = {}
+    for name, scene in (("builtin", {"builtin": "cornell_box"}), ("dict", {"mitsuba_dict": spec})):
+        cfg = json.loads(json.dumps({**BASE, "seed": 3}))
+        cfg["scene"] = {**scene, "camera_from_scene": True}
+        result = camsim.run(camsim.load(cfg), tmp_path / name)
+        raws[name] = (result.out_dir / "raw" / "view_000.png").read_bytes()
+        resolved = yaml.safe_load((result.out_dir / "config.resolved.yaml").read_text())
+    assert raws["dict"] == raws["builtin"]
+    floor = resolved["scene"]["mitsuba_dict"]["floor"]["to_world"]["matrix"]
+    np.testing.assert_allclose(floor, np.asarray(spec["floor"]["to_world"].matrix, float).reshape(4, 4))
+    bad = json.loads(json.dumps({**BASE, "views": VIEWS}))
+    bad["scene"] = {"mitsuba_dict": {"type": "scene", "s": {"type": "teapot_of_doom"},
+                                     "light": {"type": "constant"}}}
+    with pytest.raises(camsim.ConfigError, match=r"scene\.mitsuba_dict.*teapot_of_doom"):
+        camsim.assembly(bad)
+    with pytest.raises(camsim.ConfigError, match=r"scene\.mitsuba_dict.*'type' must be 'scene'"):
+        camsim.load({**bad, "scene": {"mitsuba_dict": {"type": "sphere"}}})
+
+
+def test_scene_run_is_byte_identical_across_processes(tmp_path):
+    """Mitsuba lists a loaded file's shapes in a different order from one process to the next, and adds a
+    radiance meter's samples with atomics: two processes must still write the same bytes (image, truth, meter)."""
+    import subprocess
+    import sys
+
+    cfg = yaml.safe_load((ROOT / "scenes" / "dof_lab.yaml").read_text())
+    cfg["scene"]["file"] = str(ROOT / "scenes" / cfg["scene"]["file"])
+    cfg["camera"]["resolution"], cfg["camera"]["pixel_pitch_um"] = [64, 48], 75.0
+    cfg["render"]["spp"] = 4
+    cfg.pop("study")
+    config = write_config(tmp_path / "lab.yaml", cfg)
+    outs = []
+    for k in range(2):
+        outs.append(tmp_path / f"out{k}")
+        subprocess.run([str(Path(sys.executable).parent / "camsim"), "run", str(config), "--out", str(outs[-1]),
+                        "--quiet"], check=True, capture_output=True)
+    files = sorted(p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file())
+    assert any(p.parts[0] == "truth" for p in files) and (outs[0] / "render" / "scene.json").is_file()
+    differ = [str(p) for p in files if (outs[0] / p).read_bytes() != (outs[1] / p).read_bytes()]
+    assert not differ, differ

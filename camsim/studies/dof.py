@@ -33,7 +33,7 @@ from pydantic import Field
 
 from .. import config as cfgmod
 from .. import html_report, outdir, seeds
-from . import common
+from . import common, depth_edges
 
 class DofStudyConfig(cfgmod._Strict):
     """The sweep. Every combination of the lists is one setting."""
@@ -62,10 +62,13 @@ def check(cfg: cfgmod.Config, study: DofStudyConfig) -> None:
         if s * 1e3 <= max(focal_mm):
             raise cfg.error(("study", "focus_distances_m", i), f"must be beyond the longest focal length "
                             f"({max(focal_mm)} mm); got {s}")
-    if cfg.views.poses is None or len(cfg.views.poses) != 1:
-        raise cfg.error(("views",), "the dof study renders from one camera: give exactly one entry in views.poses")
-    if not any(t.type == "edge" for t in cfg.targets):
-        raise cfg.error(("targets",), "the dof study measures edge targets; none is configured (type: edge)")
+    from_scene = cfg.scene is not None and cfg.scene.camera_from_scene
+    if not from_scene and (cfg.views is None or cfg.views.poses is None or len(cfg.views.poses) != 1):
+        raise cfg.error(("views",), "the dof study renders from one camera: give exactly one entry in views.poses"
+                        + (" (or scene.camera_from_scene: true)" if cfg.scene is not None else ""))
+    if cfg.scene is None and not any(t.type == "edge" for t in cfg.targets):
+        raise cfg.error(("targets",), "the dof study measures edge targets (type: edge) or the depth edges of a "
+                        "scene: block; neither is configured")
 
 
 def load(path: Path) -> tuple[cfgmod.Config, DofStudyConfig, dict]:
@@ -191,17 +194,24 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     coc_m = cfg.camera.circle_of_confusion_um * 1e-6
 
     settings = settings_of(cfg, study)
-    rows, long_rows, thumbs = [], [], []
+    rows, long_rows, thumbs, edge_rows, coc_maps = [], [], [], [], []
     renders, current_key, integrals = 0, None, None
+    probe, edge_measures, sharp_renders = None, {}, 0
     ref: dict = {}  # the first setting's lens gain, exposure time and measured signal (electrons)
     bar = common.progress(settings, f"dof study {cam.mi.variant()}", not progress)
     for st in bar:
         lens = dataclasses.replace(lens0, focal_length_m=st.focal_length_mm * 1e-3, f_number=st.f_number,
                                    focus_distance_m=st.focus_distance_m)
         if st.render_key != current_key:
+            if cfg.scene is not None and (probe is None or probe["key"] != (st.focal_length_mm, st.focus_distance_m)):
+                probe = _scene_probe(cam, lens, R, t, study, seeds.render_seed(cfg.seed, 100_000 + sharp_renders))
+                probe["key"], sharp_renders = (st.focal_length_mm, st.focus_distance_m), sharp_renders + 1
             integrals = cam.diffracted(lens, cam.film(lens, R, t, seeds.render_seed(cfg.seed, renders),
                                                       cfg.sensor.exposure_time_s, label=f"render_{renders:03d}"))
             current_key, renders = st.render_key, renders + 1
+            if probe is not None:  # the film's channel sum: every channel carries the same defocus disc
+                film_gray = np.asarray(integrals, np.float64).sum(axis=2)
+                edge_measures = {j: depth_edges.measure(film_gray, e) for j, e in enumerate(probe["edges"])}
         bar.set_postfix(renders=renders, refresh=False)
         lens_gain = lens.irradiance_factor  # sensor irradiance per unit radiance: the camera equation's G
         ref.setdefault("lens_gain", lens_gain)
@@ -223,11 +233,11 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
         predicted = {k: float(lens.blur_diameter_m(depths[k])) / lens.pixel_pitch_m[0] for k, _ in edges}
         airy_px = (optics_diffraction.airy_first_zero_m(700e-9, lens.working_f_number) / lens.pixel_pitch_m[0]
                    if cfg.camera.diffraction else 0.0)
-        margin = 0.5 * max(predicted.values()) + airy_px + 3.0
+        margin = 0.5 * max(predicted.values(), default=0.0) + airy_px + 3.0
         measured = {k: _measure(gray, _roi(lens, R, t, outlines[k], margin), pitch_um) for k, _ in edges}
         dof = lens.depth_of_field(coc_m)
-        focus_k = min(depths, key=lambda k: abs(depths[k] - st.focus_distance_m))
-        fm = measured[focus_k] or {}
+        focus_k = min(depths, key=lambda k: abs(depths[k] - st.focus_distance_m), default=None)
+        fm = (measured[focus_k] or {}) if focus_k is not None else {}
         stops_lens = round(math.log2(lens_gain / ref["lens_gain"]), 9)  # 1e-9: no -8.9e-16 in the table
         stops = round(stops_lens + math.log2(exposure_s / ref["exposure_s"]), 9)
         row = {"setting": st.index, "focal_length_mm": st.focal_length_mm, "f_number": st.f_number,
@@ -236,7 +246,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
                "coc_um": cfg.camera.circle_of_confusion_um, "dof_near_m": dof["near_m"], "dof_far_m": dof["far_m"],
                "dof_total_m": dof["total_m"], "hyperfocal_m": dof["hyperfocal_m"],
                "lens_exposure_change_stops": stops_lens, "exposure_change_stops": stops,
-               "measured_exposure_change_stops": float("nan"), "focus_target_depth_m": depths[focus_k],
+               "measured_exposure_change_stops": float("nan"), "focus_target_depth_m": depths.get(focus_k, float("nan")),
                "mtf50_focus_cy_px": fm.get("mtf50_cy_px", float("nan")),
                "mtf50_focus_lp_mm": fm.get("mtf50_lp_mm", float("nan")),
                "mtf_half_nyquist_focus": fm.get("mtf_half_nyquist", float("nan")), "rendered": renders}
@@ -258,6 +268,37 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
                               "mtf50_cy_px": m.get("mtf50_cy_px", float("nan")),
                               "mtf50_predicted_cy_px": _predicted_mtf50(lens, predicted[k], cfg.camera.diffraction,
                                                                         wavelengths, gray_weights)})
+        if probe is not None:
+            coc_map = np.asarray(lens.blur_diameter_m(probe["depth_m"])) / lens.pixel_pitch_m[0]
+            hit = np.isfinite(probe["depth_m"])
+            row["sharp_fraction"] = float(np.mean(coc_map[hit] <= coc_m / lens.pixel_pitch_m[0]))
+            if st.iso == (study.isos or [cfg.sensor.iso])[0]:
+                coc_maps.append((st, np.where(hit, coc_map, np.nan)))
+            ratios = []
+            for j, e in enumerate(probe["edges"]):
+                m = edge_measures[j] or {}
+                predicted_px = float(lens.blur_diameter_m(e.near_m)) / lens.pixel_pitch_m[0]
+                measured_px = m.get("blur_px", float("nan"))
+                ratios.append(measured_px / predicted_px if predicted_px >= depth_edges.MIN_RATIO_BLUR_PX
+                              else float("nan"))
+                edge_rows.append({"setting": st.index, "focal_length_mm": st.focal_length_mm, "f_number": st.f_number,
+                                  "focus_distance_m": st.focus_distance_m, "iso": st.iso, "edge": j,
+                                  "u_px": e.centre_px[0], "v_px": e.centre_px[1],
+                                  "orientation": "horizontal" if e.horizontal else "vertical",
+                                  "near_m": e.near_m, "far_m": e.far_m, "near_shape": e.near_shape,
+                                  "far_shape": e.far_shape, "c_predicted_px": predicted_px,
+                                  "c_measured_px": measured_px, "measured_over_predicted": ratios[-1],
+                                  "fit_rms_of_contrast": m.get("fit_rms_of_contrast", float("nan")),
+                                  "mtf50_cy_px": m.get("mtf50_cy_px", float("nan"))})
+                long_rows.append({"setting": st.index, "focal_length_mm": st.focal_length_mm, "f_number": st.f_number,
+                                  "focus_distance_m": st.focus_distance_m, "iso": st.iso, "target": f"edge{j}",
+                                  "object_distance_m": e.near_m, "blur_predicted_px": predicted_px,
+                                  "blur_measured_px": measured_px, "mtf50_cy_px": m.get("mtf50_cy_px", float("nan")),
+                                  "mtf50_predicted_cy_px": _predicted_mtf50(lens, predicted_px, cfg.camera.diffraction,
+                                                                            wavelengths, gray_weights)})
+            row["depth_edges"] = len(probe["edges"])
+            row["depth_edge_blur_ratio_median"] = float(np.nanmedian(ratios)) if np.isfinite(ratios).any() \
+                else float("nan")
         rows.append(row)
     bar.close()
 
@@ -267,17 +308,101 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
         (staging / "dof_study.csv").write_text(common.csv_text(rows))
         (staging / "targets.csv").write_text(common.csv_text(long_rows))
         (staging / "plots").mkdir()
-        _plot_blur(staging / "plots" / "blur_vs_distance.png", long_rows, lens0, study, cfg)
-        _plot_mtf50(staging / "plots" / "mtf50_vs_f_number.png", long_rows, study, cfg)
+        if long_rows:
+            _plot_blur(staging / "plots" / "blur_vs_distance.png", long_rows, lens0, study, cfg)
+        target_rows = [r for r in long_rows if isinstance(r["target"], int)]  # depth edges: depth_edge_blur.png
+        if target_rows:
+            _plot_mtf50(staging / "plots" / "mtf50_vs_f_number.png", target_rows, study, cfg)
         _contact_sheet(staging / "plots" / "contact_sheet.png", thumbs, settings, list(study.f_numbers))
+        if probe is not None:
+            if edge_rows:
+                (staging / "depth_edges.csv").write_text(common.csv_text(edge_rows))
+                _plot_depth_edges(staging / "plots" / "depth_edge_blur.png", edge_rows)
+            _plot_coc_maps(staging / "plots" / "coc_maps.png", coc_maps, probe["edges"], cfg)
         wall = time.perf_counter() - t_start
+        scene_part = ""
+        if probe is not None:
+            ratios = np.array([r["measured_over_predicted"] for r in edge_rows], float)
+            scene_part = (f", {sharp_renders} sharp reference render{'s' if sharp_renders != 1 else ''}; "
+                          f"{len(probe['edges'])} measurable depth edges"
+                          + (f" (measured / c map where c >= {depth_edges.MIN_RATIO_BLUR_PX:g} px: median "
+                             f"{np.nanmedian(ratios):.3f}, {np.nanmin(ratios):.3f}-{np.nanmax(ratios):.3f})"
+                             if np.isfinite(ratios).any() else "" if probe["edges"] else
+                             " (none: no straight occlusion edge between uniform surfaces)"))
         summary = (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
-                   f"({len(settings) - renders} reused), {len(edges)} edge targets, "
+                   f"({len(settings) - renders} reused){scene_part}, {len(edges)} edge targets, "
                    f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {cam.spp} spp, "
                    f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s")
         (staging / "summary.txt").write_text(summary + "\n")
         html_report.write(staging, f"camsim study dof '{cfg.name}'", study=True)
     return {"settings": len(settings), "renders": renders, "wall_s": wall, "summary": summary, "rows": rows}
+
+
+def _scene_probe(cam, lens, R, t, study, seed: int) -> dict:
+    """The per-pixel truth of the view through ``lens`` (chief-ray depth, shape index) and the depth edges of the
+    scene that can be measured (``depth_edges.find`` on a sharp render: the same lens at f/1000), in regions wide
+    enough for the largest blur the sweep's f-numbers give them."""
+    from camsim.renderer import truth_maps
+
+    maps = truth_maps.truth_maps(cam.mi, cam.scene, lens, R, t, cam.unit_m)
+    sharp_lens = dataclasses.replace(lens, f_number=1000.0)
+    sharp = np.asarray(cam.film(sharp_lens, R, t, seed, cam.cfg.sensor.exposure_time_s, label="sharp"),
+                       np.float64).sum(axis=2)
+    n_min = min(study.f_numbers)
+    widest = dataclasses.replace(lens, f_number=n_min)
+    half = 8
+    edges = depth_edges.find(maps["depth_m"], maps["shape_index"], sharp, half)
+    if edges:  # again, as wide as the largest blur of those edges needs
+        c_max = max(float(widest.blur_diameter_m(e.near_m)) for e in edges) / lens.pixel_pitch_m[0]
+        half = int(min(math.ceil(0.5 * c_max) + 4, 64))
+        edges = depth_edges.find(maps["depth_m"], maps["shape_index"], sharp, half)
+    return {"depth_m": maps["depth_m"].astype(np.float64), "edges": edges, "half_px": half}
+
+
+def _plot_depth_edges(path, edge_rows):
+    fig, axes = common.figure(1, 1, size=(5.5, 4.6))
+    ax = axes[0, 0]
+    p = np.array([r["c_predicted_px"] for r in edge_rows], float)
+    m = np.array([r["c_measured_px"] for r in edge_rows], float)
+    n = np.array([r["f_number"] for r in edge_rows], float)
+    top = float(np.nanmax(np.r_[p, m])) * 1.1 if np.isfinite(np.r_[p, m]).any() else 1.0
+    x = np.array([0.0, top])
+    ax.plot(x, x, "k-", lw=1, label="measured = c map")
+    ax.fill_between(x, 0.97 * x, 1.03 * x, color="0.85", label="+-3 %")
+    sc = ax.scatter(p, m, c=np.log2(n), cmap="viridis", s=28, edgecolors="k", linewidths=0.5, zorder=3)
+    cb = fig.colorbar(sc, ax=ax)
+    cb.set_ticks(np.log2(sorted(set(n))), labels=[f"f/{v:g}" for v in sorted(set(n))])
+    ax.set(xlim=(0, top), ylim=(0, top), xlabel="c map at the near side, A d1 |1/z - 1/s| (px)",
+           ylabel="measured blur circle (disc-ESF fit, px)",
+           title="Blur at the scene's depth edges against the c map")
+    ax.title.set_fontsize(9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    fig.tight_layout()
+    common.save_figure(fig, path, dpi=110)
+
+
+def _plot_coc_maps(path, coc_maps, edges, cfg):
+    """The c map of every (f-number, focus) at the first ISO, with the measured depth edges boxed."""
+    from matplotlib.patches import Rectangle
+
+    coc_px = cfg.camera.circle_of_confusion_um / cfg.camera.pixel_pitch_um
+    f_numbers = list(dict.fromkeys(st.f_number for st, _ in coc_maps))
+    keys = list(dict.fromkeys((st.focal_length_mm, st.focus_distance_m) for st, _ in coc_maps))
+    h, w = coc_maps[0][1].shape
+    fig, axes = common.figure(len(keys), len(f_numbers), size=(3.2, 3.2 * h / w + 0.5))
+    vmax = max(float(np.nanpercentile(c, 95)) for _, c in coc_maps) or 1.0
+    for st, c in coc_maps:
+        ax = axes[keys.index((st.focal_length_mm, st.focus_distance_m)), f_numbers.index(st.f_number)]
+        im = ax.imshow(c, cmap="magma", vmin=0, vmax=vmax, interpolation="nearest")
+        ax.contour(np.nan_to_num(c, nan=np.inf) <= coc_px, levels=[0.5], colors="c", linewidths=0.6)
+        for e in edges:
+            ax.add_patch(Rectangle((e.cols.start - 0.5, e.rows.start - 0.5), e.cols.stop - e.cols.start,
+                                   e.rows.stop - e.rows.start, fill=False, ec="lime", lw=0.8))
+        ax.set_title(f"f={st.focal_length_mm:g}mm f/{st.f_number:g} s={st.focus_distance_m:g}m", fontsize=7)
+        ax.axis("off")
+    fig.colorbar(im, ax=axes.ravel().tolist(), shrink=0.8, label="blur circle c (px); cyan: c <= CoC")
+    common.save_figure(fig, path, dpi=110)
 
 
 def _panels(study, cfg):
@@ -314,7 +439,7 @@ def _plot_blur(path, long_rows, lens0, study, cfg):
         ax.axhline(coc_px, color="0.4", ls=":", lw=1)
         ax.text(z[0], coc_px, " circle of confusion", va="bottom", fontsize=8, color="0.3")
         ax.axvline(s, color="0.4", ls="--", lw=1)
-        _log_ticks(ax, sorted({r["object_distance_m"] for r in long_rows}))
+        _log_ticks(ax, sorted({float(f"{r['object_distance_m']:.2g}") for r in long_rows}))
         ax.set(xlabel="object distance z (m)", ylabel="blur-circle diameter (px)",
                title=f"f = {f:g} mm focused at {s:g} m: lines thin lens c = A d1 |1/z - 1/s|,\n"
                      "dots measured (disc-ESF fit; includes diffraction and the pixel)")

@@ -35,8 +35,10 @@ class ExposureStudy(cfgmod._Strict):
                                                               description="ISO settings of the grid.")
     flat_patches: list[Annotated[int, Field(ge=0)]] = Field([], max_length=100, description="Indices of uniform "
                                                             "emitter targets whose interior gives the SNR.")
-    motion_target: Annotated[int, Field(ge=0)] = Field(0, description="Target whose motion blur is reported.")
-    depth_target: Annotated[int, Field(ge=0)] = Field(0, description="Target whose defocus blur is reported.")
+    motion_target: Annotated[int, Field(ge=0)] | None = Field(None, description="Target whose motion blur is "
+                                                             "reported (default: the first target, if any).")
+    depth_target: Annotated[int, Field(ge=0)] | None = Field(None, description="Target whose defocus blur is "
+                                                            "reported (default: the first target, if any).")
     margin_px: Annotated[float, Field(ge=0, le=1e4)] = Field(3.0, description="Flat patch: pixels kept clear of "
                                                                               "its (blurred) edge.")
 
@@ -54,14 +56,19 @@ add_arguments = common.add_arguments
 
 def check(cfg, study):
     n = len(cfg.targets)
+    if n == 0 and cfg.scene is None:
+        raise cfg.error(("targets",), "the exposure study needs targets or a scene: block")
     for key in ("motion_target", "depth_target"):
-        if getattr(study, key) >= n:
-            raise cfg.error(("study", key), f"no target {getattr(study, key)}; the scene has {n} (0..{n - 1})")
+        if getattr(study, key) is not None and getattr(study, key) >= n:
+            raise cfg.error(("study", key), f"no target {getattr(study, key)}; the scene has {n}"
+                            + (f" (0..{n - 1})" if n else ""))
     for i in study.flat_patches:
         if i >= n or cfg.targets[i].type != "emitter":
             raise cfg.error(("study", "flat_patches"), f"target {i} must be an emitter (a uniform patch)")
-    if cfg.views.poses is None or len(cfg.views.poses) != 1:
-        raise cfg.error(("views",), "the exposure study needs exactly one view in views.poses")
+    from_scene = cfg.scene is not None and cfg.scene.camera_from_scene
+    if not from_scene and (cfg.views is None or cfg.views.poses is None or len(cfg.views.poses) != 1):
+        raise cfg.error(("views",), "the exposure study needs exactly one view in views.poses"
+                        + (" (or scene.camera_from_scene: true)" if cfg.scene is not None else ""))
 
 
 def _project(lens, R, t, pts):
@@ -162,6 +169,11 @@ def main(args) -> int:
     # global shutter (a rolling one adds the rows' offsets to the shift).
     measure_blur = capture.time_matters(cfg) and study.flat_patches and cfg.sensor.shutter.type == "global"
     statics = {}
+    motion_k = study.motion_target if study.motion_target is not None else (0 if targets else None)
+    depth_k = study.depth_target if study.depth_target is not None else (0 if targets else None)
+    # In a scene, the per-pixel chief-ray depth (renderer.truth_maps) gives each f-number's blur-circle map.
+    depth_map = None if cfg.scene is None else np.asarray(cam.truth_maps(base_lens, R, t)["depth_m"], np.float64)
+    coc_limit_px = cfg.camera.circle_of_confusion_um * 1e-6 / base_lens.pixel_pitch_m[0]
     for iso, n, t_exp in common.progress(settings, "exposure study", args.quiet):
         lens = replace(base_lens, f_number=n)
         key = capture.render_key(cfg, n, t_exp)
@@ -178,8 +190,6 @@ def main(args) -> int:
         srgb = asm.preview(frame)
         sens_iso = replace(sensor, iso=iso)
         charge = capture.expected_charge_e(sens_iso, lens, film, band_scale, t_exp)
-        depth = targets[study.depth_target]
-        z = float((np.asarray(depth["position_m"]) @ R.T + t)[2])
         dof = lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6)
         row = {"f_number": n, "exposure_time_s": t_exp, "iso": iso, "ev": float(ex.exposure_value(n, t_exp)),
                "render_id": list(films).index(key), "render_reused": reused,
@@ -208,10 +218,18 @@ def main(args) -> int:
             reach = motion_blur_px(cfg, lens, R, t, patch, t_exp) + 6.0
             lo, hi = max(int(u0 - reach), 0), min(int(u0 + reach) + 1, lens.resolution[0] - 1)
             row[f"patch{p0}_motion_blur_measured_px"] = 2.0 * abs(edge_shift_px(film, statics[n], rs, lo, hi))
-        row.update({"motion_blur_px": motion_blur_px(cfg, lens, R, t, targets[study.motion_target], t_exp),
+        z = math.nan if depth_k is None else float((np.asarray(targets[depth_k]["position_m"]) @ R.T + t)[2])
+        row.update({"motion_blur_px": math.nan if motion_k is None else
+                    motion_blur_px(cfg, lens, R, t, targets[motion_k], t_exp),
                     "depth_target_z_m": z,
-                    "defocus_blur_px": float(lens.blur_diameter_m(z) / lens.pixel_pitch_m[0]),
+                    "defocus_blur_px": math.nan if depth_k is None else
+                    float(lens.blur_diameter_m(z) / lens.pixel_pitch_m[0]),
                     "dof_near_m": dof["near_m"], "dof_far_m": dof["far_m"]})
+        if depth_map is not None:
+            hit = np.isfinite(depth_map)
+            coc = np.asarray(lens.blur_diameter_m(depth_map[hit])) / lens.pixel_pitch_m[0]
+            row.update({"scene_coc_median_px": float(np.median(coc)), "scene_coc_p90_px": float(np.percentile(coc, 90)),
+                        "scene_sharp_fraction": float(np.mean(coc <= coc_limit_px))})
         rows.append(row)
         sheet.append(srgb)
         labels.append(f"f/{n:g} {_time_label(t_exp)} ISO{iso:g}\nEV {row['ev']:.1f} clip {row['clipped_fraction']:.0%}")
@@ -284,15 +302,20 @@ def _plots(rows, study, path):
     ax[3].set(xlabel="EV", ylabel="mean DN above black", yscale="log", title="Raw level: ISO is gain")
     ax[4].set(xlabel="exposure time (ms)", ylabel="blur length (px)", title="Motion blur: target (grey), patch: geometry (--), measured (o)")
     sel = lambda r: r["iso"] == iso0 and r["exposure_time_s"] == study.exposure_times_s[0]  # noqa: E731
-    ax[5].plot(col("f_number", sel), col("defocus_blur_px", sel), "o-", label="blur circle (px)")
+    if "scene_coc_median_px" in rows[0]:  # the scene's c map: its median and 90th percentile over the image
+        ax[5].plot(col("f_number", sel), col("scene_coc_median_px", sel), "o-", label="scene c, median (px)")
+        ax[5].plot(col("f_number", sel), col("scene_coc_p90_px", sel), "o:", label="scene c, 90th pct (px)")
+    if np.isfinite(col("defocus_blur_px", sel)).any():
+        ax[5].plot(col("f_number", sel), col("defocus_blur_px", sel), "o-", label="depth target c (px)")
     ax5b = ax[5].twinx()
     far = col("dof_far_m", sel)
     ax5b.plot(col("f_number", sel), col("dof_near_m", sel), "s--", color="tab:red")
     ax5b.plot(col("f_number", sel)[np.isfinite(far)], far[np.isfinite(far)], "^--", color="tab:red")
     ax5b.set_ylabel("sharp from (s) to (^) m; no ^: to infinity", color="tab:red")
-    ax[5].set(xlabel="f-number", ylabel="defocus blur of the depth target (px)", title="Depth of field")
-    for a in ax[:5]:
+    ax[5].set(xlabel="f-number", ylabel="blur circle c = A d1 |1/z - 1/s| (px)", title="Depth of field")
+    for a in ax[:6]:
         a.grid(alpha=0.3)
-        a.legend(fontsize=7)
+        if a.get_legend_handles_labels()[0]:
+            a.legend(fontsize=7)
     fig.tight_layout()
     common.save_figure(fig, path)

@@ -1,0 +1,262 @@
+"""The camera in the formats other calibration and reconstruction tools read, and the corners of every view.
+
+Every writer takes the intrinsics in camsim's (OpenCV's) convention: K with (0, 0) the centre of the top-left
+pixel, and either OpenCV's Brown-Conrady coefficients ``dist`` [k1, k2, p1, p2, k3 (, k4, k5, k6)] or, with
+``fisheye=True``, the Kannala-Brandt coefficients [k1, k2, k3, k4] of ``cv2.fisheye``
+(theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8), r = f theta_d). A format that cannot
+hold the model exactly is not written; ``write_camera_exports`` says why in its ``skipped`` entry.
+
+- ROS ``camera_info`` YAML (camera_calibration_parsers' layout, ``CameraModel.ros_camera_info``): distortion_model
+  ``plumb_bob`` (5 coefficients), ``rational_polynomial`` (8) or ``equidistant`` (the 4 KB coefficients, the name
+  ROS's image_geometry uses for cv2.fisheye); P = [K | 0]. Same pixel convention as OpenCV.
+- Kalibr camchain YAML [1]: ``cam0`` with camera_model ``pinhole``, intrinsics [fu, fv, pu, pv], resolution
+  [W, H], distortion_model ``radtan`` [k1, k2, r1, r2] (OpenCV's k1, k2, p1, p2; no k3, so a model with k3 != 0
+  is skipped) or ``equidistant`` [k1, k2, k3, k4] (cv2.fisheye's). Kalibr measures corners with OpenCV (the same
+  pixel convention), as mrcal-from-kalibr's plain conversion also shows.
+- COLMAP ``cameras.txt`` [2]: ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS``, model ``OPENCV`` (fx fy cx cy k1 k2 p1 p2)
+  when k3 = 0, ``FULL_OPENCV`` (fx fy cx cy k1 k2 p1 p2 k3 k4 k5 k6, radial (1 + k1 r^2 + k2 r^4 + k3 r^6) /
+  (1 + k4 r^2 + k5 r^4 + k6 r^6)) otherwise, ``OPENCV_FISHEYE`` (fx fy cx cy k1 k2 k3 k4) for KB. COLMAP puts the
+  centre of the top-left pixel at (0.5, 0.5): cx_colmap = cx + 0.5, cy_colmap = cy + 0.5.
+- mrcal ``.cameramodel`` [3]: a Python dict literal with ``lensmodel`` LENSMODEL_OPENCV4 (k1 k2 p1 p2), _OPENCV5
+  (+ k3) or _OPENCV8 (+ k4 k5 k6), ``intrinsics`` [fx, fy, cx, cy, distortion...], ``imagersize`` [W, H] and
+  ``extrinsics`` rt_cam_ref (Rodrigues vector, translation: reference -> camera; zeros: the camera is the
+  reference). mrcal's OpenCV models are OpenCV's projection with OpenCV's pixel convention (mrcal-from-ros and
+  mrcal-from-kalibr copy the numbers unchanged [3]). mrcal has no Kannala-Brandt model: fisheye is skipped.
+
+Corners (``write_corners``): for every view the detected corners (ids, pixels) and the true projection of every
+board corner in front of the camera and inside the image, with the board's object points, as ``corners.json``
+and one row per (view, id) in ``corners.csv``; also the coverage map (cells of an image grid with a detected
+corner) so a camsim dataset can benchmark another calibrator.
+
+[1] Kalibr wiki, "Supported models" and "Multiple camera calibration" (camchain.yaml: camera_model, intrinsics,
+    distortion_model, distortion_coeffs, resolution, rostopic).
+[2] COLMAP, src/colmap/sensor/models.h (OpenCVCameraModel, FullOpenCVCameraModel, OpenCVFisheyeCameraModel) and
+    the documentation's "Output Format" (cameras.txt) and "Camera Models" pages (pixel centre convention).
+[3] mrcal documentation, "Camera model file formats" and "Lens models" (https://mrcal.secretsauce.net/
+    cameramodels.html, lensmodels.html); mrcal-from-ros(1), mrcal-from-kalibr(1).
+"""
+from __future__ import annotations
+
+import csv
+import io
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .camera_model import CameraModel, json_text, to_plain
+
+
+class Unrepresentable(ValueError):
+    """The format cannot hold this camera model exactly."""
+
+
+def _brown(dist) -> np.ndarray:
+    d = np.asarray(dist, dtype=np.float64).reshape(-1)
+    if d.size not in (4, 5, 8):
+        raise ValueError(f"Brown-Conrady coefficients are 4, 5 or 8 numbers (OpenCV order); got {d.size}")
+    return np.r_[d, np.zeros(8 - d.size)] if d.size < 8 else d
+
+
+def _fisheye(dist) -> np.ndarray:
+    d = np.asarray(dist, dtype=np.float64).reshape(-1)
+    if d.size != 4:
+        raise ValueError(f"Kannala-Brandt coefficients are 4 numbers [k1, k2, k3, k4]; got {d.size}")
+    return d
+
+
+def _matrix(m) -> dict:
+    m = np.asarray(m, dtype=np.float64)
+    return {"rows": int(m.shape[0]), "cols": int(m.shape[1]), "data": [float(x) for x in m.reshape(-1)]}
+
+
+def ros_camera_info(K, dist, image_size, camera_name: str = "camsim", fisheye: bool = False) -> dict:
+    """ROS camera_info as camera_calibration_parsers writes it (module docstring); the plumb_bob case is
+    exactly ``CameraModel.ros_camera_info``."""
+    K = np.asarray(K, np.float64)
+    if fisheye:
+        model, d = "equidistant", _fisheye(dist)
+    else:
+        d8 = _brown(dist)
+        model, d = ("plumb_bob", d8[:5]) if not np.any(d8[5:]) else ("rational_polynomial", d8)
+    name = re.sub(r"[^A-Za-z0-9_]", "_", str(camera_name)) or "camera"
+    return {"image_width": int(image_size[0]), "image_height": int(image_size[1]), "camera_name": name,
+            "camera_matrix": _matrix(K), "distortion_model": model,
+            "distortion_coefficients": _matrix(d.reshape(1, -1)), "rectification_matrix": _matrix(np.eye(3)),
+            "projection_matrix": _matrix(np.c_[K, np.zeros(3)])}
+
+
+def kalibr_camchain(K, dist, image_size, fisheye: bool = False, rostopic: str = "/cam0/image_raw") -> dict:
+    """Kalibr camchain with one camera, cam0 (module docstring); Unrepresentable when k3..k6 are not zero."""
+    K = np.asarray(K, np.float64)
+    if fisheye:
+        model, d = "equidistant", _fisheye(dist)
+    else:
+        d8 = _brown(dist)
+        if np.any(d8[4:]):
+            raise Unrepresentable("Kalibr's radtan model has k1, k2, p1, p2 only; this model has k3..k6 != 0")
+        model, d = "radtan", d8[:4]
+    return {"cam0": {"camera_model": "pinhole", "intrinsics": [float(K[0, 0]), float(K[1, 1]), float(K[0, 2]),
+                                                                float(K[1, 2])],
+                     "distortion_model": model, "distortion_coeffs": [float(v) for v in d],
+                     "resolution": [int(image_size[0]), int(image_size[1])], "rostopic": rostopic}}
+
+
+def colmap_camera(K, dist, image_size, fisheye: bool = False) -> tuple[str, list[float]]:
+    """(COLMAP model name, params) with COLMAP's principal point (OpenCV's + 0.5 px)."""
+    K = np.asarray(K, np.float64)
+    head = [float(K[0, 0]), float(K[1, 1]), float(K[0, 2]) + 0.5, float(K[1, 2]) + 0.5]
+    if fisheye:
+        return "OPENCV_FISHEYE", head + [float(v) for v in _fisheye(dist)]
+    d8 = _brown(dist)
+    if not np.any(d8[4:]):
+        return "OPENCV", head + [float(v) for v in d8[:4]]
+    return "FULL_OPENCV", head + [float(v) for v in d8]
+
+
+def colmap_cameras_txt(K, dist, image_size, fisheye: bool = False, camera_id: int = 1) -> str:
+    """COLMAP's cameras.txt with one camera (the header COLMAP writes, then one line)."""
+    model, params = colmap_camera(K, dist, image_size, fisheye)
+    return ("# Camera list with one line of data per camera:\n"
+            "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+            "# Number of cameras: 1\n"
+            f"{camera_id} {model} {int(image_size[0])} {int(image_size[1])} " + " ".join(repr(p) for p in params)
+            + "\n")
+
+
+def read_colmap_cameras_txt(text: str) -> dict[int, tuple[str, int, int, list[float]]]:
+    """camera_id -> (model, width, height, params) from a cameras.txt."""
+    out = {}
+    for line in text.splitlines():
+        if line.strip() and not line.lstrip().startswith("#"):
+            f = line.split()
+            out[int(f[0])] = (f[1], int(f[2]), int(f[3]), [float(v) for v in f[4:]])
+    return out
+
+
+def mrcal_cameramodel(K, dist, image_size, fisheye: bool = False) -> dict:
+    """The mrcal .cameramodel content (module docstring); Unrepresentable for fisheye."""
+    if fisheye:
+        raise Unrepresentable("mrcal has no Kannala-Brandt (cv2.fisheye) lens model")
+    K = np.asarray(K, np.float64)
+    d8 = _brown(dist)
+    if np.any(d8[5:]):
+        model, d = "LENSMODEL_OPENCV8", d8
+    elif d8[4] != 0:
+        model, d = "LENSMODEL_OPENCV5", d8[:5]
+    else:
+        model, d = "LENSMODEL_OPENCV4", d8[:4]
+    return {"lensmodel": model,
+            "intrinsics": [float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])] + [float(v) for v in d],
+            "imagersize": [int(image_size[0]), int(image_size[1])], "extrinsics": [0.0] * 6}
+
+
+def mrcal_text(model: dict) -> str:
+    """A .cameramodel file: a comment line, then the dict as a Python literal, one key a line (float repr)."""
+    lines = ["# generated by camsim; intrinsics are fx,fy,cx,cy,distortion0,distortion1,...", "{"]
+    for key in ("lensmodel", "intrinsics", "imagersize", "extrinsics"):
+        value = model[key]
+        text = repr(value) if isinstance(value, str) else "[ " + ", ".join(repr(v) for v in value) + " ]"
+        lines.append(f"    {key!r}: {text},")
+    return "\n".join(lines + ["}", ""])
+
+
+def read_mrcal_text(text: str) -> dict:
+    """Parse a .cameramodel (Python literal) with ast.literal_eval, as mrcal's own reader does for this format."""
+    import ast
+
+    return ast.literal_eval("\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#")))
+
+
+def write_camera_exports(out_dir: str | os.PathLike, model: CameraModel, name: str = "camsim",
+                         fisheye_dist=None, dist=None, skip=()) -> dict:
+    """Write camera_ros.yaml (ROS), camchain.yaml (Kalibr), cameras.txt (COLMAP) and camera.cameramodel (mrcal)
+    into ``out_dir`` for ``model`` (or, with ``fisheye_dist`` [k1..k4], for the KB camera with model's K; with
+    ``dist``, 4-8 Brown-Conrady coefficients instead of model.dist), leaving out the file names in ``skip``.
+    Returns {"files": {name: path}, "skipped": {name: reason}}."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    fisheye = fisheye_dist is not None
+    K, size = model.K, model.image_size
+    dist = fisheye_dist if fisheye else (model.dist if dist is None else dist)
+    files, skipped = {}, {}
+    writers = {
+        "camera_ros.yaml": lambda: yaml.safe_dump(ros_camera_info(K, dist, size, name, fisheye), sort_keys=False,
+                                                  default_flow_style=None, width=100000),
+        "camchain.yaml": lambda: yaml.safe_dump(kalibr_camchain(K, dist, size, fisheye), sort_keys=False,
+                                                default_flow_style=None, width=100000),
+        "cameras.txt": lambda: colmap_cameras_txt(K, dist, size, fisheye),
+        "camera.cameramodel": lambda: mrcal_text(mrcal_cameramodel(K, dist, size, fisheye)),
+    }
+    for fname, make in writers.items():
+        if fname in skip:
+            continue
+        try:
+            text = make()
+        except Unrepresentable as exc:
+            skipped[fname] = str(exc)
+            continue
+        (out / fname).write_text(text, encoding="utf-8")
+        files[fname] = out / fname
+    return {"files": files, "skipped": skipped}
+
+
+# --- corners ------------------------------------------------------------------------------------------------
+
+CSV_COLUMNS = ("view", "id", "X_m", "Y_m", "Z_m", "u_detected_px", "v_detected_px", "u_true_px", "v_true_px")
+
+
+def corner_records(names, detections, truth_uv, object_points, image_size, grid=(8, 6)) -> dict:
+    """The corners document: per view ``name``, ``detected`` {ids, uv} (None: nothing found), ``true`` {ids, uv}
+    (the truth's projection of the board corners in front of the camera and inside the image), and the
+    detected corners' coverage map over a ``grid`` (cols, rows) of the image and its fraction.
+
+    ``detections``: per view (ids (N,), uv (N, 2)) or None; ``truth_uv``: per view (M, 2) pixels of every object
+    point (NaN where behind the camera); ``object_points``: (M, 3) board-frame metres, index = id."""
+    from camsim.optics.boards import coverage_map
+
+    w, h = image_size
+    views, all_uv = [], []
+    for name, det, uv in zip(names, detections, truth_uv):
+        uv = np.asarray(uv, np.float64)
+        ok = np.isfinite(uv).all(axis=1) & (uv[:, 0] >= -0.5) & (uv[:, 0] <= w - 0.5) & (uv[:, 1] >= -0.5) \
+            & (uv[:, 1] <= h - 0.5)
+        record = {"name": name, "true": {"ids": np.nonzero(ok)[0], "uv": uv[ok]}, "detected": None}
+        if det is not None:
+            ids, duv = np.asarray(det[0], np.int64), np.asarray(det[1], np.float64).reshape(-1, 2)
+            record["detected"] = {"ids": ids, "uv": duv}
+            all_uv.append(duv)
+        views.append(record)
+    covered = coverage_map(all_uv, (w, h), grid)
+    return to_plain({"image_size": [int(w), int(h)], "pixel_convention": "OpenCV: (0, 0) is the centre of the "
+                     "top-left pixel", "object_points_m": np.asarray(object_points, np.float64),
+                     "coverage": {"grid": list(grid), "fraction": float(covered.mean()),
+                                  "cells": covered.astype(int)}, "views": views})
+
+
+def corners_csv(records: dict) -> str:
+    """One row per (view, id) that was detected or is truly visible; empty fields where one of them is missing."""
+    obj = np.asarray(records["object_points_m"], np.float64)
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for v in records["views"]:
+        true = dict(zip(v["true"]["ids"], v["true"]["uv"]))
+        det = dict(zip(v["detected"]["ids"], v["detected"]["uv"])) if v["detected"] else {}
+        for i in sorted(set(true) | set(det)):
+            d, t = det.get(i), true.get(i)
+            writer.writerow([v["name"], i, *(repr(float(c)) for c in obj[i]),
+                             *(("", "") if d is None else (repr(float(d[0])), repr(float(d[1])))),
+                             *(("", "") if t is None else (repr(float(t[0])), repr(float(t[1]))))])
+    return buf.getvalue()
+
+
+def write_corners(out_dir: str | os.PathLike, records: dict) -> dict[str, Path]:
+    """corners.json (``corner_records``) and corners.csv into ``out_dir``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "corners.json").write_text(json_text(records), encoding="utf-8")
+    (out / "corners.csv").write_text(corners_csv(records), encoding="utf-8")
+    return {"corners.json": out / "corners.json", "corners.csv": out / "corners.csv"}

@@ -1,0 +1,109 @@
+"""A run's board outputs beside the calibration core's: coded-board (ChArUco, AprilGrid) detection per view, the
+detected and true corners of every view (calibration/corners.json, .csv), the camera in other tools' formats
+(calibrate.exports: Kalibr camchain, COLMAP cameras.txt, mrcal .cameramodel; ROS camera_info is written by the
+run already), for the truth and the estimate, and for coded boards a calibration from the partial views
+(calibrate.boards.calibrate_partial) until the calibration core takes per-view object points."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from camsim.calibrate import boards as board_detect
+from camsim.calibrate import exports
+from camsim.calibrate.camera_model import CameraModel, write_json
+from camsim.optics import projection
+from camsim.optics.targets import target_points_world
+
+CODED = ("charuco", "aprilgrid")
+
+
+def coded_target(asm) -> dict | None:
+    """The first corner target as a dict when it is a ChArUco or AprilGrid board (and calibration is on)."""
+    t = asm.cfg.corner_target
+    return t.model_dump() if t is not None and t.type in CODED and asm.cfg.calibration.enabled else None
+
+
+def detect(asm, gray16: np.ndarray):
+    """The coded board's detection in a view (calibrate.boards.BoardDetection or None)."""
+    return board_detect.detect_board(gray16, coded_target(asm))
+
+
+def _truth_uv(asm, target: dict) -> list[np.ndarray]:
+    """Per view, the truth's projection of every board corner (NaN behind the camera)."""
+    pts = target_points_world(target)
+    lens, out = asm.lens, []
+    for v in asm.views:
+        uv, z = projection.project_lens(lens, v.R, v.t, pts)
+        out.append(np.where((z > 0)[:, None], uv, np.nan))
+    return out
+
+
+def _estimate_dist(result) -> tuple[np.ndarray, bool] | str:
+    """(coefficients, fisheye) of a GeometricResult in the exporters' terms, or why it cannot be exported."""
+    spec = getattr(result, "model_spec", None)
+    coeffs = np.asarray(getattr(result, "coefficients", result.dist), float).reshape(-1)
+    if spec is not None and spec.fisheye:
+        return coeffs[:4], True
+    if coeffs.size > 8 and np.any(coeffs[8:]):
+        return "thin-prism coefficients s1..s4 have no counterpart in these formats"
+    return coeffs[:8], False
+
+
+def write(staging: Path, asm, outputs, calibration=None, grid=(8, 6)) -> list[str]:
+    """Write the board outputs (module docstring) into the run's staging folder; returns summary lines."""
+    cfg, lens = asm.cfg, asm.lens
+    target = cfg.corner_target.model_dump() if cfg.corner_target is not None else None
+    lines = []
+    truth = asm.truth
+    exports.write_camera_exports(staging / "truth", truth, cfg.name, fisheye_dist=lens.fisheye,
+                                 skip=("camera_ros.yaml",))
+    if target is None or not cfg.calibration.enabled:
+        return lines
+    names = [v.name for v in asm.views]
+    if target["type"] in CODED:
+        dets = [o.detection for o in outputs]
+        found = [None if d is None else (d.ids, d.corners) for d in dets]
+    else:
+        n = len(target_points_world(target))
+        found = [None if o.corners is None else (np.arange(n), o.corners) for o in outputs]
+        dets = None
+    obj = target_points_world({**target, "position_m": (0, 0, 0), "rotation_deg": (0, 0, 0)})
+    records = exports.corner_records(names, found, _truth_uv(asm, target), obj, tuple(lens.resolution), grid)
+    exports.write_corners(staging / "calibration", records)
+    lines.append(f"corners: {sum(f is not None for f in found)} of {len(found)} views with corners, coverage "
+                 f"{100 * records['coverage']['fraction']:.0f} % of a {grid[0]}x{grid[1]} image grid "
+                 "(calibration/corners.json, corners.csv)")
+    if calibration is not None:
+        got = _estimate_dist(calibration.result)
+        if isinstance(got, str):
+            lines.append(f"exports of the estimate skipped: {got}")
+        else:
+            est = CameraModel(tuple(lens.resolution), calibration.result.K, np.zeros(5))
+            done = exports.write_camera_exports(staging / "calibration", est, cfg.name,
+                                                fisheye_dist=got[0] if got[1] else None,
+                                                dist=None if got[1] else got[0], skip=("camera_ros.yaml",))
+            lines += [f"{name} not written: {why}" for name, why in done["skipped"].items()]
+    if dets is not None:
+        lines += _partial_calibration(staging, asm, dets)
+    return lines
+
+
+def _partial_calibration(staging: Path, asm, dets) -> list[str]:
+    """cv2.calibrateCamera (cv2.fisheye.calibrate for a fisheye lens) on the coded board's partial views."""
+    lens = asm.lens
+    fisheye = lens.fisheye is not None
+    try:
+        rms, K, dist, _, _, used = board_detect.calibrate_partial(dets, tuple(lens.resolution), fisheye=fisheye)
+    except Exception as exc:  # noqa: BLE001 - cv2.error and ValueError alike: report, do not fail the run
+        return [f"partial-board calibration not done: {str(exc).strip().splitlines()[-1]}"]
+    truth_dist = np.asarray(lens.fisheye if fisheye else lens.distortion, float)
+    record = {"model": "fisheye" if fisheye else "k1k2p1p2k3", "rms_px": rms, "K": K, "dist": dist,
+              "views_used": [asm.views[i].name for i in used], "corners_used": int(sum(len(dets[i]) for i in used)),
+              "truth": {"K": lens.K, "dist": truth_dist}, "K_error": K - lens.K}
+    write_json(staging / "calibration" / "board_calibration.json", record)
+    e = K - lens.K
+    return [f"partial-board calibration ({record['model']}, {len(used)} views, {record['corners_used']} corners): "
+            f"RMS {rms:.4f} px; fx, fy, cx, cy - truth = {e[0, 0]:+.3f}, {e[1, 1]:+.3f}, {e[0, 2]:+.3f}, "
+            f"{e[1, 2]:+.3f} px (calibration/board_calibration.json)"]
+

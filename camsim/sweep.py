@@ -1,0 +1,509 @@
+"""``camsim sweep``: one base config, axes over config key paths, one camsim run per cell, one tidy table.
+
+A sweep file::
+
+    name: views_fnumber                      # optional (default: the file's name)
+    base: calibration_checkerboard.yaml      # a config file (relative to this file) or an inline mapping
+    set: {camera.resolution: [640, 480]}     # optional: keys every cell shares
+    mode: product                            # or zip (the axes side by side, equal lengths)
+    axes:
+      camera.f_number: [2.8, 5.6]
+      views.generate.count: [6, 12]
+      seed: {range: [0, 3]}                  # range: [start, stop] or [start, stop, step] (integers)
+    metrics: [calib_fx_error, calib_rms_px]  # optional: the metric columns to keep (default all); a metric may
+                                             # also be FILE:KEY.PATH, a number in a JSON file of the run
+    plot: {x: views.generate.count, y: calib_fx_error_over_std, hue: camera.f_number}   # optional
+
+Everything is checked before anything runs: an axis key that is no config key (against the config schema), an
+empty axis, axes of unequal length in zip mode, and every cell's config as ``camsim validate`` checks it (the
+error names the cell, its values and the key). Each cell is a ``camsim run`` (``camsim.runner``) of the base
+with the cell's values; its folder is ``cells/cell_NNNN/``, and the table ``results.csv`` / ``results.parquet``
+has one row per cell: the cell, the SHA-256 of its resolved config (``config_hash``), its axis values, its
+status and the metrics read from the files the run wrote (calibration error, std and error/std per parameter
+against the truth, RMS errors, clipping, EV, render noise). Timings and where a cell ran are in ``timings.csv``,
+the one file that differs between two executions.
+
+Execution (``camsim.distributed``): serially in this process, on an embedded Dask ``LocalCluster`` (the
+default, sized to the machine), or on an existing Dask cluster (``--scheduler``). Workers return each cell's
+files to this process, which alone writes the output (module ``camsim.distributed`` says why). A finished cell
+is kept in the resume journal beside ``--out`` (``camsim.resume``) as soon as it arrives, so ``--resume`` after
+an interruption runs only the cells that are missing. The outputs are byte-identical whatever the execution.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import hashlib
+import io
+import json
+import math
+import re
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from pydantic import BaseModel
+
+from . import config as cfgmod
+
+TOP_KEYS = ("name", "base", "set", "mode", "axes", "metrics", "plot")
+MAX_CELLS = 100_000
+CELL_DIR = "cells"
+
+
+@dataclass
+class Cell:
+    index: int
+    values: dict              # {axis key: value}
+    data: dict                # the cell's config document
+    config_hash: str = ""
+    group: str = ""           # cells of one group are likely to share renders (``render_group``)
+
+    @property
+    def name(self) -> str:
+        return f"cell_{self.index:04d}"
+
+    def label(self) -> str:
+        return ", ".join(f"{k}={json.dumps(v)}" for k, v in self.values.items())
+
+
+@dataclass
+class Sweep:
+    source: str
+    name: str
+    base_dir: Path
+    inputs: list[Path]
+    mode: str
+    axes: dict[str, list]
+    fixed: dict
+    metrics: list[str] | None
+    plot: dict | None
+    cells: list[Cell] = field(default_factory=list)
+
+
+# --- the schema's key paths ------------------------------------------------------------------------------------
+
+def _leaves(annotation) -> list:
+    """The concrete types an annotation allows (Annotated, Optional and unions unwrapped)."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _leaves(typing.get_args(annotation)[0])
+    if origin is typing.Union or (origin is not None and str(origin) == "<class 'types.UnionType'>"):
+        return [t for a in typing.get_args(annotation) for t in _leaves(a)]
+    import types
+
+    if isinstance(annotation, types.UnionType):
+        return [t for a in typing.get_args(annotation) for t in _leaves(a)]
+    return [annotation]
+
+
+def schema_problem(parts: tuple) -> str | None:
+    """None if the key path ``parts`` names a key of the config schema (list entries by index), else what is
+    wrong, with the keys allowed at that place."""
+    current = [cfgmod.Config]
+    for i, part in enumerate(parts):
+        nxt, allowed, models = [], [], False
+        for ann in (leaf for c in current for leaf in _leaves(c)):
+            origin = typing.get_origin(ann)
+            if isinstance(ann, type) and issubclass(ann, BaseModel):
+                models = True
+                allowed += [k for k in ann.model_fields if k not in allowed]
+                if isinstance(part, str) and part in ann.model_fields:
+                    nxt.append(ann.model_fields[part].annotation)
+            elif ann is dict or origin is dict or ann is typing.Any:
+                return None  # free-form below (study:, scene.mitsuba_dict)
+            elif origin in (list, tuple) and isinstance(part, int):
+                args = [a for a in typing.get_args(ann) if a is not Ellipsis]
+                nxt += args[part:part + 1] if origin is tuple and len(args) > 1 else args[:1]
+        if not nxt:
+            where = ".".join(map(str, parts[:i])) or "the config"
+            if models:
+                return f"{cfgmod.format_loc(parts[:i + 1])} is not a config key ({where} has: {', '.join(allowed)})"
+            return f"{cfgmod.format_loc(parts[:i + 1])} is not a config key ({where} is a value, not a section)"
+        current = nxt
+    return None
+
+
+def split_key(key: str) -> tuple:
+    return tuple(int(p) if p.isdigit() else p for p in key.split("."))
+
+
+def set_key(data: dict, parts: tuple, value) -> None:
+    """Set ``parts`` in the document ``data`` (sections created; list entries by index must exist)."""
+    node = data
+    for i, part in enumerate(parts[:-1]):
+        if isinstance(part, int):
+            if not isinstance(node, list) or part >= len(node):
+                raise KeyError(f"{cfgmod.format_loc(parts[:i + 1])}: the base config has no such entry")
+            if not isinstance(node[part], (dict, list)):
+                node[part] = {}
+            node = node[part]
+        else:
+            if not isinstance(node, dict):
+                raise KeyError(f"{cfgmod.format_loc(parts[:i])}: is not a section in the base config")
+            if not isinstance(node.get(part), (dict, list)):
+                node[part] = {}
+            node = node[part]
+    last = parts[-1]
+    if isinstance(last, int):
+        if not isinstance(node, list) or last >= len(node):
+            raise KeyError(f"{cfgmod.format_loc(parts)}: the base config has no such entry")
+    elif not isinstance(node, dict):
+        raise KeyError(f"{cfgmod.format_loc(parts[:-1])}: is not a section in the base config")
+    node[last] = copy.deepcopy(value)
+
+
+# --- loading ---------------------------------------------------------------------------------------------------
+
+def _axis_values(spec, where) -> list:
+    if isinstance(spec, list):
+        return spec
+    if isinstance(spec, dict) and set(spec) == {"range"}:
+        r = spec["range"]
+        if not (isinstance(r, list) and len(r) in (2, 3) and all(isinstance(v, int) and not isinstance(v, bool)
+                                                                   for v in r)) or (len(r) == 3 and r[2] == 0):
+            raise ValueError("range must be [start, stop] or [start, stop, step], integers (step not 0)")
+        values = list(range(*r))
+        if len(values) > MAX_CELLS:
+            raise ValueError(f"range has {len(values)} values; at most {MAX_CELLS}")
+        return values
+    raise ValueError("must be a list of values or {range: [start, stop(, step)]}")
+
+
+def load(path: str | Path) -> Sweep:
+    """Read and check a sweep file and every cell's config (module docstring); ConfigError with one line per
+    problem, naming the file, line, cell and key."""
+    path = Path(path)
+    data, lines = cfgmod.read_document(path)
+    return parse(data, str(path), lines, path.parent, [path])
+
+
+def parse(data, source: str, lines: dict | None = None, base_dir: Path | None = None, inputs=()) -> Sweep:
+    lines = lines or {}
+    base_dir = Path(base_dir or ".")
+
+    def err(key_path: tuple, message: str) -> cfgmod.ConfigError:
+        return cfgmod.ConfigError(cfgmod.located(source, lines, key_path, message))
+
+    if not isinstance(data, dict):
+        raise cfgmod.ConfigError(f"{source}: a sweep must be a YAML mapping with base: and axes: (and optionally "
+                                 f"name, set, mode, metrics, plot)")
+    unknown = [k for k in data if k not in TOP_KEYS]
+    if unknown:
+        raise err((unknown[0],), f"unknown key (allowed here: {', '.join(TOP_KEYS)})")
+    for required in ("base", "axes"):
+        if required not in data:
+            raise err((), f"{required}: is missing (a sweep needs base: and axes:)")
+    inputs = list(inputs)
+    base = data["base"]
+    base_lines, base_source, cfg_dir = {}, f"{source}: base", base_dir
+    if isinstance(base, str):
+        base_path = (base_dir / base).resolve() if not Path(base).expanduser().is_absolute() else Path(base).expanduser()
+        if not base_path.is_file():
+            raise err(("base",), f"config file {base!r} not found (looked for {base_path})")
+        base, base_lines = cfgmod.read_document(base_path)
+        base_source, cfg_dir = str(base_path), base_path.parent
+        inputs.append(base_path)
+    if not isinstance(base, dict):
+        raise err(("base",), "must be a config file name or a config mapping")
+    mode = data.get("mode", "product")
+    if mode not in ("product", "zip"):
+        raise err(("mode",), f"must be product or zip; got {mode!r}")
+    name = data.get("name", Path(source).stem if source.endswith((".yaml", ".yml")) else "sweep")
+    if not isinstance(name, str) or not cfgmod.SAFE_NAME.fullmatch(name):
+        raise err(("name",), f"must be {cfgmod.SAFE_NAME_RULE}; got {name!r}")
+
+    def keyed(section: str) -> dict:
+        value = data.get(section) or {}
+        if not isinstance(value, dict):
+            raise err((section,), "must be a mapping of config key paths (camera.f_number: ...)")
+        out = {}
+        for key, v in value.items():
+            if not isinstance(key, str) or not re.fullmatch(r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*", key):
+                raise err((section, key), f"{key!r} is not a config key path (dotted keys: camera.f_number, "
+                          "targets.0.position_m)")
+            problem = schema_problem(split_key(key))
+            if problem:
+                raise err((section, key), problem)
+            out[key] = v
+        return out
+
+    fixed, axes_spec = keyed("set"), keyed("axes")
+    if not axes_spec:
+        raise err(("axes",), "is empty; give at least one axis (camera.f_number: [2.8, 4])")
+    axes = {}
+    for key, spec in axes_spec.items():
+        try:
+            values = _axis_values(spec, key)
+        except ValueError as exc:
+            raise err(("axes", key), str(exc)) from None
+        if not values:
+            raise err(("axes", key), "is empty; give at least one value")
+        axes[key] = values
+    if mode == "zip" and len({len(v) for v in axes.values()}) > 1:
+        raise err(("axes",), "zip needs axes of equal length; got " +
+                  ", ".join(f"{k}: {len(v)}" for k, v in axes.items()))
+    count = math.prod(len(v) for v in axes.values()) if mode == "product" else len(next(iter(axes.values())))
+    if count > MAX_CELLS:
+        raise err(("axes",), f"gives {count} cells; at most {MAX_CELLS}")
+    metrics = data.get("metrics")
+    if metrics is not None and not (isinstance(metrics, list) and metrics and all(isinstance(m, str) for m in
+                                                                                  metrics)):
+        raise err(("metrics",), "must be a list of metric names (columns of results.csv) or FILE:KEY.PATH")
+    plot = data.get("plot")
+    if plot is not None:
+        if not isinstance(plot, dict) or set(plot) - {"x", "y", "hue"} or not {"x", "y"} <= set(plot):
+            raise err(("plot",), "must be {x: AXIS KEY, y: METRIC, hue: AXIS KEY (optional)}")
+        for k in ("x", "hue"):
+            if k in plot and plot[k] not in axes:
+                raise err(("plot", k), f"must be one of the axes ({', '.join(axes)}); got {plot[k]!r}")
+    sweep = Sweep(source, name, cfg_dir, inputs, mode, axes, fixed, metrics, plot)
+    sweep.cells = _cells(sweep, base, base_source, base_lines, err)
+    return sweep
+
+
+def _combinations(sweep: Sweep) -> list[dict]:
+    keys = list(sweep.axes)
+    if sweep.mode == "zip":
+        return [dict(zip(keys, vals)) for vals in zip(*sweep.axes.values())]
+    import itertools
+
+    return [dict(zip(keys, vals)) for vals in itertools.product(*sweep.axes.values())]
+
+
+def _cells(sweep: Sweep, base: dict, base_source: str, base_lines: dict, err) -> list[Cell]:
+    from . import assemble, runner
+
+    base = copy.deepcopy(base)
+    for key, value in sweep.fixed.items():
+        try:
+            set_key(base, split_key(key), value)
+        except KeyError as exc:
+            raise err(("set", key), str(exc).strip("'\"")) from None
+    # The base with the fixed keys must be a valid config by itself only through its cells: a base may leave out
+    # what the axes give.
+    cells, seen = [], {}
+    combos = _combinations(sweep)
+    for i, values in enumerate(combos):
+        data = copy.deepcopy(base)
+        for key, value in values.items():
+            try:
+                set_key(data, split_key(key), value)
+            except KeyError as exc:
+                raise err(("axes", key), str(exc).strip("'\"")) from None
+        cell = Cell(i, values, data)
+        where = f"{sweep.source}: cell {i} of {len(combos)} ({cell.label()})"
+        try:
+            cfg = cfgmod.parse(data, where, {}, sweep.base_dir)
+            resolved = cfgmod.resolved_yaml(cfg)
+            cell.config_hash = hashlib.sha256(resolved.encode()).hexdigest()
+            cell.group = render_group(cfg)
+            if cell.config_hash in seen:
+                raise cfgmod.ConfigError(f"{where}: is the same config as cell {seen[cell.config_hash]} (an axis "
+                                         "whose values the config does not tell apart)")
+            seen[cell.config_hash] = i
+            assemble.assemble(cfg)
+            for f in runner.config_inputs(cfg, None):
+                if Path(f).resolve() not in sweep.inputs:
+                    sweep.inputs.append(Path(f).resolve())
+        except cfgmod.ConfigError as exc:
+            raise cfgmod.ConfigError(exc.lines[0]) from None
+        cells.append(cell)
+    return cells
+
+
+# Sensor keys that never enter a render (the reuse rule of camsim.capture): gain, noise, ADC, CFA layout and
+# fixed-pattern noise. What stays (sensitivities, peak QE, exposure and shutter, auto exposure) may.
+_SENSOR_ONLY = {"cfa", "iso", "base_iso", "base_gain_dn_per_e", "full_well_e", "read_noise_e", "dark_current_e_per_s",
+                "adc_bits", "black_level_dn", "shot_noise", "read_noise", "dark_noise", "temperature_c",
+                "dark_reference_temperature_c", "dark_doubling_k", "prnu_pixel_percent", "prnu_row_percent",
+                "prnu_column_percent", "dsnu_pixel_e", "dsnu_row_e", "dsnu_column_e", "row_noise_e",
+                "read_noise_distribution", "tukey_lambda", "hot_pixel_fraction", "hot_pixel_dark_factor", "preset"}
+
+
+def render_group(cfg: cfgmod.Config) -> str:
+    """A hash shared by cells whose configs differ only in settings that no render depends on (sensor gain and
+    noise, the pipeline, outputs, calibration): a scheduling hint (their first cell renders, the others then
+    find its renders in the cache); the render cache's own key decides what is reused."""
+    data = cfg.model_dump(mode="json")
+    for k in ("name", "pipeline", "output", "calibration", "study", "flat_field"):
+        data.pop(k, None)
+    data["sensor"] = {k: v for k, v in data["sensor"].items() if k not in _SENSOR_ONLY}
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
+
+
+# --- metrics ---------------------------------------------------------------------------------------------------
+
+def _slug(text: str) -> str:
+    text = re.sub(r"\(\d+ views?\)", "", text)
+    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
+
+
+def _json(files: dict, name: str):
+    raw = files.get(name)
+    if raw is None:
+        return None
+    try:
+        return json.loads(raw)
+    except ValueError:
+        return None
+
+
+def _lookup(data, dotted: str):
+    for part in dotted.split("."):
+        if isinstance(data, list) and part.isdigit() and int(part) < len(data):
+            data = data[int(part)]
+        elif isinstance(data, dict) and part in data:
+            data = data[part]
+        else:
+            return None
+    return data
+
+
+def metrics_of(files: dict[str, bytes], wanted: list[str] | None = None) -> dict:
+    """The metric columns of one cell from the files its run wrote (relative path -> bytes)."""
+    out: dict = {}
+    status = _json(files, "status.json") or {}
+    out["status"] = status.get("status", "missing")
+    geo = _json(files, "calibration/geometric.json")
+    if isinstance(geo, dict):
+        for row in geo.get("comparison") or []:
+            if not isinstance(row, dict) or "parameter" not in row:
+                continue
+            p = _slug(str(row["parameter"]))
+            for k in ("error", "std", "error_over_std"):
+                if row.get(k) is not None:
+                    out[f"calib_{p}_{k}" if not p.endswith("error") or k != "error" else f"calib_{p}"] = row[k]
+        for k in ("rms_px", "projection_rms_px", "truth_reprojection_rms_px"):
+            if isinstance(geo.get(k), (int, float)):
+                out[f"calib_{k}"] = geo[k]
+        if isinstance(geo.get("outliers"), list):
+            out["calib_outliers"] = len(geo["outliers"])
+    exposure = _json(files, "exposure.json")
+    if isinstance(exposure, dict) and exposure:
+        views = [v for v in exposure.values() if isinstance(v, dict)]
+
+        def col(k):
+            return [v[k] for v in views if isinstance(v.get(k), (int, float))]
+
+        for k, agg in (("clipped_fraction", "mean"), ("clipped_fraction", "max"), ("ev", "mean"),
+                       ("exposure_time_s", "mean"), ("mean_charge_e", "mean")):
+            vals = col(k)
+            if vals:
+                out[f"{k}_{agg}" if k == "clipped_fraction" else k] = max(vals) if agg == "max" else \
+                    math.fsum(vals) / len(vals)
+    noise = _json(files, "render/noise_budget.json")
+    if isinstance(noise, dict):
+        if "spp" in noise:
+            out["spp"] = noise["spp"]
+        ratios = noise.get("ratio_per_view")
+        if isinstance(ratios, dict) and ratios:
+            out["render_noise_ratio_max"] = max(ratios.values())
+    if wanted is None:
+        return out
+    picked = {"status": out["status"]}
+    for m in wanted:
+        if ":" in m:
+            file, key = m.split(":", 1)
+            value = _lookup(_json(files, file), key)
+            picked[m] = value if isinstance(value, (int, float, str, bool)) or value is None else json.dumps(value)
+        else:
+            picked[m] = out.get(m)
+    return picked
+
+
+# --- the table -------------------------------------------------------------------------------------------------
+
+def table(sweep: Sweep, metrics: list[dict]) -> tuple[list[str], list[list]]:
+    """(columns, rows): cell, config_hash, the axes, then the metrics in the order they first appear."""
+    columns = ["cell", "config_hash", *sweep.axes]
+    for m in metrics:
+        columns += [k for k in m if k not in columns]
+    rows = [[c.name, c.config_hash, *c.values.values(), *(m.get(k) for k in columns[2 + len(sweep.axes):])]
+            for c, m in zip(sweep.cells, metrics)]
+    return columns, rows
+
+
+def _csv_value(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, (list, dict)):
+        return json.dumps(v)
+    return str(v)
+
+
+def csv_bytes(columns, rows) -> bytes:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for r in rows:
+        w.writerow([_csv_value(v) for v in r])
+    return buf.getvalue().encode()
+
+
+def parquet_bytes(columns, rows) -> bytes:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = []
+    for j, _ in enumerate(columns):
+        values = [r[j] for r in rows]
+        if any(isinstance(v, (list, dict)) for v in values):
+            values = [None if v is None else json.dumps(v) for v in values]
+        try:
+            arrays.append(pa.array(values))
+        except (pa.ArrowInvalid, pa.ArrowTypeError):
+            arrays.append(pa.array([None if v is None else _csv_value(v) for v in values]))
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.Table.from_arrays(arrays, names=list(columns)), sink, compression="zstd")
+    return sink.getvalue().to_pybytes()
+
+
+def plot_png(sweep: Sweep, columns, rows) -> bytes | None:
+    """The plot: block's figure (x axis against a metric, one line per hue value) as PNG bytes."""
+    if not sweep.plot:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x, y, hue = sweep.plot["x"], sweep.plot["y"], sweep.plot.get("hue")
+    if y not in columns:
+        return None
+    ix, iy = columns.index(x), columns.index(y)
+    ih = columns.index(hue) if hue else None
+    groups: dict = {}
+    for r in rows:
+        if isinstance(r[iy], (int, float)) and r[iy] is not None:
+            groups.setdefault(json.dumps(r[ih]) if ih is not None else "", {}).setdefault(json.dumps(r[ix]),
+                                                                                        []).append(r[iy])
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    for label, by_x in groups.items():
+        xs = sorted(by_x, key=lambda s: json.loads(s))
+        ax.plot([json.loads(s) for s in xs], [math.fsum(by_x[s]) / len(by_x[s]) for s in xs], "o-",
+                label=f"{hue} = {json.loads(label)}" if hue else None)
+        for s in xs:
+            if len(by_x[s]) > 1:
+                ax.plot([json.loads(s)] * len(by_x[s]), by_x[s], ".", color=ax.lines[-1].get_color(), alpha=0.4)
+    ax.set_xlabel(x)
+    ax.set_ylabel(y)
+    ax.set_title(f"camsim sweep {sweep.name}" + (" (mean over the other axes; dots: cells)" if len(sweep.axes) >
+                                                  (2 if hue else 1) else ""), fontsize=9)
+    if hue:
+        ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", metadata={"Software": None})
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def sweep_record(sweep: Sweep) -> dict:
+    return {"name": sweep.name, "source": sweep.source, "mode": sweep.mode, "axes": sweep.axes, "set": sweep.fixed,
+            "metrics": sweep.metrics, "plot": sweep.plot,
+            "cells": [{"cell": c.name, "config_hash": c.config_hash, "values": c.values} for c in sweep.cells]}
