@@ -192,30 +192,3 @@ def detect_board(image: np.ndarray, target: dict, **kw) -> BoardDetection | None
     if target["type"] == "aprilgrid":
         return detect_aprilgrid(image, target, **kw)
     raise ValueError(f"detect_board handles charuco and aprilgrid targets, not {target['type']!r}")
-
-
-def calibrate_partial(detections: list[BoardDetection | None], image_size: tuple[int, int], flags: int = 0,
-                      min_points: int = 6, fisheye: bool = False):
-    """cv2.calibrateCamera (or cv2.fisheye.calibrate) on per-view object points: every view with at least
-    ``min_points`` corners takes part with its own subset of the board. Returns (rms_px, K, dist, rvecs, tvecs,
-    used view indices). A stopgap until the calibration core (calibrate.geometric.calibrate_camera, which takes
-    full grids of one pattern) accepts per-view object points; it has no covariance of its own."""
-    used = [i for i, d in enumerate(detections) if d is not None and len(d) >= min_points]
-    if len(used) < 3:
-        raise ValueError(f"corners were found in {len(used)} views; calibration needs at least 3")
-    obj = [detections[i].object_points.astype(np.float32).reshape(-1, 1, 3) for i in used]
-    img = [detections[i].corners.astype(np.float32).reshape(-1, 1, 2) for i in used]
-    criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-12)
-    if fisheye:
-        # Without re-estimating each view's pose in every iteration cv2.fisheye.calibrate stalls far from the
-        # solution on wide views (110 px RMS on a 180-degree AprilGrid run); skew is not a camsim parameter.
-        flags = flags or (cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW)
-        K, D = np.zeros((3, 3)), np.zeros((4, 1))
-        obj = [o.astype(np.float64) for o in obj]
-        img = [i.astype(np.float64) for i in img]
-        rms, K, D, rvecs, tvecs = cv2.fisheye.calibrate(obj, img, tuple(image_size), K, D, flags=flags,
-                                                        criteria=criteria)
-        return rms, K, D.reshape(-1), rvecs, tvecs, used
-    rms, K, dist, rvecs, tvecs = cv2.calibrateCamera(obj, img, tuple(image_size), None, None, flags=flags,
-                                                     criteria=criteria)
-    return rms, K, dist.reshape(-1), rvecs, tvecs, used

@@ -17,7 +17,7 @@ from .camera_model import CameraModel
 from .compare import Row, compare, format_table, projection_rms, truth_reprojection_rms
 from .detect import detect_checkerboard
 from . import plots, uncertainty as uncertainty_mod
-from .geometric import INTRINSIC_NAMES, GeometricResult, calibrate_camera
+from .geometric import INTRINSIC_NAMES, GeometricResult, calibrate_camera, calibrate_points
 from .images import load_gray
 from .report import write_report
 
@@ -162,7 +162,35 @@ def calibrate_detections(corners_per_view: list[np.ndarray | None], image_size: 
     result = calibrate_camera([c for _, c in used], image_size, pattern, square_mm * 1e-3, flags=flags,
                               fix_aspect_ratio=fix_aspect_ratio, names=[n for n, _ in used], model=model,
                               fix=fix)
-    run = CalibrationRun(result, skipped=skipped)
+    return _finish(CalibrationRun(result, skipped=skipped), truth, out_dir, yaml, plots_out)
+
+
+def calibrate_point_detections(detections: list, image_size: tuple[int, int], names: list[str] | None = None,
+                               out_dir: str | os.PathLike | None = None,
+                               truth: CameraModel | str | os.PathLike | None = None, fix_aspect_ratio: bool = False,
+                               yaml: str = "both", model: str = "k1k2p1p2k3", fix=(), plots_out: bool = False,
+                               min_points: int = 6, pattern: tuple[int, int] = (0, 0),
+                               square_mm: float = 0.0) -> CalibrationRun:
+    """calibrate_detections for boards seen in part (ChArUco, AprilGrid): per view a detection with
+    ``object_points`` (N, 3) m and ``corners`` (N, 2) px (calibrate.boards.BoardDetection), or None; views with
+    fewer than ``min_points`` corners are skipped. ``pattern``, ``square_mm`` describe the board in the files."""
+    names = list(names) if names is not None else [f"view_{k:03d}" for k in range(len(detections))]
+    if len(names) != len(detections):
+        raise ValueError(f"{len(names)} names for {len(detections)} views")
+    skipped = [n for n, d in zip(names, detections) if d is None or len(d.corners) < min_points]
+    used = [(n, d) for n, d in zip(names, detections) if n not in skipped]
+    if len(used) < 3:
+        raise ValueError(f"{min_points} or more corners were found in {len(used)} of {len(names)} views; "
+                         "calibration needs at least 3")
+    result = calibrate_points([d.object_points for _, d in used], [d.corners for _, d in used], image_size,
+                              fix_aspect_ratio=fix_aspect_ratio, names=[n for n, _ in used], model=model, fix=fix,
+                              pattern=pattern, square_m=square_mm * 1e-3)
+    return _finish(CalibrationRun(result, skipped=skipped), truth, out_dir, yaml, plots_out)
+
+
+def _finish(run: CalibrationRun, truth, out_dir, yaml: str, plots_out: bool) -> CalibrationRun:
+    """The comparison with the truth, the uncertainty and the files of a calibration."""
+    result = run.result
     truth_model = None
     if truth is not None:
         truth_model = truth if isinstance(truth, CameraModel) else CameraModel.read_json(truth)

@@ -1,8 +1,8 @@
 """A run's board outputs beside the calibration core's: coded-board (ChArUco, AprilGrid) detection per view, the
 detected and true corners of every view (calibration/corners.json, .csv), the camera in other tools' formats
 (calibrate.exports: Kalibr camchain, COLMAP cameras.txt, mrcal .cameramodel; ROS camera_info is written by the
-run already), for the truth and the estimate, and for coded boards a calibration from the partial views
-(calibrate.boards.calibrate_partial) until the calibration core takes per-view object points."""
+run already), for the truth and the estimate; and the calibration from a coded board's partial views
+(``calibrate``)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -11,7 +11,7 @@ import numpy as np
 
 from camsim.calibrate import boards as board_detect
 from camsim.calibrate import exports
-from camsim.calibrate.camera_model import CameraModel, write_json
+from camsim.calibrate.camera_model import CameraModel
 from camsim.optics import projection
 from camsim.optics.targets import target_points_world
 
@@ -84,26 +84,25 @@ def write(staging: Path, asm, outputs, calibration=None, grid=(8, 6)) -> list[st
                                                 fisheye_dist=got[0] if got[1] else None,
                                                 dist=None if got[1] else got[0], skip=("camera_ros.yaml",))
             lines += [f"{name} not written: {why}" for name, why in done["skipped"].items()]
-    if dets is not None:
-        lines += _partial_calibration(staging, asm, dets)
+    if dets is not None and calibration is not None and lens.fisheye is not None:
+        e = calibration.result.K - lens.K   # truth/camera.json cannot hold Kannala-Brandt coefficients
+        lines.append(f"fisheye: fx, fy, cx, cy - truth = {e[0, 0]:+.3f}, {e[1, 1]:+.3f}, {e[0, 2]:+.3f}, "
+                     f"{e[1, 2]:+.3f} px")
     return lines
 
 
-def _partial_calibration(staging: Path, asm, dets) -> list[str]:
-    """cv2.calibrateCamera (cv2.fisheye.calibrate for a fisheye lens) on the coded board's partial views."""
-    lens = asm.lens
+def calibrate(staging: Path, asm, outputs):
+    """The calibration core (calibrate.pipeline.calibrate_point_detections: camsim's covariance, model choice,
+    uncertainty, plots) on a coded board's partial views, compared with truth/camera.json; a fisheye lens is
+    fitted with the fisheye model and compared by its K only (that file has no Kannala-Brandt coefficients)."""
+    from camsim.calibrate import pipeline
+
+    cfg, lens = asm.cfg, asm.lens
     fisheye = lens.fisheye is not None
-    try:
-        rms, K, dist, _, _, used = board_detect.calibrate_partial(dets, tuple(lens.resolution), fisheye=fisheye)
-    except Exception as exc:  # noqa: BLE001 - cv2.error and ValueError alike: report, do not fail the run
-        return [f"partial-board calibration not done: {str(exc).strip().splitlines()[-1]}"]
-    truth_dist = np.asarray(lens.fisheye if fisheye else lens.distortion, float)
-    record = {"model": "fisheye" if fisheye else "k1k2p1p2k3", "rms_px": rms, "K": K, "dist": dist,
-              "views_used": [asm.views[i].name for i in used], "corners_used": int(sum(len(dets[i]) for i in used)),
-              "truth": {"K": lens.K, "dist": truth_dist}, "K_error": K - lens.K}
-    write_json(staging / "calibration" / "board_calibration.json", record)
-    e = K - lens.K
-    return [f"partial-board calibration ({record['model']}, {len(used)} views, {record['corners_used']} corners): "
-            f"RMS {rms:.4f} px; fx, fy, cx, cy - truth = {e[0, 0]:+.3f}, {e[1, 1]:+.3f}, {e[0, 2]:+.3f}, "
-            f"{e[1, 2]:+.3f} px (calibration/board_calibration.json)"]
+    model = "fisheye" if fisheye else cfg.calibration.model
+    return pipeline.calibrate_point_detections(
+        [o.detection for o in outputs], tuple(lens.resolution), names=[o.path.stem for o in outputs],
+        out_dir=staging / "calibration", truth=None if fisheye else staging / "truth" / "camera.json",
+        fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, model=model, fix=tuple(cfg.calibration.fix),
+        plots_out=True)
 

@@ -271,6 +271,15 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
                 raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None
             (staging / "calibration" / "summary.txt").write_text(summary)
             timings["calibrate_s"] = time.perf_counter() - t0
+        elif board_outputs.coded_target(asm) is not None:
+            t0 = time.perf_counter()
+            try:
+                result.calibration = board_outputs.calibrate(staging, asm, outputs)
+                warn(result.calibration.warnings)
+            except (ValueError, cv2.error) as exc:
+                raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None
+            (staging / "calibration" / "summary.txt").write_text(result.calibration.summary() + "\n")
+            timings["calibrate_s"] = time.perf_counter() - t0
         board_lines = board_outputs.write(staging, asm, outputs, result.calibration)
         if board_lines:
             with open(staging / "calibration" / "summary.txt", "a", encoding="utf-8") as f:

@@ -197,8 +197,10 @@ def test_board_cut_by_the_image_border_gives_its_visible_corners_with_right_ids(
     assert err.max() < 0.6 and math.sqrt((err ** 2).mean()) < 0.25, (err.max(), err)
 
 
-def test_calibrate_partial_recovers_the_truth_from_cut_boards(mi):
-    """Six ChArUco views, two of them cut by the border: cv2.calibrateCamera on per-view object points."""
+def test_calibrate_points_recovers_the_truth_from_cut_boards(mi):
+    """Six ChArUco views, two of them cut by the border: the calibration core on per-view object points."""
+    from camsim.calibrate.geometric import calibrate_points
+
     pts = target_points_world(CHARUCO)
     centre = pts.mean(axis=0)
     rng = np.random.default_rng(4)
@@ -208,9 +210,10 @@ def test_calibrate_partial_recovers_the_truth_from_cut_boards(mi):
         R, t = pose.look_at(centre + shift + np.r_[rng.uniform(-0.2, 0.2, 2), -0.5], centre + shift)
         dets.append(detect.detect_board(_render_gray(mi, CHARUCO, R, t, LENS), CHARUCO))
     assert sum(len(d) < len(pts) for d in dets) >= 2
-    rms, K, dist, *_ = detect.calibrate_partial(dets, LENS.resolution, flags=cv2.CALIB_FIX_K3)
-    assert rms < 0.12
-    np.testing.assert_allclose(K[[0, 1, 0, 1], [0, 1, 2, 2]], LENS.K[[0, 1, 0, 1], [0, 1, 2, 2]], atol=3.0)
+    result = calibrate_points([d.object_points for d in dets], [d.corners for d in dets], LENS.resolution,
+                              model="k1k2p1p2")
+    assert result.rms_px < 0.12
+    np.testing.assert_allclose(result.K[[0, 1, 0, 1], [0, 1, 2, 2]], LENS.K[[0, 1, 0, 1], [0, 1, 2, 2]], atol=3.0)
 
 
 def test_coverage_views_cover_more_of_the_image():

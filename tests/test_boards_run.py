@@ -23,7 +23,7 @@ def _config(**extra):
     return cfg
 
 
-def test_charuco_run_writes_corners_exports_and_a_partial_board_calibration(tmp_path):
+def test_charuco_run_writes_corners_exports_and_calibrates_from_partial_views(tmp_path):
     from camsim.cli import main
 
     out = tmp_path / "run"
@@ -52,7 +52,9 @@ def test_charuco_run_writes_corners_exports_and_a_partial_board_calibration(tmp_
     assert cam["intrinsics"] == [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]
     assert exports.read_mrcal_text((out / "truth" / "camera.cameramodel").read_text())["intrinsics"][:4] == \
         [K[0, 0], K[1, 1], K[0, 2], K[1, 2]]
-    cal = json.loads((out / "calibration" / "board_calibration.json").read_text())
-    assert cal["rms_px"] < 0.2 and len(cal["views_used"]) == 6
-    assert np.abs(np.array(cal["K"]) - K).max() < 2.0, cal["K_error"]
-    assert "partial-board calibration" in (out / "calibration" / "summary.txt").read_text()
+    # The calibration core on the partial views: camsim's own std, compared with the truth like a checkerboard's.
+    est = json.loads((out / "calibration" / "camera.json").read_text())
+    assert np.abs(np.array(est["K"]) - K).max() < 2.0, est["K"]
+    rows = {r["parameter"]: r for r in json.loads((out / "calibration" / "geometric.json").read_text())["comparison"]}
+    for name in ("fx", "fy", "cx", "cy"):  # the truth within 4 of camsim's own std
+        assert rows[name]["std"] > 0 and abs(rows[name]["truth"] - rows[name]["estimate"]) < 4 * rows[name]["std"]

@@ -171,7 +171,8 @@ def test_rendered_falloff_is_sin_theta_over_theta_d_theta_d_prime(mi):
 def test_cv2_fisheye_calibrate_recovers_the_lens_from_rendered_corners(mi):
     """Eight rendered checkerboard views (corners to 75 degrees off axis), cv2.fisheye.calibrate: K within 1 px
     and the estimated projection within 0.3 px of the truth's over the field the views cover."""
-    from camsim.calibrate.boards import BoardDetection, calibrate_partial
+    from camsim.calibrate.boards import BoardDetection
+    from camsim.calibrate.geometric import calibrate_points
     from camsim.calibrate.detect import detect_checkerboard
     from camsim.optics.targets import object_points
 
@@ -192,9 +193,10 @@ def test_cv2_fisheye_calibrate_recovers_the_lens_from_rendered_corners(mi):
             found = found[::-1]
         dets.append(BoardDetection(np.arange(54), found, obj))
     assert len(dets) >= 6
-    flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
-    rms, K, kb, *_ = calibrate_partial(dets, LENS.resolution, flags=flags, fisheye=True)
-    assert rms < 0.1
+    result = calibrate_points([d.object_points for d in dets], [d.corners for d in dets], LENS.resolution,
+                              model="fisheye")
+    K, kb = result.K, result.coefficients
+    assert result.rms_px < 0.1
     np.testing.assert_allclose(K[[0, 1, 0, 1], [0, 1, 2, 2]], LENS.K[[0, 1, 0, 1], [0, 1, 2, 2]], atol=1.0)
     theta = np.radians(np.linspace(1, 75, 60))
     gap_px = LENS.K[0, 0] * np.abs(L.kb_theta_d(theta, kb) - L.kb_theta_d(theta, TUM))
