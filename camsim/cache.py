@@ -34,6 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import outdir
+
 MAGIC = b"camsim-render-v1\n"
 SUBDIR = "renders-v1"
 SUFFIX = ".camsim-render"
@@ -315,7 +317,7 @@ class RenderStore:
                 if not sub.is_dir() or sub.is_symlink():
                     continue
                 for p in sub.iterdir():
-                    if _TEMP.match(p.name) and not _pid_alive(int(_TEMP.match(p.name)["pid"])):
+                    if _TEMP.match(p.name) and not outdir.process_alive(int(_TEMP.match(p.name)["pid"])):
                         with contextlib.suppress(OSError):
                             freed += p.lstat().st_size
                             p.unlink()
@@ -323,16 +325,6 @@ class RenderStore:
                 with contextlib.suppress(OSError):
                     sub.rmdir()  # only when empty
         return removed, freed
-
-
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
 
 
 def _link(src: Path, dst: Path) -> bool:

@@ -603,7 +603,16 @@ class EdgeTarget(_Placed):
                                                              "flat).")
 
 
-class CharucoTarget(_Placed):
+class _CodedBoard(_Placed):
+    """What the coded boards share: a white border and flat black and white reflectances."""
+
+    margin_mm: Annotated[float, Field(ge=0, le=1e5)] = Field(10.0, description="White border, millimetres (rounded "
+                                                                               "to whole texels).")
+    white_reflectance: Reflectance = Field(0.85, description="Diffuse reflectance of white (flat).")
+    black_reflectance: Reflectance = Field(0.04, description="Diffuse reflectance of black (flat).")
+
+
+class CharucoTarget(_CodedBoard):
     """OpenCV ChArUco board (cv2.aruco.CharucoBoard, OpenCV >= 4.6 layout; camsim.optics.boards): squares of side
     square_mm, the top-left one black, ArUco markers in the white squares; origin at the top-left outer corner,
     chessboard corner ids row by row. Drawn exactly: the marker cells must fall on whole texels."""
@@ -617,10 +626,6 @@ class CharucoTarget(_Placed):
     dictionary: Literal[tuple(board_geometry.ARUCO_DICTIONARIES)] = Field(
         "DICT_4X4_50", description="OpenCV predefined ArUco dictionary of the markers.")
     first_id: Annotated[int, Field(ge=0, le=100000)] = Field(0, description="Id of the first marker.")
-    margin_mm: Annotated[float, Field(ge=0, le=1e5)] = Field(10.0, description="White border, millimetres (rounded "
-                                                                               "to whole texels).")
-    white_reflectance: Reflectance = Field(0.85, description="Diffuse reflectance of white (flat).")
-    black_reflectance: Reflectance = Field(0.04, description="Diffuse reflectance of black (flat).")
 
     @model_validator(mode="after")
     def _drawable(self):
@@ -638,7 +643,7 @@ class CharucoTarget(_Placed):
         return self
 
 
-class AprilGridTarget(_Placed):
+class AprilGridTarget(_CodedBoard):
     """Kalibr's AprilGrid of AprilTag 36h11 tags (camsim.optics.boards: Kalibr's point order and coordinates, in
     camsim's frame (X, -Y, 0) with tag 0 at the bottom-left). Detected with OpenCV's DICT_APRILTAG_36h11."""
 
@@ -653,10 +658,6 @@ class AprilGridTarget(_Placed):
     corner_squares: bool = Field(False, description="Draw Kalibr's black squares in the gaps' crossings. They touch "
                                                     "the tag corners: OpenCV's detector finds the tags when they are "
                                                     "large in the image and loses most when small (fisheye).")
-    margin_mm: Annotated[float, Field(ge=0, le=1e5)] = Field(10.0, description="White border, millimetres (rounded "
-                                                                               "to whole texels).")
-    white_reflectance: Reflectance = Field(0.85, description="Diffuse reflectance of white (flat).")
-    black_reflectance: Reflectance = Field(0.04, description="Diffuse reflectance of black (flat).")
 
     @model_validator(mode="after")
     def _drawable(self):

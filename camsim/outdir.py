@@ -85,7 +85,8 @@ def _start_ticks(pid: int) -> int:
         return 0
 
 
-def _alive(pid: int, start: int) -> bool:
+def process_alive(pid: int, start: int = 0) -> bool:
+    """Whether process ``pid`` runs (and, given its ``start`` ticks, is still the one that started then)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
@@ -105,7 +106,7 @@ def remove_stale(parent: Path) -> None:
     with contextlib.suppress(OSError):
         for entry in parent.iterdir():
             m = _STAGING.match(entry.name)
-            if not m or entry.is_symlink() or not entry.is_dir() or _alive(int(m["pid"]), int(m["start"])):
+            if not m or entry.is_symlink() or not entry.is_dir() or process_alive(int(m["pid"]), int(m["start"])):
                 continue
             size += _size(entry)
             shutil.rmtree(entry, ignore_errors=True)
