@@ -233,7 +233,8 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
                                      lambda R, t: accept(world(R), t),
                                      cells=(lambda R, t: cells(world(R), t)) if gen.coverage else None)
     except ValueError as exc:
-        raise cfg.error(("views", "generate"), f"{exc}{_why_no_views(cfg, lens, board, outline)}") from None
+        rig = f" (the board must show whole in all {len(others) + 1} cameras of the rig)" if others else ""
+        raise cfg.error(("views", "generate"), f"{exc}{rig}{_why_no_views(cfg, lens, board, outline)}") from None
     return [View(f"view_{i:03d}", world(R), t, ("views", "generate")) for i, (R, t) in enumerate(found)]
 
 
