@@ -301,21 +301,17 @@ class CameraConfig(_Strict):
         if abs(ox) > w or abs(oy) > h:
             raise Problem(("principal_point_offset_px",), f"must stay within the image size ({w}, {h}) px of the "
                           f"centre; got {[ox, oy]}")
-        if self.fisheye_coefficients is not None:
-            if self.chromatic_aberration is not None or self.vignetting_stop is not None:
-                raise Problem(("distortion",), "a kannala_brandt fisheye renders without chromatic_aberration and "
-                              "vignetting_stop (not implemented for it); remove those")
+        fisheye = self.fisheye_coefficients is not None
+        if fisheye and (self.chromatic_aberration is not None or self.vignetting_stop is not None):
+            raise Problem(("distortion",), "a kannala_brandt fisheye renders without chromatic_aberration and "
+                          "vignetting_stop (not implemented for it); remove those")
+        if fisheye or any(self.distortion_coefficients):
             px, py = self.pitch_um
-            lens = ThinLensCamera(self.focal_length_mm * 1e-3, self.f_number, self.focus_distance_m,
-                                  (px * 1e-6, py * 1e-6), (w, h), (ox, oy))
-            problem = lens_math.kb_invertibility_error(self.fisheye_coefficients, lens.K, (w, h))
-            if problem:
-                raise Problem(("distortion",), problem)
-        if any(self.distortion_coefficients):
-            px, py = self.pitch_um
-            lens = ThinLensCamera(self.focal_length_mm * 1e-3, self.f_number, self.focus_distance_m,
-                                  (px * 1e-6, py * 1e-6), (w, h), (ox, oy))
-            problem = lens_math.invertibility_error(self.distortion_coefficients, lens.K, (w, h))
+            K = ThinLensCamera(self.focal_length_mm * 1e-3, self.f_number, self.focus_distance_m,
+                               (px * 1e-6, py * 1e-6), (w, h), (ox, oy)).K
+            problem = (lens_math.kb_invertibility_error(self.fisheye_coefficients, K, (w, h)) if fisheye else None) \
+                or (lens_math.invertibility_error(self.distortion_coefficients, K, (w, h))
+                    if any(self.distortion_coefficients) else None)
             if problem:
                 raise Problem(("distortion",), problem)
         return self
@@ -1489,10 +1485,11 @@ def read_document(path: str | Path) -> tuple[object, dict]:
         raise ConfigError(f"{where}: {exc}") from None
 
 
-def load(path: str | Path) -> Config:
-    """Read and validate a scene config file."""
+def load(path: str | Path, seed: int | None = None) -> Config:
+    """Read and validate a scene config file; ``seed`` (a command's --seed) replaces its seed."""
     data, lines = read_document(path)
-    return parse(data, str(path), lines, Path(path).parent)
+    config = parse(data, str(path), lines, Path(path).parent)
+    return config if seed is None else with_seed(config, seed)
 
 
 def with_seed(config: Config, seed: int) -> Config:

@@ -102,7 +102,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
         ref = results[first.name].calibration.result
         obj = object_points(board.inner_corners, board.square_mm * 1e-3)
         board_world = target_points_world(board.model_dump())
-        ref_views = {v.name: v for v in assemble.assemble(first.cfg).views}
+        ref_poses = {p.name: assemble.pose_of(p) for p in first.cfg.views.poses}
         lines = [f"camsim run '{cfg.name}': a rig of {len(cameras)} cameras -> {out_dir}/"]
         for cam in cameras[1:]:
             other = results[cam.name].calibration.result
@@ -112,7 +112,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
             res = stereo.stereo_calibrate(obj, [ref.corners[k] for k in ia], [other.corners[k] for k in ib], ref.K,
                                           ref.dist, other.K, other.dist, cfg.camera.resolution, names=shared)
             truth_r = _rvec(cam.R)
-            points_a = [board_world @ ref_views[n].R.T + ref_views[n].t for n in shared]
+            points_a = [board_world @ ref_poses[n][0].T + ref_poses[n][1] for n in shared]
             (Ka, da), (Kb, db) = res.intrinsics  # as the joint solve refined them, with R and T
             depth = stereo.rectified_depth(res, Ka, da, Kb, db, cfg.camera.resolution,
                                            [ref.corners[k] for k in ia], [other.corners[k] for k in ib], points_a)

@@ -115,9 +115,9 @@ def chief_rays(lens, R, t, unit_m: float = 1.0) -> tuple[np.ndarray, np.ndarray]
 def shape_order(scene) -> list[int]:
     """Positions in ``scene.shapes()`` sorted by (id, bounding box min, max): an order that does not change
     between loads of one scene."""
-    from .user_scene import _ordered
+    from .user_scene import ordered_shapes
 
-    return _ordered(scene.shapes())
+    return ordered_shapes(scene.shapes())
 
 
 def _shape_indices(mi, scene, si) -> np.ndarray:

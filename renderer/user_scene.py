@@ -64,7 +64,7 @@ def composed(mi, user, extra: dict, unit_m: float, integrator: dict):
     # Mitsuba lists a loaded scene's shapes in an order that changes from load to load: sorted here (and keyed
     # by their own ids, which the dict keys replace), the composed scene and its truth maps are the same each run.
     shapes = user.shapes()
-    for rank, i in enumerate(_ordered(shapes)):
+    for rank, i in enumerate(ordered_shapes(shapes)):
         name = shapes[i].id()
         key = name if name and name not in spec and name not in extra else f"user_shape_{rank}"
         spec[key] = shapes[i]
@@ -79,7 +79,7 @@ def composed(mi, user, extra: dict, unit_m: float, integrator: dict):
     return mi.load_dict(spec)
 
 
-def _ordered(shapes) -> list[int]:
+def ordered_shapes(shapes) -> list[int]:
     """Positions of ``shapes`` sorted by (id, bounding box): the same for every load of one scene."""
     def key(i):
         box = shapes[i].bbox()

@@ -2,10 +2,12 @@
 from __future__ import annotations
 
 import copy
+import json
 import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -119,3 +121,38 @@ def refused(argv, capsys, contains: str | None = None, status: int = 2) -> str:
     if contains is not None:
         assert contains in lines[0], lines[0]
     return lines[0]
+
+
+INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+
+
+def _camera_json_intrinsics(path: Path) -> np.ndarray:
+    """[fx, fy, cx, cy, k1, k2, p1, p2, k3] of a camera.json."""
+    model = json.loads(Path(path).read_text())
+    K = np.array(model["K"], dtype=np.float64)
+    return np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.array(model["dist"], dtype=np.float64)]
+
+
+def assert_default_bars(out: Path) -> dict:
+    """A run's calibration meets the default scene's bars, with the errors computed here from the files (the
+    estimate's calibration/camera.json minus truth/camera.json, over geometric.json's std), not read from
+    calibrate.compare's rows: fx, fy within 0.2 %, cx, cy within 1 px, every free intrinsic within 3 std, parameters
+    held by the model exactly at the truth's 0 with std 0; the comparison rows of geometric.json must agree with
+    these to rounding. Returns geometric.json."""
+    truth = _camera_json_intrinsics(out / "truth" / "camera.json")
+    error = _camera_json_intrinsics(out / "calibration" / "camera.json") - truth
+    data = json.loads((out / "calibration" / "geometric.json").read_text())
+    std = np.array([data["std"][name] for name in INTRINSIC_NAMES])
+    held = np.array([name in data["fixed"] for name in INTRINSIC_NAMES])  # held by calibration.model / fix: std 0
+    assert np.all((std == 0) == held) and np.all(error[held] == 0)  # held at the truth's 0 (no distortion)
+    z = error / np.where(held, np.nan, std)
+    assert abs(error[0]) < 0.002 * truth[0] and abs(error[1]) < 0.002 * truth[1], error[:2] / truth[:2]
+    assert abs(error[2]) < 1.0 and abs(error[3]) < 1.0, error[2:4]
+    for name, value, h in zip(INTRINSIC_NAMES, z, held):
+        assert h or abs(value) < 3.0, (name, value)
+    rows = {row["parameter"]: row for row in data["comparison"]}
+    for name, e, value, h in zip(INTRINSIC_NAMES, error, z, held):  # the report: the same float64 operations
+        assert rows[name]["error"] == pytest.approx(e, rel=1e-12, abs=1e-15), (name, rows[name])
+        if not h:
+            assert rows[name]["error_over_std"] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, rows[name])
+    return data

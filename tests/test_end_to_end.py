@@ -10,7 +10,7 @@ import pytest
 
 from camsim.cli import main
 
-from conftest import small_calibration_config, write_config
+from conftest import assert_default_bars, small_calibration_config, write_config
 
 
 def _rows(run_dir: Path) -> dict:
@@ -35,30 +35,7 @@ def test_calibration_recovers_the_camera(small_run):
     """The errors computed here from the files, not read from calibrate.compare's rows: the estimate's K and dist
     (calibration/camera.json) minus the truth's (truth/camera.json), over the estimate's std (geometric.json);
     the comparison rows in geometric.json must then agree with these to rounding."""
-    out = small_run / "out"
-    names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
-
-    def intrinsics(path):  # [fx, fy, cx, cy, k1, k2, p1, p2, k3] of a camera.json
-        model = json.loads(path.read_text())
-        K = np.array(model["K"], dtype=np.float64)
-        return np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.array(model["dist"], dtype=np.float64)]
-
-    truth = intrinsics(out / "truth" / "camera.json")
-    error = intrinsics(out / "calibration" / "camera.json") - truth
-    data = json.loads((out / "calibration" / "geometric.json").read_text())
-    std = np.array([data["std"][name] for name in names])
-    held = np.array([name in data["fixed"] for name in names])  # held by calibration.model / fix: std 0
-    assert np.all((std == 0) == held) and np.all(error[held] == 0)  # held at the truth's 0 (no distortion)
-    z = error / np.where(held, np.nan, std)
-    assert abs(error[0]) < 0.002 * truth[0] and abs(error[1]) < 0.002 * truth[1]
-    assert abs(error[2]) < 1.0 and abs(error[3]) < 1.0
-    for name, value, h in zip(names, z, held):
-        assert h or abs(value) < 3.0, (name, value)
-    rows = _rows(small_run)
-    for name, e, value, h in zip(names, error, z, held):  # the report agrees with this (the same float64 operations)
-        assert rows[name]["error"] == pytest.approx(e, rel=1e-12, abs=1e-15), (name, rows[name])
-        if not h:
-            assert rows[name]["error_over_std"] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, rows[name])
+    data = assert_default_bars(small_run / "out")
     assert data["rms_px"] < 0.2
 
 

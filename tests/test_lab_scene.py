@@ -21,11 +21,10 @@ from camsim.cli import main
 
 import yaml
 
-from conftest import ROOT, with_overrides, write_config
+from conftest import ROOT, assert_default_bars, with_overrides, write_config
 
 SCENE = "lab_bench.yaml"
 VIEWS = 16
-NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
 
 
 def _ci_config(**overrides) -> dict:
@@ -44,35 +43,13 @@ def lab_run(tmp_path_factory) -> Path:
     return work / "out"
 
 
-def _intrinsics(path: Path) -> np.ndarray:
-    """[fx, fy, cx, cy, k1, k2, p1, p2, k3] of a camera.json."""
-    model = json.loads(path.read_text())
-    K = np.array(model["K"], dtype=np.float64)
-    return np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.array(model["dist"], dtype=np.float64)]
-
-
 @pytest.mark.heavy
 def test_lab_scene_calibrates_to_the_default_bars(lab_run):
-    """Errors computed here from the files (calibration/camera.json minus truth/camera.json, over the std of
-    geometric.json), as in test_end_to_end.test_calibration_recovers_the_camera."""
+    """The default scene's bars (conftest.assert_default_bars), the truth's projection within 0.05 px RMS of the
+    detected corners, every view calibrated."""
     assert json.loads((lab_run / "status.json").read_text()) == {"status": "ok"}
-    truth = _intrinsics(lab_run / "truth" / "camera.json")
-    error = _intrinsics(lab_run / "calibration" / "camera.json") - truth
-    data = json.loads((lab_run / "calibration" / "geometric.json").read_text())
-    std = np.array([data["std"][name] for name in NAMES])
-    held = np.array([name in data["fixed"] for name in NAMES])  # held by calibration.model / fix: std 0
-    assert np.all((std == 0) == held) and np.all(error[held] == 0)  # held at the truth's 0 (no distortion)
-    z = error / np.where(held, np.nan, std)
-    assert abs(error[0]) < 0.002 * truth[0] and abs(error[1]) < 0.002 * truth[1], error[:2] / truth[:2]
-    assert abs(error[2]) < 1.0 and abs(error[3]) < 1.0, error[2:4]
+    data = assert_default_bars(lab_run)
     assert data["truth_reprojection_rms_px"] < 0.05, data["truth_reprojection_rms_px"]
-    for name, value, h in zip(NAMES, z, held):
-        assert h or abs(value) < 3.0, (name, value)
-    rows = {row["parameter"]: row for row in data["comparison"]}
-    for name, e, value, h in zip(NAMES, error, z, held):  # the report says the same
-        assert rows[name]["error"] == pytest.approx(e, rel=1e-12, abs=1e-15), (name, rows[name])
-        if not h:
-            assert rows[name]["error_over_std"] == pytest.approx(value, rel=1e-12, abs=1e-12), (name, rows[name])
     # every view calibrated (the objects round the board hide none of its squares in these views)
     assert len(data["views"]) == VIEWS and not data["outliers"]
 

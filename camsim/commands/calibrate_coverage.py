@@ -170,9 +170,7 @@ def main(args) -> int:
     from .. import config as cfgmod
     from .. import outdir
 
-    cfg = cfgmod.load(args.config)
-    if args.seed is not None:
-        cfg = cfgmod.with_seed(cfg, args.seed)
+    cfg = cfgmod.load(args.config, args.seed)
     out = outdir.check(args.out, [args.config])
     result = run_trials(cfg, args.trials, rerender=not args.shared_render, progress=not args.quiet)
     text = summary_text(result)

@@ -214,9 +214,7 @@ def main(args) -> int:
     from .. import config as cfgmod
     from .. import outdir
 
-    cfg = cfgmod.load(args.config)
-    if args.seed is not None:
-        cfg = cfgmod.with_seed(cfg, args.seed)
+    cfg = cfgmod.load(args.config, args.seed)
     out = outdir.check(args.out, [args.config])
     sensor, lens, integrals, band_scale, photon_rate, eta, nonuniform, render_ratio = render_flat_field(cfg)
     ptc, bright, dark, t_spatial, _, _ = simulate_sequence(sensor, integrals, band_scale, lens, photon_rate,

@@ -342,9 +342,7 @@ def _scene_probe(cam, lens, R, t, study, seed: int) -> dict:
     """The per-pixel truth of the view through ``lens`` (chief-ray depth, shape index) and the depth edges of the
     scene that can be measured (``depth_edges.find`` on a sharp render: the same lens at f/1000), in regions wide
     enough for the largest blur the sweep's f-numbers give them."""
-    from camsim.renderer import truth_maps
-
-    maps = truth_maps.truth_maps(cam.mi, cam.scene, lens, R, t, cam.unit_m)
+    maps = cam.truth_maps(lens, R, t)
     sharp_lens = dataclasses.replace(lens, f_number=1000.0)
     sharp = np.asarray(cam.film(sharp_lens, R, t, seed, cam.cfg.sensor.exposure_time_s, label="sharp"),
                        np.float64).sum(axis=2)
