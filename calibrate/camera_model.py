@@ -2,7 +2,8 @@
 read: OpenCV FileStorage with the node names of OpenCV's calibration sample (camera.yml), and ROS's camera_info
 YAML as camera_calibration_parsers writes it (camera_ros.yaml).
 
-Pinhole camera with OpenCV's 5-coefficient Brown-Conrady distortion [1, 2]:
+Pinhole camera with OpenCV's 5-coefficient Brown-Conrady distortion [1, 2] (``distortion_model``
+brown_conrady, the default: a file without the key is one), dist = [k1, k2, p1, p2, k3]:
 
     X_c = R X_w + t                      (R world -> camera, t in metres; camera x right, y down, z forward)
     x = X_c / Z_c,  y = Y_c / Z_c,       r^2 = x^2 + y^2
@@ -10,12 +11,20 @@ Pinhole camera with OpenCV's 5-coefficient Brown-Conrady distortion [1, 2]:
     y' = y (1 + k1 r^2 + k2 r^4 + k3 r^6) + p1 (r^2 + 2 y^2) + 2 p2 x y
     u = fx x' + cx,  v = fy y' + cy     (pixels; (0, 0) is the centre of the top-left pixel)
 
+or the Kannala-Brandt fisheye [3] of cv2.fisheye (``distortion_model`` kannala_brandt; Kalibr's pinhole-equi,
+ROS's equidistant, COLMAP's OPENCV_FISHEYE), dist = [k1, k2, k3, k4]:
+
+    theta = atan2(sqrt(X_c^2 + Y_c^2), Z_c),   theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)
+    (x', y') = theta_d (X_c, Y_c) / sqrt(X_c^2 + Y_c^2),   u = fx x' + cx,  v = fy y' + cy
+
 camera.json is written with sorted keys and Python's float repr (the shortest text that reads back to the same
 float64), so reading gives the same bits and the same model always gives a byte-identical file. Its format is
 the JSON Schema (draft 2020-12) shipped beside this module, camera.schema.json (``SCHEMA_PATH``, ``json_schema()``).
 
 [1] D. C. Brown, "Decentering distortion of lenses", Photogrammetric Engineering 32(3), 444-462, 1966.
 [2] OpenCV calib3d documentation, "Camera Calibration and 3D Reconstruction".
+[3] J. Kannala, S. S. Brandt, "A generic camera model and calibration method for conventional, wide-angle, and
+    fish-eye lenses", IEEE TPAMI 28(8), 1335-1340, 2006.
 """
 from __future__ import annotations
 
@@ -31,8 +40,14 @@ import yaml
 
 from camsim.optics import projection
 
+from . import models
+
 MAX_IMAGE_SIZE_PX = 65535
-_OPTIONAL = ("lens", "pixel_pitch_um", "fov_deg", "depth_of_field", "board")
+BROWN_CONRADY, KANNALA_BRANDT = "brown_conrady", "kannala_brandt"
+# distortion_model -> the coefficient names of dist (OpenCV's order) and the calibrate.models model that projects it.
+DISTORTION_MODELS = {BROWN_CONRADY: (("k1", "k2", "p1", "p2", "k3"), "k1k2p1p2k3"),
+                     KANNALA_BRANDT: (models.FISHEYE_ORDER, "fisheye")}
+_OPTIONAL = ("distortion_model", "lens", "pixel_pitch_um", "fov_deg", "depth_of_field", "board")
 _REQUIRED = ("image_size", "K", "dist")
 SCHEMA_PATH = Path(__file__).with_name("camera.schema.json")
 SCHEMA_ID = "urn:camsim:camera-schema:0.1"   # camera.json has no version key (the reader refuses unknown keys)
@@ -124,8 +139,9 @@ class View:
 
 @dataclass
 class CameraModel:
-    """Intrinsics (image_size (W, H) px, K 3x3 px, dist [k1, k2, p1, p2, k3]), per-view extrinsics and the
-    optional physical description of the camera.json schema (camera.schema.json, docs/interfaces.md)."""
+    """Intrinsics (image_size (W, H) px, K 3x3 px, ``distortion_model`` and its ``dist``: brown_conrady [k1, k2,
+    p1, p2, k3] or kannala_brandt [k1, k2, k3, k4]), per-view extrinsics and the optional physical description of
+    the camera.json schema (camera.schema.json, docs/interfaces.md)."""
 
     image_size: tuple[int, int]
     K: np.ndarray
@@ -136,6 +152,7 @@ class CameraModel:
     fov_deg: dict | None = None
     depth_of_field: dict | None = None
     board: dict | None = None
+    distortion_model: str = BROWN_CONRADY
 
     def __post_init__(self):
         size = _numbers(self.image_size, (2,), "image_size")
@@ -152,7 +169,25 @@ class CameraModel:
         if not (-w <= K[0, 2] <= 2 * w and -h <= K[1, 2] <= 2 * h and max(K[0, 0], K[1, 1]) <= 1e3 * max(w, h)):
             raise ValueError(f"K: the principal point ({K[0, 2]:g}, {K[1, 2]:g}) px or focal length "
                              f"({K[0, 0]:g}, {K[1, 1]:g}) px does not fit a {w}x{h} image")
-        self.dist = _numbers(self.dist, (5,), "dist [k1, k2, p1, p2, k3]", vector=True)
+        if not isinstance(self.distortion_model, str) or self.distortion_model not in DISTORTION_MODELS:
+            raise ValueError(f"distortion_model must be one of {', '.join(DISTORTION_MODELS)}; got "
+                             f"{self.distortion_model!r}")
+        names = DISTORTION_MODELS[self.distortion_model][0]
+        self.dist = _numbers(self.dist, (len(names),), f"dist [{', '.join(names)}] ({self.distortion_model})",
+                             vector=True)
+
+    @property
+    def fisheye(self) -> bool:
+        return self.distortion_model == KANNALA_BRANDT
+
+    @property
+    def model_spec(self) -> models.Model:
+        """The calibrate.models model whose coefficient vector is ``dist``."""
+        return models.get(DISTORTION_MODELS[self.distortion_model][1])
+
+    @property
+    def coefficient_names(self) -> tuple[str, ...]:
+        return DISTORTION_MODELS[self.distortion_model][0]
 
     def to_dict(self) -> dict:
         d = {
@@ -162,6 +197,8 @@ class CameraModel:
             "views": [{"name": v.name, "R": v.R, "t": v.t} for v in self.views],
         }
         d.update({k: getattr(self, k) for k in _OPTIONAL if getattr(self, k) is not None})
+        if not self.fisheye:   # the default: files of a Brown-Conrady camera stay as they were before the key
+            del d["distortion_model"]
         return to_plain(d)
 
     @classmethod
@@ -185,7 +222,7 @@ class CameraModel:
         names = [v.name for v in views]
         if len(set(names)) != len(names):
             raise ValueError(f"camera model: view names repeat ({sorted(n for n in set(names) if names.count(n) > 1)})")
-        return cls(d["image_size"], d["K"], d["dist"], views, **{k: d.get(k) for k in _OPTIONAL})
+        return cls(d["image_size"], d["K"], d["dist"], views, **{k: d[k] for k in _OPTIONAL if k in d})
 
     def write_json(self, path: str | os.PathLike) -> None:
         write_json(path, self.to_dict())
@@ -205,9 +242,10 @@ class CameraModel:
 
     def write_opencv_yaml(self, path: str | os.PathLike, extra: dict | None = None) -> None:
         """OpenCV FileStorage YAML with the node names of OpenCV's calibration sample: image_width/height,
-        camera_matrix, distortion_coefficients (5x1), nframes and extrinsic_parameters (one row
-        [rvec, tvec] per view, rad and metres), board_width/height and square_size (m) when the board is
-        known, view_names, then ``extra`` (name -> number or array) as given."""
+        board_width/height and square_size (m) when the board is known, fisheye_model 1 for a kannala_brandt
+        camera (the sample's flag for cv2.fisheye; absent: Brown-Conrady), camera_matrix,
+        distortion_coefficients (5x1, a fisheye's 4x1), nframes and extrinsic_parameters (one row [rvec, tvec]
+        per view, rad and metres), view_names, then ``extra`` (name -> number or array) as given."""
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
         try:
@@ -217,8 +255,10 @@ class CameraModel:
                 fs.write("board_width", int(self.board["inner_corners"][0]))
                 fs.write("board_height", int(self.board["inner_corners"][1]))
                 fs.write("square_size", float(self.board["square_mm"]) * 1e-3)
+            if self.fisheye:
+                fs.write("fisheye_model", 1)
             fs.write("camera_matrix", self.K)
-            fs.write("distortion_coefficients", self.dist.reshape(5, 1))
+            fs.write("distortion_coefficients", self.dist.reshape(-1, 1))
             if self.views:
                 fs.write("nframes", len(self.views))
                 fs.write("extrinsic_parameters", np.array([np.r_[v.rvec, v.t] for v in self.views]))
@@ -239,27 +279,15 @@ class CameraModel:
 
     def ros_camera_info(self, camera_name: str = "camsim") -> dict:
         """The camera as ROS's camera_info YAML (camera_calibration_parsers' writeCalibrationYml), keys in the order
-        it writes them: image_width, image_height, camera_name, camera_matrix (K), distortion_model plumb_bob,
-        distortion_coefficients (1x5 [k1, k2, p1, p2, k3], OpenCV's order and convention), rectification_matrix
-        (identity: a monocular camera) and projection_matrix P = [K | 0] (3x4: the rectified image keeps K;
-        Tx = Ty = 0). Matrices are {rows, cols, data} with data row-major. ``camera_name`` keeps only
-        letters, digits and '_' (camera_info_manager's rule), others become '_'."""
-        name = re.sub(r"[^A-Za-z0-9_]", "_", str(camera_name)) or "camera"
+        it writes them: image_width, image_height, camera_name, camera_matrix (K), distortion_model plumb_bob
+        (1x5 [k1, k2, p1, p2, k3]) or, for a kannala_brandt camera, equidistant (1x4 [k1, k2, k3, k4], cv2.fisheye's
+        order), distortion_coefficients, rectification_matrix (identity: a monocular camera) and projection_matrix
+        P = [K | 0] (3x4: the rectified image keeps K; Tx = Ty = 0); calibrate.exports.ros_camera_info. Matrices
+        are {rows, cols, data} with data row-major. ``camera_name`` keeps only letters, digits and '_'
+        (camera_info_manager's rule), others become '_'."""
+        from .exports import ros_camera_info
 
-        def matrix(m) -> dict:
-            m = np.asarray(m, dtype=np.float64)
-            return {"rows": int(m.shape[0]), "cols": int(m.shape[1]), "data": [float(x) for x in m.reshape(-1)]}
-
-        return {
-            "image_width": int(self.image_size[0]),
-            "image_height": int(self.image_size[1]),
-            "camera_name": name,
-            "camera_matrix": matrix(self.K),
-            "distortion_model": "plumb_bob",
-            "distortion_coefficients": matrix(self.dist.reshape(1, 5)),
-            "rectification_matrix": matrix(np.eye(3)),
-            "projection_matrix": matrix(np.c_[self.K, np.zeros(3)]),
-        }
+        return ros_camera_info(self.K, self.dist, self.image_size, camera_name, self.fisheye)
 
     def write_ros_yaml(self, path: str | os.PathLike, camera_name: str = "camsim") -> None:
         """``ros_camera_info(camera_name)`` as plain YAML (block maps, each data list on one line in flow style,
@@ -271,6 +299,15 @@ class CameraModel:
         Path(path).write_text(text, encoding="utf-8")
 
     def project(self, points_world: np.ndarray, view_index: int) -> np.ndarray:
-        """Pixel positions (N, 2) of world points (N, 3, metres) seen in view ``view_index``."""
+        """Pixel positions (N, 2) of world points (N, 3, metres) seen in view ``view_index`` (optics.projection)."""
         v = self.views[view_index]
-        return projection.project(self.K, self.dist, v.R, v.t, points_world)[0]
+        return projection.project(self.K, self.dist, v.R, v.t, points_world, fisheye=self.fisheye)[0]
+
+    def project_camera(self, points_camera: np.ndarray) -> np.ndarray:
+        """Pixels (N, 2) of camera-frame points (N, 3) through the model (calibrate.models.project, cv2)."""
+        return models.project(self.model_spec, self.K, self.dist, points_camera)
+
+    def unproject(self, pixels: np.ndarray) -> np.ndarray:
+        """Normalized image points (N, 2) of ``pixels`` (calibrate.models.unproject: NaN where a fisheye's ray is
+        not in front of the lens plane)."""
+        return models.unproject(self.model_spec, self.K, self.dist, pixels)

@@ -16,11 +16,9 @@ import cv2
 import numpy as np
 
 from .camera_model import CameraModel
-from .geometric import INTRINSIC_NAMES, GeometricResult, intrinsic_vector
+from .geometric import INTRINSIC_NAMES, GeometricResult
 
 UNITS = {"fx": "px", "fy": "px", "cx": "px", "cy": "px"}
-# Iterate the undistortion to convergence (OpenCV's default is a fixed 5 steps, inexact for strong distortion).
-_UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 
 
 @dataclass(frozen=True)
@@ -40,25 +38,29 @@ class Row:
 
 
 def compare(estimate: CameraModel | GeometricResult, truth: CameraModel) -> list[Row]:
-    """Rows for fx, fy, cx, cy, k1, k2, p1, p2, k3 (an estimate's ``dist``, its std; a fisheye estimate: fx..cy
-    only; a rational or thin-prism one: also k4.. s4 against 0), then the mean and max rotation (deg) and translation (mm)
-    errors over the views whose names appear in both (none if no name matches)."""
+    """Rows for fx, fy, cx, cy, then the distortion coefficients when the estimate's model is the truth's
+    (``coefficients_comparable``): Brown-Conrady k1, k2, p1, p2, k3 (an estimate's ``dist``, its std; a rational
+    or thin-prism one: also k4.. s4 against 0) or Kannala-Brandt k1..k4; none when the models differ (a
+    Brown-Conrady estimate of a fisheye or the reverse: ``projection_rms`` compares them). Then the mean and max
+    rotation (deg) and translation (mm) errors over the views whose names appear in both (none if no name
+    matches). The std is the estimate's own (calibrate.covariance), NaN for a CameraModel estimate."""
     if isinstance(estimate, GeometricResult):
-        std = estimate.std_intrinsics
+        std = estimate.std
         model = estimate.to_camera_model()
     else:
-        std = np.full(len(INTRINSIC_NAMES), np.nan)
+        std = {}
         model = estimate
-    est = intrinsic_vector(model.K, model.dist)
-    tru = intrinsic_vector(truth.K, truth.dist)
-    rows = [_row(name, t, e, s, UNITS.get(name, "")) for name, t, e, s in zip(INTRINSIC_NAMES, tru, est, std)]
-    if isinstance(estimate, GeometricResult) and estimate.model_spec.fisheye:
-        # Kannala-Brandt coefficients are not the truth's Brown-Conrady ones: compare K only (and the projection).
-        rows = rows[:4]
-    elif isinstance(estimate, GeometricResult):
-        # The model's coefficients beyond k3 (rational, thin prism) against the truth's 0.
-        rows += [_row(name, 0.0, value, estimate.std[name], "")
-                 for name, value in list(estimate.values.items())[len(INTRINSIC_NAMES):]]
+    K_values = (model.K[0, 0], model.K[1, 1], model.K[0, 2], model.K[1, 2])
+    K_truth = (truth.K[0, 0], truth.K[1, 1], truth.K[0, 2], truth.K[1, 2])
+    rows = [_row(name, t, e, std.get(name, np.nan), UNITS[name])
+            for name, t, e in zip(INTRINSIC_NAMES[:4], K_truth, K_values)]
+    if coefficients_comparable(model, truth):
+        rows += [_row(name, t, e, std.get(name, np.nan), "")
+                 for name, t, e in zip(truth.coefficient_names, truth.dist, model.dist)]
+        if isinstance(estimate, GeometricResult) and not model.fisheye:
+            # The model's coefficients beyond k3 (rational, thin prism) against the truth's 0.
+            rows += [_row(name, 0.0, value, estimate.std[name], "")
+                     for name, value in list(estimate.values.items())[len(INTRINSIC_NAMES):]]
 
     truth_views = {v.name: v for v in truth.views}
     pairs = [(v, truth_views[v.name]) for v in model.views if v.name in truth_views]
@@ -77,26 +79,40 @@ def _row(name: str, truth: float, estimate: float, std: float, unit: str) -> Row
     return Row(name, float(truth), float(estimate), error, float(std), float(z), unit)
 
 
+def coefficients_comparable(estimate: CameraModel | GeometricResult, truth: CameraModel) -> bool:
+    """Whether the estimate's distortion coefficients mean what the truth's do (the same distortion_model)."""
+    if isinstance(estimate, GeometricResult):
+        estimate = estimate.to_camera_model()
+    return estimate.distortion_model == truth.distortion_model
+
+
+def comparison_note(estimate: CameraModel | GeometricResult, truth: CameraModel) -> str | None:
+    """One line saying why ``compare`` has no coefficient rows, or None when it has them."""
+    if coefficients_comparable(estimate, truth):
+        return None
+    model = estimate.to_camera_model() if isinstance(estimate, GeometricResult) else estimate
+    return (f"distortion coefficients not comparable: the estimate is {model.distortion_model}, the truth "
+            f"{truth.distortion_model}; K and the projection (same camera-frame ray) are compared")
+
+
 def projection_rms(estimate: CameraModel | GeometricResult, truth: CameraModel, n_grid: int = 32) -> float:
     """RMS pixel distance between where ``estimate`` and ``truth`` image the same rays, over an n_grid x n_grid
-    grid of pixels spanning the truth's image (corner pixels included).
+    grid of pixels spanning the truth's image (corner pixels included), whatever the two distortion models.
 
-    Each grid pixel is undistorted with the truth into a normalized ray (x, y, 1); both models project it,
-    so the result is exactly 0 for identical models whatever the undistortion's residual. No rotation is
+    Each grid pixel is undistorted with the truth into a normalized ray (x, y, 1) (a fisheye truth's pixels whose
+    ray is not in front of the lens plane, theta >= 90 degrees, are left out: no such ray); both models project
+    it, so the result is exactly 0 for identical models whatever the undistortion's residual. No rotation is
     fitted between the two camera frames: a principal-point error that the calibration offset by tilting
     every pose counts here in full, so expect about the std of fx, cx, cy even for a consistent estimate.
     """
     w, h = truth.image_size
     u, v = np.meshgrid(np.linspace(0, w - 1, n_grid), np.linspace(0, h - 1, n_grid))
-    pixels = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
-    xy = cv2.undistortPoints(pixels, truth.K, truth.dist, criteria=_UNDISTORT_CRITERIA).reshape(-1, 2)
-    rays = np.concatenate([xy, np.ones((len(xy), 1))], axis=1).reshape(-1, 1, 3)
-    zero = np.zeros(3)
-    if isinstance(estimate, GeometricResult):   # the fitted model itself, whatever its coefficients
-        uv_est = estimate.project_camera(rays.reshape(-1, 3))
-    else:
-        uv_est = cv2.projectPoints(rays, zero, zero, estimate.K, estimate.dist)[0].reshape(-1, 2)
-    uv_true = cv2.projectPoints(rays, zero, zero, truth.K, truth.dist)[0].reshape(-1, 2)
+    xy = truth.unproject(np.stack([u.ravel(), v.ravel()], axis=1))
+    xy = xy[np.all(np.isfinite(xy), axis=1)]
+    rays = np.c_[xy, np.ones(len(xy))]
+    # a GeometricResult projects with the fitted model itself, whatever its coefficients
+    uv_est = estimate.project_camera(rays)
+    uv_true = truth.project_camera(rays)
     return float(np.sqrt(np.mean(np.sum((uv_est - uv_true) ** 2, axis=1))))
 
 

@@ -170,17 +170,19 @@ def read_mrcal_text(text: str) -> dict:
     return ast.literal_eval("\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#")))
 
 
-def write_camera_exports(out_dir: str | os.PathLike, model: CameraModel, name: str = "camsim",
-                         fisheye_dist=None, dist=None, skip=()) -> dict:
+def write_camera_exports(out_dir: str | os.PathLike, model: CameraModel, name: str = "camsim", dist=None,
+                         skip=()) -> dict:
     """Write camera_ros.yaml (ROS), camchain.yaml (Kalibr), cameras.txt (COLMAP) and camera.cameramodel (mrcal)
-    into ``out_dir`` for ``model`` (or, with ``fisheye_dist`` [k1..k4], for the KB camera with model's K; with
-    ``dist``, 4-8 Brown-Conrady coefficients instead of model.dist), leaving out the file names in ``skip``.
-    Returns {"files": {name: path}, "skipped": {name: reason}}."""
+    into ``out_dir`` for ``model`` (its distortion_model: Brown-Conrady, or the kannala_brandt fisheye; with
+    ``dist``, 4-8 Brown-Conrady coefficients instead of a Brown-Conrady model's dist), leaving out the file
+    names in ``skip``. Returns {"files": {name: path}, "skipped": {name: reason}}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    fisheye = fisheye_dist is not None
+    fisheye = model.fisheye
+    if fisheye and dist is not None:
+        raise ValueError("dist replaces a Brown-Conrady model's coefficients; this model is kannala_brandt")
     K, size = model.K, model.image_size
-    dist = fisheye_dist if fisheye else (model.dist if dist is None else dist)
+    dist = model.dist if dist is None else dist
     files, skipped = {}, {}
     writers = {
         "camera_ros.yaml": lambda: yaml.safe_dump(ros_camera_info(K, dist, size, name, fisheye), sort_keys=False,

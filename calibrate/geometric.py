@@ -21,10 +21,11 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from camsim.optics.lens import kb_theta
 from camsim.optics.targets import object_points
 
 from . import covariance, models
-from .camera_model import CameraModel, View
+from .camera_model import BROWN_CONRADY, KANNALA_BRANDT, CameraModel, View
 from .covariance import Covariance
 
 INTRINSIC_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
@@ -44,11 +45,13 @@ class GeometricResult:
     residuals at the solution, column-equilibrated, full inverse, scaled by the residual variance). Per-view
     arrays are indexed like ``names``.
 
-    ``dist`` is always [k1, k2, p1, p2, k3] (camera.json, camera.yml, undistortion): the model's own coefficients
-    for the Brown-Conrady models up to 5 coefficients, else (rational, thin_prism, fisheye) the 5-coefficient
-    model closest to it over the image (``dist_approximation_rms_px`` says how close); ``coefficients`` is the
-    model's own vector (models.MODELS[model].coefficients). ``std_intrinsics`` holds the std of INTRINSIC_NAMES
-    (0 for a parameter held fixed or not in the model, NaN for the Brown coefficients of a fisheye model);
+    ``dist`` is always [k1, k2, p1, p2, k3] (geometric.json; camera.json and camera.yml of a Brown-Conrady fit):
+    the model's own coefficients for the Brown-Conrady models up to 5 coefficients, else (rational, thin_prism,
+    fisheye) the 5-coefficient model closest to it over the image (``dist_approximation_rms_px`` says how close);
+    a fisheye fit's camera.json is kannala_brandt with its own coefficients (``to_camera_model``);
+    ``coefficients`` is the model's own vector (models.MODELS[model].coefficients). ``std_intrinsics`` holds the
+    std of INTRINSIC_NAMES (0 for a parameter held fixed or not in the model, NaN for the Brown coefficients of a
+    fisheye model);
     ``std`` / ``values`` are keyed by the model's parameter names. ``std_opencv``: OpenCV's
     stdDeviationsIntrinsics for INTRINSIC_NAMES, kept for comparison only (None for fisheye)."""
 
@@ -105,10 +108,14 @@ class GeometricResult:
                                                                self.K[1, 2], self.coefficients])))
 
     def to_camera_model(self) -> CameraModel:
+        """camera.json of the estimate: a fisheye fit as kannala_brandt with its own 4 coefficients, any other as
+        Brown-Conrady ``dist``."""
+        fisheye = self.model_spec.fisheye
         return CameraModel(
-            self.image_size, self.K, self.dist,
+            self.image_size, self.K, self.coefficients if fisheye else self.dist,
             [View(n, R, t) for n, R, t in zip(self.names, self.R, self.t)],
             board={"inner_corners": list(self.pattern), "square_mm": self.square_m * 1e3},
+            distortion_model=KANNALA_BRANDT if fisheye else BROWN_CONRADY,
         )
 
     def project_camera(self, points_camera: np.ndarray) -> np.ndarray:
@@ -288,9 +295,12 @@ def bic(result: GeometricResult) -> float:
 def choose_model(object_points, image_points, image_size, flags: int = 0, fix_aspect_ratio: bool = False,
                  names=None, fix=(), pattern=(0, 0), square_m: float = 0.0,
                  candidates=models.AUTO_CANDIDATES) -> GeometricResult:
-    """``model: auto``: fit every candidate (models.AUTO_CANDIDATES, the nested Brown-Conrady chain) and keep the
-    one of least BIC [3] among those whose every free parameter the data determine (no undetermined and no poorly
-    determined parameter, calibrate.covariance); ``fix`` applies to each candidate where it names a free parameter.
+    """``model: auto``: fit every candidate (models.AUTO_CANDIDATES, the nested Brown-Conrady chain, and the fisheye
+    model when the data are wide-angle: a corner at models.AUTO_FISHEYE_MIN_ANGLE_DEG or more off axis under the
+    fisheye fit, ``max_field_angle_deg``; not with ``fix_aspect_ratio``, which cv2.fisheye cannot hold) and keep
+    the one of least BIC [3] among those whose every free parameter the data determine (no undetermined and no
+    poorly determined parameter, calibrate.covariance); ``fix`` applies to each candidate where it names a free
+    parameter.
 
     BIC rather than held-out views: it needs no second solve per fold, and its penalty ln(2N) per parameter
     (7.7 for 20 views of 54 corners) keeps a coefficient only when it lowers the residual sum by more than
@@ -306,7 +316,8 @@ def choose_model(object_points, image_points, image_size, flags: int = 0, fix_as
     if bad:
         raise ValueError(f"cannot fix {', '.join(map(repr, bad))}; it can fix {', '.join(sorted(every))}")
     fits, table, errors = {}, [], []
-    for name in candidates:
+    fisheye = () if fix_aspect_ratio or "fisheye" in candidates else ("fisheye",)
+    for name in (*candidates, *fisheye):
         spec = models.get(name)
         own = tuple(n for n in fix if n in models.fixable(spec))
         try:
@@ -314,7 +325,10 @@ def choose_model(object_points, image_points, image_size, flags: int = 0, fix_as
             fit = _fit(spec, own, object_points, image_points, image_size, flags, fix_aspect_ratio, names, pattern,
                        square_m)
         except (ValueError, cv2.error) as exc:
-            errors.append(f"{name}: {str(exc).strip().splitlines()[-1]}")
+            if name not in fisheye:   # a fisheye fit that fails says only that the data are not a fisheye's
+                errors.append(f"{name}: {str(exc).strip().splitlines()[-1]}")
+            continue
+        if name in fisheye and max_field_angle_deg(fit) < models.AUTO_FISHEYE_MIN_ANGLE_DEG:
             continue
         usable = not fit.covariance.undetermined and not fit.covariance.poorly_determined
         fits[name] = fit
@@ -332,6 +346,15 @@ def choose_model(object_points, image_points, image_size, flags: int = 0, fix_as
     chosen = fits[best["model"]]
     chosen.selection = table
     return chosen
+
+
+def max_field_angle_deg(result: GeometricResult) -> float:
+    """The largest angle (degrees) from the optical axis of a corner's ray under a fisheye fit: theta with
+    theta_d(theta) = |((u - cx) / fx, (v - cy) / fy)| (optics.lens.kb_theta, any angle)."""
+    uv = np.concatenate(result.corners)
+    K = result.K
+    theta_d = np.hypot((uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1])
+    return float(np.degrees(np.max(kb_theta(theta_d, result.coefficients))))
 
 
 def brown5_approximation(spec: models.Model, K: np.ndarray, coefficients: np.ndarray, image_size,

@@ -48,6 +48,9 @@ def new_camera_matrix(model: CameraModel, alpha: float, new_size: tuple[int, int
     (black borders appear); values between interpolate. ``new_size`` (W, H) defaults to the model's size."""
     if not 0.0 <= alpha <= 1.0:
         raise ValueError(f"alpha must be in [0, 1]; got {alpha}")
+    if model.fisheye:
+        raise ValueError("alpha (cv2.getOptimalNewCameraMatrix) is for a brown_conrady camera; give a kannala_brandt "
+                         "camera's new camera matrix")
     size = tuple(model.image_size)
     K_new, _ = cv2.getOptimalNewCameraMatrix(model.K, model.dist, size, alpha, tuple(new_size or size),
                                              centerPrincipalPoint=centre_principal_point)
@@ -99,7 +102,8 @@ def undistort_map(model: CameraModel, K_new: np.ndarray | None = None, new_size:
     if K_new.shape != (3, 3):
         raise ValueError(f"the new camera matrix must be 3x3; got shape {K_new.shape}")
     size = tuple(int(v) for v in (new_size or model.image_size))
-    map_x, map_y = cv2.initUndistortRectifyMap(model.K, model.dist, R, K_new, size, cv2.CV_32FC1)
+    init = cv2.fisheye.initUndistortRectifyMap if model.fisheye else cv2.initUndistortRectifyMap
+    map_x, map_y = init(model.K, model.dist, R, K_new, size, cv2.CV_32FC1)
     return UndistortMap(map_x, map_y, K_new.copy(), tuple(model.image_size))
 
 

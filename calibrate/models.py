@@ -62,8 +62,14 @@ MODELS: dict[str, Model] = {m.name: m for m in (
 MODEL_CHOICES = (*MODELS, "auto")
 # What ``auto`` chooses among: the nested Brown-Conrady chain k1k2 < k1k2p1p2 < k1k2p1p2k3 < rational. Chosen
 # explicitly only: thin_prism (its s1, s3 trade against the principal point and p1, p2: on Zhang's five images BIC
-# prefers it by 5 while it moves cx by 30 px, 6 of its sigma) and fisheye (another projection, not nested).
+# prefers it by 5 while it moves cx by 30 px, 6 of its sigma).
 AUTO_CANDIDATES = ("k1k2", "k1k2p1p2", "k1k2p1p2k3", "rational")
+# fisheye (another projection, not nested; BIC compares non-nested fits as well) joins auto's candidates only on
+# wide-angle data: a corner whose ray is this far or farther from the optical axis under the fisheye fit (a field
+# of view of 120 degrees or more, where the rectilinear r = tan(theta) the Brown models distort grows fast). On
+# narrower data a KB polynomial mimics a distorted rectilinear lens well enough to win BIC for a lens that is
+# none. The rule looks at the corners only, never at a truth.
+AUTO_FISHEYE_MIN_ANGLE_DEG = 60.0
 # Names ``fix`` takes per model: OpenCV fixes the principal point, p1/p2 and s1..s4 only together.
 FIX_GROUPS = {"cx": ("cx", "cy"), "cy": ("cx", "cy"), "p1": ("p1", "p2"), "p2": ("p1", "p2"),
               "s1": ("s1", "s2", "s3", "s4"), "s2": ("s1", "s2", "s3", "s4"), "s3": ("s1", "s2", "s3", "s4"),
@@ -180,16 +186,22 @@ def project(model: Model, K: np.ndarray, coefficients: np.ndarray, points: np.nd
 
 
 UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+FISHEYE_ROUND_TRIP_PX = 1e-3
 
 
 def unproject(model: Model, K: np.ndarray, coefficients: np.ndarray, pixels: np.ndarray) -> np.ndarray:
     """Normalized image points (N, 2) (x, y), the ray (x, y, 1) in the camera frame, of ``pixels`` (N, 2):
-    the model's distortion inverted iteratively to convergence (cv2.undistortPoints / cv2.fisheye.undistortPoints)."""
+    the model's distortion inverted iteratively to convergence (cv2.undistortPoints / cv2.fisheye.undistortPoints).
+    A fisheye pixel whose ray is not in front of the lens plane (theta >= 90 degrees: no (x, y, 1) exists; OpenCV
+    returns the mirrored point) or that does not invert is NaN: kept are those whose (x, y, 1) projects back
+    within FISHEYE_ROUND_TRIP_PX."""
     pts = np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
     K = np.asarray(K, dtype=np.float64)
     c = np.asarray(coefficients, dtype=np.float64).reshape(-1)
-    if model.fisheye:
-        out = cv2.fisheye.undistortPoints(pts, K, c, criteria=UNDISTORT_CRITERIA)
-    else:
-        out = cv2.undistortPoints(pts, K, c, criteria=UNDISTORT_CRITERIA)
-    return out.reshape(-1, 2)
+    if not model.fisheye:
+        return cv2.undistortPoints(pts, K, c, criteria=UNDISTORT_CRITERIA).reshape(-1, 2)
+    xy = cv2.fisheye.undistortPoints(pts, K, c, criteria=UNDISTORT_CRITERIA).reshape(-1, 2)
+    with np.errstate(invalid="ignore", over="ignore"):
+        back = project(model, K, c, np.c_[xy, np.ones(len(xy))])
+        ok = np.linalg.norm(back - pts.reshape(-1, 2), axis=1) <= FISHEYE_ROUND_TRIP_PX
+    return np.where(ok[:, None], xy, np.nan)

@@ -14,7 +14,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .camera_model import CameraModel
-from .compare import Row, compare, format_table, projection_rms, truth_reprojection_rms
+from .compare import Row, compare, comparison_note, format_table, projection_rms, truth_reprojection_rms
 from .detect import detect_checkerboard
 from . import plots, uncertainty as uncertainty_mod
 from .geometric import INTRINSIC_NAMES, GeometricResult, calibrate_camera, calibrate_points
@@ -28,6 +28,7 @@ class CalibrationRun:
 
     result: GeometricResult
     rows: list[Row] | None = None
+    note: str | None = None   # compare.comparison_note: why the coefficients were not compared
     projection_rms_px: float | None = None
     truth_reprojection_rms_px: float | None = None   # detected corners against the truth's projection
     skipped: list[str] = field(default_factory=list)   # views without a detected board
@@ -43,7 +44,7 @@ class CalibrationRun:
         r = self.result
         lines = [_model_line(r), ""]
         if self.rows is not None:
-            lines += [format_table(self.rows), ""]
+            lines += [format_table(self.rows)] + ([self.note] if self.note else []) + [""]
         else:
             units = {"fx": " [px]", "fy": " [px]", "cx": " [px]", "cy": " [px]"}
             lines += ["parameter  |      estimate |           std"]
@@ -195,6 +196,7 @@ def _finish(run: CalibrationRun, truth, out_dir, yaml: str, plots_out: bool) -> 
     if truth is not None:
         truth_model = truth if isinstance(truth, CameraModel) else CameraModel.read_json(truth)
         run.rows = compare(result, truth_model)
+        run.note = comparison_note(result, truth_model)
         run.projection_rms_px = projection_rms(result, truth_model)
         run.truth_reprojection_rms_px = truth_reprojection_rms(result, truth_model)
     if not result.covariance.undetermined:

@@ -36,8 +36,12 @@ UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-1
 
 def undistort_pixels(model: CameraModel, pixels: np.ndarray, K_new: np.ndarray | None = None) -> np.ndarray:
     """Distorted pixels (N, 2) -> normalized image points (x, y) (N, 2), or ideal pixels of the pinhole camera
-    ``K_new`` (3x3) when given: u' = K_new (x, y, 1)."""
+    ``K_new`` (3x3) when given: u' = K_new (x, y, 1). A kannala_brandt camera's pixels past 90 degrees off axis
+    are NaN (CameraModel.unproject)."""
     pts = np.asarray(pixels, dtype=np.float64).reshape(-1, 1, 2)
+    if model.fisheye:
+        xy = model.unproject(pts.reshape(-1, 2))
+        return xy if K_new is None else xy @ np.asarray(K_new, np.float64)[:2, :2].T + np.asarray(K_new)[:2, 2]
     out = cv2.undistortPoints(pts, model.K, model.dist, P=K_new, criteria=UNDISTORT_CRITERIA)
     return out.reshape(-1, 2)
 

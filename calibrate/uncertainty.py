@@ -112,8 +112,9 @@ def actual_error(result, truth: CameraModel, pixels: np.ndarray, distance_m: flo
                  frames: bool = True) -> np.ndarray:
     """Errors (G, 2) px of the estimate against ``truth`` at ``pixels`` of the truth's image (module docstring):
     with ``frames`` through the board frames of the views both share (matched by name), else the same
-    camera-frame ray. NaN rows where no view is shared."""
-    xy = models.unproject(models.get("k1k2p1p2k3"), truth.K, truth.dist, pixels)
+    camera-frame ray. The truth's ray of a pixel is its own model's (Brown-Conrady or Kannala-Brandt). NaN rows
+    where no view is shared, and where the truth has no ray (x, y, 1) (a fisheye past 90 degrees)."""
+    xy = truth.unproject(pixels)
     v = np.c_[xy, np.ones(len(xy))]
     finite = np.isfinite(distance_m)
     p = v / np.linalg.norm(v, axis=1, keepdims=True) * distance_m if finite else v
@@ -130,10 +131,14 @@ def actual_error(result, truth: CameraModel, pixels: np.ndarray, distance_m: flo
     return result.project_camera(p) - np.asarray(pixels, dtype=np.float64)
 
 
-def _figures(values: np.ndarray, shape, centre_value: float, corner_values: np.ndarray) -> dict:
-    return {"centre_px": float(centre_value), "mean_px": float(np.mean(values)),
-            "rms_px": float(np.sqrt(np.mean(values ** 2))), "worst_corner_px": float(np.max(corner_values)),
-            "max_px": float(np.max(values))}
+def _figures(values: np.ndarray, centre_value: float, corner_values: np.ndarray) -> dict:
+    """Centre, mean, RMS, worst corner and max of a map, over its finite values (a fisheye's pixels past 90
+    degrees have no ray (x, y, 1)); NaN where none is finite."""
+    v, c = values[np.isfinite(values)], corner_values[np.isfinite(corner_values)]
+    nan = float("nan")
+    return {"centre_px": float(centre_value), "mean_px": float(np.mean(v)) if v.size else nan,
+            "rms_px": float(np.sqrt(np.mean(v ** 2))) if v.size else nan,
+            "worst_corner_px": float(np.max(c)) if c.size else nan, "max_px": float(np.max(v)) if v.size else nan}
 
 
 def summary(result, truth: CameraModel | None = None, n_x: int = 32) -> dict:
@@ -153,14 +158,14 @@ def summary(result, truth: CameraModel | None = None, n_x: int = 32) -> dict:
         with np.errstate(invalid="ignore"):
             s = np.sqrt(np.trace(projection_covariance(result, every, dist, poses), axis1=1, axis2=2))
         out["maps"][f"predicted_{key}"] = s[:G].reshape(shape)
-        out["predicted"][key] = _figures(s[:G], shape, s[G], s[G + 1:])
+        out["predicted"][key] = _figures(s[:G], s[G], s[G + 1:])
     if truth is not None:
         for key, (dist, poses) in cases.items():
             e = np.linalg.norm(actual_error(result, truth, every, dist, frames=poses), axis=1)
-            if not np.all(np.isfinite(e)):
+            if not np.any(np.isfinite(e)):   # no view shared with the truth
                 continue
             out["maps"][f"actual_{key}"] = e[:G].reshape(shape)
-            out["actual"][key] = _figures(e[:G], shape, e[G], e[G + 1:])
+            out["actual"][key] = _figures(e[:G], e[G], e[G + 1:])
             pred = out["predicted"][key]["rms_px"]
             out["ratio"][key] = out["actual"][key]["rms_px"] / pred if pred > 0 else float("nan")
     return out

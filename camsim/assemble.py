@@ -254,9 +254,14 @@ def _why_no_views(cfg, lens, board, outline) -> str:
 
 
 def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> camera_model.CameraModel:
+    """truth/camera.json: the lens's K and its distortion, Brown-Conrady [k1, k2, p1, p2, k3] or, for a fisheye,
+    kannala_brandt [k1, k2, k3, k4] (what the renderer's projection, optics.projection.project_lens, uses)."""
     board = cfg.board
+    fisheye = lens.fisheye is not None
     return camera_model.CameraModel(
-        image_size=tuple(lens.resolution), K=lens.K, dist=np.array(lens.distortion, dtype=np.float64),
+        image_size=tuple(lens.resolution), K=lens.K,
+        dist=np.array(lens.fisheye if fisheye else lens.distortion, dtype=np.float64),
+        distortion_model=camera_model.KANNALA_BRANDT if fisheye else camera_model.BROWN_CONRADY,
         views=[camera_model.View(name=v.name, R=v.R, t=v.t) for v in views],
         lens=lens.lens_record(), pixel_pitch_um=[p * 1e6 for p in lens.pixel_pitch_m], fov_deg=lens.fov_deg(),
         depth_of_field=lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6),

@@ -11,7 +11,6 @@ import numpy as np
 
 from camsim.calibrate import boards as board_detect
 from camsim.calibrate import exports
-from camsim.calibrate.camera_model import CameraModel
 from camsim.optics import projection
 from camsim.optics.targets import target_points_world
 
@@ -39,15 +38,15 @@ def _truth_uv(asm, target: dict) -> list[np.ndarray]:
     return out
 
 
-def _estimate_dist(result) -> tuple[np.ndarray, bool] | str:
-    """(coefficients, fisheye) of a GeometricResult in the exporters' terms, or why it cannot be exported."""
-    spec = getattr(result, "model_spec", None)
-    coeffs = np.asarray(getattr(result, "coefficients", result.dist), float).reshape(-1)
-    if spec is not None and spec.fisheye:
-        return coeffs[:4], True
+def _estimate_dist(result) -> np.ndarray | None | str:
+    """The Brown-Conrady coefficients (up to 8) of a GeometricResult for the exporters, None for a fisheye fit
+    (its camera.json model holds them), or why it cannot be exported."""
+    if result.model_spec.fisheye:
+        return None
+    coeffs = np.asarray(result.coefficients, float).reshape(-1)
     if coeffs.size > 8 and np.any(coeffs[8:]):
         return "thin-prism coefficients s1..s4 have no counterpart in these formats"
-    return coeffs[:8], False
+    return coeffs[:8]
 
 
 def write(staging: Path, asm, outputs, calibration=None, grid=(8, 6)) -> list[str]:
@@ -56,18 +55,15 @@ def write(staging: Path, asm, outputs, calibration=None, grid=(8, 6)) -> list[st
     target = cfg.corner_target.model_dump() if cfg.corner_target is not None else None
     lines = []
     truth = asm.truth
-    exports.write_camera_exports(staging / "truth", truth, cfg.name, fisheye_dist=lens.fisheye,
-                                 skip=("camera_ros.yaml",))
+    exports.write_camera_exports(staging / "truth", truth, cfg.name, skip=("camera_ros.yaml",))
     if target is None or not cfg.calibration.enabled:
         return lines
     names = [v.name for v in asm.views]
     if target["type"] in CODED:
-        dets = [o.detection for o in outputs]
-        found = [None if d is None else (d.ids, d.corners) for d in dets]
+        found = [None if o.detection is None else (o.detection.ids, o.detection.corners) for o in outputs]
     else:
         n = len(target_points_world(target))
         found = [None if o.corners is None else (np.arange(n), o.corners) for o in outputs]
-        dets = None
     obj = target_points_world({**target, "position_m": (0, 0, 0), "rotation_deg": (0, 0, 0)})
     records = exports.corner_records(names, found, _truth_uv(asm, target), obj, tuple(lens.resolution), grid)
     exports.write_corners(staging / "calibration", records)
@@ -79,30 +75,22 @@ def write(staging: Path, asm, outputs, calibration=None, grid=(8, 6)) -> list[st
         if isinstance(got, str):
             lines.append(f"exports of the estimate skipped: {got}")
         else:
-            est = CameraModel(tuple(lens.resolution), calibration.result.K, np.zeros(5))
-            done = exports.write_camera_exports(staging / "calibration", est, cfg.name,
-                                                fisheye_dist=got[0] if got[1] else None,
-                                                dist=None if got[1] else got[0], skip=("camera_ros.yaml",))
+            done = exports.write_camera_exports(staging / "calibration", calibration.result.to_camera_model(),
+                                                cfg.name, dist=got, skip=("camera_ros.yaml",))
             lines += [f"{name} not written: {why}" for name, why in done["skipped"].items()]
-    if dets is not None and calibration is not None and lens.fisheye is not None:
-        e = calibration.result.K - lens.K   # truth/camera.json cannot hold Kannala-Brandt coefficients
-        lines.append(f"fisheye: fx, fy, cx, cy - truth = {e[0, 0]:+.3f}, {e[1, 1]:+.3f}, {e[0, 2]:+.3f}, "
-                     f"{e[1, 2]:+.3f} px")
     return lines
 
 
 def calibrate(staging: Path, asm, outputs):
     """The calibration core (calibrate.pipeline.calibrate_point_detections: camsim's covariance, model choice,
-    uncertainty, plots) on a coded board's partial views, compared with truth/camera.json; a fisheye lens is
-    fitted with the fisheye model and compared by its K only (that file has no Kannala-Brandt coefficients)."""
+    uncertainty, plots) on a coded board's partial views, compared with truth/camera.json (a fisheye's
+    kannala_brandt coefficients included)."""
     from camsim.calibrate import pipeline
 
     cfg, lens = asm.cfg, asm.lens
-    fisheye = lens.fisheye is not None
-    model = "fisheye" if fisheye else cfg.calibration.model
     return pipeline.calibrate_point_detections(
         [o.detection for o in outputs], tuple(lens.resolution), names=[o.path.stem for o in outputs],
-        out_dir=staging / "calibration", truth=None if fisheye else staging / "truth" / "camera.json",
-        fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, model=model, fix=tuple(cfg.calibration.fix),
-        plots_out=True)
+        out_dir=staging / "calibration", truth=staging / "truth" / "camera.json",
+        fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, model=cfg.calibration.model,
+        fix=tuple(cfg.calibration.fix), plots_out=True)
 

@@ -870,8 +870,10 @@ class CalibrationConfig(_Strict):
     model: Literal["auto", "k1k2", "k1k2p1p2", "k1k2p1p2k3", "rational", "thin_prism", "fisheye"] = Field(
         "auto", description="Distortion model fitted (calibrate.models): k1k2, k1k2p1p2, k1k2p1p2k3 (OpenCV's 5 "
                             "coefficients), rational (k1-k6, p1, p2), thin_prism (5 coefficients + s1-s4), fisheye "
-                            "(Kannala-Brandt k1-k4, cv2.fisheye); auto: the Brown-Conrady model of least BIC among "
-                            "those whose every parameter the data determine (stated in the summary).")
+                            "(Kannala-Brandt k1-k4, cv2.fisheye); auto: the model of least BIC among those whose every "
+                            "parameter the data determine (stated in the summary): the Brown-Conrady ones, and "
+                            "fisheye too when a corner lies 60 degrees or more off axis under a fisheye fit (the "
+                            "data's, never the truth's, field of view).")
     fix: list[Literal["cx", "cy", "k1", "k2", "k3", "k4", "k5", "k6", "p1", "p2", "s1", "s2", "s3", "s4"]] = Field(
         [], description="Parameters held fixed (no std, excluded from the covariance): distortion coefficients at "
                         "0, cx with cy at the image centre; p1 only with p2 and s1-s4 together (OpenCV's rule); "
@@ -1253,10 +1255,6 @@ class Config(_Strict):
             if any(cam.linear_velocity_m_per_s) or any(getattr(t, "velocity_m_per_s", (0, 0, 0)) for t in self.targets):
                 raise Problem(("scene", "unit_m"), "moving cameras and targets are simulated in metres; with a scene "
                               "in other units (unit_m not 1) only turning (angular_velocity_deg_per_s) is supported")
-        if self.camera.fisheye_coefficients is not None and self.calibration.enabled and self.board is not None:
-            raise Problem(("camera", "distortion"), "a kannala_brandt fisheye renders, but truth/camera.json cannot "
-                          "hold its coefficients yet, so the run cannot compare a calibration with the truth; set "
-                          "calibration.enabled: false")
         if self.views is not None and self.views.generate is not None and self.corner_target is None:
             raise Problem(("views", "generate"), "aims at the first checkerboard target; none is configured (nor a "
                           "charuco or aprilgrid target)")

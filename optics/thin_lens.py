@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .lens import kb_theta
+
 
 def irradiance_factor(f_number, focal_length_m, image_distance_m):
     """G = pi / (4 N^2) (f / d1)^2 [sr]: sensor irradiance per unit scene radiance on axis.
@@ -103,10 +105,14 @@ class ThinLensCamera:
         return (self.resolution[0] * self.pixel_pitch_m[0], self.resolution[1] * self.pixel_pitch_m[1])
 
     def fov_deg(self) -> dict[str, float]:
-        """Horizontal, vertical and diagonal field of view, 2 atan(d / 2 d_1), in degrees."""
+        """Horizontal, vertical and diagonal field of view, 2 atan(d / 2 d_1), in degrees; a fisheye's 2 theta with
+        theta_d(theta) = d / 2 d_1 (lens.kb_theta; may pass 180)."""
         w, h = self.sensor_size_m
         d1 = self.image_distance_m
-        fov = lambda d: math.degrees(2.0 * math.atan(d / (2.0 * d1)))  # noqa: E731
+        if self.fisheye is not None:
+            fov = lambda d: math.degrees(2.0 * float(kb_theta(d / (2.0 * d1), self.fisheye)))  # noqa: E731
+        else:
+            fov = lambda d: math.degrees(2.0 * math.atan(d / (2.0 * d1)))  # noqa: E731
         return {"horizontal": fov(w), "vertical": fov(h), "diagonal": fov(math.hypot(w, h))}
 
     def blur_diameter_m(self, object_distance_m) -> np.ndarray:

@@ -188,7 +188,7 @@ def test_write_camera_exports_writes_what_fits_and_says_why_not(tmp_path):
     out = exports.write_camera_exports(tmp_path, model)
     assert set(out["files"]) == {"camera_ros.yaml", "cameras.txt", "camera.cameramodel"}
     assert "radtan" in out["skipped"]["camchain.yaml"]
-    fish = exports.write_camera_exports(tmp_path / "f", model, fisheye_dist=KB)
+    fish = exports.write_camera_exports(tmp_path / "f", CameraModel(SIZE, K, KB, distortion_model="kannala_brandt"))
     assert set(fish["files"]) == {"camera_ros.yaml", "cameras.txt", "camchain.yaml"}
     assert "Kannala" in fish["skipped"]["camera.cameramodel"]
 
