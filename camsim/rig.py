@@ -7,10 +7,12 @@ pose ``rig.cameras[i]`` gives relative to it, with its own camera: and sensor: k
 
 (the first camera's frame playing the world: X_i = R_ia X_a + t_ia). Each camera is an ordinary run into its own
 folder (``DIR/NAME/``: images, calibration, truth), with its own seed (the config's for the first, derived for the
-others, so no two cameras share noise), and calibrates on its own; then every other camera's extrinsics relative
-to the first are recovered from the views both detected the board in (``calibrate.stereo``) and compared with the
-truth: ``rig.json`` and ``summary.txt`` in DIR. Boards: a checkerboard (every view sees all its corners, so the
-corners pair up by index).
+others, so no two cameras share noise), and calibrates on its own; then one joint bundle adjustment of all the
+cameras (``calibrate.stereo.rig_calibrate``: every camera's intrinsics, the extrinsics of the others relative to
+the first and every view's pose, from every view any camera detected the board in) recovers the extrinsics, which
+are compared with the truth: every camera relative to the first (with the rectification and depth check of that
+pair) and every other pair derived from them with its covariance propagated (``rig.json``, ``summary.txt`` in
+DIR). Boards: a checkerboard (a detected view has all its corners, so the corners pair up by index).
 """
 from __future__ import annotations
 
@@ -41,6 +43,7 @@ class RigResult:
     cameras: dict           # name: RunResult
     pairs: dict             # name: the rig.json record of its extrinsics relative to the first camera
     summary: str
+    between: dict           # 'NAME_K from NAME_J': the record of camera k relative to camera j (j, k > 0)
 
 
 def _pose_config(name: str, R: np.ndarray, t: np.ndarray) -> dict:
@@ -99,54 +102,77 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
         for cam in cameras:
             results[cam.name] = runner.run(cam.cfg, staging / cam.name, progress=progress, cache=cache)
         first = cameras[0]
-        ref = results[first.name].calibration.result
+        calibs = [results[cam.name].calibration.result for cam in cameras]
         obj = object_points(board.inner_corners, board.square_mm * 1e-3)
         board_world = target_points_world(board.model_dump())
         ref_poses = {p.name: assemble.pose_of(p) for p in first.cfg.views.poses}
-        lines = [f"camsim run '{cfg.name}': a rig of {len(cameras)} cameras -> {out_dir}/"]
-        for cam in cameras[1:]:
-            other = results[cam.name].calibration.result
-            shared = [n for n in ref.names if n in other.names]
-            ia = [ref.names.index(n) for n in shared]
-            ib = [other.names.index(n) for n in shared]
-            res = stereo.stereo_calibrate(obj, [ref.corners[k] for k in ia], [other.corners[k] for k in ib], ref.K,
-                                          ref.dist, other.K, other.dist, cfg.camera.resolution, names=shared)
-            truth_r = _rvec(cam.R)
-            points_a = [board_world @ ref_poses[n][0].T + ref_poses[n][1] for n in shared]
+        used = [n for n in ref_poses if any(n in c.names for c in calibs)]
+        corners = [[c.corners[c.names.index(n)] if n in c.names else None for n in used] for c in calibs]
+        joint = stereo.rig_calibrate(obj, corners, [(c.K, c.dist) for c in calibs], cfg.camera.resolution,
+                                     names=used, cameras=[cam.name for cam in cameras])
+        lines = [f"camsim run '{cfg.name}': a rig of {len(cameras)} cameras -> {out_dir}/",
+                 f"joint solve of {len(cameras)} cameras over {len(used)} views: residual {joint.rms_px:.3f} px "
+                 f"RMS, condition {joint.condition:.3g}"]
+        for k, cam in enumerate(cameras[1:], start=1):
+            res = joint.pair(0, k)
+            record = _record(res, cam.R, cam.t)
+            both = [used.index(n) for n in res.views]
+            points_a = [board_world @ ref_poses[n][0].T + ref_poses[n][1] for n in res.views]
             (Ka, da), (Kb, db) = res.intrinsics  # as the joint solve refined them, with R and T
             depth = stereo.rectified_depth(res, Ka, da, Kb, db, cfg.camera.resolution,
-                                           [ref.corners[k] for k in ia], [other.corners[k] for k in ib], points_a)
-            err_r, err_t = res.rvec - truth_r, res.T - cam.t
-            baseline = float(np.linalg.norm(cam.t))
-            record = {
-                "views": shared, "rms_px": res.rms_px, "condition": res.condition,
-                "truth": {"rvec_rad": truth_r.tolist(), "T_m": cam.t.tolist(), "baseline_m": baseline},
-                "estimate": {"rvec_rad": res.rvec.tolist(), "T_m": res.T.tolist(), "baseline_m": res.baseline_m,
-                             "rvec_opencv_rad": res.rvec_opencv.tolist(), "T_opencv_m": res.T_opencv.tolist()},
-                "std": {"rvec_rad": res.std_rvec.tolist(), "T_m": res.std_T.tolist(),
-                        "baseline_m": res.std_baseline_m},
-                "error": {"rvec_rad": err_r.tolist(), "T_m": err_t.tolist(), "baseline_m": res.baseline_m - baseline,
-                          "rotation_deg": stereo.rotation_angle_deg(res.R, cam.R)},
-                "error_over_std": {"rvec": (err_r / res.std_rvec).tolist(), "T": (err_t / res.std_T).tolist(),
-                                   "baseline": (res.baseline_m - baseline) / res.std_baseline_m},
-                "rectification": depth,
-            }
+                                           [corners[0][v] for v in both], [corners[k][v] for v in both], points_a)
+            record["rectification"] = depth
             pairs[cam.name] = record
-            worst = max(abs(v) for v in record["error_over_std"]["rvec"] + record["error_over_std"]["T"])
-            lines.append(
-                f"{cam.name} from {first.name} ({len(shared)} views): baseline {res.baseline_m * 1e3:.3f} mm "
-                f"(truth {baseline * 1e3:.3f}, error {(res.baseline_m - baseline) * 1e6:+.1f} um = "
-                f"{record['error_over_std']['baseline']:+.2f} std), rotation error "
-                f"{record['error']['rotation_deg'] * 3600:.1f} arcsec; worst extrinsic error {worst:.2f} std; "
-                f"rectified rows {depth['rectified_row_rms_px']:.3f} px RMS, depth from disparity "
-                f"{100 * depth['depth_rel_error_rms']:.3f} % RMS (corner noise alone "
-                f"{100 * depth['depth_rel_error_expected_rms']:.3f} %)")
+            lines.append(f"{cam.name} from {first.name} ({len(res.views)} views): {_line(record)}; rectified rows "
+                         f"{depth['rectified_row_rms_px']:.3f} px RMS, depth from disparity "
+                         f"{100 * depth['depth_rel_error_rms']:.3f} % RMS (corner noise alone "
+                         f"{100 * depth['depth_rel_error_expected_rms']:.3f} %)")
+        between = {}
+        for j, cam_j in enumerate(cameras[1:], start=1):
+            for k, cam_k in enumerate(cameras[j + 1:], start=j + 1):
+                R = cam_k.R @ cam_j.R.T
+                record = _record(joint.pair(j, k), R, cam_k.t - R @ cam_j.t)
+                between[f"{cam_k.name} from {cam_j.name}"] = record
+                lines.append(f"{cam_k.name} from {cam_j.name} (derived): {_line(record)}")
         summary = "\n".join(lines)
-        (staging / "rig.json").write_text(json.dumps({"reference": first.name, "pairs": pairs}, indent=2) + "\n")
+        solve = {"cameras": joint.cameras, "views": joint.views, "rms_px": joint.rms_px,
+                 "condition": joint.condition, "seen": {c: [n for n, s in zip(joint.views, row) if s]
+                                                        for c, row in zip(joint.cameras, joint.seen)}}
+        (staging / "rig.json").write_text(json.dumps({"reference": first.name, "solve": solve, "pairs": pairs,
+                                                      "between": between}, indent=2) + "\n")
         (staging / "summary.txt").write_text(summary + "\n")
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
     results = {k: dataclasses.replace(r, out_dir=Path(out_dir) / k) for k, r in results.items()}
-    return RigResult(Path(out_dir), results, pairs, summary)
+    return RigResult(Path(out_dir), results, pairs, summary, between)
+
+
+def _record(res, R_true: np.ndarray, T_true: np.ndarray) -> dict:
+    """rig.json's record of one camera pair: truth, estimate (and the start), std, error, error / std."""
+    from camsim.calibrate import stereo
+
+    truth_r = _rvec(R_true)
+    err_r, err_t = res.rvec - truth_r, res.T - T_true
+    baseline = float(np.linalg.norm(T_true))
+    return {
+        "views": res.views, "rms_px": res.rms_px, "condition": res.condition,
+        "truth": {"rvec_rad": truth_r.tolist(), "T_m": T_true.tolist(), "baseline_m": baseline},
+        "estimate": {"rvec_rad": res.rvec.tolist(), "T_m": res.T.tolist(), "baseline_m": res.baseline_m,
+                     "rvec_opencv_rad": res.rvec_opencv.tolist(), "T_opencv_m": res.T_opencv.tolist()},
+        "std": {"rvec_rad": res.std_rvec.tolist(), "T_m": res.std_T.tolist(), "baseline_m": res.std_baseline_m},
+        "error": {"rvec_rad": err_r.tolist(), "T_m": err_t.tolist(), "baseline_m": res.baseline_m - baseline,
+                  "rotation_deg": stereo.rotation_angle_deg(res.R, R_true)},
+        "error_over_std": {"rvec": (err_r / res.std_rvec).tolist(), "T": (err_t / res.std_T).tolist(),
+                           "baseline": (res.baseline_m - baseline) / res.std_baseline_m},
+    }
+
+
+def _line(record: dict) -> str:
+    z = record["error_over_std"]
+    worst = max(abs(v) for v in z["rvec"] + z["T"])
+    est, truth, err = record["estimate"], record["truth"], record["error"]
+    return (f"baseline {est['baseline_m'] * 1e3:.3f} mm (truth {truth['baseline_m'] * 1e3:.3f}, error "
+            f"{err['baseline_m'] * 1e6:+.1f} um = {z['baseline']:+.2f} std), rotation error "
+            f"{err['rotation_deg'] * 3600:.1f} arcsec; worst extrinsic error {worst:.2f} std")
 
 
 def _rvec(R: np.ndarray) -> np.ndarray:

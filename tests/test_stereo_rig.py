@@ -57,7 +57,7 @@ def test_joint_jacobian_matches_finite_differences():
              KB[1, 2]]), DB[:2], cv2.Rodrigues(RIG_R)[0].ravel(), RIG_T]
     theta += [np.r_[cv2.Rodrigues(R)[0].ravel(), t] for R, t in views]
     theta = np.concatenate(theta)
-    args = (layout, OBJ, ca, cb)
+    args = (layout, [[(0, OBJ, a), (1, OBJ, b)] for a, b in zip(ca, cb)])
     _, J = stereo._residuals_and_jacobian(theta, *args)
     fd = np.empty_like(J)
     for i in range(theta.size):
