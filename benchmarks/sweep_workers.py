@@ -33,7 +33,8 @@ def tasks(n: int, scratch: Path, offset: int = 0) -> list[dict]:
         data["sensor"]["exposure_time_s"] /= 4
         cfg = config.parse(data)
         out.append({"index": i, "name": f"cell_{offset + i:04d}", "data": data, "source": "bench", "base_dir": ".",
-                    "config_hash": hashlib.sha256(config.resolved_yaml(cfg).encode()).hexdigest(),
+                    "key": hashlib.sha256(config.resolved_yaml(cfg).encode()).hexdigest(),
+                    "fn": "camsim.sweep:run_cell",
                     "group": f"g{offset + i}", "cache": None, "scratch": str(scratch)})
     return out
 

@@ -77,7 +77,7 @@ def render_key(cfg: cfgmod.Config, f_number: float, exposure_time_s: float) -> t
     return (f_number, exposure_time_s, shutter_of(cfg, exposure_time_s).line_time_s)
 
 
-def _scene_files(path: Path, seen: set | None = None) -> list[Path]:
+def scene_files(path: Path, seen: set | None = None) -> list[Path]:
     """A Mitsuba XML scene file and every file it names (meshes, textures, included XML, recursively)."""
     import xml.etree.ElementTree as ET
 
@@ -97,7 +97,7 @@ def _scene_files(path: Path, seen: set | None = None) -> list[Path]:
         name = el.get("filename") if el.tag == "include" else (el.get("value") if el.get("name") == "filename"
                                                                  else None)
         if name and "$" not in name:
-            out += _scene_files(path.parent / name, seen)
+            out += scene_files(path.parent / name, seen)
     return out
 
 
@@ -133,7 +133,7 @@ def scene_key(mi, cfg: cfgmod.Config, wavelengths_nm) -> dict:
     if cfg.scene is not None:
         sc = cfg.scene.model_dump(mode="json")
         sc["files"] = [] if cfg.scene.file is None else [[f.name, cache.file_digest(f)]
-                                                         for f in _scene_files(Path(cfg.scene.file))]
+                                                         for f in scene_files(Path(cfg.scene.file))]
         key["user_scene"] = sc
     if time_matters(cfg):
         key["motion"] = cfg.motion.model_dump(mode="json")

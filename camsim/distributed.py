@@ -1,18 +1,18 @@
-"""Where sweep cells run: in this process (``--serial``), on an embedded Dask ``LocalCluster`` (the default; one
-worker process per usable core, one render at a time in each, Dr.Jit's thread pool split between them), or on an
-existing Dask cluster (``--scheduler tcp://HOST:8786``: ``dask scheduler`` / ``dask worker``, Kubernetes, SLURM
-through dask-jobqueue).
+"""Where the cells of a sweep or a study run (``camsim.engine``): in this process (``--serial``), on an embedded
+Dask ``LocalCluster`` (the default; one worker process per usable core, one render at a time in each, Dr.Jit's
+thread pool split between them), or on an existing Dask cluster (``--scheduler tcp://HOST:8786``: ``dask
+scheduler`` / ``dask worker``, Kubernetes, SLURM through dask-jobqueue).
 
-Each task is ``run_cell``: it initialises its worker process once (``init_worker``: the Mitsuba variant, Dr.Jit's
-thread count and camsim's camera plugin, which a fresh process does not have), runs the cell's ``camsim run``
-into a scratch folder, and *returns the files* (relative path -> bytes) with the cell's timings and render
-counts. The client alone writes them: into the resume journal as each cell arrives, and into ``--out`` through
-the staging folder at the end. Returning results instead of letting workers write a shared folder keeps the
-output rules of one run for the whole sweep (nothing half-written, nothing outside ``--out``, an output that
-appears at once), needs no file system shared with the workers (a cloud cluster has none), and makes a worker
-that dies mid-cell harmless: it wrote nothing the client uses, and Dask runs the cell again on another worker
-(the scheduler's ``allowed-failures``). A cell is a pure function of its config, so where and how often it ran
-changes no byte of the results.
+Each task is ``run_task``: it initialises its worker process once (``init_worker``: the Mitsuba variant, Dr.Jit's
+thread count and camsim's camera plugin, which a fresh process does not have), runs the cell's function (a
+sweep cell's ``camsim run``, a study's group of settings) and *returns the files* (relative path -> bytes) with
+the cell's timings and render counts. The client alone writes them: into the resume journal as each cell
+arrives, and into ``--out`` through the staging folder at the end. Returning results instead of letting workers
+write a shared folder keeps the output rules of one run for the whole sweep (nothing half-written, nothing
+outside ``--out``, an output that appears at once), needs no file system shared with the workers (a cloud
+cluster has none), and makes a worker that dies mid-cell harmless: it wrote nothing the client uses, and Dask
+runs the cell again on another worker (the scheduler's ``allowed-failures``). A cell is a pure function of its
+config, so where and how often it ran changes no byte of the results.
 
 Workers keep their renders in the client's render cache folder (``--cache`` or the default), at the same path on
 their own machine (on a shared file system it is one cache for all). Files a config names (a scene file, a
@@ -23,7 +23,6 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
-import shutil
 import socket
 import tempfile
 import time
@@ -59,29 +58,41 @@ class _Collect(logging.Handler):
         self.lines.append(record.getMessage())
 
 
-def _scratch(wanted: str | None) -> Path:
-    """A folder for the cell's run: the client's scratch folder where this process sees it (same machine),
-    else the Dask worker's local directory, else the system's temporary folder."""
+def scratch_folder(task: dict) -> Path:
+    """A fresh folder for one cell's work (removed by the caller): under the client's scratch folder where this
+    process sees it (same machine), else the Dask worker's local directory, else the system's temporary
+    folder."""
+    wanted = task.get("scratch")
     if wanted and Path(wanted).parent.is_dir():
         Path(wanted).mkdir(exist_ok=True)
-        return Path(wanted)
-    with contextlib.suppress(Exception):
-        from distributed import get_worker
+        where = Path(wanted)
+    else:
+        where = Path(tempfile.gettempdir())
+        with contextlib.suppress(Exception):
+            from distributed import get_worker
 
-        return Path(get_worker().local_directory)
-    return Path(tempfile.gettempdir())
+            where = Path(get_worker().local_directory)
+    return Path(tempfile.mkdtemp(prefix=f"{task['name']}-", dir=where))
 
 
-def run_cell(task: dict) -> dict:
-    """Run one sweep cell (``task``: its config document and where to cache); its files and records."""
+def render_store(task: dict):
+    """The render cache a task names (``cache``, ``cache_max_bytes``), None for none."""
+    from . import cache
+
+    return cache.RenderStore(task["cache"], task.get("cache_max_bytes")) if task.get("cache") else None
+
+
+def run_task(task: dict) -> dict:
+    """Run one cell: ``task["fn"]`` ("module:function", e.g. ``camsim.sweep:run_cell``) called with the task,
+    returning its ``files`` (relative path -> bytes), ``renders`` (hits, misses) and ``timings``; here it gains
+    the seconds it took, where it ran and the warnings it logged."""
+    import importlib
+
     init_worker(task.get("threads"), task.get("variant", "auto"))
-    from . import cache, outdir, runner
-    from . import config as cfgmod
     from .log import logger
 
-    cfg = cfgmod.parse(task["data"], task["source"], {}, task["base_dir"])
-    store = cache.RenderStore(task["cache"], task["cache_max_bytes"]) if task.get("cache") else None
-    work = Path(tempfile.mkdtemp(prefix=f"{task['name']}-", dir=_scratch(task.get("scratch"))))
+    module, _, name = task["fn"].partition(":")
+    fn = getattr(importlib.import_module(module), name)
     handler, propagate, others = _Collect(), logger.propagate, list(logger.handlers)
     for h in others:  # the cell's warnings go back to the client with its results (the command prints them)
         logger.removeHandler(h)
@@ -89,27 +100,20 @@ def run_cell(task: dict) -> dict:
     logger.propagate = False
     t0 = time.perf_counter()
     try:
-        try:
-            result = runner.run(cfg, work / "run", progress=False, cache=store)
-            renders, timings = result.renders, result.timings_s
-        except outdir.RunFailed:  # a stage failed after the renders: the cell's folder says so (status.json)
-            renders, timings = {}, {}
-        files = {p.relative_to(work / "run").as_posix(): p.read_bytes()
-                 for p in sorted((work / "run").rglob("*")) if p.is_file()}
+        result = fn(task)
     finally:
         logger.removeHandler(handler)
         for h in others:
             logger.addHandler(h)
         logger.propagate = propagate
-        shutil.rmtree(work, ignore_errors=True)
     address = None
     with contextlib.suppress(Exception):
         from distributed import get_worker
 
         address = get_worker().address
-    return {"index": task["index"], "files": files, "renders": renders, "timings": timings,
-            "seconds": time.perf_counter() - t0, "worker": f"{socket.gethostname()}:{os.getpid()}",
-            "address": address, "warnings": handler.lines}
+    return {"index": task["index"], "files": result["files"], "renders": result.get("renders", {}),
+            "timings": result.get("timings", {}), "seconds": time.perf_counter() - t0,
+            "worker": f"{socket.gethostname()}:{os.getpid()}", "address": address, "warnings": handler.lines}
 
 
 class Serial:
@@ -120,7 +124,7 @@ class Serial:
 
     def map(self, tasks):
         for task in tasks:
-            yield run_cell(task)
+            yield run_task(task)
 
     def close(self):
         pass
@@ -139,8 +143,8 @@ class DaskExecutor:
                             + (f" (dashboard {link})" if link else ""))
 
     def _submit(self, task, near=None):
-        return self.client.submit(run_cell, {**task, "threads": task.get("threads") or self.threads},
-                                  key=f"camsim-{task['name']}-{task['config_hash'][:16]}", pure=False,
+        return self.client.submit(run_task, {**task, "threads": task.get("threads") or self.threads},
+                                  key=f"camsim-{task['name']}-{task['key'][:16]}", pure=False,
                                   **({"workers": [near], "allow_other_workers": True} if near else {}))
 
     def map(self, tasks):

@@ -21,7 +21,7 @@ from camsim.renderer import exr, render, truth_maps
 from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
-from . import assemble, board_outputs, capture, html_report, limits, noise_budget, outdir, seeds
+from . import assemble, board_outputs, capture, html_report, limits, measurements, noise_budget, outdir, seeds
 from . import resume as journals
 from .log import warn
 from . import config as cfgmod
@@ -74,7 +74,7 @@ def channel_calibration(asm: assemble.Assembly, corners_per_view, names, out_dir
 
 def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, frame, exposure_time_s: float):
     """The view's files: radiance EXR, raw PNG and DNG, the developed images (pipeline steps) and the 16-bit
-    linear gray image calibration measures; returns the gray image (uint16) and its path."""
+    linear gray image calibration measures; returns the gray image (uint16), its path and the developed state."""
     cfg = asm.cfg
     state = asm.develop(frame, out_stem=staging / "images" / name)
     if cfg.output.radiance_exr:
@@ -93,7 +93,7 @@ def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, fra
     path = staging / "images" / "gray" / f"{name}.png"
     gray16 = np.clip(gray * 65535.0 + 0.5, 0, 65535).astype(np.uint16)
     sensor_io.write_png16(path, gray16)
-    return gray16, path
+    return gray16, path, state
 
 
 @dataclass
@@ -106,10 +106,11 @@ class ViewOutput:
     channel_corners: list | None = None
     seconds: float = 0.0
     detection: object | None = None   # a ChArUco / AprilGrid board's corners (camsim.board_outputs)
+    measurements: dict | None = None  # SNR, blur and MTF50, Delta E of the view's targets (camsim.measurements)
 
 
 def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly, index: int, name: str, integrals,
-                  exposure_time_s: float, per_channel: bool) -> ViewOutput:
+                  exposure_time_s: float, per_channel: bool, chart_polygons=None) -> ViewOutput:
     """Expose, develop and write one view, and find the board in it: all of it numpy, OpenCV and encoders that
     release the GIL, so it runs on a worker thread while the next view renders."""
     t0 = time.perf_counter()
@@ -117,8 +118,11 @@ def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly,
     # One noise thread: the run's parallelism is the worker threads and the render (same draws for any count).
     frame = camera.expose(integrals, asm.lens, exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", index),
                           keep_electrons_mean=False, threads=1)
-    gray16, path = _write_view(staging, asm, name, integrals, frame, exposure_time_s)
+    gray16, path, state = _write_view(staging, asm, name, integrals, frame, exposure_time_s)
     out = ViewOutput(path)
+    if measurements.measurable(cfg):
+        out.measurements = measurements.view_measurements(asm, asm.views[index], integrals, frame, state,
+                                                          exposure_time_s, chart_polygons)
     if asm.calibrates:
         # The array the PNG holds (lossless): what calibrate_images would read back from the file.
         out.corners = detect_checkerboard(gray16, tuple(asm.board.inner_corners), cfg.calibration.detector)
@@ -225,7 +229,8 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
                     while len(busy := [f for f in pending if not f.done()]) > WORKERS:
                         wait(busy, return_when=FIRST_COMPLETED)
                     pending.append(pool.submit(_sensor_stage, staging, camera, asm, i, view.name, integrals,
-                                               exposure_time_s, per_channel))
+                                               exposure_time_s, per_channel,
+                                               chart_truth["views"][view.name] if chart_truth else None))
                     for f in pending:
                         if f.done() and f.exception() is not None:
                             raise f.exception()
@@ -239,6 +244,9 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
         bar.close()
         timings["sensor_s"] = sum(o.seconds for o in outputs)
         (staging / "exposure.json").write_text(json.dumps(exposure_records, indent=2) + "\n")
+        if measurements.measurable(cfg):
+            (staging / "measurements.json").write_text(json.dumps(
+                {v.name: o.measurements for v, o in zip(views, outputs)}, indent=1) + "\n")
         if scene_record:
             (staging / "render" / "scene.json").write_text(json.dumps(scene_record, indent=2) + "\n")
         ratios = camera.noise.get("ratio_per_view")

@@ -20,14 +20,16 @@ error names the cell, its values and the key). Each cell is a ``camsim run`` (``
 with the cell's values; its folder is ``cells/cell_NNNN/``, and the table ``results.csv`` / ``results.parquet``
 has one row per cell: the cell, the SHA-256 of its resolved config (``config_hash``), its axis values, its
 status and the metrics read from the files the run wrote (calibration error, std and error/std per parameter
-against the truth, RMS errors, clipping, EV, render noise). Timings and where a cell ran are in ``timings.csv``,
-the one file that differs between two executions.
+against the truth, RMS errors, clipping, EV, render noise, and what ``camsim.measurements`` measured: the SNR of
+flat patches, the blur and MTF50 of edges, the Delta E 2000 of a colour chart, each with its prediction).
+Timings and where a cell ran are in ``timings.csv``, the one file that differs between two executions.
 
-Execution (``camsim.distributed``): serially in this process, on an embedded Dask ``LocalCluster`` (the
-default, sized to the machine), or on an existing Dask cluster (``--scheduler``). Workers return each cell's
-files to this process, which alone writes the output (module ``camsim.distributed`` says why). A finished cell
-is kept in the resume journal beside ``--out`` (``camsim.resume``) as soon as it arrives, so ``--resume`` after
-an interruption runs only the cells that are missing. The outputs are byte-identical whatever the execution.
+Execution (``camsim.engine``, ``camsim.distributed``): serially in this process, on an embedded Dask
+``LocalCluster`` (the default, sized to the machine), or on an existing Dask cluster (``--scheduler``). Workers
+return each cell's files to this process, which alone writes the output (module ``camsim.distributed`` says
+why). A finished cell is kept in the resume journal beside ``--out`` (``camsim.resume``) as soon as it arrives,
+so ``--resume`` after an interruption runs only the cells that are missing. The outputs are byte-identical
+whatever the execution.
 """
 from __future__ import annotations
 
@@ -360,6 +362,32 @@ def _lookup(data, dotted: str):
     return data
 
 
+def _measurement_columns(views: list[dict]) -> dict:
+    """The run's measurements (``camsim.measurements``) as columns, each the mean over the views that measured
+    it: per target k ``snr_target{k}`` and ``snr_predicted_target{k}``, ``blur_px_target{k}``,
+    ``blur_predicted_px_target{k}``, ``mtf50_cy_px_target{k}``; and the chart's ``delta_e_2000_mean`` and
+    ``delta_e_2000_max`` (the worst patch over the views)."""
+    sums: dict[str, list] = {}
+    for view in views:
+        for k, m in (view.get("snr") or {}).items():
+            sums.setdefault(f"snr_target{k}", []).append(m.get("snr_measured"))
+            sums.setdefault(f"snr_predicted_target{k}", []).append(m.get("snr_predicted"))
+        for k, m in (view.get("edges") or {}).items():
+            for key, col in (("blur_px", "blur_px"), ("blur_predicted_px", "blur_predicted_px"),
+                             ("mtf50_cy_px", "mtf50_cy_px")):
+                sums.setdefault(f"{col}_target{k}", []).append(m.get(key))
+        chart = view.get("chart") or {}
+        if "delta_e_2000_mean" in chart:
+            sums.setdefault("delta_e_2000_mean", []).append(chart["delta_e_2000_mean"])
+            sums.setdefault("delta_e_2000_max", []).append(chart["delta_e_2000_max"])
+    out = {}
+    for col, values in sums.items():
+        values = [v for v in values if isinstance(v, (int, float)) and math.isfinite(v)]
+        if values:
+            out[col] = max(values) if col == "delta_e_2000_max" else math.fsum(values) / len(values)
+    return out
+
+
 def metrics_of(files: dict[str, bytes], wanted: list[str] | None = None) -> dict:
     """The metric columns of one cell from the files its run wrote (relative path -> bytes)."""
     out: dict = {}
@@ -392,6 +420,9 @@ def metrics_of(files: dict[str, bytes], wanted: list[str] | None = None) -> dict
             if vals:
                 out[f"{k}_{agg}" if k == "clipped_fraction" else k] = max(vals) if agg == "max" else \
                     math.fsum(vals) / len(vals)
+    measured = _json(files, "measurements.json")
+    if isinstance(measured, dict) and measured:
+        out.update(_measurement_columns([v for v in measured.values() if isinstance(v, dict)]))
     noise = _json(files, "render/noise_budget.json")
     if isinstance(noise, dict):
         if "spp" in noise:
@@ -507,3 +538,27 @@ def sweep_record(sweep: Sweep) -> dict:
     return {"name": sweep.name, "source": sweep.source, "mode": sweep.mode, "axes": sweep.axes, "set": sweep.fixed,
             "metrics": sweep.metrics, "plot": sweep.plot,
             "cells": [{"cell": c.name, "config_hash": c.config_hash, "values": c.values} for c in sweep.cells]}
+
+
+# --- one cell ---------------------------------------------------------------------------------------------------
+
+def run_cell(task: dict) -> dict:
+    """One sweep cell on a worker (``camsim.distributed.run_task``): its config's ``camsim run`` into a scratch
+    folder; the run folder's files, renders and timings."""
+    import shutil
+
+    from . import distributed, outdir, runner
+
+    cfg = cfgmod.parse(task["data"], task["source"], {}, task["base_dir"])
+    work = distributed.scratch_folder(task)
+    try:
+        try:
+            result = runner.run(cfg, work / "run", progress=False, cache=distributed.render_store(task))
+            renders, timings = result.renders, result.timings_s
+        except outdir.RunFailed:  # a stage failed after the renders: the cell's folder says so (status.json)
+            renders, timings = {}, {}
+        files = {p.relative_to(work / "run").as_posix(): p.read_bytes()
+                 for p in sorted((work / "run").rglob("*")) if p.is_file()}
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+    return {"files": files, "renders": renders, "timings": timings}

@@ -82,11 +82,11 @@ def test_flat_field_runs_and_calibrates(tmp_path, capsys):
 
 
 def test_studies_project_through_the_distortion():
-    """Patch regions and blur predictions of the exposure study, the colour chart's truth and view generation
-    use camsim.optics.projection, which equals OpenCV's projectPoints under a distorting lens (where the pinhole
-    projection is off by pixels)."""
+    """Patch regions and blur predictions of the run's measurements and the exposure study, the colour chart's
+    truth and view generation use camsim.optics.projection, which equals OpenCV's projectPoints under a
+    distorting lens (where the pinhole projection is off by pixels)."""
+    from camsim import measurements
     from camsim.optics import poses, projection
-    from camsim.studies import exposure
 
     cfg = config.parse(ci_sized_config("calibration_distorted.yaml"))
     lens = assemble.lens_of(cfg)
@@ -96,7 +96,7 @@ def test_studies_project_through_the_distortion():
                                   np.array(lens.distortion))[0].reshape(-1, 2)
     ours = projection.project(lens.K, lens.distortion, R, t, pts)[0]
     np.testing.assert_allclose(ours, reference, atol=1e-9)
-    np.testing.assert_allclose(exposure._project(lens, R, t, pts), reference, atol=1e-9)
+    np.testing.assert_allclose(measurements.project_points(lens, R, t, pts), reference, atol=1e-9)
     pinhole = projection.project(lens.K, (0, 0, 0, 0, 0), R, t, pts)[0]
     assert np.abs(pinhole - reference).max() > 5.0  # the distortion matters here
 

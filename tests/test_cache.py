@@ -89,7 +89,7 @@ def test_the_scene_files_bytes_are_in_the_key(tmp_path, mi):
     shutil.copytree(ROOT / "scenes" / "lab", lab)
     wl = np.arange(400.0, 701.0, 5.0)
     key = cache.digest(capture.scene_key(mi, _parse_lab(lab), wl))
-    assert {p.name for p in capture._scene_files(lab / "lab_dof.xml")} == {"lab_dof.xml", "lab_bench.xml", "mug.obj"}
+    assert {p.name for p in capture.scene_files(lab / "lab_dof.xml")} == {"lab_dof.xml", "lab_bench.xml", "mug.obj"}
     os.utime(lab / "mug.obj")
     assert cache.digest(capture.scene_key(mi, _parse_lab(lab), wl)) == key
     with open(lab / "mug.obj", "a") as f:

@@ -39,7 +39,7 @@ def _c_px(f_m, n, s_m, z_m, pitch_m):
 def test_depth_edge_blur_matches_the_c_map(tmp_path, capsys):
     config, cfg = _lab_study(tmp_path, {"f_numbers": [1.4, 2.8], "focus_distances_m": [2.0]})
     out = tmp_path / "dof"
-    assert main(["study", "dof", str(config), "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    assert main(["study", "dof", str(config), "--serial", "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
     summary = capsys.readouterr().out
     assert "measurable depth edges" in summary and "1 sharp reference render" in summary
     for name in ("depth_edges.csv", "plots/depth_edge_blur.png", "plots/coc_maps.png", "plots/contact_sheet.png",
@@ -75,7 +75,8 @@ def test_depth_edge_blur_matches_the_c_map(tmp_path, capsys):
 def test_exposure_study_on_a_scene_reports_its_c_map(tmp_path, capsys):
     config, _ = _lab_study(tmp_path, {"f_numbers": [2, 4], "exposure_times_s": [0.0005]}, kind="exposure")
     out = tmp_path / "exp"
-    assert main(["study", "exposure", str(config), "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
+    assert main(["study", "exposure", str(config), "--serial", "--out", str(out), "--quiet"]) == 0, \
+        capsys.readouterr().err
     rows = {float(r["f_number"]): r for r in csv.DictReader((out / "exposure.csv").open())}
     # c = (f/N) d1 |1/z - 1/s| at every pixel: halving the aperture halves every c, so its median and percentile.
     for key in ("scene_coc_median_px", "scene_coc_p90_px"):

@@ -107,8 +107,8 @@ def test_study_report_opens_in_the_browser(tmp_path):
     cfg["camera"]["pixel_pitch_um"] = 50.0
     cfg["render"]["spp"] = 4
     cfg["study"]["frames"] = 3
-    assert main(["study", "dolly", str(write_config(tmp_path / "d.yaml", cfg)), "--out", str(tmp_path / "o"),
-                 "--quiet"]) == 0
+    assert main(["study", "dolly", str(write_config(tmp_path / "d.yaml", cfg)), "--serial", "--out",
+                 str(tmp_path / "o"), "--quiet"]) == 0
     report = tmp_path / "o" / "report.html"
     page = _parse(report)
     assert {"dolly.png", "dolly.gif"} <= set(page.images)

@@ -32,8 +32,8 @@ def exposure_study(tmp_path_factory):
     work = tmp_path_factory.mktemp("exposure_study")
     cfg = _small("exposure_study.yaml", f_numbers=[4.0, 5.656854], exposure_times_s=[0.002, 0.004], isos=[100, 400])
     cfg["render"]["spp"] = 64  # the measured blur is a sub-pixel edge shift: MC noise of the edge coverage
-    assert main(["study", "exposure", str(write_config(work / "s.yaml", cfg)), "--out", str(work / "out"),
-                 "--quiet"]) == 0
+    assert main(["study", "exposure", str(write_config(work / "s.yaml", cfg)), "--serial", "--out",
+                 str(work / "out"), "--quiet"]) == 0
     return work / "out", cfg
 
 
@@ -91,13 +91,14 @@ def test_static_scene_renders_once_per_f_number(tmp_path):
 
     cfg = _small("exposure_study.yaml", f_numbers=[4.0], exposure_times_s=[0.001, 0.002], isos=[100])
     cfg["motion"] = {"camera": {"angular_velocity_deg_per_s": [0, 0, 0]}}
-    assert main(["study", "exposure", str(write_config(tmp_path / "s.yaml", cfg)), "--out", str(tmp_path / "o"),
-                 "--quiet"]) == 0
+    assert main(["study", "exposure", str(write_config(tmp_path / "s.yaml", cfg)), "--serial", "--out",
+                 str(tmp_path / "o"), "--quiet"]) == 0
     rows = _rows(tmp_path / "o" / "exposure.csv")
     assert [r["render_id"] for r in rows] == ["0", "0"]
     assert float(rows[1]["mean_signal_e"]) / float(rows[0]["mean_signal_e"]) == pytest.approx(2.0, rel=1e-6)
     # Same config and seed: the same table, plots and contact sheet, byte for byte.
-    assert main(["study", "exposure", str(tmp_path / "s.yaml"), "--out", str(tmp_path / "o2"), "--quiet"]) == 0
+    assert main(["study", "exposure", str(tmp_path / "s.yaml"), "--serial", "--out", str(tmp_path / "o2"),
+                 "--quiet"]) == 0
     for name in ("exposure.csv", "exposure.png", "contact_sheet.png"):
         assert (tmp_path / "o" / name).read_bytes() == (tmp_path / "o2" / name).read_bytes(), name
 
@@ -108,8 +109,8 @@ def test_dolly_zoom_keeps_the_subject_size(tmp_path):
     from camsim.cli import main
 
     cfg = _small("dolly_zoom.yaml", frames=4)
-    assert main(["study", "dolly", str(write_config(tmp_path / "d.yaml", cfg)), "--out", str(tmp_path / "o"),
-                 "--quiet"]) == 0
+    assert main(["study", "dolly", str(write_config(tmp_path / "d.yaml", cfg)), "--serial", "--out",
+                 str(tmp_path / "o"), "--quiet"]) == 0
     rows = _rows(tmp_path / "o" / "dolly.csv")
     subject = np.array([float(r["subject_width_px"]) for r in rows])
     background = np.array([float(r["background_width_px"]) for r in rows])

@@ -47,7 +47,7 @@ def test_missing_study_block_is_an_error(tmp_path, capsys):
 
 def test_small_sweep_writes_table_and_plots_and_reuses_renders(tmp_path, capsys):
     out = tmp_path / "dof"
-    assert main(["study", "dof", str(_study(tmp_path)), "--out", str(out), "--quiet"]) == 0
+    assert main(["study", "dof", str(_study(tmp_path)), "--serial", "--out", str(out), "--quiet"]) == 0
     assert "4 settings, 2 renders (2 reused)" in capsys.readouterr().out
     for name in ("dof_study.csv", "targets.csv", "summary.txt", "config.resolved.yaml", "plots/blur_vs_distance.png",
                  "plots/mtf50_vs_f_number.png", "plots/contact_sheet.png"):

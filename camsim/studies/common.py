@@ -115,3 +115,89 @@ def write_gif(frames: list[np.ndarray], path: Path, frame_s: float) -> None:
     pil = [Image.fromarray(f) for f in frames]
     pil[0].save(path, format="GIF", save_all=True, append_images=pil[1:], duration=int(round(frame_s * 1e3)),
                 loop=0)
+
+
+# --- studies on the execution engine (camsim.engine) -------------------------------------------------------------
+
+def add_engine_arguments(p) -> None:
+    """The arguments of every ``camsim study NAME``, the execution engine's included."""
+    from .. import engine
+
+    add_arguments(p)
+    engine.add_arguments(p, "settings")
+
+
+def input_digest(cfg: cfgmod.Config, path: Path) -> str:
+    """SHA-256 over the study's resolved config and the bytes of every file it reads (the config, a
+    sensitivity CSV, a scene file and what that names): the part of a cell's key every cell shares."""
+    import hashlib
+
+    from .. import capture, runner
+
+    files = runner.config_inputs(cfg, path)
+    if cfg.scene is not None and cfg.scene.file is not None:
+        files += capture.scene_files(Path(cfg.scene.file))
+    h = hashlib.sha256(cfgmod.resolved_yaml(cfg).encode())
+    for f in files:
+        try:
+            h.update(Path(f).read_bytes())
+        except OSError:
+            h.update(b"missing " + str(f).encode())
+    return h.hexdigest()
+
+
+def tasks_of(name: str, path: Path, cfg: cfgmod.Config, cells: list[dict]) -> list[dict]:
+    """One engine task per cell (``cells``: dicts of plain data, each a group of settings); the worker rebuilds
+    the study from the same document (``context``)."""
+    import hashlib
+    import json
+
+    data, _ = cfgmod.read_document(path)
+    digest = input_digest(cfg, path)
+    return [{"index": i, "name": f"cell_{i:04d}", "fn": f"camsim.studies.{name}:run_cell", "cell": cell,
+             "key": hashlib.sha256((digest + json.dumps(cell, sort_keys=True)).encode()).hexdigest(),
+             "data": data, "source": str(path), "base_dir": str(Path(path).parent), "digest": digest}
+            for i, cell in enumerate(cells)]
+
+
+_CONTEXT: dict = {}
+
+
+def context(task: dict, study_model, prepare=None):
+    """(cfg, study, camera) of a task's study, built once per process and study (a worker runs many cells of
+    one study: the scene is loaded and the kernels compiled once). ``prepare(cfg, study)`` may return a
+    replacement cfg (e.g. without its study block)."""
+    from .. import assemble, cache, capture, distributed
+
+    key = (task["digest"], task.get("cache"), task.get("cache_max_bytes"))
+    if _CONTEXT.get("key") != key:
+        _CONTEXT.clear()
+        cfg = cfgmod.parse(task["data"], task["source"], {}, task["base_dir"])
+        study = parse_study(cfg, study_model)
+        if prepare is not None:
+            cfg = prepare(cfg, study)
+        camera = capture.Camera.create(assemble.assemble(cfg), cache.Stores(distributed.render_store(task)))
+        _CONTEXT.update(key=key, value=(cfg, study, camera))
+    return _CONTEXT["value"]
+
+
+def renders_since(camera, before: dict) -> dict:
+    """The render counts (hits, misses) of ``camera``'s store since ``before`` (its stats then)."""
+    now = camera.store.stats.as_dict()
+    return {k: now[k] - before.get(k, 0) for k in now}
+
+
+def run_cells(args, name: str, cfg: cfgmod.Config, cells: list[dict], analyse) -> str:
+    """Run a study's ``cells`` on the engine (``--out`` checked, resumable, on Dask or serially), then
+    ``analyse(results, out, session)``, which writes the outputs (``outdir.staged``) from the cells' files
+    (``results``: one ``engine.Folder`` per cell). The line that says where the renders came from."""
+    from .. import engine, outdir
+
+    out = outdir.check(out_folder(args, cfg), [args.config])
+    tasks = tasks_of(name, args.config, cfg, cells)
+    with engine.session(out, f"study {name}", args) as session:
+        session.run(tasks, f"{name} study", args.quiet)
+        session.show_warnings()
+        analyse([session.files(t["name"]) for t in tasks], out, session)
+    return (f"renders: {session.made} made, {session.reused} from the render cache"
+            + (f"; {session.resumed} of {len(tasks)} cells from the interrupted study" if session.resumed else ""))

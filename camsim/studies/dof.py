@@ -31,8 +31,8 @@ from typing import Annotated
 import numpy as np
 from pydantic import Field
 
+from .. import assemble, html_report, outdir, seeds
 from .. import config as cfgmod
-from .. import html_report, outdir, seeds
 from . import common, depth_edges
 
 class DofStudyConfig(cfgmod._Strict):
@@ -52,7 +52,7 @@ class DofStudyConfig(cfgmod._Strict):
 
 
 SETTINGS = DofStudyConfig
-add_arguments = common.add_arguments
+add_arguments = common.add_engine_arguments
 
 
 def check(cfg: cfgmod.Config, study: DofStudyConfig) -> None:
@@ -106,50 +106,6 @@ def settings_of(cfg: cfgmod.Config, study: DofStudyConfig) -> list[Setting]:
     return out
 
 
-def _roi(lens, R, t, outline_world, margin_px: float, max_rows: int = 128):
-    """Pixel slice (rows, cols) inside a target's projected outline, at least ``margin_px`` from its border over
-    at most ``max_rows`` rows around its middle (they hold every sub-pixel phase of a few-degree edge many times
-    over); None if that leaves too little."""
-    import cv2
-
-    from camsim.optics.projection import project
-
-    uv, _ = project(lens.K, lens.distortion, R, t, outline_world)
-    w, h = lens.resolution
-    mask = np.zeros((h, w), np.uint8)
-    cv2.fillPoly(mask, [np.round(uv * 16).astype(np.int32)], 1, lineType=cv2.LINE_8, shift=4)
-    m = int(math.ceil(margin_px))
-    mask = cv2.erode(mask, np.ones((2 * m + 1, 2 * m + 1), np.uint8), borderValue=1)
-    rows_in = np.nonzero(mask.any(axis=1))[0]
-    if rows_in.size < 16:
-        return None
-    mid = int(0.5 * (rows_in[0] + rows_in[-1]))
-    r0, r1 = max(rows_in[0], mid - max_rows // 2), min(rows_in[-1], mid + max_rows // 2)
-    cols = np.nonzero(mask[r0:r1 + 1].all(axis=0))[0]
-    if cols.size < 16:
-        return None
-    runs = np.split(cols, np.nonzero(np.diff(cols) > 1)[0] + 1)
-    run = max(runs, key=len)
-    if run.size < 16:
-        return None
-    return slice(r0, r1 + 1), slice(run[0], run[-1] + 1)
-
-
-def _measure(gray, roi, pitch_um):
-    from camsim.calibrate import blur, mtf
-
-    if roi is None:
-        return None
-    region = gray[roi]
-    try:
-        b = blur.blur_diameter(region)
-        m = mtf.slanted_edge_mtf(region, pixel_pitch_um=pitch_um)
-    except ValueError:
-        return None
-    return {"blur_px": b.diameter_px, "high": b.high, "mtf50_cy_px": m.mtf50_cy_px, "mtf50_lp_mm": m.mtf50_lp_mm,
-            "mtf_half_nyquist": m.mtf_half_nyquist}
-
-
 def _predicted_mtf50(lens, blur_px, diffraction_on, wavelengths, weights_gray):
     from camsim.calibrate import mtf
     from camsim.optics import diffraction
@@ -162,23 +118,47 @@ def _predicted_mtf50(lens, blur_px, diffraction_on, wavelengths, weights_gray):
     return mtf.frequency_at(f, model)
 
 
-def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress: bool = True,
-              study_dict: dict | None = None, inputs=()) -> dict:
-    """Render, expose, measure and plot every setting; all outputs appear in ``out_dir`` at once."""
+def _ordinals(keys) -> dict:
+    """Each distinct key's position in order of first appearance."""
+    return {k: i for i, k in enumerate(dict.fromkeys(keys))}
+
+
+def cells_of(cfg: cfgmod.Config, study: DofStudyConfig) -> list[dict]:
+    """The engine's cells: the settings that share a render (focal length, f-number, focus distance; ISO only
+    re-exposes), or in a scene those that share the focus's truth and sharp reference render (focal length,
+    focus distance)."""
+    settings = settings_of(cfg, study)
+    group = (lambda st: st.render_key[::2]) if cfg.scene is not None else (lambda st: st.render_key)
+    cells: dict = {}
+    for st in settings:
+        cells.setdefault(group(st), []).append(st.index)
+    return [{"settings": indices} for indices in cells.values()]
+
+
+def _exposure_s(cfg, study, lens_gain: float, ref_gain: float, iso: float) -> float:
+    """The exposure time of a setting: with ``keep_exposure`` scaled by the lens' gain and the ISO relative to the
+    first setting (the camera equation), else the sensor's."""
+    return cfg.sensor.exposure_time_s * (ref_gain / lens_gain * cfg.sensor.iso / iso if study.keep_exposure else 1.0)
+
+
+def _prepare(cfg, study):
+    return cfg.model_copy(update={"study": None})
+
+
+def run_cell(task: dict) -> dict:
+    """Render, expose and measure one cell's settings (``camsim.engine``); per setting its table rows
+    (``settings.json``), the contact sheet's thumbnail and, in a scene, the c map (``.npy``)."""
     from camsim.optics import diffraction as optics_diffraction
     from camsim.optics.targets import target_outline_world
-    from camsim.sensor import isp
     from camsim.sensor.cfa import channel_index_map
 
-    from .. import assemble, capture, diffraction
+    from .. import diffraction, engine, measurements
 
-    t_start = time.perf_counter()
-    out_dir = outdir.check(out_dir, inputs)
-    asm = assemble.assemble(cfg)
-    cam = capture.Camera.create(asm)
+    cfg, study, cam = common.context(task, DofStudyConfig, _prepare)
+    before = cam.store.stats.as_dict()
+    asm = cam.asm
     lens0, sensor0, colour = asm.lens, asm.sensor, asm.colour
-    view = asm.views[0]
-    R, t = view.R, view.t
+    R, t = asm.views[0].R, asm.views[0].t
     wavelengths = colour.wavelengths
     # The white-balanced mosaic mixes the channels' PSFs in proportion to their photosites (RGGB: 1/4, 1/2, 1/4).
     channels = len(sensor0.channel_names)
@@ -194,52 +174,49 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
     coc_m = cfg.camera.circle_of_confusion_um * 1e-6
 
     settings = settings_of(cfg, study)
-    rows, long_rows, thumbs, edge_rows, coc_maps = [], [], [], [], []
-    renders, current_key, integrals = 0, None, None
-    probe, edge_measures, sharp_renders = None, {}, 0
-    ref: dict = {}  # the first setting's lens gain, exposure time and measured signal (electrons)
-    bar = common.progress(settings, f"dof study {cam.mi.variant()}", not progress)
-    for st in bar:
-        lens = dataclasses.replace(lens0, focal_length_m=st.focal_length_mm * 1e-3, f_number=st.f_number,
-                                   focus_distance_m=st.focus_distance_m)
+    render_no = _ordinals(st.render_key for st in settings)  # seeds and the table's running render count
+    probe_no = _ordinals(st.render_key[::2] for st in settings)
+    lens_of = lambda st: dataclasses.replace(lens0, focal_length_m=st.focal_length_mm * 1e-3,  # noqa: E731
+                                             f_number=st.f_number, focus_distance_m=st.focus_distance_m)
+    ref_gain = lens_of(settings[0]).irradiance_factor
+    ref_exposure_s = _exposure_s(cfg, study, ref_gain, ref_gain, settings[0].iso)
+    out, files, current_key, integrals, probe, edge_measures = [], {}, None, None, None, {}
+    for st in (settings[i] for i in task["cell"]["settings"]):
+        lens = lens_of(st)
         if st.render_key != current_key:
-            if cfg.scene is not None and (probe is None or probe["key"] != (st.focal_length_mm, st.focus_distance_m)):
-                probe = _scene_probe(cam, lens, R, t, study, seeds.render_seed(cfg.seed, 100_000 + sharp_renders))
-                probe["key"], sharp_renders = (st.focal_length_mm, st.focus_distance_m), sharp_renders + 1
-            integrals = cam.diffracted(lens, cam.film(lens, R, t, seeds.render_seed(cfg.seed, renders),
-                                                      cfg.sensor.exposure_time_s, label=f"render_{renders:03d}"))
-            current_key, renders = st.render_key, renders + 1
+            if cfg.scene is not None and probe is None:  # one (focal length, focus) per cell
+                probe = _scene_probe(cam, lens, R, t, study,
+                                     seeds.render_seed(cfg.seed, 100_000 + probe_no[st.render_key[::2]]))
+                files["edges.json"] = engine.json_bytes([[e.rows.start, e.rows.stop, e.cols.start, e.cols.stop]
+                                                         for e in probe["edges"]])
+            integrals = cam.diffracted(lens, cam.film(lens, R, t, seeds.render_seed(cfg.seed, render_no[st.render_key]),
+                                                      cfg.sensor.exposure_time_s,
+                                                      label=f"render_{render_no[st.render_key]:03d}"))
+            current_key = st.render_key
             if probe is not None:  # the film's channel sum: every channel carries the same defocus disc
                 film_gray = np.asarray(integrals, np.float64).sum(axis=2)
                 edge_measures = {j: depth_edges.measure(film_gray, e) for j, e in enumerate(probe["edges"])}
-        bar.set_postfix(renders=renders, refresh=False)
         lens_gain = lens.irradiance_factor  # sensor irradiance per unit radiance: the camera equation's G
-        ref.setdefault("lens_gain", lens_gain)
-        exposure_s = cfg.sensor.exposure_time_s * (ref["lens_gain"] / lens_gain * cfg.sensor.iso / st.iso
-                                                   if study.keep_exposure else 1.0)
-        ref.setdefault("exposure_s", exposure_s)
+        exposure_s = _exposure_s(cfg, study, lens_gain, ref_gain, st.iso)
         frame = cam.expose(integrals, lens, exposure_s, seeds.stage_rng(cfg.seed, "sensor", st.index), iso=st.iso,
                            keep_electrons_mean=False)
         srgb = asm.preview(frame)
         # The targets are grey: the white-balanced raw mosaic is a full-resolution gray image without the
         # demosaicing low-pass (which would otherwise dominate the in-focus MTF).
-        gray = isp.normalise_raw(frame.dn, frame.black_level_dn, frame.white_level_dn)
-        if colour.wb_gains is not None:
-            gray = isp.apply_white_balance(gray, colour.wb_gains, frame.cfa_pattern, frame.channel_names)
-        if gray.ndim == 3:
-            gray = gray.mean(axis=2)
-        thumbs.append(srgb[::2, ::2])
+        gray = measurements.raw_gray(frame, colour.wb_gains)
+        files[f"thumb_{st.index:04d}.npy"] = engine.array_bytes(srgb[::2, ::2])
 
         predicted = {k: float(lens.blur_diameter_m(depths[k])) / lens.pixel_pitch_m[0] for k, _ in edges}
         airy_px = (optics_diffraction.airy_first_zero_m(700e-9, lens.working_f_number) / lens.pixel_pitch_m[0]
                    if cfg.camera.diffraction else 0.0)
         margin = 0.5 * max(predicted.values(), default=0.0) + airy_px + 3.0
-        measured = {k: _measure(gray, _roi(lens, R, t, outlines[k], margin), pitch_um) for k, _ in edges}
+        measured = {k: measurements.edge_metrics(gray, measurements.edge_region(lens, R, t, outlines[k], margin),
+                                                  pitch_um) for k, _ in edges}
         dof = lens.depth_of_field(coc_m)
         focus_k = min(depths, key=lambda k: abs(depths[k] - st.focus_distance_m), default=None)
         fm = (measured[focus_k] or {}) if focus_k is not None else {}
-        stops_lens = round(math.log2(lens_gain / ref["lens_gain"]), 9)  # 1e-9: no -8.9e-16 in the table
-        stops = round(stops_lens + math.log2(exposure_s / ref["exposure_s"]), 9)
+        stops_lens = round(math.log2(lens_gain / ref_gain), 9)  # 1e-9: no -8.9e-16 in the table
+        stops = round(stops_lens + math.log2(exposure_s / ref_exposure_s), 9)
         row = {"setting": st.index, "focal_length_mm": st.focal_length_mm, "f_number": st.f_number,
                "focus_distance_m": st.focus_distance_m, "iso": st.iso, "exposure_time_s": exposure_s,
                "image_distance_mm": lens.image_distance_m * 1e3, "working_f_number": lens.working_f_number,
@@ -249,12 +226,12 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
                "measured_exposure_change_stops": float("nan"), "focus_target_depth_m": depths.get(focus_k, float("nan")),
                "mtf50_focus_cy_px": fm.get("mtf50_cy_px", float("nan")),
                "mtf50_focus_lp_mm": fm.get("mtf50_lp_mm", float("nan")),
-               "mtf_half_nyquist_focus": fm.get("mtf_half_nyquist", float("nan")), "rendered": renders}
-        if fm and fm["high"] > 0:
-            # The bright side's level in the gray image, per unit conversion gain: proportional to electrons.
-            signal = fm["high"] / frame.gain_dn_per_e
-            ref.setdefault("signal", signal)
-            row["measured_exposure_change_stops"] = math.log2(signal / ref["signal"])
+               "mtf_half_nyquist_focus": fm.get("mtf_half_nyquist", float("nan")),
+               "rendered": render_no[st.render_key] + 1}
+        # The bright side's level in the gray image, per unit conversion gain: proportional to electrons (the
+        # measured exposure change is taken against the first setting that has one, in ``analyse``).
+        signal = fm["high"] / frame.gain_dn_per_e if fm and fm["high"] > 0 else None
+        long_rows, edge_rows = [], []
         for k, _ in edges:
             m = measured[k] or {}
             tag = f"z{depths[k]:.3g}m"
@@ -273,7 +250,7 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
             hit = np.isfinite(probe["depth_m"])
             row["sharp_fraction"] = float(np.mean(coc_map[hit] <= coc_m / lens.pixel_pitch_m[0]))
             if st.iso == (study.isos or [cfg.sensor.iso])[0]:
-                coc_maps.append((st, np.where(hit, coc_map, np.nan)))
+                files[f"coc_{st.index:04d}.npy"] = engine.array_bytes(np.where(hit, coc_map, np.nan))
             ratios = []
             for j, e in enumerate(probe["edges"]):
                 m = edge_measures[j] or {}
@@ -299,43 +276,77 @@ def run_study(cfg: cfgmod.Config, study: DofStudyConfig, out_dir: Path, progress
             row["depth_edges"] = len(probe["edges"])
             row["depth_edge_blur_ratio_median"] = float(np.nanmedian(ratios)) if np.isfinite(ratios).any() \
                 else float("nan")
-        rows.append(row)
-    bar.close()
+        out.append({"row": row, "signal": signal, "long_rows": long_rows, "edge_rows": edge_rows})
+    files["settings.json"] = engine.json_bytes({"spp": cam.spp, "settings": out})
+    return {"files": files, "renders": common.renders_since(cam, before)}
 
+
+def analyse(cfg: cfgmod.Config, study: DofStudyConfig, cells: list[dict], results, out_dir: Path, t_start: float,
+            study_dict: dict | None = None, inputs=()) -> str:
+    """The study's outputs from its cells' files, all in ``out_dir`` at once; the summary line."""
+    from types import SimpleNamespace
+
+    settings = settings_of(cfg, study)
+    rows, long_rows, edge_rows, thumbs, coc_maps, edges = [], [], [], {}, [], []
+    ref_signal, spp = None, None
+    for cell, files in zip(cells, results):
+        record = files.json("settings.json")
+        spp = record["spp"]
+        for entry in record["settings"]:
+            row = entry["row"]
+            if entry["signal"] is not None:
+                ref_signal = entry["signal"] if ref_signal is None else ref_signal
+                row["measured_exposure_change_stops"] = math.log2(entry["signal"] / ref_signal)
+            rows.append(row)
+            long_rows += entry["long_rows"]
+            edge_rows += entry["edge_rows"]
+            i = row["setting"]
+            thumbs[i] = files.array(f"thumb_{i:04d}.npy")
+            if files.get(f"coc_{i:04d}.npy") is not None:
+                coc_maps.append((settings[i], files.array(f"coc_{i:04d}.npy")))
+        if files.get("edges.json") is not None:  # the boxes drawn on the c maps: the last focus's edges
+            edges = [SimpleNamespace(rows=slice(r0, r1), cols=slice(c0, c1)) for r0, r1, c0, c1 in
+                     files.json("edges.json")]
+    renders = len(dict.fromkeys(st.render_key for st in settings))
+    sharp_renders = len(cells) if cfg.scene is not None else 0
+    n_edges = sum(1 for tg in cfg.targets if tg.type == "edge")
     with outdir.staged(out_dir, "study dof", inputs) as staging:
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(
             cfg, study=study_dict or study.model_dump(mode="json")), encoding="utf-8")
         (staging / "dof_study.csv").write_text(common.csv_text(rows))
-        (staging / "targets.csv").write_text(common.csv_text(long_rows))
+        if long_rows:
+            (staging / "targets.csv").write_text(common.csv_text(long_rows))
         (staging / "plots").mkdir()
         if long_rows:
-            _plot_blur(staging / "plots" / "blur_vs_distance.png", long_rows, lens0, study, cfg)
+            _plot_blur(staging / "plots" / "blur_vs_distance.png", long_rows, assemble.assemble(cfg).lens, study,
+                       cfg)
         target_rows = [r for r in long_rows if isinstance(r["target"], int)]  # depth edges: depth_edge_blur.png
         if target_rows:
             _plot_mtf50(staging / "plots" / "mtf50_vs_f_number.png", target_rows, study, cfg)
-        _contact_sheet(staging / "plots" / "contact_sheet.png", thumbs, settings, list(study.f_numbers))
-        if probe is not None:
+        _contact_sheet(staging / "plots" / "contact_sheet.png", [thumbs[st.index] for st in settings], settings,
+                       list(study.f_numbers))
+        if cfg.scene is not None:
             if edge_rows:
                 (staging / "depth_edges.csv").write_text(common.csv_text(edge_rows))
                 _plot_depth_edges(staging / "plots" / "depth_edge_blur.png", edge_rows)
-            _plot_coc_maps(staging / "plots" / "coc_maps.png", coc_maps, probe["edges"], cfg)
+            _plot_coc_maps(staging / "plots" / "coc_maps.png", coc_maps, edges, cfg)
         wall = time.perf_counter() - t_start
         scene_part = ""
-        if probe is not None:
+        if cfg.scene is not None:
             ratios = np.array([r["measured_over_predicted"] for r in edge_rows], float)
             scene_part = (f", {sharp_renders} sharp reference render{'s' if sharp_renders != 1 else ''}; "
-                          f"{len(probe['edges'])} measurable depth edges"
+                          f"{len(edges)} measurable depth edges"
                           + (f" (measured / c map where c >= {depth_edges.MIN_RATIO_BLUR_PX:g} px: median "
                              f"{np.nanmedian(ratios):.3f}, {np.nanmin(ratios):.3f}-{np.nanmax(ratios):.3f})"
-                             if np.isfinite(ratios).any() else "" if probe["edges"] else
+                             if np.isfinite(ratios).any() else "" if edges else
                              " (none: no straight occlusion edge between uniform surfaces)"))
         summary = (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
-                   f"({len(settings) - renders} reused){scene_part}, {len(edges)} edge targets, "
-                   f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {cam.spp} spp, "
+                   f"({len(settings) - renders} reused){scene_part}, {n_edges} edge targets, "
+                   f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {spp} spp, "
                    f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s")
         (staging / "summary.txt").write_text(summary + "\n")
         html_report.write(staging, f"camsim study dof '{cfg.name}'", study=True)
-    return {"settings": len(settings), "renders": renders, "wall_s": wall, "summary": summary, "rows": rows}
+    return summary
 
 
 def _scene_probe(cam, lens, R, t, study, seed: int) -> dict:
@@ -497,9 +508,16 @@ def _contact_sheet(path, thumbs, settings, f_numbers):
 
 
 def main(args) -> int:
+    t_start = time.perf_counter()
     cfg, study, study_dict = load(args.config)
-    out = common.out_folder(args, cfg)
-    result = run_study(cfg, study, out, progress=not args.quiet, study_dict=study_dict, inputs=[args.config])
-    print(result["summary"])
-    print(f"results written to {out}/ (dof_study.csv, targets.csv, plots/)")
+    cells = cells_of(cfg, study)
+    summary = []
+
+    def write(results, out, session):
+        summary.append(analyse(cfg, study, cells, results, out, t_start, study_dict, [args.config]))
+
+    renders = common.run_cells(args, "dof", cfg, cells, write)
+    print(summary[0])
+    print(renders)
+    print(f"results written to {common.out_folder(args, cfg)}/ (dof_study.csv, targets.csv, plots/)")
     return 0

@@ -42,7 +42,7 @@ class DollyStudy(cfgmod._Strict):
 
 
 SETTINGS = DollyStudy
-add_arguments = common.add_arguments
+add_arguments = common.add_engine_arguments
 
 
 def dolly_distances_m(focal_lengths_m, f0_m: float, d0_m: float) -> np.ndarray:
@@ -78,61 +78,86 @@ def check(cfg, study):
                         "camera.distortion and camera.chromatic_aberration")
 
 
-def main(args) -> int:
-    from dataclasses import replace
-
-    from camsim.optics import poses
-    from camsim.sensor import io as sensor_io
-
-    from .. import assemble, capture, html_report, outdir, seeds
-
-    t_start = time.perf_counter()
-    cfg, study = common.load_study(args.config, DollyStudy, check)
-    out = outdir.check(common.out_folder(args, cfg), [args.config])
+def geometry(cfg, study: DollyStudy) -> dict:
+    """The dolly's path: the view axis (from the configured camera position towards the subject's centre), the
+    subject-to-background gap along it, and per frame the focal length and camera distance."""
     p0 = cfg.views.poses[0]
     subj, back = cfg.targets[study.subject_target], cfg.targets[study.background_target]
     centre = np.asarray(subj.position_m, float)
-    # The view axis: from the configured camera position towards the subject's centre.
     axis = centre - np.asarray(p0.position_m, float)
     axis /= np.linalg.norm(axis)
     gap = float(np.dot(np.asarray(back.position_m) - centre, axis))
     if gap <= 0:
         raise cfg.error(("targets", study.background_target), "the background must lie behind the subject")
     focal = np.linspace(*study.focal_lengths_mm, study.frames) * 1e-3
-    distances = dolly_distances_m(focal, focal[0], study.subject_distance_m)
-    asm = assemble.assemble(cfg)
-    cam = capture.Camera.create(asm)
-    rows, frames_srgb = [], []
-    for k in common.progress(range(study.frames), "dolly zoom", args.quiet):
-        f, D = float(focal[k]), float(distances[k])
-        lens = replace(asm.lens, focal_length_m=f, focus_distance_m=D)
-        R, t = poses.look_at(centre - D * axis, centre, p0.up)
-        film = cam.film(lens, R, t, seeds.render_seed(cfg.seed, k), cfg.sensor.exposure_time_s,
-                        label=f"frame_{k:03d}")
-        frame = cam.expose(film, lens, cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", k))
-        frames_srgb.append(asm.preview(frame))
-        rows.append(_measure(cfg, lens, R, t, film, subj, back, D, gap) | {"frame": k})
-    with outdir.staged(out, "study dolly", [args.config]) as staging:
-        (staging / "frames").mkdir()
-        for k, img in enumerate(frames_srgb):
-            sensor_io.write_srgb_png(staging / "frames" / f"frame_{k:03d}.png", img)
-        common.write_gif(frames_srgb, staging / "dolly.gif", study.gif_frame_s)
-        ordered = [{"frame": r["frame"], **{k: v for k, v in r.items() if k != "frame"}} for r in rows]
-        common.write_csv(staging / "dolly.csv", ordered)
-        _plot(rows, staging / "dolly.png")
-        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
-        s = np.array([r["subject_width_px"] for r in rows])
-        b = np.array([r["background_width_px"] for r in rows])
-        summary = (f"{study.frames} frames, f = {focal[0] * 1e3:g}..{focal[-1] * 1e3:g} mm, camera "
-                   f"{distances[0]:.3f}..{distances[-1]:.3f} m from the subject\n"
-                   f"subject width {s.min():.2f}..{s.max():.2f} px (largest deviation from frame 0: "
-                   f"{np.abs(s / s[0] - 1).max() * 100:.3f} %)\n"
-                   f"background width {b[0]:.2f} -> {b[-1]:.2f} px (magnification x{b[-1] / b[0]:.3f})\n"
-                   f"horizontal field of view {rows[0]['fov_h_deg']:.2f} -> {rows[-1]['fov_h_deg']:.2f} deg\n"
-                   f"wall time {time.perf_counter() - t_start:.1f} s on {cam.mi.variant()}\n")
-        (staging / "summary.txt").write_text(summary)
-        html_report.write(staging, f"camsim study dolly '{cfg.name}'", study=True)
-    print(summary + f"results written to {out}/")
+    return {"centre": centre, "axis": axis, "gap": gap, "up": p0.up, "focal": focal,
+            "distances": dolly_distances_m(focal, focal[0], study.subject_distance_m)}
+
+
+def run_cell(task: dict) -> dict:
+    """One frame (``camsim.engine``): rendered, exposed, developed (``frame.npy``) and measured (``row.json``)."""
+    from dataclasses import replace
+
+    from camsim.optics import poses
+
+    from .. import engine, seeds
+
+    cfg, study, cam = common.context(task, DollyStudy)
+    before = cam.store.stats.as_dict()
+    g = geometry(cfg, study)
+    k = task["cell"]["frame"]
+    f, D = float(g["focal"][k]), float(g["distances"][k])
+    lens = replace(cam.asm.lens, focal_length_m=f, focus_distance_m=D)
+    R, t = poses.look_at(g["centre"] - D * g["axis"], g["centre"], g["up"])
+    film = cam.film(lens, R, t, seeds.render_seed(cfg.seed, k), cfg.sensor.exposure_time_s, label=f"frame_{k:03d}")
+    frame = cam.expose(film, lens, cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", k))
+    subj, back = cfg.targets[study.subject_target], cfg.targets[study.background_target]
+    row = _measure(cfg, lens, R, t, film, subj, back, D, g["gap"]) | {"frame": k}
+    return {"files": {"frame.npy": engine.array_bytes(cam.asm.preview(frame)),
+                      "row.json": engine.json_bytes({"row": row, "variant": cam.mi.variant()})},
+            "renders": common.renders_since(cam, before)}
+
+
+def main(args) -> int:
+    from camsim.sensor import io as sensor_io
+
+    from .. import html_report, outdir
+
+    t_start = time.perf_counter()
+    cfg, study = common.load_study(args.config, DollyStudy, check)
+    g = geometry(cfg, study)
+    focal, distances = g["focal"], g["distances"]
+    summary = []
+
+    def write(results, out, session):
+        records = [files.json("row.json") for files in results]
+        rows = [r["row"] for r in records]
+        frames_srgb = [files.array("frame.npy") for files in results]
+        with outdir.staged(out, "study dolly", [args.config]) as staging:
+            (staging / "frames").mkdir()
+            for k, img in enumerate(frames_srgb):
+                sensor_io.write_srgb_png(staging / "frames" / f"frame_{k:03d}.png", img)
+            common.write_gif(frames_srgb, staging / "dolly.gif", study.gif_frame_s)
+            ordered = [{"frame": r["frame"], **{k: v for k, v in r.items() if k != "frame"}} for r in rows]
+            common.write_csv(staging / "dolly.csv", ordered)
+            _plot(rows, staging / "dolly.png")
+            (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+            s = np.array([r["subject_width_px"] for r in rows])
+            b = np.array([r["background_width_px"] for r in rows])
+            text = (f"{study.frames} frames, f = {focal[0] * 1e3:g}..{focal[-1] * 1e3:g} mm, camera "
+                    f"{distances[0]:.3f}..{distances[-1]:.3f} m from the subject\n"
+                    f"subject width {s.min():.2f}..{s.max():.2f} px (largest deviation from frame 0: "
+                    f"{np.abs(s / s[0] - 1).max() * 100:.3f} %)\n"
+                    f"background width {b[0]:.2f} -> {b[-1]:.2f} px (magnification x{b[-1] / b[0]:.3f})\n"
+                    f"horizontal field of view {rows[0]['fov_h_deg']:.2f} -> {rows[-1]['fov_h_deg']:.2f} deg\n"
+                    f"wall time {time.perf_counter() - t_start:.1f} s on {records[0]['variant']}\n")
+            (staging / "summary.txt").write_text(text)
+            html_report.write(staging, f"camsim study dolly '{cfg.name}'", study=True)
+        summary.append(text + f"results written to {out}/")
+
+    renders = common.run_cells(args, "dolly", cfg, [{"frame": k} for k in range(study.frames)], write)
+    print(summary[0])
+    print(renders)
     return 0
 
 

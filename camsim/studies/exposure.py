@@ -24,6 +24,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from .. import config as cfgmod
+from ..measurements import patch_pixels, project_points, target_at  # the run measures patches too
 from . import common
 
 class ExposureStudy(cfgmod._Strict):
@@ -51,7 +52,7 @@ class ExposureStudy(cfgmod._Strict):
 
 
 SETTINGS = ExposureStudy
-add_arguments = common.add_arguments
+add_arguments = common.add_engine_arguments
 
 
 def check(cfg, study):
@@ -71,17 +72,6 @@ def check(cfg, study):
                         + (" (or scene.camera_from_scene: true)" if cfg.scene is not None else ""))
 
 
-def _project(lens, R, t, pts):
-    """Pixels of world points through the lens, distortion included (camsim.optics.projection)."""
-    from camsim.optics.projection import project
-
-    return project(lens.K, lens.distortion, R, t, pts)[0]
-
-
-def _target_at(target: dict, time_s: float, pts):
-    return pts + np.asarray(target["velocity_m_per_s"]) * time_s
-
-
 def motion_blur_px(cfg, lens, R, t, target: dict, exposure_time_s: float) -> float:
     """Image displacement of the target's centre between shutter open and close (row of the centre)."""
     from camsim.optics.targets import target_outline_world
@@ -90,29 +80,9 @@ def motion_blur_px(cfg, lens, R, t, target: dict, exposure_time_s: float) -> flo
 
     centre = target_outline_world(target).mean(axis=0)[None]
     cam_motion = capture.camera_motion_of(cfg, R, t, exposure_time_s)
-    uv = [_project(lens, *cam_motion.pose_at(R, t, s), _target_at(target, s, centre))[0]
+    uv = [project_points(lens, *cam_motion.pose_at(R, t, s), target_at(target, s, centre))[0]
           for s in (0.0, exposure_time_s)]
     return float(np.hypot(*(uv[1] - uv[0])))
-
-
-def patch_pixels(cfg, lens, R, t, target: dict, exposure_time_s: float, margin_px: float):
-    """(rows, cols) slices of the patch interior that stays inside the patch over the whole exposure."""
-    from camsim.optics.targets import target_outline_world
-
-    from .. import capture
-
-    outline = target_outline_world(target)
-    cam_motion = capture.camera_motion_of(cfg, R, t, exposure_time_s)
-    span = capture.shutter_of(cfg, exposure_time_s).frame_span_s
-    boxes = [_project(lens, *cam_motion.pose_at(R, t, s), _target_at(target, s, outline)) for s in (0.0, span)]
-    lo = np.max([b.min(axis=0) for b in boxes], axis=0) + margin_px
-    hi = np.min([b.max(axis=0) for b in boxes], axis=0) - margin_px
-    w, h = lens.resolution
-    c0, r0 = np.maximum(np.ceil(lo), 0).astype(int)
-    c1, r1 = np.minimum(np.floor(hi), [w - 1, h - 1]).astype(int)
-    if c1 - c0 < 4 or r1 - r0 < 4:
-        raise cfg.error(("study", "flat_patches"), "a flat patch is too small (or moves too far) to measure")
-    return slice(r0, r1 + 1), slice(c0, c1 + 1)
 
 
 def edge_shift_px(film, static, rows: slice, lo: int, hi: int) -> float:
@@ -145,54 +115,69 @@ def flat_patch_snr(frames, sensor, rows, cols, channel_index: int):
     return mean_dn / noise_dn, predicted, mu
 
 
-def main(args) -> int:
+def settings_of(study: ExposureStudy) -> list[tuple[float, float, float]]:
+    """Every (ISO, f-number, exposure time), in the table's order."""
+    return list(itertools.product(study.isos, study.f_numbers, study.exposure_times_s))
+
+
+def cells_of(cfg, study: ExposureStudy) -> list[dict]:
+    """The engine's cells: one per f-number, every exposure time and ISO of it (its renders, and its reference
+    render without motion, are its own)."""
+    return [{"f_number": n} for n in study.f_numbers]
+
+
+def run_cell(task: dict) -> dict:
+    """Render, expose and measure the settings of one f-number (``camsim.engine``): their table rows
+    (``rows.json``) and developed images (``.npy``)."""
     from dataclasses import replace
 
     from camsim.optics.targets import target_outline_world
     from camsim.sensor import exposure as ex
 
-    from .. import assemble, capture, html_report, outdir, seeds
+    from .. import capture, engine, seeds
 
-    t_start = time.perf_counter()
-    cfg, study = common.load_study(args.config, ExposureStudy, check)
-    out = outdir.check(common.out_folder(args, cfg), [args.config])
-    asm = assemble.assemble(cfg)
-    cam = capture.Camera.create(asm)
+    cfg, study, cam = common.context(task, ExposureStudy)
+    before = cam.store.stats.as_dict()
+    asm = cam.asm
     base_lens, sensor, band_scale = asm.lens, asm.sensor, asm.colour.band_scale
     R, t = asm.views[0].R, asm.views[0].t
     targets = [tg.model_dump() for tg in cfg.targets]
     green = list(sensor.channel_names).index("G") if "G" in sensor.channel_names else 0
-    settings = list(itertools.product(study.isos, study.f_numbers, study.exposure_times_s))
-    films, rows, sheet, labels = {}, [], [], []
+    settings = settings_of(study)
+    # Renders in order of first use over the settings: the seed and the table's render_id.
+    render_ids = {k: i for i, k in enumerate(dict.fromkeys(capture.render_key(cfg, n, te) for _, n, te in settings))}
+    n = task["cell"]["f_number"]
+    lens = replace(base_lens, f_number=n)
+    films, files, rows = {}, {}, []
     render_s = 0.0
     # Measured motion blur: the first flat patch's left edge against a render without motion (one per N), with a
     # global shutter (a rolling one adds the rows' offsets to the shift).
     measure_blur = capture.time_matters(cfg) and study.flat_patches and cfg.sensor.shutter.type == "global"
-    statics = {}
+    static = None
     motion_k = study.motion_target if study.motion_target is not None else (0 if targets else None)
     depth_k = study.depth_target if study.depth_target is not None else (0 if targets else None)
     # In a scene, the per-pixel chief-ray depth (renderer.truth_maps) gives each f-number's blur-circle map.
     depth_map = None if cfg.scene is None else np.asarray(cam.truth_maps(base_lens, R, t)["depth_m"], np.float64)
     coc_limit_px = cfg.camera.circle_of_confusion_um * 1e-6 / base_lens.pixel_pitch_m[0]
-    for iso, n, t_exp in common.progress(settings, "exposure study", args.quiet):
-        lens = replace(base_lens, f_number=n)
+    for idx, (iso, n_s, t_exp) in enumerate(settings):
+        if n_s != n:
+            continue
         key = capture.render_key(cfg, n, t_exp)
-        reused = key in films
+        reused = key in films  # settings sharing a render all have this f-number: the cell sees them in order
         if not reused:
             t0 = time.perf_counter()
-            films[key] = cam.film(lens, R, t, seeds.render_seed(cfg.seed, len(films)), t_exp,
-                                  label=f"render_{len(films):03d}")
+            films[key] = cam.film(lens, R, t, seeds.render_seed(cfg.seed, render_ids[key]), t_exp,
+                                  label=f"render_{render_ids[key]:03d}")
             render_s += time.perf_counter() - t0
         film = films[key]
-        idx = settings.index((iso, n, t_exp))
         frames = [cam.expose(film, lens, t_exp, seeds.stage_rng(cfg.seed, "sensor", idx, k), iso=iso) for k in (0, 1)]
         frame = frames[0]
-        srgb = asm.preview(frame)
+        files[f"image_{idx:04d}.npy"] = engine.array_bytes(asm.preview(frame))
         sens_iso = replace(sensor, iso=iso)
         charge = capture.expected_charge_e(sens_iso, lens, film, band_scale, t_exp)
         dof = lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6)
         row = {"f_number": n, "exposure_time_s": t_exp, "iso": iso, "ev": float(ex.exposure_value(n, t_exp)),
-               "render_id": list(films).index(key), "render_reused": reused,
+               "render_id": render_ids[key], "render_reused": reused,
                "mean_signal_e": float(capture.signal_rate_e_per_s(sens_iso, lens, film, band_scale).mean()
                                       * t_exp),
                "mean_signal_dn": float(frame.dn.mean() - frame.black_level_dn),
@@ -208,16 +193,17 @@ def main(args) -> int:
             row[f"patch{p0}_motion_blur_px"] = motion_blur_px(cfg, lens, R, t, targets[p0], t_exp)
             row[f"patch{p0}_motion_blur_measured_px"] = math.nan
         if measure_blur:
-            if n not in statics:
+            if static is None:
                 t0 = time.perf_counter()
-                statics[n] = render_static(cam, lens, R, t, seeds.render_seed(cfg.seed, 10_000 + len(statics)))
+                static = render_static(cam, lens, R, t,
+                                       seeds.render_seed(cfg.seed, 10_000 + study.f_numbers.index(n)))
                 render_s += time.perf_counter() - t0
             patch = targets[study.flat_patches[0]]
             rs, _ = patch_pixels(cfg, lens, R, t, patch, t_exp, study.margin_px)
-            u0 = _project(lens, R, t, target_outline_world(patch))[:, 0].min()
+            u0 = project_points(lens, R, t, target_outline_world(patch))[:, 0].min()
             reach = motion_blur_px(cfg, lens, R, t, patch, t_exp) + 6.0
             lo, hi = max(int(u0 - reach), 0), min(int(u0 + reach) + 1, lens.resolution[0] - 1)
-            row[f"patch{p0}_motion_blur_measured_px"] = 2.0 * abs(edge_shift_px(film, statics[n], rs, lo, hi))
+            row[f"patch{p0}_motion_blur_measured_px"] = 2.0 * abs(edge_shift_px(film, static, rs, lo, hi))
         z = math.nan if depth_k is None else float((np.asarray(targets[depth_k]["position_m"]) @ R.T + t)[2])
         row.update({"motion_blur_px": math.nan if motion_k is None else
                     motion_blur_px(cfg, lens, R, t, targets[motion_k], t_exp),
@@ -230,26 +216,55 @@ def main(args) -> int:
             coc = np.asarray(lens.blur_diameter_m(depth_map[hit])) / lens.pixel_pitch_m[0]
             row.update({"scene_coc_median_px": float(np.median(coc)), "scene_coc_p90_px": float(np.percentile(coc, 90)),
                         "scene_sharp_fraction": float(np.mean(coc <= coc_limit_px))})
-        rows.append(row)
-        sheet.append(srgb)
-        labels.append(f"f/{n:g} {_time_label(t_exp)} ISO{iso:g}\nEV {row['ev']:.1f} clip {row['clipped_fraction']:.0%}")
+        rows.append({"setting": idx, "row": row})
+    files["rows.json"] = engine.json_bytes({"rows": rows, "renders": len(films), "statics": int(static is not None),
+                                            "render_s": render_s, "variant": cam.mi.variant()})
+    return {"files": files, "renders": common.renders_since(cam, before), "timings": {"render_s": render_s}}
 
-    with outdir.staged(out, "study exposure", [args.config]) as staging:
-        common.write_csv(staging / "exposure.csv", rows)
-        _plots(rows, study, staging / "exposure.png")
-        common.contact_sheet(sheet, labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
-                             title=f"{cfg.name}: f-number x exposure time x ISO")
-        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
-        wall = time.perf_counter() - t_start
-        summary = (f"{len(settings)} settings, {len(films)} renders "
-                   + (f"+ {len(statics)} without motion (measured blur) " if statics else "")
-                   + f"({'exposure time matters: something moves' if capture.time_matters(cfg) else 'static scene'}; "
-                   "renders keyed by f-number" + (" and exposure time" if capture.time_matters(cfg) else "")
-                   + ", ISO never re-renders)\n"
-                   f"wall time {wall:.1f} s (render {render_s:.1f} s) on {cam.mi.variant()}\n")
-        (staging / "summary.txt").write_text(summary)
-        html_report.write(staging, f"camsim study exposure '{cfg.name}'", study=True)
-    print(summary + f"results written to {out}/", end="\n")
+
+def main(args) -> int:
+    from .. import capture, html_report, outdir
+
+    t_start = time.perf_counter()
+    cfg, study = common.load_study(args.config, ExposureStudy, check)
+    cells = cells_of(cfg, study)
+    summary = []
+
+    def write(results, out, session):
+        entries, images, renders, statics, render_s, variant = [], {}, 0, 0, 0.0, ""
+        for files in results:
+            record = files.json("rows.json")
+            entries += record["rows"]
+            renders, statics = renders + record["renders"], statics + record["statics"]
+            render_s, variant = render_s + record["render_s"], record["variant"]
+            for e in record["rows"]:
+                images[e["setting"]] = files.array(f"image_{e['setting']:04d}.npy")
+        entries.sort(key=lambda e: e["setting"])
+        rows = [e["row"] for e in entries]
+        sheet = [images[e["setting"]] for e in entries]
+        labels = [f"f/{r['f_number']:g} {_time_label(r['exposure_time_s'])} ISO{r['iso']:g}\n"
+                  f"EV {r['ev']:.1f} clip {r['clipped_fraction']:.0%}" for r in rows]
+        with outdir.staged(out, "study exposure", [args.config]) as staging:
+            common.write_csv(staging / "exposure.csv", rows)
+            _plots(rows, study, staging / "exposure.png")
+            common.contact_sheet(sheet, labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
+                                 title=f"{cfg.name}: f-number x exposure time x ISO")
+            (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+            wall = time.perf_counter() - t_start
+            moving = capture.time_matters(cfg)
+            text = (f"{len(rows)} settings, {renders} renders "
+                    + (f"+ {statics} without motion (measured blur) " if statics else "")
+                    + f"({'exposure time matters: something moves' if moving else 'static scene'}; "
+                    "renders keyed by f-number" + (" and exposure time" if moving else "")
+                    + ", ISO never re-renders)\n"
+                    f"wall time {wall:.1f} s (render {render_s:.1f} s) on {variant}\n")
+            (staging / "summary.txt").write_text(text)
+            html_report.write(staging, f"camsim study exposure '{cfg.name}'", study=True)
+        summary.append(text + f"results written to {out}/")
+
+    renders = common.run_cells(args, "exposure", cfg, cells, write)
+    print(summary[0])
+    print(renders)
     return 0
 
 
