@@ -85,10 +85,11 @@ def _with(cfg, base: dict, cam, index: int, view_poses) -> cfgmod.Config:
 
 
 def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: Path | None = None,
-        cache=None) -> RigResult:
-    """Run every camera of the rig into DIR/NAME, then recover and check the extrinsics (module docstring)."""
-    from camsim.calibrate import stereo
-
+        cache=None, journal: bool = False, resume: bool = False) -> RigResult:
+    """Run every camera of the rig into DIR/NAME, then recover and check the extrinsics (module docstring).
+    ``journal``, ``resume``: as for one run (``camsim.runner.run``), with one journal beside ``out_dir`` that
+    keeps every camera's renders (their keys differ by the camera's lens and pose)."""
+    from . import resume as journals
     from . import runner
 
     board = cfg.board
@@ -97,10 +98,30 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
                         "enabled")
     inputs = runner.config_inputs(cfg, config_path)
     cameras = cameras_of(cfg)
+    for cam in cameras:
+        if cam.cfg.camera.fisheye_coefficients is not None:
+            raise cfg.error(("rig",), f"camera {cam.name!r} has a fisheye lens: the joint solve of a rig holds "
+                            "Brown-Conrady cameras only")
+    out_dir = outdir.check(out_dir, inputs)
+    journal_store = runner.open_journal_store(out_dir, resume) if journal or resume else None
+    with runner.kept_on_failure(journal_store):
+        result = _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store)
+    if journal_store is not None:
+        journals.discard(out_dir)
+    return result
+
+
+def _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store) -> RigResult:
+    from camsim.calibrate import stereo
+
+    from . import runner
+
+    board = cfg.board
     results, pairs = {}, {}
     with outdir.staged(out_dir, "run rig", inputs) as staging:
         for cam in cameras:
-            results[cam.name] = runner.run(cam.cfg, staging / cam.name, progress=progress, cache=cache)
+            results[cam.name] = runner.run(cam.cfg, staging / cam.name, progress=progress, cache=cache,
+                                           journal_store=journal_store)
         first = cameras[0]
         calibs = [results[cam.name].calibration.result for cam in cameras]
         obj = object_points(board.inner_corners, board.square_mm * 1e-3)
@@ -110,7 +131,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
         corners = [[c.corners[c.names.index(n)] if n in c.names else None for n in used] for c in calibs]
         joint = stereo.rig_calibrate(obj, corners, [(c.K, c.dist) for c in calibs], cfg.camera.resolution,
                                      names=used, cameras=[cam.name for cam in cameras])
-        lines = [f"camsim run '{cfg.name}': a rig of {len(cameras)} cameras -> {out_dir}/",
+        lines = [f"camsim run '{cfg.name}': a rig of {len(cameras)} cameras",  # the file names no folder
                  f"joint solve of {len(cameras)} cameras over {len(used)} views: residual {joint.rms_px:.3f} px "
                  f"RMS, condition {joint.condition:.3g}"]
         for k, cam in enumerate(cameras[1:], start=1):
@@ -143,6 +164,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
         (staging / "summary.txt").write_text(summary + "\n")
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
     results = {k: dataclasses.replace(r, out_dir=Path(out_dir) / k) for k, r in results.items()}
+    summary = summary.replace("\n", f" -> {out_dir}/\n", 1)
     return RigResult(Path(out_dir), results, pairs, summary, between)
 
 

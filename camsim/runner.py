@@ -136,13 +136,14 @@ def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly,
 
 
 def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: Path | None = None,
-        cache=None, journal: bool = False, resume: bool = False) -> RunResult:
+        cache=None, journal: bool = False, resume: bool = False, journal_store=None) -> RunResult:
     """Execute a validated config; every output appears in ``out_dir`` at once when the run is done, or is kept
     with status 'failed' when calibration fails after the views were rendered (outdir.RunFailed).
 
     ``cache``: a ``camsim.cache.RenderStore`` renders are looked up in and kept in (None: none). ``journal``:
     keep every render in the resume journal beside ``out_dir`` until the outputs are in place (``camsim.resume``);
-    ``resume``: continue from an earlier interrupted run's journal. Neither changes a byte of the outputs."""
+    ``resume``: continue from an earlier interrupted run's journal. Neither changes a byte of the outputs.
+    ``journal_store``: a journal the caller keeps instead (a rig's, beside its own ``--out``)."""
     t_start = time.perf_counter()
     inputs = config_inputs(cfg, config_path)
     out_dir = outdir.check(out_dir, inputs)
@@ -152,27 +153,40 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
     limits.check_disk(cfg, len(asm.sensor.channel_names), len(asm.views), existing)
     from . import cache as cache_mod
 
-    journal_store = None
-    if journal or resume:
-        folder, _ = journals.open_journal(out_dir, "run", resume)
-        journal_store = cache_mod.RenderStore(folder, None, marker=(journals.MARKER, journals.marker_text("run")),
-                                              label=("resume journal", "keeping renders for --resume"))
+    own_journal = journal_store is None and (journal or resume)
+    if own_journal:
+        journal_store = open_journal_store(out_dir, resume)
     store = cache_mod.Stores(journal_store, cache)
-    with journals.kept_on_failure(journal_store.root if journal_store else Path(),
-                                lambda: journal_store is not None and len(journal_store.entries()) and
-                                f"{len(journal_store.entries())} renders"):
-        result = _run(cfg, out_dir, progress, inputs, asm, store, t_start)
-    if journal_store is not None:
+    with kept_on_failure(journal_store):
+        result = _run(cfg, out_dir, progress, inputs, asm, store, t_start, own_journal)
+    if own_journal:
         journals.discard(out_dir)
     return result
 
 
-def _run(cfg, out_dir, progress, inputs, asm, store, t_start) -> RunResult:
+def open_journal_store(out_dir: Path, resume: bool):
+    """The resume journal of ``out_dir`` as a render store without a size limit (``camsim.resume``)."""
+    from . import cache as cache_mod
+
+    folder, _ = journals.open_journal(out_dir, "run", resume)
+    return cache_mod.RenderStore(folder, None, marker=(journals.MARKER, journals.marker_text("run")),
+                                 label=("resume journal", "keeping renders for --resume"))
+
+
+def kept_on_failure(journal_store):
+    """On failure, note how many renders ``journal_store`` (None: none) keeps, for the interruption's message."""
+    return journals.kept_on_failure(journal_store.root if journal_store else Path(),
+                                    lambda: journal_store is not None and len(journal_store.entries()) and
+                                    f"{len(journal_store.entries())} renders")
+
+
+def _run(cfg, out_dir, progress, inputs, asm, store, t_start, own_journal: bool = True) -> RunResult:
     try:
         camera = capture.Camera.create(asm, store)
         return _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start)
     except outdir.RunFailed:
-        journals.discard(out_dir)  # the outputs are in place (status failed): nothing left to resume
+        if own_journal:
+            journals.discard(out_dir)  # the outputs are in place (status failed): nothing left to resume
         raise
 
 

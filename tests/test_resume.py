@@ -9,9 +9,11 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
+
 from camsim import cache, resume
 from camsim.cli import main
-from conftest import tiny_config, write_config
+from conftest import ROOT, tiny_config, write_config
 
 VIEWS = 16
 
@@ -115,3 +117,22 @@ def test_a_foreign_folder_at_the_journal_name_is_refused(tmp_path, capsys):
     (tmp_path / ".out.camsim-resume" / "thesis.tex").write_text("years of work")
     refused(["run", config, "--out", tmp_path / "out", "--quiet"], capsys, "is not a camsim resume journal")
     assert (tmp_path / ".out.camsim-resume" / "thesis.tex").read_text() == "years of work"
+
+
+def test_a_killed_rig_resumes_byte_identical(tmp_path):
+    """A rig keeps every camera's renders in one journal beside its --out."""
+    cfg = yaml.safe_load((ROOT / "scenes" / "stereo_rig.yaml").read_text())
+    cfg["camera"]["resolution"], cfg["camera"]["pixel_pitch_um"] = [320, 240], 15.0  # same field of view
+    cfg["sensor"]["exposure_time_s"] /= 16
+    cfg["views"]["generate"]["count"] = 6
+    cfg["output"] = {"dng": False}
+    config = write_config(tmp_path / "rig.yaml", cfg)
+    _run(["run", config, "--out", tmp_path / "reference", "--quiet", "--no-cache"], tmp_path)
+    out = tmp_path / "out"
+    code, _, _ = _kill_mid_render(tmp_path, config, out, signal.SIGKILL, entries=8)  # of 2 x 6 x 2 passes
+    assert code == -signal.SIGKILL and not out.exists()
+    assert 8 <= len(cache.RenderStore(resume.journal_dir(out)).entries()) < 24
+    _run(["run", config, "--out", out, "--quiet", "--no-cache", "--resume"], tmp_path)
+    ref, got = _files(tmp_path / "reference"), _files(out)
+    assert ref.keys() == got.keys() and [k for k in ref if ref[k] != got[k]] == []
+    assert not resume.journal_dir(out).exists()

@@ -66,9 +66,8 @@ def main(args) -> int:
     if cfg.rig is not None:
         from .. import rig
 
-        if args.resume:
-            raise ValueError("--resume: not for a rig yet (each camera's run is kept only when all are done)")
-        print(rig.run(cfg, args.out, progress=not args.quiet, config_path=args.config, cache=cache).summary)
+        print(rig.run(cfg, args.out, progress=not args.quiet, config_path=args.config, cache=cache, journal=True,
+                      resume=args.resume).summary)
         return 0
     result = run(cfg, args.out, progress=not args.quiet, config_path=args.config, cache=cache, journal=True,
                  resume=args.resume)
