@@ -282,6 +282,44 @@ def test_principal_point_offset_and_non_square_pixels_land_where_K_says(mi):
     assert math.sqrt((d ** 2).sum(axis=1).mean()) < 0.1 and np.all(np.abs(d.mean(axis=0)) < 0.05), d.mean(axis=0)
 
 
+def test_plugin_rays_match_K_to_float_precision(mi):
+    """The truth K and the plugin's ray generation agree far below a calibration's std (issue 13): the chief ray
+    of a film point (aperture sample at the disc centre) projects back onto that point, and a ray through an
+    off-centre aperture point meets the chief ray on the focus plane. Independent math: K written out from
+    d1 = f s / (s - f), f_x = d1 / p_x, c = ((W - 1) / 2, (H - 1) / 2) + offset, OpenCV pixel centres at
+    integers, Mitsuba's position sample (u + 0.5) / W. A film size of (W - 1) p instead of W p, f instead of
+    d1 or a half-pixel shift would be 1e-4..1e-2 relative or 0.5 px off; a fx error of one calibration std on
+    the default scene is 8e-5 relative. Float32 directions leave about 1e-7 relative (2e-4 px here)."""
+    f, s, pitch, (w, h), offset = 0.008, 0.6, (3.75e-6, 4.1e-6), (1280, 960), (7.0, -5.0)
+    lens = ThinLensCamera(f, 4.0, s, pitch, (w, h), principal_point_offset_px=offset)
+    d1 = f * s / (s - f)
+    fx, fy = d1 / pitch[0], d1 / pitch[1]
+    cx, cy = (w - 1) / 2 + offset[0], (h - 1) / 2 + offset[1]
+    R, t = pose.look_at((0.05, -0.03, -0.5), (0.1, 0.02, 0.0))
+    cam = render.make_sensor(mi, lens, R, t, _flat_band(), spp=4)
+    u = np.array([0.0, 1.0, cx, 640.0, 1279.0, 0.0, 1279.0, 300.25, 1000.75])
+    v = np.array([0.0, 0.0, cy, 480.0, 959.0, 959.0, 0.0, 700.5, 100.125])
+    n = len(u)
+    position = mi.Point2f((u + 0.5) / w, (v + 0.5) / h)
+
+    def camera_frame_rays(aperture):
+        ray, _ = cam.sample_ray(mi.Float(0.0), mi.Float([0.3] * n), position,
+                                mi.Point2f([aperture[0]] * n, [aperture[1]] * n))
+        o, d = np.array(ray.o, np.float64), np.array(ray.d, np.float64)
+        o, d = (o.T, d.T) if o.shape[0] == 3 and o.shape[1] == n else (o, d)
+        return o @ R.T + t, d @ R.T     # OpenCV camera frame: X_c = R X_w + t
+
+    o, d = camera_frame_rays((0.5, 0.5))   # the concentric disc maps (0.5, 0.5) to its centre: the chief ray
+    assert np.abs(o).max() < 1e-7
+    assert np.abs(fx * d[:, 0] / d[:, 2] + cx - u).max() < 5e-4
+    assert np.abs(fy * d[:, 1] / d[:, 2] + cy - v).max() < 5e-4
+    o, d = camera_frame_rays((0.1, 0.9))
+    assert np.hypot(o[:, 0], o[:, 1]).min() > 0.5 * 0.5 * f / 4.0     # well off the axis of the 2 mm pupil
+    on_focus_plane = o + ((s - o[:, 2]) / d[:, 2])[:, None] * d
+    assert np.abs(fx * on_focus_plane[:, 0] / s + cx - u).max() < 5e-4
+    assert np.abs(fy * on_focus_plane[:, 1] / s + cy - v).max() < 5e-4
+
+
 @pytest.mark.parametrize("pinhole", [False, True])
 def test_defocus_blur_and_pinhole(mi, pinhole):
     """An edge at 2 s is blurred by the thin lens to c = A d1 |1/z - 1/s| and stays sharp through a pinhole."""
