@@ -15,9 +15,10 @@ SCENE = Path(__file__).resolve().parents[1] / "scenes" / "calibration_checkerboa
 def main(out: str) -> int:
     logging.basicConfig(format="%(name)s: %(levelname)s: %(message)s")  # camsim's warnings, if any
     # 640x480 pixels of 7.5 um: the same field of view as the shipped 1280x960 x 3.75 um; 4x the pixel area, so a
-    # quarter of the exposure time gives the same electrons per pixel.
+    # quarter of the exposure time gives the same electrons per pixel. 32 samples per pixel: a quick look.
     cfg = camsim.load(SCENE, overrides={"camera.resolution": [640, 480], "camera.pixel_pitch_um": 7.5,
-                                        "sensor.exposure_time_s": 0.01, "views.generate.count": 8})
+                                        "sensor.exposure_time_s": 0.01, "views.generate.count": 8,
+                                        "render.spp": 32})
     parts = camsim.assembly(cfg)
     lens, sensor = parts.lens, parts.sensor
     near_far = lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6)

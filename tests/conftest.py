@@ -38,8 +38,10 @@ def pytest_collection_modifyitems(items):
 
 
 def small_calibration_config(**overrides) -> dict:
-    """The default calibration scene at 640x480 with 7.5 um pixels (same field of view and exposure)."""
-    return ci_sized_config("calibration_checkerboard.yaml", **{"name": "ci_calibration", **overrides})
+    """The default calibration scene at 640x480 with 7.5 um pixels (same field of view and exposure), at 32 spp
+    (the shipped 128 buys corner noise the CI-size bars do not need)."""
+    return ci_sized_config("calibration_checkerboard.yaml", **{"name": "ci_calibration", "render.spp": 32,
+                                                                **overrides})
 
 
 def ci_sized_config(scene: str, **overrides) -> dict:

@@ -30,9 +30,10 @@ def test_coverage_command_bounded(tmp_path, capsys):
     cfg = tmp_path / "coverage.yaml"
     cfg.write_text(CONFIG)
     out = tmp_path / "out"
-    assert main(["calibrate", "coverage", str(cfg), "--trials", str(TRIALS), "--out", str(out), "--quiet"]) == 0
+    assert main(["calibrate", "coverage", str(cfg), "--trials", str(TRIALS), "--out", str(out), "--quiet",
+                 "--new-poses"]) == 0
     text = capsys.readouterr().out
-    assert "shared between trials: poses and sensor fixed-pattern maps" in text
+    assert "shared between trials: nothing (each trial is the config with its own seed" in text
     data = json.loads((out / "coverage.json").read_text())
     assert (out / "coverage.png").is_file() and (out / "coverage.txt").read_text().strip() in text
     agg = data["aggregate"]
@@ -49,3 +50,7 @@ def test_coverage_command_bounded(tmp_path, capsys):
     assert abs(np.exp(np.mean(np.log(ratios))) - 1) < 4 / np.sqrt(2 * (TRIALS - 1)), ratios
     for key, p in agg["projection"].items():
         assert 1 / 1.5 < p["ratio"] < 1.5, (key, p)
+    # New poses every trial: no intrinsic keeps an offset; the mean of T unit normals has std 1 / sqrt(T)
+    z = {n: [r["parameters"][n]["z"] for r in data["records"]] for n in data["records"][0]["parameters"]}
+    for name, values in z.items():
+        assert abs(np.mean(values)) < 4 / np.sqrt(len(values)), (name, np.mean(values))

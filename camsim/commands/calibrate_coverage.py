@@ -11,8 +11,14 @@ noise is then common to every trial. That noise is small in flat regions (the no
 mid-grey: about 1 % of the photon shot-noise variance at 32 spp) but not at the board's edges, where the corners
 are measured: measured on a 640x480 version of the default scene, the estimates then vary by only 0.3 of their
 reported std between trials (1.0 when re-rendered), so a shared render understates the spread and the coverage
-it reports is not a test of the std. The distortion model is chosen once (on the first trial when the config
-says auto) and then fitted in every trial, so that the trials compare like with like.
+it reports is not a test of the std. With the poses shared, the trials also share the corner detector's error
+that depends on where each corner falls on the pixel grid (about 0.02 px RMS: cornerSubPix's bilinear resampling
+and the box-filtered pixels' aliasing, reproduced on exact images made without Mitsuba): over the default
+scene's 20 poses it moves fx by about +1 std in every trial, with another sign and size for other poses (five
+pose sets: +1.7, -0.8, -0.2, -1.0, +1.1 std). ``--new-poses`` draws it anew with the poses: every trial after the
+first is the config with a seed of its own (``seeds.trial_seed``), so the coverage is that over calibrations
+of the camera, as a lab repeating the whole procedure would see it. The distortion model is chosen once (on the
+first trial when the config says auto) and then fitted in every trial, so that the trials compare like with like.
 
 Writes coverage.json (every trial and the aggregate), coverage.txt (the table) and coverage.png.
 """
@@ -48,6 +54,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--shared-render", action="store_true",
                    help="render once and draw only the sensor noise anew per trial (fast, but the render's Monte "
                         "Carlo noise at the board's edges is then shared: the spread is understated)")
+    p.add_argument("--new-poses", action="store_true",
+                   help="every trial with views generated anew (its own seed): the corner detector's error that "
+                        "depends on where corners fall on the pixel grid is then drawn anew too, as over real "
+                        "calibrations, instead of repeating with the poses (needs views.generate)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -58,8 +68,10 @@ def _gray16(asm, frame) -> np.ndarray:
     return np.clip(gray * 65535.0 + 0.5, 0, 65535).astype(np.uint16)
 
 
-def run_trials(cfg, trials: int, rerender: bool = False, progress: bool = False) -> dict:
-    """Render, then per trial expose, detect and calibrate; returns {"records", "aggregate", "render", ...}."""
+def run_trials(cfg, trials: int, rerender: bool = False, progress: bool = False, new_poses: bool = False) -> dict:
+    """Render, then per trial expose, detect and calibrate; returns {"records", "aggregate", "render", ...}.
+    ``new_poses``: every trial after the first is the config with a seed of its own (``seeds.trial_seed``): new
+    generated views, renders and noise."""
     from concurrent.futures import ThreadPoolExecutor
 
     from tqdm import tqdm
@@ -69,23 +81,25 @@ def run_trials(cfg, trials: int, rerender: bool = False, progress: bool = False)
     from camsim.calibrate.geometric import calibrate_camera
 
     from .. import assemble, capture, seeds
+    from .. import config as cfgmod
 
+    if new_poses and cfg.views.generate is None:
+        raise ValueError("--new-poses: the config's views must be generated (views.generate), not listed")
     asm = assemble.assemble(cfg)
     if not asm.calibrates:
         raise ValueError(f"{cfg.name}: the config has no checkerboard to calibrate on (targets, calibration)")
     camera = capture.Camera.create(asm)
-    lens, views, board, truth = asm.lens, asm.views, asm.board, asm.truth
-    pattern = tuple(board.inner_corners)
+    pattern = tuple(asm.board.inner_corners)
 
-    def render(k: int | None):
-        out = []
-        for i, view in enumerate(views):
-            seed = seeds.render_seed(cfg.seed, i) if k is None else seeds.render_seed(cfg.seed, 1_000_000 * (k + 1) + i)
-            film, t_exp, _ = camera.capture(lens, view.R, view.t, seed, label=view.name)
+    def render(camera, k: int | None):
+        c, out = camera.cfg, []
+        for i, view in enumerate(camera.asm.views):
+            seed = seeds.render_seed(c.seed, i) if k is None else seeds.render_seed(c.seed, 1_000_000 * (k + 1) + i)
+            film, t_exp, _ = camera.capture(camera.asm.lens, view.R, view.t, seed, label=view.name)
             out.append((film, t_exp))
         return out
 
-    renders = render(None)
+    renders = render(camera, None)
     ratios = dict(camera.noise.get("ratio_per_view") or {})
     model = cfg.calibration.model
     records, chosen = [], None
@@ -93,33 +107,41 @@ def run_trials(cfg, trials: int, rerender: bool = False, progress: bool = False)
                file=sys.stderr)
 
     def expose(args):
-        k, i, (film, t_exp) = args
-        frame = camera.expose(film, lens, t_exp, seeds.stage_rng(cfg.seed, "sensor", TRIAL_STREAM + k, i),
-                              keep_electrons_mean=False, threads=1)
-        return detect_checkerboard(_gray16(asm, frame), pattern, cfg.calibration.detector)
+        cam, k, i, (film, t_exp) = args
+        frame = cam.expose(film, cam.asm.lens, t_exp, seeds.stage_rng(cfg.seed, "sensor", TRIAL_STREAM + k, i),
+                           keep_electrons_mean=False, threads=1)
+        return detect_checkerboard(_gray16(cam.asm, frame), pattern, cfg.calibration.detector)
 
     with ThreadPoolExecutor(max_workers=2) as pool:
         for k in bar:
-            films = renders if not rerender or k == 0 else render(k)
-            corners = list(pool.map(expose, [(k, i, f) for i, f in enumerate(films)]))
-            used = [(v.name, c) for v, c in zip(views, corners) if c is not None]
+            cam = camera
+            if new_poses and k > 0:  # the trial's own config: views generated from its seed, rendered with it
+                cam = capture.Camera.create(assemble.assemble(cfgmod.with_seed(cfg, seeds.trial_seed(cfg.seed, k))))
+                films = render(cam, None)
+            else:
+                films = renders if not rerender or k == 0 else render(cam, k)
+            corners = list(pool.map(expose, [(cam, k, i, f) for i, f in enumerate(films)]))
+            used = [(v.name, c) for v, c in zip(cam.asm.views, corners) if c is not None]
             if len(used) < 3:
                 continue
-            result = calibrate_camera([c for _, c in used], tuple(lens.resolution), pattern, board.square_mm * 1e-3,
-                                      fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, names=[n for n, _ in used],
-                                      model=chosen or model, fix=tuple(cfg.calibration.fix))
+            lens = cam.asm.lens
+            result = calibrate_camera([c for _, c in used], tuple(lens.resolution), pattern,
+                                      cam.asm.board.square_mm * 1e-3, fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
+                                      names=[n for n, _ in used], model=chosen or model,
+                                      fix=tuple(cfg.calibration.fix))
             if chosen is None:
                 chosen = result.model
-            rec = coverage.trial_record(result, truth)
+            rec = coverage.trial_record(result, cam.asm.truth)
             rec["views_used"] = len(used)
             records.append(rec)
     if len(records) < 2:
         raise ValueError(f"the board was found in at least 3 views in only {len(records)} of {trials} trials")
+    shared = ("nothing (each trial is the config with its own seed: views, renders, noise, fixed-pattern maps)"
+              if new_poses else "poses and sensor fixed-pattern maps" if rerender
+              else "poses, the render (and its Monte Carlo noise) and the sensor's fixed-pattern maps")
     return {"records": records, "aggregate": coverage.aggregate(records), "model": chosen,
-            "config_model": model, "trials_requested": trials, "rerender": bool(rerender),
-            "render_variance_over_shot_noise_mid_grey": ratios,
-            "shared": ("poses and sensor fixed-pattern maps" if rerender else
-                       "poses, the render (and its Monte Carlo noise) and the sensor's fixed-pattern maps")}
+            "config_model": model, "trials_requested": trials, "rerender": bool(rerender or new_poses),
+            "new_poses": bool(new_poses), "render_variance_over_shot_noise_mid_grey": ratios, "shared": shared}
 
 
 def coverage_png(path: Path, result: dict) -> None:
@@ -172,7 +194,10 @@ def main(args) -> int:
 
     cfg = cfgmod.load(args.config, args.seed)
     out = outdir.check(args.out, [args.config])
-    result = run_trials(cfg, args.trials, rerender=not args.shared_render, progress=not args.quiet)
+    if args.new_poses and args.shared_render:
+        raise ValueError("--new-poses and --shared-render exclude each other (new poses need new renders)")
+    result = run_trials(cfg, args.trials, rerender=not args.shared_render, progress=not args.quiet,
+                        new_poses=args.new_poses)
     text = summary_text(result)
     with outdir.staged(out, "calibrate coverage", [args.config]) as staging:
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
