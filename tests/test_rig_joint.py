@@ -27,6 +27,7 @@ from camsim.calibrate import stereo
 from camsim.cli import main
 from camsim.optics import poses
 from tests.conftest import ROOT, ci_sized_config, write_config
+from tests.test_stereo_rig import central_differences, rig_views
 
 OBJ = np.array([[i * 0.025, j * 0.025, 0.0] for j in range(6) for i in range(9)])
 SIZE = (640, 480)
@@ -45,11 +46,7 @@ TRIALS = 40
 
 
 def _views(rng, n=8):
-    out = []
-    for _ in range(n):
-        centre = np.array([0.1, 0.06, 0.0]) + np.r_[rng.uniform(-0.15, 0.15, 2), -rng.uniform(0.55, 0.7)]
-        out.append(poses.look_at(centre, [0.1 + rng.normal(0, 0.02), 0.06 + rng.normal(0, 0.02), 0.0]))
-    return out
+    return rig_views(rng, n, spread_m=0.15, distance_m=(0.55, 0.7))
 
 
 def _truth_pixels(views, cameras=4):
@@ -113,13 +110,7 @@ def test_joint_jacobian_matches_finite_differences():
     theta += [np.r_[cv2.Rodrigues(R)[0].ravel(), t] for R, t in views]
     theta = np.concatenate(theta)
     _, J = stereo._residuals_and_jacobian(theta, layout, obs)
-    fd = np.empty_like(J)
-    for i in range(theta.size):
-        h = 1e-6 * max(abs(theta[i]), 1e-2)
-        up, down = theta.copy(), theta.copy()
-        up[i] += h
-        down[i] -= h
-        fd[:, i] = (stereo.residuals(up, layout, obs) - stereo.residuals(down, layout, obs)) / (2 * h)
+    fd = central_differences(lambda x: stereo.residuals(x, layout, obs), theta)
     scale = np.abs(fd).max(axis=0)
     assert np.all(scale > 0)  # every parameter, the partly seen views' included, moves some residual
     assert np.max(np.abs(J - fd) / scale) < 1e-5

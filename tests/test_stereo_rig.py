@@ -30,10 +30,23 @@ RIG_R, RIG_T = poses.yaw_pitch_roll([0.08, 0.0, 0.0], [-3.0, 0.5, 0.2])
 TRIALS = 40
 
 
-def _views(rng, n=8):
+def central_differences(f, theta: np.ndarray) -> np.ndarray:
+    """The Jacobian of ``f`` at ``theta`` by central differences, steps 1e-6 of each parameter (at least 1e-8)."""
+    columns = []
+    for i in range(theta.size):
+        h = 1e-6 * max(abs(theta[i]), 1e-2)
+        up, down = theta.copy(), theta.copy()
+        up[i] += h
+        down[i] -= h
+        columns.append((f(up) - f(down)) / (2 * h))
+    return np.stack(columns, axis=1)
+
+
+def rig_views(rng, n=8, spread_m=0.2, distance_m=(0.5, 0.7)):
+    """``n`` random rig poses looking at the board's middle from ``distance_m`` in front, ``spread_m`` aside."""
     out = []
     for _ in range(n):
-        centre = np.array([0.1, 0.06, 0.0]) + np.r_[rng.uniform(-0.2, 0.2, 2), -rng.uniform(0.5, 0.7)]
+        centre = np.array([0.1, 0.06, 0.0]) + np.r_[rng.uniform(-spread_m, spread_m, 2), -rng.uniform(*distance_m)]
         out.append(poses.look_at(centre, [0.1 + rng.normal(0, 0.02), 0.06 + rng.normal(0, 0.02), 0.0]))
     return out
 
@@ -50,7 +63,7 @@ def _corners(rng, views, sigma=0.1):
 
 def test_joint_jacobian_matches_finite_differences():
     rng = np.random.default_rng(3)
-    views = _views(rng, 3)
+    views = rig_views(rng, 3)
     ca, cb = _corners(rng, views)
     layout = stereo._Layout((DA, DB), (np.flatnonzero(DA), np.flatnonzero(DB)))
     theta = [np.array([KA[0, 0], KA[1, 1], KA[0, 2], KA[1, 2]]), DA[:2], np.array([KB[0, 0], KB[1, 1], KB[0, 2],
@@ -59,20 +72,14 @@ def test_joint_jacobian_matches_finite_differences():
     theta = np.concatenate(theta)
     args = (layout, [[(0, OBJ, a), (1, OBJ, b)] for a, b in zip(ca, cb)])
     _, J = stereo._residuals_and_jacobian(theta, *args)
-    fd = np.empty_like(J)
-    for i in range(theta.size):
-        h = 1e-6 * max(abs(theta[i]), 1e-2)
-        up, down = theta.copy(), theta.copy()
-        up[i] += h
-        down[i] -= h
-        fd[:, i] = (stereo.residuals(up, *args) - stereo.residuals(down, *args)) / (2 * h)
+    fd = central_differences(lambda x: stereo.residuals(x, *args), theta)
     scale = np.abs(fd).max(axis=0)
     assert np.max(np.abs(J - fd) / scale) < 1e-5
 
 
 def test_extrinsic_std_matches_monte_carlo():
     rng = np.random.default_rng(11)
-    views = _views(rng)
+    views = rig_views(rng)
     truth = np.r_[cv2.Rodrigues(RIG_R)[0].ravel(), RIG_T]
     z, baseline_z = [], []
     for _ in range(TRIALS):
