@@ -83,13 +83,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--views", type=int, default=8, help="views for the pixel and spp axes")
     a = ap.parse_args()
-    gen = {"views.generate.count": a.views}
+    gen = {"views.generate.count": a.views, "render.spp": 32}  # the spp axis varies it; the scene itself asks 128
     axes = {
         "pixels": ([320 * 240, 640 * 480, 1280 * 960],
                    [{**gen, "camera.resolution": [w, w * 3 // 4], "camera.pixel_pitch_um": 3.75 * 1280 / w,
                      "sensor.exposure_time_s": 0.04 * (1280 / w) ** -2} for w in (320, 640, 1280)]),
         "spp": ([8, 32, 128], [{**gen, "render.spp": s} for s in (8, 32, 128)]),
-        "views": ([5, 10, 20], [{"views.generate.count": v} for v in (5, 10, 20)]),
+        "views": ([5, 10, 20], [{"views.generate.count": v, "render.spp": 32} for v in (5, 10, 20)]),
     }
     from camsim.renderer import variant
 

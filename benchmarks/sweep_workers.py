@@ -29,7 +29,7 @@ def tasks(n: int, scratch: Path, offset: int = 0) -> list[dict]:
     for i in range(n):
         data = ci_sized_config("calibration_checkerboard.yaml", **{
             "camera.resolution": [320, 240], "camera.pixel_pitch_um": 15.0, "views.generate.count": 6,
-            "seed": 100 + offset + i, "output.dng": False})
+            "seed": 100 + offset + i, "output.dng": False, "render.spp": 32})
         data["sensor"]["exposure_time_s"] /= 4
         cfg = config.parse(data)
         out.append({"index": i, "name": f"cell_{offset + i:04d}", "data": data, "source": "bench", "base_dir": ".",

@@ -13,6 +13,7 @@ base: ../calibration_checkerboard.yaml
 set:
   camera.resolution: [640, 480]
   camera.pixel_pitch_um: 7.5
+  render.spp: 32                   # the base asks 128 (0.025 px corner noise); 32 keeps the sweep to minutes
   sensor.auto_exposure: {mode: percentile, percentile: 99, target_fraction: 0.7}
   output.radiance_exr: false       # the sweep's folder stays small (raw PNG and DNG, developed images, truth)
 mode: product
