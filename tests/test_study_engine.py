@@ -117,3 +117,19 @@ def test_a_study_on_a_local_cluster_gives_the_serial_bytes(tmp_path):
     assert "4 of 4 cells to run, on an embedded LocalCluster with 2 worker processes" in dask.stderr
     serial = _files(tmp_path / "serial")
     assert len(serial) > 5 and _files(tmp_path / "dask") == serial
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--workers", "0"], "--workers must be 1-4096; got 0"),
+    (["--scheduler", "tcp://127.0.0.1:1"], "--scheduler tcp://127.0.0.1:1: no Dask scheduler answers"),
+    (["--serial", "--workers", "2"], "argument --workers: not allowed with argument --serial"),
+    (["--cache", "c", "--no-cache"], "--cache and --no-cache exclude each other"),
+])
+def test_bad_engine_arguments_are_one_line_and_write_nothing(tmp_path, capsys, extra, message):
+    from camsim.cli import main
+
+    config = _dolly(tmp_path / "d.yaml", frames=2)
+    assert main(["study", "dolly", str(config), "--out", str(tmp_path / "out"), "--quiet", *extra]) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d.yaml"]
