@@ -87,7 +87,8 @@ def run(cfg: Config | str | Path | Mapping, out: str | Path, *, seed: int | None
     truth; every output appears in ``out`` when it is done (``out`` is replaced only when it holds an earlier
     camsim output). Returns the RunResult (out_dir, views, timings_s, calibration: calibrate.pipeline.
     CalibrationRun or None, render_noise); for a config with a rig: block the RigResult (camsim.rig: out_dir,
-    cameras: name -> RunResult, pairs: the extrinsics records of rig.json, summary)."""
+    cameras: name -> RunResult, pairs: each camera's extrinsics to the first (rig.json), between: every other
+    pair, summary)."""
     from .runner import run as run_config
     from .studies import check_study
 
