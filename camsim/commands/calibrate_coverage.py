@@ -116,7 +116,11 @@ def run_trials(cfg, trials: int, rerender: bool = False, progress: bool = False,
         for k in bar:
             cam = camera
             if new_poses and k > 0:  # the trial's own config: views generated from its seed, rendered with it
-                cam = capture.Camera.create(assemble.assemble(cfgmod.with_seed(cfg, seeds.trial_seed(cfg.seed, k))))
+                try:
+                    trial_asm = assemble.assemble(cfgmod.with_seed(cfg, seeds.trial_seed(cfg.seed, k)))
+                except cfgmod.ConfigError:  # this seed's views could not all be generated: no trial
+                    continue
+                cam = capture.Camera.create(trial_asm)
                 films = render(cam, None)
             else:
                 films = renders if not rerender or k == 0 else render(cam, k)
