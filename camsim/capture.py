@@ -209,10 +209,15 @@ def meter_scale(mi, cfg: cfgmod.Config, user, wavelengths_nm) -> tuple[float, di
     return scale, {"requested_lux": em.meter.illuminance_lux, "measured_unscaled_lux": measured, "scale": scale}
 
 
+def channel_rate_e_per_s(sensor, lens, integrals, band_scale) -> np.ndarray:
+    """Expected signal electrons per second of every channel at every pixel [H, W, C] (the camera equation)."""
+    return radiometry.mean_electrons(integrals, band_scale, lens.f_number, lens.focal_length_m,
+                                     lens.image_distance_m, radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0)
+
+
 def signal_rate_e_per_s(sensor, lens, integrals, band_scale) -> np.ndarray:
     """Expected signal electrons per second that each pixel records (through the CFA) [H, W]."""
-    rate = radiometry.mean_electrons(integrals, band_scale, lens.f_number, lens.focal_length_m,
-                                     lens.image_distance_m, radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0)
+    rate = channel_rate_e_per_s(sensor, lens, integrals, band_scale)
     return rate.mean(axis=2) if sensor.cfa_pattern is None else mosaic(rate, sensor.cfa_pattern,
                                                                        sensor.channel_names)
 

@@ -130,13 +130,13 @@ def predicted_snr(sensor, mu_e: float, dark_e: float) -> float:
 def green_plane(frame, sensor, lens, integrals, band_scale, exposure_time_s: float):
     """(DN [H, W], expected signal electrons [H, W], photosites of the measured channel [H, W] bool): the green
     photosites of a mosaic, or a sensor without one (mono, three-chip, stacked) its green (or only) plane."""
-    from camsim.sensor import radiometry
     from camsim.sensor.cfa import channel_index_map, mosaic
+
+    from .capture import channel_rate_e_per_s
 
     names = list(sensor.channel_names)
     channel = names.index("G") if "G" in names else 0
-    rate = radiometry.mean_electrons(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
-                                     radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0)
+    rate = channel_rate_e_per_s(sensor, lens, integrals, band_scale)
     if sensor.cfa_pattern is None:
         dn = frame.dn[..., channel] if frame.dn.ndim == 3 else frame.dn
         return dn, rate[..., channel] * exposure_time_s, np.ones(dn.shape, bool)

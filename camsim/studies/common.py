@@ -1,6 +1,7 @@
 """Shared pieces of the studies (sweeps): the study config file (a scene config plus a ``study:`` section), the
-command-line arguments, CSV tables, figures, the contact sheet and the progress bar. The camera a study renders
-and develops with is the run's (``camsim.assemble`` and ``camsim.capture.Camera``).
+command-line arguments, CSV tables, figures, the contact sheet, and the cells a study runs on the execution
+engine (``camsim.engine``). The camera a study renders and develops with is the run's (``camsim.assemble`` and
+``camsim.capture.Camera``).
 
 A study file is an ordinary scene config with one more top-level key, ``study``, validated by the study's own
 pydantic model and its checks against the scene; errors name the file, line and key path like the scene
@@ -10,7 +11,6 @@ from __future__ import annotations
 
 import csv
 import io
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -51,12 +51,6 @@ def load_study(path: str | Path, study_model, check=None):
     if check is not None:
         check(cfg, study)
     return cfg, study
-
-
-def progress(iterable, desc: str, quiet: bool, total: int | None = None):
-    from tqdm import tqdm
-
-    return tqdm(iterable, desc=desc, total=total, disable=True if quiet else None, file=sys.stderr, unit="setting")
 
 
 def csv_text(rows: list[dict]) -> str:
