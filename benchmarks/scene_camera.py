@@ -56,7 +56,7 @@ def main() -> None:
                         "camera": {"resolution": [n, n]}, "calibration": {"enabled": False},
                         "output": {"dng": False}})
     bands = assemble.assemble(cfg).colour.bands
-    user = user_scene.load(mi, None, "cornell_box")
+    user = user_scene.load(mi, None, "cornell_box").scene
     scenes = {kind: user_scene.composed(mi, user, {}, 1.0, scene_builder.integrator_spec(kind, args.max_depth))
               for kind in ("path", "direct")}
     R, t, _ = user_scene.sensor_pose(mi, user, 1.0)

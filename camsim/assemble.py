@@ -83,7 +83,8 @@ class Assembly:
     chart: dict | None
     dng_tags: dict | None
     warnings: list[str] = field(default_factory=list)
-    user: object | None = None  # the user's Mitsuba scene (scene: block; loaded in the run's variant), or None
+    user: object | None = None  # the user's scene (scene: block; renderer.user_scene.UserScene: the Mitsuba scene
+    #                             loaded in the run's variant, the digest of what was loaded), or None
 
     @property
     def truth(self) -> camera_model.CameraModel:
@@ -397,7 +398,8 @@ def assemble(cfg: cfgmod.Config) -> Assembly:
 
 
 def load_user_scene(cfg: cfgmod.Config):
-    """(the user's Mitsuba scene, (R, t, focus distance or None) of its sensor with camera_from_scene else None):
+    """(the user's scene as ``renderer.user_scene.UserScene``, (R, t, focus distance or None) of its sensor with
+    camera_from_scene else None):
     loaded in the run's Mitsuba variant; ConfigError for a file Mitsuba cannot load (its reason, with the file's
     line), a scene far too large for its unit_m, one without any light, or camera_from_scene without a sensor."""
     from camsim.renderer import user_scene, variant
@@ -406,7 +408,8 @@ def load_user_scene(cfg: cfgmod.Config):
     mi = variant.select(cfg.render.variant)
     key = ("scene", "file" if sc.file is not None else "builtin" if sc.builtin is not None else "mitsuba_dict")
     try:
-        user = user_scene.load(mi, sc.file, sc.builtin, sc.mitsuba_dict)
+        loaded = user_scene.load(mi, sc.file, sc.builtin, sc.mitsuba_dict)
+        user = loaded.scene
         user_scene.check_extent(user, sc.unit_m, f"scene {sc.source}")
     except user_scene.SceneError as exc:
         raise cfg.error(key if "across" not in str(exc) else ("scene", "unit_m"), str(exc)) from None
@@ -415,12 +418,12 @@ def load_user_scene(cfg: cfgmod.Config):
         raise cfg.error(key, "the scene has no light (no emitter in it, no emitter target and no illumination:); "
                         "every image would be black")
     if not sc.camera_from_scene:
-        return user, None
+        return loaded, None
     pose = user_scene.sensor_pose(mi, user, sc.unit_m)
     if pose is None:
         raise cfg.error(("scene", "camera_from_scene"), "the scene has no sensor to take the view from; give "
                         "views: instead")
-    return user, pose
+    return loaded, pose
 
 
 def _in_view(lens: ThinLensCamera, view: View, outline: np.ndarray) -> bool:

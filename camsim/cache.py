@@ -2,11 +2,13 @@
 the scene, the optics, the pose, the time window when something moves, the render settings and the versions), so
 a second run or a sweep cell that differs only in sensor or pipeline settings re-exposes instead of re-rendering.
 
-Layout: ``ROOT/renders-v1/KK/KEY.camsim-render``, KEY the hex SHA-256 of the key. An entry is a header line
-(magic, JSON with the arrays' names, dtypes and shapes, the SHA-256 of the payload) followed by the raw arrays.
-It is written to a temporary name in the same folder and renamed into place, so a reader sees a whole entry or
-none; a reader verifies the checksum and the length, and an entry that fails (a partial or corrupt file) is
-removed and rendered again, never used. A hit refreshes the entry's modification time; when the cache grows
+Layout: ``ROOT/renders-v2/KK/KEY.camsim-render``, KEY the hex SHA-256 of the key. An entry is the magic line,
+a header line (JSON: the entry's own KEY, the arrays' names, dtypes and shapes, the payload's length), a line with
+the SHA-256 of the header line and the payload together, then the raw arrays. It is written to a temporary name
+in the same folder and renamed into place, so a reader sees a whole entry or none. A reader takes an entry only
+when it is a regular file whose checksum, length, layout and key all hold (two entries exchanged on disk, a
+damaged header, a partial file all fail); anything else is removed (a folder only when empty: camsim never
+deletes what it did not write), counted, reported in one line by the command and rendered again, never used. A hit refreshes the entry's modification time; when the cache grows
 beyond its size limit the least recently used entries are removed. Only files with camsim's entry names are ever
 removed: ``camsim cache clear`` leaves anything else in the folder alone.
 
@@ -22,12 +24,15 @@ beside ``--out``, whose entries are hard links to the cache's where both are on 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import errno
 import hashlib
 import json
+import math
 import os
 import re
 import secrets
+import stat
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,8 +41,9 @@ import numpy as np
 
 from . import outdir
 
-MAGIC = b"camsim-render-v1\n"
-SUBDIR = "renders-v1"
+MAGIC = b"camsim-render-v2\n"
+SUBDIR = "renders-v2"
+LEGACY_SUBDIRS = ("renders-v1",)  # earlier formats: never read, removed by ``clear``
 SUFFIX = ".camsim-render"
 MARKER = "CACHEDIR.TAG"
 MARKER_TEXT = ("Signature: 8a477f597d28d172789f06886806bc55\n"
@@ -78,6 +84,9 @@ def _canonical(value):
     if isinstance(value, np.ndarray):
         a = np.asarray(value, order="C")
         return {"ndarray": a.dtype.str, "shape": list(a.shape), "sha256": hashlib.sha256(a.tobytes()).hexdigest()}
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {"dataclass": type(value).__name__,
+                **{f.name: _canonical(getattr(value, f.name)) for f in dataclasses.fields(value)}}
     if isinstance(value, dict):
         return {str(k): _canonical(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -109,56 +118,66 @@ def file_digest(path: Path) -> str:
 
 # --- entries ---------------------------------------------------------------------------------------------------
 
-def _parts(arrays: dict[str, np.ndarray]) -> list:
-    """An entry as buffers: the header line, then each array's bytes (views, not copies)."""
+def _parts(key: str, arrays: dict[str, np.ndarray]) -> list:
+    """An entry as buffers: magic, header and checksum lines, then each array's bytes (views, not copies)."""
     arrays = {k: np.asarray(v, order="C") for k, v in arrays.items()}
     views = [memoryview(a.reshape(-1)).cast("B") for a in arrays.values()]
-    h = hashlib.sha256()
+    header = json.dumps({"key": key, "arrays": [{"name": k, "dtype": a.dtype.str, "shape": list(a.shape)}
+                                                for k, a in arrays.items()],
+                         "bytes": sum(v.nbytes for v in views)}, separators=(",", ":")).encode() + b"\n"
+    h = hashlib.sha256(header)
     for v in views:
         h.update(v)
-    header = {"arrays": [{"name": k, "dtype": a.dtype.str, "shape": list(a.shape)} for k, a in arrays.items()],
-              "bytes": sum(v.nbytes for v in views), "sha256": h.hexdigest()}
-    return [MAGIC + json.dumps(header, separators=(",", ":")).encode() + b"\n", *views]
+    return [MAGIC + header + h.hexdigest().encode() + b"\n", *views]
 
 
-def encode(arrays: dict[str, np.ndarray]) -> bytes:
-    """An entry's bytes: header line + raw arrays."""
-    return b"".join(_parts(arrays))
+def encode(key: str, arrays: dict[str, np.ndarray]) -> bytes:
+    """The bytes of the entry holding ``arrays`` under ``key``."""
+    return b"".join(_parts(key, arrays))
 
 
 class CorruptEntry(ValueError):
     pass
 
 
-def decode(data: bytes) -> dict[str, np.ndarray]:
-    """The arrays of an entry; CorruptEntry for anything but a whole, intact entry."""
+_DTYPES = re.compile(r"^[<>|][fiub][1248]$")  # the plain numeric dtypes an entry holds
+
+
+def decode(data: bytes, key: str) -> dict[str, np.ndarray]:
+    """The arrays of the entry of ``key``; CorruptEntry for anything but a whole, intact entry of that key."""
     if not data.startswith(MAGIC):
         raise CorruptEntry("no camsim render header")
-    end = data.find(b"\n", len(MAGIC))
-    if end < 0:
+    head_end = data.find(b"\n", len(MAGIC))
+    sum_end = data.find(b"\n", head_end + 1) if head_end >= 0 else -1
+    if sum_end < 0:
         raise CorruptEntry("truncated header")
-    try:
-        header = json.loads(data[len(MAGIC):end])
-        specs = header["arrays"]
-        expected, checksum = int(header["bytes"]), header["sha256"]
-    except (ValueError, KeyError, TypeError) as exc:
-        raise CorruptEntry(f"unreadable header ({exc})") from None
-    payload = memoryview(data)[end + 1:]
-    if len(payload) != expected:
-        raise CorruptEntry(f"{len(payload)} payload bytes, header says {expected}")
-    if hashlib.sha256(payload).hexdigest() != checksum:
+    header = memoryview(data)[len(MAGIC):head_end + 1]
+    payload = memoryview(data)[sum_end + 1:]
+    h = hashlib.sha256(header)
+    h.update(payload)
+    if h.hexdigest().encode() != data[head_end + 1:sum_end]:
         raise CorruptEntry("checksum mismatch")
-    out, offset = {}, 0
     try:
+        meta = json.loads(bytes(header))
+        specs, expected = meta["arrays"], int(meta["bytes"])
+        if meta["key"] != key:
+            raise CorruptEntry("the entry holds another key's render")
+        out, offset = {}, 0
         for spec in specs:
-            dtype, shape = np.dtype(spec["dtype"]), tuple(spec["shape"])
-            n = int(np.prod(shape, dtype=np.int64)) * dtype.itemsize
-            out[spec["name"]] = np.frombuffer(payload[offset:offset + n], dtype=dtype).reshape(shape).copy()
+            if not (isinstance(spec["dtype"], str) and _DTYPES.match(spec["dtype"])):
+                raise CorruptEntry(f"dtype {spec['dtype']!r}")
+            dtype, shape = np.dtype(spec["dtype"]), tuple(int(n) for n in spec["shape"])
+            if any(n < 0 for n in shape):
+                raise CorruptEntry(f"shape {shape}")
+            n = math.prod(shape) * dtype.itemsize
+            out[str(spec["name"])] = np.frombuffer(payload[offset:offset + n], dtype=dtype).reshape(shape).copy()
             offset += n
-    except (ValueError, KeyError, TypeError) as exc:
-        raise CorruptEntry(f"array layout ({exc})") from None
-    if offset != expected:
-        raise CorruptEntry("arrays do not cover the payload")
+    except CorruptEntry:
+        raise
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise CorruptEntry(f"header ({exc})") from None
+    if not offset == expected == len(payload):
+        raise CorruptEntry(f"{len(payload)} payload bytes, header says {expected}, arrays {offset}")
     return out
 
 
@@ -203,15 +222,19 @@ class RenderStore:
         return self.entries_dir / key[:2] / f"{key}{SUFFIX}"
 
     def get(self, key: str) -> dict[str, np.ndarray] | None:
-        """The arrays stored under ``key``, or None (absent, or damaged: then removed)."""
+        """The arrays stored under ``key``, or None: absent, or not a whole entry of that key (then counted and
+        removed; a folder there only when it is empty, anything else that is not a regular file left alone)."""
         path = self.path(key)
         try:
-            data = path.read_bytes()
-        except OSError:
+            if not stat.S_ISREG(path.lstat().st_mode):
+                self.stats.corrupt += 1
+                with contextlib.suppress(OSError):
+                    path.rmdir()
+                return None
+            arrays = decode(path.read_bytes(), key)
+        except FileNotFoundError:
             return None
-        try:
-            arrays = decode(data)
-        except CorruptEntry:
+        except (OSError, CorruptEntry):
             self.stats.corrupt += 1
             with contextlib.suppress(OSError):
                 path.unlink()
@@ -251,14 +274,18 @@ class RenderStore:
         path = self.path(key)
         try:
             path.parent.mkdir(exist_ok=True)
+            if path.is_symlink() or (path.exists() and not path.is_file()):
+                return None  # something camsim did not write (get reported it): left alone, not replaced
             if link_from is not None and _link(link_from, path):
                 size = path.stat().st_size
             else:
-                parts = _parts(arrays)
+                parts = _parts(key, arrays)
                 size = sum(len(b) if isinstance(b, bytes) else b.nbytes for b in parts)
                 if self.max_bytes is not None and size > self.max_bytes:
                     return None
                 _atomic_write(path, parts)
+        except (FileExistsError, NotADirectoryError, IsADirectoryError):
+            return None  # a file where the entry's folder belongs, or a folder at its path: this entry is not kept
         except OSError as exc:
             if exc.errno in _FULL:
                 self._disable(exc)
@@ -275,16 +302,20 @@ class RenderStore:
                     self._size = self.evict(self.max_bytes, keep=path)
         return path
 
-    def entries(self) -> list[tuple[Path, os.stat_result]]:
+    def entries(self, subdirs=(SUBDIR,)) -> list[tuple[Path, os.stat_result]]:
+        """The entry files (regular files with an entry's name) and their stat, in ``subdirs`` of the root."""
         out = []
-        with contextlib.suppress(OSError):
-            for sub in self.entries_dir.iterdir():
-                if not sub.is_dir() or sub.is_symlink() or not re.fullmatch(r"[0-9a-f]{2}", sub.name):
-                    continue
-                for p in sub.iterdir():
-                    if _ENTRY.match(p.name):
-                        with contextlib.suppress(OSError):
-                            out.append((p, p.lstat()))
+        for name in subdirs:
+            with contextlib.suppress(OSError):
+                for sub in (self.root / name).iterdir():
+                    if not sub.is_dir() or sub.is_symlink() or not re.fullmatch(r"[0-9a-f]{2}", sub.name):
+                        continue
+                    for p in sub.iterdir():
+                        if _ENTRY.match(p.name):
+                            with contextlib.suppress(OSError):
+                                st = p.lstat()
+                                if stat.S_ISREG(st.st_mode):
+                                    out.append((p, st))
         return out
 
     def size_bytes(self) -> int:
@@ -305,25 +336,30 @@ class RenderStore:
         return total
 
     def clear(self) -> tuple[int, int]:
-        """Remove every entry (and temporary files of killed writers); (files removed, bytes freed). Files and
-        folders camsim did not write stay."""
+        """Remove every entry, those of earlier formats included (and temporary files of killed writers); (files
+        removed, bytes freed). Files and folders camsim did not write stay."""
         removed = freed = 0
-        for p, st in self.entries():
+        subdirs = (SUBDIR, *LEGACY_SUBDIRS)
+        for p, st in self.entries(subdirs):
             with contextlib.suppress(OSError):
                 p.unlink()
                 removed, freed = removed + 1, freed + st.st_size
-        with contextlib.suppress(OSError):
-            for sub in self.entries_dir.iterdir():
-                if not sub.is_dir() or sub.is_symlink():
-                    continue
-                for p in sub.iterdir():
-                    if _TEMP.match(p.name) and not outdir.process_alive(int(_TEMP.match(p.name)["pid"])):
-                        with contextlib.suppress(OSError):
-                            freed += p.lstat().st_size
-                            p.unlink()
-                            removed += 1
+        for name in subdirs:
+            with contextlib.suppress(OSError):
+                for sub in (self.root / name).iterdir():
+                    if not sub.is_dir() or sub.is_symlink():
+                        continue
+                    for p in sub.iterdir():
+                        if _TEMP.match(p.name) and not outdir.process_alive(int(_TEMP.match(p.name)["pid"])):
+                            with contextlib.suppress(OSError):
+                                freed += p.lstat().st_size
+                                p.unlink()
+                                removed += 1
+                    with contextlib.suppress(OSError):
+                        sub.rmdir()  # only when empty
+            if name != SUBDIR:
                 with contextlib.suppress(OSError):
-                    sub.rmdir()  # only when empty
+                    (self.root / name).rmdir()
         return removed, freed
 
 

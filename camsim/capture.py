@@ -1,34 +1,24 @@
 """One exposure in time through the renderer: the Mitsuba scene of an assembly, renders with the noise budget's
 passes, the config's shutter and motion, sub-frame renders of moving targets, auto exposure, the exposure record
-(EV, clipping), and the rule that decides when a render can be reused. ``Camera`` is what ``camsim run``, the
-studies and the radiometric calibration render and expose with.
+(EV, clipping). ``Camera`` is what ``camsim run``, the studies and the radiometric calibration render and expose
+with.
 
-Reuse rule: the rendered film is the time average of the radiance over each pixel's shutter window. It depends on
-the exposure time (and the shutter's line time) only when something moves -- the camera (``motion.camera``) or a
+The rendered film is the time average of the radiance over each pixel's shutter window. It depends on the
+exposure time (and the shutter's line time) only when something moves -- the camera (``motion.camera``) or a
 target (``velocity_m_per_s``); otherwise every exposure time and line time gives the same film. ISO never enters
 the render (it is gain after the charge is collected), and the f-number enters only through the aperture radius
-(depth of field). So a render is keyed by (f-number, and exposure time + line time when ``time_matters``), and
-settings that share a key share one render.
-
-The render cache (``camsim.cache``) keys a render by the same rule, over everything the film depends on and
-nothing else: ``Camera.render_key_of`` hashes the scene (camsim's targets and light, the wavelength grid, the
-integrator, a scene: block with the bytes of its file and every file that file names), the lens (optics, focus,
-aperture, distortion, aberrations, resolution and pitch), the pose, the sensor's spectral bands (the QE and
-filter curves the film integrates; not ISO, noise, CFA layout or exposure), spp, sampler and seed, the time
-window and motion only when ``time_matters``, and the versions (camsim, Mitsuba, Dr.Jit, the variant, and a
-fingerprint of the renderer's and optics' source, so an edited renderer never serves old films).
+(depth of field). Every render is made from a ``camsim.keys.FilmRequest`` (``render_view`` takes nothing else),
+and the render cache (``camsim.cache``) keeps it under the digest of that request and the scene's key
+(``camsim.keys``), so renders that two settings share are made once.
 """
 from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from camsim.optics import motion
 from camsim.renderer import render
 from camsim.renderer import scene as scene_builder
 from camsim.renderer.motion import plugin_properties
@@ -36,155 +26,45 @@ from camsim.sensor import exposure as exposure_math
 from camsim.sensor import radiometry
 from camsim.sensor.cfa import mosaic
 
+from . import cache, diffraction, keys, noise_budget, seeds
 from . import config as cfgmod
-from . import diffraction, noise_budget, seeds
-from .assemble import Assembly, pose_of
+from .assemble import Assembly
 
 PASS_SEED_STRIDE = 0x2545F49  # pass k of a view renders with its seed ^ (k x this): independent passes
 
 
-def shutter_of(cfg: cfgmod.Config, exposure_time_s: float) -> motion.Shutter:
-    sh = cfg.sensor.shutter
-    return motion.Shutter.create(sh.type, exposure_time_s, cfg.camera.resolution[1], sh.line_time_s,
-                                 sh.frame_readout_s, sh.curtain_travel_s)
-
-
-def camera_motion_of(cfg: cfgmod.Config, R: np.ndarray, t: np.ndarray, exposure_time_s: float) -> motion.CameraMotion:
-    """The camera's motion for a view whose pose at t = 0 is (R, t)."""
-    cam = cfg.motion.camera
-    if cam.end_pose is not None:
-        R1, t1 = pose_of(cam.end_pose)
-        return motion.CameraMotion.from_poses(R, t, R1, t1, cam.end_time_s or exposure_time_s)
-    return motion.CameraMotion(tuple(cam.linear_velocity_m_per_s),
-                               tuple(math.radians(w) for w in cam.angular_velocity_deg_per_s))
-
-
-def moving_targets(cfg: cfgmod.Config) -> list[int]:
-    return [i for i, tg in enumerate(cfg.targets) if any(tg.velocity_m_per_s)]
-
-
-def time_matters(cfg: cfgmod.Config) -> bool:
-    """Whether the film depends on the exposure time: something moves during the exposure."""
-    cam = cfg.motion.camera
-    return bool(cam.end_pose is not None or any(cam.linear_velocity_m_per_s) or any(cam.angular_velocity_deg_per_s)
-                or moving_targets(cfg))
-
-
-def render_key(cfg: cfgmod.Config, f_number: float, exposure_time_s: float) -> tuple:
-    """Settings with equal keys share one render (the module docstring's reuse rule)."""
-    if not time_matters(cfg):
-        return (f_number,)
-    return (f_number, exposure_time_s, shutter_of(cfg, exposure_time_s).line_time_s)
-
-
-def scene_files(path: Path, seen: set | None = None) -> list[Path]:
-    """A Mitsuba XML scene file and every file it names (meshes, textures, included XML, recursively)."""
-    import xml.etree.ElementTree as ET
-
-    seen = set() if seen is None else seen
-    path = path.resolve()
-    if path in seen or not path.is_file():
-        return []
-    seen.add(path)
-    out = [path]
-    if path.suffix.lower() != ".xml":
-        return out
-    try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError):
-        return out
-    for el in root.iter():
-        name = el.get("filename") if el.tag == "include" else (el.get("value") if el.get("name") == "filename"
-                                                                 else None)
-        if name and "$" not in name:
-            out += scene_files(path.parent / name, seen)
-    return out
-
-
-def source_fingerprint() -> str:
-    """SHA-256 over the source of the code a render runs through (renderer, optics, this module)."""
-    if "source" not in _FINGERPRINT:
-        import camsim.optics
-        import camsim.renderer
-
-        from . import cache
-
-        files = [Path(__file__)]
-        for pkg in (camsim.renderer, camsim.optics):
-            files += sorted(Path(pkg.__file__).parent.glob("*.py"))
-        _FINGERPRINT["source"] = cache.digest([[f.name, cache.file_digest(f)] for f in files])
-    return _FINGERPRINT["source"]
-
-
-_FINGERPRINT: dict = {}
-
-
-def scene_key(mi, cfg: cfgmod.Config, wavelengths_nm) -> dict:
-    """What every render of a config shares in its key: the scene, the versions, the motion when time matters."""
-    import drjit
-
-    from . import cache
-    from .outdir import camsim_version
-
-    parts, integrator = scene_parts(cfg)
-    key = {"camsim": camsim_version(), "source": source_fingerprint(), "mitsuba": mi.__version__,
-           "drjit": drjit.__version__, "variant": mi.variant(), "scene": parts, "integrator": integrator,
-           "wavelengths_nm": np.asarray(wavelengths_nm, dtype=np.float64), "step_nm": cfg.render.wavelength_step_nm}
-    if cfg.scene is not None:
-        sc = cfg.scene.model_dump(mode="json")
-        sc["files"] = [] if cfg.scene.file is None else [[f.name, cache.file_digest(f)]
-                                                         for f in scene_files(Path(cfg.scene.file))]
-        key["user_scene"] = sc
-    if time_matters(cfg):
-        key["motion"] = cfg.motion.model_dump(mode="json")
-        key["shutter"] = cfg.sensor.shutter.model_dump(mode="json")
-    return key
-
-
-def render_view(mi, scene, cfg: cfgmod.Config, lens, R, t, bands, spp: int, seed: int, exposure_time_s: float,
-                sampler: str = "stratified", scene_params=None, irradiance_weight: bool = True):
-    """The film [H, W, C] for one exposure: a single static render when nothing moves (the kernel without any
-    time dependence), else the sum of ``motion.subframes`` sub-frame renders (1 when only the camera moves)."""
-    unit_m = cfg.scene.unit_m if cfg.scene is not None else 1.0
-    if not time_matters(cfg):
-        return render.render(mi, scene, render.make_sensor(mi, lens, R, t, bands, spp, sampler, irradiance_weight,
-                                                           unit_m=unit_m), seed)
-    shutter = shutter_of(cfg, exposure_time_s)
-    cam_motion = camera_motion_of(cfg, R, t, exposure_time_s)
-    moving = moving_targets(cfg)
-    windows = shutter.subframe_windows(cfg.motion.subframes if moving else 1)
-    scene_dict = {"targets": [tg.model_dump() for tg in cfg.targets]}
+def render_view(mi, scene, request: keys.FilmRequest, targets: list[dict], scene_params=None):
+    """The film [H, W, C] of ``request`` in ``scene`` (whose camsim targets are ``targets``, as the scene was built
+    from): a single static render when nothing moves (the kernel without any time dependence), else the sum of
+    the sub-frame renders of its time window (1 when only the camera moves)."""
+    rq = request
+    if rq.time is None:
+        return render.render(mi, scene, render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler,
+                                                           rq.irradiance_weight, unit_m=rq.unit_m), rq.seed)
+    moving = any(any(tg.get("velocity_m_per_s", (0.0, 0.0, 0.0))) for tg in targets)
+    windows = rq.time.shutter.subframe_windows(rq.time.subframes)
+    scene_dict = {"targets": targets}
     if moving and scene_params is None:
         scene_params = mi.traverse(scene)
     total = None
     for k, window in enumerate(windows):
         if moving:
             scene_builder.place_targets(mi, scene_params, scene_dict, 0.5 * (window[0] + window[1]))
-        sensor = render.make_sensor(mi, lens, R, t, bands, spp, sampler, irradiance_weight,
-                                    motion=plugin_properties(cam_motion, shutter, window), unit_m=unit_m)
-        film = render.render(mi, scene, sensor, seed if k == 0 else (seed + 7919 * k) & 0x7FFFFFFF)
+        sensor = render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler, rq.irradiance_weight,
+                                    motion=plugin_properties(rq.time.camera_motion, rq.time.shutter, window),
+                                    unit_m=rq.unit_m)
+        film = render.render(mi, scene, sensor, rq.seed if k == 0 else (rq.seed + 7919 * k) & 0x7FFFFFFF)
         total = film if total is None else total + film
     if moving:
         scene_builder.place_targets(mi, scene_params, scene_dict, 0.0)
     return total
 
 
-def scene_parts(cfg: cfgmod.Config):
-    """(camsim's targets and light as the dict ``renderer.scene.build`` takes, the integrator spec). With a scene:
-    block camsim's distant light shines only when the config sets illumination: itself (the scene has its own)."""
-    light = cfg.illumination.model_dump() if cfg.scene is None or "illumination" in cfg.model_fields_set else None
-    ig = cfg.render.integrator
-    return ({"illumination": light, "targets": [t.model_dump() for t in cfg.targets]},
-            scene_builder.integrator_spec(cfg.integrator, ig.max_depth, ig.rr_depth))
-
-
 def build_scene(mi, asm: Assembly, user=None):
     """The Mitsuba scene of an assembly's targets and light, tabulated on its wavelength grid, inside the user's
     loaded scene ``user`` (``renderer.user_scene.load``) for a config with a scene: block."""
-    cfg = asm.cfg
-    parts, integrator = scene_parts(cfg)
-    return scene_builder.build(mi, parts, asm.colour.wavelengths, integrator, user,
-                               cfg.scene.unit_m if cfg.scene is not None else 1.0)
+    parts, integrator = keys.scene_parts(asm.cfg)
+    return scene_builder.build(mi, parts, asm.colour.wavelengths, integrator, user, keys.unit_m(asm.cfg))
 
 
 def meter_scale(mi, cfg: cfgmod.Config, user, wavelengths_nm) -> tuple[float, dict | None]:
@@ -198,7 +78,7 @@ def meter_scale(mi, cfg: cfgmod.Config, user, wavelengths_nm) -> tuple[float, di
         return (em.scale if em.scale is not None else 1.0), None
     from camsim.renderer import user_scene
 
-    parts, integrator = scene_parts(cfg)
+    parts, integrator = keys.scene_parts(cfg)
     extra = scene_builder.entries(mi, parts, wavelengths_nm)
     measured = user_scene.meter_lux(mi, user, extra, cfg.scene.unit_m, em.meter.position_m, em.meter.normal,
                                     integrator, wavelengths_nm, seed=seeds.render_seed(cfg.seed, 999_983))
@@ -239,8 +119,8 @@ def auto_exposure_time(cfg: cfgmod.Config, sensor, lens, integrals, band_scale) 
 
 
 def exposure_record(cfg: cfgmod.Config, lens, sensor, film, band_scale, exposure_time_s, R, t) -> dict:
-    shutter = shutter_of(cfg, exposure_time_s)
-    cam_motion = camera_motion_of(cfg, R, t, exposure_time_s)
+    shutter = keys.shutter_of(cfg, exposure_time_s)
+    cam_motion = keys.camera_motion_of(cfg, R, t, exposure_time_s)
     charge = expected_charge_e(sensor, lens, film, band_scale, exposure_time_s)
     return {
         "f_number": lens.f_number, "exposure_time_s": exposure_time_s, "iso": sensor.iso,
@@ -280,9 +160,9 @@ class Camera:
         from camsim.renderer import variant
 
         mi = variant.select(asm.cfg.render.variant)
-        user = asm.user
+        user = None if asm.user is None else asm.user.scene
         scene = build_scene(mi, asm, user)
-        camera = cls(asm, mi, scene, mi.traverse(scene) if moving_targets(asm.cfg) else None, store=store)
+        camera = cls(asm, mi, scene, mi.traverse(scene) if keys.moving_targets(asm.cfg) else None, store=store)
         camera.emission_scale, camera.meter = camera._cached(
             lambda: meter_scale(mi, asm.cfg, user, asm.colour.wavelengths), asm.cfg.scene is not None
             and asm.cfg.scene.emitters.meter is not None)
@@ -298,7 +178,7 @@ class Camera:
     @property
     def unit_m(self) -> float:
         """Metres per unit of the scene rendered (1 for the targets alone)."""
-        return self.cfg.scene.unit_m if self.cfg.scene is not None else 1.0
+        return keys.unit_m(self.cfg)
 
     @property
     def budget(self) -> bool:
@@ -309,11 +189,9 @@ class Camera:
         return noise_budget.MID_GREY_FRACTION * self.asm.sensor.full_well_e
 
     def render_key_of(self, kind: str, **parts) -> str:
-        """The render cache's key (module docstring) of a ``kind`` of render with its own ``parts``."""
-        from . import cache
-
+        """The render cache's key (``camsim.keys``) of a ``kind`` of render with its own ``parts``."""
         if self._scene_key is None:
-            self._scene_key = scene_key(self.mi, self.cfg, self.asm.colour.wavelengths)
+            self._scene_key = keys.scene_key(self.mi, self.asm)
         return cache.digest({"kind": kind, "scene": self._scene_key, **parts})
 
     def _cached(self, make, wanted: bool = True):
@@ -334,20 +212,16 @@ class Camera:
                     irradiance_weight: bool = True):
         """One render of ``spp`` samples (no noise budget): the film [H, W, C]; from the render cache when
         ``store`` holds it."""
-        bands = bands or self.asm.colour.bands
-        key = None
+        request = keys.film_request(self.cfg, lens, R, t, bands or self.asm.colour.bands, spp, seed,
+                                    exposure_time_s, irradiance_weight)
+        key = film = None
         if self.store is not None:
-            key = self.render_key_of(
-                "film", lens=dataclasses.asdict(lens), R=np.asarray(R, dtype=np.float64),
-                t=np.asarray(t, dtype=np.float64), bands=[[np.asarray(w, dtype=np.float64),
-                                                           np.asarray(v, dtype=np.float64)] for w, v in bands],
-                spp=spp, seed=seed, sampler=self.cfg.render.sampler, irradiance_weight=irradiance_weight,
-                unit_m=self.unit_m, exposure_time_s=exposure_time_s if time_matters(self.cfg) else None)
+            key = self.render_key_of("film", request=request)
             hit = self.store.get(key)
             film = None if hit is None else hit["film"]
-        if key is None or film is None:
-            film = render_view(self.mi, self.scene, self.cfg, lens, R, t, bands, spp, seed, exposure_time_s,
-                               self.cfg.render.sampler, self.scene_params, irradiance_weight)
+        if film is None:
+            film = render_view(self.mi, self.scene, request, keys.scene_parts(self.cfg)[0]["targets"],
+                               self.scene_params)
             if key is not None:
                 self.store.put(key, {"film": film})
         return film if self.emission_scale == 1.0 else film * np.float32(self.emission_scale)
@@ -418,7 +292,7 @@ class Camera:
         film = self.diffracted(lens, self.film(lens, R, t, seed, t_exp, label))
         if cfg.sensor.auto_exposure is not None:
             t_exp = auto_exposure_time(cfg, sensor, lens, film, band_scale)
-            if time_matters(cfg):
+            if keys.time_matters(cfg):
                 film = self.diffracted(lens, self.film(lens, R, t, seed, t_exp, label))
         return film, t_exp, exposure_record(cfg, lens, sensor, film, band_scale, t_exp, R, t)
 

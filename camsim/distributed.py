@@ -148,7 +148,7 @@ class DaskExecutor:
                                   **({"workers": [near], "allow_other_workers": True} if near else {}))
 
     def map(self, tasks):
-        """Results as cells finish. Of each render group (``camsim.sweep.render_group``) the first cell runs
+        """Results as cells finish. Of each render group (``camsim.keys.plan_digest``) the first cell runs
         first; the others follow once it is done, preferably on its worker, where they find its renders in the
         render cache (any worker may take them: the cache key, not the placement, decides what is reused)."""
         from distributed import as_completed

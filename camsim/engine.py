@@ -6,9 +6,9 @@ and that returns the cell's files. A ``Session`` runs the cells that are not fin
 embedded Dask ``LocalCluster`` or on a Dask cluster (``camsim.distributed``), with one progress bar over the
 cells and their renders made and taken from the render cache. Every finished cell is kept in the command's
 resume journal beside ``--out`` (``camsim.resume``) as it arrives: its files in ``cells/NAME/``, then its record
-(with the cell's key, a hash of everything it depends on) in ``timings/NAME.json``; a cell is finished when its
-record holds its key, so ``--resume`` after an interruption runs only what is missing, and a cell of another
-config is run again. The caller reads the cells' files back (``Session.files``) and writes its outputs; the
+(with the cell's key, ``camsim.keys.inputs_digest``: everything it depends on, files by their bytes) in
+``timings/NAME.json``; a cell is finished when its record holds its key, so ``--resume`` after an interruption
+runs only what is missing, and a cell whose inputs changed since is run again (and named). The caller reads the cells' files back (``Session.files``) and writes its outputs; the
 journal is discarded once they are in place.
 """
 from __future__ import annotations
@@ -91,14 +91,21 @@ class Session:
 
         from . import distributed, resume
 
-        done = []
+        done, changed = [], []
         for task in tasks:
             record = self._record(task["name"])
             if record is not None and record.get("key") == task["key"]:
                 self.records[task["name"]] = {**record, "resumed": True}
                 done.append(task["name"])
+            elif record is not None:
+                changed.append(task["name"])
         todo = [t for t in tasks if t["name"] not in self.records]
         self.resumed = len(done)
+        if changed:
+            print(f"camsim: {desc}: {len(changed)} finished {'cell' if len(changed) == 1 else 'cells'} of the "
+                  f"interrupted command had other inputs (an edited config or file it reads) and run again: "
+                  + ", ".join(changed[:5]) + (f" and {len(changed) - 5} more" if len(changed) > 5 else ""),
+                  file=sys.stderr)
         if not todo:
             return
         remote = distributed.connect(self.args.scheduler) if self.args.scheduler else None  # before any write

@@ -44,11 +44,11 @@ def patch_pixels(cfg, lens, R, t, target: dict, exposure_time_s: float, margin_p
     """(rows, cols) slices of the patch interior that stays inside the patch over the whole exposure."""
     from camsim.optics.targets import target_outline_world
 
-    from . import capture
+    from . import keys
 
     outline = target_outline_world(target)
-    cam_motion = capture.camera_motion_of(cfg, R, t, exposure_time_s)
-    span = capture.shutter_of(cfg, exposure_time_s).frame_span_s
+    cam_motion = keys.camera_motion_of(cfg, R, t, exposure_time_s)
+    span = keys.shutter_of(cfg, exposure_time_s).frame_span_s
     boxes = [project_points(lens, *cam_motion.pose_at(R, t, s), target_at(target, s, outline)) for s in (0.0, span)]
     lo = np.max([b.min(axis=0) for b in boxes], axis=0) + margin_px
     hi = np.min([b.max(axis=0) for b in boxes], axis=0) - margin_px

@@ -25,7 +25,7 @@ import numpy as np
 from camsim.optics import poses
 from camsim.optics.targets import object_points, target_points_world
 
-from . import assemble, outdir, seeds
+from . import assemble, keys, outdir, seeds
 from . import config as cfgmod
 
 
@@ -96,7 +96,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
     if board is None or not cfg.calibration.enabled:
         raise cfg.error(("rig",), "a rig calibrates its extrinsics from a checkerboard target with calibration "
                         "enabled")
-    inputs = runner.config_inputs(cfg, config_path)
+    inputs = keys.config_inputs(cfg, config_path)
     cameras = cameras_of(cfg)
     for cam in cameras:
         if cam.cfg.camera.fisheye_coefficients is not None:

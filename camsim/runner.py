@@ -21,7 +21,7 @@ from camsim.renderer import exr, render, truth_maps
 from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
-from . import assemble, board_outputs, capture, html_report, limits, measurements, noise_budget, outdir, seeds
+from . import assemble, board_outputs, capture, html_report, keys, limits, measurements, noise_budget, outdir, seeds
 from . import resume as journals
 from .log import warn
 from . import config as cfgmod
@@ -39,16 +39,6 @@ class RunResult:
     render_noise: dict = field(default_factory=dict)
     scene: dict = field(default_factory=dict)  # with a scene: block: its source, unit, integrator, meter, luminance
     renders: dict = field(default_factory=dict)  # render cache and resume journal: hits, misses (renders made)
-
-
-def config_inputs(cfg: cfgmod.Config, config_path: Path | None) -> list[Path]:
-    """The files a run reads: the config and the files it names (``--out`` must not hold them)."""
-    files = [] if config_path is None else [Path(config_path)]
-    if cfg.sensor.sensitivities.lower().endswith(".csv"):
-        files.append(Path(cfg.sensor.sensitivities))
-    if cfg.pipeline.chart_correction is not None:
-        files.append(Path(cfg.pipeline.chart_correction))
-    return files
 
 
 def channel_calibration(asm: assemble.Assembly, corners_per_view, names, out_dir: Path) -> str:
@@ -145,7 +135,7 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
     ``resume``: continue from an earlier interrupted run's journal. Neither changes a byte of the outputs.
     ``journal_store``: a journal the caller keeps instead (a rig's, beside its own ``--out``)."""
     t_start = time.perf_counter()
-    inputs = config_inputs(cfg, config_path)
+    inputs = keys.config_inputs(cfg, config_path)
     out_dir = outdir.check(out_dir, inputs)
     asm = assemble.assemble(cfg)
     warn(asm.warnings)

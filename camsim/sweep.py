@@ -59,7 +59,8 @@ class Cell:
     values: dict              # {axis key: value}
     data: dict                # the cell's config document
     config_hash: str = ""
-    group: str = ""           # cells of one group are likely to share renders (``render_group``)
+    group: str = ""           # cells of one group are likely to share renders (``camsim.keys.plan_digest``)
+    key: str = ""             # its key in the resume journal (``camsim.keys.inputs_digest``)
 
     @property
     def name(self) -> str:
@@ -274,7 +275,7 @@ def _combinations(sweep: Sweep) -> list[dict]:
 
 
 def _cells(sweep: Sweep, base: dict, base_source: str, base_lines: dict, err) -> list[Cell]:
-    from . import assemble, runner
+    from . import assemble, keys
 
     base = copy.deepcopy(base)
     for key, value in sweep.fixed.items():
@@ -299,39 +300,19 @@ def _cells(sweep: Sweep, base: dict, base_source: str, base_lines: dict, err) ->
             cfg = cfgmod.parse(data, where, {}, sweep.base_dir)
             resolved = cfgmod.resolved_yaml(cfg)
             cell.config_hash = hashlib.sha256(resolved.encode()).hexdigest()
-            cell.group = render_group(cfg)
             if cell.config_hash in seen:
                 raise cfgmod.ConfigError(f"{where}: is the same config as cell {seen[cell.config_hash]} (an axis "
                                          "whose values the config does not tell apart)")
             seen[cell.config_hash] = i
-            assemble.assemble(cfg)
-            for f in runner.config_inputs(cfg, None):
+            asm = assemble.assemble(cfg)
+            cell.group, cell.key = keys.plan_digest(asm), keys.inputs_digest(cfg, asm.user)
+            for f in keys.config_inputs(cfg, None):
                 if Path(f).resolve() not in sweep.inputs:
                     sweep.inputs.append(Path(f).resolve())
         except cfgmod.ConfigError as exc:
             raise cfgmod.ConfigError(exc.lines[0]) from None
         cells.append(cell)
     return cells
-
-
-# Sensor keys that never enter a render (the reuse rule of camsim.capture): gain, noise, ADC, CFA layout and
-# fixed-pattern noise. What stays (sensitivities, peak QE, exposure and shutter, auto exposure) may.
-_SENSOR_ONLY = {"cfa", "iso", "base_iso", "base_gain_dn_per_e", "full_well_e", "read_noise_e", "dark_current_e_per_s",
-                "adc_bits", "black_level_dn", "shot_noise", "read_noise", "dark_noise", "temperature_c",
-                "dark_reference_temperature_c", "dark_doubling_k", "prnu_pixel_percent", "prnu_row_percent",
-                "prnu_column_percent", "dsnu_pixel_e", "dsnu_row_e", "dsnu_column_e", "row_noise_e",
-                "read_noise_distribution", "tukey_lambda", "hot_pixel_fraction", "hot_pixel_dark_factor", "preset"}
-
-
-def render_group(cfg: cfgmod.Config) -> str:
-    """A hash shared by cells whose configs differ only in settings that no render depends on (sensor gain and
-    noise, the pipeline, outputs, calibration): a scheduling hint (their first cell renders, the others then
-    find its renders in the cache); the render cache's own key decides what is reused."""
-    data = cfg.model_dump(mode="json")
-    for k in ("name", "pipeline", "output", "calibration", "study", "flat_field"):
-        data.pop(k, None)
-    data["sensor"] = {k: v for k, v in data["sensor"].items() if k not in _SENSOR_ONLY}
-    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()
 
 
 # --- metrics ---------------------------------------------------------------------------------------------------

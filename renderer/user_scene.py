@@ -9,8 +9,11 @@ intensity (points, spots) change with the unit; ``emitters.meter`` calibrates al
 """
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -34,21 +37,98 @@ def to_scene(unit_m: float) -> np.ndarray:
     return np.diag([1.0 / unit_m, 1.0 / unit_m, 1.0 / unit_m, 1.0])
 
 
-def load(mi, file: str | None, builtin: str | None, spec: dict | None = None):
-    """The user's scene as Mitsuba loads it (an XML file, a builtin, or a mi.load_dict ``spec``); SceneError with
-    Mitsuba's own reason (file and line) when it cannot."""
+@dataclass(frozen=True)
+class UserScene:
+    """A user's scene as Mitsuba loaded it: the scene, the SHA-256 of what was loaded (``digest``: every parsed
+    node's plugin, id and properties after ``$parameter`` substitution and includes, and the bytes of every file
+    the loader read, XML included) and those files' paths."""
+
+    scene: object
+    digest: str
+    files: tuple[str, ...]
+
+
+def load(mi, file: str | None, builtin: str | None, spec: dict | None = None) -> UserScene:
+    """The user's scene (an XML file, a builtin, or a mi.load_dict ``spec``) loaded the way ``mi.load_file`` and
+    ``mi.load_dict`` load it (parse, transform, instantiate, with the XML's folder first on a copy of the file
+    resolver), with one difference: meshes are not merged, so every shape keeps its own id and bounding box
+    (merging gives the scene's shapes one id and an invalid box). The digest is taken from the parser's own state
+    and the files its resolver finds, the same ones the instantiation then reads: it is what was rendered, not a
+    reading of the XML of camsim's own. SceneError with Mitsuba's own reason (file and line) when it cannot load."""
+    parser = mi.parser
+    config = parser.ParserConfig(mi.variant())
+    config.merge_meshes = False
     if builtin == "cornell_box":
-        return mi.load_dict(mi.cornell_box())
-    if spec is not None:
-        try:
-            return mi.load_dict(spec)
-        except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError or TypeError with its reason
-            raise SceneError(f"mitsuba_dict: {_mitsuba_reason(exc)}") from None
-    path = Path(file)
+        source, spec = "scene.builtin", mi.cornell_box()
+    elif spec is not None:
+        source = "mitsuba_dict"
+    else:
+        source = str(Path(file))
+    previous = mi.file_resolver()
+    resolver = mi.FileResolver(previous)
+    if spec is None:
+        resolver.prepend(str(Path(file).absolute().parent))
+    mi.set_file_resolver(resolver)
     try:
-        return mi.load_file(str(path))
-    except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError with the parser's message
-        raise SceneError(f"{path}: {_mitsuba_reason(exc)}") from None
+        state = parser.parse_dict(config, spec) if spec is not None else parser.parse_file(config, str(file))
+        parser.transform_all(config, state)
+        digest, files = _loaded_digest(mi, state, resolver)
+        scene = parser.instantiate(config, state)
+    except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError or TypeError with its reason
+        raise SceneError(f"{source}: {_mitsuba_reason(exc)}") from None
+    finally:
+        mi.set_file_resolver(previous)
+    return UserScene(scene, digest, files)
+
+
+def _loaded_digest(mi, state, resolver) -> tuple[str, tuple[str, ...]]:
+    """(SHA-256 over the nodes reachable from the parser state's root and the bytes of every file they name,
+    those files). A node is hashed from its type, plugin, id and every property in name order; a reference by
+    its node's hash (so a merged node counts wherever it is used); a string property that the resolver finds as a
+    file by the file's path and bytes; the parsed XML files by their bytes."""
+    Type = mi.Properties.Type
+    memo: dict[int, str] = {}
+    files: dict[str, str] = {}
+
+    def file_entry(path: Path) -> list:
+        key = str(path)
+        if key not in files:
+            files[key] = hashlib.sha256(path.read_bytes()).hexdigest()
+        return [key, files[key]]
+
+    def node(index: int) -> str:
+        if index in memo:
+            return memo[index]
+        memo[index] = "cycle"  # the parser refuses cycles; this only keeps a broken state from recursing
+        props = state.nodes[index].props
+        items = []
+        for name in sorted(props.keys()):
+            kind, value = props.type(name), props[name]
+            if kind == Type.ResolvedReference:
+                value = ["node", node(value.index())]
+            elif kind == Type.Transform:
+                value = np.asarray(value.matrix, dtype=np.float64).tolist()
+            elif kind == Type.Spectrum:
+                value = [list(map(float, value.wavelengths)), list(map(float, value.values))]
+            elif kind in (Type.Vector, Type.Color):
+                value = [float(v) for v in value]
+            elif kind == Type.String:
+                found = Path(str(resolver.resolve(value)))
+                value = [value, *file_entry(found)] if found.is_file() else value
+            elif kind not in (Type.Bool, Type.Integer, Type.Float):
+                value = [str(kind), str(value)]
+            items.append([name, str(kind), value])
+        text = json.dumps([str(state.nodes[index].type), props.plugin_name(), props.id(), items],
+                          separators=(",", ":"))
+        memo[index] = hashlib.sha256(text.encode()).hexdigest()
+        return memo[index]
+
+    root = node(0)
+    for parsed in state.files:
+        file_entry(Path(str(parsed)).absolute())
+    listed = sorted(files)
+    digest = hashlib.sha256(json.dumps([root, [[f, files[f]] for f in listed]]).encode()).hexdigest()
+    return digest, tuple(listed)
 
 
 def _mitsuba_reason(exc: Exception) -> str:
@@ -91,6 +171,8 @@ def ordered_shapes(shapes) -> list[int]:
 def extent_m(scene, unit_m: float) -> float:
     """The largest side of the scene's bounding box (its finite shapes), metres."""
     box = scene.bbox()
+    if not box.valid():  # no shape with a finite extent (lights only): nothing to measure
+        return 0.0
     size = np.array(box.max) - np.array(box.min)
     return float(np.max(size)) * unit_m if np.all(np.isfinite(size)) else math.inf
 

@@ -72,29 +72,22 @@ def test_what_the_film_depends_on_is_in_the_key(tmp_path, capsys, change, overri
     assert made == 4 and reused == 0, change
 
 
-def _parse_lab(folder: Path):
-    from camsim import config
-
-    data, lines = config.read_document(ROOT / "scenes" / "lab_bench.yaml")
-    data["scene"]["file"] = str(folder / "lab_dof.xml")
-    return config.parse(data, "lab.yaml", lines, ROOT / "scenes")
-
-
 def test_the_scene_files_bytes_are_in_the_key(tmp_path, mi):
-    """A user scene is keyed by its XML and every file it names (lab_dof.xml includes lab_bench.xml, which names
-    mug.obj): editing the mesh changes the key, touching nothing does not."""
-    from camsim import capture
+    """A user scene is keyed by what Mitsuba loaded: lab_dof.xml includes lab_bench.xml, which names mug.obj;
+    one byte of the mesh edited in place (same size) changes the key, touching nothing does not."""
+    from camsim.renderer import user_scene
 
     lab = tmp_path / "lab"
     shutil.copytree(ROOT / "scenes" / "lab", lab)
-    wl = np.arange(400.0, 701.0, 5.0)
-    key = cache.digest(capture.scene_key(mi, _parse_lab(lab), wl))
-    assert {p.name for p in capture.scene_files(lab / "lab_dof.xml")} == {"lab_dof.xml", "lab_bench.xml", "mug.obj"}
+    first = user_scene.load(mi, str(lab / "lab_dof.xml"), None)
+    assert {Path(p).name for p in first.files} == {"lab_dof.xml", "lab_bench.xml", "mug.obj"}
     os.utime(lab / "mug.obj")
-    assert cache.digest(capture.scene_key(mi, _parse_lab(lab), wl)) == key
-    with open(lab / "mug.obj", "a") as f:
-        f.write("# edited\n")
-    assert cache.digest(capture.scene_key(mi, _parse_lab(lab), wl)) != key
+    assert user_scene.load(mi, str(lab / "lab_dof.xml"), None).digest == first.digest
+    data = bytearray((lab / "mug.obj").read_bytes())
+    at = data.index(b"v ") + 2
+    data[at:at + 1] = b"9" if data[at:at + 1] != b"9" else b"8"
+    (lab / "mug.obj").write_bytes(bytes(data))
+    assert user_scene.load(mi, str(lab / "lab_dof.xml"), None).digest != first.digest
 
 
 def test_damaged_entries_are_rendered_again_and_replaced(tmp_path, capsys):
@@ -112,7 +105,8 @@ def test_damaged_entries_are_rendered_again_and_replaced(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "renders: 2 made, 2 reused" in out and "2 damaged cache entries rendered again" in out, out
     for path in (flipped, cut):
-        assert cache.decode(path.read_bytes())["film"].dtype == np.float32  # replaced by whole entries
+        key = path.name[:-len(cache.SUFFIX)]
+        assert cache.decode(path.read_bytes(), key)["film"].dtype == np.float32  # replaced by whole entries
     cold, again = _files(tmp_path / "cold"), _files(tmp_path / "again")
     assert [k for k in cold if cold[k] != again[k]] == []
 
@@ -137,9 +131,9 @@ def test_a_full_disk_turns_the_cache_off_with_one_warning(tmp_path, capsys, monk
 
 def test_lru_eviction_removes_the_least_recently_used_and_nothing_foreign(tmp_path):
     film = {"film": np.arange(2500, dtype=np.float32)}
-    size = len(cache.encode(film))
-    store = cache.RenderStore(tmp_path, max_bytes=3 * size)
     keys = [cache.digest({"k": i}) for i in range(4)]
+    size = len(cache.encode(keys[0], film))  # every key is as long: every entry as large
+    store = cache.RenderStore(tmp_path, max_bytes=3 * size)
     for i, key in enumerate(keys[:3]):
         store.put(key, film)
         os.utime(store.path(key), ns=(10**18 + i * 10**9,) * 2)
@@ -156,12 +150,14 @@ def test_lru_eviction_removes_the_least_recently_used_and_nothing_foreign(tmp_pa
 
 def test_entries_round_trip_and_refuse_damage():
     arrays = {"film": np.random.default_rng(1).random((3, 4, 2), dtype=np.float32), "n": np.array(3.5)}
-    data = cache.encode(arrays)
-    back = cache.decode(data)
+    data = cache.encode("k", arrays)
+    back = cache.decode(data, "k")
     assert list(back) == ["film", "n"] and all(np.array_equal(back[k], arrays[k]) for k in arrays)
-    for bad in (data[:-1], data + b"\0", data.replace(b"camsim-render-v1", b"camsim-render-v0"), b""):
+    for bad in (data[:-1], data + b"\0", data.replace(b"camsim-render-v2", b"camsim-render-v0"), b""):
         with pytest.raises(cache.CorruptEntry):
-            cache.decode(bad)
+            cache.decode(bad, "k")
+    with pytest.raises(cache.CorruptEntry):
+        cache.decode(data, "another key")
 
 
 def test_default_folder(monkeypatch, tmp_path):

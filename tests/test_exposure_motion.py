@@ -193,7 +193,7 @@ def test_object_motion_in_subframes_and_kernel_reuse(mi, bar_scene):
     """A bar moving sideways during the exposure, K sub-frames: K copies spaced L/K, variance L^2 (1 - 1/K^2)/12;
     sub-frames update scene parameters and reuse the compiled kernels."""
     import drjit as dr
-    from camsim import capture, config
+    from camsim import capture, config, keys
 
     lens, _, static = bar_scene
     speed_px = 2000.0  # blurs of 40 and 20 px
@@ -206,10 +206,16 @@ def test_object_motion_in_subframes_and_kernel_reuse(mi, bar_scene):
                         "motion": {"subframes": 4}})
     sc = scene.build(mi, _scene_dict([t.model_dump() for t in cfg.targets]), spectra.wavelength_grid())
     params = mi.traverse(sc)
-    film = capture.render_view(mi, sc, cfg, lens, R0, T0, _flat_band(), 16, 1, 0.02, scene_params=params)[..., 0]
+    targets = [t.model_dump() for t in cfg.targets]
+
+    def render(exposure_time_s):
+        request = keys.film_request(cfg, lens, R0, T0, _flat_band(), 16, 1, exposure_time_s)
+        return capture.render_view(mi, sc, request, targets, scene_params=params)[..., 0]
+
+    film = render(0.02)
     dr.set_flag(dr.JitFlag.KernelHistory, True)
     dr.kernel_history_clear()
-    film2 = capture.render_view(mi, sc, cfg, lens, R0, T0, _flat_band(), 16, 1, 0.01, scene_params=params)[..., 0]
+    film2 = render(0.01)
     history = [k for k in dr.kernel_history() if k.get("type") == dr.KernelType.JIT]
     dr.set_flag(dr.JitFlag.KernelHistory, False)
     assert history and all(k["cache_hit"] for k in history)
@@ -342,20 +348,28 @@ def test_bad_motion_and_shutter_configs_exit_2(tmp_path, capsys, bad, message):
 
 
 def test_end_pose_config_reaches_the_end_pose():
-    from camsim import capture, config
+    from camsim import config, keys
+    from camsim.optics.thin_lens import ThinLensCamera
 
     cfg = config.parse({"targets": [_emitter((1.0, 1.0), 2.0)],
                         "views": {"poses": [{"position_m": [0, 0, 0], "look_at_m": [0, 0, 1]}]},
                         "motion": {"camera": {"end_pose": {"position_m": [0.05, 0, 0], "yaw_pitch_roll_deg": [3, 1, 0]},
                                               "end_time_s": 0.02}}})
-    assert capture.time_matters(cfg)
-    m = capture.camera_motion_of(cfg, R0, T0, exposure_time_s=0.01)
+    assert keys.time_matters(cfg)
+    m = keys.camera_motion_of(cfg, R0, T0, exposure_time_s=0.01)
     R1, t1 = pose.yaw_pitch_roll((0.05, 0, 0), (3, 1, 0))
     R, t = m.pose_at(R0, T0, 0.02)
     np.testing.assert_allclose(R, R1, atol=1e-12)
     np.testing.assert_allclose(t, t1, atol=1e-12)
-    assert capture.render_key(cfg, 4.0, 0.01) != capture.render_key(cfg, 4.0, 0.02)
+    lens = ThinLensCamera(0.008, 4.0, 1.0, (3.75e-6, 3.75e-6), (64, 48))
+
+    def shared(c, f_number, exposure_time_s):
+        from dataclasses import replace
+
+        return keys.shared_render(c, replace(lens, f_number=f_number), R0, T0, _flat_band(), exposure_time_s)
+
+    assert shared(cfg, 4.0, 0.01) != shared(cfg, 4.0, 0.02)
     static = config.parse({"targets": [_emitter((1.0, 1.0), 2.0)],
                            "views": {"poses": [{"position_m": [0, 0, 0], "look_at_m": [0, 0, 1]}]},
                            "sensor": {"shutter": {"type": "rolling", "line_time_s": 1e-5}}})
-    assert capture.render_key(static, 4.0, 0.01) == capture.render_key(static, 4.0, 0.02) == (4.0,)
+    assert shared(static, 4.0, 0.01) == shared(static, 4.0, 0.02) != shared(static, 5.6, 0.01)

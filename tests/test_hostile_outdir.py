@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from camsim import outdir
+from camsim import cache, outdir
 from conftest import ROOT, refused, snapshot, tiny_config, write_config
 
 
@@ -151,7 +151,7 @@ def test_a_failing_run_removes_the_parents_it_created(work, capsys, monkeypatch)
     # What it had rendered is kept for --resume (tests/test_resume.py) in its journal beside --out, and with it the
     # parents it needs; nothing else.
     assert sorted(p.name for p in work.iterdir()) == ["cfg", "new"]
-    assert sorted(p.relative_to(work).as_posix() for p in (work / "new").rglob("*") if "renders-v1" not in p.parts) == [
+    assert sorted(p.relative_to(work).as_posix() for p in (work / "new").rglob("*") if cache.SUBDIR not in p.parts) == [
         "new/deeper", "new/deeper/.out.camsim-resume", "new/deeper/.out.camsim-resume/journal.json"]
 
 

@@ -51,7 +51,7 @@ def _cornell(mi, kind="path", max_depth=6):
     from camsim.renderer import scene as scene_builder
     from camsim.renderer import user_scene
 
-    user = user_scene.load(mi, None, "cornell_box")
+    user = user_scene.load(mi, None, "cornell_box").scene
     return user, user_scene.composed(mi, user, {}, 1.0, scene_builder.integrator_spec(kind, max_depth))
 
 
@@ -284,7 +284,7 @@ def test_scene_in_centimetres_matches_metres(mi, tmp_path):
     for name, k, unit_m, seeds in (("m", 1, 1.0, SEEDS_A), ("cm", 100, 0.01, SEEDS_B)):
         path = tmp_path / f"scene_{name}.xml"
         path.write_text(_units_xml(k))
-        user = user_scene.load(mi, str(path), None)
+        user = user_scene.load(mi, str(path), None).scene
         R, t, _ = user_scene.sensor_pose(mi, user, unit_m)
         scene = user_scene.composed(mi, user, {}, unit_m, integrator)
         cam = render.make_sensor(mi, lens, R, t, [band], spp, "stratified", irradiance_weight=False, unit_m=unit_m)

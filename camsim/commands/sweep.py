@@ -42,7 +42,7 @@ def main(args) -> int:
     sweep = sweep_mod.load(args.sweep)
     engine.check_arguments(args)
     out = outdir.check(args.out, sweep.inputs)
-    tasks = [{"index": c.index, "name": c.name, "key": c.config_hash, "group": c.group, "data": c.data,
+    tasks = [{"index": c.index, "name": c.name, "key": c.key, "group": c.group, "data": c.data,
               "fn": "camsim.sweep:run_cell", "source": f"{sweep.source}: cell {c.index} ({c.label()})",
               "base_dir": str(sweep.base_dir)} for c in sweep.cells]
     with engine.session(out, "sweep", args) as session:

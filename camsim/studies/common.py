@@ -122,22 +122,12 @@ def add_engine_arguments(p) -> None:
 
 
 def input_digest(cfg: cfgmod.Config, path: Path) -> str:
-    """SHA-256 over the study's resolved config and the bytes of every file it reads (the config, a
-    sensitivity CSV, a scene file and what that names): the part of a cell's key every cell shares."""
-    import hashlib
+    """The part of a cell's key every cell of a study shares: ``camsim.keys.inputs_digest`` of the study's
+    config (the file and what it names, its scene as Mitsuba loads it)."""
+    from .. import assemble, keys
 
-    from .. import capture, runner
-
-    files = runner.config_inputs(cfg, path)
-    if cfg.scene is not None and cfg.scene.file is not None:
-        files += capture.scene_files(Path(cfg.scene.file))
-    h = hashlib.sha256(cfgmod.resolved_yaml(cfg).encode())
-    for f in files:
-        try:
-            h.update(Path(f).read_bytes())
-        except OSError:
-            h.update(b"missing " + str(f).encode())
-    return h.hexdigest()
+    user = assemble.load_user_scene(cfg)[0] if cfg.scene is not None else None
+    return keys.inputs_digest(cfg, user, [path])
 
 
 def tasks_of(name: str, path: Path, cfg: cfgmod.Config, cells: list[dict]) -> list[dict]:

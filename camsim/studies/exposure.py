@@ -9,9 +9,9 @@ without motion (global shutter); the defocus blur circle c = A d1 |1/z - 1/s| of
 field; patch regions and blur go through the lens's distortion (camsim.optics.projection).
 Plots (``exposure.png``), a contact sheet of the developed images (``contact_sheet.png``), ``summary.txt``.
 
-Renders are reused by the rule in ``camsim.capture``: the film depends on the f-number (aperture, depth of
-field), and on the exposure time only when something moves; ISO never. Settings with the same
-``capture.render_key`` share one render, so a static scene renders once per f-number.
+Settings whose films are the same share one render (``camsim.keys.shared_render``, from their film requests):
+the film depends on the f-number (aperture, depth of field), and on the exposure time only when something moves;
+ISO never. So a static scene renders once per f-number.
 """
 from __future__ import annotations
 
@@ -76,10 +76,10 @@ def motion_blur_px(cfg, lens, R, t, target: dict, exposure_time_s: float) -> flo
     """Image displacement of the target's centre between shutter open and close (row of the centre)."""
     from camsim.optics.targets import target_outline_world
 
-    from .. import capture
+    from .. import keys
 
     centre = target_outline_world(target).mean(axis=0)[None]
-    cam_motion = capture.camera_motion_of(cfg, R, t, exposure_time_s)
+    cam_motion = keys.camera_motion_of(cfg, R, t, exposure_time_s)
     uv = [project_points(lens, *cam_motion.pose_at(R, t, s), target_at(target, s, centre))[0]
           for s in (0.0, exposure_time_s)]
     return float(np.hypot(*(uv[1] - uv[0])))
@@ -134,7 +134,7 @@ def run_cell(task: dict) -> dict:
     from camsim.optics.targets import target_outline_world
     from camsim.sensor import exposure as ex
 
-    from .. import capture, engine, seeds
+    from .. import capture, engine, keys, seeds
 
     cfg, study, cam = common.context(task, ExposureStudy)
     before = cam.store.stats.as_dict()
@@ -145,14 +145,18 @@ def run_cell(task: dict) -> dict:
     green = list(sensor.channel_names).index("G") if "G" in sensor.channel_names else 0
     settings = settings_of(study)
     # Renders in order of first use over the settings: the seed and the table's render_id.
-    render_ids = {k: i for i, k in enumerate(dict.fromkeys(capture.render_key(cfg, n, te) for _, n, te in settings))}
+    def render_key(f_number, exposure_time_s):
+        return keys.shared_render(cfg, replace(base_lens, f_number=f_number), R, t, asm.colour.bands,
+                                  exposure_time_s)
+
+    render_ids = {k: i for i, k in enumerate(dict.fromkeys(render_key(n, te) for _, n, te in settings))}
     n = task["cell"]["f_number"]
     lens = replace(base_lens, f_number=n)
     films, files, rows = {}, {}, []
     render_s = 0.0
     # Measured motion blur: the first flat patch's left edge against a render without motion (one per N), with a
     # global shutter (a rolling one adds the rows' offsets to the shift).
-    measure_blur = capture.time_matters(cfg) and study.flat_patches and cfg.sensor.shutter.type == "global"
+    measure_blur = keys.time_matters(cfg) and study.flat_patches and cfg.sensor.shutter.type == "global"
     static = None
     motion_k = study.motion_target if study.motion_target is not None else (0 if targets else None)
     depth_k = study.depth_target if study.depth_target is not None else (0 if targets else None)
@@ -162,7 +166,7 @@ def run_cell(task: dict) -> dict:
     for idx, (iso, n_s, t_exp) in enumerate(settings):
         if n_s != n:
             continue
-        key = capture.render_key(cfg, n, t_exp)
+        key = render_key(n, t_exp)
         reused = key in films  # settings sharing a render all have this f-number: the cell sees them in order
         if not reused:
             t0 = time.perf_counter()
@@ -223,7 +227,7 @@ def run_cell(task: dict) -> dict:
 
 
 def main(args) -> int:
-    from .. import capture, html_report, outdir
+    from .. import html_report, keys, outdir
 
     t_start = time.perf_counter()
     cfg, study = common.load_study(args.config, ExposureStudy, check)
@@ -251,7 +255,7 @@ def main(args) -> int:
                                  title=f"{cfg.name}: f-number x exposure time x ISO")
             (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
             wall = time.perf_counter() - t_start
-            moving = capture.time_matters(cfg)
+            moving = keys.time_matters(cfg)
             text = (f"{len(rows)} settings, {renders} renders "
                     + (f"+ {statics} without motion (measured blur) " if statics else "")
                     + f"({'exposure time matters: something moves' if moving else 'static scene'}; "
