@@ -140,7 +140,7 @@ class CorruptEntry(ValueError):
     pass
 
 
-_DTYPES = re.compile(r"^[<>|][fiub][1248]$")  # the plain numeric dtypes an entry holds
+_DTYPES = re.compile(r"^[<>|][fiub][1248]$|^[<>|]U\d{1,6}$")  # numbers, and text (a truth map's shape ids)
 
 
 def decode(data: bytes, key: str) -> dict[str, np.ndarray]:

@@ -6,6 +6,8 @@ E_e(lambda) has radiance L_e = rho E_e / pi.
 """
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 K_M_LM_PER_W = 683.002  # maximum luminous efficacy, CIE 15:2018 (the value colour-science uses)
@@ -17,8 +19,16 @@ def wavelength_grid(step_nm: float = 5.0, range_nm: tuple[float, float] = (360.0
 
 
 def _resample(sd, wavelengths_nm: np.ndarray) -> np.ndarray:
+    return _resampled(sd, np.asarray(wavelengths_nm, dtype=np.float64).tobytes()).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _resampled(sd, wavelengths: bytes) -> np.ndarray:
+    """``sd`` (one of colour-science's own datasets: they do not change) on the grid of ``wavelengths`` (float64
+    bytes), computed once per (dataset, grid): the interpolation is the slow part of assembling a config."""
     import colour
 
+    wavelengths_nm = np.frombuffer(wavelengths, dtype=np.float64)
     sd = sd.copy()
     shape = colour.SpectralShape(wavelengths_nm[0], wavelengths_nm[-1], wavelengths_nm[1] - wavelengths_nm[0])
     sd.interpolator = colour.LinearInterpolator

@@ -7,6 +7,8 @@ lambda carries h c / lambda joules, so the response to radiant energy is w(lambd
 [electrons per joule] (DESIGN.md, camera equation).
 """
 
+import functools
+
 import colour
 import numpy as np
 from scipy.constants import c as SPEED_OF_LIGHT_M_PER_S
@@ -37,6 +39,17 @@ def quantum_efficiency(wavelengths_nm, sensitivities="Nikon 5100 (NPL)", peak_qe
     if source not in colour.MSDS_CAMERA_SENSITIVITIES:
         allowed = [MONO, *colour.MSDS_CAMERA_SENSITIVITIES]
         raise ValueError(f"sensitivities: unknown set {sensitivities!r}; allowed: {allowed}")
+    relative, names = _relative(wavelengths_nm.tobytes(), sensitivities)
+    return peak_qe * relative, names
+
+
+@functools.lru_cache(maxsize=64)
+def _relative(wavelengths: bytes, sensitivities: str) -> tuple[np.ndarray, tuple]:
+    """(S_c / max S on the grid of ``wavelengths`` (float64 bytes), names): colour-science's interpolation is the
+    slow part of assembling a config, and its tables do not change, so each (grid, set) is computed once (a
+    read-only array)."""
+    wavelengths_nm = np.frombuffer(wavelengths, dtype=np.float64)
+    source = _MONO_SOURCE if sensitivities == MONO else sensitivities
     msds = colour.MSDS_CAMERA_SENSITIVITIES[source].copy()
     msds.interpolator = colour.LinearInterpolator
     msds.extrapolator_kwargs = {"method": "Constant", "left": 0.0, "right": 0.0}
@@ -47,7 +60,9 @@ def quantum_efficiency(wavelengths_nm, sensitivities="Nikon 5100 (NPL)", peak_qe
         relative = relative.sum(axis=1, keepdims=True)
         table = table.sum(axis=1)
         names = ("Y",)
-    return peak_qe * relative / table.max(), names
+    relative = relative / table.max()
+    relative.flags.writeable = False
+    return relative, names
 
 
 def electrons_per_joule(wavelengths_nm, qe):
