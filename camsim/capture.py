@@ -60,6 +60,14 @@ def render_view(mi, scene, request: keys.FilmRequest, targets: list[dict], scene
     return total
 
 
+def variant_of(cfg: cfgmod.Config) -> str:
+    """The Mitsuba variant ``cfg``'s renders run on in this process (``render.variant: auto`` resolved), for the
+    resolved config a command writes."""
+    from camsim.renderer import variant
+
+    return variant.select(cfg.render.variant).variant()
+
+
 def build_scene(mi, asm: Assembly, user=None):
     """The Mitsuba scene of an assembly's targets and light, tabulated on its wavelength grid, inside the user's
     loaded scene ``user`` (``renderer.user_scene.load``) for a config with a scene: block."""

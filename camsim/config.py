@@ -1497,12 +1497,18 @@ def with_seed(config: Config, seed: int) -> Config:
     return config.model_copy(update={"seed": seed})
 
 
-def resolved_yaml(config: Config, **extra) -> str:
-    """The config with every default filled in, as YAML (saved with each run); ``extra`` top-level keys
+def resolved_yaml(config: Config, variant: str | None = None, **extra) -> str:
+    """The config with every default filled in, as YAML (saved with each run): run again, it renders what the
+    run rendered. ``variant``: the Mitsuba variant that ran, written instead of ``auto``; ``extra`` top-level keys
     replace the config's (a study writes its validated study block)."""
     import yaml
 
-    return yaml.safe_dump({**config.model_dump(mode="json"), **extra}, sort_keys=False, allow_unicode=True)
+    data = config.model_dump(mode="json")
+    if variant is not None:
+        data["render"]["variant"] = variant
+    if config.scene is not None and "illumination" not in config.model_fields_set:
+        data["illumination"]["illuminance_lux"] = 0.0  # a scene's own lights only, as in the run: camsim's is off
+    return yaml.safe_dump({**data, **extra}, sort_keys=False, allow_unicode=True)
 
 
 def json_schema() -> dict:

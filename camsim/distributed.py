@@ -38,7 +38,7 @@ def init_worker(threads: int | None = None, variant: str = "auto") -> None:
         return
     from camsim.renderer import variant as variants
 
-    variants.select(variant)
+    _INIT["selected"] = variants.select(variant).variant()
     if threads:
         import drjit as dr
 
@@ -113,7 +113,8 @@ def run_task(task: dict) -> dict:
         address = get_worker().address
     return {"index": task["index"], "files": result["files"], "renders": result.get("renders", {}),
             "timings": result.get("timings", {}), "seconds": time.perf_counter() - t0,
-            "worker": f"{socket.gethostname()}:{os.getpid()}", "address": address, "warnings": handler.lines}
+            "worker": f"{socket.gethostname()}:{os.getpid()}", "address": address, "warnings": handler.lines,
+            "variant": _INIT["selected"]}
 
 
 class Serial:

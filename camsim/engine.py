@@ -129,7 +129,8 @@ class Session:
             for result in runner.map([{**common, **t} for t in todo]):
                 task = names[result["index"]]
                 self._write_cell(task["name"], result["files"])
-                record = {"key": task["key"], "worker": result["worker"], "seconds": result["seconds"],
+                record = {"key": task["key"], "worker": result["worker"], "variant": result["variant"],
+                          "seconds": result["seconds"],
                           **result["timings"], "renders_made": result["renders"].get("misses", 0),
                           "renders_reused": result["renders"].get("hits", 0)}
                 (self.journal / "timings" / f"{task['name']}.json").write_text(json.dumps(record))
@@ -156,6 +157,13 @@ class Session:
         if final.exists():
             shutil.rmtree(final)  # an unfinished or another config's cell of an earlier command, in the journal
         os.rename(tmp, final)
+
+    @property
+    def variant(self) -> str:
+        """The Mitsuba variant the cells ran on ('auto' where they ran on several, or an older journal's cells
+        do not say): what a study's config.resolved.yaml records."""
+        ran = {r.get("variant", "auto") for r in self.records.values()}
+        return ran.pop() if len(ran) == 1 else "auto"
 
     def folder(self, name: str) -> Path:
         return self.cells_dir / name

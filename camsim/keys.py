@@ -114,7 +114,8 @@ def shared_render(cfg: cfgmod.Config, lens: ThinLensCamera, R, t, bands, exposur
 def scene_parts(cfg: cfgmod.Config):
     """(camsim's targets and light as the dict ``renderer.scene.build`` takes, the integrator spec). With a scene:
     block camsim's distant light shines only when the config sets illumination: itself (the scene has its own)."""
-    light = cfg.illumination.model_dump() if cfg.scene is None or "illumination" in cfg.model_fields_set else None
+    lit = (cfg.scene is None or "illumination" in cfg.model_fields_set) and cfg.illumination.illuminance_lux > 0
+    light = cfg.illumination.model_dump() if lit else None
     ig = cfg.render.integrator
     return ({"illumination": light, "targets": [t.model_dump() for t in cfg.targets]},
             scene_builder.integrator_spec(cfg.integrator, ig.max_depth, ig.rr_depth))

@@ -25,7 +25,7 @@ import numpy as np
 from camsim.optics import poses
 from camsim.optics.targets import object_points, target_points_world
 
-from . import assemble, keys, outdir, seeds
+from . import assemble, capture, keys, outdir, seeds
 from . import config as cfgmod
 
 
@@ -162,7 +162,8 @@ def _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store) -> RigRe
         (staging / "rig.json").write_text(json.dumps({"reference": first.name, "solve": solve, "pairs": pairs,
                                                       "between": between}, indent=2) + "\n")
         (staging / "summary.txt").write_text(summary + "\n")
-        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
+                                                       encoding="utf-8")
     results = {k: dataclasses.replace(r, out_dir=Path(out_dir) / k) for k, r in results.items()}
     summary = summary.replace("\n", f" -> {out_dir}/\n", 1)
     return RigResult(Path(out_dir), results, pairs, summary, between)

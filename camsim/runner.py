@@ -188,7 +188,8 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
     with outdir.staged(out_dir, "run", inputs) as staging:
         for sub in ("truth", "render", "raw", "images", "images/gray"):
             (staging / sub).mkdir()
-        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
+                                                       encoding="utf-8")
         truth = asm.truth
         truth.write_json(staging / "truth" / "camera.json")
         truth.write_opencv_yaml(staging / "truth" / "camera.yml")

@@ -193,6 +193,7 @@ def summary_text(result: dict) -> str:
 def main(args) -> int:
     from camsim.calibrate.camera_model import json_text
 
+    from .. import capture
     from .. import config as cfgmod
     from .. import outdir
 
@@ -204,7 +205,8 @@ def main(args) -> int:
                         new_poses=args.new_poses)
     text = summary_text(result)
     with outdir.staged(out, "calibrate coverage", [args.config]) as staging:
-        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
+                                                       encoding="utf-8")
         (staging / "coverage.json").write_text(json_text(result), encoding="utf-8")
         (staging / "coverage.txt").write_text(text + "\n", encoding="utf-8")
         coverage_png(staging / "coverage.png", result)

@@ -211,6 +211,7 @@ def summary_text(rows, result):
 def main(args) -> int:
     from camsim.calibrate import emva1288
 
+    from .. import capture
     from .. import config as cfgmod
     from .. import outdir
 
@@ -227,7 +228,8 @@ def main(args) -> int:
                                         f"{100 * nonuniform:.4f} % rms; render variance / shot-noise " \
                                         f"variance at mid-grey {100 * render_ratio:.2g} %"
     with outdir.staged(out, "calibrate radiometric", [args.config]) as staging:
-        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
+                                                       encoding="utf-8")
         (staging / "emva1288.json").write_text(json.dumps(
             {"result": result, "truth": truth, "photons_per_pixel_per_s": photon_rate,
              "spatial_exposure_s": t_spatial, "rendered_nonuniformity": nonuniform,

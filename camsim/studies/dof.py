@@ -282,8 +282,9 @@ def run_cell(task: dict) -> dict:
 
 
 def analyse(cfg: cfgmod.Config, study: DofStudyConfig, cells: list[dict], results, out_dir: Path, t_start: float,
-            study_dict: dict | None = None, inputs=()) -> str:
-    """The study's outputs from its cells' files, all in ``out_dir`` at once; the summary line."""
+            study_dict: dict | None = None, inputs=(), variant: str | None = None) -> str:
+    """The study's outputs from its cells' files, all in ``out_dir`` at once (``variant``: the Mitsuba variant the
+    cells ran on, for the resolved config); the summary line."""
     from types import SimpleNamespace
 
     settings = settings_of(cfg, study)
@@ -312,7 +313,7 @@ def analyse(cfg: cfgmod.Config, study: DofStudyConfig, cells: list[dict], result
     n_edges = sum(1 for tg in cfg.targets if tg.type == "edge")
     with outdir.staged(out_dir, "study dof", inputs) as staging:
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(
-            cfg, study=study_dict or study.model_dump(mode="json")), encoding="utf-8")
+            cfg, variant, study=study_dict or study.model_dump(mode="json")), encoding="utf-8")
         (staging / "dof_study.csv").write_text(common.csv_text(rows))
         if long_rows:
             (staging / "targets.csv").write_text(common.csv_text(long_rows))
@@ -514,7 +515,8 @@ def main(args) -> int:
     summary = []
 
     def write(results, out, session):
-        summary.append(analyse(cfg, study, cells, results, out, t_start, study_dict, [args.config]))
+        summary.append(analyse(cfg, study, cells, results, out, t_start, study_dict, [args.config],
+                               session.variant))
 
     renders = common.run_cells(args, "dof", cfg, cells, write)
     print(summary[0])

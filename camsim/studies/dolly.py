@@ -141,7 +141,8 @@ def main(args) -> int:
             ordered = [{"frame": r["frame"], **{k: v for k, v in r.items() if k != "frame"}} for r in rows]
             common.write_csv(staging / "dolly.csv", ordered)
             _plot(rows, staging / "dolly.png")
-            (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+            (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, session.variant),
+                                                           encoding="utf-8")
             s = np.array([r["subject_width_px"] for r in rows])
             b = np.array([r["background_width_px"] for r in rows])
             text = (f"{study.frames} frames, f = {focal[0] * 1e3:g}..{focal[-1] * 1e3:g} mm, camera "

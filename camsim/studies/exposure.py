@@ -253,7 +253,8 @@ def main(args) -> int:
             _plots(rows, study, staging / "exposure.png")
             common.contact_sheet(sheet, labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
                                  title=f"{cfg.name}: f-number x exposure time x ISO")
-            (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg), encoding="utf-8")
+            (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, session.variant),
+                                                           encoding="utf-8")
             wall = time.perf_counter() - t_start
             moving = keys.time_matters(cfg)
             text = (f"{len(rows)} settings, {renders} renders "
