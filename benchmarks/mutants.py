@@ -550,4 +550,99 @@ AUDIT = [
              "geometric.json, summary.txt and the report has the wrong sign; |error/std| checks cannot see it"},
 ]
 
-MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE + AUDIT
+# Physics the suite did not guard (issue 24, part 6): the first four and the two marked "also survived" passed
+# every test before the one named here, whose expectation is independent math (a closed-form integral, an analytic
+# MTF, flux conservation, finite differences); the rest are their neighbours, already caught.
+UNGUARDED = [
+    {"id": "radiometer-photon-count-cos3", "path": "camsim/commands/calibrate_radiometric.py",
+     "old": "cos4 = float(cos4_falloff(lens.resolution[::-1], lens.K).mean())",
+     "new": "cos4 = float((cos4_falloff(lens.resolution[::-1], lens.K) ** 0.75).mean())",
+     "tests": ["tests/test_emva1288.py::test_radiometer_photon_count_of_a_wide_field_carries_the_mean_cos4"],
+     "what": "the flat field's photon count mu_p with the chief rays' cos^3 instead of cos^4: 3.8 % high on a "
+             "26-degree field, 0.02 % on the shipped 100 mm one (so the EMVA truth test could not see it)"},
+    {"id": "mtf-bin-sinc-not-divided", "path": "calibrate/mtf.py",
+     "old": "mtf = spectrum / spectrum[0] / (np.sinc(freq * bin_px) * h_diff)",
+     "new": "mtf = spectrum / spectrum[0] / h_diff",
+     "tests": ["tests/test_mtf.py::test_ensemble_of_point_sampled_edges_gives_the_gaussian_mtf_with_the_bin_box_"
+               "divided_out"],
+     "what": "the 1/4-px binning's box sinc(f / 4) left in the slanted-edge MTF (the difference filter still "
+             "divided out): 2.6 % low at Nyquist, 6.5 % at 0.8 cy/px, inside the other MTF tests' 5 % bounds"},
+    {"id": "camera-lateral-ca-flux-over-m", "path": "renderer/camera.py",
+     "old": "xd, yd, area = xd / m, yd / m, dr.square(m)",
+     "new": "xd, yd, area = xd / m, yd / m, m",
+     "tests": ["tests/test_lens.py::test_lateral_ca_conserves_each_wavelengths_flux"],
+     "what": "a wavelength's image scaled by m(lambda) weighted 1/m instead of 1/m^2: its flux is not conserved, "
+             "blue 8.4 % dark and red 5.6 % bright at 0.05 per 100 nm"},
+    {"id": "projection-uncertainty-aspect-drops-fx", "path": "calibrate/uncertainty.py",
+     "old": "            col = ratio * J[:, layout[\"fx\"]] + col\n",
+     "new": "            col = col\n",
+     "tests": ["tests/test_calibration_uncertainty.py::test_fixed_aspect_projection_covariance_against_finite_"
+               "differences_of_opencv"],
+     "what": "with the aspect ratio fixed the projection Jacobian's fy column loses fx = a fy's share (a x on u): "
+             "sigma_u 0.43 px instead of 0.09 at (200, 700) px of the test's camera, 0.5 m away"},
+    {"id": "covariance-aspect-drops-fx", "path": "calibrate/covariance.py",
+     "old": "                col = ratio * J[:, layout[\"fx\"]] + col\n",
+     "new": "                col = col\n",
+     "tests": ["tests/test_calibration_uncertainty.py::test_fixed_aspect_covariance_equals_plain_inverse_of_finite_"
+               "difference_jacobian"],
+     "what": "also survived: with the aspect ratio fixed the residual Jacobian's fy column loses fx's share, so "
+             "the calibration's covariance ignores fy's effect on u: std fy 0.21 px instead of 1.55 in the test"},
+    {"id": "projection-uncertainty-infinity-keeps-translation", "path": "calibrate/uncertainty.py",
+     "old": "    if np.isfinite(distance_m):\n        pose[:, :, :, 3:]",
+     "new": "    if True:\n        pose[:, :, :, 3:]",
+     "tests": ["tests/test_calibration_uncertainty.py::test_fixed_aspect_projection_covariance_against_finite_"
+               "differences_of_opencv"],
+     "what": "also survived: the mean-frames projection of a direction (distance infinity) takes the views' "
+             "translation uncertainty, which cannot move a point at infinity"},
+    {"id": "cos4-falloff-cos3", "path": "optics/thin_lens.py",
+     "old": "    return cos2 ** 2\n",
+     "new": "    return cos2 ** 1.5\n",
+     "tests": ["tests/test_emva1288.py::test_radiometer_photon_count_of_a_wide_field_carries_the_mean_cos4",
+               "tests/test_measurements.py::test_chart_delta_e_is_the_ccms_own_error"],
+     "what": "the shared cos^4 map (the flat field's photon count, the colour chart's shading correction) with "
+             "cos^3"},
+    {"id": "camera-aberrated-cos3", "path": "renderer/camera.py",
+     "old": "weight *= dr.square(dr.rcp(1.0 + dr.square(x) + dr.square(y))) / area",
+     "new": "weight *= dr.rcp(1.0 + dr.square(x) + dr.square(y)) * dr.sqrt(dr.rcp(1.0 + dr.square(x) + "
+            "dr.square(y))) / area",
+     "tests": ["tests/test_lens.py::test_flat_field_falls_off_as_cos4_over_det_j"],
+     "what": "natural vignetting cos^3 instead of cos^4 in the aberrated kernel (distortion, lateral CA, stop)"},
+    {"id": "camera-lateral-ca-scale-inverted", "path": "renderer/camera.py",
+     "old": "xd, yd, area = xd / m, yd / m, dr.square(m)",
+     "new": "xd, yd, area = xd * m, yd * m, dr.square(m)",
+     "tests": ["tests/test_lens.py::test_lateral_ca_conserves_each_wavelengths_flux",
+               "tests/test_lens.py::test_per_channel_calibration_measures_lateral_ca"],
+     "what": "the film point multiplied by m(lambda) instead of divided: the image scales by 1/m and its flux by "
+             "1/m^4"},
+    {"id": "camera-lateral-ca-per-10nm", "path": "renderer/camera.py",
+     "old": "self.lateral_per_nm = dr.opaque(mi.Float, lateral / 100.0)",
+     "new": "self.lateral_per_nm = dr.opaque(mi.Float, lateral / 10.0)",
+     "tests": ["tests/test_lens.py::test_per_channel_calibration_measures_lateral_ca"],
+     "what": "lateral_ca_per_100nm applied per 10 nm in the render: the colour fringes 10x the configured ones"},
+    {"id": "irradiance-f-number-not-squared", "path": "optics/thin_lens.py",
+     "old": "    return np.pi / (4.0 * f_number**2) * (focal_length_m / image_distance_m) ** 2\n",
+     "new": "    return np.pi / (4.0 * f_number) * (focal_length_m / image_distance_m) ** 2\n",
+     "tests": ["tests/test_sensor.py::test_irradiance_factor_hand_values"],
+     "what": "the camera equation's pi / (4 N) instead of pi / (4 N^2): the irradiance N times too high"},
+    {"id": "mtf-difference-filter-not-divided", "path": "calibrate/mtf.py",
+     "old": "mtf = spectrum / spectrum[0] / (np.sinc(freq * bin_px) * h_diff)",
+     "new": "mtf = spectrum / spectrum[0] / np.sinc(freq * bin_px)",
+     "tests": ["tests/test_mtf.py::test_ensemble_of_point_sampled_edges_gives_the_gaussian_mtf_with_the_bin_box_"
+               "divided_out", "tests/test_mtf.py::test_diffraction_limited_lens_gives_the_analytic_diffraction_mtf"],
+     "what": "the central difference's sin(2 pi f / 4) / (2 pi f / 4) left in the slanted-edge MTF: 10 % low at "
+             "Nyquist"},
+    {"id": "defocus-mtf-radius-for-diameter", "path": "calibrate/mtf.py",
+     "old": "v = np.pi * blur_diameter * np.asarray(frequency, dtype=float)",
+     "new": "v = 2.0 * np.pi * blur_diameter * np.asarray(frequency, dtype=float)",
+     "tests": ["tests/test_study_dof.py::test_small_sweep_writes_table_and_plots_and_reuses_renders"],
+     "what": "the blur disc's MTF 2 J1(v) / v with v = 2 pi c f (the diameter used as a radius): the DoF study's "
+             "predicted MTF50 about half the right one"},
+    {"id": "edge-distance-along-the-row", "path": "calibrate/edge.py",
+     "old": "d = (cols[None, :] - offset - slope * rows[:, None]) * cos_t * sign",
+     "new": "d = (cols[None, :] - offset - slope * rows[:, None]) * sign",
+     "tests": ["tests/test_blur.py::test_edge_disc_fit_recovers_the_disc_diameter_on_a_synthetic_edge"],
+     "what": "the ESF abscissa the horizontal distance to the edge instead of the distance along its normal: "
+             "every edge 1 / cos(theta) too wide (0.4 % at 5 degrees, 1.5 % at 10)"},
+]
+
+MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE + AUDIT + UNGUARDED

@@ -100,6 +100,40 @@ def test_covariance_equals_plain_inverse_of_finite_difference_jacobian():
     np.testing.assert_allclose(res.std_intrinsics, res.std_opencv, rtol=1e-3)
 
 
+def test_fixed_aspect_covariance_equals_plain_inverse_of_finite_difference_jacobian():
+    """With the aspect ratio fixed theta = [fy, cx, cy, k1, k2, p1, p2, k3, poses] and fx = a fy (a = fx / fy of
+    the estimate): sigma^2 (J^T J)^-1 with J by central differences of the numpy projection of fx = a fy, inverted
+    directly, against calibrate.covariance (OpenCV's analytic Jacobian with fy's column a dpi/dfx + dpi/dfy);
+    fx's reported std is a times fy's. Tolerance as in the free-aspect test above (finite differences and the
+    equilibrated inverse: 2e-4). Without fx's share in fy's column the covariance misses how u depends on fy: fy's
+    std reads 0.21 px instead of 1.55 here."""
+    k = np.array([[1002.0, 0, 655.0], [0, 1002.0, 470.0], [0, 0, 1]])
+    truth, corners = synthetic(k, DIST_WIDE, n_views=6, seed=2)
+    rng = np.random.default_rng(5)
+    noisy = [c + rng.normal(0, 0.1, c.shape) for c in corners]
+    res = calibrate_camera(noisy, SIZE, PATTERN, SQUARE_M, model="k1k2p1p2k3", fix_aspect_ratio=True)
+    assert res.covariance.names[:8] == ["fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"]
+    a = res.K[0, 0] / res.K[1, 1]
+    obj = board_object_points(PATTERN, SQUARE_M).astype(np.float64)
+
+    def residuals(theta):  # theta without fx: the numpy projection of fx = a fy
+        return _numpy_residuals(np.r_[a * theta[0], theta], 6, obj, noisy)
+
+    theta = np.r_[res.K[1, 1], res.K[0, 2], res.K[1, 2], res.coefficients,
+                  np.concatenate([np.r_[r, t] for r, t in zip(res.rvecs, res.t)])]
+    r0 = residuals(theta)
+    J = np.empty((len(r0), len(theta)))
+    for j in range(len(theta)):
+        h = 1e-7 * max(1.0, abs(theta[j]))
+        d = np.zeros_like(theta)
+        d[j] = h
+        J[:, j] = -(residuals(theta + d) - residuals(theta - d)) / (2 * h)
+    cov = r0 @ r0 / (len(r0) - len(theta)) * np.linalg.inv(J.T @ J)
+    np.testing.assert_allclose(res.covariance.cov, cov, rtol=2e-4, atol=1e-12 * np.abs(cov).max())
+    assert res.std["fx"] == pytest.approx(a * np.sqrt(cov[0, 0]), rel=2e-4)
+    assert res.std["fy"] == pytest.approx(np.sqrt(cov[0, 0]), rel=2e-4)
+
+
 def _monte_carlo(K, dist, model, trials, noise_px=0.1, n_views=10, seed=0, fix=(), **kw):
     truth, corners = synthetic(K, dist, n_views=n_views, seed=seed, **kw)
     rng = np.random.default_rng(seed + 100)
@@ -222,3 +256,62 @@ def test_uncertainty_map_centre_corner_and_zero_for_identical_truth():
     expected = Jq @ cov.cov @ Jq.T
     got = uncertainty.projection_covariance(res, px1, 0.5)[0]
     np.testing.assert_allclose(got, expected, rtol=1e-4)
+
+
+@pytest.mark.parametrize("distance_m, poses", [(0.5, True), (np.inf, True), (np.inf, False)],
+                         ids=["mean-frames-0.5m", "mean-frames-infinity", "intrinsics-only"])
+def test_fixed_aspect_projection_covariance_against_finite_differences_of_opencv(distance_m, poses):
+    """With the aspect ratio fixed only fy is free and fx = a fy (a = fx / fy of the estimate, 1 here), so a step
+    of fy moves u by a x and v by y: u's share of the focal-length variance comes through fy alone. The covariance
+    propagated independently of calibrate.models and calibrate.uncertainty: the pixels' rays by
+    cv2.undistortPoints, the mean-frames projection (module docstring of calibrate.uncertainty) written out with
+    cv2.Rodrigues and cv2.projectPoints, K built from theta with fx = a fy, its Jacobian by central differences
+    over theta = [fy, cx, cy, k1, k2, p1, p2, k3, (rvec, t) per view] (h = 1e-7 max(1, |theta|): truncation
+    ~h^2 and rounding ~1e-16 |q| / h, both under 1e-6 of each derivative), Sigma_q = J_q Cov(theta) J_q^T.
+    Tolerance 1e-4 (the finite differences' error, with margin). Dropping fx's share (u's column a x for fy)
+    leaves u's variance without fy's part and its covariances with cx and the coefficients: sigma_u at (200,
+    700) px reads 0.43 px instead of 0.09 at 0.5 m, 0.24 instead of 0.44 at infinity (mean-frames)."""
+    k = np.array([[1002.0, 0, 655.0], [0, 1002.0, 470.0], [0, 0, 1]])
+    truth, corners = synthetic(k, DIST_WIDE, n_views=8, seed=3)
+    rng = np.random.default_rng(11)
+    res = calibrate_camera([c + rng.normal(0, 0.1, c.shape) for c in corners], SIZE, PATTERN, SQUARE_M,
+                           fix_aspect_ratio=True, names=[v.name for v in truth.views])
+    cov = res.covariance
+    assert cov.intrinsic_names == ["fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"]
+    a = res.K[0, 0] / res.K[1, 1]
+    pixels = np.array([[0.0, 0.0], [SIZE[0] - 1.0, 0.0], [SIZE[0] - 1.0, SIZE[1] - 1.0], [655.0, 470.0],
+                       [200.0, 700.0]])
+    xy = cv2.undistortPoints(pixels.reshape(-1, 1, 2), res.K, res.dist, R=None, P=None,
+                             criteria=(cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 200, 1e-14)).reshape(-1, 2)
+    v = np.c_[xy, np.ones(len(xy))]
+    finite = np.isfinite(distance_m)
+    p = v / np.linalg.norm(v, axis=1, keepdims=True) * distance_m if finite else v
+    n_views = len(res.rvecs)
+
+    def q_of(theta):  # (G, 2) projections of p with fx = a fy
+        fy, cx, cy = theta[:3]
+        K = np.array([[a * fy, 0, cx], [0, fy, cy], [0, 0, 1]])
+        moved = p
+        if poses:
+            moved = np.zeros_like(p)
+            for i in range(n_views):
+                pose = theta[8 + 6 * i: 14 + 6 * i]
+                board = (p - (res.t[i] if finite else 0)) @ res.R[i]      # R^T (p - t), row vectors
+                moved = moved + board @ cv2.Rodrigues(pose[:3])[0].T + (pose[3:] if finite else 0)
+            moved = moved / n_views
+        uv, _ = cv2.projectPoints(moved, np.zeros(3), np.zeros(3), K, theta[3:8])
+        return uv.reshape(-1, 2)
+
+    theta = np.r_[res.K[1, 1], res.K[0, 2], res.K[1, 2], res.coefficients]
+    if poses:
+        theta = np.r_[theta, *(np.r_[r, t] for r, t in zip(res.rvecs, res.t))]
+    jq = np.empty((len(p), 2, len(theta)))
+    for j in range(len(theta)):
+        h = 1e-7 * max(1.0, abs(theta[j]))
+        d = np.zeros_like(theta)
+        d[j] = h
+        jq[:, :, j] = (q_of(theta + d) - q_of(theta - d)) / (2 * h)
+    c = cov.cov if poses else cov.intrinsics_cov
+    expected = np.einsum("gan,nm,gbm->gab", jq, c, jq)
+    got = uncertainty.projection_covariance(res, pixels, distance_m, poses)
+    np.testing.assert_allclose(got, expected, rtol=1e-4, atol=1e-6 * np.abs(expected).max())

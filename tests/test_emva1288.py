@@ -231,6 +231,46 @@ def test_command_end_to_end(tmp_path, mi, monkeypatch):
     assert report["rendered_nonuniformity"] < 1e-3  # the rendered field is flat: no render noise posing as PRNU
 
 
+def test_radiometer_photon_count_of_a_wide_field_carries_the_mean_cos4(mi):
+    """The radiometer's photons per pixel and second, mu_p / t = pi / (4 N^2) (f / d1)^2 <cos^4 theta> A_pix
+    integral L(lambda) lambda / (h c) dlambda, on a wide field (4 mm lens, 64 x 48 pixels of 50 um: 26 deg to the
+    corner), where the mean cos^4 over the sensor is 0.859 and cos^3 would give 0.891 (3.8 % more photons).
+    Independent of camsim's optics: d1 = f s / (s - f); the mean of cos^4 = (1 + x^2 + y^2)^-2 over the sensor
+    [-a, a] x [-b, b] in normalised coordinates (a = W p / 2 d1, b = H p / 2 d1) in closed form, 4 x the quadrant
+    integral (1/2) [a / qa atan(b / qa) + b / qb atan(a / qb)], qa = sqrt(1 + a^2), over 4 a b; L of illuminant E
+    at 2000 cd/m^2 from colour-science's V (L_v / (683.002 integral V), the trapezoid rule on the 5 nm grid) and
+    integral lambda dlambda = (830^2 - 360^2) / 2 (the trapezoid rule is exact for the linear integrand of a flat
+    spectrum). Tolerance: the radiometer averages cos^4 at the pixel centres, a midpoint rule whose error is to
+    leading order at most (hx^2 + hy^2) / 24 max|d^2 cos^4 / dx^2| = (hx^2 + hy^2) / 6 (h = p / d1, the pixel in
+    normalised units): 6.0e-5 of the mean here (measured 3.8e-5)."""
+    import colour
+    import scipy.constants as const
+
+    from camsim import config as cfgmod
+
+    from conftest import with_overrides
+
+    cfg = yaml.safe_load((ROOT / "scenes" / "flat_field.yaml").read_text())
+    cfg = with_overrides(cfg, {"camera.resolution": [64, 48], "camera.pixel_pitch_um": 50.0,
+                               "camera.focal_length_mm": 4.0, "camera.focus_distance_m": 2.0, "render.spp": 2})
+    cfg["targets"][0]["size_m"] = [4.0, 4.0]   # fills the 1.6 x 1.2 m field at 2 m
+    config = cfgmod.parse(cfg)
+    photon_rate = cr.render_flat_field(config)[4]
+    f, n, s, p, (w, h) = 0.004, 8.0, 2.0, 50e-6, (64, 48)
+    d1 = f * s / (s - f)
+    a, b = w * p / (2 * d1), h * p / (2 * d1)
+    qa, qb = np.sqrt(1 + a * a), np.sqrt(1 + b * b)
+    mean_cos4 = 2.0 * (a / qa * np.arctan(b / qa) + b / qb * np.arctan(a / qb)) / (4 * a * b)
+    wl = np.arange(360.0, 830.1, 5.0)
+    lef = colour.colorimetry.SDS_LEFS_PHOTOPIC["CIE 1924 Photopic Standard Observer"]
+    radiance = 2000.0 / (683.002 * np.trapezoid(np.interp(wl, lef.wavelengths, lef.values), wl))
+    photons_per_s_m2_sr = radiance * 1e-9 * (830.0 ** 2 - 360.0 ** 2) / 2 / (const.h * const.c)
+    expected = np.pi / (4 * n ** 2) * (f / d1) ** 2 * mean_cos4 * p * p * photons_per_s_m2_sr
+    midpoint = 2 * (p / d1) ** 2 / 6 / mean_cos4
+    assert photon_rate == pytest.approx(expected, rel=midpoint + 1e-12)
+    assert 1 - mean_cos4 > 100 * midpoint   # the field's falloff is far above the tolerance
+
+
 def test_command_refuses_a_mosaic_or_missing_emitter(tmp_path, capsys):
     from camsim.cli import main
 

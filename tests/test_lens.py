@@ -295,6 +295,47 @@ def test_hero_wavelength_is_unbiased_and_its_noise_cost(mi):
     assert np.all(ratios["independent", 4] > 4.0)
 
 
+def test_lateral_ca_conserves_each_wavelengths_flux(mi):
+    """Lateral CA scales a wavelength's image by m(lambda) = 1 + c (lambda - lambda_d) / 100 nm about the
+    principal point; the lens passes the same flux, so the irradiance falls by m^2 (spread over m^2 the area) and
+    the flux on the sensor does not change. A uniform emitter square (E, flat spectrum) of half-width a in
+    normalised coordinates, its whole image inside a 64 x 64 pinhole render, in a 2.5 nm band at 420 nm, the d
+    line and 700 nm: the film summed over all pixels times the pixel's normalised area (p / d1)^2 must be the
+    band radiance times the integral of cos^4 over the undistorted square, 4 a / q atan(a / q) with q = sqrt(1 +
+    a^2), at every wavelength (the box filter integrates each pixel: no sampling error). With c = 0.05 per 100 nm
+    the image is 0.916x at 420 nm and 1.056x at 700 nm: a 1/m weight instead of 1/m^2 reads 8.4 % low and 5.6 %
+    high. Tolerance: 4.5 standard errors of the sum, from two independent renders (the variance of a pixel's mean
+    of two is (A - B)^2 / 4 in expectation; only the emitter's edge pixels vary), plus float32 accumulation."""
+    c_per_100nm, distance_m, half_m, spp = 0.05, 0.5, 0.022, 64
+    lens = ThinLensCamera(0.008, 4.0, distance_m, (30e-6, 30e-6), (64, 64), pinhole=True,
+                          lateral_ca_per_100nm=c_per_100nm)
+    emitter = {"type": "emitter", "size_m": (2 * half_m, 2 * half_m), "illuminant": "E", "luminance_cd_m2": 100.0,
+               "position_m": (0.0, 0.0, distance_m), "rotation_deg": (0.0, 0.0, 0.0)}
+    wl = spectra.wavelength_grid()
+    sc = scene.build(mi, {"illumination": {"illuminant": "D65", "illuminance_lux": 0.0, "direction": (0, 0, 1)},
+                          "targets": [emitter]}, wl)
+    radiance = spectra.illuminant_spd("E", wl, 100.0)   # W m^-2 sr^-1 nm^-1 on the scene's grid
+    assert np.ptp(radiance) <= 1e-12 * radiance[0]         # E is flat: a band's integral is its width x this
+    a = half_m / distance_m
+    q = math.sqrt(1 + a * a)
+    expected = 2.5 * radiance[0] * 4 * a / q * math.atan(a / q)
+    pixel_area = lens.pixel_pitch_m[0] * lens.pixel_pitch_m[1] / lens.image_distance_m ** 2
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    for centre in (420.0, lm.LAMBDA_D_NM, 700.0):
+        band = [(np.array([centre - 1.5, centre - 1.0, centre + 1.0, centre + 1.5]), np.array([0.0, 1.0, 1.0, 0.0]))]
+        a_img, b_img = (render.render(mi, sc, render.make_sensor(mi, lens, R, t, band, spp=spp),
+                                      seed=s)[..., 0].astype(np.float64) for s in (1, 2))
+        mean = 0.5 * (a_img + b_img)
+        assert not (mean[[0, -1]].any() or mean[:, [0, -1]].any())  # the whole image lies inside the film
+        flux = mean.sum() * pixel_area
+        se = math.sqrt((np.square(a_img - b_img) / 4).sum()) * pixel_area
+        tol = 4.5 * se + 2 * spp * 2.0 ** -24 * expected
+        print(f"\n{centre:.1f} nm: flux / expected - 1 = {flux / expected - 1:+.2e} (tolerance {tol / expected:.2e})")
+        assert abs(flux - expected) < tol, (centre, flux / expected - 1, tol / expected)
+        m = lm.lateral_magnification(centre, c_per_100nm)
+        assert abs(m - 1) * expected > 10 * tol or centre == lm.LAMBDA_D_NM  # power against a 1/m weight
+
+
 def test_vignetting_stop_matches_two_circle_overlap(mi):
     """The rendered fraction of each pixel's bundle that passes the stop against the two-circle overlap of the
     truth (camsim.optics.lens.vignetting_fraction). Focused at 0.1 m, the bundle at the stop 8 mm in front has

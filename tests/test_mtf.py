@@ -161,3 +161,42 @@ def test_stopping_down_sharpens_then_diffraction_softens(mi, edge_scene):
     assert 0 < best < len(f_numbers) - 1
     assert best == int(np.argmax(predicted))
     assert np.allclose(measured, predicted, rtol=0.05)
+
+
+def test_ensemble_of_point_sampled_edges_gives_the_gaussian_mtf_with_the_bin_box_divided_out():
+    """Averaging the ESF in bins of width Delta = 1/4 px convolves it with a box of width Delta when the pixels'
+    distances fill each bin uniformly, which they do on average over edges at random sub-pixel positions and
+    angles (one edge fills its bins unevenly: a phase error of ~1 % of the MTF at Nyquist that changes from
+    edge to edge). So over K = 24 point-sampled Gaussian edges (sigma 0.3 px, angles 4-6 deg; no pixel box) the
+    mean MTF is the Gaussian's exp(-2 pi^2 sigma^2 f^2) once the estimator divides sinc(f Delta) out, times the
+    Hamming window's own effect on the LSF: G (0.54 + 0.46 cos(pi x / h)) transforms to 0.54 G(f) + 0.23
+    [G(f - 1/2h) + G(f + 1/2h)] (h the window's half width; the cosine's clipping beyond h is negligible for a
+    0.3 px LSF), +2e-4 at Nyquist. Tolerance: 4.5 standard errors of the mean from the K edges' own scatter.
+    Left in, the box makes the MTF sinc(f Delta) low, 2.6 % at Nyquist and 6.5 % at 0.8 cy/px: 12 standard
+    errors there (measured z of the mean 0.1 to 0.2)."""
+    sigma, k_edges, bin_px = 0.3, 24, 0.25
+    rng = np.random.default_rng(7)
+    freq = np.linspace(0.3, 0.8, 6)   # where the box matters (sinc(f Delta) 0.4 to 6.5 % low with 1/4-px bins)
+
+    def gauss(f):
+        return np.exp(-2.0 * np.pi ** 2 * sigma ** 2 * f ** 2)
+
+    measured, expected = [], []
+    y, x = np.mgrid[0:96, 0:64].astype(float)
+    for _ in range(k_edges):
+        t, x0 = np.tan(np.radians(rng.uniform(4.0, 6.0))), rng.uniform(30.0, 31.0)
+        img = 0.05 + 0.4 * (1 + erf((x - x0 - t * y) / np.hypot(1.0, t) / (np.sqrt(2) * sigma)))
+        result = mtf.slanted_edge_mtf(img, bin_px=bin_px)
+        measured.append(np.interp(freq, result.frequency_cy_px, result.mtf))
+        xs, lsf = result.esf_x_px, result.lsf
+        centre = np.sum(xs * lsf) / np.sum(lsf)
+        shift = 1.0 / (2.0 * max(centre - xs[0], xs[-1] - centre))
+        expected.append((0.54 * gauss(freq) + 0.23 * (gauss(freq - shift) + gauss(freq + shift)))
+                        / (0.54 + 0.46 * gauss(shift)))
+    measured, expected = np.array(measured), np.mean(expected, axis=0)
+    se = measured.std(axis=0, ddof=1) / np.sqrt(k_edges)
+    z = (measured.mean(axis=0) - expected) / se
+    print(f"\nz {np.round(z, 2)}, relative standard error {np.round(se / expected, 5)}")
+    assert np.all(np.abs(z) < 4.5), z
+    # Power: the box left in would be more than 10 standard errors away at the top frequency.
+    assert (1 - np.sinc(freq[-1] * bin_px)) * expected[-1] > 10 * se[-1]
