@@ -645,4 +645,41 @@ UNGUARDED = [
              "every edge 1 / cos(theta) too wide (0.4 % at 5 degrees, 1.5 % at 10)"},
 ]
 
-MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE + AUDIT + UNGUARDED
+# Keys that must be the truth of what was rendered (issue 'No silently wrong result', 1): the mutation audit's
+# three that survived the suite before camsim.keys, and their twins.
+KEYS = [
+    {"id": "film-key-band-count", "path": "camsim/capture.py",
+     "old": 'key = self.render_key_of("film", request=request)',
+     "new": 'key = self.render_key_of("film", request=dataclasses.replace(request, bands=len(request.bands)))',
+     "tests": ["tests/test_render_keys.py::test_band_curves_enter_by_their_values_not_their_count"],
+     "what": "the film key holds the band count instead of the curves: another set of three sensitivities is served "
+             "the old films"},
+    {"id": "scene-file-size-not-bytes", "path": "renderer/user_scene.py",
+     "old": "files[key] = hashlib.sha256(path.read_bytes()).hexdigest()",
+     "new": "files[key] = str(path.stat().st_size)",
+     "tests": ["tests/test_render_keys.py::test_every_file_mitsuba_reads_is_in_the_scene_key"],
+     "what": "a scene's files keyed by their size: a texture or mesh edited in place serves the old films"},
+    {"id": "inputs-file-size-not-bytes", "path": "camsim/keys.py",
+     "old": "        return cache.file_digest(path)",
+     "new": "        return str(path.stat().st_size)",
+     "tests": ["tests/test_render_keys.py::test_resume_runs_again_the_cells_whose_files_changed"],
+     "what": "a cell's files keyed by their size: --resume keeps cells whose sensitivity file was edited in place"},
+    {"id": "journal-keyed-by-cell-name", "path": "camsim/engine.py",
+     "old": 'if record is not None and record.get("key") == task["key"]:',
+     "new": "if record is not None:",
+     "tests": ["tests/test_render_keys.py::test_resume_runs_again_the_cells_whose_files_changed"],
+     "what": "the resume journal keyed by cell name: --resume keeps the cells of an edited config"},
+    {"id": "entry-key-not-checked", "path": "camsim/cache.py",
+     "old": '        if meta["key"] != key:',
+     "new": '        if False:',
+     "tests": ["tests/test_render_keys.py::test_a_damaged_or_odd_entry_is_rendered_again_and_reported"],
+     "what": "an entry's own key not compared with the one asked for: two entries exchanged on disk are served as "
+             "each other's film"},
+    {"id": "scene-unmerged-meshes", "path": "renderer/user_scene.py",
+     "old": "    config.merge_meshes = False",
+     "new": "    config.merge_meshes = True",
+     "tests": ["tests/test_scene_shapes.py"],
+     "what": "Mitsuba's mesh merging back on: shapes that share a material get one truth id and an invalid box"},
+]
+
+MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE + AUDIT + UNGUARDED + KEYS
