@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from camsim import resume
+from camsim import config, resume
 from camsim.cli import main
 from conftest import refused, tiny_config, write_config
 
@@ -99,7 +99,14 @@ def test_a_serial_sweep_writes_one_row_per_cell(tmp_path, capsys):
 
 
 def _hash(cell: Path) -> list[str]:
-    return [hashlib.sha256((cell / "config.resolved.yaml").read_bytes()).hexdigest()]
+    """The SHA-256 of the cell's resolved config as configured: its config.resolved.yaml with the variant that ran
+    put back to the configured one (auto)."""
+    from camsim import capture
+
+    text = (cell / "config.resolved.yaml").read_text()
+    ran = f"  variant: {capture.variant_of(config.parse(tiny_config()))}\n"
+    assert text.count(ran) == 1
+    return [hashlib.sha256(text.replace(ran, "  variant: auto\n").encode()).hexdigest()]
 
 
 def _slow_sweep(tmp_path: Path) -> Path:
