@@ -285,6 +285,13 @@ def _time_label(t: float) -> str:
     return f"1/{1 / t:.0f} s" if t < 0.5 else f"{t:g} s"
 
 
+def _log_if_positive(ax) -> str:
+    """'log' where the axis's lines have a positive value to show (a setting where every patch clips has none:
+    SNR 0), else 'linear'."""
+    ys = [np.asarray(line.get_ydata(), float) for line in ax.get_lines()]
+    return "log" if any(np.any(np.isfinite(y) & (y > 0)) for y in ys) else "linear"
+
+
 def _plots(rows, study, path):
     fig, axes = common.figure(2, 3)
     ax = axes.ravel()
@@ -305,9 +312,9 @@ def _plots(rows, study, path):
             line, = ax[1].plot(col("exposure_time_s", sel) * 1e3, col(f"patch{p}_snr_predicted", sel), "-")
             ax[1].plot(col("exposure_time_s", sel) * 1e3, col(f"patch{p}_snr_measured", sel), "o",
                        color=line.get_color(), label=f"f/{n:g}")
-    ax[0].set(xlabel="EV = log2(N²/t)", ylabel="mean signal (e⁻)", yscale="log",
+    ax[0].set(xlabel="EV = log2(N²/t)", ylabel="mean signal (e⁻)", yscale=_log_if_positive(ax[0]),
               title=f"Mean signal (ISO {iso0:g}): equal EV, equal signal")
-    ax[1].set(xlabel="exposure time (ms)", ylabel="SNR", xscale="log", yscale="log",
+    ax[1].set(xlabel="exposure time (ms)", ylabel="SNR", xscale="log", yscale=_log_if_positive(ax[1]),
               title="Flat-patch SNR: measured (o), model (-)")
     ticks = [t * 1e3 for t in study.exposure_times_s]
     ax[1].set_xticks(ticks, [f"{t:g}" for t in ticks])
@@ -319,7 +326,8 @@ def _plots(rows, study, path):
         ax[2].plot(col("ev", sel), col("clipped_fraction", sel) * 100, "o", label=f"ISO {iso:g}")
         ax[3].plot(col("ev", sel), col("mean_signal_dn", sel), "o", label=f"ISO {iso:g}")
     ax[2].set(xlabel="EV", ylabel="clipped pixels (%)", title="Clipping")
-    ax[3].set(xlabel="EV", ylabel="mean DN above black", yscale="log", title="Raw level: ISO is gain")
+    ax[3].set(xlabel="EV", ylabel="mean DN above black", yscale=_log_if_positive(ax[3]),
+              title="Raw level: ISO is gain")
     ax[4].set(xlabel="exposure time (ms)", ylabel="blur length (px)", title="Motion blur: target (grey), patch: geometry (--), measured (o)")
     sel = lambda r: r["iso"] == iso0 and r["exposure_time_s"] == study.exposure_times_s[0]  # noqa: E731
     if "scene_coc_median_px" in rows[0]:  # the scene's c map: its median and 90th percentile over the image
