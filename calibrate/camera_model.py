@@ -40,7 +40,7 @@ import yaml
 
 from camsim.optics import projection
 
-from . import models
+from . import jsonio, models
 
 MAX_IMAGE_SIZE_PX = 65535
 BROWN_CONRADY, KANNALA_BRANDT = "brown_conrady", "kannala_brandt"
@@ -230,7 +230,7 @@ class CameraModel:
     @classmethod
     def read_json(cls, path: str | os.PathLike) -> "CameraModel":
         try:
-            d = json.loads(Path(path).read_text(encoding="utf-8"), parse_constant=_no_constant)
+            d = jsonio.loads(Path(path).read_text(encoding="utf-8"), parse_constant=_no_constant)
         except OSError as e:
             raise ValueError(f"{path}: cannot read a camera model ({e.strerror or e})") from None
         except (UnicodeDecodeError, ValueError) as e:

@@ -399,7 +399,8 @@ def assemble(cfg: cfgmod.Config) -> Assembly:
 def load_user_scene(cfg: cfgmod.Config):
     """(the user's Mitsuba scene, (R, t, focus distance or None) of its sensor with camera_from_scene else None):
     loaded in the run's Mitsuba variant; ConfigError for a file Mitsuba cannot load (its reason, with the file's
-    line), a scene far too large for its unit_m, one without any light, or camera_from_scene without a sensor."""
+    line), numbers it cannot render with (``user_scene.check_values``), a scene far too large for its unit_m, one
+    without any light or whose lights all emit nothing, or camera_from_scene without a sensor."""
     from camsim.renderer import user_scene, variant
 
     sc = cfg.scene
@@ -407,13 +408,20 @@ def load_user_scene(cfg: cfgmod.Config):
     key = ("scene", "file" if sc.file is not None else "builtin" if sc.builtin is not None else "mitsuba_dict")
     try:
         user = user_scene.load(mi, sc.file, sc.builtin, sc.mitsuba_dict)
+        user_scene.check_values(mi, user, f"scene {sc.source}")
         user_scene.check_extent(user, sc.unit_m, f"scene {sc.source}")
     except user_scene.SceneError as exc:
         raise cfg.error(key if "across" not in str(exc) else ("scene", "unit_m"), str(exc)) from None
     lit = "illumination" in cfg.model_fields_set and cfg.illumination.illuminance_lux > 0
-    if not user.emitters() and not lit and not any(t.type == "emitter" for t in cfg.targets):
-        raise cfg.error(key, "the scene has no light (no emitter in it, no emitter target and no illumination:); "
-                        "every image would be black")
+    if not lit and not any(t.type == "emitter" for t in cfg.targets):
+        if not user.emitters():
+            raise cfg.error(key, "the scene has no light (no emitter in it, no emitter target and no "
+                            "illumination:); every image would be black")
+        dark = user_scene.dark_emitters(mi, user)
+        if len(dark) == len(user.emitters()):
+            raise cfg.error(key, f"the scene's lights all emit nothing ({', '.join(dark[:3])}"
+                            f"{f' and {len(dark) - 3} more' if len(dark) > 3 else ''}: radiance or scale 0), and "
+                            "there is no emitter target and no illumination:; every image would be black")
     if not sc.camera_from_scene:
         return user, None
     pose = user_scene.sensor_pose(mi, user, sc.unit_m)

@@ -148,7 +148,9 @@ def _report(exc: BaseException) -> int:
     if isinstance(exc, BrokenPipeError):  # the reader of stdout went away (camsim schema | head)
         return 0
     if isinstance(exc, (OutError, ValueError, OSError)):
-        return fail(_oserror_text(exc) if isinstance(exc, OSError) else str(exc))
+        from .resume import kept_message
+
+        return fail((_oserror_text(exc) if isinstance(exc, OSError) else str(exc)) + kept_message())
     if isinstance(exc, (RunFailed, RendererUnavailable)):
         return fail(str(exc), FAILED)
     if isinstance(exc, (KeyboardInterrupt, Interrupted)):

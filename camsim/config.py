@@ -19,6 +19,7 @@ import numpy as np
 from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, ValidationInfo, field_serializer,
                       field_validator, model_validator)
 
+from camsim.calibrate import jsonio
 from camsim.optics import boards as board_geometry
 from camsim.optics import lens as lens_math
 from camsim.optics.thin_lens import ThinLensCamera
@@ -982,7 +983,7 @@ class PipelineConfig(_Strict):
 def read_chart_correction(path: str | Path) -> dict:
     """A colour_correction.json: {"wb_gains": [3] > 0, "ccm": 3x3, "root_polynomial": 3x6}, finite; ValueError."""
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        data = jsonio.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as exc:
         raise ValueError(f"{path}: not a colour_correction.json ({str(exc).splitlines()[0]})") from None
     shapes = {"wb_gains": (3,), "ccm": (3, 3), "root_polynomial": (3, 6)}
@@ -1090,8 +1091,9 @@ class SceneConfig(_Strict):
     mitsuba_dict: dict[str, Any] | None = Field(None, description="A scene in mi.load_dict form ({'type': 'scene', "
                                                                  "...}); from the Python API, where its entries "
                                                                  "may hold Mitsuba objects (transforms).")
-    unit_m: Annotated[float, Field(gt=0, le=1e3)] = Field(1.0, description="Length of one scene unit, metres "
-                                                                          "(0.01 for a scene in centimetres).")
+    unit_m: Annotated[float, Field(ge=1e-6, le=1e3)] = Field(
+        1.0, description="Length of one scene unit, metres (0.01 for a scene in centimetres), from a micrometre to a "
+                         "kilometre: camsim's metres become 1 / unit_m scene units in Mitsuba's float32 geometry.")
     camera_from_scene: bool = Field(False, description="Take the view (and the focus distance, when the scene "
                                                        "sets one) from the scene's own sensor instead of views:.")
     emitters: SceneEmittersConfig = Field(SceneEmittersConfig(), description="Absolute units for its lights "
@@ -1282,6 +1284,11 @@ class Config(_Strict):
             raise Problem(("rig",), "a rig moves as one: give motion.camera as velocities, not an end_pose")
 
     @property
+    def writes_truth_maps(self) -> bool:
+        """Whether a run writes per-pixel truth maps: output.truth_maps, by default with a scene: block."""
+        return self.output.truth_maps if self.output.truth_maps is not None else self.scene is not None
+
+    @property
     def integrator(self) -> str:
         """The integrator a render uses: render.integrator.type, auto resolved (path with a scene, else direct)."""
         kind = self.render.integrator.type
@@ -1459,6 +1466,16 @@ def error_lines(exc: ValidationError, data, source: str, lines: dict, model: typ
     return result
 
 
+def non_finite(data, path: tuple = ()) -> list[tuple[tuple, float]]:
+    """(key path, value) of every NaN or infinite number anywhere in a document, free-form parts (study:,
+    scene.mitsuba_dict, a rig camera's keys) included: the schema's own fields refuse them one by one, this
+    covers every number at once."""
+    if isinstance(data, float):
+        return [] if math.isfinite(data) else [(path, data)]
+    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, (list, tuple)) else ()
+    return [found for key, value in items for found in non_finite(value, path + (key,))]
+
+
 def parse(data, source: str = "<config>", lines: dict | None = None, base_dir: str | Path | None = None) -> Config:
     """Validate plain data; raise ConfigError with one 'source:line: key.path: what is wrong' per problem.
     ``base_dir``: the folder that relative file names in the config are relative to."""
@@ -1466,6 +1483,10 @@ def parse(data, source: str = "<config>", lines: dict | None = None, base_dir: s
     if not isinstance(data, dict):
         raise ConfigError(f"{source}: the config must be a YAML mapping of keys (name, seed, camera, sensor, "
                           "illumination, targets, views, render, output, pipeline, calibration)")
+    infinite = non_finite(data)
+    if infinite:
+        raise ConfigError(*(located(source, lines, path, f"must be a finite number (not .nan or .inf); got {value!r}")
+                            for path, value in infinite))
     try:
         config = Config.model_validate(data, context={"base_dir": base_dir})
     except ValidationError as exc:

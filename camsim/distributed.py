@@ -20,9 +20,11 @@ sensitivity CSV) must be readable at the same path on the workers.
 """
 from __future__ import annotations
 
+import asyncio
 import contextlib
 import logging
 import os
+import re
 import socket
 import tempfile
 import time
@@ -189,37 +191,70 @@ def _has_bokeh() -> bool:
     return importlib.util.find_spec("bokeh") is not None
 
 
+# A scheduler's address: a network protocol Dask speaks between machines, a host (name, IPv4 or [IPv6]), a port.
+_ADDRESS = re.compile(r"(?:(?P<scheme>[A-Za-z0-9+.-]+)://)?(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(?P<port>\d+)")
+SCHEMES = ("tcp", "tls", "ws", "wss")
+
+
+def scheduler_address(text: str) -> tuple[str, str, int]:
+    """(scheme, host, port) of a --scheduler address ``[tcp://]HOST:PORT``; ValueError saying what is allowed."""
+    m = _ADDRESS.fullmatch(text.strip())
+    if not m or (m["scheme"] or "tcp") not in SCHEMES or not 1 <= int(m["port"]) <= 65535:
+        raise ValueError(f"{text!r} is not a Dask scheduler address: give [tcp://]HOST:PORT (tls://, ws:// and "
+                         "wss:// too), e.g. tcp://10.0.0.5:8786, a port 1-65535")
+    return (m["scheme"] or "tcp"), m["host"].strip("[]"), int(m["port"])
+
+
 def connect(scheduler: str, timeout_s: float = 5.0) -> DaskExecutor:
     """A client of the scheduler at ``scheduler``; ValueError (one line) when none answers."""
     try:
         from distributed import Client
     except ImportError as exc:  # pragma: no cover - packaging problem
         raise ValueError(f"--scheduler needs dask.distributed ({exc}); run ./setup.sh") from None
-    import re
 
-    m = re.fullmatch(r"(?:tcp://)?\[?([^\]/]+?)\]?:(\d+)", scheduler)
-    if m:  # a refused connection fails at once (Dask would retry until its timeout)
-        try:
-            socket.create_connection((m[1], int(m[2])), timeout=timeout_s).close()
-        except OSError as exc:
-            raise ValueError(f"--scheduler {scheduler}: no Dask scheduler answers "
-                             f"({exc.strerror or type(exc).__name__})") from None
+    scheme, host, port = scheduler_address(scheduler)
+    address = f"{scheme}://{host if ':' not in host else f'[{host}]'}:{port}"
+    try:  # a refused connection fails at once (Dask would retry until its timeout)
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ValueError(f"--scheduler {scheduler}: no Dask scheduler answers "
+                         f"({exc.strerror or type(exc).__name__})") from None
     try:
-        client = Client(scheduler, timeout=f"{timeout_s}s", set_as_default=False)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
-        reason = " ".join(str(exc).split()) or type(exc).__name__
+        asyncio.run(asyncio.wait_for(_identity(address, timeout_s), timeout_s))
+        client = Client(address, timeout=f"{timeout_s}s", set_as_default=False)
+    except Exception as exc:  # noqa: BLE001 - every way a connection fails (OSError, TLS, a websocket's own)
+        reason = " ".join(str(exc).split()) or f"no Dask handshake within {timeout_s:g} s"
         raise ValueError(f"--scheduler {scheduler}: no Dask scheduler answers ({reason[:200]})") from None
     return DaskExecutor(client)
+
+
+async def _identity(address: str, timeout_s: float) -> dict:
+    """The scheduler's identity, asked over one connection: a server that is not Dask's never answers Dask's
+    handshake, and Dask's Client would wait for it without end (its timeout covers the connection only)."""
+    from distributed.comm import connect as comm_connect
+    from distributed.security import Security
+
+    comm = await comm_connect(address, timeout=timeout_s, **Security().get_connection_args("client"))
+    try:
+        await comm.write({"op": "identity"})
+        return await comm.read()
+    finally:
+        comm.abort()
 
 
 def local_cluster(workers: int, directory: Path, threads: int | None = None) -> DaskExecutor:
     """An embedded LocalCluster of ``workers`` processes, one task each; its files under ``directory``."""
     from distributed import Client, LocalCluster
 
+    import dask
+
     directory.mkdir(parents=True, exist_ok=True)
-    cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=":0" if _has_bokeh() else None, local_directory=str(directory),
-                           silence_logs=logging.ERROR, scheduler_port=0)
+    # The scheduler and the nannies keep their scratch space and lock files under Dask's temporary-directory
+    # (default $TMPDIR): here, beside --out, so nothing is written elsewhere.
+    with dask.config.set({"temporary-directory": str(directory)}):
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                               dashboard_address=":0" if _has_bokeh() else None, local_directory=str(directory),
+                               silence_logs=logging.ERROR, scheduler_port=0)
     return DaskExecutor(Client(cluster, set_as_default=False), cluster, threads)
 
 

@@ -24,6 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+from camsim.calibrate import jsonio
+
+
+MANY_CELLS = 100  # from this many cells to run, the time they take at the first cell's pace is printed
+
 
 def add_arguments(p: argparse.ArgumentParser, what: str = "cells") -> None:
     """--resume, where the cells run (--scheduler | --workers | --serial) and the render cache's arguments."""
@@ -33,12 +38,23 @@ def add_arguments(p: argparse.ArgumentParser, what: str = "cells") -> None:
                    help=f"continue an interrupted command of the same --out: its finished {what} are kept beside "
                         "--out (.NAME.camsim-resume) and not run again")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--scheduler", metavar="ADDRESS",
+    where.add_argument("--scheduler", metavar="ADDRESS", type=_scheduler,
                        help=f"run the {what} on an existing Dask cluster (tcp://HOST:8786)")
     where.add_argument("--workers", type=int, metavar="N",
                        help="worker processes of the embedded Dask LocalCluster (default: one per usable core)")
     where.add_argument("--serial", action="store_true", help=f"run the {what} one after another in this process")
     add_cache_arguments(p)
+
+
+def _scheduler(text: str) -> str:
+    """argparse type of --scheduler: refused at once (an empty one too) unless it reads as an address."""
+    from .distributed import scheduler_address
+
+    try:
+        scheduler_address(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def check_arguments(args) -> None:
@@ -74,7 +90,7 @@ class Session:
 
     def _record(self, name: str) -> dict | None:
         with contextlib.suppress(OSError, ValueError):
-            record = json.loads((self.journal / "timings" / f"{name}.json").read_text())
+            record = jsonio.loads((self.journal / "timings" / f"{name}.json").read_text())
             if isinstance(record, dict) and (self.cells_dir / name).is_dir():
                 return record
         return None
@@ -101,7 +117,7 @@ class Session:
         self.resumed = len(done)
         if not todo:
             return
-        remote = distributed.connect(self.args.scheduler) if self.args.scheduler else None  # before any write
+        remote = distributed.connect(self.args.scheduler) if self.args.scheduler is not None else None  # first
         self.journal.mkdir(parents=True, exist_ok=True)
         if not (self.journal / resume.MARKER).exists():
             (self.journal / resume.MARKER).write_text(resume.marker_text(self.command), encoding="utf-8")
@@ -130,6 +146,12 @@ class Session:
                 self.made += record["renders_made"]
                 self.reused += record["renders_reused"]
                 self.warnings += [f"{task['name']}: {w}" for w in result["warnings"]]
+                if len(self.records) == len(done) + 1 and len(todo) >= MANY_CELLS:
+                    total = result["seconds"] * len(todo) / max(1, runner.workers)
+                    about = f"{total / 60:.0f} min" if total < 7200 else f"{total / 3600:.1f} h"
+                    print(f"camsim: {desc}: the first cell took {result['seconds']:.1f} s; at that pace the "
+                          f"{len(todo)} cells take about {about} on {runner.workers} worker"
+                          f"{'s' if runner.workers != 1 else ''}", file=sys.stderr)
                 bar.set_postfix_str(f"renders: {self.made} made, {self.reused} cached", refresh=False)
                 bar.update()
         finally:
@@ -138,13 +160,21 @@ class Session:
 
     def _write_cell(self, name: str, files: dict) -> None:
         """The cell's files into ``cells/name`` in one rename."""
+        from .outdir import disk_full, full_error
+
         tmp = self.cells_dir / f".{name}.tmp-{os.getpid()}"
         shutil.rmtree(tmp, ignore_errors=True)
-        for rel, data in files.items():
-            path = tmp / rel
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_bytes(data)
-        tmp.mkdir(exist_ok=True)
+        try:
+            for rel, data in files.items():
+                path = tmp / rel
+                path.parent.mkdir(parents=True, exist_ok=True)
+                path.write_bytes(data)
+            tmp.mkdir(exist_ok=True)
+        except BaseException as exc:
+            shutil.rmtree(tmp, ignore_errors=True)
+            if disk_full(exc):
+                raise full_error(self.cells_dir, f"the files of {name} into the resume journal") from None
+            raise
         final = self.cells_dir / name
         if final.exists():
             shutil.rmtree(final)  # an unfinished or another config's cell of an earlier command, in the journal

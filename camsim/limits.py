@@ -14,6 +14,9 @@ Memory, per pixel, one view at a time (views are rendered and written one after 
 
 plus BASE_BYTES for the interpreter, Mitsuba, Dr.Jit's LLVM backend and the libraries. Measured peaks are below
 the estimate (1280x960: 0.6 GiB measured, 0.8 GiB estimated; ``tests/test_assembly.py`` checks a run's peak).
+
+Disk, on the file system of --out: the outputs, uncompressed, and the renders the resume journal keeps beside
+them (``camsim.resume``) until they are in place.
 """
 from __future__ import annotations
 
@@ -26,6 +29,8 @@ FILM_BYTES_PER_BAND = 16 + 24
 FIXED_BYTES_PER_PIXEL = 16 + 96
 CUBE_BYTES_PER_BAND = 16 + 8
 DIFFRACTION_BYTES_PER_BAND = 64
+TRUTH_BYTES_PER_PIXEL = 7 * 4  # depth, distance, normal (3), shape index, blur circle: float32 each
+ENTRY_HEADER_BYTES = 4096  # a render store entry's header line (camsim.cache)
 
 
 def _gib(n: float) -> str:
@@ -67,10 +72,12 @@ def check_memory(cfg, channels: int) -> None:
 
 
 def disk_needed(cfg, channels: int, views: int) -> int:
-    """Upper bound [bytes] of what a run writes: every image of every view uncompressed."""
+    """Upper bound [bytes] of what a run writes into --out: every image of every view uncompressed (the truth maps
+    too: 7 float32 per pixel)."""
     w, h = cfg.camera.resolution
     per_pixel = 3 + 2  # developed sRGB PNG and the 16-bit gray image calibration measures
     per_pixel += 2 * cfg.output.raw_png + 2 * cfg.output.dng + 4 * channels * cfg.output.radiance_exr
+    per_pixel += TRUTH_BYTES_PER_PIXEL * cfg.writes_truth_maps
     if cfg.render.spectral_cube is not None:
         per_pixel += 4 * cfg.render.spectral_cube.bands
     for step in cfg.pipeline.steps or []:
@@ -78,9 +85,37 @@ def disk_needed(cfg, channels: int, views: int) -> int:
     return (per_pixel * w * h + (1 << 16)) * views
 
 
-def check_disk(cfg, channels: int, views: int, folder: Path) -> None:
-    """ConfigError when the outputs cannot fit on the file system of ``folder`` (an existing folder)."""
-    need, free = disk_needed(cfg, channels, views), shutil.disk_usage(folder).free
-    if need > free:
-        raise cfg.error(("camera", "resolution"), f"{views} views of {cfg.camera.resolution[0]} x "
-                        f"{cfg.camera.resolution[1]} px write up to {_gib(need)}; {folder} has {_gib(free)} free")
+def journal_needed(cfg, channels: int, views: int) -> int:
+    """Upper bound [bytes] of the renders a run keeps in its resume journal beside --out (``camsim.resume``: on
+    the file system of --out, until the outputs are in place): per view its film passes of float32 channels (two
+    with the noise budget, once more at the metered time when auto exposure meets motion), the spectral cube and
+    the truth maps; spp: auto adds the first view's pilot passes; a scene, each view's luminance render (about
+    160 px across); each entry a header of at most ENTRY_HEADER_BYTES."""
+    from .capture import time_matters
+
+    w, h = cfg.camera.resolution
+    budget = cfg.render.noise_budget or cfg.render.spp == "auto"
+    films = (2 if budget else 1) * (2 if cfg.sensor.auto_exposure is not None and time_matters(cfg) else 1)
+    per_pixel = 4 * channels * films + TRUTH_BYTES_PER_PIXEL * cfg.writes_truth_maps
+    entries = films + cfg.writes_truth_maps
+    if cfg.render.spectral_cube is not None:
+        per_pixel, entries = per_pixel + 4 * cfg.render.spectral_cube.bands, entries + 1
+    per_view = per_pixel * w * h
+    if cfg.scene is not None:
+        f = max(1, round(w / 160))  # as capture.Camera.brightest_luminance
+        per_view, entries = per_view + 4 * max(1, w // f) * max(1, h // f), entries + 1
+    pilot = 2 * 4 * channels * w * h if cfg.render.spp == "auto" else 0
+    return (per_view + ENTRY_HEADER_BYTES * entries) * views + pilot
+
+
+def check_disk(cfg, channels: int, views: int, folder: Path, journal: bool = False) -> None:
+    """ConfigError when the outputs (and, with ``journal``, the renders the resume journal keeps beside them)
+    cannot fit on the file system of ``folder`` (an existing folder)."""
+    outputs = disk_needed(cfg, channels, views)
+    kept = journal_needed(cfg, channels, views) if journal else 0
+    free = shutil.disk_usage(folder).free
+    if outputs + kept > free:
+        w, h = cfg.camera.resolution
+        also = f" and keep {_gib(kept)} of renders for --resume beside them until they are in place" if kept else ""
+        raise cfg.error(("camera", "resolution"), f"{views} view{'s' if views != 1 else ''} of {w} x {h} px write up "
+                        f"to {_gib(outputs)}{also}; {folder} has {_gib(free)} free")

@@ -32,6 +32,8 @@ import sys
 from pathlib import Path
 from typing import Iterator
 
+from camsim.calibrate import jsonio
+
 MANIFEST = ".camsim.json"
 STATUS = "status.json"
 _STAGING = re.compile(r"^\.(?P<name>.+)\.camsim-(?:staging|old)-(?P<pid>\d+)-(?P<start>\d+)-[0-9a-f]{8}$")
@@ -42,6 +44,24 @@ SIGNALS = tuple(s for s in (signal.SIGINT, signal.SIGTERM, getattr(signal, "SIGH
 
 class OutError(ValueError):
     """An output location that cannot be used; ``str()`` is the one-line reason."""
+
+
+_FULL = (errno.ENOSPC, errno.EDQUOT)
+
+
+def disk_full(exc: BaseException) -> bool:
+    """Whether ``exc`` says the file system is full (an OSError's errno, or its text in a library's RuntimeError:
+    OpenEXR's writer raises one)."""
+    if isinstance(exc, OSError) and exc.errno in _FULL:
+        return True
+    return isinstance(exc, Exception) and any(os.strerror(e) in str(exc) for e in _FULL)
+
+
+def full_error(folder: Path, what: str) -> "OutError":
+    """The one line for a file system that filled up while writing ``what`` into ``folder``."""
+    free = shutil.disk_usage(folder).free if folder.exists() else 0
+    return OutError(f"{folder}: the file system is full ({os.strerror(errno.ENOSPC)}; {free / 1e6:.1f} MB free) "
+                    f"while writing {what}, which were removed again; free some space and run the command again")
 
 
 class StageFailed(Exception):
@@ -118,7 +138,7 @@ def remove_stale(parent: Path) -> None:
 
 def _manifest(folder: Path) -> dict | None:
     try:
-        data = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        data = jsonio.loads((folder / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
     return data if isinstance(data, dict) and isinstance(data.get("files"), list) else None
@@ -257,12 +277,14 @@ def staged(out: Path | str, command: str, inputs=()) -> Iterator[Path]:
     except StageFailed as exc:
         _put_in_place(staging, out, command, {"status": "failed", "stage": exc.stage, "reason": exc.reason})
         raise RunFailed(f"{exc.stage} failed: {exc.reason}; what was done is kept in {out}/ (status.json)") from None
-    except BaseException:
+    except BaseException as exc:
         with _signals_blocked():
             shutil.rmtree(staging, ignore_errors=True)
             for folder in reversed(created):
                 with contextlib.suppress(OSError):
                     folder.rmdir()
+        if disk_full(exc):
+            raise full_error(out.parent, f"the outputs of --out {out}") from None
         raise
     _put_in_place(staging, out, command, {"status": "ok"})
 

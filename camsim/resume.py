@@ -13,6 +13,8 @@ import contextlib
 import json
 from pathlib import Path
 
+from camsim.calibrate import jsonio
+
 SUFFIX = ".camsim-resume"
 MARKER = "journal.json"
 KEPT: list[tuple[Path, str]] = []  # journals this process kept after a failure (for the interruption message)
@@ -28,7 +30,7 @@ def is_journal(folder: Path) -> bool:
         if not any(folder.iterdir()):  # made, and killed before its marker was written
             return True
     try:
-        data = json.loads((folder / MARKER).read_text(encoding="utf-8"))
+        data = jsonio.loads((folder / MARKER).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return False
     return isinstance(data, dict) and data.get("camsim_journal") == 1

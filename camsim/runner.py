@@ -150,10 +150,11 @@ def run(cfg: cfgmod.Config, out_dir: Path, progress: bool = True, config_path: P
     asm = assemble.assemble(cfg)
     warn(asm.warnings)
     existing = next(p for p in [out_dir, *out_dir.parents] if p.exists())
-    limits.check_disk(cfg, len(asm.sensor.channel_names), len(asm.views), existing)
+    own_journal = journal_store is None and (journal or resume)
+    limits.check_disk(cfg, len(asm.sensor.channel_names), len(asm.views), existing,
+                      journal=own_journal or journal_store is not None)
     from . import cache as cache_mod
 
-    own_journal = journal_store is None and (journal or resume)
     if own_journal:
         journal_store = open_journal_store(out_dir, resume)
     store = cache_mod.Stores(journal_store, cache)
@@ -209,8 +210,7 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
         if cfg.render.spectral_cube is not None:
             cube_centres, _ = render.spectral_cube_bands(cfg.render.spectral_cube.range_nm,
                                                          cfg.render.spectral_cube.bands)
-        exposure_records, pending = {}, []
-        truth_maps_on = cfg.output.truth_maps if cfg.output.truth_maps is not None else cfg.scene is not None
+        exposure_records, pending, black = {}, [], []
         scene_record = {} if cfg.scene is None else {"source": cfg.scene.source,
                                                      "unit_m": cfg.scene.unit_m, "integrator": cfg.integrator,
                                                      "emission_scale": camera.emission_scale,
@@ -227,6 +227,8 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
                     t0 = time.perf_counter()
                     integrals, exposure_time_s, exposure_records[view.name] = camera.capture(
                         lens, view.R, view.t, seeds.render_seed(cfg.seed, i), label=view.name)
+                    if cfg.scene is not None and not integrals.any():
+                        black.append(view.name)
                     if cfg.render.spectral_cube is not None:
                         exr.write_spectral(staging / "render" / f"{view.name}_spectral.exr",
                                            camera.cube(lens, view.R, view.t, i, exposure_time_s), cube_centres)
@@ -234,7 +236,7 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
                         scene_record.setdefault("brightest_luminance_cd_m2", {})[view.name] = \
                             camera.brightest_luminance(lens, view.R, view.t, seeds.render_seed(cfg.seed, i),
                                                        exposure_time_s)
-                    if truth_maps_on:
+                    if cfg.writes_truth_maps:
                         truth_maps.write_truth_exr(staging / "truth" / f"{view.name}_truth.exr",
                                                    camera.truth_maps(lens, view.R, view.t))
                     timings["render_s"] += time.perf_counter() - t0
@@ -256,6 +258,11 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
                     f.cancel()
                 raise
         bar.close()
+        if black:  # a scene's light is known once it renders (the targets' is checked before: check_exposure)
+            warn([f"in {len(black)} of {len(views)} views no light reaches the camera ({', '.join(black[:3])}"
+                  f"{f' and {len(black) - 3} more' if len(black) > 3 else ''}): the render is 0 in every pixel, "
+                  "every image black; check where the scene's lights shine (a rectangle emits on its +z side "
+                  "only) and what the views see"])
         timings["sensor_s"] = sum(o.seconds for o in outputs)
         (staging / "exposure.json").write_text(json.dumps(exposure_records, indent=2) + "\n")
         if measurements.measurable(cfg):

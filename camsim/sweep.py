@@ -49,7 +49,9 @@ from pydantic import BaseModel
 from . import config as cfgmod
 
 TOP_KEYS = ("name", "base", "set", "mode", "axes", "metrics", "plot")
-MAX_CELLS = 100_000
+# Every cell is a whole camsim run, checked before anything starts (about 0.1 s a cell) and then run (seconds for
+# the smallest config): 10,000 cells are a day of one machine; more is a mistake in an axis or a job to split.
+MAX_CELLS = 10_000
 CELL_DIR = "cells"
 
 
@@ -165,10 +167,10 @@ def _axis_values(spec, where) -> list:
         if not (isinstance(r, list) and len(r) in (2, 3) and all(isinstance(v, int) and not isinstance(v, bool)
                                                                    for v in r)) or (len(r) == 3 and r[2] == 0):
             raise ValueError("range must be [start, stop] or [start, stop, step], integers (step not 0)")
-        values = list(range(*r))
-        if len(values) > MAX_CELLS:
-            raise ValueError(f"range has {len(values)} values; at most {MAX_CELLS}")
-        return values
+        values = range(*r)
+        if len(values) > MAX_CELLS:  # counted before the list is made (a range of 1e9 is 8 GB of list)
+            raise ValueError(f"range has {len(values)} values; a sweep has at most {MAX_CELLS} cells")
+        return list(values)
     raise ValueError("must be a list of values or {range: [start, stop(, step)]}")
 
 
@@ -247,11 +249,18 @@ def parse(data, source: str, lines: dict | None = None, base_dir: Path | None = 
                   ", ".join(f"{k}: {len(v)}" for k, v in axes.items()))
     count = math.prod(len(v) for v in axes.values()) if mode == "product" else len(next(iter(axes.values())))
     if count > MAX_CELLS:
-        raise err(("axes",), f"gives {count} cells; at most {MAX_CELLS}")
+        raise err(("axes",), f"gives {count} cells; a sweep has at most {MAX_CELLS} (each cell is a camsim run: "
+                  "split the sweep or thin an axis)")
     metrics = data.get("metrics")
     if metrics is not None and not (isinstance(metrics, list) and metrics and all(isinstance(m, str) for m in
                                                                                   metrics)):
         raise err(("metrics",), "must be a list of metric names (columns of results.csv) or FILE:KEY.PATH")
+    for i, m in enumerate(metrics or []):
+        file = m.split(":", 1)[0] if ":" in m else None
+        if file is not None and (not file or file.startswith("/") or "\\" in file
+                                 or any(part in ("", ".", "..") for part in file.split("/"))):
+            raise err(("metrics", i), f"{file!r} is not a file of the cell's run folder: FILE is a relative path "
+                      "inside it (e.g. calibration/geometric.json), without '..', '.' or a leading '/'")
     plot = data.get("plot")
     if plot is not None:
         if not isinstance(plot, dict) or set(plot) - {"x", "y", "hue"} or not {"x", "y"} <= set(plot):

@@ -21,6 +21,7 @@ from camsim.optics import spectra as spectra_math
 from . import spectra
 
 MAX_EXTENT_M = 5000.0  # a scene wider than this (in metres, at its unit_m) has the wrong unit
+FLOAT32_EPS = float(np.finfo(np.float32).eps)  # Mitsuba's geometry is float32
 METER_SPP = 65536
 KM_LM_PER_W = 683.002  # luminous efficacy at 555 nm (CIE)
 
@@ -49,6 +50,93 @@ def load(mi, file: str | None, builtin: str | None, spec: dict | None = None):
         return mi.load_file(str(path))
     except Exception as exc:  # noqa: BLE001 - Mitsuba raises RuntimeError with the parser's message
         raise SceneError(f"{path}: {_mitsuba_reason(exc)}") from None
+
+
+def _is_transform(value) -> bool:
+    return "Transform" in type(value).__name__  # mi.ScalarTransform4f, AffineTransform4f, ...
+
+
+def _numbers(value) -> np.ndarray | None:
+    """A traversed parameter's numbers (float64), None for what is not numeric (flags, transforms, text)."""
+    if isinstance(value, bool) or _is_transform(value):
+        return None
+    try:
+        return np.asarray(value, dtype=np.float64).ravel()
+    except (TypeError, ValueError):
+        return None
+
+
+def _emitter_names(scene) -> dict:
+    """{emitter: the name messages use}: an area light by its shape's id, another light by its own id."""
+    names = {}
+    for shape in scene.shapes():
+        if shape.emitter() is not None:
+            names[shape.emitter()] = f"the area light of shape '{shape.id()}'"
+    return names
+
+
+# The parameters that scale what an emitter emits (Mitsuba's names: radiance, irradiance, intensity; an envmap's
+# data and scale); Float-valued ones are spectra values or factors, never an RGB upsampling's coefficients.
+_EMISSION = ("radiance", "irradiance", "intensity", "data", "scale")
+
+
+def _emission(mi, emitter) -> dict[str, np.ndarray]:
+    params = mi.traverse(emitter)
+    out = {}
+    for key in params.keys():
+        if key.split(".")[0] in _EMISSION and not key.endswith(("wavelengths", "range")) and \
+                type(params[key]).__name__ in ("Float", "TensorXf", "float"):
+            out[key] = _numbers(params[key])
+    return out
+
+
+def check_values(mi, scene, source: str) -> None:
+    """SceneError for numbers a scene cannot render with, found in what Mitsuba loaded (``mi.traverse``): a NaN or
+    infinite parameter (a film of NaN ends the sensor stage), a negative emission (light is never negative), a
+    to_world transform that is not finite or singular (a scale of 0, a matrix of rank below 3: float32 cannot
+    invert it; the smallest singular value at most FLOAT32_EPS of the largest) and a shape of no area."""
+    params = mi.traverse(scene)
+    for key in params.keys():
+        value = params[key]
+        if _is_transform(value):
+            m = np.asarray(value.matrix, dtype=np.float64)
+            n = int(round(math.sqrt(m.size)))
+            m = m.reshape(n, n)  # 4x4 in 3-D, 3x3 for a texture's 2-D to_uv
+            s = np.linalg.svd(m[:-1, :-1], compute_uv=False) if np.all(np.isfinite(m)) else None
+            if s is None or not s[-1] > FLOAT32_EPS * s[0]:
+                raise SceneError(f"{source}: {key} is a singular or non-finite transform (a scale of 0 or a matrix "
+                                 f"of rank below 3 flattens the object; singular values "
+                                 f"{'not finite' if s is None else np.round(s, 6).tolist()})")
+            continue
+        numbers = _numbers(value)
+        if numbers is not None and not np.all(np.isfinite(numbers)):
+            bad = numbers[~np.isfinite(numbers)][0]
+            raise SceneError(f"{source}: {key} holds {bad} (every number of a scene must be finite)")
+    names = _emitter_names(scene)
+    for emitter in scene.emitters():
+        for key, numbers in _emission(mi, emitter).items():
+            if np.any(numbers < 0):
+                raise SceneError(f"{source}: {names.get(emitter, f'emitter {emitter.id()!r}')}: {key} is "
+                                 f"{numbers.min():g}; emitted light is never negative")
+    for shape in scene.shapes():
+        try:
+            area = float(np.ravel(shape.surface_area())[0])
+        except RuntimeError:  # an instance: Mitsuba has no area for it (its shapes were checked above)
+            continue
+        if not area > 0:
+            raise SceneError(f"{source}: shape '{shape.id()}' has surface area {area:g}: a zero scale or radius "
+                             "collapses it (it would render as nothing and has no truth)")
+
+
+def dark_emitters(mi, scene) -> list[str]:
+    """Names of the scene's emitters that emit nothing: every emission value 0, or an emission scale of 0."""
+    names, out = _emitter_names(scene), []
+    for emitter in scene.emitters():
+        emission = _emission(mi, emitter)
+        if emission and (any(not v.any() for k, v in emission.items() if k.split(".")[-1] == "scale")
+                         or not any(v.any() for v in emission.values())):
+            out.append(names.get(emitter, f"emitter {emitter.id()!r}"))
+    return out
 
 
 def _mitsuba_reason(exc: Exception) -> str:

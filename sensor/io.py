@@ -28,9 +28,12 @@ EXR_COMPRESSION = OpenEXR.RLE_COMPRESSION
 
 
 def _imwrite(path, image):
-    if not cv2.imwrite(str(path), image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION,
-                                          cv2.IMWRITE_PNG_STRATEGY, PNG_STRATEGY, cv2.IMWRITE_PNG_FILTER, PNG_FILTER]):
-        raise OSError(f"OpenCV could not write {path}")
+    """Encode with OpenCV, write with Python: a write that fails says why (errno; cv2.imwrite only says False)."""
+    ok, data = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, PNG_COMPRESSION,
+                                            cv2.IMWRITE_PNG_STRATEGY, PNG_STRATEGY, cv2.IMWRITE_PNG_FILTER, PNG_FILTER])
+    if not ok:
+        raise ValueError(f"OpenCV could not encode {path} as PNG")
+    Path(path).write_bytes(data.tobytes())
     return Path(path)
 
 

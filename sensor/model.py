@@ -118,6 +118,11 @@ class SensorModel:
         expected = (height, width, len(self.channel_names))
         if np.shape(band_integrals) != expected:
             raise ValueError(f"band_integrals: shape {np.shape(band_integrals)}, expected (H, W, C) = {expected}")
+        bad = np.count_nonzero(np.isnan(band_integrals) | (band_integrals < 0))
+        if bad:  # +inf is light beyond any full well (it saturates); NaN and negative light are no light at all
+            raise ValueError(f"the rendered radiance is NaN or negative in {bad} of {np.size(band_integrals)} values "
+                             "(radiance is a number >= 0: a NaN or negative value in the scene's lights, materials "
+                             "or geometry?)")
         area = radiometry.pixel_area_m2(*self.pixel_pitch_m)
         optics = (band_scale, f_number, focal_length_m, image_distance_m, area, exposure_time_s)
         electrons_mean = radiometry.mean_electrons(band_integrals, *optics) if keep_electrons_mean else None

@@ -10,6 +10,9 @@ For a pixel with mean signal mu_e [e-] (photo-electrons the scene sends, after t
    the pixels, fixed per sensor) carry a dark current k_hot times larger.
 3. Exact shot noise of signal and dark together: n_e ~ Poisson(mu'_e + mu_d) (a sum of independent Poisson
    variables is Poisson; ``numpy.random.Generator.poisson`` is exact at every mean, no Gaussian approximation).
+   numpy draws means below about 9.2e18 only; a mean above SATURATING_MEAN_E = 2^60 (1.15e18 e-) is drawn at
+   2^60, which changes nothing after step 4: P(Poisson(2^60) < N_fw) = 0 in float64 for any full well below
+   1e17 e- (the config allows 1e8), so such a pixel is full (the light of a sun in the lens, hours of exposure).
 4. Full-well saturation: n_e <- min(n_e, N_fw) (the photodiode holds no more charge).
 5. Readout, referred to the input in electrons: n <- n_e + o + r_row + r, with
    o the DSNU offset map (fixed per sensor and seed, o = d_p N_pix + d_r N_row + d_c N_col [e-]),
@@ -41,6 +44,7 @@ from scipy import special
 
 FPN_STREAM = 0x46504E  # "FPN": the fixed-pattern stream key under the sensor's seed
 CHUNK_ROWS = 16
+SATURATING_MEAN_E = float(2 ** 60)  # step 3: a mean this high saturates any full well; numpy's limit is ~9.2e18
 READ_NOISE_DISTRIBUTIONS = ("gaussian", "tukey_lambda")
 
 
@@ -202,9 +206,9 @@ def simulate(signal_e, rng, *, dark_mean_e, full_well_e, read_noise_e, gain_dn_p
             dark_map = dark
         if shot_noise and dark_noise:
             mu += dark_map
-            e = shot_rngs[i].poisson(mu).astype(np.float32)
+            e = shot_rngs[i].poisson(np.minimum(mu, SATURATING_MEAN_E)).astype(np.float32)
         elif shot_noise:
-            e = shot_rngs[i].poisson(mu).astype(np.float32) + dark_map
+            e = shot_rngs[i].poisson(np.minimum(mu, SATURATING_MEAN_E)).astype(np.float32) + dark_map
         elif dark_noise:
             e = mu + shot_rngs[i].poisson(np.broadcast_to(dark_map, mu.shape)).astype(np.float32)
         else:

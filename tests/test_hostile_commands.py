@@ -86,6 +86,33 @@ def test_unreadable_camera_json(work, capsys, content, expected):
     assert not (work / "u").exists()
 
 
+DEEP = "[" * 5000 + "]" * 5000  # Python's json recurses per level: a RecursionError without the bound
+
+
+@pytest.mark.parametrize("content", [DEEP, '{"K": ' + DEEP + "}", '{"lensmodel": ' + DEEP + "}"],
+                         ids=["array", "camera.json", "mrcal literal"])
+def test_deeply_nested_camera_file_is_one_line(work, capsys, content):
+    """Every reader of a camera file (undistort, measure, calibrate --truth, undistort --new-camera) refuses
+    nesting beyond calibrate.jsonio.MAX_DEPTH before parsing."""
+    (work / "deep.json").write_text(content)
+    before = snapshot(work)
+    for argv in (["undistort", "a.png", "--camera", "deep.json", "--out", "u"],
+                 ["measure", "--camera", "deep.json", "--pixels", "30,20"],
+                 ["calibrate", "a.png", "b.png", "c.png", "--truth", "deep.json"],
+                 ["undistort", "a.png", "--camera", "camera.json", "--new-camera", "deep.json", "--out", "u"]):
+        line = refused(argv, capsys, "deep.json: not ")
+        assert line.endswith("(nests deeper than 32 levels of arrays and objects, at line 1)"), line
+    assert snapshot(work) == before
+
+
+def test_nesting_bound_skips_strings_and_names_the_line():
+    from camsim.calibrate import jsonio
+
+    assert jsonio.loads('{"a": "' + "[" * 100 + '", "b": [[1]]}') == {"a": "[" * 100, "b": [[1]]}
+    with pytest.raises(ValueError, match="nests deeper than 32 levels of arrays and objects, at line 3"):
+        jsonio.loads('{\n"x":\n' + "[" * 33 + "]" * 33 + "}")
+
+
 @pytest.mark.parametrize("extra, expected", [
     (["--plane", "z=nan"], "--plane must be 'x=A', 'y=A' or 'z=A' (metres), or 'PX,PY,PZ:NX,NY,NZ' (a point and the "
                            "normal), finite numbers; got 'z=nan'"),

@@ -232,6 +232,20 @@ PHYSICS = [
     ({"name": False}, "name: true/false is not allowed here"),
     ({"name": ".hidden"}, "name: '.hidden' is not a usable name"),
     ({"study": [1, 2]}, "study: must be a mapping of keys"),
+    # Free-form parts the schema does not type: every number of the document is finite (config.non_finite).
+    ({"study": {"f_numbers": [2.8, float("nan")]}}, "study.f_numbers[1]: must be a finite number (not .nan or .inf); "
+                                                     "got nan"),
+    ({"scene": {"mitsuba_dict": {"type": "scene", "s": {"type": "sphere", "radius": float("inf")}}}},
+     "scene.mitsuba_dict.s.radius: must be a finite number (not .nan or .inf); got inf"),
+    ({"rig": {"cameras": [{"name": "a"}, {"name": "b", "camera": {"f_number": float("-inf")}}]}},
+     "rig.cameras[1].camera.f_number: must be a finite number (not .nan or .inf); got -inf"),
+    ({"pipeline.steps": [{"step": "black_level"}, {"step": "white_balance", "method": "as_shot"},
+                         {"step": "highlights", "saturation_dn": float("nan")}, {"step": "demosaic"}]},
+     "pipeline.steps[2].saturation_dn: must be a finite number"),
+    # A scene unit from a micrometre to a kilometre (camsim's metres become 1 / unit_m float32 scene units).
+    ({"scene": {"builtin": "cornell_box", "unit_m": 1e-30}}, "scene.unit_m: must be >= 1e-06; got 1e-30"),
+    ({"scene": {"builtin": "cornell_box", "unit_m": 0}}, "scene.unit_m: must be >= 1e-06; got 0"),
+    ({"scene": {"builtin": "cornell_box", "unit_m": 1e4}}, "scene.unit_m: must be <= 1000; got 10000"),
 ]
 
 POSES = {"position_m": [0.0, 0.0, -0.6], "look_at_m": [0.1, 0.06, 0.0]}

@@ -291,3 +291,71 @@ def test_outdir_rules_in_every_command(tmp_path, capsys, monkeypatch):
         refused(argv + ["--out", "file.txt"], capsys, "is a file, not a folder")
         refused(argv + ["--out", ""], capsys, "argument --out: must name a folder or file")
     assert snapshot(tmp_path) == before
+
+
+def _journal_bytes(folder: Path) -> int:
+    return sum(p.stat().st_size for p in folder.rglob("*") if p.is_file())
+
+
+def test_the_disk_estimate_counts_the_resume_journal(work, capsys, monkeypatch):
+    """Outputs that fit, with the renders the journal keeps beside them that do not: refused before rendering,
+    naming both (the journal once filled the disk after the render, with an unnamed 'No space left on device')."""
+    import shutil
+
+    from camsim import config, limits
+
+    cfg = config.load(work / "cfg" / "scene.yaml")
+    outputs, kept = limits.disk_needed(cfg, 3, 1), limits.journal_needed(cfg, 3, 1)
+    usage = shutil.disk_usage(work)
+    monkeypatch.setattr(limits.shutil, "disk_usage", lambda p: usage._replace(free=outputs + kept // 2))
+    before = snapshot(work)
+    refused(["run", "cfg/scene.yaml", "--out", "out", "--quiet"], capsys,
+            f"camera.resolution: 1 view of 32 x 24 px write up to {limits._gib(outputs)} and keep "
+            f"{limits._gib(kept)} of renders for --resume beside them until they are in place")
+    assert snapshot(work) == before
+
+
+@pytest.mark.parametrize("full", [OSError(28, os.strerror(28), "render/v.exr"),
+                                  RuntimeError('Failed to write pixel data to image file "render/v.exr". '
+                                               f'{os.strerror(28)}.')],
+                         ids=["OSError", "OpenEXR's RuntimeError"])
+def test_a_disk_that_fills_during_the_run_is_one_line(work, capsys, monkeypatch, full):
+    """The file system fills up while the outputs are written: one line naming the folder, exit 2, nothing
+    half-written at --out, and the renders kept for --resume (named), which the journal estimate bounds."""
+    from camsim import config, limits
+    from camsim import runner as run_module
+
+    def no_space(*a, **k):
+        raise full
+
+    monkeypatch.setattr(run_module, "_write_view", no_space)
+    line = refused(["run", "cfg/scene.yaml", "--out", "out", "--quiet"], capsys,
+                   f".: the file system is full ({os.strerror(28)}; ")
+    assert "while writing the outputs of --out out, which were removed again; free some space and run the " \
+           "command again; 2 renders kept in .out.camsim-resume/: the same command with --resume continues" in line
+    assert sorted(p.name for p in work.iterdir()) == [".out.camsim-resume", "cfg"]
+    cfg = config.load(work / "cfg" / "scene.yaml")
+    kept, bound = _journal_bytes(work / ".out.camsim-resume"), limits.journal_needed(cfg, 3, 1)
+    assert kept <= bound <= kept + 2 * limits.ENTRY_HEADER_BYTES, (kept, bound)  # two film passes, two headers
+
+
+def test_a_full_disk_while_a_cell_enters_the_journal_leaves_no_part_of_it(tmp_path, monkeypatch):
+    from pathlib import Path as PathType
+
+    from camsim import engine
+
+    session = engine.Session(tmp_path / "journal", None, None, "sweep")
+    session.cells_dir.mkdir(parents=True)
+    write_bytes, calls = PathType.write_bytes, []
+
+    def second_write_fails(self, data):
+        calls.append(self)
+        if len(calls) == 2:
+            raise OSError(28, os.strerror(28), str(self))
+        return write_bytes(self, data)
+
+    monkeypatch.setattr(PathType, "write_bytes", second_write_fails)
+    with pytest.raises(outdir.OutError, match=r"journal/cells: the file system is full .* while writing the files "
+                                              r"of cell_0000 into the resume journal, which were removed again"):
+        session._write_cell("cell_0000", {"a.json": b"{}", "images/b.png": b"x"})
+    assert list(session.cells_dir.iterdir()) == []

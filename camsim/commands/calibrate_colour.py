@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from camsim.calibrate import jsonio
 from camsim.sensor.demosaic import METHODS
 from ..outdir import path_argument
 
@@ -159,7 +160,7 @@ def main(args) -> int:
         if not truth_path.is_file():
             raise ValueError(f"{source}: not a run of a colorchecker scene (no truth/colorchecker.json)")
         try:
-            truth = json.loads(truth_path.read_text(encoding="utf-8"))
+            truth = jsonio.loads(truth_path.read_text(encoding="utf-8"))
             views = truth["views"]
         except (UnicodeDecodeError, ValueError, KeyError, TypeError):
             raise ValueError(f"{truth_path}: not a colorchecker truth file") from None

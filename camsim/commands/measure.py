@@ -11,10 +11,12 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 from pathlib import Path
 
 import numpy as np
+
+from camsim.calibrate import jsonio
+
 from ..outdir import path_argument
 
 
@@ -83,7 +85,7 @@ JSON_KEYS = {"view", "plane", "points", "distances_m", "camera"}
 
 def _our_json(path: Path) -> bool:
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = jsonio.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
         return False
     return isinstance(data, dict) and set(data) == JSON_KEYS

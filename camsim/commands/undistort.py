@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+from camsim.calibrate import jsonio
+
 from ..outdir import path_argument
 
 SUFFIXES = (".png", ".tif", ".tiff", ".jpg", ".jpeg")
@@ -57,7 +58,7 @@ def read_new_camera(path: Path, default_size: tuple[int, int]) -> tuple[np.ndarr
     from camsim.calibrate.camera_model import CameraModel
 
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
+        data = jsonio.loads(Path(path).read_text(encoding="utf-8"))
     except OSError as e:
         raise ValueError(f"--new-camera {path}: cannot read it ({e.strerror or e})") from None
     except (UnicodeDecodeError, ValueError) as e:
