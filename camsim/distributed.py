@@ -244,9 +244,8 @@ async def _identity(address: str, timeout_s: float) -> dict:
 
 def local_cluster(workers: int, directory: Path, threads: int | None = None) -> DaskExecutor:
     """An embedded LocalCluster of ``workers`` processes, one task each; its files under ``directory``."""
-    from distributed import Client, LocalCluster
-
     import dask
+    from distributed import Client, LocalCluster
 
     directory.mkdir(parents=True, exist_ok=True)
     # The scheduler and the nannies keep their scratch space and lock files under Dask's temporary-directory

@@ -119,3 +119,14 @@ def check_disk(cfg, channels: int, views: int, folder: Path, journal: bool = Fal
         also = f" and keep {_gib(kept)} of renders for --resume beside them until they are in place" if kept else ""
         raise cfg.error(("camera", "resolution"), f"{views} view{'s' if views != 1 else ''} of {w} x {h} px write up "
                         f"to {_gib(outputs)}{also}; {folder} has {_gib(free)} free")
+
+
+def check_sweep_disk(source: str, cells, folder: Path) -> None:
+    """ConfigError when the runs of a sweep's ``cells`` (each ``disk_bytes``) cannot fit on the file system of
+    ``folder``: they are kept in the resume journal as they finish and linked into --out at the end."""
+    need, free = sum(c.disk_bytes for c in cells), shutil.disk_usage(folder).free
+    if need > free:
+        from .config import ConfigError
+
+        raise ConfigError(f"{source}: the {len(cells)} cells write up to {_gib(need)} (kept in the resume journal "
+                          f"beside --out as they finish); {folder} has {_gib(free)} free")

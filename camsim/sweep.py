@@ -11,12 +11,13 @@ A sweep file::
       views.generate.count: [6, 12]
       seed: {range: [0, 3]}                  # range: [start, stop] or [start, stop, step] (integers)
     metrics: [calib_fx_error, calib_rms_px]  # optional: the metric columns to keep (default all); a metric may
-                                             # also be FILE:KEY.PATH, a number in a JSON file of the run
+                                             # also be FILE:KEY.PATH, a number in a JSON file of the run (FILE a
+                                             # path inside the cell's folder: no '..', not absolute)
     plot: {x: views.generate.count, y: calib_fx_error_over_std, hue: camera.f_number}   # optional
 
 Everything is checked before anything runs: an axis key that is no config key (against the config schema), an
-empty axis, axes of unequal length in zip mode, and every cell's config as ``camsim validate`` checks it (the
-error names the cell, its values and the key). Each cell is a ``camsim run`` (``camsim.runner``) of the base
+empty axis, axes of unequal length in zip mode, more than MAX_CELLS cells, and every cell's config as ``camsim
+validate`` checks it (the error names the cell, its values and the key). Each cell is a ``camsim run`` (``camsim.runner``) of the base
 with the cell's values; its folder is ``cells/cell_NNNN/``, and the table ``results.csv`` / ``results.parquet``
 has one row per cell: the cell, the SHA-256 of its resolved config (``config_hash``), its axis values, its
 status and the metrics read from the files the run wrote (calibration error, std and error/std per parameter
@@ -49,8 +50,8 @@ from pydantic import BaseModel
 from . import config as cfgmod
 
 TOP_KEYS = ("name", "base", "set", "mode", "axes", "metrics", "plot")
-# Every cell is a whole camsim run, checked before anything starts (about 0.1 s a cell) and then run (seconds for
-# the smallest config): 10,000 cells are a day of one machine; more is a mistake in an axis or a job to split.
+# Every cell is checked in this process before any runs (0.13 s a cell measured for a 32x24 config on 2 cores: 22
+# min for 10,000) and is then a whole camsim run (seconds at the least): more is a mistake or a job to split.
 MAX_CELLS = 10_000
 CELL_DIR = "cells"
 
@@ -62,6 +63,7 @@ class Cell:
     data: dict                # the cell's config document
     config_hash: str = ""
     group: str = ""           # cells of one group are likely to share renders (``render_group``)
+    disk_bytes: int = 0       # what its run writes at most (``camsim.limits.disk_needed``)
 
     @property
     def name(self) -> str:
@@ -167,10 +169,11 @@ def _axis_values(spec, where) -> list:
         if not (isinstance(r, list) and len(r) in (2, 3) and all(isinstance(v, int) and not isinstance(v, bool)
                                                                    for v in r)) or (len(r) == 3 and r[2] == 0):
             raise ValueError("range must be [start, stop] or [start, stop, step], integers (step not 0)")
-        values = range(*r)
-        if len(values) > MAX_CELLS:  # counted before the list is made (a range of 1e9 is 8 GB of list)
-            raise ValueError(f"range has {len(values)} values; a sweep has at most {MAX_CELLS} cells")
-        return list(values)
+        start, stop, step = (r + [1])[:3]
+        count = max(0, -((start - stop) // step))  # len(range(...)), which overflows beyond 2^63
+        if count > MAX_CELLS:  # counted before the list is made (a range of 1e9 is 8 GB of list)
+            raise ValueError(f"range has {count} values; a sweep has at most {MAX_CELLS} cells")
+        return list(range(start, stop, step))
     raise ValueError("must be a list of values or {range: [start, stop(, step)]}")
 
 
@@ -283,7 +286,7 @@ def _combinations(sweep: Sweep) -> list[dict]:
 
 
 def _cells(sweep: Sweep, base: dict, base_source: str, base_lines: dict, err) -> list[Cell]:
-    from . import assemble, runner
+    from . import assemble, limits, runner
 
     base = copy.deepcopy(base)
     for key, value in sweep.fixed.items():
@@ -313,7 +316,8 @@ def _cells(sweep: Sweep, base: dict, base_source: str, base_lines: dict, err) ->
                 raise cfgmod.ConfigError(f"{where}: is the same config as cell {seen[cell.config_hash]} (an axis "
                                          "whose values the config does not tell apart)")
             seen[cell.config_hash] = i
-            assemble.assemble(cfg)
+            asm = assemble.assemble(cfg)
+            cell.disk_bytes = limits.disk_needed(cfg, len(asm.sensor.channel_names), len(asm.views))
             for f in runner.config_inputs(cfg, None):
                 if Path(f).resolve() not in sweep.inputs:
                     sweep.inputs.append(Path(f).resolve())

@@ -66,12 +66,24 @@ def _numbers(value) -> np.ndarray | None:
         return None
 
 
+def _named(kind: str, name: str) -> str:
+    if name and not re.fullmatch(r"object_\d+", name):
+        return f"{kind} {name!r}"
+    return f"{'an' if kind[0] in 'aeiou' else 'a'} {kind} without an id"
+
+
+def _key_text(key: str) -> str:
+    """A traversed parameter's key for a message: Mitsuba names an object without an id by its address."""
+    m = re.fullmatch(r"object_\d+\.(.+)", key)
+    return key if m is None else f"{m[1]} of an object without an id"
+
+
 def _emitter_names(scene) -> dict:
     """{emitter: the name messages use}: an area light by its shape's id, another light by its own id."""
-    names = {}
+    names = {e: _named("emitter", e.id()) for e in scene.emitters()}
     for shape in scene.shapes():
         if shape.emitter() is not None:
-            names[shape.emitter()] = f"the area light of shape '{shape.id()}'"
+            names[shape.emitter()] = f"the area light of {_named('shape', shape.id())}"
     return names
 
 
@@ -80,21 +92,23 @@ def _emitter_names(scene) -> dict:
 _EMISSION = ("radiance", "irradiance", "intensity", "data", "scale")
 
 
+def _is_float(value) -> bool:
+    """A spectrum's values, a bitmap's texels or a factor; not an RGB's coefficients (Color3f)."""
+    return type(value).__name__ in ("Float", "TensorXf", "float")
+
+
 def _emission(mi, emitter) -> dict[str, np.ndarray]:
     params = mi.traverse(emitter)
-    out = {}
-    for key in params.keys():
-        if key.split(".")[0] in _EMISSION and not key.endswith(("wavelengths", "range")) and \
-                type(params[key]).__name__ in ("Float", "TensorXf", "float"):
-            out[key] = _numbers(params[key])
-    return out
+    return {key: _numbers(params[key]) for key in params.keys() if key.split(".")[0] in _EMISSION
+            and not key.endswith(("wavelengths", "range")) and _is_float(params[key])}
 
 
 def check_values(mi, scene, source: str) -> None:
     """SceneError for numbers a scene cannot render with, found in what Mitsuba loaded (``mi.traverse``): a NaN or
-    infinite parameter (a film of NaN ends the sensor stage), a negative emission (light is never negative), a
-    to_world transform that is not finite or singular (a scale of 0, a matrix of rank below 3: float32 cannot
-    invert it; the smallest singular value at most FLOAT32_EPS of the largest) and a shape of no area."""
+    infinite parameter (a film of NaN ends the sensor stage), a negative emission or reflectance (light is never
+    negative; an RGB's upsampling coefficients, which may be, are not looked at), a to_world transform that is
+    not finite or singular (a scale of 0, a matrix of rank below 3: float32 cannot invert it; the smallest
+    singular value at most FLOAT32_EPS of the largest) and a shape of no area."""
     params = mi.traverse(scene)
     for key in params.keys():
         value = params[key]
@@ -104,28 +118,31 @@ def check_values(mi, scene, source: str) -> None:
             m = m.reshape(n, n)  # 4x4 in 3-D, 3x3 for a texture's 2-D to_uv
             s = np.linalg.svd(m[:-1, :-1], compute_uv=False) if np.all(np.isfinite(m)) else None
             if s is None or not s[-1] > FLOAT32_EPS * s[0]:
-                raise SceneError(f"{source}: {key} is a singular or non-finite transform (a scale of 0 or a matrix "
-                                 f"of rank below 3 flattens the object; singular values "
+                raise SceneError(f"{source}: {_key_text(key)} is a singular or non-finite transform (a scale of 0 "
+                                 f"or a matrix of rank below 3 flattens the object; singular values "
                                  f"{'not finite' if s is None else np.round(s, 6).tolist()})")
             continue
         numbers = _numbers(value)
         if numbers is not None and not np.all(np.isfinite(numbers)):
             bad = numbers[~np.isfinite(numbers)][0]
-            raise SceneError(f"{source}: {key} holds {bad} (every number of a scene must be finite)")
+            raise SceneError(f"{source}: {_key_text(key)} holds {bad} (every number of a scene must be finite)")
+        if numbers is not None and re.search(r"(reflectance|transmittance|base_color)\.(value|values|data)$", key) \
+                and _is_float(value) and np.any(numbers < 0):
+            raise SceneError(f"{source}: {_key_text(key)} is {numbers.min():g}; a reflectance is never negative")
     names = _emitter_names(scene)
     for emitter in scene.emitters():
         for key, numbers in _emission(mi, emitter).items():
             if np.any(numbers < 0):
-                raise SceneError(f"{source}: {names.get(emitter, f'emitter {emitter.id()!r}')}: {key} is "
-                                 f"{numbers.min():g}; emitted light is never negative")
+                raise SceneError(f"{source}: {names[emitter]}: {key} is {numbers.min():g}; emitted light is never "
+                                 "negative")
     for shape in scene.shapes():
         try:
             area = float(np.ravel(shape.surface_area())[0])
         except RuntimeError:  # an instance: Mitsuba has no area for it (its shapes were checked above)
             continue
         if not area > 0:
-            raise SceneError(f"{source}: shape '{shape.id()}' has surface area {area:g}: a zero scale or radius "
-                             "collapses it (it would render as nothing and has no truth)")
+            raise SceneError(f"{source}: {_named('shape', shape.id())} has surface area {area:g}: a zero scale or "
+                             "radius collapses it (it would render as nothing and has no truth)")
 
 
 def dark_emitters(mi, scene) -> list[str]:
@@ -135,7 +152,7 @@ def dark_emitters(mi, scene) -> list[str]:
         emission = _emission(mi, emitter)
         if emission and (any(not v.any() for k, v in emission.items() if k.split(".")[-1] == "scale")
                          or not any(v.any() for v in emission.values())):
-            out.append(names.get(emitter, f"emitter {emitter.id()!r}"))
+            out.append(names[emitter])
     return out
 
 

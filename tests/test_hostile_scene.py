@@ -15,7 +15,7 @@ from conftest import refused, snapshot, tiny_config, with_overrides, write_confi
 WALL = '<scale value="0.5"/><translate z="1.0"/>'
 
 
-def scene_xml(radiance="1.0", wall=WALL, facing=True):
+def scene_xml(radiance="1.0", wall=WALL, facing=True, reflectance="0.5", extra=""):
     """A grey wall 1 m in front of the camera at the origin and a small area light between them that shines at it
     (a rectangle faces and emits towards its +z); ``facing``: the wall turned to face the camera, else the camera
     sees its back (one-sided, black) and no light reaches the camera."""
@@ -23,12 +23,12 @@ def scene_xml(radiance="1.0", wall=WALL, facing=True):
     return (f'<scene version="3.0.0">\n'
             f'  <shape type="rectangle" id="wall">\n'
             f'    <transform name="to_world">{turn}{wall}</transform>\n'
-            f'    <bsdf type="diffuse"><spectrum name="reflectance" value="0.5"/></bsdf>\n'
+            f'    <bsdf type="diffuse"><spectrum name="reflectance" value="{reflectance}"/></bsdf>\n'
             f'  </shape>\n'
             f'  <shape type="rectangle" id="lamp">\n'
             f'    <transform name="to_world"><scale value="0.2"/><translate z="0.5" x="0.3"/></transform>\n'
             f'    <emitter type="area"><spectrum name="radiance" value="{radiance}"/></emitter>\n'
-            f'  </shape>\n'
+            f'  </shape>{extra}\n'
             f'</scene>\n')
 
 
@@ -55,6 +55,14 @@ BAD_SCENES = {  # name: (scene file, words of the one line)
                         ["wall.to_world is a singular"]),
     "matrix of nan": (scene_xml(wall='<matrix value="nan 0 0 0  0 1 0 0  0 0 1 1  0 0 0 1"/>'),
                       ["wall.to_world is a singular or non-finite transform", "not finite"]),
+    "reflectance -0.5": (scene_xml(reflectance="-0.5"), ["wall.bsdf.reflectance.value is -0.5; a reflectance is "
+                                                         "never negative"]),
+    "reflectance 1e39": (scene_xml(reflectance="1e39"), ["wall.bsdf.reflectance.value holds inf"]),  # > float32
+    "point light at nan": (scene_xml(extra='<emitter type="point"><point name="position" x="nan" y="0" z="0"/>'
+                                           '</emitter>'), ["position of an object without an id holds nan"]),
+    "point light of -5": (scene_xml(extra='<emitter type="point"><spectrum name="intensity" value="-5"/>'
+                                          '</emitter>'),
+                          ["an emitter without an id: intensity.value is -5; emitted light is never negative"]),
 }
 
 
@@ -138,3 +146,24 @@ def test_a_film_of_nan_or_negative_radiance_is_one_line(bad):
     film[1, 2, 0] = bad
     with pytest.raises(ValueError, match=r"^the rendered radiance is NaN or negative in 1 of 12 values"):
         sensor.expose(film, 1e18, 2.0, 8e-3, 8.1e-3, 0.01, np.random.default_rng(0))
+
+
+@pytest.mark.xfail(strict=True, reason="camsim.capture.scene_files (the render key's own walk of the XML, the lead's "
+                                       "file) follows every name='filename' value ending in .xml, recursively and "
+                                       "without a bound; issue 24 part 1a replaces it by what Mitsuba opened")
+def test_a_chain_of_1500_named_xml_files_is_no_recursion_error(mi, tmp_path, capsys):
+    """Mitsuba ignores a <default> nobody references and bounds its own includes at 15 levels (validate reports
+    'Exceeded maximum include recursion depth of 15'), so validate accepts this scene; the run must then render
+    it (exit 0) or refuse it in one line (exit 2), never end in a RecursionError."""
+    from camsim.cli import main
+
+    xml = scene_xml().replace('<scene version="3.0.0">', '<scene version="3.0.0"><default name="filename" '
+                                                          'value="inc_1.xml"/>')
+    config = scene_config(tmp_path, xml)
+    for i in range(1, 1501):
+        link = f'<default name="filename" value="inc_{i + 1}.xml"/>' if i < 1500 else ""
+        (tmp_path / f"inc_{i}.xml").write_text(f'<scene version="3.0.0">{link}</scene>')
+    assert main(["validate", str(config)]) == 0
+    code = main(["run", str(config), "--out", str(tmp_path / "out"), "--quiet"])
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("camsim: error:")]
+    assert code == 0 or (code == 2 and len(err) == 1), (code, err)

@@ -48,6 +48,7 @@ def test_a_huge_range_is_refused_before_it_is_made(work):
 
 @pytest.mark.parametrize("axes, expected", [
     ({"seed": {"range": [0, 10 ** 9]}}, "axes.seed: range has 1000000000 values; a sweep has at most 10000 cells"),
+    ({"seed": {"range": [10 ** 30, 0, -1]}}, "range has 1000000000000000000000000000000 values"),  # len() overflows
     ({"seed": {"range": [0, 101]}, "sensor.iso": {"range": [1, 101]}},
      "axes: gives 10100 cells; a sweep has at most 10000 (each cell is a camsim run: split the sweep or thin an axis)"),
 ])
@@ -147,3 +148,22 @@ def test_many_cells_say_how_long_they_take(work, capsys, monkeypatch):
     lines = [line for line in capsys.readouterr().err.splitlines() if "the first cell took" in line]
     assert len(lines) == 1 and lines[0].startswith("camsim: sweep sweep: the first cell took "), lines
     assert lines[0].endswith(" on 1 worker") and "at that pace the 2 cells take about " in lines[0], lines
+
+
+def test_a_sweep_that_cannot_fit_on_the_disk_is_refused_before_it_runs(work, capsys, monkeypatch):
+    """The cells' runs (limits.disk_needed each) are kept in the journal beside --out as they finish: their sum
+    must fit in what the file system has free, checked before the first cell."""
+    import shutil
+
+    from camsim import limits
+
+    path = sweep_file(work)
+    need = sum(c.disk_bytes for c in sweep_mod.load(path).cells)
+    assert need == 2 * limits.disk_needed(cfgmod.load(work / "base.yaml"), 3, 1)
+    usage = shutil.disk_usage(work)
+    monkeypatch.setattr(limits.shutil, "disk_usage", lambda p: usage._replace(free=need - 1))
+    before = snapshot(work)
+    refused(["sweep", path, "--out", "out", "--serial"], capsys,
+            f"sweep.yaml: the 2 cells write up to {limits._gib(need)} (kept in the resume journal beside --out as "
+            f"they finish); . has {limits._gib(need - 1)} free")
+    assert snapshot(work) == before

@@ -34,14 +34,15 @@ def _link_tree(src: Path, dst: Path) -> None:
 
 
 def main(args) -> int:
-    from .. import engine, outdir
+    from .. import engine, limits, outdir
     from .. import sweep as sweep_mod
     from ..log import warn
 
     t_start = time.perf_counter()
-    sweep = sweep_mod.load(args.sweep)
     engine.check_arguments(args)
+    sweep = sweep_mod.load(args.sweep)
     out = outdir.check(args.out, sweep.inputs)
+    limits.check_sweep_disk(sweep.source, sweep.cells, next(p for p in [out, *out.parents] if p.exists()))
     tasks = [{"index": c.index, "name": c.name, "key": c.config_hash, "group": c.group, "data": c.data,
               "fn": "camsim.sweep:run_cell", "source": f"{sweep.source}: cell {c.index} ({c.label()})",
               "base_dir": str(sweep.base_dir)} for c in sweep.cells]
