@@ -11,12 +11,13 @@ A sweep file::
       views.generate.count: [6, 12]
       seed: {range: [0, 3]}                  # range: [start, stop] or [start, stop, step] (integers)
     metrics: [calib_fx_error, calib_rms_px]  # optional: the metric columns to keep (default all); a metric may
-                                             # also be FILE:KEY.PATH, a number in a JSON file of the run
+                                             # also be FILE:KEY.PATH, a number in a JSON file of the run (FILE a
+                                             # path inside the cell's folder: no '..', not absolute)
     plot: {x: views.generate.count, y: calib_fx_error_over_std, hue: camera.f_number}   # optional
 
 Everything is checked before anything runs: an axis key that is no config key (against the config schema), an
-empty axis, axes of unequal length in zip mode, and every cell's config as ``camsim validate`` checks it (the
-error names the cell, its values and the key). Each cell is a ``camsim run`` (``camsim.runner``) of the base
+empty axis, axes of unequal length in zip mode, more than MAX_CELLS cells, and every cell's config as ``camsim
+validate`` checks it (the error names the cell, its values and the key). Each cell is a ``camsim run`` (``camsim.runner``) of the base
 with the cell's values; its folder is ``cells/cell_NNNN/``, and the table ``results.csv`` / ``results.parquet``
 has one row per cell: the cell, the SHA-256 of its resolved config (``config_hash``), its axis values, its
 status and the metrics read from the files the run wrote (calibration error, std and error/std per parameter
@@ -49,7 +50,9 @@ from pydantic import BaseModel
 from . import config as cfgmod
 
 TOP_KEYS = ("name", "base", "set", "mode", "axes", "metrics", "plot")
-MAX_CELLS = 100_000
+# Every cell is checked in this process before any runs (0.13 s a cell measured for a 32x24 config on 2 cores: 22
+# min for 10,000) and is then a whole camsim run (seconds at the least): more is a mistake or a job to split.
+MAX_CELLS = 10_000
 CELL_DIR = "cells"
 
 
@@ -61,6 +64,7 @@ class Cell:
     config_hash: str = ""
     group: str = ""           # cells of one group are likely to share renders (``camsim.keys.plan_digest``)
     key: str = ""             # its key in the resume journal (``camsim.keys.inputs_digest``)
+    disk_bytes: int = 0       # what its run writes at most (``camsim.limits.disk_needed``)
 
     @property
     def name(self) -> str:
@@ -166,10 +170,11 @@ def _axis_values(spec, where) -> list:
         if not (isinstance(r, list) and len(r) in (2, 3) and all(isinstance(v, int) and not isinstance(v, bool)
                                                                    for v in r)) or (len(r) == 3 and r[2] == 0):
             raise ValueError("range must be [start, stop] or [start, stop, step], integers (step not 0)")
-        values = list(range(*r))
-        if len(values) > MAX_CELLS:
-            raise ValueError(f"range has {len(values)} values; at most {MAX_CELLS}")
-        return values
+        start, stop, step = (r + [1])[:3]
+        count = max(0, -((start - stop) // step))  # len(range(...)), which overflows beyond 2^63
+        if count > MAX_CELLS:  # counted before the list is made (a range of 1e9 is 8 GB of list)
+            raise ValueError(f"range has {count} values; a sweep has at most {MAX_CELLS} cells")
+        return list(range(start, stop, step))
     raise ValueError("must be a list of values or {range: [start, stop(, step)]}")
 
 
@@ -248,11 +253,18 @@ def parse(data, source: str, lines: dict | None = None, base_dir: Path | None = 
                   ", ".join(f"{k}: {len(v)}" for k, v in axes.items()))
     count = math.prod(len(v) for v in axes.values()) if mode == "product" else len(next(iter(axes.values())))
     if count > MAX_CELLS:
-        raise err(("axes",), f"gives {count} cells; at most {MAX_CELLS}")
+        raise err(("axes",), f"gives {count} cells; a sweep has at most {MAX_CELLS} (each cell is a camsim run: "
+                  "split the sweep or thin an axis)")
     metrics = data.get("metrics")
     if metrics is not None and not (isinstance(metrics, list) and metrics and all(isinstance(m, str) for m in
                                                                                   metrics)):
         raise err(("metrics",), "must be a list of metric names (columns of results.csv) or FILE:KEY.PATH")
+    for i, m in enumerate(metrics or []):
+        file = m.split(":", 1)[0] if ":" in m else None
+        if file is not None and (not file or file.startswith("/") or "\\" in file
+                                 or any(part in ("", ".", "..") for part in file.split("/"))):
+            raise err(("metrics", i), f"{file!r} is not a file of the cell's run folder: FILE is a relative path "
+                      "inside it (e.g. calibration/geometric.json), without '..', '.' or a leading '/'")
     plot = data.get("plot")
     if plot is not None:
         if not isinstance(plot, dict) or set(plot) - {"x", "y", "hue"} or not {"x", "y"} <= set(plot):
@@ -275,7 +287,7 @@ def _combinations(sweep: Sweep) -> list[dict]:
 
 
 def _cells(sweep: Sweep, base: dict, base_source: str, base_lines: dict, err) -> list[Cell]:
-    from . import assemble, keys
+    from . import assemble, keys, limits
 
     base = copy.deepcopy(base)
     for key, value in sweep.fixed.items():
@@ -306,6 +318,7 @@ def _cells(sweep: Sweep, base: dict, base_source: str, base_lines: dict, err) ->
             seen[cell.config_hash] = i
             asm = assemble.assemble(cfg)
             cell.group, cell.key = keys.plan_digest(asm), keys.inputs_digest(cfg, asm.user)
+            cell.disk_bytes = limits.disk_needed(cfg, len(asm.sensor.channel_names), len(asm.views))
             for f in keys.config_inputs(cfg, None):
                 if Path(f).resolve() not in sweep.inputs:
                     sweep.inputs.append(Path(f).resolve())
