@@ -173,8 +173,10 @@ _EMISSION = ("radiance", "irradiance", "intensity", "data", "scale")
 
 
 def _is_float(value) -> bool:
-    """A spectrum's values, a bitmap's texels or a factor; not an RGB's coefficients (Color3f)."""
-    return type(value).__name__ in ("Float", "TensorXf", "float")
+    """A spectrum's values, a one-channel bitmap's texels or a factor; not an RGB's upsampling coefficients (a
+    Color3f, or the three channels of an RGB bitmap, which a spectral variant stores as coefficients)."""
+    name = type(value).__name__
+    return name in ("Float", "float") or (name == "TensorXf" and (len(value.shape) < 3 or value.shape[-1] == 1))
 
 
 def _emission(mi, emitter) -> dict[str, np.ndarray]:

@@ -99,17 +99,19 @@ def _base_configs(tmp_path):
                                                "look_at_m": [0.0, 0.0, 0.0], "up": [0.0, 1.0, 0.0]}]}})
     # Per base, the settings it leaves without effect: the direct integrator (integrator auto with camsim's
     # targets alone) has no depths; a rolling shutter no curtain; mean metering no percentile or centre weight;
-    # the generated views' acceptance margin and coverage grid, changed this little, draw the same views.
+    # camsim's light at 0 lux (off) no spectrum or direction; the generated views' acceptance margin and
+    # coverage grid, changed this little, draw the same views.
     # And the render-free settings that do change a render there: auto exposure meters the diffracted film
     # against the full well, through the CFA or without one, and when something moves the exposure time it
     # picks changes the film.
     direct = [r"render\.integrator\.(type|max_depth|rr_depth)"]
+    dark = [r"illumination\.(illuminant|direction\.\d)"]
     metering = [r"camera\.diffraction", r"sensor\.(full_well_e|architecture)"]
     return {"rich": (rich, STATIC_FREE, []),
-            "moving": (moving, direct + [r"motion\.camera\.end_time_s", r"sensor\.shutter\.curtain_travel_s",
+            "moving": (moving, direct + dark + [r"motion\.camera\.end_time_s", r"sensor\.shutter\.curtain_travel_s",
                                          r"sensor\.auto_exposure\.(percentile|centre_sigma_fraction)"], metering),
             "generate": (generate, STATIC_FREE + direct + [r"views\.generate\.(margin_px|coverage_grid\.\d)"], []),
-            "user": (user, STATIC_FREE, [])}
+            "user": (user, STATIC_FREE + dark, [])}
 
 
 ROOM_XML = """<scene version="3.0.0">
