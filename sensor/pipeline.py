@@ -33,9 +33,11 @@ ROOT_POLYNOMIAL_DEGREE = 2  # Finlayson, Mackiewicz & Hurlbert 2015: 6 terms, ex
 @dataclass
 class PipelineState:
     """What the steps share. image: the current image (the mosaic, then [H, W, 3]); camera_rgb: the white-balanced
-    demosaiced camera RGB after highlight handling (kept for geometry: linear gray); spectral: (wavelengths_nm,
-    qe, illuminant) of the simulated camera, for as-shot white balance and the sensitivity-based CCM; chart:
-    optional fitted chart correction {"wb_gains": [3], "ccm": 3x3 or None, "root_polynomial": 3x6 or None}."""
+    demosaiced camera RGB of the values the sensor recorded, before highlight handling (kept for geometry:
+    linear gray; see ``highlights``); recorded: the white-balanced mosaic as recorded, kept by a clip before
+    demosaic for camera_rgb; spectral: (wavelengths_nm, qe, illuminant) of the simulated camera, for as-shot
+    white balance and the sensitivity-based CCM; chart: optional fitted chart correction {"wb_gains": [3],
+    "ccm": 3x3 or None, "root_polynomial": 3x6 or None}."""
 
     image: np.ndarray
     pattern: object
@@ -46,6 +48,7 @@ class PipelineState:
     chart: dict | None = None
     out_stem: Path | None = None
     camera_rgb: np.ndarray | None = None
+    recorded: np.ndarray | None = None
     record: dict = field(default_factory=dict)
 
 
@@ -86,7 +89,15 @@ def highlights(state, mode="clip", saturation_dn=None):
     clipped at L. reconstruct (after demosaic): ``isp.reconstruct_highlights``, clipped channels (at or above
     0.99 S_c) rebuilt from the unclipped ones with the colour ratios of the unclipped surroundings; pixels clipped
     in every channel become neutral, at their brightest channel or the brightness of the rebuilt rim around them.
-    blend and reconstruct leave pixels below L (blend) or with no clipped channel (reconstruct) as they are."""
+    blend and reconstruct leave pixels below L (blend) or with no clipped channel (reconstruct) as they are.
+
+    The step is colour rendering: it changes ``state.image`` only, never ``state.camera_rgb``, the image geometry
+    is measured on. Clipping a channel at L where the sensor recorded more (a red or blue photosite below its
+    own saturation S_c next to a saturated green one) flattens the edges of clipped squares unevenly, colour by
+    colour: on a distorted 800x600 camera with whites at 180 % of the full well (16 views, 32 spp), corners
+    from camera RGB clipped before demosaic lie 0.121 px RMS from the truth's projection, 0.103 px clipped after
+    it, 0.080 px from the recorded values (0.040 px for all three at 70 %). A clip before demosaic therefore keeps
+    the recorded mosaic for the demosaic step's camera RGB."""
     black, white = state.black_level_dn, state.white_level_dn
     sat = white if saturation_dn is None else saturation_dn
     # the same float32 arithmetic as isp.normalise_raw and apply_white_balance: a raw value at the saturation
@@ -96,6 +107,8 @@ def highlights(state, mode="clip", saturation_dn=None):
     levels = np.asarray(gains, dtype=np.float32) * s
     level = levels.min()
     if mode == "clip":
+        if state.camera_rgb is None and state.image.max() > level:  # before demosaic, something to clip
+            state.recorded = state.image
         state.image = isp.clip_highlights(state.image, level)
     else:
         if state.image.ndim != 3 or state.image.shape[2] != 3:
@@ -103,8 +116,6 @@ def highlights(state, mode="clip", saturation_dn=None):
         state.image = (isp.blend_highlights(state.image, level) if mode == "blend"
                        else isp.reconstruct_highlights(state.image, levels))
     state.record["highlights"] = {"mode": mode, "saturation": float(s), "clip_levels": levels.tolist()}
-    if state.camera_rgb is not None:
-        state.camera_rgb = state.image
 
 
 def saturation_dn(sensor, sigmas=4.0):
@@ -123,11 +134,15 @@ def saturation_dn(sensor, sigmas=4.0):
 
 
 def demosaic(state, method="opencv"):
-    """Any method of sensor.demosaic.METHODS; the result is kept as ``state.camera_rgb``. Without a mosaic
-    (3-chip, stacked, mono, or a tile already demosaiced by sensor.demosaic_generic) the image passes through."""
-    if state.pattern is not None:
-        state.image = demosaic_image(state.image, state.pattern, method)
-    state.camera_rgb = state.image
+    """Any method of sensor.demosaic.METHODS; the result is kept as ``state.camera_rgb``, or that of the recorded
+    mosaic a highlights clip kept (``highlights``). Without a mosaic (3-chip, stacked, mono, or a tile already
+    demosaiced by sensor.demosaic_generic) the image passes through."""
+    def develop(image):
+        return image if state.pattern is None else demosaic_image(image, state.pattern, method)
+
+    state.image = develop(state.image)
+    state.camera_rgb = state.image if state.recorded is None else develop(state.recorded)
+    state.recorded = None
 
 
 def colour_correction(state, method="sensitivities", model="3x3"):

@@ -200,6 +200,26 @@ def test_reconstruct_keeps_partially_clipped_colours(patch):
     assert min(hue_error["clip"], hue_error["blend"]) > 10
 
 
+@pytest.mark.parametrize("mode, placement", [("clip", "before demosaic"), ("clip", "after demosaic"),
+                                             ("blend", "after demosaic"), ("reconstruct", "after demosaic")])
+def test_geometry_sees_the_recorded_values(mode, placement):
+    """The step renders colour; geometry is measured on camera_rgb (the linear gray of calibration), which must
+    hold what the sensor recorded. On a ramp where one, then two, then all three channels clip, every mode and
+    placement gives the camera RGB of the same steps without the step, bit for bit, while the developed image is
+    the step's (and there are recorded values above the clip level L for it to handle). Demosaicing the
+    mosaic clipped at L for geometry (87b43ea..4f4d3d9) put corners 0.121 px RMS from the truth instead of
+    0.080 px on a distorted 800x600 camera with whites at 180 % of the full well."""
+    dn, _ = _ramp("D65", "light skin")
+    plain = [s for s in pipeline.default_steps() if s["step"] not in ("highlights", "srgb_png")]
+    at = [s["step"] for s in plain].index("white_balance" if placement == "before demosaic" else "demosaic") + 1
+    steps = plain[:at] + [{"step": "highlights", "mode": mode}] + plain[at:]
+    handled, recorded = _develop(dn, "D65", steps), _develop(dn, "D65", plain)
+    np.testing.assert_array_equal(handled.camera_rgb, recorded.camera_rgb)
+    level = min(handled.record["highlights"]["clip_levels"])
+    assert (recorded.camera_rgb > 1.05 * level).mean() > 0.1  # what a clip at L would cut
+    assert np.abs(handled.image - recorded.image).max() > 0.05   # the developed image is the step's
+
+
 def test_blend_keeps_lightness_and_clips_chroma():
     """isp.blend_highlights (dcraw -H 2) on random values: pixels above L keep R + G + B, their chroma (in dcraw's
     opponent space) is that of the values clipped at L, its hue theirs; pixels at or below L are untouched."""
