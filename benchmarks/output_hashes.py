@@ -6,7 +6,8 @@
 ``record`` makes a small version of each config in scenes/ (and of the shipped sweep), runs it with the command a
 user would (``camsim run``; ``camsim study dof|exposure|dolly`` for a study; ``camsim calibrate radiometric`` for
 the flat field and ``camsim calibrate colour`` on the ColorChecker run; ``camsim sweep``), all serially and
-without the render cache, and writes {job: {relative path: SHA-256}}. ``--python`` runs the commands with another
+without the render cache, in one folder whatever the checkout (``$TMPDIR/camsim-output-hashes``: outputs that
+name a file agree), and writes {job: {relative path: SHA-256}}. ``--python`` runs the commands with another
 checkout's interpreter (its editable install), so the same jobs give the hashes of that checkout: a refactoring
 that must not change a byte records both and compares them. ``compare`` prints each job's files that differ, are
 new or are missing, and exits 1 if any.
@@ -116,9 +117,19 @@ def digests(folder: Path) -> dict[str, str]:
             for p in sorted(folder.rglob("*")) if p.is_file() and p.name not in TIMED}
 
 
+WORK = Path(tempfile.gettempdir()) / "camsim-output-hashes"  # one path for every checkout: outputs that name a
+MARK = ".camsim-output-hashes"                              # file (sweep.json's source) then agree
+
+
 def record(path: Path, python: str, only, keep: Path | None) -> int:
-    work = Path(tempfile.mkdtemp(prefix="camsim-hashes-")) if keep is None else keep
-    (work / "out").mkdir(parents=True, exist_ok=True)
+    work = keep or WORK
+    if work.exists():
+        if not (work / MARK).is_file():
+            print(f"output_hashes: {work} exists and is not this script's folder; move it away", file=sys.stderr)
+            return 2
+        shutil.rmtree(work)
+    (work / "out").mkdir(parents=True)
+    (work / MARK).write_text("")
     result, failed = {}, []
     try:
         for name, argv, out in jobs(work):
@@ -170,7 +181,7 @@ def main(argv=None) -> int:
     r.add_argument("hashes", type=Path)
     r.add_argument("--python", default=sys.executable, help="the interpreter whose camsim runs the jobs")
     r.add_argument("--only", nargs="+", help="jobs to run (scene names)")
-    r.add_argument("--keep", type=Path, help="run in this folder and keep it (default: a temporary one)")
+    r.add_argument("--keep", type=Path, help="run in this folder and keep it (default: WORK, removed after)")
     c = sub.add_parser("compare")
     c.add_argument("a", type=Path)
     c.add_argument("b", type=Path)
