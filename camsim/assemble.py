@@ -392,6 +392,8 @@ def assemble(cfg: cfgmod.Config) -> Assembly:
         views = views_of(cfg, lens)
     asm = Assembly(cfg, lens, sensor, views, colour, steps, chart, dng_tags_of(cfg, lens, sensor, colour),
                    user=user)
+    asm.warnings.extend(cfg.locate(("render", "sampler"), message) for kind, message in cfg.sampler_problems()
+                        if kind == "warning")
     asm.warnings.extend(check_views(asm))
     asm.warnings.extend(check_exposure(asm))
     return asm

@@ -68,10 +68,11 @@ def variant_of(cfg: cfgmod.Config) -> str:
     return variant.select(cfg.render.variant).variant()
 
 
-def build_scene(mi, asm: Assembly, user=None):
+def build_scene(mi, asm: Assembly):
     """The Mitsuba scene of an assembly's targets and light, tabulated on its wavelength grid, inside the user's
-    loaded scene ``user`` (``renderer.user_scene.load``) for a config with a scene: block."""
+    loaded scene (``asm.user``, ``renderer.user_scene.load``) for a config with a scene: block."""
     parts, integrator = keys.scene_parts(asm.cfg)
+    user = None if asm.user is None else asm.user.scene
     return scene_builder.build(mi, parts, asm.colour.wavelengths, integrator, user, keys.unit_m(asm.cfg))
 
 
@@ -169,7 +170,7 @@ class Camera:
 
         mi = variant.select(asm.cfg.render.variant)
         user = None if asm.user is None else asm.user.scene
-        scene = build_scene(mi, asm, user)
+        scene = build_scene(mi, asm)
         camera = cls(asm, mi, scene, mi.traverse(scene) if keys.moving_targets(asm.cfg) else None, store=store)
         camera.emission_scale, camera.meter = camera._cached(
             lambda: meter_scale(mi, asm.cfg, user, asm.colour.wavelengths), asm.cfg.scene is not None
@@ -276,6 +277,7 @@ class Camera:
             self.spp, self.noise["pilot"] = noise_budget.choose_spp(self._passes(lens, R, t, seed, exposure_time_s),
                                                                     self.mid_grey_e, self.cfg.render.max_spp)
             self.noise["spp"] = self.spp
+        self.noise["sampler"] = keys.sampler_of(self.cfg, self.spp // noise_budget.PASSES if self.budget else self.spp)
         if not self.budget:
             return self.render_pass(lens, R, t, self.spp, seed, exposure_time_s)
         film, _, ratio, ratio_mean = noise_budget.render_with_budget(self._passes(lens, R, t, seed, exposure_time_s),

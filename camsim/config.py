@@ -794,14 +794,18 @@ class RenderConfig(_Strict):
     spp: Annotated[int, Field(ge=1, le=65536)] | Literal["auto"] = Field(
         32, description="Samples per pixel for the channel integrals, the total of both passes when noise_budget "
         "is on (each pass must be a count the sampler uses as it is: stratified a square, ldsampler a power of 4, "
-        "multijitter a product a x b with a = floor(sqrt(n))); auto: the fewest that keep the render's Monte Carlo "
-        "variance below 10 % of the photon shot-noise variance at mid-grey (camsim.noise_budget).")
+        "multijitter a product a x b with a = floor(sqrt(n)); any for auto and independent); auto: the fewest that "
+        "keep the render's Monte Carlo variance below 10 % of the photon shot-noise variance at mid-grey "
+        "(camsim.noise_budget).")
     noise_budget: bool = Field(True, description="Render each view as two independent half-spp passes (their "
                                "mean is the film) and report render variance / shot-noise variance at mid-grey per "
                                "view, warning above 10 % (always on with spp: auto).")
     max_spp: Annotated[int, Field(ge=2, le=65536)] = Field(1024, description="Upper limit of spp: auto.")
-    sampler: Literal["independent", "stratified", "multijitter", "ldsampler"] = Field(
-        "stratified", description="Mitsuba sampler.")
+    sampler: Literal["auto", "independent", "stratified", "multijitter", "ldsampler"] = Field(
+        "auto", description="Mitsuba sampler. auto: multijitter where the dimensions the render reads are "
+        "independent (from 16 samples per pass under camsim's distant light, 20 with area lights and the direct "
+        "integrator, 36 for path and volpath), else independent; multijitter below those counts warns. stratified "
+        "and ldsampler correlate their dimensions and are refused (biases measured: camsim.renderer.render).")
     variant: Literal["auto", "llvm_ad_spectral", "cuda_ad_spectral"] = Field(
         "auto", description="Mitsuba variant; auto picks CUDA when a GPU is usable.")
     wavelength_step_nm: Annotated[float, Field(ge=0.1, le=20)] = Field(5.0, description="Tabulation step of "
@@ -812,18 +816,21 @@ class RenderConfig(_Strict):
 
     @model_validator(mode="after")
     def _sample_counts(self):
-        from camsim.renderer.render import sample_count_problem
+        from camsim.renderer.render import BIASED, sample_count_problem
+
+        def counts(n):  # a biased sampler is refused above 1 per pass (Config.sampler_problems): no count advice
+            return None if self.sampler in BIASED and n > 1 else sample_count_problem(self.sampler, n)
 
         if self.spp != "auto":
             passes = 2 if self.noise_budget else 1
             if self.spp % passes:
                 raise Problem(("spp",), f"must be even with noise_budget on (two passes of spp/2); got {self.spp}")
-            problem = sample_count_problem(self.sampler, self.spp // passes)
+            problem = counts(self.spp // passes)
             if problem:
                 per = " per pass (noise_budget: two passes of spp/2)" if passes == 2 else ""
                 raise Problem(("spp",), f"{self.spp} gives {self.spp // passes}{per}, but {problem}")
         if self.spectral_cube is not None:
-            problem = sample_count_problem(self.sampler, self.spectral_cube.spp)
+            problem = counts(self.spectral_cube.spp)
             if problem:
                 raise Problem(("spectral_cube", "spp"), f"{self.spectral_cube.spp}: {problem}")
         return self
@@ -1266,7 +1273,41 @@ class Config(_Strict):
                           "partly visible boards need a charuco or aprilgrid target")
         if self.rig is not None:
             self._check_rig()
+        for kind, message in self.sampler_problems():
+            if kind == "error":
+                raise Problem(("render", "sampler"), message)
         return self
+
+    def render_pass_counts(self) -> list[int]:
+        """Samples per pass of the renders the config asks for: the film's passes (with spp: auto, the pilot's,
+        the fewest auto renders) and the spectral cube's single pass."""
+        from camsim.noise_budget import PASSES, PILOT_SPP
+
+        r = self.render
+        counts = [PILOT_SPP // PASSES if r.spp == "auto" else r.spp // (PASSES if r.noise_budget else 1)]
+        return counts + ([r.spectral_cube.spp] if r.spectral_cube is not None else [])
+
+    @property
+    def area_lights(self) -> bool:
+        """Whether the direct integrator samples area lights here: a scene's lights, or an emitter target lighting
+        another target (camsim's distant light is a delta light; emitter targets reflect nothing)."""
+        kinds = {t.type for t in self.targets}
+        return self.scene is not None or ("emitter" in kinds and len(kinds) > 1)
+
+    def sampler_problems(self) -> list[tuple[str, str]]:
+        """("error" or "warning", message) for render.sampler with this integrator and these sample counts
+        (camsim.renderer.render.sampler_problem): what it biases and what is allowed instead."""
+        from camsim.renderer.render import MULTIJITTER_MIN, dimensions_read, sampler_problem
+
+        least = MULTIJITTER_MIN[dimensions_read(self.integrator, self.area_lights)]
+        out = []
+        for n in sorted(set(self.render_pass_counts())):
+            problem = sampler_problem(self.render.sampler, self.integrator, n, self.area_lights)
+            if problem is not None and problem[0] not in [kind for kind, _ in out]:
+                kind, why = problem
+                out.append((kind, f"{why}; use auto (the default), independent, or "
+                                  f"multijitter with at least {least} samples per pass"))
+        return out
 
     def _check_rig(self):
         """Each rig camera's camera: and sensor: blocks (the config's with its keys) must validate."""

@@ -3,7 +3,7 @@ journals' cell keys all derive from the functions here, so a new input cannot en
 
 * A **film** is keyed by its ``FilmRequest``: every value the render function (``camsim.capture.render_view``)
   is given besides the Mitsuba scene -- the lens, the pose, the sensor's band curves (by their values, never their
-  count), spp, seed, sampler, the cos^4 weight, the scene unit and, only when something moves during the
+  count), spp, seed, the sampler that renders (auto resolved), the cos^4 weight, the scene unit and, only when something moves during the
   exposure, the shutter and the camera's motion. The render function reads nothing else, so nothing else can
   change a film.
 * The **scene** part of every render key (``scene_inputs``, with the versions in ``scene_key``): camsim's targets
@@ -27,6 +27,7 @@ import numpy as np
 from camsim.optics import motion
 from camsim.optics.thin_lens import ThinLensCamera
 
+from camsim.renderer import render
 from camsim.renderer import scene as scene_builder
 
 from . import cache, seeds
@@ -93,6 +94,12 @@ def unit_m(cfg: cfgmod.Config) -> float:
     return cfg.scene.unit_m if cfg.scene is not None else 1.0
 
 
+def sampler_of(cfg: cfgmod.Config, spp: int) -> str:
+    """The Mitsuba sampler that renders a pass of ``spp`` samples (render.sampler, auto resolved for the
+    integrator and lights: ``renderer.render.sampler_for``)."""
+    return render.sampler_for(cfg.render.sampler, cfg.integrator, spp, cfg.area_lights)
+
+
 def film_request(cfg: cfgmod.Config, lens: ThinLensCamera, R, t, bands, spp: int, seed: int,
                  exposure_time_s: float, irradiance_weight: bool = True) -> FilmRequest:
     """The request of one film of ``cfg``'s camera: the time window only when ``time_matters``."""
@@ -102,7 +109,7 @@ def film_request(cfg: cfgmod.Config, lens: ThinLensCamera, R, t, bands, spp: int
                           cfg.motion.subframes if moving_targets(cfg) else 1)
     return FilmRequest(lens, np.asarray(R, dtype=np.float64), np.asarray(t, dtype=np.float64),
                        tuple((np.asarray(w, dtype=np.float64), np.asarray(v, dtype=np.float64)) for w, v in bands),
-                       int(spp), int(seed), cfg.render.sampler, bool(irradiance_weight), unit_m(cfg), time)
+                       int(spp), int(seed), sampler_of(cfg, spp), bool(irradiance_weight), unit_m(cfg), time)
 
 
 def shared_render(cfg: cfgmod.Config, lens: ThinLensCamera, R, t, bands, exposure_time_s: float) -> str:

@@ -12,13 +12,17 @@ where noise is measured; pixels on edges (sub-pixel coverage noise) are reported
 signal-weighted mean c_mean = sum Var[B] / sum B^2.
 rho < 0.1 keeps render noise under sqrt(1.1) - 1 = 4.9 % of the total noise standard deviation.
 ``render.spp: auto`` renders a pilot of the first view at PILOT_SPP = 32 samples (two passes of 16) and picks
-the smallest spp = 2 x 4^k (two passes whose count is a square power of two, the counts Mitsuba's stratified
-sampler stratifies well) with PILOT_SPP rho_pilot / spp < 0.1, within [PILOT_SPP, render.max_spp].
-Monte Carlo variance falls at least as 1 / spp (stratified sampling of a smooth integrand, such as the
-wavelength dimension, falls faster: spp^-3 for the camera's quarter-placed wavelengths), so the choice errs
-towards more samples. Measured on the default checkerboard scene at 320x240 (2 views): 8 spp gives rho = 0.52,
-18 spp 0.058, the 32-spp pilot 0.011 (0.32 including edge pixels), which auto keeps; before the camera placed its
-wavelengths by quarters, 16 spp gave 1.2, the pilot 0.13 and auto 128 spp.
+the smallest spp = 2 x 4^k (two passes of a power of 4: a count every sampler uses as given, 2^k x 2^k for
+multijitter, and the fastest for Mitsuba's permutations) with PILOT_SPP rho_pilot / spp < 0.1, within
+[PILOT_SPP, render.max_spp]. Monte Carlo variance falls at least as 1 / spp (stratified sampling of a smooth
+integrand, such as the wavelength dimension, falls faster: spp^-3 for the camera's quarter-placed wavelengths),
+so the choice errs towards more samples. With ``render.sampler: auto`` and a path tracer the pilot's passes of 16
+render with the independent sampler and passes of 36 or more with multijitter (camsim.renderer.render): the
+pilot's ratio is then the larger, and the choice errs further the same way.
+Measured on the default checkerboard scene at 320x240 (2 views, benchmarks/sampler_noise.py), render.sampler
+auto: 8 spp (two passes of 4, independent) gives rho = 4.7, the 32-spp pilot (multijitter) 0.010 (0.20 including
+edge pixels), which auto keeps; the stratified sampler, refused now for its bias, gave 0.52 and 0.011 (0.32); before
+the camera placed its wavelengths by quarters, 16 spp gave 1.2, the pilot 0.13 and auto 128 spp.
 """
 from __future__ import annotations
 

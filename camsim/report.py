@@ -7,10 +7,11 @@ def run_summary(cfg, result) -> str:
 
     t = result.timings_s
     n = len(result.views)
-    lines = [f"camsim run '{cfg.name}': {n} view{'s' if n != 1 else ''}, {cfg.camera.resolution[0]}x"
-             f"{cfg.camera.resolution[1]} px, {result.render_noise.get('spp', cfg.render.spp)} spp -> "
-             f"{clean(result.out_dir)}/"]
     noise = result.render_noise
+    sampler = f" ({noise['sampler']} sampler)" if "sampler" in noise else ""
+    lines = [f"camsim run '{cfg.name}': {n} view{'s' if n != 1 else ''}, {cfg.camera.resolution[0]}x"
+             f"{cfg.camera.resolution[1]} px, {noise.get('spp', cfg.render.spp)} spp{sampler} -> "
+             f"{clean(result.out_dir)}/"]
     if noise.get("max_ratio") is not None:
         lines.append(f"render noise: variance / photon shot-noise variance at mid-grey = "
                      f"{100 * noise['max_ratio']:.2f} % (worst view; limit 10 %)"

@@ -1,4 +1,44 @@
-"""Rendering one view to channel integrals (specfilm bands) or to a spectral radiance cube."""
+"""Rendering one view to channel integrals (specfilm bands) or to a spectral radiance cube.
+
+Samplers (Mitsuba 3.9.1, llvm_ad_spectral, through camsim's camera; benchmarks/sampler_bias.py measures the bias
+of renders and the correlation of dimensions, tests/test_sampler_bias.py checks it). A sampler is unbiased for an
+integrand when the dimensions that integrand reads are independent of each other within one sample;
+stratification across a pixel's samples only lowers the variance. The dimensions, in the order they are drawn:
+the pixel position (2D), the lens (2D), the wavelength (1D; camsim's camera places a ray's four wavelengths by
+quarters of it), then per bounce the light (2D), the BSDF's lobe choice (1D) and direction (2D) and Russian
+roulette (1D). What reads which (``dimensions_read``): ``camera``, the direct integrator under camsim's distant
+light (a delta light: its sample is drawn and ignored) and emitters seen directly: pixel, lens, wavelength;
+``direct`` with area lights (a scene's, or an emitter target lighting another target): and the light;
+``all``: path and volpath. Correlation is measured as chi^2/dof of the 8 x 8 histogram of each pair of
+dimensions over 524288 samples: 1.0-1.7 for independent numbers, less for stratified ones.
+
+* ``independent``: every number independent: unbiased at every count.
+* ``stratified`` (src/samplers/stratified.cpp): dimension d permutes its strata with Kensler's hash keyed by
+  seed + d. For N = 2^m samples the hash's output depends on the key only through its bits 0..m-1 and 8 on
+  (include/mitsuba/core/random.h, ``permute_kensler``), so the strata of two dimensions of one sample never differ
+  by exactly their dimension gap modulo N (0.1 % of samples instead of 1/N = 6.25 % at N = 16) and dimensions
+  N apart repeat the stratum (94 % at N = 16); pixel and lens chi^2/dof 312 at 16. Measured bias: path traced
+  Cornell box -6 % at 4 spp, -1.2 % at 9, -0.7 % / +0.8 % (red wall, floor) at 16 and at two passes of 16, +0.3 %
+  at 64; direct with its area light -0.27 % (red wall, two passes of 16); the default scene's checkerboard at
+  f/1.4 (edges blurred over tens of pixels), direct: 0.7 % rms per edge pixel at 16 spp and at two passes of
+  16 (signs mixed: the edges' mean is unbiased). Refused.
+* ``ldsampler`` (src/samplers/ldsampler.cpp): one scramble per pixel shared by every dimension, so the 1D
+  dimensions of a sample sit at the same place within their strata (chi^2/dof 800 at 16): path traced -0.5 % to
+  -1.6 % at every count from 4 to two passes of 64, not falling with the count; the blurred checkerboard 0.9 % rms
+  per edge pixel at 4 spp. Refused.
+* ``multijitter`` (src/samplers/multijitter.cpp): keys (seed + d) x a constant: 1D dimensions two apart are
+  correlated below 36 samples per pass (chi^2/dof 95 at 16, 3-5 at 20-30, <= 1.5 from 36 on): the lobe choice
+  against the wavelength and against Russian roulette, which path tracing reads; below 20 the lens and the light
+  (18 at 16); below 16 the pixel and the lens (276 at 2, 6.4 at 4, 2.5 at 8). At MULTIJITTER_MIN of each set and
+  above, no pair is correlated, and no render was biased (Cornell box and its plastic-coated version path traced,
+  direct, the default scene). It keeps the stratification of the wavelength: on the default scene 1/110 (two
+  passes of 16) to 1/950 (two of 64) of the independent sampler's render variance in flat regions, and 0.6-0.8 x
+  stratified's at edges.
+
+``auto`` (the default, ``sampler_for``): multijitter where it is unbiased for what the integrator reads, else
+independent. ``sampler_problem``: the explicit choices that are refused (stratified, ldsampler: biases measured)
+or warned about (multijitter below MULTIJITTER_MIN: correlated dimensions read, no bias measured).
+"""
 from __future__ import annotations
 
 import math
@@ -38,11 +78,59 @@ def sample_count_problem(sampler: str, n: int) -> str | None:
     return f"the {sampler} sampler uses {rule} per pass (Mitsuba would round {n} up to {above}); nearest: {nearest}"
 
 
+BIASED = ("stratified", "ldsampler")  # refused above one sample per pass (``sampler_problem``)
+# The fewest samples per pass from which multijitter's dimensions that each integrand reads are independent.
+MULTIJITTER_MIN = {"camera": 16, "direct": 20, "all": 36}
+
+
+def dimensions_read(integrator: str, area_lights: bool) -> str:
+    """Which sample dimensions the integrator's estimate depends on (module docstring): camera, direct or all.
+    ``area_lights``: lights the direct integrator samples (a scene's, or an emitter target lighting another)."""
+    if integrator in ("path", "volpath"):
+        return "all"
+    return "direct" if area_lights else "camera"
+
+
+def sampler_for(sampler: str, integrator: str, n: int, area_lights: bool) -> str:
+    """The Mitsuba sampler that renders passes of ``n`` samples: ``auto`` is multijitter where its dimensions the
+    integrator reads are independent and it uses n as given, else independent; any other name as it is."""
+    if sampler != "auto":
+        return sampler
+    ok = n >= MULTIJITTER_MIN[dimensions_read(integrator, area_lights)] and _sampler_uses("multijitter", n)
+    return "multijitter" if ok else "independent"
+
+
+def sampler_problem(sampler: str, integrator: str, n: int, area_lights: bool) -> tuple[str, str] | None:
+    """None if ``sampler`` renders passes of ``n`` samples without bias (module docstring), else ("error": a bias
+    measured, or "warning": multijitter's correlated dimensions, read here, no bias measured; the reason in one
+    line). One sample per pass is one stratum: every sampler is then the independent one."""
+    if n == 1 or sampler in ("auto", "independent"):
+        return None
+    dims = dimensions_read(integrator, area_lights)
+    if sampler == "multijitter":
+        least = MULTIJITTER_MIN[dims]
+        pair = {"camera": "the pixel position with the lens", "direct": "the lens with the light",
+                "all": "a BSDF's lobe choice with the wavelength and with Russian roulette"}[dims]
+        return None if n >= least else ("warning", f"multijitter below {least} samples per pass ({n} here) "
+                                                   f"correlates {pair}, which this render reads")
+    bias = {("stratified", "all"): "-6 % at 4 spp, about 0.7 % at 16 and 0.3 % at 64 on a path traced Cornell box",
+            ("stratified", "direct"): "-0.27 % on the Cornell box's red wall at two passes of 16, direct with its "
+                                      "area light",
+            ("stratified", "camera"): "0.7 % rms on the pixels of a defocused checkerboard's edges at 16 spp",
+            ("ldsampler", "all"): "-0.5 to -1.6 % on a path traced Cornell box at every count",
+            ("ldsampler", "direct"): "0.9 % rms on the pixels of a defocused checkerboard's edges at 4 spp",
+            ("ldsampler", "camera"): "0.9 % rms on the pixels of a defocused checkerboard's edges at 4 spp"}
+    how = "correlates its dimensions" if sampler == "stratified" else "shares one scramble between its dimensions"
+    return "error", f"the {sampler} sampler {how} and biases this render ({bias[sampler, dims]})"
+
+
 def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: list[tuple[np.ndarray, np.ndarray]],
-                spp: int, sampler: str = "stratified", irradiance_weight: bool = True, motion: dict | None = None,
-                unit_m: float = 1.0):
+                spp: int, sampler: str = "auto", irradiance_weight: bool = True, motion: dict | None = None,
+                unit_m: float = 1.0, integrator: str = "direct", area_lights: bool = False):
     """The camsim camera for one view, its film recording one specfilm band per (wavelengths_nm, weights) pair in
-    ``bands``: band c stores integral L(lambda) w_c(lambda) dlambda per pixel, box-filtered.
+    ``bands``: band c stores integral L(lambda) w_c(lambda) dlambda per pixel, box-filtered. ``sampler``: a
+    Mitsuba sampler, or auto (``sampler_for``) for the scene's ``integrator`` and ``area_lights``; the defaults
+    are camsim's own targets under its distant light.
     ``irradiance_weight`` applies the cos^4 factor (sensor irradiance); off, the film records plain radiance.
     ``motion``: camera motion and shutter window properties from ``renderer.motion.plugin_properties`` (the film
     then records the time average over each pixel's window). ``unit_m``: metres per unit of the scene the camera
@@ -69,7 +157,7 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
         "to_world": mi.ScalarTransform4f(np.diag([1 / unit_m] * 3 + [1.0]) @ pose.mitsuba_to_world(R, t)),
         "scaled_to_scene": unit_m != 1.0,
         "film": film,
-        "sampler": {"type": sampler, "sample_count": spp},
+        "sampler": {"type": sampler_for(sampler, integrator, spp, area_lights), "sample_count": spp},
     })
 
 

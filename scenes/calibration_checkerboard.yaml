@@ -38,6 +38,6 @@ views:
     look_at_jitter_m: 0.06
     margin_px: 10
 render:
-  spp: 128                     # two passes of 64 (stratified); their difference measures the render noise. At 32
+  spp: 128                     # two passes of 64; their difference measures the render noise. At 32
                                # the render's own noise at the board's edges (7x the sensor's there) made 0.042 px
                                # of corner noise; at 128, 0.025 px: the projection error vs truth 0.110 -> 0.071 px

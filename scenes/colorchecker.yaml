@@ -30,6 +30,6 @@ views:
     - position_m: [0.0, 0.0, -0.75]
       look_at_m: [0.0, 0.0, 0.0]
 render:
-  spp: 128                     # two stratified passes of 64; their difference measures the render noise
+  spp: 128                     # two passes of 64; their difference measures the render noise
 pipeline:
   demosaic: menon2007

@@ -34,7 +34,7 @@ views:
     - {name: dof, position_m: [0, 0, 0], look_at_m: [0, 0, 1]}
 render:
   spp: 64
-  noise_budget: false           # one pass of spp (a square for the stratified sampler)
+  noise_budget: false           # one pass of spp
 calibration:
   enabled: false
 study:

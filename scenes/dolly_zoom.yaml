@@ -34,7 +34,7 @@ views:
       look_at_m: [0.0, 0.0, 0.0]
 render:
   spp: 16
-  noise_budget: false           # one pass of spp (a square for the stratified sampler)
+  noise_budget: false           # one pass of spp
 calibration:
   enabled: false
 study:

@@ -46,7 +46,7 @@ motion:
     angular_velocity_deg_per_s: [0.0, 60.0, 0.0]   # pan to the right about the camera's y axis
 render:
   spp: 64                      # the measured motion blur is a sub-pixel edge shift
-  noise_budget: false           # one pass of spp (a square for the stratified sampler)
+  noise_budget: false           # one pass of spp
 calibration:
   enabled: false
 study:

@@ -63,7 +63,6 @@ views:
 render:
   spp: auto                        # a 32-spp pilot (two passes of 16), then up to max_spp
   max_spp: 512
-  sampler: multijitter             # 10-15 % less render variance than stratified on this scene
   integrator: {type: path, max_depth: 5}
 calibration:
   enabled: true

@@ -44,7 +44,7 @@ views:
     look_at_jitter_m: 0.06
     margin_px: 10
 render:
-  spp: 32                      # two passes of 16 (stratified); their difference measures the render noise
+  spp: 32                      # two passes of 16; their difference measures the render noise
 rig:
   cameras:
     - name: left

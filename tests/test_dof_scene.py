@@ -18,6 +18,7 @@ import pytest
 import yaml
 
 from camsim.cli import main
+from camsim.studies import depth_edges
 from tests.conftest import ROOT, write_config
 
 
@@ -49,15 +50,21 @@ def test_depth_edge_blur_matches_the_c_map(tmp_path, capsys):
     pitch = cfg["camera"]["pixel_pitch_um"] * 1e-6
     f = cfg["camera"]["focal_length_mm"] * 1e-3
     tilt = math.atan2(0.01, 0.82)
+    wall = {r["far_shape"] for r in rows if abs(float(r["far_m"]) - 1.65) < 0.02}
+    assert len(wall) == 1  # the back wall (1.65 m), one shape, behind most of the edges
     for n in (1.4, 2.8):
         sel = [r for r in rows if float(r["f_number"]) == n]
         assert len(sel) >= 6, len(sel)  # both vertical sides of the case, several 32-px stretches each
         ratios = []
         for r in sel:
             near, far = float(r["near_m"]), float(r["far_m"])
-            # The case's front face and the wall, along the (slightly tilted) axis: within the tilt's spread.
+            # The case's front face along the (slightly tilted) axis: within the tilt's spread. Its blur depends on
+            # the near side only (module docstring of camsim.studies.depth_edges), so the far side is the back wall
+            # or any other single surface behind the case (which of them pass the sharp render's uniformity test
+            # depends on that render's noise: one against a surface at 1.2 m with the multijitter sampler).
             assert abs(near - 0.82) < 0.82 * (1 - math.cos(tilt)) + 0.003, near
-            assert abs(far - 1.65) < 0.02, far
+            assert far > depth_edges.MIN_DEPTH_RATIO * near, far
+            assert abs(far - 1.65) < 0.02 or r["far_shape"] not in wall, (far, r["far_shape"])
             assert r["orientation"] == "vertical"
             predicted = _c_px(f, n, 2.0, near, pitch)
             assert float(r["c_predicted_px"]) == pytest.approx(predicted, rel=2e-5)  # 6 digits in the CSV

@@ -164,7 +164,7 @@ def test_rendered_falloff_is_sin_theta_over_theta_d_theta_d_prime(mi):
     ratio = img[inside] / centre / predicted[inside]
     assert inside.all() and predicted.min() < 0.85, predicted.min()  # an 18 % falloff at the corners
     # Unbiased on average, and per pixel within the sampling error of the weight's variation over a pixel
-    # (0.5 %/px at the corners, 64 stratified samples).
+    # (0.5 %/px at the corners, 64 samples of camsim's default multijitter sampler).
     assert abs(ratio.mean() - 1) < 1e-4 and np.abs(ratio - 1).max() < 1e-3, (ratio.mean(), np.abs(ratio - 1).max())
 
 
@@ -184,7 +184,8 @@ def test_cv2_fisheye_calibrate_recovers_the_lens_from_rendered_corners(mi):
         roll = pose._rot(2, rng.uniform(-0.4, 0.4))
         tilt = pose._rot(0, math.radians(rng.uniform(-30, 30)))
         R, t = roll @ tilt @ R, roll @ tilt @ t
-        _, gray = _render_gray(mi, CHECKER, R, t, LENS, spp=8)
+        # 16 spp: the fewest that camsim's default sampler stratifies here (auto: multijitter from 16 per pass)
+        _, gray = _render_gray(mi, CHECKER, R, t, LENS, spp=16)
         found = detect_checkerboard(gray, (9, 6))
         if found is None:
             continue

@@ -198,16 +198,26 @@ PHYSICS = [
      "views.generate: could only generate 0 of 20 views that keep the target in the image; widen distance_m or "
      "reduce max_tilt_deg (facing the camera at 0.6 m the board's squares span"),
     ({"render.spp": 0}, "render.spp: must be >= 1; got 0"),
-    ({"render.spp": 1024}, "render.spp: 1024 gives 512 per pass (noise_budget: two passes of spp/2), but the "
-                           "stratified sampler uses a square per pass (Mitsuba would round 512 up to 529)"),
+    ({"render.spp": 1024, "render.sampler": "multijitter"}, "render.spp: 1024 gives 512 per pass (noise_budget: "
+     "two passes of spp/2), but the multijitter sampler uses a x b, a = floor(sqrt(n)), b = ceil(n / a) per pass "
+     "(Mitsuba would round 512 up to 528)"),
+    ({"render.spp": 2, "render.sampler": "ldsampler"}, "render.spp: 2 gives 1 per pass (noise_budget: two passes of "
+     "spp/2), but the ldsampler sampler uses a power of 4 per pass"),
+    ({"render.sampler": "stratified"}, "render.sampler: the stratified sampler correlates its dimensions and biases "
+     "this render (0.7 % rms on the pixels of a defocused checkerboard's edges at 16 spp); use auto (the default), "
+     "independent, or multijitter with at least 16 samples per pass"),
+    ({"render.sampler": "stratified", "scene": {"builtin": "cornell_box"}}, "render.sampler: the stratified sampler "
+     "correlates its dimensions and biases this render (-6 % at 4 spp"),
     ({"render.spp": 33}, "render.spp: must be even with noise_budget on"),
-    ({"render.spp": 16, "render.sampler": "ldsampler"}, "the ldsampler sampler uses a power of 4 per pass"),
+    ({"render.spp": 16, "render.sampler": "ldsampler"}, "render.sampler: the ldsampler sampler shares one scramble "
+     "between its dimensions"),
     ({"render.spp": 10, "render.sampler": "multijitter"}, "the multijitter sampler uses a x b"),
     ({"render.spp": "lots"}, "render.spp: must be a whole number or one of 'auto'; got 'lots'"),
     ({"render.spp": 1e6}, "render.spp: must be <= 65536; got 1000000.0"),
     ({"render.wavelength_step_nm": 1e-9}, "render.wavelength_step_nm: must be >= 0.1"),
     ({"render.spectral_cube": {"range_nm": [700, 400]}}, "render.spectral_cube.range_nm: must be [low, high]"),
-    ({"render.spectral_cube": {"spp": 10}}, "render.spectral_cube.spp: 10: the stratified sampler uses a square"),
+    ({"render.spectral_cube": {"spp": 10}, "render.sampler": "multijitter"},
+     "render.spectral_cube.spp: 10: the multijitter sampler uses a x b"),
     ({"render.variant": "scalar_rgb"}, "render.variant: must be one of 'auto', 'llvm_ad_spectral'"),
     ({"output.dng": "maybe"}, "output.dng: must be true or false"),
     ({"pipeline.demosaic": "magic"}, "pipeline.demosaic: unknown demosaic method 'magic'"),

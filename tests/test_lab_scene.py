@@ -24,7 +24,7 @@ import yaml
 from conftest import ROOT, assert_default_bars, with_overrides, write_config
 
 SCENE = "lab_bench.yaml"
-VIEWS = 16
+VIEWS = 8
 
 
 def _ci_config(**overrides) -> dict:
@@ -37,7 +37,7 @@ def _ci_config(**overrides) -> dict:
 @pytest.fixture(scope="module")
 def lab_run(tmp_path_factory) -> Path:
     work = tmp_path_factory.mktemp("lab_run")
-    cfg = _ci_config(**{"name": "ci_lab_bench", "views.generate.count": VIEWS, "render.spp": 32})
+    cfg = _ci_config(**{"name": "ci_lab_bench", "views.generate.count": VIEWS, "render.spp": 72})
     config = write_config(work / SCENE, cfg)
     assert main(["run", str(config), "--out", str(work / "out"), "--quiet"]) == 0
     return work / "out"

@@ -149,7 +149,8 @@ def test_distorted_render_lands_on_the_truth_projection(mi):
     residuals, shift = [], []
     for position in [(0.1, 0.06, -0.25), (0.3, 0.2, -0.2), (-0.1, -0.05, -0.22)]:
         R, t = pose.look_at(position, pts.mean(axis=0) + [0.04, 0.03, 0])
-        img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=32), seed=5)[..., 0]
+        # 36 spp: the count the stratified sampler rendered when this asked for 32 (it rounds up to a square)
+        img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, _flat_band(), spp=36), seed=5)[..., 0]
         found = detect_checkerboard(np.clip(img / img.max() * 65535, 0, 65535).astype(np.uint16), (9, 6))
         rvec = cv2.Rodrigues(R)[0]
         proj = cv2.projectPoints(pts, rvec, t, lens.K, np.array(lens.distortion))[0].reshape(-1, 2)
@@ -279,7 +280,7 @@ def test_hero_wavelength_is_unbiased_and_its_noise_cost(mi):
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
     out = {}
     ratios = {}
-    for sampler, spp in (("independent", 4), ("stratified", 16)):
+    for sampler, spp in (("independent", 4), ("multijitter", 16)):
         for key, kw in (("four", {}), ("hero", {"lateral_ca_per_100nm": 1e-9})):
             lens = ThinLensCamera(0.008, 4.0, 0.5, (30e-6, 30e-6), (64, 48), pinhole=True, **kw)
             img = render.render(mi, sc, render.make_sensor(mi, lens, R, t, bands, spp=spp, sampler=sampler,

@@ -44,19 +44,19 @@ STATIC_FREE = [r"sensor\.exposure_time_s", r"sensor\.shutter\..*", r"motion\.sub
 # look-at point moved along z, or its up vector scaled or tilted toward z, is the same pose; max_spp is a bound
 # of spp: auto, and every base gives spp as a number.
 SAME_PHYSICS = [r"views\.poses\.0\.(look_at_m\.2|up\.[12])", r"views\.poses\.\d+\.up\.1", r"render\.max_spp"]
-# Values a generic change cannot produce (free text): the other value to try.
+# Values a generic change cannot produce (free text, or a choice the default resolves to): the other value to try.
 ALTERNATES = {"sensor.cfa": "BGGR", "sensor.sensitivities": "Sigma SDMerill (NPL)", "illumination.illuminant": "A",
               "targets.0.illuminant": "A", "targets.1.illuminant": "A", "name": "other",
               "views.poses.0.name": "other", "views.poses.1.name": "other", "pipeline.demosaic": "bilinear",
-              "output.datetime_original": "2001:02:03 04:05:06"}
+              "output.datetime_original": "2001:02:03 04:05:06",
+              # auto renders the bases' passes of 1 with the independent sampler: the other choice is multijitter
+              "render.sampler": "multijitter"}
 # Leaves no change of their own can make valid: a target's type (the other types need other keys), a fisheye
 # coefficient of a Brown-Conrady lens, the scene's file (another scene is another base) and camera_from_scene (it
 # has no sensor), a rolling shutter's type (the others refuse its line time), calibration (the bases have no
-# board in every view), a moving camera in a scene whose unit is not the metre (refused), and the noise budget
-# with the stratified sampler (spp and spp / 2 are never both squares).
+# board in every view), a moving camera in a scene whose unit is not the metre (refused).
 UNCHANGEABLE = [r"targets\.\d+\.type", r"camera\.distortion\.k4", r"scene\.(file|camera_from_scene)",
-                r"sensor\.shutter\.type", r"calibration\.enabled", r"motion\.camera\.linear_velocity_m_per_s\.\d",
-                r"render\.noise_budget"]
+                r"sensor\.shutter\.type", r"calibration\.enabled", r"motion\.camera\.linear_velocity_m_per_s\.\d"]
 
 
 def _base_configs(tmp_path):

@@ -95,7 +95,8 @@ def test_static_scene_renders_once_per_f_number(tmp_path):
                  str(tmp_path / "o"), "--quiet"]) == 0
     rows = _rows(tmp_path / "o" / "exposure.csv")
     assert [r["render_id"] for r in rows] == ["0", "0"]
-    assert float(rows[1]["mean_signal_e"]) / float(rows[0]["mean_signal_e"]) == pytest.approx(2.0, rel=1e-6)
+    # Exactly twice the signal, up to the CSV's 6 significant digits (each value within 5e-6 of itself).
+    assert float(rows[1]["mean_signal_e"]) / float(rows[0]["mean_signal_e"]) == pytest.approx(2.0, rel=1e-5)
     # Same config and seed: the same table, plots and contact sheet, byte for byte.
     assert main(["study", "exposure", str(tmp_path / "s.yaml"), "--serial", "--out", str(tmp_path / "o2"),
                  "--quiet"]) == 0

@@ -4,7 +4,7 @@ Every tolerance comes from the test's own Monte Carlo statistics: each image is 
 independent seeds, the per-pixel variance of their mean is the sample variance / n, and a block (or row, column,
 image) mean has the standard error sqrt(sum of those) / pixels (four renders rather than two: path-tracing noise
 is heavy-tailed, and 3 degrees of freedom per pixel keep the 4-sigma checks honest). Where neighbouring pixels'
-noise may be correlated (a 3 x 3 block, stratified sampler) the error comes from the spread of the block mean
+noise may be correlated (a 3 x 3 block, a stratifying sampler) the error comes from the spread of the block mean
 over 16 renders instead. Two-sided checks allow 4 sigma (4.5 for the 128 row and column profiles of test 1); the
 fixed tolerances of the requirements (0.5 %, 1 %) are asserted as well.
 """
@@ -95,12 +95,13 @@ def test_cornell_box_matches_mitsuba_perspective(mi):
     ref = dict(mi.cornell_box()["sensor"])
     ref["film"] = {"type": "specfilm", "width": W, "height": W, "rfilter": {"type": "box"},
                    "component_format": "float32", "band_000": spectra.to_mitsuba(*FLAT)}
-    ref["sampler"] = {"type": "stratified", "sample_count": spp}
+    ref["sampler"] = {"type": render.sampler_for("auto", "path", spp, True), "sample_count": spp}
     ref = mi.load_dict(ref)
     B, vb = _mean_and_var(np.array(_renders(mi, scene, ref, SEEDS_B))[..., 0])
 
     def compare(lens_):
-        cam = render.make_sensor(mi, lens_, R, t, [FLAT], spp, "stratified", irradiance_weight=False)
+        cam = render.make_sensor(mi, lens_, R, t, [FLAT], spp, irradiance_weight=False, integrator="path",
+                                 area_lights=True)
         A, va = _mean_and_var(np.array(_renders(mi, scene, cam, SEEDS_A))[..., 0])
         d, v = A - B, va + vb
         return (A, _z(_blocks(d, 16), _blocks(v, 16)), _z(d.sum(axis=0), v.sum(axis=0)),
@@ -140,7 +141,8 @@ def test_white_furnace_sphere(mi):
     R, t = look_at([0.0, 0.0, -1.6], [0.0, 0.0, 0.0], (0.0, 1.0, 0.0))
     lens = ThinLensCamera(0.01, 4.0, 1.6, (0.01 / W, 0.01 / W), (W, W), pinhole=True)
     band = (FLAT[0], FLAT[1] / (FLAT[0][1] - FLAT[0][0]))  # mean radiance over 360-830 nm: L for a flat L
-    cam = render.make_sensor(mi, lens, R, t, [band], 4096, "stratified", irradiance_weight=False)
+    cam = render.make_sensor(mi, lens, R, t, [band], 4096, irradiance_weight=False, integrator="path",
+                             area_lights=True)
     A, v = _mean_and_var(np.array(_renders(mi, scene, cam, SEEDS_A))[..., 0])
     ball = v > 0  # the sky pixels are exactly L (no noise)
     assert ball.sum() > 0.3 * W * W and np.all(np.abs(A[~ball] - L) < 1e-5 * L)
@@ -210,7 +212,8 @@ def test_meter_against_plane_luminance(mi):
     R, t = look_at([-0.6, -0.5, 0.7], [0.0, 0.0, 0.0], (0.0, 0.0, 1.0))
     W = 33  # odd: the principal point is the centre of the middle pixel
     lens = ThinLensCamera(0.01, 4.0, 1.0, (2e-5, 2e-5), (W, W), pinhole=True)
-    cam = render.make_sensor(mi, lens, R, t, [(wl, vlam)], 256, "stratified", irradiance_weight=False)
+    cam = render.make_sensor(mi, lens, R, t, [(wl, vlam)], 256, irradiance_weight=False, integrator="path",
+                             area_lights=True)
     c = W // 2
     block = (slice(c - 1, c + 2), slice(c - 1, c + 2))  # 3 x 3 px around the point: linear variation cancels
     # 16 renders: the block mean's standard error from its spread over renders (15 degrees of freedom, and any
@@ -287,7 +290,8 @@ def test_scene_in_centimetres_matches_metres(mi, tmp_path):
         user = user_scene.load(mi, str(path), None).scene
         R, t, _ = user_scene.sensor_pose(mi, user, unit_m)
         scene = user_scene.composed(mi, user, {}, unit_m, integrator)
-        cam = render.make_sensor(mi, lens, R, t, [band], spp, "stratified", irradiance_weight=False, unit_m=unit_m)
+        cam = render.make_sensor(mi, lens, R, t, [band], spp, irradiance_weight=False, unit_m=unit_m,
+                                 integrator="path", area_lights=True)
         out[name] = dict(
             extent=user_scene.extent_m(user, unit_m), R=R, t=t,
             images=_renders(mi, scene, cam, seeds),
@@ -343,7 +347,8 @@ def test_cornell_colour_bleeding(mi):
     result = {}
     for kind in ("path", "direct"):
         _, scene = _cornell(mi, kind)
-        cam = render.make_sensor(mi, lens, R, t, [red, green], spp, "stratified", irradiance_weight=False)
+        cam = render.make_sensor(mi, lens, R, t, [red, green], spp, irradiance_weight=False, integrator=kind,
+                                 area_lights=True)
         renders = _renders(mi, scene, cam, SEEDS_A)
         (ql, vl), (qr, vr) = red_over_green(renders, near_red), red_over_green(renders, near_green)
         x = ql / qr

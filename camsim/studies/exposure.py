@@ -277,8 +277,10 @@ def render_static(cam, lens, R, t, seed: int):
     """Film of the scene at t = 0 with nothing moving (the reference for the measured motion blur)."""
     from camsim.renderer import render
 
+    from .. import keys
+
     return render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, cam.spp,
-                                                               cam.cfg.render.sampler), seed)
+                                                               keys.sampler_of(cam.cfg, cam.spp)), seed)
 
 
 def _time_label(t: float) -> str:
