@@ -682,4 +682,18 @@ KEYS = [
      "what": "Mitsuba's mesh merging back on: shapes that share a material get one truth id and an invalid box"},
 ]
 
-MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE + AUDIT + UNGUARDED + KEYS
+SAMPLERS = [
+    {"id": "auto-falls-back-to-stratified", "path": "renderer/render.py",
+     "old": '    return "multijitter" if ok else "independent"',
+     "new": '    return "multijitter" if ok else "stratified"',
+     "tests": ["tests/test_sampler_bias.py::test_allowed_sampler_is_unbiased"],
+     "what": "render.sampler auto renders path-traced passes of 16 with Mitsuba's stratified sampler: the Cornell "
+             "box's floor +0.7 %"},
+    {"id": "stratified-allowed", "path": "renderer/render.py",
+     "old": '    if n == 1 or sampler in ("auto", "independent"):',
+     "new": '    if n == 1 or sampler in ("auto", "independent", "stratified"):',
+     "tests": ["tests/test_sampler_bias.py::test_refused_sampler_is_biased"],
+     "what": "an explicit stratified sampler accepted: a biased render with exit 0"},
+]
+
+MUTANTS = OWN + SENSOR + OPTICS + CALIBRATE + AUDIT + UNGUARDED + KEYS + SAMPLERS

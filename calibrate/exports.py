@@ -164,10 +164,14 @@ def mrcal_text(model: dict) -> str:
 
 
 def read_mrcal_text(text: str) -> dict:
-    """Parse a .cameramodel (Python literal) with ast.literal_eval, as mrcal's own reader does for this format."""
+    """Parse a .cameramodel (Python literal) with ast.literal_eval, as mrcal's own reader does for this format;
+    ValueError for what is not a literal or nests too deep for Python's parser."""
     import ast
 
-    return ast.literal_eval("\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#")))
+    try:
+        return ast.literal_eval("\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#")))
+    except (SyntaxError, RecursionError, MemoryError) as e:
+        raise ValueError(f"not an mrcal .cameramodel literal ({type(e).__name__})") from None
 
 
 def write_camera_exports(out_dir: str | os.PathLike, model: CameraModel, name: str = "camsim", dist=None,

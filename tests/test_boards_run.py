@@ -18,7 +18,9 @@ def _config(**extra):
            "targets": [{"type": "charuco", "squares": [10, 7], "square_mm": 25, "marker_mm": 18.75}],
            "views": {"generate": {"count": 6, "coverage": True, "min_visible_fraction": 0.4,
                                   "distance_m": [0.35, 0.55]}},
-           "render": {"spp": 8}, "output": {"dng": False}}
+           # two passes of 16: the fewest from which render.sampler auto stratifies (multijitter); passes of 4 render
+           # with the independent sampler, whose edge noise puts some views' corners past 0.2 px RMS
+           "render": {"spp": 32}, "output": {"dng": False}}
     cfg.update(extra)
     return cfg
 

@@ -112,5 +112,7 @@ def test_clipped_whites_keep_the_corners_on_the_truth(tmp_path):
           f"difference {D.mean():.2e} px^2 (standard error {se:.1e}); bound {BOUND_PX:.4f} px")
     assert D.mean() <= K_SIGMA * se
     geometric = json.loads((out / "calibration" / "geometric.json").read_text())
-    assert geometric["truth_reprojection_rms_px"] == pytest.approx(rms, rel=1e-6)
+    # The same corners against the truth projected another way (camera.json's OpenCV model here, the lens for
+    # corners.json): the two float64 projections agree to well below 1e-5 px (4e-7 px measured).
+    assert geometric["truth_reprojection_rms_px"] == pytest.approx(rms, abs=1e-5)
     assert rms < BOUND_PX

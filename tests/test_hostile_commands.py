@@ -105,6 +105,15 @@ def test_deeply_nested_camera_file_is_one_line(work, capsys, content):
     assert snapshot(work) == before
 
 
+def test_deep_mrcal_literal_is_a_value_error():
+    """camsim's .cameramodel reader: a literal too deep for Python's parser is a ValueError, not a crash."""
+    from camsim.calibrate import exports
+
+    for text in ("[" * 200000 + "]" * 200000, "{'intrinsics': " + "(" * 5000 + ")" * 5000 + "}"):
+        with pytest.raises(ValueError, match="not an mrcal .cameramodel literal"):
+            exports.read_mrcal_text(text)
+
+
 def test_nesting_bound_skips_strings_and_names_the_line():
     from camsim.calibrate import jsonio
 

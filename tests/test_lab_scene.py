@@ -1,12 +1,13 @@
 """The shipped lab scene (scenes/lab_bench.yaml: camsim's board and ColorChecker on a path-traced lab bench,
 scenes/lab/lab_bench.xml with its mesh scenes/lab/mug.obj) at CI size, end to end.
 
-The CI version is the shipped one (640x480 pixels of 7.5 um) with 16 of the 20 generated views and a fixed 32 spp
-(two passes of 16) instead of spp: auto's up to 512. The run must calibrate to the default scene's bars: fx within 0.2 % of the
-truth, cx and cy within 1 px, the truth's projection within 0.05 px RMS of the detected corners; and its per-pixel
-truth must put the board where the truth's camera sees it. Measured here (seed 7, 2 cores, about 55 s): fx
--0.017 % (-0.85 std), cx +0.19 px, cy +0.04 px, truth reprojection 0.044 px, render noise 1.2 x the photon
-shot-noise variance at mid-grey.
+The CI version is the shipped one (640x480 pixels of 7.5 um) with 8 of the 20 generated views and a fixed 72 spp
+(two passes of 36, the fewest that render.sampler auto path traces with multijitter) instead of spp: auto's up to
+512. The run must calibrate to the default scene's bars: fx within 0.2 % of the truth, cx and cy within 1 px, the
+truth's projection within 0.05 px RMS of the detected corners; and its per-pixel truth must put the board where the
+truth's camera sees it. Measured here (seed 7, 2 cores, render 250 s against 201 s for 16 views of 32 spp at
+4f4d3d9): fx -0.031 % (-1.46 std), cx -0.05 px, cy -0.05 px, truth reprojection 0.035 px, render noise 0.50 x the
+photon shot-noise variance at mid-grey.
 """
 from __future__ import annotations
 
