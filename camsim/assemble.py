@@ -171,13 +171,6 @@ def sensor_of(cfg: cfgmod.Config) -> SensorModel:
                         "cfa: null") from None
 
 
-def pose_of(p: cfgmod.PoseConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(R, t) of a configured pose: look-at or yaw/pitch/roll."""
-    if p.look_at_m is not None:
-        return poses.look_at(p.position_m, p.look_at_m, p.up)
-    return poses.yaw_pitch_roll(p.position_m, p.yaw_pitch_roll_deg)
-
-
 def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
     """Every view's pose, with the physical checks: every target in front of the lens. ``others``: (lens, R, t)
     of more cameras fixed to this one (a rig: X_other = R X_this + t); generated views show the board to all."""
@@ -185,7 +178,7 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
         dumped = [t.model_dump() for t in cfg.targets]
         views = []
         for i, p in enumerate(cfg.views.poses):
-            R, t = pose_of(p)
+            R, t = p.pose()
             key = ("views", "poses", i)
             for k, target in enumerate(dumped):
                 depth = (target_geometry.target_outline_world(target) @ R.T + t)[:, 2]

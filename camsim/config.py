@@ -22,6 +22,7 @@ from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 from camsim.calibrate import jsonio
 from camsim.optics import boards as board_geometry
 from camsim.optics import lens as lens_math
+from camsim.optics import poses
 from camsim.optics.thin_lens import ThinLensCamera
 
 from . import yamlio
@@ -711,6 +712,12 @@ class PoseConfig(_Strict):
             if np.linalg.norm(np.cross(view / np.linalg.norm(view), self.up)) < 1e-9:  # as poses.look_at
                 raise Problem(("up",), f"must not be zero or parallel to the view direction {view.tolist()}")
         return self
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """(R, t) of this pose (world to camera, OpenCV axes): look-at or yaw/pitch/roll."""
+        if self.look_at_m is not None:
+            return poses.look_at(self.position_m, self.look_at_m, self.up)
+        return poses.yaw_pitch_roll(self.position_m, self.yaw_pitch_roll_deg)
 
 
 class GenerateViews(_Strict):

@@ -21,6 +21,7 @@ import hashlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -32,8 +33,10 @@ from camsim.renderer import scene as scene_builder
 
 from . import cache, seeds
 from . import config as cfgmod
-from .assemble import Assembly, pose_of
 from .outdir import camsim_version
+
+if TYPE_CHECKING:  # annotations only: the assembly imports the modules that import this one
+    from .assemble import Assembly
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,7 @@ def camera_motion_of(cfg: cfgmod.Config, R: np.ndarray, t: np.ndarray, exposure_
     """The camera's motion for a view whose pose at t = 0 is (R, t)."""
     cam = cfg.motion.camera
     if cam.end_pose is not None:
-        R1, t1 = pose_of(cam.end_pose)
+        R1, t1 = cam.end_pose.pose()
         return motion.CameraMotion.from_poses(R, t, R1, t1, cam.end_time_s or exposure_time_s)
     return motion.CameraMotion(tuple(cam.linear_velocity_m_per_s),
                                tuple(math.radians(w) for w in cam.angular_velocity_deg_per_s))

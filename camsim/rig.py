@@ -126,7 +126,7 @@ def _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store) -> RigRe
         calibs = [results[cam.name].calibration.result for cam in cameras]
         obj = object_points(board.inner_corners, board.square_mm * 1e-3)
         board_world = target_points_world(board.model_dump())
-        ref_poses = {p.name: assemble.pose_of(p) for p in first.cfg.views.poses}
+        ref_poses = {p.name: p.pose() for p in first.cfg.views.poses}
         used = [n for n in ref_poses if any(n in c.names for c in calibs)]
         corners = [[c.corners[c.names.index(n)] if n in c.names else None for n in used] for c in calibs]
         joint = stereo.rig_calibrate(obj, corners, [(c.K, c.dist) for c in calibs], cfg.camera.resolution,
