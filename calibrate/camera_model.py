@@ -277,27 +277,6 @@ class CameraModel:
         finally:
             fs.release()
 
-    def ros_camera_info(self, camera_name: str = "camsim") -> dict:
-        """The camera as ROS's camera_info YAML (camera_calibration_parsers' writeCalibrationYml), keys in the order
-        it writes them: image_width, image_height, camera_name, camera_matrix (K), distortion_model plumb_bob
-        (1x5 [k1, k2, p1, p2, k3]) or, for a kannala_brandt camera, equidistant (1x4 [k1, k2, k3, k4], cv2.fisheye's
-        order), distortion_coefficients, rectification_matrix (identity: a monocular camera) and projection_matrix
-        P = [K | 0] (3x4: the rectified image keeps K; Tx = Ty = 0); calibrate.exports.ros_camera_info. Matrices
-        are {rows, cols, data} with data row-major. ``camera_name`` keeps only letters, digits and '_'
-        (camera_info_manager's rule), others become '_'."""
-        from .exports import ros_camera_info
-
-        return ros_camera_info(self.K, self.dist, self.image_size, camera_name, self.fisheye)
-
-    def write_ros_yaml(self, path: str | os.PathLike, camera_name: str = "camsim") -> None:
-        """``ros_camera_info(camera_name)`` as plain YAML (block maps, each data list on one line in flow style,
-        Python's float repr: reads back to the same float64), the file camera_calibration_parsers and
-        camera_info_manager read (ROS 1 and 2)."""
-        Path(path).parent.mkdir(parents=True, exist_ok=True)
-        text = yaml.safe_dump(self.ros_camera_info(camera_name), sort_keys=False, default_flow_style=None,
-                              width=100000)
-        Path(path).write_text(text, encoding="utf-8")
-
     def project(self, points_world: np.ndarray, view_index: int) -> np.ndarray:
         """Pixel positions (N, 2) of world points (N, 3, metres) seen in view ``view_index`` (optics.projection)."""
         v = self.views[view_index]

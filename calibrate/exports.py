@@ -6,9 +6,9 @@ pixel, and either OpenCV's Brown-Conrady coefficients ``dist`` [k1, k2, p1, p2, 
 (theta_d = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8), r = f theta_d). A format that cannot
 hold the model exactly is not written; ``write_camera_exports`` says why in its ``skipped`` entry.
 
-- ROS ``camera_info`` YAML (camera_calibration_parsers' layout, ``CameraModel.ros_camera_info``): distortion_model
-  ``plumb_bob`` (5 coefficients), ``rational_polynomial`` (8) or ``equidistant`` (the 4 KB coefficients, the name
-  ROS's image_geometry uses for cv2.fisheye); P = [K | 0]. Same pixel convention as OpenCV.
+- ROS ``camera_info`` YAML (camera_calibration_parsers' layout; ``ros_camera_info``, ``write_ros_yaml``):
+  distortion_model ``plumb_bob`` (5 coefficients), ``rational_polynomial`` (8) or ``equidistant`` (the 4 KB
+  coefficients, the name ROS's image_geometry uses for cv2.fisheye); P = [K | 0]. Same pixel convention as OpenCV.
 - Kalibr camchain YAML [1]: ``cam0`` with camera_model ``pinhole``, intrinsics [fu, fv, pu, pv], resolution
   [W, H], distortion_model ``radtan`` [k1, k2, r1, r2] (OpenCV's k1, k2, p1, p2; no k3, so a model with k3 != 0
   is skipped) or ``equidistant`` [k1, k2, k3, k4] (cv2.fisheye's). Kalibr measures corners with OpenCV (the same
@@ -73,8 +73,13 @@ def _matrix(m) -> dict:
 
 
 def ros_camera_info(K, dist, image_size, camera_name: str = "camsim", fisheye: bool = False) -> dict:
-    """ROS camera_info as camera_calibration_parsers writes it (module docstring); the plumb_bob case is
-    exactly ``CameraModel.ros_camera_info``."""
+    """The camera as ROS's camera_info (camera_calibration_parsers' writeCalibrationYml), keys in the order it
+    writes them: image_width, image_height, camera_name, camera_matrix (K), distortion_model plumb_bob (1x5 [k1,
+    k2, p1, p2, k3]), rational_polynomial (1x8) or, for a kannala_brandt camera, equidistant (1x4 [k1, k2, k3,
+    k4], cv2.fisheye's order), distortion_coefficients, rectification_matrix (identity: a monocular camera) and
+    projection_matrix P = [K | 0] (3x4: the rectified image keeps K; Tx = Ty = 0). Matrices are {rows, cols,
+    data} with data row-major. ``camera_name`` keeps only letters, digits and '_' (camera_info_manager's rule),
+    others become '_'."""
     K = np.asarray(K, np.float64)
     if fisheye:
         model, d = "equidistant", _fisheye(dist)
@@ -86,6 +91,16 @@ def ros_camera_info(K, dist, image_size, camera_name: str = "camsim", fisheye: b
             "camera_matrix": _matrix(K), "distortion_model": model,
             "distortion_coefficients": _matrix(d.reshape(1, -1)), "rectification_matrix": _matrix(np.eye(3)),
             "projection_matrix": _matrix(np.c_[K, np.zeros(3)])}
+
+
+def write_ros_yaml(path: str | os.PathLike, model: CameraModel, camera_name: str = "camsim") -> None:
+    """``ros_camera_info`` of ``model`` as plain YAML (block maps, each data list on one line in flow style,
+    Python's float repr: reads back to the same float64), the file camera_calibration_parsers and
+    camera_info_manager read (ROS 1 and 2)."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    info = ros_camera_info(model.K, model.dist, model.image_size, camera_name, model.fisheye)
+    Path(path).write_text(yaml.safe_dump(info, sort_keys=False, default_flow_style=None, width=100000),
+                          encoding="utf-8")
 
 
 def kalibr_camchain(K, dist, image_size, fisheye: bool = False, rostopic: str = "/cam0/image_raw") -> dict:

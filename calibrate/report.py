@@ -7,7 +7,7 @@
   calibrate.uncertainty), per-view errors and outlier flags, and, when a truth was given, the comparison rows
   (error and error/std per parameter) and the projection RMS.
 - camera.yml: OpenCV FileStorage, the node names of OpenCV's calibration sample.
-- camera_ros.yaml: ROS camera_info YAML (camera_calibration_parsers' keys and order; CameraModel.write_ros_yaml).
+- camera_ros.yaml: ROS camera_info YAML (camera_calibration_parsers' keys and order; exports.write_ros_yaml).
 """
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import exports
 from .camera_model import write_json
 from .compare import Row
 from .geometric import GeometricResult
@@ -94,5 +95,5 @@ def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list
         })
     if yaml in ("ros", "both"):
         paths["camera_ros.yaml"] = out / YAML_FILES["ros"]
-        model.write_ros_yaml(paths["camera_ros.yaml"])
+        exports.write_ros_yaml(paths["camera_ros.yaml"], model)
     return paths

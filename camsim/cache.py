@@ -448,3 +448,25 @@ def resolve(cache_dir: Path | str | None, disabled: bool = False, max_gb: float 
     if root.exists() and not root.is_dir():
         raise ValueError(f"--cache {root} is a file, not a folder")
     return RenderStore(root, int(max_gb * 1e9) if max_gb is not None else default_max_bytes())
+
+
+def add_arguments(p) -> None:
+    """A command's --cache DIR, --no-cache and --cache-max-gb (an argparse parser ``p``)."""
+    from .outdir import path_argument
+
+    p.add_argument("--cache", type=path_argument, metavar="DIR",
+                   help="render cache folder (default $CAMSIM_CACHE_DIR, else $XDG_CACHE_HOME/camsim or "
+                        "~/.cache/camsim): renders are reused by content (scene, optics, pose, render settings, "
+                        "versions), so a config that differs only in sensor or pipeline settings is not rendered "
+                        "again")
+    p.add_argument("--no-cache", action="store_true", help="neither read nor write the render cache")
+    p.add_argument("--cache-max-gb", type=float, metavar="GB",
+                   help=f"size limit of the render cache; least recently used renders go first (default "
+                        f"$CAMSIM_CACHE_MAX_GB, else {DEFAULT_MAX_GB:g})")
+
+
+def of_arguments(args):
+    """The render cache a command's arguments name (``add_arguments``), or None."""
+    if args.no_cache and args.cache is not None:
+        raise ValueError("--cache and --no-cache exclude each other")
+    return resolve(args.cache, args.no_cache, args.cache_max_gb)

@@ -17,7 +17,8 @@ import importlib
 import os
 import signal
 import sys
-import unicodedata
+
+from .log import clean
 
 USAGE_ERROR = 2
 FAILED = 1
@@ -63,17 +64,6 @@ class _Parser(argparse.ArgumentParser):
 
     def error(self, message):
         sys.exit(fail(f"{self.prog}: {message} (see {self.prog} --help)"))
-
-
-def clean(text: str) -> str:
-    """``text`` on one line with control characters escaped (file names can hold anything)."""
-    out = []
-    for ch in str(text):
-        if unicodedata.category(ch) in ("Cc", "Cf", "Zl", "Zp") and ch != " ":
-            out.append(ch.encode("unicode_escape").decode("ascii"))
-        else:
-            out.append(ch)
-    return "".join(out)
 
 
 def build_parser() -> argparse.ArgumentParser:

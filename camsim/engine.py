@@ -32,7 +32,7 @@ MANY_CELLS = 100  # from this many cells to run, the time they take at the first
 
 def add_arguments(p: argparse.ArgumentParser, what: str = "cells") -> None:
     """--resume, where the cells run (--scheduler | --workers | --serial) and the render cache's arguments."""
-    from .commands.run import add_cache_arguments
+    from . import cache
 
     p.add_argument("--resume", action="store_true",
                    help=f"continue an interrupted command of the same --out: its finished {what} are kept beside "
@@ -43,7 +43,7 @@ def add_arguments(p: argparse.ArgumentParser, what: str = "cells") -> None:
     where.add_argument("--workers", type=int, metavar="N",
                        help="worker processes of the embedded Dask LocalCluster (default: one per usable core)")
     where.add_argument("--serial", action="store_true", help=f"run the {what} one after another in this process")
-    add_cache_arguments(p)
+    cache.add_arguments(p)
 
 
 def _scheduler(text: str) -> str:
@@ -240,10 +240,10 @@ def session(out: Path, command: str, args):
     """A ``Session`` whose journal is ``out``'s (``camsim.resume``): kept, with a message, when the body fails;
     discarded when it succeeds (the body has written the outputs by then)."""
     from . import resume
-    from .commands.run import cache_of
+    from .cache import of_arguments
 
     check_arguments(args)
-    cache = cache_of(args)
+    cache = of_arguments(args)
     journal, _ = resume.open_journal(out, command, args.resume)
     s = Session(journal, args, cache, command)
     with resume.kept_on_failure(journal, lambda: len(s.finished()) and f"{len(s.finished())} finished cells"):

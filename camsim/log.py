@@ -5,8 +5,20 @@ from __future__ import annotations
 
 import logging
 import sys
+import unicodedata
 
 logger = logging.getLogger("camsim")
+
+
+def clean(text: str) -> str:
+    """``text`` on one line with control characters escaped (file names can hold anything)."""
+    out = []
+    for ch in str(text):
+        if unicodedata.category(ch) in ("Cc", "Cf", "Zl", "Zp") and ch != " ":
+            out.append(ch.encode("unicode_escape").decode("ascii"))
+        else:
+            out.append(ch)
+    return "".join(out)
 
 
 def warn(lines) -> None:
@@ -17,8 +29,6 @@ def warn(lines) -> None:
 
 class _OneLine(logging.Formatter):
     def format(self, record: logging.LogRecord) -> str:
-        from .cli import clean
-
         return f"camsim: {record.levelname.lower()}: {clean(record.getMessage())}"
 
 

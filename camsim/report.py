@@ -1,10 +1,10 @@
 """What a run prints at the end: the accuracy table and where things went."""
 from __future__ import annotations
 
+from .log import clean
+
 
 def run_summary(cfg, result) -> str:
-    from .cli import clean
-
     t = result.timings_s
     n = len(result.views)
     noise = result.render_noise

@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 from tqdm import tqdm
 
-from camsim.calibrate import camera_model, pipeline
+from camsim.calibrate import camera_model, exports, pipeline
 from camsim.calibrate import per_channel as per_channel_mod
 from camsim.calibrate.detect import detect_checkerboard
 from camsim.optics import lens as lens_math
@@ -194,7 +194,7 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
         truth = asm.truth
         truth.write_json(staging / "truth" / "camera.json")
         truth.write_opencv_yaml(staging / "truth" / "camera.yml")
-        truth.write_ros_yaml(staging / "truth" / "camera_ros.yaml", camera_name=cfg.name)
+        exports.write_ros_yaml(staging / "truth" / "camera_ros.yaml", truth, camera_name=cfg.name)
         chart_truth = assemble.colorchecker_truth(cfg, lens, views)
         if chart_truth is not None:
             (staging / "truth" / "colorchecker.json").write_text(json.dumps(chart_truth, indent=1) + "\n")

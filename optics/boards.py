@@ -159,6 +159,13 @@ def aprilgrid_texels_per_cell(spacing_ratio: float) -> int | None:
 
 # --- any coded or plain board ----------------------------------------------------------------------------------
 
+def object_points(inner_corners, square_m: float) -> np.ndarray:
+    """A checkerboard's inner corners in the board frame, row-major (x fastest), shape (nx*ny, 3)."""
+    nx, ny = inner_corners
+    j, i = np.mgrid[0:ny, 0:nx]
+    return np.stack([i.ravel() * square_m, j.ravel() * square_m, np.zeros(nx * ny)], axis=1)
+
+
 def board_object_points(target: dict) -> np.ndarray | None:
     """Object points of a corner target in its own frame, id order (checkerboard: row-major inner corners;
     charuco: chessboard corners; aprilgrid: Kalibr's points); None for targets without corners."""
@@ -168,8 +175,6 @@ def board_object_points(target: dict) -> np.ndarray | None:
     if kind == "aprilgrid":
         return aprilgrid_points(target["tags"], target["tag_size_mm"] * 1e-3, target["tag_spacing"])
     if kind == "checkerboard":
-        from .targets import object_points
-
         return object_points(target["inner_corners"], target["square_mm"] * 1e-3)
     return None
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .boards import board_extent_m, board_object_points, object_points
 from .poses import rotation_from_euler_deg
 
 
@@ -18,13 +19,6 @@ def checkerboard_extent_m(inner_corners, square_m: float, margin_squares: int) -
     nx, ny = inner_corners
     m = margin_squares
     return (-(1 + m) * square_m, (nx + m) * square_m, -(1 + m) * square_m, (ny + m) * square_m)
-
-
-def object_points(inner_corners, square_m: float) -> np.ndarray:
-    """Inner corners in the board frame, row-major (x fastest), shape (nx*ny, 3)."""
-    nx, ny = inner_corners
-    j, i = np.mgrid[0:ny, 0:nx]
-    return np.stack([i.ravel() * square_m, j.ravel() * square_m, np.zeros(nx * ny)], axis=1)
 
 
 COLORCHECKER_GRID = (6, 4)  # columns, rows; patch k at row k // 6, column k % 6 (dark skin top-left)
@@ -76,8 +70,6 @@ def target_points_world(target: dict) -> np.ndarray | None:
     if target["type"] == "checkerboard":
         return _to_world(target, object_points(target["inner_corners"], target["square_mm"] * 1e-3))
     if target["type"] in ("charuco", "aprilgrid"):
-        from .boards import board_object_points
-
         return _to_world(target, board_object_points(target))
     return None
 
@@ -94,8 +86,6 @@ def target_outline_world(target: dict, pattern_only: bool = False) -> np.ndarray
         x0, x1, y0, y1 = checkerboard_extent_m(target["inner_corners"], target["square_mm"] * 1e-3,
                                                        0 if pattern_only else target["margin_squares"])
     elif target["type"] in ("charuco", "aprilgrid"):
-        from .boards import board_extent_m
-
         x0, x1, y0, y1 = board_extent_m(target, pattern_only)
     elif target["type"] == "colorchecker":
         x0, x1, y0, y1 = colorchecker_extent_m(target["patch_mm"] * 1e-3, target["gap_mm"] * 1e-3,

@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from .cfa import BAYER_PATTERNS, pattern_array, pattern_mask
+from .demosaic_generic import generic
 
 RGB = ("R", "G", "B")
 OPENCV_BAYER_CODES = {"RGGB": "BG", "BGGR": "RG", "GRBG": "GB", "GBRG": "GR"}
@@ -122,4 +123,4 @@ def _libraw_method(name):
 for _name in ("libraw_ahd", "libraw_dcb", "libraw_dht", "libraw_aahd", "libraw_vng", "libraw_ppg"):
     register(_name)(_libraw_method(_name))
 
-from . import demosaic_generic  # noqa: E402,F401  registers "generic" (any CFA tile: RGBW, RCCC, X-Trans)
+register("generic")(generic)  # any CFA tile: RGBW, RCCC, X-Trans

@@ -14,7 +14,6 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from . import demosaic as _demosaic
 from .cfa import pattern_array, pattern_mask
 
 RGB = ("R", "G", "B")
@@ -71,7 +70,6 @@ def default_rgb_matrix(pattern, channel_names=None):
     return channels_to_rgb_matrix(qe, names, qe_all[:, :3])
 
 
-@_demosaic.register("generic")
 def generic(raw, pattern):
     """Any tile -> camera RGB [H, W, 3]: ``demosaic_channels`` then ``default_rgb_matrix``."""
     names = pattern_channels(pattern)

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
+from camsim.calibrate import exports
 from camsim.calibrate.camera_model import CameraModel, View
 from camsim.calibrate.pipeline import calibrate_detections
 from camsim.calibrate.report import YAML_FILES, write_report
@@ -99,7 +100,7 @@ def test_opencv_yaml_gives_K_and_dist_exactly(tmp_path):
 def test_ros_yaml_has_the_camera_info_structure(tmp_path):
     model = odd_model()
     path = tmp_path / "camera_ros.yaml"
-    model.write_ros_yaml(path, camera_name="left_cam")
+    exports.write_ros_yaml(path, model, camera_name="left_cam")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["camera_ros.yaml"]  # no temporary left behind
     doc = yaml.safe_load(path.read_text())
     assert list(doc) == ROS_KEYS
@@ -128,8 +129,8 @@ def test_ros_yaml_has_the_camera_info_structure(tmp_path):
 def test_ros_yaml_matches_the_layout_camera_calibration_parsers_writes(tmp_path):
     documented = yaml.safe_load(ROS_DOCUMENTED)
     path = tmp_path / "camera_ros.yaml"
-    CameraModel((640, 480), [[520.5, 0, 320.25], [0, 521.75, 240.5], [0, 0, 1]],
-                [-0.25, 0.125, 0.001, -0.0005, 0]).write_ros_yaml(path, camera_name="narrow_stereo")
+    exports.write_ros_yaml(path, CameraModel((640, 480), [[520.5, 0, 320.25], [0, 521.75, 240.5], [0, 0, 1]],
+                                             [-0.25, 0.125, 0.001, -0.0005, 0]), camera_name="narrow_stereo")
     ours = yaml.safe_load(path.read_text())
     assert skeleton(ours) == skeleton(documented)
     assert ours == documented          # the same numbers (YAML's 0 and 0.0 are equal numbers)
@@ -147,7 +148,7 @@ def test_ros_yaml_matches_the_layout_camera_calibration_parsers_writes(tmp_path)
 @pytest.mark.parametrize("given, written", [("camsim", "camsim"), ("my-cam.v2", "my_cam_v2"), ("", "camera")])
 def test_ros_camera_name_keeps_what_camera_info_manager_allows(given, written):
     model = odd_model()
-    assert model.ros_camera_info(given)["camera_name"] == written
+    assert exports.ros_camera_info(model.K, model.dist, model.image_size, given)["camera_name"] == written
 
 
 def test_report_writes_both_conventions_or_the_one_asked_for(tmp_path):

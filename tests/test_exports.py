@@ -178,9 +178,11 @@ def test_ros_camera_info_reads_back_into_opencv(name):
     np.testing.assert_allclose(got, _opencv_fisheye(pts, dist) if fisheye else _opencv(pts, dist), atol=0, rtol=0)
 
 
-def test_ros_plumb_bob_is_the_existing_camera_ros_yaml():
+def test_ros_yaml_file_reads_back_to_the_camera_info(tmp_path):
     model = CameraModel(SIZE, K, BROWN["opencv5"])
-    assert exports.ros_camera_info(K, BROWN["opencv5"], SIZE, "cam") == model.ros_camera_info("cam")
+    exports.write_ros_yaml(tmp_path / "camera_ros.yaml", model, "cam")
+    assert yaml.safe_load((tmp_path / "camera_ros.yaml").read_text()) == \
+        exports.ros_camera_info(K, BROWN["opencv5"], SIZE, "cam")
 
 
 def test_write_camera_exports_writes_what_fits_and_says_why_not(tmp_path):

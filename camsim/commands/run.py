@@ -9,40 +9,19 @@ from ..outdir import path_argument
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from .. import cache
+
     p.add_argument("config", type=Path, help="scene config (YAML), e.g. scenes/calibration_checkerboard.yaml")
     p.add_argument("--out", type=path_argument, required=True,
                    help="output folder (replaced only when it holds an earlier camsim output; it appears when the "
                         "run is done)")
     p.add_argument("--seed", type=int, help="override the config's seed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
-    add_cache_arguments(p)
+    cache.add_arguments(p)
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run of the same --out: the renders it finished are kept beside "
                         "--out (.NAME.camsim-resume) and not made again; the outputs are byte-identical to an "
                         "uninterrupted run")
-
-
-def add_cache_arguments(p: argparse.ArgumentParser) -> None:
-    """--cache DIR, --no-cache, --cache-max-gb (camsim.cache)."""
-    from ..cache import DEFAULT_MAX_GB
-
-    p.add_argument("--cache", type=path_argument, metavar="DIR",
-                   help="render cache folder (default $CAMSIM_CACHE_DIR, else $XDG_CACHE_HOME/camsim or "
-                        "~/.cache/camsim): renders are reused by content (scene, optics, pose, render settings, "
-                        "versions), so a config that differs only in sensor or pipeline settings is not rendered "
-                        "again")
-    p.add_argument("--no-cache", action="store_true", help="neither read nor write the render cache")
-    p.add_argument("--cache-max-gb", type=float, metavar="GB",
-                   help=f"size limit of the render cache; least recently used renders go first (default "
-                        f"$CAMSIM_CACHE_MAX_GB, else {DEFAULT_MAX_GB:g})")
-
-
-def cache_of(args):
-    from ..cache import resolve
-
-    if args.no_cache and args.cache is not None:
-        raise ValueError("--cache and --no-cache exclude each other")
-    return resolve(args.cache, args.no_cache, args.cache_max_gb)
 
 
 def renders_line(renders: dict, cache) -> str:
@@ -54,6 +33,7 @@ def renders_line(renders: dict, cache) -> str:
 
 def main(args) -> int:
     from .. import config
+    from ..cache import of_arguments
     from ..report import run_summary
     from ..runner import run
     from ..studies import check_study
@@ -62,7 +42,7 @@ def main(args) -> int:
     check_study(cfg)  # a study block the run ignores is still checked, as validate does
     if args.seed is not None:
         cfg = config.with_seed(cfg, args.seed)
-    cache = cache_of(args)
+    cache = of_arguments(args)
     if cfg.rig is not None:
         from .. import rig
 
