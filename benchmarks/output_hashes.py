@@ -75,8 +75,12 @@ def jobs(work: Path) -> list[tuple[str, list[str], Path]]:
     for path in sorted((ROOT / "scenes").glob("*.yaml")):
         cfg = yaml.safe_load(path.read_text())
         scene = cfg.get("scene") or {}
-        if scene.get("file"):
-            scene["file"] = str((path.parent / scene["file"]).resolve())
+        if scene.get("file"):  # the scene's folder copied into work: every checkout names the same path
+            source = (path.parent / scene["file"]).resolve()
+            folder = work / "scenes" / source.parent.relative_to(ROOT / "scenes")
+            if not folder.exists():
+                shutil.copytree(source.parent, folder)
+            scene["file"] = str(folder / source.name)
         config = work / path.name
         config.write_text(yaml.safe_dump(small(cfg), sort_keys=False))
         name = path.stem
