@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 
 from camsim.optics.lens import kb_theta
-from camsim.optics.targets import object_points
+from camsim.optics.boards import object_points
 
 from . import covariance, models
 from .camera_model import BROWN_CONRADY, KANNALA_BRANDT, CameraModel, View
@@ -126,14 +126,10 @@ class GeometricResult:
         """Normalized image points (N, 2) of ``pixels`` through the fitted model."""
         return models.unproject(self.model_spec, self.K, self.coefficients, pixels)
 
-def intrinsic_vector(K: np.ndarray, dist: np.ndarray) -> np.ndarray:
-    """[fx, fy, cx, cy, k1, k2, p1, p2, k3] (the order of INTRINSIC_NAMES and of OpenCV's std output)."""
-    return np.r_[K[0, 0], K[1, 1], K[0, 2], K[1, 2], np.asarray(dist).reshape(-1)[:5]]
-
 
 def board_object_points(pattern: tuple[int, int], square_m: float) -> np.ndarray:
     """Inner corner (i, j) at (i * square, j * square, 0) m, row-major: index k = j * nx + i (float32, N x 3;
-    camsim.optics.targets.object_points)."""
+    camsim.optics.boards.object_points)."""
     return object_points(pattern, square_m).astype(np.float32)
 
 

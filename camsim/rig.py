@@ -23,7 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from camsim.optics import poses
-from camsim.optics.targets import object_points, target_points_world
+from camsim.optics.boards import object_points
+from camsim.optics.targets import target_points_world
 
 from . import assemble, capture, keys, outdir, seeds
 from . import config as cfgmod

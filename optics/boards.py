@@ -137,12 +137,6 @@ def aprilgrid_tag_point_indices(tags) -> np.ndarray:
     return np.stack([base + 2 * ncol, base + 2 * ncol + 1, base + 1, base], axis=1)
 
 
-def aprilgrid_tag_origins(tags, tag_m: float, spacing_ratio: float) -> np.ndarray:
-    """(C R, 2) top-left corner (x min, y min) of each tag in camsim's frame, by tag index."""
-    p = aprilgrid_points(tags, tag_m, spacing_ratio)
-    return p[aprilgrid_tag_point_indices(tags)[:, 0], :2]
-
-
 def aprilgrid_extent_m(tags, tag_m: float, spacing_ratio: float, margin_m: float = 0.0,
                        corner_squares: bool = False) -> tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of the printed grid plus a white margin (the corner squares, when drawn,

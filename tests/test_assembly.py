@@ -122,7 +122,7 @@ def test_one_function_per_formula():
     """The shared numpy physics is the only copy: the thin lens's K and the camera equation come from
     camsim.optics, and the stages use it (a second copy once drifted)."""
     from camsim.calibrate import geometric
-    from camsim.optics import targets, thin_lens
+    from camsim.optics import boards, thin_lens
     from camsim.sensor import radiometry
 
     assert radiometry.irradiance_factor is thin_lens.irradiance_factor
@@ -131,7 +131,7 @@ def test_one_function_per_formula():
     np.testing.assert_allclose(lens.K, [[d1 / 3.75e-6, 0, 639.5], [0, d1 / 3.75e-6, 479.5], [0, 0, 1]], rtol=1e-15)
     assert lens.irradiance_factor == pytest.approx(np.pi / (4 * 16) * (0.008 / d1) ** 2, rel=1e-15)
     np.testing.assert_array_equal(geometric.board_object_points((9, 6), 0.025),
-                                  targets.object_points((9, 6), 0.025).astype(np.float32))
+                                  boards.object_points((9, 6), 0.025).astype(np.float32))
     cfg = config.parse(ci_sized_config("calibration_distorted.yaml"))
     assert np.array_equal(assemble.lens_of(cfg).K, assemble.truth_model(cfg, assemble.lens_of(cfg), []).K)
 
@@ -144,7 +144,8 @@ def test_generated_views_find_a_turned_board(rotation_deg):
     import numpy as np
 
     import camsim
-    from camsim.optics.targets import object_points, rotation_from_euler_deg
+    from camsim.optics.boards import object_points
+    from camsim.optics.targets import rotation_from_euler_deg
 
     board = {"type": "checkerboard", "inner_corners": [9, 6], "square_mm": 25, "margin_squares": 1,
              "position_m": [0.3, -0.2, 1.0], "rotation_deg": rotation_deg}

@@ -174,7 +174,7 @@ def test_cv2_fisheye_calibrate_recovers_the_lens_from_rendered_corners(mi):
     from camsim.calibrate.boards import BoardDetection
     from camsim.calibrate.geometric import calibrate_points
     from camsim.calibrate.detect import detect_checkerboard
-    from camsim.optics.targets import object_points
+    from camsim.optics.boards import object_points
 
     obj = object_points((9, 6), 0.025)
     rng = np.random.default_rng(11)

@@ -21,7 +21,7 @@ from camsim.calibrate.camera_model import CameraModel, View, json_schema
 from camsim.calibrate.geometric import calibrate_points
 from camsim.optics import lens as L
 from camsim.optics import projection
-from camsim.optics.targets import object_points
+from camsim.optics.boards import object_points
 from conftest import write_config
 
 TUM = L.FISHEYE_PRESETS["tum_vi_cam0"]["kb"]

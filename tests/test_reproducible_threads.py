@@ -15,14 +15,14 @@ from threadpoolctl import threadpool_limits
 from camsim.calibrate.camera_model import json_text
 from camsim.calibrate.pipeline import calibrate_detections
 from camsim.calibrate.report import geometric_dict
-from camsim.optics import poses, projection, targets
+from camsim.optics import boards, poses, projection
 
 threads = int(sys.argv[1])
 cv2.setNumThreads(threads)
 rng = np.random.default_rng(4)
 K = np.array([[820.0, 0, 322.0], [0, 818.0, 241.0], [0, 0, 1]])
 dist = np.array([-0.2, 0.05, 0.001, -0.0005, 0.0])
-board = targets.object_points((9, 6), 0.025)
+board = boards.object_points((9, 6), 0.025)
 corners = []
 for i in range(12):
     eye = np.array([0.1, 0.06, 0.0]) + np.array([rng.uniform(-0.15, 0.15), rng.uniform(-0.1, 0.1), -0.45])

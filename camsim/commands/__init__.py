@@ -1,1 +1,2 @@
-"""CLI commands in their own modules (see ``camsim.cli.EXTENSIONS``)."""
+"""CLI commands, one module each: its arguments (``add_arguments``) and ``main``, listed in
+``camsim.cli.COMMANDS``."""
