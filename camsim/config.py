@@ -24,6 +24,7 @@ from camsim.optics import boards as board_geometry
 from camsim.optics import lens as lens_math
 from camsim.optics import poses
 from camsim.optics.thin_lens import ThinLensCamera
+from camsim.sensor import defaults as sensor_defaults
 
 from . import yamlio
 
@@ -242,11 +243,12 @@ class CameraConfig(_Strict):
     format of onsemi's AR0134 and Sony's ICX445) behind an 8 mm C-mount lens at f/4 focused at 0.6 m."""
 
     resolution: tuple[Annotated[int, Field(ge=16, le=65535)], Annotated[int, Field(ge=16, le=65535)]] = Field(
-        (1280, 960), description="Image size [width, height] in pixels (16-65535 each; the memory a run needs "
-                                 "is checked against the machine's).")
+        sensor_defaults.RESOLUTION, description="Image size [width, height] in pixels (16-65535 each; the memory "
+        "a run needs is checked against the machine's).")
     pixel_pitch_um: Annotated[float, Field(ge=0.1, le=1000)] | tuple[
         Annotated[float, Field(ge=0.1, le=1000)], Annotated[float, Field(ge=0.1, le=1000)]] = Field(
-        3.75, description="Pixel pitch in micrometres (0.1-1000); [x, y] for non-square pixels.")
+        sensor_defaults.PIXEL_PITCH_UM, description="Pixel pitch in micrometres (0.1-1000); [x, y] for "
+        "non-square pixels.")
     focal_length_mm: Annotated[float, Field(ge=0.1, le=1e4)] = Field(8.0, description="Focal length f in "
                                                                                       "millimetres (0.1-10000).")
     f_number: Annotated[float, Field(ge=0.5, le=1000)] = Field(
@@ -366,31 +368,37 @@ class SensorConfig(_Strict):
     AR0134 class (12-bit ADC); they are typical magnitudes for this pixel size, not one datasheet's figures."""
 
     sensitivities: str = Field(
-        "Nikon 5100 (NPL)", description="Channel spectral sensitivities: a colour-science measured camera "
+        sensor_defaults.SENSITIVITIES, description="Channel spectral sensitivities: a colour-science measured camera "
         "('Nikon 5100 (NPL)', 'Sigma SDMerill (NPL)' = stacked Foveon-type layers), 'mono', 'silicon' (silicon "
         "QE x model dye filters x IR cut), or a CSV file (relative to the config's folder: wavelength_nm, one "
         "column per channel, header row).")
-    peak_qe: Annotated[float, Field(gt=0, le=1)] = Field(0.5, description="Quantum efficiency at the peak of "
-                                                                          "the most sensitive channel (e-/photon).")
+    peak_qe: Annotated[float, Field(gt=0, le=1)] = Field(
+        sensor_defaults.PEAK_QE, description="Quantum efficiency at the peak of the most sensitive channel "
+        "(e-/photon).")
     cfa: str | list[list[str]] | None = Field(
-        "RGGB", description="Colour filter array: a Bayer order (RGGB, BGGR, GRBG, GBRG), RGBW, RCCC, XTRANS, a "
-        "custom tile as a list of rows of channel letters (R, G, B, W, C), or null (every channel at every pixel).")
+        sensor_defaults.CFA, description="Colour filter array: a Bayer order (RGGB, BGGR, GRBG, GBRG), RGBW, "
+        "RCCC, XTRANS, a custom tile as a list of rows of channel letters (R, G, B, W, C), or null (every channel at "
+        "every pixel).")
     architecture: Literal["cfa", "three_chip", "stacked"] = Field(
         "cfa", description="cfa: one imager behind the CFA; three_chip: a prism onto three imagers (no mosaic, "
         "independent fixed patterns per channel); stacked: three layers per pixel (Foveon-type, no mosaic; use "
         "sensitivities 'Sigma SDMerill (NPL)'). The last two ignore cfa.")
     exposure_time_s: Annotated[float, Field(gt=0, le=3600)] = Field(0.01, description="Exposure time, seconds.")
-    iso: Annotated[float, Field(ge=1, le=1e6)] = Field(100, description="ISO setting; analog gain = iso / "
-                                                                        "base_iso.")
-    base_iso: Annotated[float, Field(ge=1, le=1e6)] = Field(100, description="ISO at unity analog gain.")
-    base_gain_dn_per_e: Annotated[float, Field(gt=0, le=1000)] = Field(0.39, description="Conversion gain at "
-                                                                                         "base ISO, DN per electron.")
-    full_well_e: Annotated[float, Field(ge=1, le=1e8)] = Field(10000, description="Full-well capacity, electrons.")
-    read_noise_e: Annotated[float, Field(ge=0, le=1e4)] = Field(4.0, description="Read noise, electrons rms.")
-    dark_current_e_per_s: Annotated[float, Field(ge=0, le=1e9)] = Field(10.0, description="Dark current, "
-                                                                                          "e-/s/pixel.")
-    adc_bits: Annotated[int, Field(ge=8, le=16)] = Field(12, description="ADC bit depth.")
-    black_level_dn: Annotated[int, Field(ge=0, le=65534)] = Field(64, description="Black level offset, DN.")
+    iso: Annotated[float, Field(ge=1, le=1e6)] = Field(sensor_defaults.ISO, description="ISO setting; analog "
+                                                       "gain = iso / base_iso.")
+    base_iso: Annotated[float, Field(ge=1, le=1e6)] = Field(sensor_defaults.BASE_ISO,
+                                                            description="ISO at unity analog gain.")
+    base_gain_dn_per_e: Annotated[float, Field(gt=0, le=1000)] = Field(
+        sensor_defaults.BASE_GAIN_DN_PER_E, description="Conversion gain at base ISO, DN per electron.")
+    full_well_e: Annotated[float, Field(ge=1, le=1e8)] = Field(sensor_defaults.FULL_WELL_E,
+                                                               description="Full-well capacity, electrons.")
+    read_noise_e: Annotated[float, Field(ge=0, le=1e4)] = Field(sensor_defaults.READ_NOISE_E,
+                                                                description="Read noise, electrons rms.")
+    dark_current_e_per_s: Annotated[float, Field(ge=0, le=1e9)] = Field(
+        sensor_defaults.DARK_CURRENT_E_PER_S, description="Dark current, e-/s/pixel.")
+    adc_bits: Annotated[int, Field(ge=8, le=16)] = Field(sensor_defaults.ADC_BITS, description="ADC bit depth.")
+    black_level_dn: Annotated[int, Field(ge=0, le=65534)] = Field(sensor_defaults.BLACK_LEVEL_DN,
+                                                                  description="Black level offset, DN.")
     shot_noise: bool = Field(True, description="Poisson photon (and dark-current) shot noise.")
     read_noise: bool = Field(True, description="Read noise.")
     dark_noise: bool = Field(True, description="Dark current.")

@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from . import adc, noise_model, radiometry
+from . import adc, defaults, noise_model, radiometry
 from .cfa import mosaic, pattern_array
 from .noise_model import NoiseModel
 from .sensitivities import quantum_efficiency
@@ -40,23 +40,23 @@ class RawFrame:
 
 @dataclass
 class SensorModel:
-    """Sensor parameters (SI units). Defaults are illustrative, roughly a 3.45 um global-shutter CMOS at 12 bit:
-    the full well lands at round(0.37 x 10500) + 64 = 3949 DN, below the white level 4095, at base ISO.
+    """Sensor parameters (SI units). Defaults: ``sensor.defaults``, the config's too (a 3.75 um CMOS at 12 bit:
+    the full well lands at round(0.39 x 10000) + 64 = 3964 DN, below the white level 4095, at base ISO).
     The noise switches remove a noise, not a signal: with dark_noise=False the dark mean I_d t is still added."""
 
-    resolution: tuple = (1280, 960)  # (W, H) pixels
-    pixel_pitch_m: tuple = (3.45e-6, 3.45e-6)  # (x, y)
-    sensitivities: str = "Nikon 5100 (NPL)"  # a colour.MSDS_CAMERA_SENSITIVITIES key, or "mono"
-    peak_qe: float = 0.5
-    cfa_pattern: str | None = "RGGB"  # a Bayer name or 2-D tile of channel letters; None: every channel everywhere
-    full_well_e: float = 10500.0
-    read_noise_e: float = 2.5
-    dark_current_e_per_s: float = 5.0
-    base_gain_dn_per_e: float = 0.37
-    base_iso: float = 100.0
-    iso: float = 100.0
-    adc_bits: int = 12
-    black_level_dn: int = 64
+    resolution: tuple = defaults.RESOLUTION  # (W, H) pixels
+    pixel_pitch_m: tuple = (defaults.PIXEL_PITCH_UM * 1e-6,) * 2  # (x, y), as assemble converts pixel_pitch_um
+    sensitivities: str = defaults.SENSITIVITIES  # a colour.MSDS_CAMERA_SENSITIVITIES key, or "mono"
+    peak_qe: float = defaults.PEAK_QE
+    cfa_pattern: str | None = defaults.CFA  # a Bayer name or 2-D tile of channel letters; None: every channel
+    full_well_e: float = defaults.FULL_WELL_E
+    read_noise_e: float = defaults.READ_NOISE_E
+    dark_current_e_per_s: float = defaults.DARK_CURRENT_E_PER_S
+    base_gain_dn_per_e: float = defaults.BASE_GAIN_DN_PER_E
+    base_iso: float = defaults.BASE_ISO
+    iso: float = defaults.ISO
+    adc_bits: int = defaults.ADC_BITS
+    black_level_dn: int = defaults.BLACK_LEVEL_DN
     shot_noise: bool = True
     read_noise: bool = True
     dark_noise: bool = True

@@ -104,7 +104,7 @@ def test_clipped_white_develops_to_neutral(tmp_path, illuminant, mode):
 
 @pytest.mark.parametrize("mode", MODES)
 def test_full_well_limited_sensor_saturates_below_the_white_level(mode):
-    """The default sensor fills its well at 3949 DN, below the 4095 white level, and read noise scatters the
+    """The default sensor fills its well at 3964 DN, below the 4095 white level, and read noise scatters the
     full pixels: the saturation level camsim.assemble gives the step (pipeline.saturation_dn: the full well
     less 4 sigma of that noise) makes the white neutral; the white level would not."""
     illuminant = "D65"

@@ -61,7 +61,8 @@ def test_mean_electrons_flat_band_image():
 
 def test_band_convention_matches_photon_count():
     """Rendered band integrals with model.bands, times band_scale, give the camera-equation photon count."""
-    model = SensorModel(resolution=(3, 2), shot_noise=False, read_noise=False, dark_noise=False)
+    model = SensorModel(resolution=(3, 2), pixel_pitch_m=(3.45e-6, 3.45e-6), shot_noise=False, read_noise=False,
+                        dark_noise=False)
     radiance = np.full(WAVELENGTHS_NM.size, 0.01)  # W m^-2 sr^-1 nm^-1
     weights, band_scale = model.bands(WAVELENGTHS_NM)
     assert weights.max() == pytest.approx(1.0)
@@ -126,8 +127,10 @@ def test_full_well_clipping():
     assert electrons[0, 0] == 10_000 and electrons[0, 1] < 10_000
     model = SensorModel(resolution=(4, 2), read_noise=False, dark_noise=False)
     frame = model.expose(np.full((2, 4, 3), 1e3, np.float32), 1e18, 2.0, 0.05, 0.05, 1.0, np.random.default_rng(5))
-    assert frame.metadata["full_well_dn"] == 3949 < frame.white_level_dn
-    np.testing.assert_array_equal(frame.dn, 3949)
+    full_well_dn = round(0.39 * 10_000) + 64  # the default sensor: gain x full well + black level
+    assert (model.base_gain_dn_per_e, model.full_well_e, model.black_level_dn) == (0.39, 10_000, 64)
+    assert frame.metadata["full_well_dn"] == full_well_dn < frame.white_level_dn
+    np.testing.assert_array_equal(frame.dn, full_well_dn)
 
 
 def test_stage_rng_streams():
@@ -327,7 +330,8 @@ def test_fast_srgb8_equals_colour_science_for_every_decision_point():
 
 def test_develop_grey_card_end_to_end():
     """Noiseless 18 % grey card under A, developed with illuminant white balance and the CCM: neutral sRGB."""
-    model = SensorModel(resolution=(32, 24), shot_noise=False, read_noise=False, dark_noise=False)
+    model = SensorModel(resolution=(32, 24), pixel_pitch_m=(3.45e-6, 3.45e-6), base_gain_dn_per_e=0.37,
+                        shot_noise=False, read_noise=False, dark_noise=False)
     spd = spectral.illuminant_spd("A", WAVELENGTHS_NM)
     weights, band_scale = model.bands(WAVELENGTHS_NM)
     rendered = np.trapezoid(0.18 * 4e-5 * spd[:, None] * weights, WAVELENGTHS_NM, axis=0)  # ~300-800 DN
