@@ -30,6 +30,7 @@ from . import yamlio
 
 Component = Annotated[float, Field(ge=-1e6, le=1e6)]
 Direction = tuple[Component, Component, Component]
+FNumber = Annotated[float, Field(ge=0.5, le=1000)]  # 0.5: the limit of a lens in air (NA 1)
 Positive = Annotated[float, Field(gt=0)]
 # A name that becomes a file or folder name: letters, digits, '_', '-', '.', starting with a letter or digit.
 SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
@@ -251,7 +252,7 @@ class CameraConfig(_Strict):
         "non-square pixels.")
     focal_length_mm: Annotated[float, Field(ge=0.1, le=1e4)] = Field(8.0, description="Focal length f in "
                                                                                       "millimetres (0.1-10000).")
-    f_number: Annotated[float, Field(ge=0.5, le=1000)] = Field(
+    f_number: FNumber = Field(
         4.0, description="f-number N (0.5, the limit of a lens in air, to 1000); aperture diameter A = f / N.")
     focus_distance_m: Annotated[float, Field(gt=0, le=1e6)] = Field(
         0.6, description="Object distance s in focus, metres from the lens; must exceed the focal length.")

@@ -38,7 +38,7 @@ from . import common, depth_edges
 class DofStudyConfig(cfgmod._Strict):
     """The sweep. Every combination of the lists is one setting."""
 
-    f_numbers: list[Annotated[float, Field(ge=0.5, le=1000)]] = Field(
+    f_numbers: list[cfgmod.FNumber] = Field(
         min_length=1, max_length=100, description="f-numbers N to sweep (0.5-1000).")
     focus_distances_m: list[Annotated[float, Field(gt=0, le=1e6)]] = Field(
         min_length=1, max_length=100, description="Focus distances s, metres.")

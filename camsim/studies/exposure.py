@@ -28,7 +28,7 @@ from ..measurements import patch_pixels, project_points, target_at  # the run me
 from . import common
 
 class ExposureStudy(cfgmod._Strict):
-    f_numbers: list[Annotated[float, Field(ge=0.5, le=1000)]] = Field(min_length=1, max_length=100,
+    f_numbers: list[cfgmod.FNumber] = Field(min_length=1, max_length=100,
                                                                       description="f-numbers N of the grid.")
     exposure_times_s: list[Annotated[float, Field(gt=0, le=3600)]] = Field(
         min_length=1, max_length=100, description="Exposure times of the grid, seconds.")
