@@ -64,7 +64,8 @@ def main(repeats: int = 5) -> int:
     print(f"  {'digest alone':36s} {digest * 1e3:9.2f} ms")
     print(f"render throughput: {w * h * spp / render / 1e6:.2f} Mrays/s")
     extra = t["user_scene.load (with the digest)"] - t["mi.load_file (baseline)"]
-    print(f"the load with its digest / mi.load_file: {t['user_scene.load (with the digest)'] / t['mi.load_file (baseline)']:.3f}x; "
+    ratio = t["user_scene.load (with the digest)"] / t["mi.load_file (baseline)"]
+    print(f"the load with its digest / mi.load_file: {ratio:.3f}x; "
           f"its extra time {extra * 1e3:.2f} ms, the digest alone {digest * 1e3:.2f} ms = "
           f"{100 * digest / render:.3f} % of one {spp}-spp render (limit 5 %)")
     return 0

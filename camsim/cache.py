@@ -6,11 +6,12 @@ Layout: ``ROOT/renders-v2/KK/KEY.camsim-render``, KEY the hex SHA-256 of the key
 a header line (JSON: the entry's own KEY, the arrays' names, dtypes and shapes, the payload's length), a line with
 the SHA-256 of the header line and the payload together, then the raw arrays. It is written to a temporary name
 in the same folder and renamed into place, so a reader sees a whole entry or none. A reader takes an entry only
-when it is a regular file whose checksum, length, layout and key all hold (two entries exchanged on disk, a
-damaged header, a partial file all fail); anything else is removed (a folder only when empty: camsim never
-deletes what it did not write), counted, reported in one line by the command and rendered again, never used. A hit refreshes the entry's modification time; when the cache grows
-beyond its size limit the least recently used entries are removed. Only files with camsim's entry names are ever
-removed: ``camsim cache clear`` leaves anything else in the folder alone.
+when it is a regular file whose checksum, length, layout and key all hold (two entries exchanged on disk, a damaged
+header, a partial file all fail); anything else is removed (a folder only when empty: camsim never deletes what it
+did not write), counted, reported in one line by the command and rendered again, never used. A hit refreshes the
+entry's modification time; when the cache grows beyond its size limit the least recently used entries are removed.
+Only files with camsim's entry names are ever removed: ``camsim cache clear`` leaves anything else in the folder
+alone.
 
 A cache that cannot be written (full disk, quota, read-only) is turned off for the rest of the process with one
 warning; the run goes on rendering. Where the cache lives: ``--cache DIR``, else ``$CAMSIM_CACHE_DIR``, else

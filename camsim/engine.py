@@ -7,9 +7,9 @@ embedded Dask ``LocalCluster`` or on a Dask cluster (``camsim.distributed``), wi
 cells and their renders made and taken from the render cache. Every finished cell is kept in the command's
 resume journal beside ``--out`` (``camsim.resume``) as it arrives: its files in ``cells/NAME/``, then its record
 (with the cell's key, ``camsim.keys.inputs_digest``: everything it depends on, files by their bytes) in
-``timings/NAME.json``; a cell is finished when its record holds its key, so ``--resume`` after an interruption
-runs only what is missing, and a cell whose inputs changed since is run again (and named). The caller reads the cells' files back (``Session.files``) and writes its outputs; the
-journal is discarded once they are in place.
+``timings/NAME.json``; a cell is finished when its record holds its key, so ``--resume`` after an interruption runs
+only what is missing, and a cell whose inputs changed since is run again (and named). The caller reads the cells'
+files back (``Session.files``) and writes its outputs; the journal is discarded once they are in place.
 """
 from __future__ import annotations
 

@@ -1,11 +1,11 @@
 """What a result depends on, defined once: the render cache's keys, the sweeps' render groups and the resume
 journals' cell keys all derive from the functions here, so a new input cannot enter one and miss another.
 
-* A **film** is keyed by its ``FilmRequest``: every value the render function (``camsim.capture.render_view``)
-  is given besides the Mitsuba scene -- the lens, the pose, the sensor's band curves (by their values, never their
-  count), spp, seed, the sampler that renders (auto resolved), the cos^4 weight, the scene unit and, only when something moves during the
-  exposure, the shutter and the camera's motion. The render function reads nothing else, so nothing else can
-  change a film.
+* A **film** is keyed by its ``FilmRequest``: every value the render function (``camsim.capture.render_view``) is
+  given besides the Mitsuba scene -- the lens, the pose, the sensor's band curves (by their values, never their
+  count), spp, seed, the sampler that renders (auto resolved), the cos^4 weight, the scene unit and, only when
+  something moves during the exposure, the shutter and the camera's motion. The render function reads nothing else,
+  so nothing else can change a film.
 * The **scene** part of every render key (``scene_inputs``, with the versions in ``scene_key``): camsim's targets
   and light, the integrator, the wavelength grid, and a user's scene by the digest of what Mitsuba loaded
   (``renderer.user_scene.UserScene.digest``: the parser's state and the bytes of every file it read).

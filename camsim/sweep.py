@@ -15,12 +15,12 @@ A sweep file::
                                              # path inside the cell's folder: no '..', not absolute)
     plot: {x: views.generate.count, y: calib_fx_error_over_std, hue: camera.f_number}   # optional
 
-Everything is checked before anything runs: an axis key that is no config key (against the config schema), an
-empty axis, axes of unequal length in zip mode, more than MAX_CELLS cells, and every cell's config as ``camsim
-validate`` checks it (the error names the cell, its values and the key). Each cell is a ``camsim run`` (``camsim.runner``) of the base
-with the cell's values; its folder is ``cells/cell_NNNN/``, and the table ``results.csv`` / ``results.parquet``
-has one row per cell: the cell, the SHA-256 of its resolved config (``config_hash``), its axis values, its
-status and the metrics read from the files the run wrote (calibration error, std and error/std per parameter
+Everything is checked before anything runs: an axis key that is no config key (against the config schema), an empty
+axis, axes of unequal length in zip mode, more than MAX_CELLS cells, and every cell's config as ``camsim validate``
+checks it (the error names the cell, its values and the key). Each cell is a ``camsim run`` (``camsim.runner``) of
+the base with the cell's values; its folder is ``cells/cell_NNNN/``, and the table ``results.csv`` /
+``results.parquet`` has one row per cell: the cell, the SHA-256 of its resolved config (``config_hash``), its axis
+values, its status and the metrics read from the files the run wrote (calibration error, std and error/std per parameter
 against the truth, RMS errors, clipping, EV, render noise, and what ``camsim.measurements`` measured: the SNR of
 flat patches, the blur and MTF50 of edges, the Delta E 2000 of a colour chart, each with its prediction).
 Timings and where a cell ran are in ``timings.csv``, the one file that differs between two executions.

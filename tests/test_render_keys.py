@@ -24,7 +24,7 @@ import pytest
 import yaml
 from pydantic import BaseModel
 
-from conftest import ROOT, tiny_config, with_overrides, write_config
+from conftest import tiny_config, write_config
 
 # Settings that no render depends on: the sensor after the charge is collected (gain, noise, ADC, the CFA's
 # layout), the pipeline, outputs, calibration, the flat-field procedure, reporting (circle of confusion),
