@@ -99,7 +99,7 @@ def run(cfg: Config | str | Path | Mapping, out: str | Path, *, seed: int | None
                       "`camsim study NAME CONFIG` runs the study", UserWarning, stacklevel=2)
     if seed is not None:
         cfg = cfgmod.with_seed(cfg, seed)
-    source = getattr(cfg, "_source", None)
+    source = cfg.source_file
     config_path = Path(source) if source and Path(source).is_file() else None
     if cfg.rig is not None:
         from .rig import run as run_rig

@@ -81,7 +81,7 @@ def _with(cfg, base: dict, cam, index: int, view_poses) -> cfgmod.Config:
     if view_poses is not None:
         data["views"] = {"poses": view_poses}
     out = cfgmod.Config.model_validate(data)
-    out._source, out._lines = cfg._source, cfg._lines
+    out.read_from(cfg.source_file, cfg.line_map)
     return out
 
 

@@ -40,7 +40,7 @@ def parse_study(cfg: cfgmod.Config, study_model):
     try:
         return study_model.model_validate(cfg.study)
     except ValidationError as exc:
-        raise cfgmod.ConfigError(*cfgmod.error_lines(exc, cfg.study, cfg._source, cfg._lines, study_model,
+        raise cfgmod.ConfigError(*cfgmod.error_lines(exc, cfg.study, cfg.source_file, cfg.line_map, study_model,
                                                      ("study",))) from None
 
 

@@ -35,7 +35,7 @@ from .. import assemble, html_report, outdir, seeds
 from .. import config as cfgmod
 from . import common, depth_edges
 
-class DofStudyConfig(cfgmod._Strict):
+class DofStudyConfig(cfgmod.Strict):
     """The sweep. Every combination of the lists is one setting."""
 
     f_numbers: list[cfgmod.FNumber] = Field(

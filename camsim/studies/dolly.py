@@ -23,7 +23,7 @@ from pydantic import Field, model_validator
 from .. import config as cfgmod
 from . import common
 
-class DollyStudy(cfgmod._Strict):
+class DollyStudy(cfgmod.Strict):
     focal_lengths_mm: tuple[Annotated[float, Field(ge=0.1, le=1e4)], Annotated[float, Field(ge=0.1, le=1e4)]] = \
         Field(description="First and last focal length, mm.")
     frames: Annotated[int, Field(ge=2, le=240)] = Field(12, description="Number of frames.")

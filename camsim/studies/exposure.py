@@ -27,7 +27,7 @@ from .. import config as cfgmod
 from ..measurements import patch_pixels, project_points, target_at  # the run measures patches too
 from . import common
 
-class ExposureStudy(cfgmod._Strict):
+class ExposureStudy(cfgmod.Strict):
     f_numbers: list[cfgmod.FNumber] = Field(min_length=1, max_length=100,
                                                                       description="f-numbers N of the grid.")
     exposure_times_s: list[Annotated[float, Field(gt=0, le=3600)]] = Field(
