@@ -72,7 +72,6 @@ class Strict(BaseModel):
         return data
 
 
-
 class Documented(Strict):
     """A model read from a YAML document: it keeps the document's file name and {key path: line} map, so that a
     problem found after validation (a study block, a physics check) names the file, line and key as the loader's
