@@ -20,6 +20,7 @@ from pathlib import Path
 
 from . import config as cfgmod
 from .config import Config, ConfigError
+from .overrides import Blocked, set_path
 
 
 def _copy_tree(value):
@@ -46,12 +47,11 @@ def load(source: str | Path | Mapping, overrides: Mapping | None = None) -> Conf
     for dotted, value in (overrides or {}).items():
         if not isinstance(data, dict):
             break  # parse() reports a document that is not a mapping
-        node, keys = data, str(dotted).split(".")
-        for i, key in enumerate(keys[:-1]):
-            node = node.setdefault(key, {})
-            if not isinstance(node, dict):
-                raise ConfigError(f"{name}: override {dotted}: {'.'.join(keys[:i + 1])} is not a mapping")
-        node[keys[-1]] = _copy_tree(value)
+        keys = str(dotted).split(".")
+        try:
+            set_path(data, tuple(keys), _copy_tree(value))
+        except Blocked as exc:
+            raise ConfigError(f"{name}: override {dotted}: {'.'.join(keys[:exc.depth])} is not a mapping") from None
     return cfgmod.parse(data, name, lines, base_dir)
 
 

@@ -48,6 +48,7 @@ from pathlib import Path
 from pydantic import BaseModel
 
 from . import config as cfgmod
+from . import overrides
 
 TOP_KEYS = ("name", "base", "set", "mode", "axes", "metrics", "plot")
 # Every cell is checked in this process before any runs (0.13 s a cell measured for a 32x24 config on 2 cores: 22
@@ -136,28 +137,14 @@ def split_key(key: str) -> tuple:
 
 
 def set_key(data: dict, parts: tuple, value) -> None:
-    """Set ``parts`` in the document ``data`` (sections created; list entries by index must exist)."""
-    node = data
-    for i, part in enumerate(parts[:-1]):
-        if isinstance(part, int):
-            if not isinstance(node, list) or part >= len(node):
-                raise KeyError(f"{cfgmod.format_loc(parts[:i + 1])}: the base config has no such entry")
-            if not isinstance(node[part], (dict, list)):
-                node[part] = {}
-            node = node[part]
-        else:
-            if not isinstance(node, dict):
-                raise KeyError(f"{cfgmod.format_loc(parts[:i])}: is not a section in the base config")
-            if not isinstance(node.get(part), (dict, list)):
-                node[part] = {}
-            node = node[part]
-    last = parts[-1]
-    if isinstance(last, int):
-        if not isinstance(node, list) or last >= len(node):
-            raise KeyError(f"{cfgmod.format_loc(parts)}: the base config has no such entry")
-    elif not isinstance(node, dict):
-        raise KeyError(f"{cfgmod.format_loc(parts[:-1])}: is not a section in the base config")
-    node[last] = copy.deepcopy(value)
+    """Set ``parts`` in the document ``data`` (sections created, values in the way replaced by one; list entries
+    by index must exist): ``camsim.overrides.set_path``."""
+    try:
+        overrides.set_path(data, parts, copy.deepcopy(value), replace_values=True)
+    except overrides.Blocked as exc:
+        where = cfgmod.format_loc(parts[:exc.depth])
+        raise KeyError(f"{where}: the base config has no such entry" if exc.reason == "missing"
+                       else f"{where}: is not a section in the base config") from None
 
 
 # --- loading ---------------------------------------------------------------------------------------------------
