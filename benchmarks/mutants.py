@@ -191,10 +191,8 @@ SENSOR = [{'id': 'sensor-dark-temperature-sign',
           "too low, so real saturated pixels sit above the metadata's saturation code"},
  {'id': 'radiometry-band-scale-divided',
   'path': 'sensor/radiometry.py',
-  'old': '    scale = (irradiance_factor(f_number, focal_length_m, image_distance_m) * band_scale * '
-         'pixel_area_m2\n',
-  'new': '    scale = (irradiance_factor(f_number, focal_length_m, image_distance_m) / band_scale * '
-         'pixel_area_m2\n',
+  'old': '    scale = irradiance_factor_sr * band_scale * pixel_area_m2 * exposure_time_s\n',
+  'new': '    scale = irradiance_factor_sr / band_scale * pixel_area_m2 * exposure_time_s\n',
   'tests': ['tests/test_sensor.py::test_mean_electrons_flat_band_image',
             'tests/test_sensor.py::test_band_convention_matches_photon_count'],
   'what': 'inverted band-normalisation convention: the rendered band integrals (B_c / band_scale) are divided by '

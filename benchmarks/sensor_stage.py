@@ -21,13 +21,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from camsim.optics.thin_lens import irradiance_factor  # noqa: E402
 from camsim.sensor import cfa, radiometry  # noqa: E402
 from camsim.sensor.model import SensorModel  # noqa: E402
 from camsim.sensor.noise_model import NoiseModel, fixed_pattern  # noqa: E402
 
 NOISE = NoiseModel(prnu_pixel=0.01, prnu_row=0.003, prnu_column=0.004, dsnu_pixel_e=3.0, dsnu_row_e=1.0,
                    dsnu_column_e=1.5, row_noise_e=1.0, temperature_c=32.0, hot_pixel_fraction=1e-4, fpn_seed=1)
-OPTICS = (2e18, 2.8, 0.05, 0.0505)  # band_scale [e-/J], N, f [m], d1 [m]
+OPTICS = (2e18, irradiance_factor(2.8, 0.05, 0.0505))  # band_scale [e-/J], G of N, f [m], d1 [m]
 EXPOSURE_S = 0.01
 
 

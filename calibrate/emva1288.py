@@ -191,12 +191,10 @@ def snr_model(mu_p, eta, sigma_d_e, k_dn_per_e, dsnu_e=0.0, prnu_fraction=0.0):
 
 
 def _save(fig, path):
-    """Atomic write: a temporary name in the same folder, then rename."""
-    import os
+    """The figure as a PNG put in place whole (``camsim.atomic``)."""
+    from camsim import atomic
 
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, dpi=120, format="png")
-    os.replace(tmp, path)
+    atomic.write(path, lambda tmp: fig.savefig(tmp, dpi=120, format="png"))
 
 
 def plot(ptc: PhotonTransfer, result: Emva1288Result, out_dir):

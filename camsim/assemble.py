@@ -33,8 +33,9 @@ MIN_CALIBRATION_VIEWS = 3
 
 
 @dataclass(frozen=True)
-class View:
-    """One camera pose: name, R (world -> camera), t (m), and where it came from in the config."""
+class ConfigView:
+    """One camera pose as the config gives it: name, R (world -> camera), t (m), and where it came from in the
+    config (its key, for messages); the truth's ``calibrate.camera_model.View`` is its name and pose."""
 
     name: str
     R: np.ndarray
@@ -77,7 +78,7 @@ class Assembly:
     cfg: cfgmod.Config
     lens: ThinLensCamera
     sensor: SensorModel
-    views: list[View]
+    views: list[ConfigView]
     colour: Colour
     steps: list[dict]
     chart: dict | None
@@ -171,7 +172,7 @@ def sensor_of(cfg: cfgmod.Config) -> SensorModel:
                         "cfa: null") from None
 
 
-def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
+def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[ConfigView]:
     """Every view's pose, with the physical checks: every target in front of the lens. ``others``: (lens, R, t)
     of more cameras fixed to this one (a rig: X_other = R X_this + t); generated views show the board to all."""
     if cfg.views.poses is not None:
@@ -188,7 +189,7 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
                 if depth.min() <= lens.focal_length_m:
                     raise cfg.error(key, f"target {k} ({target['type']}) reaches behind the lens (z = "
                                     f"{depth.min():.3f} m); move the camera back")
-            views.append(View(p.name or f"view_{i:03d}", R, t, key))
+            views.append(ConfigView(p.name or f"view_{i:03d}", R, t, key))
         return views
     gen = cfg.views.generate
     board = cfg.corner_target.model_dump()
@@ -229,7 +230,7 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
     except ValueError as exc:
         rig = f" (the board must show whole in all {len(others) + 1} cameras of the rig)" if others else ""
         raise cfg.error(("views", "generate"), f"{exc}{rig}{_why_no_views(cfg, lens, board, outline)}") from None
-    return [View(f"view_{i:03d}", world(R), t, ("views", "generate")) for i, (R, t) in enumerate(found)]
+    return [ConfigView(f"view_{i:03d}", world(R), t, ("views", "generate")) for i, (R, t) in enumerate(found)]
 
 
 def _why_no_views(cfg, lens, board, outline) -> str:
@@ -247,7 +248,7 @@ def _why_no_views(cfg, lens, board, outline) -> str:
     return ""
 
 
-def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> camera_model.CameraModel:
+def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[ConfigView]) -> camera_model.CameraModel:
     """truth/camera.json: the lens's K and its distortion, Brown-Conrady [k1, k2, p1, p2, k3] or, for a fisheye,
     kannala_brandt [k1, k2, k3, k4] (what the renderer's projection, optics.projection.project_lens, uses)."""
     board = cfg.board
@@ -264,7 +265,7 @@ def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> 
                                           "rotation_deg": list(board.rotation_deg)})
 
 
-def colorchecker_truth(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> dict | None:
+def colorchecker_truth(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[ConfigView]) -> dict | None:
     """Where each ColorChecker patch lands in each view: its four corners in pixels (OpenCV convention, through
     the lens's distortion), from the known scene layout; None without a colorchecker target."""
     import colour
@@ -336,7 +337,7 @@ def steps_of(cfg: cfgmod.Config, sensor: SensorModel) -> list[dict]:
 
 def dng_tags_of(cfg: cfgmod.Config, lens: ThinLensCamera, sensor: SensorModel, colour: Colour) -> dict | None:
     """The DNG tags every view shares, or None when no DNG is written (output.dng off, or a CFA the writer does not
-    export); the per-view ones (exposure time, NoiseProfile) come with each frame. Model and UniqueCameraModel
+    export); the per-view ones (exposure time, ISO, NoiseProfile) come with each frame (``sensor.dng.write_frame``). Model and UniqueCameraModel
     name the sensor: "camsim PRESET" for a sensor.preset, else "camsim SENSITIVITIES CFA PITCH um". WhiteLevel is
     where the pixels saturate (sensor.pipeline.saturation_dn: the full well less 4 sigma of the readout noise when
     it fills before the ADC's maximum), so a raw developer clips, and with it neutralises, what the sensor
@@ -356,7 +357,7 @@ def dng_tags_of(cfg: cfgmod.Config, lens: ThinLensCamera, sensor: SensorModel, c
     matrix, neutral = dng.xyz_to_camera_matrix(wl, qe, illum), dng.as_shot_neutral(wl, qe, illum)
     return {"color_matrix": matrix, "calibration_illuminant": cfg.illumination.illuminant,
             "as_shot_neutral": neutral, "forward_matrix": dng.forward_matrix(matrix, neutral), "f_number": n,
-            "iso": sensor.iso, "focal_length_mm": f_mm, "camera_model": f"camsim {name}",
+            "focal_length_mm": f_mm, "camera_model": f"camsim {name}",
             "lens_model": f"camsim {'pinhole' if cfg.camera.pinhole else 'thin lens'} {f_mm:g} mm f/{n:g}",
             "lens_info": (f_mm, f_mm, n, n), "pixel_pitch_m": tuple(sensor.pixel_pitch_m),
             "datetime_original": cfg.output.datetime_original,
@@ -380,7 +381,7 @@ def assemble(cfg: cfgmod.Config) -> Assembly:
             R, t, focus = scene_view
             if focus is not None and "focus_distance_m" not in cfg.camera.model_fields_set:
                 lens = dataclasses.replace(lens, focus_distance_m=focus)
-            views = [View("view_000", R, t, ("scene", "camera_from_scene"))]
+            views = [ConfigView("view_000", R, t, ("scene", "camera_from_scene"))]
     if cfg.views is not None:
         views = views_of(cfg, lens)
     asm = Assembly(cfg, lens, sensor, views, colour, steps, chart, dng_tags_of(cfg, lens, sensor, colour),
@@ -429,7 +430,7 @@ def load_user_scene(cfg: cfgmod.Config):
     return loaded, pose
 
 
-def _in_view(lens: ThinLensCamera, view: View, outline: np.ndarray) -> bool:
+def _in_view(lens: ThinLensCamera, view: ConfigView, outline: np.ndarray) -> bool:
     """Whether any part of a target's outline (four corners, in front of the lens) reaches the image: the corners'
     bounding box in pixels overlaps it (a coarse test; it never misses a target that is in view)."""
     uv, z = projection.project_lens(lens, view.R, view.t, outline)
@@ -526,8 +527,8 @@ def check_exposure(asm: Assembly) -> list[str]:
     band = np.trapezoid(radiance[:, None] * colour.band_weights, colour.wavelengths, axis=0)
     from camsim.sensor import radiometry
 
-    electrons = float(radiometry.mean_electrons(band, colour.band_scale, lens.f_number, lens.focal_length_m,
-                                                lens.image_distance_m, radiometry.pixel_area_m2(*lens.pixel_pitch_m),
+    electrons = float(radiometry.mean_electrons(band, colour.band_scale, lens.irradiance_factor,
+                                                radiometry.pixel_area_m2(*lens.pixel_pitch_m),
                                                 cfg.sensor.exposure_time_s).max())
     electrons += sensor.dark_current_at_temperature_e_per_s * cfg.sensor.exposure_time_s
     limit = min(sensor.full_well_e, (sensor.white_level_dn - sensor.black_level_dn) / sensor.gain_dn_per_e)

@@ -32,7 +32,6 @@ import json
 import math
 import os
 import re
-import secrets
 import stat
 import threading
 from dataclasses import dataclass, field
@@ -40,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import outdir
+from . import atomic, outdir
 
 MAGIC = b"camsim-render-v2\n"
 SUBDIR = "renders-v2"
@@ -366,7 +365,7 @@ class RenderStore:
 
 def _link(src: Path, dst: Path) -> bool:
     """Hard-link ``src`` to ``dst`` (replacing it atomically); False where the file system cannot."""
-    tmp = dst.with_name(f".{dst.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
+    tmp = atomic.temp_name(dst, "tmp")
     try:
         os.link(src, tmp)
     except OSError as exc:
@@ -383,17 +382,14 @@ def _link(src: Path, dst: Path) -> bool:
 
 
 def _atomic_write(path: Path, data) -> None:
-    """``data`` (bytes, or a list of buffers written in turn) to a temporary name, renamed to ``path``."""
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}-{secrets.token_hex(4)}")
-    try:
+    """``data`` (bytes, or a list of buffers written in turn) to a temporary name (``.NAME.tmp-PID-TOKEN``, what
+    the stale-temp sweep recognises), renamed to ``path`` (``camsim.atomic``)."""
+    def write(tmp):
         with open(tmp, "wb") as f:
             for chunk in (data if isinstance(data, list) else [data]):
                 f.write(chunk)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
+
+    atomic.write(path, write, tag="tmp")
 
 
 class Stores:

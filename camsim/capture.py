@@ -100,8 +100,8 @@ def meter_scale(mi, cfg: cfgmod.Config, user, wavelengths_nm) -> tuple[float, di
 
 def channel_rate_e_per_s(sensor, lens, integrals, band_scale) -> np.ndarray:
     """Expected signal electrons per second of every channel at every pixel [H, W, C] (the camera equation)."""
-    return radiometry.mean_electrons(integrals, band_scale, lens.f_number, lens.focal_length_m,
-                                     lens.image_distance_m, radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0)
+    return radiometry.mean_electrons(integrals, band_scale, lens.irradiance_factor,
+                                     radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0)
 
 
 def signal_rate_e_per_s(sensor, lens, integrals, band_scale) -> np.ndarray:
@@ -324,6 +324,5 @@ class Camera:
                threads=None):
         """RawFrame of ``film`` through the sensor (at ``iso``, default the configured one)."""
         sensor = self.asm.sensor if iso is None else dataclasses.replace(self.asm.sensor, iso=iso)
-        return sensor.expose(film, self.asm.colour.band_scale, lens.f_number, lens.focal_length_m,
-                             lens.image_distance_m, exposure_time_s, rng, keep_electrons_mean=keep_electrons_mean,
-                             threads=threads)
+        return sensor.expose(film, self.asm.colour.band_scale, lens.irradiance_factor, exposure_time_s, rng,
+                             keep_electrons_mean=keep_electrons_mean, threads=threads)

@@ -34,6 +34,8 @@ from typing import Iterator
 
 from camsim.calibrate import jsonio
 
+from . import atomic
+
 MANIFEST = ".camsim.json"
 STATUS = "status.json"
 _STAGING = re.compile(r"^\.(?P<name>.+)\.camsim-(?:staging|old)-(?P<pid>\d+)-(?P<start>\d+)-[0-9a-f]{8}$")
@@ -317,17 +319,8 @@ def check_file(path: Path | str, is_ours) -> Path:
 
 
 def write_file(path: Path, data: str | bytes) -> None:
-    """Write ``data`` to a temporary name beside ``path``, then rename it into place (nothing half-written)."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.camsim-{os.getpid()}-{secrets.token_hex(4)}")
-    try:
-        if isinstance(data, str):
-            tmp.write_text(data, encoding="utf-8")
-        else:
-            tmp.write_bytes(data)
-        with _signals_blocked():
-            os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
-        raise
+    """Write ``data`` to a temporary name beside ``path``, then rename it into place (nothing half-written;
+    ``camsim.atomic``), signals deferred during the rename."""
+    write = (lambda tmp: tmp.write_text(data, encoding="utf-8")) if isinstance(data, str) else (
+        lambda tmp: tmp.write_bytes(data))
+    atomic.write(path, write, tag="camsim", around_replace=_signals_blocked)

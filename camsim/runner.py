@@ -62,7 +62,7 @@ def channel_calibration(asm: assemble.Assembly, corners_per_view, names, out_dir
     return result.summary(expected)
 
 
-def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, frame, exposure_time_s: float):
+def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, frame):
     """The view's files: radiance EXR, raw PNG and DNG, the developed images (pipeline steps) and the 16-bit
     linear gray image calibration measures; returns the gray image (uint16), its path and the developed state."""
     cfg = asm.cfg
@@ -73,9 +73,7 @@ def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, fra
     if cfg.output.raw_png:
         sensor_io.write_png16(staging / "raw" / f"{name}.png", frame.dn)
     if asm.dng_tags is not None:
-        profile = dng.noise_profile(asm.sensor, exposure_time_s, asm.dng_tags["white_level_dn"])
-        dng.write_dng(staging / "raw" / f"{name}.dng", frame.dn, frame.cfa_pattern, frame.black_level_dn,
-                      exposure_time_s=exposure_time_s, noise_profile=profile, **asm.dng_tags)
+        dng.write_frame(staging / "raw" / f"{name}.dng", frame, asm.sensor, **asm.dng_tags)
     # Geometry is measured on linear gray from white-balanced camera RGB: the colour correction's negative terms
     # amplify demosaicing error at sharp edges (corner error 0.17 px RMS on the sRGB image, 0.05 px on this one,
     # measured on the default scene).
@@ -108,7 +106,7 @@ def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly,
     # One noise thread: the run's parallelism is the worker threads and the render (same draws for any count).
     frame = camera.expose(integrals, asm.lens, exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", index),
                           keep_electrons_mean=False, threads=1)
-    gray16, path, state = _write_view(staging, asm, name, integrals, frame, exposure_time_s)
+    gray16, path, state = _write_view(staging, asm, name, integrals, frame)
     out = ViewOutput(path)
     if measurements.measurable(cfg):
         out.measurements = measurements.view_measurements(asm, asm.views[index], integrals, frame, state,

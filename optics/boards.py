@@ -160,7 +160,7 @@ def object_points(inner_corners, square_m: float) -> np.ndarray:
     return np.stack([i.ravel() * square_m, j.ravel() * square_m, np.zeros(nx * ny)], axis=1)
 
 
-def board_object_points(target: dict) -> np.ndarray | None:
+def target_object_points(target: dict) -> np.ndarray | None:
     """Object points of a corner target in its own frame, id order (checkerboard: row-major inner corners;
     charuco: chessboard corners; aprilgrid: Kalibr's points); None for targets without corners."""
     kind = target["type"]

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .boards import board_extent_m, board_object_points, object_points
+from .boards import board_extent_m, object_points, target_object_points
 from .poses import rotation_from_euler_deg
 
 
@@ -70,7 +70,7 @@ def target_points_world(target: dict) -> np.ndarray | None:
     if target["type"] == "checkerboard":
         return _to_world(target, object_points(target["inner_corners"], target["square_mm"] * 1e-3))
     if target["type"] in ("charuco", "aprilgrid"):
-        return _to_world(target, board_object_points(target))
+        return _to_world(target, target_object_points(target))
     return None
 
 

@@ -11,6 +11,7 @@ LensModel) live in the EXIF IFD only, in ascending tag order, where EXIF puts th
 timestamp is the configured DateTimeOriginal: the same frame gives the same bytes.
 """
 
+import dataclasses
 import io
 from fractions import Fraction
 from pathlib import Path
@@ -95,6 +96,16 @@ def write_dng(path, mosaic_uint16, pattern, black_level_dn, white_level_dn, **ta
     data = encode_dng(mosaic_uint16, pattern, black_level_dn, white_level_dn, **tags)
     Path(path).write_bytes(data)
     return Path(path)
+
+
+def write_frame(path, frame, sensor, white_level_dn, **tags):
+    """A RawFrame (``sensor.model.SensorModel.expose``) as a DNG: its mosaic, black level, exposure time and ISO
+    as the frame records them, and the NoiseProfile of ``sensor`` (the model that exposed it) at that ISO and
+    exposure time; ``tags`` those every frame shares (``camsim.assemble.dng_tags_of``)."""
+    exposure_time_s, iso = frame.metadata["exposure_time_s"], frame.metadata["iso"]
+    profile = noise_profile(dataclasses.replace(sensor, iso=iso), exposure_time_s, white_level_dn)
+    return write_dng(path, frame.dn, frame.cfa_pattern, frame.black_level_dn, white_level_dn,
+                     exposure_time_s=exposure_time_s, iso=iso, noise_profile=profile, **tags)
 
 
 # The DNG profile connection space white: D50 as DNG 1.4 chapter 6 writes it ("the XYZ D50 value of

@@ -110,9 +110,10 @@ class SensorModel:
         band_scale = float(weights.max())
         return weights / band_scale, band_scale
 
-    def expose(self, band_integrals, band_scale, f_number, focal_length_m, image_distance_m, exposure_time_s, rng,
-               keep_electrons_mean=True, threads=None):
-        """Band integrals [H, W, C] (as rendered with ``bands``) -> RawFrame; all draws from ``rng``, the same
+    def expose(self, band_integrals, band_scale, irradiance_factor_sr, exposure_time_s, rng, keep_electrons_mean=True,
+               threads=None):
+        """Band integrals [H, W, C] (as rendered with ``bands``) through a lens of ``irradiance_factor_sr`` (its
+        camera equation's G, ``ThinLensCamera.irradiance_factor``) -> RawFrame; all draws from ``rng``, the same
         for any number of ``threads`` (None: the cores)."""
         width, height = self.resolution
         expected = (height, width, len(self.channel_names))
@@ -124,7 +125,7 @@ class SensorModel:
                              "(radiance is a number >= 0: a NaN or negative value in the scene's lights, materials "
                              "or geometry?)")
         area = radiometry.pixel_area_m2(*self.pixel_pitch_m)
-        optics = (band_scale, f_number, focal_length_m, image_distance_m, area, exposure_time_s)
+        optics = (band_scale, irradiance_factor_sr, area, exposure_time_s)
         electrons_mean = radiometry.mean_electrons(band_integrals, *optics) if keep_electrons_mean else None
         if self.cfa_pattern is None:
             signal = electrons_mean if keep_electrons_mean else radiometry.mean_electrons(band_integrals, *optics)
@@ -137,9 +138,8 @@ class SensorModel:
             gain_dn_per_e=self.gain_dn_per_e, black_level_dn=self.black_level_dn,
             white_level_dn=self.white_level_dn, noise=self.noise_model, shot_noise=self.shot_noise,
             dark_noise=self.dark_noise, read_noise_on=self.read_noise, threads=threads)
-        metadata = {"exposure_time_s": exposure_time_s, "iso": self.iso, "f_number": f_number,
-                    "focal_length_m": focal_length_m, "image_distance_m": image_distance_m, "band_scale": band_scale,
-                    "dark_mean_e": dark_mean_e, "full_well_dn": self.full_well_dn,
+        metadata = {"exposure_time_s": exposure_time_s, "iso": self.iso, "irradiance_factor_sr": irradiance_factor_sr,
+                    "band_scale": band_scale, "dark_mean_e": dark_mean_e, "full_well_dn": self.full_well_dn,
                     "sensor": asdict(self)}
         return RawFrame(dn=dn, cfa_pattern=self.cfa_pattern, channel_names=self.channel_names,
                         black_level_dn=self.black_level_dn, white_level_dn=self.white_level_dn,

@@ -120,12 +120,10 @@ def test_memory_rule_bounds_a_real_run(tmp_path):
 
 def test_one_function_per_formula():
     """The shared numpy physics is the only copy: the thin lens's K and the camera equation come from
-    camsim.optics, and the stages use it (a second copy once drifted)."""
+    camsim.optics, and the stages use it (a second copy once drifted; the sensor takes G from the lens)."""
     from camsim.calibrate import geometric
     from camsim.optics import boards, thin_lens
-    from camsim.sensor import radiometry
 
-    assert radiometry.irradiance_factor is thin_lens.irradiance_factor
     lens = thin_lens.ThinLensCamera(0.008, 4.0, 0.6, (3.75e-6, 3.75e-6), (1280, 960))
     d1 = 0.008 * 0.6 / (0.6 - 0.008)  # 1/f = 1/s + 1/d1, written out
     np.testing.assert_allclose(lens.K, [[d1 / 3.75e-6, 0, 639.5], [0, d1 / 3.75e-6, 479.5], [0, 0, 1]], rtol=1e-15)

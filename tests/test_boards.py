@@ -104,7 +104,7 @@ def test_drawn_board_with_a_first_id_detects_with_its_ids(kind):
     mask = charuco_mask(target) if kind == "charuco" else aprilgrid_mask(target)
     img = (np.kron(mask, np.ones((4, 4))) * 255).astype(np.uint8)
     det = detect.detect_board(np.pad(img, 20, constant_values=255), target)
-    n = len(geometry.board_object_points(target))
+    n = len(geometry.target_object_points(target))
     assert det is not None and list(det.ids) == list(range(n))
 
 

@@ -10,6 +10,7 @@ import yaml
 from camsim.calibrate import emva1288
 from camsim.commands import calibrate_radiometric as cr
 from camsim.config import FlatFieldConfig
+from camsim.optics.thin_lens import irradiance_factor
 from camsim.sensor.model import SensorModel
 from camsim.sensor.noise_model import NoiseModel
 
@@ -50,7 +51,7 @@ def sequence():
     band_scale = 1e19
     from camsim.sensor import radiometry
 
-    rate_e = float(radiometry.mean_electrons(integrals, band_scale, 8.0, 0.1, 0.105,
+    rate_e = float(radiometry.mean_electrons(integrals, band_scale, irradiance_factor(8.0, 0.1, 0.105),
                                              radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0).mean())
     ff = FlatFieldConfig()
     ptc, bright, dark, _, pairs, dark_pairs = cr.simulate_sequence(sensor, integrals, band_scale, lens,

@@ -75,7 +75,7 @@ def flat_field(mi):
 def _expose(flat_field, n, t, seed=0):
     sensor, band_scale, films = flat_field
     lens = _lens(n)
-    frame = sensor.expose(films[n], band_scale, n, lens.focal_length_m, lens.image_distance_m, t,
+    frame = sensor.expose(films[n], band_scale, lens.irradiance_factor, t,
                           np.random.default_rng(seed))
     from camsim.sensor.cfa import mosaic
 

@@ -11,6 +11,7 @@ import pytest
 from PIL import Image
 
 from camsim import assemble, config
+from camsim.optics.thin_lens import irradiance_factor
 from camsim.sensor import isp, pipeline, radiometry
 from camsim.sensor.cfa import mosaic
 from camsim.sensor.model import SensorModel
@@ -111,10 +112,10 @@ def test_full_well_limited_sensor_saturates_below_the_white_level(mode):
     sensor = SensorModel(resolution=(96, 64))
     assert sensor.full_well_dn < sensor.white_level_dn
     area = radiometry.pixel_area_m2(*sensor.pixel_pitch_m)
-    per_unit = float(radiometry.mean_electrons(np.ones((1, 1, 1)), 1.0, 4.0, 0.01, 0.01, area, 0.01)[0, 0, 0])
+    per_unit = float(radiometry.mean_electrons(np.ones((1, 1, 1)), 1.0, irradiance_factor(4.0, 0.01, 0.01), area, 0.01)[0, 0, 0])
     # the white 3 x the full well in green (every channel past it), the grey card at 10 % of it
     integrals = _card_and_white(illuminant, white=3.0, grey=0.1) * sensor.full_well_e / per_unit
-    frame = sensor.expose(integrals.astype(np.float32), 1.0, 4.0, 0.01, 0.01, 0.01, np.random.default_rng(5))
+    frame = sensor.expose(integrals.astype(np.float32), 1.0, irradiance_factor(4.0, 0.01, 0.01), 0.01, np.random.default_rng(5))
     base = [s for s in pipeline.default_steps() if s["step"] not in ("highlights", "srgb_png")]
     results = {}
     for name, saturation in (("full well", pipeline.saturation_dn(sensor)), ("white level", None)):

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import yaml
 
+from camsim.optics.thin_lens import irradiance_factor
 from camsim.sensor.noise_model import SATURATING_MEAN_E, NoiseModel, simulate
 from conftest import refused, snapshot, tiny_config, with_overrides, write_config
 
@@ -145,7 +146,7 @@ def test_a_film_of_nan_or_negative_radiance_is_one_line(bad):
     film = np.ones((3, 4, 1), np.float32)
     film[1, 2, 0] = bad
     with pytest.raises(ValueError, match=r"^the rendered radiance is NaN or negative in 1 of 12 values"):
-        sensor.expose(film, 1e18, 2.0, 8e-3, 8.1e-3, 0.01, np.random.default_rng(0))
+        sensor.expose(film, 1e18, irradiance_factor(2.0, 8e-3, 8.1e-3), 0.01, np.random.default_rng(0))
 
 
 def test_a_chain_of_1500_named_xml_files_is_no_recursion_error(mi, tmp_path, capsys):

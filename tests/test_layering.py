@@ -18,6 +18,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = {"camsim": "camsim", "camsim.renderer": "renderer", "camsim.sensor": "sensor",
             "camsim.calibrate": "calibrate", "camsim.optics": "optics"}
 STAGES = ("camsim.renderer", "camsim.sensor", "camsim.calibrate")
+# Leaf utilities below every layer: they import no camsim module (the rule checks it), so any layer may use them
+# without a stage depending on the application (camsim.atomic: the one temp-file-and-rename writer).
+LEAVES = ("camsim.atomic",)
 
 
 def _modules() -> dict[str, Path]:
@@ -70,7 +73,9 @@ def _graph() -> dict[str, set[str]]:
 
 
 def layer(module: str) -> tuple[int, str]:
-    """(rank, group): 3 commands, 2 application, 1 a stage (the group names which), 0 optics."""
+    """(rank, group): 3 commands, 2 application, 1 a stage (the group names which), 0 optics, -1 a leaf."""
+    if module in LEAVES:
+        return -1, "leaf"
     if module == "camsim.cli" or module.startswith("camsim.commands"):
         return 3, "commands"
     for stage in STAGES:
@@ -155,6 +160,8 @@ def test_no_import_cycles():
     ({"camsim.engine": {"camsim.commands.run"}, "camsim.commands.run": set()}, ["camsim.engine imports upwards"]),
     ({"camsim.calibrate.c": {"camsim"}, "camsim": set()}, ["imports the camsim package"]),
     ({"camsim.commands.run": {"camsim.engine"}, "camsim.engine": {"camsim.sensor.b"}, "camsim.sensor.b": set()}, []),
+    ({"camsim.calibrate.c": {"camsim.atomic"}, "camsim.optics.o": {"camsim.atomic"}, "camsim.atomic": set()}, []),
+    ({"camsim.atomic": {"camsim.optics.o"}, "camsim.optics.o": set()}, ["camsim.atomic imports upwards"]),
 ])
 def test_the_rule_finds_what_it_must(graph, expected):
     found = violations(graph)

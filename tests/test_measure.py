@@ -95,7 +95,7 @@ def ground_view(mi, small_run):
     R, t = _look_at(CAMERA_POSITION_M, LOOK_AT_M)
     cam = render.make_sensor(mi, lens, R, t, [(wavelengths, weights[:, c]) for c in range(weights.shape[1])], 16)
     integrals = render.render(mi, sc, cam, seed=11)
-    frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m,
+    frame = sensor.expose(integrals, band_scale, lens.irradiance_factor,
                           4 * cfg.sensor.exposure_time_s, np.random.default_rng(5), keep_electrons_mean=False)
     illum = spectra.illuminant_spd(cfg.illumination.illuminant, wavelengths, 1.0)
     wb = isp.illuminant_white_balance_gains(wavelengths, sensor.quantum_efficiency(wavelengths)[0], illum,

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from camsim.optics.thin_lens import irradiance_factor
 from camsim.sensor import adc, cfa, noise_model
 from camsim.sensor.model import SensorModel
 from camsim.sensor.noise_model import NoiseModel, fixed_pattern, simulate
@@ -81,12 +82,12 @@ def test_fixed_pattern_identical_across_frames_and_different_for_another_seed():
     model = SensorModel(resolution=(128, 96), shot_noise=False, read_noise=False, dark_noise=False,
                         noise_model=noise)
     bands = np.full((96, 128, 3), 3e-3, np.float32)
-    f1 = model.expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(1)).dn
-    f2 = model.expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(2)).dn
+    f1 = model.expose(bands, 1e18, irradiance_factor(2.0, 0.05, 0.05), 0.01, np.random.default_rng(1)).dn
+    f2 = model.expose(bands, 1e18, irradiance_factor(2.0, 0.05, 0.05), 0.01, np.random.default_rng(2)).dn
     assert f1.tobytes() == f2.tobytes()
     model_b = SensorModel(resolution=(128, 96), shot_noise=False, read_noise=False, dark_noise=False,
                           noise_model=NoiseModel(**{**noise.__dict__, "fpn_seed": 6}))
-    assert not np.array_equal(f1, model_b.expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(1)).dn)
+    assert not np.array_equal(f1, model_b.expose(bands, 1e18, irradiance_factor(2.0, 0.05, 0.05), 0.01, np.random.default_rng(1)).dn)
     assert f1.std() > 0.5  # the pattern is there (a flat frame without it would be one or two codes)
 
 
@@ -146,7 +147,7 @@ def test_dark_current_doubles_every_doubling_temperature():
     assert noise_model.dark_current_at(10.0, 18.0, 25.0, 7.0) == pytest.approx(5.0, rel=1e-12)
     model = SensorModel(resolution=(256, 256), dark_current_e_per_s=100.0, read_noise=False,
                         noise_model=NoiseModel(temperature_c=39.0, dark_doubling_k=7.0))
-    frame = model.expose(np.zeros((256, 256, 3), np.float32), 1e18, 2.0, 0.05, 0.05, 1.0, np.random.default_rng(0))
+    frame = model.expose(np.zeros((256, 256, 3), np.float32), 1e18, irradiance_factor(2.0, 0.05, 0.05), 1.0, np.random.default_rng(0))
     electrons = (frame.dn.astype(np.float64) - model.black_level_dn) / model.gain_dn_per_e
     assert electrons.mean() == pytest.approx(400.0, rel=0.01)  # 4x: two doublings
     assert frame.metadata["dark_mean_e"] == pytest.approx(400.0)
@@ -195,7 +196,7 @@ def test_three_chip_and_stacked_sensors_have_no_mosaic():
     for arch, sens in (("three_chip", "Nikon 5100 (NPL)"), ("stacked", "Sigma SDMerill (NPL)")):
         model = SensorModel(resolution=(40, 30), cfa_pattern=None, sensitivities=sens, architecture=arch,
                             noise_model=NoiseModel(prnu_pixel=0.02, fpn_seed=1))
-        frame = model.expose(np.full((30, 40, 3), 2e-3, np.float32), 1e18, 2.0, 0.05, 0.05, 0.01,
+        frame = model.expose(np.full((30, 40, 3), 2e-3, np.float32), 1e18, irradiance_factor(2.0, 0.05, 0.05), 0.01,
                              np.random.default_rng(0))
         assert frame.dn.shape == (30, 40, 3) and frame.cfa_pattern is None
         g = fixed_pattern(model.noise_model, (30, 40, 3)).gain

@@ -102,7 +102,7 @@ def test_uniform_emitter_gives_camera_equation_electrons_and_cos4(mi):
     R, t = pose.look_at((0, 0, 0), (0, 0, 1))
     cam = render.make_sensor(mi, lens, R, t, [(wl, weights[:, c]) for c in range(3)], spp=512)
     integrals = render.render(mi, sc, cam, seed=11)
-    frame = sensor.expose(integrals, band_scale, lens.f_number, lens.focal_length_m, lens.image_distance_m, 0.01,
+    frame = sensor.expose(integrals, band_scale, lens.irradiance_factor, 0.01,
                           np.random.default_rng(0))
     e = frame.electrons_mean.astype(np.float64)
 

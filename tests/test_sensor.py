@@ -6,6 +6,7 @@ import numpy as np
 import OpenEXR
 import pytest
 
+from camsim.optics.thin_lens import irradiance_factor
 from camsim.sensor import adc, cfa, demosaic, io, isp, noise_model, radiometry, spectral
 from camsim.sensor.model import SensorModel
 
@@ -24,9 +25,9 @@ def sample_sigma_of_variance_ratio(mean, n):
 
 
 def test_irradiance_factor_hand_values():
-    assert radiometry.irradiance_factor(1.0, 0.05, 0.05) == pytest.approx(np.pi / 4, rel=1e-15)
+    assert irradiance_factor(1.0, 0.05, 0.05) == pytest.approx(np.pi / 4, rel=1e-15)
     # N = 2 focused at 2f (d1 = 2f): pi / 16 * (1/2)^2 = pi / 64
-    assert radiometry.irradiance_factor(2.0, 0.05, 0.1) == pytest.approx(np.pi / 64, rel=1e-15)
+    assert irradiance_factor(2.0, 0.05, 0.1) == pytest.approx(np.pi / 64, rel=1e-15)
     assert radiometry.pixel_area_m2(4e-6, 5e-6) == pytest.approx(2e-11, rel=1e-15)
 
 
@@ -54,7 +55,7 @@ def test_quantum_efficiency_scaling_and_mono():
 def test_mean_electrons_flat_band_image():
     # G = pi/16 (N = 2, f = d1); B = 0.5 * 2e18; A = 16e-12 m^2; t = 10 ms -> pi/16 * 1e18 * 1.6e-13 = pi * 1e4
     bands = np.full((4, 6, 3), 0.5, dtype=np.float32)
-    electrons = radiometry.mean_electrons(bands, 2e18, 2.0, 0.05, 0.05, 16e-12, 0.01)
+    electrons = radiometry.mean_electrons(bands, 2e18, irradiance_factor(2.0, 0.05, 0.05), 16e-12, 0.01)
     assert electrons.dtype == np.float32 and electrons.shape == bands.shape
     np.testing.assert_allclose(electrons, np.pi * 1e4, rtol=1e-6)
 
@@ -68,8 +69,8 @@ def test_band_convention_matches_photon_count():
     assert weights.max() == pytest.approx(1.0)
     rendered = np.trapezoid(radiance[:, None] * weights, WAVELENGTHS_NM, axis=0)  # what the film integrates
     f_number, focal_m, image_m, time_s = 4.0, 0.05, 0.052, 0.02
-    frame = model.expose(np.broadcast_to(rendered, (2, 3, 3)).astype(np.float32), band_scale, f_number, focal_m,
-                         image_m, time_s, np.random.default_rng(0))
+    frame = model.expose(np.broadcast_to(rendered, (2, 3, 3)).astype(np.float32), band_scale,
+                         irradiance_factor(f_number, focal_m, image_m), time_s, np.random.default_rng(0))
     irradiance = np.pi * radiance / (4 * f_number**2) * (focal_m / image_m) ** 2
     qe = model.quantum_efficiency(WAVELENGTHS_NM)[0]
     photons_per_nm = irradiance * 3.45e-6**2 * time_s * WAVELENGTHS_NM * 1e-9 / (PLANCK_J_S * SPEED_OF_LIGHT_M_PER_S)
@@ -126,7 +127,7 @@ def test_full_well_clipping():
     electrons = collected(np.array([[20_000.0, 100.0]]), np.random.default_rng(4), full_well_e=10_000)
     assert electrons[0, 0] == 10_000 and electrons[0, 1] < 10_000
     model = SensorModel(resolution=(4, 2), read_noise=False, dark_noise=False)
-    frame = model.expose(np.full((2, 4, 3), 1e3, np.float32), 1e18, 2.0, 0.05, 0.05, 1.0, np.random.default_rng(5))
+    frame = model.expose(np.full((2, 4, 3), 1e3, np.float32), 1e18, irradiance_factor(2.0, 0.05, 0.05), 1.0, np.random.default_rng(5))
     full_well_dn = round(0.39 * 10_000) + 64  # the default sensor: gain x full well + black level
     assert (model.base_gain_dn_per_e, model.full_well_e, model.black_level_dn) == (0.39, 10_000, 64)
     assert frame.metadata["full_well_dn"] == full_well_dn < frame.white_level_dn
@@ -249,7 +250,7 @@ def test_white_balance_makes_illuminant_white_neutral(illuminant):
     spd = spectral.illuminant_spd(illuminant, WAVELENGTHS_NM) * 0.01  # a white diffuser lit by it, any scale
     weights, band_scale = model.bands(WAVELENGTHS_NM)
     rendered = np.trapezoid(spd[:, None] * weights, WAVELENGTHS_NM, axis=0)
-    frame = model.expose(np.broadcast_to(rendered, (4, 6, 3)).astype(np.float32), band_scale, 2.8, 0.05, 0.05,
+    frame = model.expose(np.broadcast_to(rendered, (4, 6, 3)).astype(np.float32), band_scale, irradiance_factor(2.8, 0.05, 0.05),
                          0.01, np.random.default_rng(9))
     qe = model.quantum_efficiency(WAVELENGTHS_NM)[0]
     gains = isp.illuminant_white_balance_gains(WAVELENGTHS_NM, qe, spd)
@@ -335,7 +336,7 @@ def test_develop_grey_card_end_to_end():
     spd = spectral.illuminant_spd("A", WAVELENGTHS_NM)
     weights, band_scale = model.bands(WAVELENGTHS_NM)
     rendered = np.trapezoid(0.18 * 4e-5 * spd[:, None] * weights, WAVELENGTHS_NM, axis=0)  # ~300-800 DN
-    frame = model.expose(np.broadcast_to(rendered, (24, 32, 3)).astype(np.float32), band_scale, 2.0, 0.05, 0.05,
+    frame = model.expose(np.broadcast_to(rendered, (24, 32, 3)).astype(np.float32), band_scale, irradiance_factor(2.0, 0.05, 0.05),
                          0.01, np.random.default_rng(10))
     qe = model.quantum_efficiency(WAVELENGTHS_NM)[0]
     ccm = isp.fit_ccm(*isp.chart_colours(WAVELENGTHS_NM, qe, spd)[:2])
@@ -350,7 +351,7 @@ def test_develop_grey_card_end_to_end():
 
 def test_mono_sensor_frame_and_develop():
     model = SensorModel(resolution=(5, 4), sensitivities="mono", cfa_pattern=None)
-    frame = model.expose(np.full((4, 5, 1), 1e-3, np.float32), 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(11))
+    frame = model.expose(np.full((4, 5, 1), 1e-3, np.float32), 1e18, irradiance_factor(2.0, 0.05, 0.05), 0.01, np.random.default_rng(11))
     assert frame.dn.shape == (4, 5, 1) and frame.channel_names == ("Y",)
     assert isp.develop(frame.dn, None, frame.black_level_dn, frame.white_level_dn).shape == (4, 5)
 
@@ -363,7 +364,7 @@ def test_same_seed_same_frame_different_seed_different():
     bands = np.full((30, 40, 3), 2e-3, np.float32)
 
     def frame(seed):
-        return model.expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng([seed, 3, 0]))
+        return model.expose(bands, 1e18, irradiance_factor(2.0, 0.05, 0.05), 0.01, np.random.default_rng([seed, 3, 0]))
 
     first, again, other = frame(1), frame(1), frame(2)
     assert first.dn.dtype == np.uint16 and first.dn.shape == (30, 40)
@@ -376,7 +377,7 @@ def test_same_seed_same_frame_different_seed_different():
 def test_read_noise_draws_independent_of_shot_switch():
     bands = np.full((30, 40, 3), 2e-3, np.float32)
     shot_on, shot_off = (SensorModel(resolution=(40, 30), shot_noise=s, dark_noise=False)
-                         .expose(bands, 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(3)) for s in (True, False))
+                         .expose(bands, 1e18, irradiance_factor(2.0, 0.05, 0.05), 0.01, np.random.default_rng(3)) for s in (True, False))
     # same read-noise stream: switching shot noise off changes the frame, not the read-noise draws
     assert not np.array_equal(shot_on.dn, shot_off.dn)
     from camsim.sensor.noise_model import CHUNK_ROWS

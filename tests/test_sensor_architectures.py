@@ -5,6 +5,7 @@ import yaml
 
 from camsim import config as cfgmod
 from camsim.assemble import sensor_of
+from camsim.optics.thin_lens import irradiance_factor
 from camsim.sensor import cfa, demosaic, demosaic_generic, sensitivities
 from camsim.sensor.model import SensorModel
 
@@ -39,7 +40,7 @@ def test_rgbw_and_rccc_channels_and_clear_sensitivity():
     np.testing.assert_allclose(qe[:, 3], clear, rtol=1e-12, atol=0)  # float64 rounding of the same sums
     np.testing.assert_allclose(qe[:, :3], 0.5 * table / nikon.values.max(), rtol=1e-12, atol=0)
     assert qe[:, 3].max() == pytest.approx(0.5, rel=1e-12)  # the table's peak is on WL
-    frame = rccc.expose(np.full((8, 8, 4), 1e-3, np.float32), 1e18, 2.0, 0.05, 0.05, 0.01, np.random.default_rng(0))
+    frame = rccc.expose(np.full((8, 8, 4), 1e-3, np.float32), 1e18, irradiance_factor(2.0, 0.05, 0.05), 0.01, np.random.default_rng(0))
     assert frame.dn.shape == (8, 8)
 
 

@@ -123,8 +123,8 @@ def demosaic_study(run_dir: Path, view: str, progress: bool):
     integrals = (channels[key].pixels if key in channels else
                  np.stack([channels[c].pixels for c in sensor.channel_names], axis=2)).astype(np.float32)
     index = [v.name for v in asm.views].index(view)
-    frame = sensor.expose(integrals, 1.0, lens.f_number, lens.focal_length_m, lens.image_distance_m,
-                          cfg.sensor.exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", index))
+    frame = sensor.expose(integrals, 1.0, lens.irradiance_factor, cfg.sensor.exposure_time_s,
+                          seeds.stage_rng(cfg.seed, "sensor", index))
     gains, ccm = asm.colour.wb_gains, asm.colour.ccm
     scale = frame.gain_dn_per_e / (frame.white_level_dn - frame.black_level_dn)
     truth = frame.electrons_mean * np.float32(scale) * gains

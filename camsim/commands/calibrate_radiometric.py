@@ -101,9 +101,8 @@ def simulate_sequence(sensor, integrals, band_scale, lens, photon_rate, ff, seed
 
     from .. import seeds
 
-    optics = (lens.f_number, lens.focal_length_m, lens.image_distance_m)
     area = radiometry.pixel_area_m2(*sensor.pixel_pitch_m)
-    rate_e = float(radiometry.mean_electrons(integrals, band_scale, *optics, area, 1.0).mean())
+    rate_e = float(radiometry.mean_electrons(integrals, band_scale, lens.irradiance_factor, area, 1.0).mean())
     if rate_e <= 0:
         raise ValueError("flat field: the rendered emitter gives no signal; check targets[0] and the view")
     t_sat = sensor.full_well_e / rate_e
@@ -114,8 +113,8 @@ def simulate_sequence(sensor, integrals, band_scale, lens, photon_rate, ff, seed
     def expose(bands, t):
         nonlocal frame
         frame += 1
-        out = sensor.expose(bands, band_scale, *optics, float(t), seeds.stage_rng(seed, "sensor", frame),
-                            keep_electrons_mean=False).dn
+        out = sensor.expose(bands, band_scale, lens.irradiance_factor, float(t),
+                            seeds.stage_rng(seed, "sensor", frame), keep_electrons_mean=False).dn
         return out[..., 0] if out.ndim == 3 else out
 
     bright_pairs, dark_pairs = [], []
