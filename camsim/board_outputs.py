@@ -83,14 +83,14 @@ def write(staging: Path, asm, outputs, calibration=None, grid=(8, 6)) -> list[st
 
 def calibrate(staging: Path, asm, outputs):
     """The calibration core (calibrate.pipeline.calibrate_point_detections: camsim's covariance, model choice,
-    uncertainty, plots) on a coded board's partial views, compared with truth/camera.json (a fisheye's
-    kannala_brandt coefficients included)."""
+    uncertainty, plots) on a coded board's partial views, compared with the assembly's truth (written as
+    truth/camera.json; a fisheye's kannala_brandt coefficients included)."""
     from camsim.calibrate import pipeline
 
     cfg, lens = asm.cfg, asm.lens
     return pipeline.calibrate_point_detections(
         [o.detection for o in outputs], tuple(lens.resolution), names=[o.path.stem for o in outputs],
-        out_dir=staging / "calibration", truth=staging / "truth" / "camera.json",
+        out_dir=staging / "calibration", truth=asm.truth,
         fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, model=cfg.calibration.model,
         fix=tuple(cfg.calibration.fix), plots_out=True)
 

@@ -1,17 +1,31 @@
-"""What a run prints at the end: the accuracy table and where things went."""
+"""A run's summary: what it prints at the end (the accuracy table and where things went) and the line its
+report.html opens with, both from the same counts (views, image size, spp used)."""
 from __future__ import annotations
 
 from .log import clean
 
 
+def _views(n: int) -> str:
+    return f"{n} view{'s' if n != 1 else ''}"
+
+
+def _spp(cfg, noise: dict):
+    """The spp the renders used (spp: auto resolved), else the configured one."""
+    return noise.get("spp", cfg.render.spp)
+
+
+def html_summary(cfg, n_views: int, noise: dict, variant: str) -> str:
+    """The run's line in report.html (``camsim.html_report``)."""
+    (w, h) = cfg.camera.resolution
+    return f"{_views(n_views)} of {w}x{h} px, {_spp(cfg, noise)} spp, seed {cfg.seed}, renderer {variant}"
+
+
 def run_summary(cfg, result) -> str:
     t = result.timings_s
-    n = len(result.views)
     noise = result.render_noise
     sampler = f" ({noise['sampler']} sampler)" if "sampler" in noise else ""
-    lines = [f"camsim run '{cfg.name}': {n} view{'s' if n != 1 else ''}, {cfg.camera.resolution[0]}x"
-             f"{cfg.camera.resolution[1]} px, {noise.get('spp', cfg.render.spp)} spp{sampler} -> "
-             f"{clean(result.out_dir)}/"]
+    lines = [f"camsim run '{cfg.name}': {_views(len(result.views))}, {cfg.camera.resolution[0]}x"
+             f"{cfg.camera.resolution[1]} px, {_spp(cfg, noise)} spp{sampler} -> {clean(result.out_dir)}/"]
     if noise.get("max_ratio") is not None:
         lines.append(f"render noise: variance / photon shot-noise variance at mid-grey = "
                      f"{100 * noise['max_ratio']:.2f} % (worst view; limit 10 %)"

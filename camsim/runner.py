@@ -21,7 +21,8 @@ from camsim.renderer import exr, render, truth_maps
 from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
-from . import assemble, board_outputs, capture, html_report, keys, limits, measurements, noise_budget, outdir, seeds
+from . import assemble, board_outputs, capture, html_report, keys, limits, measurements, noise_budget, outdir
+from . import report, seeds
 from . import resume as journals
 from .log import warn
 from . import config as cfgmod
@@ -278,7 +279,7 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
                 result.calibration = pipeline.calibrate_detections(
                     [o.corners for o in outputs], tuple(lens.resolution), tuple(board.inner_corners),
                     board.square_mm, names=names, out_dir=staging / "calibration",
-                    truth=staging / "truth" / "camera.json", fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
+                    truth=truth, fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
                     model=cfg.calibration.model, fix=tuple(cfg.calibration.fix), plots_out=True)
                 warn(result.calibration.warnings)
                 summary = result.calibration.summary() + "\n"
@@ -302,9 +303,8 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
         if board_lines:
             with open(staging / "calibration" / "summary.txt", "a", encoding="utf-8") as f:
                 f.write("\n".join(board_lines) + "\n")
-        html_report.write(staging, f"camsim run '{cfg.name}'", summary=(
-            f"{len(views)} view{'s' if len(views) != 1 else ''} of {lens.resolution[0]}x{lens.resolution[1]} px, "
-            f"{camera.noise.get('spp', cfg.render.spp)} spp, seed {cfg.seed}, renderer {camera.mi.variant()}"))
+        html_report.write(staging, f"camsim run '{cfg.name}'",
+                          summary=report.html_summary(cfg, len(views), camera.noise, camera.mi.variant()))
     timings["total_s"] = time.perf_counter() - t_start
     result.timings_s = timings
     if camera.store is not None:
