@@ -175,6 +175,21 @@ def test_noise_profile_formula_and_switches():
     assert dng.noise_profile(SensorModel(**{**NOISY, "shot_noise": False}), EXPOSURE_S) is None  # needs S > 0
 
 
+def test_frame_writer_takes_exposure_time_and_iso_from_the_frame(tmp_path):
+    """A frame exposed at ISO 400 for 0.5 s by a sensor configured at ISO 100: the DNG states the frame's ISO and
+    exposure time, and its NoiseProfile is that of the gain at ISO 400, K = 0.37 x 400 / 100 DN/e-."""
+    frame = SensorModel(**{**NOISY, "iso": 400, "resolution": (32, 24)}).expose(
+        np.full((24, 32, 3), 1e-3, np.float32), 1e18, 1e-3, EXPOSURE_S, np.random.default_rng(0))
+    dng.write_frame(tmp_path / "f.dng", frame, SensorModel(**{**NOISY, "resolution": (32, 24)}), 4095)
+    with tifffile.TiffFile(tmp_path / "f.dng") as tif:
+        exif, tags = tif.pages[0].tags["ExifTag"].value, tif.pages[0].tags
+        assert exif["ISOSpeedRatings"] == 400 and exif["ExposureTime"] == (1, 2)
+        assert np.array_equal(tif.pages[0].asarray(), frame.dn)
+        d = 40.0 * 2 ** (14 / 7) * EXPOSURE_S
+        np.testing.assert_allclose(tags["NoiseProfile"].value,
+                                   3 * expected_profile(0.37 * 4, 4095 - 64, 3, 1.2, True, d, True), rtol=1e-12)
+
+
 @pytest.mark.parametrize("dark_noise", [True, False])
 @pytest.mark.parametrize("signal_e", [100.0, 1500.0, 7000.0])
 def test_noise_profile_matches_simulated_flat_frames(signal_e, dark_noise):
