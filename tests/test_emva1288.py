@@ -46,12 +46,12 @@ def sequence():
     """A flat field without rendering: uniform band integrals, photons per pixel = electrons / ETA."""
     sensor = SensorModel(resolution=(320, 240), sensitivities="mono", cfa_pattern=None, full_well_e=10000,
                          read_noise_e=4.0, dark_current_e_per_s=50.0, base_gain_dn_per_e=0.39, noise_model=NOISE)
-    lens = SimpleNamespace(f_number=8.0, focal_length_m=0.1, image_distance_m=0.105)
+    lens = SimpleNamespace(irradiance_factor=irradiance_factor(8.0, 0.1, 0.105))
     integrals = np.full((240, 320, 1), 0.3, np.float32)
     band_scale = 1e19
     from camsim.sensor import radiometry
 
-    rate_e = float(radiometry.mean_electrons(integrals, band_scale, irradiance_factor(8.0, 0.1, 0.105),
+    rate_e = float(radiometry.mean_electrons(integrals, band_scale, lens.irradiance_factor,
                                              radiometry.pixel_area_m2(*sensor.pixel_pitch_m), 1.0).mean())
     ff = FlatFieldConfig()
     ptc, bright, dark, _, pairs, dark_pairs = cr.simulate_sequence(sensor, integrals, band_scale, lens,
