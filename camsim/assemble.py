@@ -1,15 +1,14 @@
 """Config -> the objects each stage takes, in one place: the lens, the sensor and its noise model, the views, the
 spectral set-up (wavelength grid, film bands, illuminant, the colour pipeline's inputs), the pipeline steps, the
 DNG tags, the ground truth. ``camsim run``, every study and command, and ``camsim validate`` build through
-``assemble``, which turns every construction error into a config error naming the key; ``check`` adds what a run
-would find out only later: targets behind the camera, the board out of view, exposure that clips, a run that
-cannot fit in memory or on disk.
+``assemble``, which turns every construction error into a config error naming the key, and adds what a run would
+find out only later: targets behind the camera (``views_of``), a run that cannot fit in memory
+(``camsim.limits``), the board out of view and exposure that clips (``camsim.checks``).
 
 Nothing here imports Mitsuba; the render set-up (the Mitsuba scene) is ``camsim.capture``'s.
 """
 from __future__ import annotations
 
-import math
 import dataclasses
 from dataclasses import dataclass, field
 
@@ -26,15 +25,14 @@ from camsim.sensor.cfa import BAYER_PATTERNS, pattern_array
 from camsim.sensor.model import SensorModel
 from camsim.sensor.noise_model import NoiseModel
 
+from . import checks, limits, seeds
 from . import config as cfgmod
-from . import limits, seeds
-
-MIN_CALIBRATION_VIEWS = 3
 
 
 @dataclass(frozen=True)
-class View:
-    """One camera pose: name, R (world -> camera), t (m), and where it came from in the config."""
+class ConfigView:
+    """One camera pose as the config gives it: name, R (world -> camera), t (m), and where it came from in the
+    config (its key, for messages); the truth's ``calibrate.camera_model.View`` is its name and pose."""
 
     name: str
     R: np.ndarray
@@ -77,7 +75,7 @@ class Assembly:
     cfg: cfgmod.Config
     lens: ThinLensCamera
     sensor: SensorModel
-    views: list[View]
+    views: list[ConfigView]
     colour: Colour
     steps: list[dict]
     chart: dict | None
@@ -171,7 +169,7 @@ def sensor_of(cfg: cfgmod.Config) -> SensorModel:
                         "cfa: null") from None
 
 
-def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
+def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[ConfigView]:
     """Every view's pose, with the physical checks: every target in front of the lens. ``others``: (lens, R, t)
     of more cameras fixed to this one (a rig: X_other = R X_this + t); generated views show the board to all."""
     if cfg.views.poses is not None:
@@ -188,7 +186,7 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
                 if depth.min() <= lens.focal_length_m:
                     raise cfg.error(key, f"target {k} ({target['type']}) reaches behind the lens (z = "
                                     f"{depth.min():.3f} m); move the camera back")
-            views.append(View(p.name or f"view_{i:03d}", R, t, key))
+            views.append(ConfigView(p.name or f"view_{i:03d}", R, t, key))
         return views
     gen = cfg.views.generate
     board = cfg.corner_target.model_dump()
@@ -229,7 +227,7 @@ def views_of(cfg: cfgmod.Config, lens: ThinLensCamera, others=()) -> list[View]:
     except ValueError as exc:
         rig = f" (the board must show whole in all {len(others) + 1} cameras of the rig)" if others else ""
         raise cfg.error(("views", "generate"), f"{exc}{rig}{_why_no_views(cfg, lens, board, outline)}") from None
-    return [View(f"view_{i:03d}", world(R), t, ("views", "generate")) for i, (R, t) in enumerate(found)]
+    return [ConfigView(f"view_{i:03d}", world(R), t, ("views", "generate")) for i, (R, t) in enumerate(found)]
 
 
 def _why_no_views(cfg, lens, board, outline) -> str:
@@ -247,7 +245,7 @@ def _why_no_views(cfg, lens, board, outline) -> str:
     return ""
 
 
-def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> camera_model.CameraModel:
+def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[ConfigView]) -> camera_model.CameraModel:
     """truth/camera.json: the lens's K and its distortion, Brown-Conrady [k1, k2, p1, p2, k3] or, for a fisheye,
     kannala_brandt [k1, k2, k3, k4] (what the renderer's projection, optics.projection.project_lens, uses)."""
     board = cfg.board
@@ -264,7 +262,7 @@ def truth_model(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> 
                                           "rotation_deg": list(board.rotation_deg)})
 
 
-def colorchecker_truth(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[View]) -> dict | None:
+def colorchecker_truth(cfg: cfgmod.Config, lens: ThinLensCamera, views: list[ConfigView]) -> dict | None:
     """Where each ColorChecker patch lands in each view: its four corners in pixels (OpenCV convention, through
     the lens's distortion), from the known scene layout; None without a colorchecker target."""
     import colour
@@ -336,7 +334,7 @@ def steps_of(cfg: cfgmod.Config, sensor: SensorModel) -> list[dict]:
 
 def dng_tags_of(cfg: cfgmod.Config, lens: ThinLensCamera, sensor: SensorModel, colour: Colour) -> dict | None:
     """The DNG tags every view shares, or None when no DNG is written (output.dng off, or a CFA the writer does not
-    export); the per-view ones (exposure time, NoiseProfile) come with each frame. Model and UniqueCameraModel
+    export); the per-view ones (exposure time, ISO, NoiseProfile) come with each frame (``sensor.dng.write_frame``). Model and UniqueCameraModel
     name the sensor: "camsim PRESET" for a sensor.preset, else "camsim SENSITIVITIES CFA PITCH um". WhiteLevel is
     where the pixels saturate (sensor.pipeline.saturation_dn: the full well less 4 sigma of the readout noise when
     it fills before the ADC's maximum), so a raw developer clips, and with it neutralises, what the sensor
@@ -356,7 +354,7 @@ def dng_tags_of(cfg: cfgmod.Config, lens: ThinLensCamera, sensor: SensorModel, c
     matrix, neutral = dng.xyz_to_camera_matrix(wl, qe, illum), dng.as_shot_neutral(wl, qe, illum)
     return {"color_matrix": matrix, "calibration_illuminant": cfg.illumination.illuminant,
             "as_shot_neutral": neutral, "forward_matrix": dng.forward_matrix(matrix, neutral), "f_number": n,
-            "iso": sensor.iso, "focal_length_mm": f_mm, "camera_model": f"camsim {name}",
+            "focal_length_mm": f_mm, "camera_model": f"camsim {name}",
             "lens_model": f"camsim {'pinhole' if cfg.camera.pinhole else 'thin lens'} {f_mm:g} mm f/{n:g}",
             "lens_info": (f_mm, f_mm, n, n), "pixel_pitch_m": tuple(sensor.pixel_pitch_m),
             "datetime_original": cfg.output.datetime_original,
@@ -380,15 +378,15 @@ def assemble(cfg: cfgmod.Config) -> Assembly:
             R, t, focus = scene_view
             if focus is not None and "focus_distance_m" not in cfg.camera.model_fields_set:
                 lens = dataclasses.replace(lens, focus_distance_m=focus)
-            views = [View("view_000", R, t, ("scene", "camera_from_scene"))]
+            views = [ConfigView("view_000", R, t, ("scene", "camera_from_scene"))]
     if cfg.views is not None:
         views = views_of(cfg, lens)
     asm = Assembly(cfg, lens, sensor, views, colour, steps, chart, dng_tags_of(cfg, lens, sensor, colour),
                    user=user)
     asm.warnings.extend(cfg.locate(("render", "sampler"), message) for kind, message in cfg.sampler_problems()
                         if kind == "warning")
-    asm.warnings.extend(check_views(asm))
-    asm.warnings.extend(check_exposure(asm))
+    asm.warnings.extend(checks.check_views(asm))
+    asm.warnings.extend(checks.check_exposure(asm))
     return asm
 
 
@@ -427,119 +425,3 @@ def load_user_scene(cfg: cfgmod.Config):
         raise cfg.error(("scene", "camera_from_scene"), "the scene has no sensor to take the view from; give "
                         "views: instead")
     return loaded, pose
-
-
-def _in_view(lens: ThinLensCamera, view: View, outline: np.ndarray) -> bool:
-    """Whether any part of a target's outline (four corners, in front of the lens) reaches the image: the corners'
-    bounding box in pixels overlaps it (a coarse test; it never misses a target that is in view)."""
-    uv, z = projection.project_lens(lens, view.R, view.t, outline)
-    if not np.all(z > lens.focal_length_m):
-        return bool(np.any(z > lens.focal_length_m))  # reaches behind the lens: may be in view
-    (w, h), lo, hi = lens.resolution, uv.min(axis=0), uv.max(axis=0)
-    return bool(lo[0] <= w - 0.5 and lo[1] <= h - 0.5 and hi[0] >= -0.5 and hi[1] >= -0.5)
-
-
-def check_views(asm: Assembly) -> list[str]:
-    """Warnings for views that see no target at all, and, when calibrating, for views that do not show the whole
-    board, with a ConfigError when fewer than MIN_CALIBRATION_VIEWS do."""
-    cfg, lens = asm.cfg, asm.lens
-    outlines = [target_geometry.target_outline_world(t.model_dump()) for t in cfg.targets]
-    # In a scene a view sees the scene even where it sees no target.
-    empty = [] if cfg.scene is not None else [v for v in asm.views if not any(_in_view(lens, v, o)
-                                                                              for o in outlines)]
-    warnings = [cfg.locate(v.key, f"view {v.name!r} sees no target (its image is black)") for v in empty]
-    if not asm.calibrates:
-        return warnings
-    if cfg.calibration.per_channel and "G" not in asm.sensor.channel_names:
-        raise cfg.error(("calibration", "per_channel"), "calibrates the R, G and B planes against G: it needs a "
-                        f"colour sensor; this one has {', '.join(asm.sensor.channel_names)}")
-    board = asm.board.model_dump()
-    outline = target_geometry.target_outline_world(board, pattern_only=True)
-    normal = target_geometry.face_normal_world(board)
-    (w, h), out, seen, reasons = lens.resolution, [], [], []
-    for v in asm.views:
-        centre = poses.camera_center(v.R, v.t)
-        uv, z = projection.project_lens(lens, v.R, v.t, outline)
-        if np.dot(centre - outline.mean(axis=0), normal) <= 0:
-            why = "sees the board from behind (its printed face looks away)"
-        elif np.any(z <= lens.focal_length_m) or not np.all((uv >= 0) & (uv <= [w - 1, h - 1])):
-            why = "does not show the whole board (its squares leave the image)"
-        else:
-            seen.append(v.name)
-            continue
-        out.append(cfg.locate(v.key, f"view {v.name!r} {why}; calibration skips it"))
-        reasons.append(f"{v.name} {why}")
-    if len(seen) < MIN_CALIBRATION_VIEWS:
-        why = "" if not reasons else f"{reasons[0]}" + (f"; and {len(reasons) - 1} more" if len(reasons) > 1 else "")
-        raise cfg.error(("views",), f"calibration needs the whole board in at least {MIN_CALIBRATION_VIEWS} views; "
-                        f"{len(seen)} of {len(asm.views)} show it ({why + '; ' if why else ''}set calibration.enabled: "
-                        "false to render without calibrating)")
-    return warnings + out
-
-
-def _brightest_radiance(cfg: cfgmod.Config, wavelengths: np.ndarray):
-    """(spectral radiance [n_wl] W m^-2 sr^-1 nm^-1 of the brightest surface, its key) over the targets: a white
-    square, patch or bright half under the light (at its incidence on the target), or an emitter."""
-    import colour
-
-    best, key, best_y = None, None, -1.0
-    light = cfg.illumination
-    irradiance = spectra.illuminant_spd(light.illuminant, wavelengths, light.illuminance_lux) \
-        if light.illuminance_lux > 0 else None
-    d = np.asarray(light.direction, float) / np.linalg.norm(light.direction)
-    for i, t in enumerate(cfg.targets):
-        if t.type == "emitter":
-            radiance = spectra.illuminant_spd(t.illuminant, wavelengths, t.luminance_cd_m2)
-        elif irradiance is None:
-            continue
-        else:
-            cos_i = max(0.0, -float(d @ target_geometry.face_normal_world(t.model_dump())))
-            if t.type in ("checkerboard", "charuco", "aprilgrid"):
-                rho = np.full_like(wavelengths, t.white_reflectance)
-            elif t.type == "edge":
-                rho = np.full_like(wavelengths, t.bright_reflectance)
-            else:
-                patches = colour.SDS_COLOURCHECKERS[t.chart]
-                rho = np.max([np.asarray(patches[n][wavelengths], float) for n in patches], axis=0)
-            radiance = rho * irradiance * cos_i / math.pi
-        y = float(np.trapezoid(radiance, wavelengths))
-        if y > best_y:
-            best, key, best_y = radiance, ("targets", i), y
-    return best, key
-
-
-def check_exposure(asm: Assembly) -> list[str]:
-    """Warnings when the brightest surface, seen on the axis (cos^4 = 1), collects more than the full well or the
-    ADC's top code at the configured exposure, or less than ten times the read noise (auto exposure chooses its
-    own time: no check), and when nothing is lit; a ConfigError when the board to calibrate gets no light."""
-    cfg, lens, sensor, colour = asm.cfg, asm.lens, asm.sensor, asm.colour
-    if cfg.scene is not None:
-        return []  # a scene's light is known once it renders: each view's exposure.json gives its clipping
-    radiance, key = _brightest_radiance(cfg, colour.wavelengths)
-    if radiance is None or not np.trapezoid(radiance, colour.wavelengths) > 0:
-        if asm.calibrates:
-            raise cfg.error(("illumination",), "no light reaches the checkerboard (illuminance_lux is 0, or the "
-                            "light falls on its back) and nothing emits: calibration would find no board")
-        return [cfg.locate(("illumination",), "nothing in the scene is lit or emits: every image is black")]
-    if cfg.sensor.auto_exposure is not None:
-        return []
-    band = np.trapezoid(radiance[:, None] * colour.band_weights, colour.wavelengths, axis=0)
-    from camsim.sensor import radiometry
-
-    electrons = float(radiometry.mean_electrons(band, colour.band_scale, lens.f_number, lens.focal_length_m,
-                                                lens.image_distance_m, radiometry.pixel_area_m2(*lens.pixel_pitch_m),
-                                                cfg.sensor.exposure_time_s).max())
-    electrons += sensor.dark_current_at_temperature_e_per_s * cfg.sensor.exposure_time_s
-    limit = min(sensor.full_well_e, (sensor.white_level_dn - sensor.black_level_dn) / sensor.gain_dn_per_e)
-    noise_e = max(sensor.read_noise_e if sensor.read_noise else 0.0, 1.0)
-    if electrons < 10 * noise_e:
-        return [cfg.locate(("sensor", "exposure_time_s"),
-                           f"the brightest target (targets[{key[1]}]) collects only {electrons:.3g} e- on the axis, "
-                           f"less than 10 times the {noise_e:g} e- read noise: the images are mostly noise")]
-    if electrons < limit:
-        return []
-    what = "full well" if limit == sensor.full_well_e else "ADC's top code"
-    return [cfg.locate(("sensor", "exposure_time_s"),
-                       f"the brightest target (targets[{key[1]}]) collects {electrons:.0f} e- on the axis, "
-                       f"{100 * electrons / limit:.0f} % of the {what} ({limit:.0f} e-): it clips (shorten the "
-                       "exposure, stop down or lower the ISO)")]

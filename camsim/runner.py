@@ -21,7 +21,8 @@ from camsim.renderer import exr, render, truth_maps
 from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
-from . import assemble, board_outputs, capture, html_report, keys, limits, measurements, noise_budget, outdir, seeds
+from . import assemble, board_outputs, capture, html_report, keys, limits, measurements, noise_budget, outdir
+from . import report, seeds
 from . import resume as journals
 from .log import warn
 from . import config as cfgmod
@@ -62,7 +63,7 @@ def channel_calibration(asm: assemble.Assembly, corners_per_view, names, out_dir
     return result.summary(expected)
 
 
-def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, frame, exposure_time_s: float):
+def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, frame):
     """The view's files: radiance EXR, raw PNG and DNG, the developed images (pipeline steps) and the 16-bit
     linear gray image calibration measures; returns the gray image (uint16), its path and the developed state."""
     cfg = asm.cfg
@@ -73,9 +74,7 @@ def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, fra
     if cfg.output.raw_png:
         sensor_io.write_png16(staging / "raw" / f"{name}.png", frame.dn)
     if asm.dng_tags is not None:
-        profile = dng.noise_profile(asm.sensor, exposure_time_s, asm.dng_tags["white_level_dn"])
-        dng.write_dng(staging / "raw" / f"{name}.dng", frame.dn, frame.cfa_pattern, frame.black_level_dn,
-                      exposure_time_s=exposure_time_s, noise_profile=profile, **asm.dng_tags)
+        dng.write_frame(staging / "raw" / f"{name}.dng", frame, asm.sensor, **asm.dng_tags)
     # Geometry is measured on linear gray from white-balanced camera RGB: the colour correction's negative terms
     # amplify demosaicing error at sharp edges (corner error 0.17 px RMS on the sRGB image, 0.05 px on this one,
     # measured on the default scene).
@@ -108,7 +107,7 @@ def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly,
     # One noise thread: the run's parallelism is the worker threads and the render (same draws for any count).
     frame = camera.expose(integrals, asm.lens, exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", index),
                           keep_electrons_mean=False, threads=1)
-    gray16, path, state = _write_view(staging, asm, name, integrals, frame, exposure_time_s)
+    gray16, path, state = _write_view(staging, asm, name, integrals, frame)
     out = ViewOutput(path)
     if measurements.measurable(cfg):
         out.measurements = measurements.view_measurements(asm, asm.views[index], integrals, frame, state,
@@ -280,7 +279,7 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
                 result.calibration = pipeline.calibrate_detections(
                     [o.corners for o in outputs], tuple(lens.resolution), tuple(board.inner_corners),
                     board.square_mm, names=names, out_dir=staging / "calibration",
-                    truth=staging / "truth" / "camera.json", fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
+                    truth=truth, fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
                     model=cfg.calibration.model, fix=tuple(cfg.calibration.fix), plots_out=True)
                 warn(result.calibration.warnings)
                 summary = result.calibration.summary() + "\n"
@@ -304,9 +303,8 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
         if board_lines:
             with open(staging / "calibration" / "summary.txt", "a", encoding="utf-8") as f:
                 f.write("\n".join(board_lines) + "\n")
-        html_report.write(staging, f"camsim run '{cfg.name}'", summary=(
-            f"{len(views)} view{'s' if len(views) != 1 else ''} of {lens.resolution[0]}x{lens.resolution[1]} px, "
-            f"{camera.noise.get('spp', cfg.render.spp)} spp, seed {cfg.seed}, renderer {camera.mi.variant()}"))
+        html_report.write(staging, f"camsim run '{cfg.name}'",
+                          summary=report.html_summary(cfg, len(views), camera.noise, camera.mi.variant()))
     timings["total_s"] = time.perf_counter() - t_start
     result.timings_s = timings
     if camera.store is not None:
