@@ -129,7 +129,7 @@ OWN = [
             "state.channel_names)",
      "tests": ["tests/test_pipeline.py"],
      "what": "as-shot white balance for D65 whatever the scene's light: a grey under A develops orange"},
-    {"id": "radiometric-eta-energy-weighted", "path": "camsim/commands/calibrate_radiometric.py",
+    {"id": "radiometric-eta-energy-weighted", "path": "camsim/radiometric_run.py",
      "old": "eta = float(np.trapezoid(radiance * photons_per_joule * qe, wl) / np.trapezoid(radiance * photons_per_joule, wl))",
      "new": "eta = float(np.trapezoid(radiance * qe, wl) / np.trapezoid(radiance, wl))",
      "tests": ["tests/test_emva1288.py::test_command_end_to_end"],
@@ -554,7 +554,7 @@ AUDIT = [
 # every test before the one named here, whose expectation is independent math (a closed-form integral, an analytic
 # MTF, flux conservation, finite differences); the rest are their neighbours, already caught.
 UNGUARDED = [
-    {"id": "radiometer-photon-count-cos3", "path": "camsim/commands/calibrate_radiometric.py",
+    {"id": "radiometer-photon-count-cos3", "path": "camsim/radiometric_run.py",
      "old": "cos4 = float(cos4_falloff(lens.resolution[::-1], lens.K).mean())",
      "new": "cos4 = float((cos4_falloff(lens.resolution[::-1], lens.K) ** 0.75).mean())",
      "tests": ["tests/test_emva1288.py::test_radiometer_photon_count_of_a_wide_field_carries_the_mean_cos4"],

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from camsim.calibrate import emva1288
-from camsim.commands import calibrate_radiometric as cr
+from camsim import radiometric_run as cr
 from camsim.config import FlatFieldConfig
 from camsim.sensor.model import SensorModel
 from camsim.sensor.noise_model import NoiseModel
