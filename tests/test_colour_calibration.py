@@ -58,11 +58,11 @@ def test_mcc_detects_rendered_chart(chart_run):
     import cv2
 
     from camsim.calibrate import colour as cc
-    from camsim.commands.calibrate_colour import _develop_raw
+    from camsim.colour_run import develop_raw
 
     if not hasattr(cv2, "mcc"):
         pytest.skip("this OpenCV has no mcc module")
-    rgb, _ = _develop_raw(chart_run / "raw" / "view_000.dng", "menon2007")
+    rgb, _ = develop_raw(chart_run / "raw" / "view_000.dng", "menon2007")
     found = cc.detect_polygons(rgb).mean(axis=1)
     truth = np.array(json.loads((chart_run / "truth" / "colorchecker.json").read_text())["views"]["view_000"])
     # every detected patch centre lies on its own patch, in the same order, within a tenth of the patch pitch
@@ -139,9 +139,9 @@ def test_photo_path_corners_and_detection(chart_run, tmp_path):
     the manual corners give the same patch colours as the known layout (Delta E results equal to 0.05)."""
     import cv2
 
-    from camsim.commands.calibrate_colour import _develop_raw
+    from camsim.colour_run import develop_raw
 
-    rgb, _ = _develop_raw(chart_run / "raw" / "view_000.dng", "menon2007")
+    rgb, _ = develop_raw(chart_run / "raw" / "view_000.dng", "menon2007")
     tif = tmp_path / "chart.tif"
     cv2.imwrite(str(tif), cv2.cvtColor(np.clip(rgb * 65535 + 0.5, 0, 65535).astype(np.uint16), cv2.COLOR_RGB2BGR))
     t = np.array(json.loads((chart_run / "truth" / "colorchecker.json").read_text())["views"]["view_000"])
