@@ -11,8 +11,8 @@ The fractions of T trials are binomial: a fraction p has standard error sqrt(p (
 intrinsics the counts are not independent (fx and fy correlate at 0.97), so ``binomial_bounds`` takes T, not T P,
 as the number of independent draws: conservative bounds.
 
-This module is Mitsuba-free: it takes the per-trial calibrations (``trial_record``); camsim.commands.
-calibrate_coverage makes them from rendered views.
+This module is Mitsuba-free: it takes the per-trial calibrations (``trial_record``);
+camsim.coverage_run makes them from rendered views.
 """
 from __future__ import annotations
 
