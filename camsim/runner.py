@@ -182,7 +182,7 @@ def _run(cfg, out_dir, progress, inputs, asm, store, t_start, own_journal: bool 
 
 
 def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResult:
-    lens, views = asm.lens, asm.views
+    views = asm.views
     result = RunResult(out_dir=Path(out_dir), views=[v.name for v in views], render_noise=camera.noise)
     timings = {"render_s": 0.0}
     per_channel = cfg.calibration.per_channel and asm.calibrates
@@ -191,119 +191,22 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
             (staging / sub).mkdir()
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
                                                        encoding="utf-8")
-        truth = asm.truth
-        truth.write_json(staging / "truth" / "camera.json")
-        truth.write_opencv_yaml(staging / "truth" / "camera.yml")
-        exports.write_ros_yaml(staging / "truth" / "camera_ros.yaml", truth, camera_name=cfg.name)
-        chart_truth = assemble.colorchecker_truth(cfg, lens, views)
-        if chart_truth is not None:
-            (staging / "truth" / "colorchecker.json").write_text(json.dumps(chart_truth, indent=1) + "\n")
-        if cfg.render.spectral_cube is not None:
-            cube_centres, _ = render.spectral_cube_bands(cfg.render.spectral_cube.range_nm,
-                                                         cfg.render.spectral_cube.bands)
-        exposure_records, pending, black = {}, [], []
-        scene_record = {} if cfg.scene is None else {"source": cfg.scene.source,
-                                                     "unit_m": cfg.scene.unit_m, "integrator": cfg.integrator,
-                                                     "emission_scale": camera.emission_scale,
-                                                     "meter": camera.meter}
-        result.scene = scene_record
-        bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=None if progress else True,
-                   file=sys.stderr)
-        # The sensor stage of view i runs on worker threads while view i + 1 renders; at most WORKERS + 1 views
-        # wait, which bounds memory. Each view's noise has its own seed stream, so the order of completion does
-        # not change a byte.
-        with ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="camsim-sensor") as pool:
-            try:
-                for i, view in enumerate(bar):
-                    t0 = time.perf_counter()
-                    integrals, exposure_time_s, exposure_records[view.name] = camera.capture(
-                        lens, view.R, view.t, seeds.render_seed(cfg.seed, i), label=view.name)
-                    if cfg.scene is not None and not integrals.any():
-                        black.append(view.name)
-                    if cfg.render.spectral_cube is not None:
-                        exr.write_spectral(staging / "render" / f"{view.name}_spectral.exr",
-                                           camera.cube(lens, view.R, view.t, i, exposure_time_s), cube_centres)
-                    if cfg.scene is not None:
-                        scene_record.setdefault("brightest_luminance_cd_m2", {})[view.name] = \
-                            camera.brightest_luminance(lens, view.R, view.t, seeds.render_seed(cfg.seed, i),
-                                                       exposure_time_s)
-                    if cfg.writes_truth_maps:
-                        truth_maps.write_truth_exr(staging / "truth" / f"{view.name}_truth.exr",
-                                                   camera.truth_maps(lens, view.R, view.t))
-                    timings["render_s"] += time.perf_counter() - t0
-                    if camera.store is not None:
-                        bar.set_postfix_str(f"{camera.store.stats.hits} cached", refresh=False)
-                    while len(busy := [f for f in pending if not f.done()]) > WORKERS:
-                        wait(busy, return_when=FIRST_COMPLETED)
-                    pending.append(pool.submit(_sensor_stage, staging, camera, asm, i, view.name, integrals,
-                                               exposure_time_s, per_channel,
-                                               chart_truth["views"][view.name] if chart_truth else None))
-                    for f in pending:
-                        if f.done() and f.exception() is not None:
-                            raise f.exception()
-                t0 = time.perf_counter()
-                outputs = [f.result() for f in pending]
-                timings["sensor_wait_s"] = time.perf_counter() - t0
-            except BaseException:
-                for f in pending:
-                    f.cancel()
-                raise
-        bar.close()
-        if black:  # a scene's light is known once it renders (the targets' is checked before: check_exposure)
-            warn([f"in {len(black)} of {len(views)} views no light reaches the camera ({', '.join(black[:3])}"
-                  f"{f' and {len(black) - 3} more' if len(black) > 3 else ''}): the render is 0 in every pixel, "
-                  "every image black; check where the scene's lights shine (a rectangle emits on its +z side "
-                  "only) and what the views see"])
+        chart_truth = _write_truth(staging, asm)
+        result.scene = _scene_record(cfg, camera)
+        outputs, exposure_records = _render_and_expose(staging, asm, camera, chart_truth, result.scene, timings,
+                                                       per_channel, progress)
         timings["sensor_s"] = sum(o.seconds for o in outputs)
-        (staging / "exposure.json").write_text(json.dumps(exposure_records, indent=2) + "\n")
-        if measurements.measurable(cfg):
-            (staging / "measurements.json").write_text(json.dumps(
-                {v.name: o.measurements for v, o in zip(views, outputs)}, indent=1) + "\n")
-        if scene_record:
-            (staging / "render" / "scene.json").write_text(json.dumps(scene_record, indent=2) + "\n")
-        ratios = camera.noise.get("ratio_per_view")
-        if ratios:
-            camera.noise["max_ratio"] = max(ratios.values())
-            over = [r for r in ratios.values() if r > noise_budget.TARGET_RATIO]
-            if over:
-                span = f"{100 * min(over):.0f}" if round(100 * min(over)) == round(100 * max(over)) else \
-                    f"{100 * min(over):.0f}-{100 * max(over):.0f}"
-                warn([f"in {len(over)} of {len(ratios)} views the render's own variance is "
-                      f"{span} % of the photon shot-noise variance at mid-grey "
-                      f"(limit {100 * noise_budget.TARGET_RATIO:.0f} %); raise render.spp or use spp: auto"])
-            (staging / "render" / "noise_budget.json").write_text(json.dumps(camera.noise, indent=2))
-        if asm.calibrates:
-            t0 = time.perf_counter()
-            board = asm.board
-            names = [o.path.stem for o in outputs]
-            try:
-                result.calibration = pipeline.calibrate_detections(
-                    [o.corners for o in outputs], tuple(lens.resolution), tuple(board.inner_corners),
-                    board.square_mm, names=names, out_dir=staging / "calibration",
-                    truth=staging / "truth" / "camera.json", fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
-                    model=cfg.calibration.model, fix=tuple(cfg.calibration.fix), plots_out=True)
-                warn(result.calibration.warnings)
-                summary = result.calibration.summary() + "\n"
-                if per_channel:
-                    summary += "\n" + channel_calibration(asm, [o.channel_corners for o in outputs], names,
-                                                           staging / "calibration") + "\n"
-            except (ValueError, cv2.error) as exc:
-                raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None
-            (staging / "calibration" / "summary.txt").write_text(summary)
-            timings["calibrate_s"] = time.perf_counter() - t0
-        elif board_outputs.coded_target(asm) is not None:
-            t0 = time.perf_counter()
-            try:
-                result.calibration = board_outputs.calibrate(staging, asm, outputs)
-                warn(result.calibration.warnings)
-            except (ValueError, cv2.error) as exc:
-                raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None
-            (staging / "calibration" / "summary.txt").write_text(result.calibration.summary() + "\n")
+        _write_records(staging, asm, outputs, exposure_records, result.scene)
+        _write_noise_budget(staging, camera.noise)
+        t0 = time.perf_counter()
+        result.calibration = _calibrate(staging, asm, outputs, per_channel)
+        if result.calibration is not None:
             timings["calibrate_s"] = time.perf_counter() - t0
         board_lines = board_outputs.write(staging, asm, outputs, result.calibration)
         if board_lines:
             with open(staging / "calibration" / "summary.txt", "a", encoding="utf-8") as f:
                 f.write("\n".join(board_lines) + "\n")
+        lens = asm.lens
         html_report.write(staging, f"camsim run '{cfg.name}'", summary=(
             f"{len(views)} view{'s' if len(views) != 1 else ''} of {lens.resolution[0]}x{lens.resolution[1]} px, "
             f"{camera.noise.get('spp', cfg.render.spp)} spp, seed {cfg.seed}, renderer {camera.mi.variant()}"))
@@ -312,3 +215,142 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
     if camera.store is not None:
         result.renders = {**camera.store.stats.as_dict(), "corrupt": camera.store.corrupt}
     return result
+
+
+def _write_truth(staging: Path, asm: assemble.Assembly):
+    """truth/: the camera (JSON, OpenCV and ROS YAML) and a ColorChecker's patches per view; returns the latter
+    (None without a chart)."""
+    cfg, truth = asm.cfg, asm.truth
+    truth.write_json(staging / "truth" / "camera.json")
+    truth.write_opencv_yaml(staging / "truth" / "camera.yml")
+    exports.write_ros_yaml(staging / "truth" / "camera_ros.yaml", truth, camera_name=cfg.name)
+    chart_truth = assemble.colorchecker_truth(cfg, asm.lens, asm.views)
+    if chart_truth is not None:
+        (staging / "truth" / "colorchecker.json").write_text(json.dumps(chart_truth, indent=1) + "\n")
+    return chart_truth
+
+
+def _scene_record(cfg, camera) -> dict:
+    """render/scene.json of a scene: block (filled with each view's brightest luminance as it renders)."""
+    return {} if cfg.scene is None else {"source": cfg.scene.source, "unit_m": cfg.scene.unit_m,
+                                         "integrator": cfg.integrator, "emission_scale": camera.emission_scale,
+                                         "meter": camera.meter}
+
+
+def _render_view(staging: Path, asm: assemble.Assembly, camera, i: int, view, scene_record: dict):
+    """Render view ``i`` and write what is written beside the render (spectral cube, truth maps; the scene's
+    brightest luminance into ``scene_record``): (integrals, exposure time, exposure record)."""
+    cfg, lens = asm.cfg, asm.lens
+    integrals, exposure_time_s, record = camera.capture(lens, view.R, view.t, seeds.render_seed(cfg.seed, i),
+                                                        label=view.name)
+    if cfg.render.spectral_cube is not None:
+        cube_centres, _ = render.spectral_cube_bands(cfg.render.spectral_cube.range_nm, cfg.render.spectral_cube.bands)
+        exr.write_spectral(staging / "render" / f"{view.name}_spectral.exr",
+                           camera.cube(lens, view.R, view.t, i, exposure_time_s), cube_centres)
+    if cfg.scene is not None:
+        scene_record.setdefault("brightest_luminance_cd_m2", {})[view.name] = \
+            camera.brightest_luminance(lens, view.R, view.t, seeds.render_seed(cfg.seed, i), exposure_time_s)
+    if cfg.writes_truth_maps:
+        truth_maps.write_truth_exr(staging / "truth" / f"{view.name}_truth.exr",
+                                   camera.truth_maps(lens, view.R, view.t))
+    return integrals, exposure_time_s, record
+
+
+def _render_and_expose(staging, asm, camera, chart_truth, scene_record, timings, per_channel, progress):
+    """Every view rendered here and its sensor stage on worker threads: (ViewOutputs in view order, exposure
+    records). The sensor stage of view i runs while view i + 1 renders; at most WORKERS + 1 views wait, which
+    bounds memory. Each view's noise has its own seed stream, so the order of completion does not change a byte."""
+    cfg, views = asm.cfg, asm.views
+    exposure_records, pending, black = {}, [], []
+    bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=None if progress else True,
+               file=sys.stderr)
+    with ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="camsim-sensor") as pool:
+        try:
+            for i, view in enumerate(bar):
+                t0 = time.perf_counter()
+                integrals, exposure_time_s, exposure_records[view.name] = _render_view(staging, asm, camera, i, view,
+                                                                                       scene_record)
+                if cfg.scene is not None and not integrals.any():
+                    black.append(view.name)
+                timings["render_s"] += time.perf_counter() - t0
+                if camera.store is not None:
+                    bar.set_postfix_str(f"{camera.store.stats.hits} cached", refresh=False)
+                while len(busy := [f for f in pending if not f.done()]) > WORKERS:
+                    wait(busy, return_when=FIRST_COMPLETED)
+                pending.append(pool.submit(_sensor_stage, staging, camera, asm, i, view.name, integrals,
+                                           exposure_time_s, per_channel,
+                                           chart_truth["views"][view.name] if chart_truth else None))
+                for f in pending:
+                    if f.done() and f.exception() is not None:
+                        raise f.exception()
+            t0 = time.perf_counter()
+            outputs = [f.result() for f in pending]
+            timings["sensor_wait_s"] = time.perf_counter() - t0
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+    bar.close()
+    if black:  # a scene's light is known once it renders (the targets' is checked before: check_exposure)
+        warn([f"in {len(black)} of {len(views)} views no light reaches the camera ({', '.join(black[:3])}"
+              f"{f' and {len(black) - 3} more' if len(black) > 3 else ''}): the render is 0 in every pixel, "
+              "every image black; check where the scene's lights shine (a rectangle emits on its +z side "
+              "only) and what the views see"])
+    return outputs, exposure_records
+
+
+def _write_records(staging: Path, asm: assemble.Assembly, outputs, exposure_records: dict, scene_record: dict):
+    """exposure.json, measurements.json (when the targets are measured) and render/scene.json (a scene)."""
+    (staging / "exposure.json").write_text(json.dumps(exposure_records, indent=2) + "\n")
+    if measurements.measurable(asm.cfg):
+        (staging / "measurements.json").write_text(json.dumps(
+            {v.name: o.measurements for v, o in zip(asm.views, outputs)}, indent=1) + "\n")
+    if scene_record:
+        (staging / "render" / "scene.json").write_text(json.dumps(scene_record, indent=2) + "\n")
+
+
+def _write_noise_budget(staging: Path, noise: dict) -> None:
+    """render/noise_budget.json, warning about the views whose render variance is over the budget."""
+    ratios = noise.get("ratio_per_view")
+    if not ratios:
+        return
+    noise["max_ratio"] = max(ratios.values())
+    over = [r for r in ratios.values() if r > noise_budget.TARGET_RATIO]
+    if over:
+        span = f"{100 * min(over):.0f}" if round(100 * min(over)) == round(100 * max(over)) else \
+            f"{100 * min(over):.0f}-{100 * max(over):.0f}"
+        warn([f"in {len(over)} of {len(ratios)} views the render's own variance is "
+              f"{span} % of the photon shot-noise variance at mid-grey "
+              f"(limit {100 * noise_budget.TARGET_RATIO:.0f} %); raise render.spp or use spp: auto"])
+    (staging / "render" / "noise_budget.json").write_text(json.dumps(noise, indent=2))
+
+
+def _calibrate(staging: Path, asm: assemble.Assembly, outputs, per_channel: bool):
+    """The calibration from the views' detections (a checkerboard, or a coded target's), with its summary.txt;
+    None when the config has no board to calibrate on. A failure is the run's StageFailed."""
+    cfg = asm.cfg
+    summary = None
+    try:
+        if asm.calibrates:
+            board, names = asm.board, [o.path.stem for o in outputs]
+            calibration = pipeline.calibrate_detections(
+                [o.corners for o in outputs], tuple(asm.lens.resolution), tuple(board.inner_corners),
+                board.square_mm, names=names, out_dir=staging / "calibration",
+                truth=staging / "truth" / "camera.json", fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
+                model=cfg.calibration.model, fix=tuple(cfg.calibration.fix), plots_out=True)
+            warn(calibration.warnings)
+            summary = calibration.summary() + "\n"
+            if per_channel:
+                summary += "\n" + channel_calibration(asm, [o.channel_corners for o in outputs], names,
+                                                       staging / "calibration") + "\n"
+        elif board_outputs.coded_target(asm) is not None:
+            calibration = board_outputs.calibrate(staging, asm, outputs)
+            warn(calibration.warnings)
+        else:
+            return None
+    except (ValueError, cv2.error) as exc:
+        raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None
+    if summary is None:  # a coded target: its summary is formatted outside the stage
+        summary = calibration.summary() + "\n"
+    (staging / "calibration" / "summary.txt").write_text(summary)
+    return calibration
