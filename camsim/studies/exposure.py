@@ -15,6 +15,7 @@ ISO never. So a static scene renders once per f-number.
 """
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
@@ -24,6 +25,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from .. import config as cfgmod
+from .. import keys, seeds
 from ..measurements import patch_pixels, project_points, target_at  # the run measures patches too
 from . import common
 
@@ -76,8 +78,6 @@ def motion_blur_px(cfg, lens, R, t, target: dict, exposure_time_s: float) -> flo
     """Image displacement of the target's centre between shutter open and close (row of the centre)."""
     from camsim.optics.targets import target_outline_world
 
-    from .. import keys
-
     centre = target_outline_world(target).mean(axis=0)[None]
     cam_motion = keys.camera_motion_of(cfg, R, t, exposure_time_s)
     uv = [project_points(lens, *cam_motion.pose_at(R, t, s), target_at(target, s, centre))[0]
@@ -126,145 +126,220 @@ def cells_of(cfg, study: ExposureStudy) -> list[dict]:
     return [{"f_number": n} for n in study.f_numbers]
 
 
+@dataclasses.dataclass
+class _Cell:
+    """What the settings of one f-number share: the camera and its lens at N, the view, the targets, the renders
+    made so far and the reference without motion."""
+
+    cfg: cfgmod.Config
+    study: ExposureStudy
+    cam: object
+    n: float
+    lens: object
+    targets: list
+    green: int                   # the channel the flat patches' SNR is measured in
+    render_ids: dict             # film key -> its render's seed and the table's render_id (order of first use)
+    measure_blur: bool
+    motion_k: int | None
+    depth_k: int | None
+    depth_map: np.ndarray | None  # in a scene, the per-pixel chief-ray depth: each f-number's blur-circle map
+    coc_limit_px: float
+    films: dict = dataclasses.field(default_factory=dict)
+    static: np.ndarray | None = None
+    render_s: float = 0.0
+
+    @property
+    def view(self):
+        return self.cam.asm.views[0]
+
+    def key(self, f_number: float, exposure_time_s: float):
+        """The film's key (``keys.shared_render``): the settings with the same key share one render."""
+        v = self.view
+        return keys.shared_render(self.cfg, dataclasses.replace(self.cam.asm.lens, f_number=f_number), v.R, v.t,
+                                  self.cam.asm.colour.bands, exposure_time_s)
+
+
+def _cell(cfg, study, cam, n: float) -> _Cell:
+    asm = cam.asm
+    base_lens, sensor, view = asm.lens, asm.sensor, asm.views[0]
+    targets = [tg.model_dump() for tg in cfg.targets]
+    c = _Cell(cfg, study, cam, n, dataclasses.replace(base_lens, f_number=n), targets,
+              list(sensor.channel_names).index("G") if "G" in sensor.channel_names else 0, {},
+              # Measured motion blur: the first flat patch's left edge against a render without motion (one per
+              # N), with a global shutter (a rolling one adds the rows' offsets to the shift).
+              keys.time_matters(cfg) and study.flat_patches and cfg.sensor.shutter.type == "global",
+              study.motion_target if study.motion_target is not None else (0 if targets else None),
+              study.depth_target if study.depth_target is not None else (0 if targets else None),
+              None if cfg.scene is None else
+              np.asarray(cam.truth_maps(base_lens, view.R, view.t)["depth_m"], np.float64),
+              cfg.camera.circle_of_confusion_um * 1e-6 / base_lens.pixel_pitch_m[0])
+    c.render_ids = {k: i for i, k in enumerate(dict.fromkeys(c.key(n_s, te) for _, n_s, te in settings_of(study)))}
+    return c
+
+
+def _film(c: _Cell, t_exp: float):
+    """(film key, film, reused): settings sharing a render all have this f-number, so the cell sees them in order."""
+    key = c.key(c.n, t_exp)
+    reused = key in c.films
+    if not reused:
+        t0 = time.perf_counter()
+        c.films[key] = c.cam.film(c.lens, c.view.R, c.view.t, seeds.render_seed(c.cfg.seed, c.render_ids[key]), t_exp,
+                                  label=f"render_{c.render_ids[key]:03d}")
+        c.render_s += time.perf_counter() - t0
+    return key, c.films[key], reused
+
+
+def _patch_columns(c: _Cell, row: dict, film, frames, sens_iso, t_exp: float) -> None:
+    """Each flat patch's signal and SNR (measured, predicted), and the first one's motion blur."""
+    lens, v, study = c.lens, c.view, c.study
+    for p in study.flat_patches:
+        rs, cs = patch_pixels(c.cfg, lens, v.R, v.t, c.targets[p], t_exp, study.margin_px)
+        measured, predicted, mu = flat_patch_snr(frames, sens_iso, rs, cs, c.green)
+        row.update({f"patch{p}_signal_e": mu, f"patch{p}_snr_measured": measured,
+                    f"patch{p}_snr_predicted": predicted})
+    p0 = study.flat_patches[0] if study.flat_patches else None
+    if p0 is not None:
+        row[f"patch{p0}_motion_blur_px"] = motion_blur_px(c.cfg, lens, v.R, v.t, c.targets[p0], t_exp)
+        row[f"patch{p0}_motion_blur_measured_px"] = math.nan
+    if c.measure_blur:
+        row[f"patch{p0}_motion_blur_measured_px"] = _measured_motion_blur(c, film, t_exp)
+
+
+def _measured_motion_blur(c: _Cell, film, t_exp: float) -> float:
+    """The first flat patch's left edge in ``film`` against the cell's render without motion (made once)."""
+    from camsim.optics.targets import target_outline_world
+
+    lens, v, study = c.lens, c.view, c.study
+    if c.static is None:
+        t0 = time.perf_counter()
+        c.static = render_static(c.cam, lens, v.R, v.t,
+                                 seeds.render_seed(c.cfg.seed, 10_000 + study.f_numbers.index(c.n)))
+        c.render_s += time.perf_counter() - t0
+    patch = c.targets[study.flat_patches[0]]
+    rs, _ = patch_pixels(c.cfg, lens, v.R, v.t, patch, t_exp, study.margin_px)
+    u0 = project_points(lens, v.R, v.t, target_outline_world(patch))[:, 0].min()
+    reach = motion_blur_px(c.cfg, lens, v.R, v.t, patch, t_exp) + 6.0
+    lo, hi = max(int(u0 - reach), 0), min(int(u0 + reach) + 1, lens.resolution[0] - 1)
+    return 2.0 * abs(edge_shift_px(film, c.static, rs, lo, hi))
+
+
+def _blur_columns(c: _Cell, row: dict, t_exp: float) -> None:
+    """The motion target's blur, the depth target's defocus blur, the depth of field and, in a scene, the
+    blur-circle map's median, 90th percentile and sharp fraction."""
+    lens, v = c.lens, c.view
+    dof = lens.depth_of_field(c.cfg.camera.circle_of_confusion_um * 1e-6)
+    z = math.nan if c.depth_k is None else float((np.asarray(c.targets[c.depth_k]["position_m"]) @ v.R.T + v.t)[2])
+    row.update({"motion_blur_px": math.nan if c.motion_k is None else
+                motion_blur_px(c.cfg, lens, v.R, v.t, c.targets[c.motion_k], t_exp),
+                "depth_target_z_m": z,
+                "defocus_blur_px": math.nan if c.depth_k is None else
+                float(lens.blur_diameter_m(z) / lens.pixel_pitch_m[0]),
+                "dof_near_m": dof["near_m"], "dof_far_m": dof["far_m"]})
+    if c.depth_map is not None:
+        hit = np.isfinite(c.depth_map)
+        coc = np.asarray(lens.blur_diameter_m(c.depth_map[hit])) / lens.pixel_pitch_m[0]
+        row.update({"scene_coc_median_px": float(np.median(coc)), "scene_coc_p90_px": float(np.percentile(coc, 90)),
+                    "scene_sharp_fraction": float(np.mean(coc <= c.coc_limit_px))})
+
+
+def _run_setting(c: _Cell, idx: int, iso: float, t_exp: float, files: dict) -> dict:
+    """Render (or reuse), expose twice and measure one setting: its row of exposure.csv."""
+    from camsim.sensor import exposure as ex
+
+    from .. import capture, engine
+
+    asm, lens = c.cam.asm, c.lens
+    sensor, band_scale = asm.sensor, asm.colour.band_scale
+    key, film, reused = _film(c, t_exp)
+    frames = [c.cam.expose(film, lens, t_exp, seeds.stage_rng(c.cfg.seed, "sensor", idx, k), iso=iso)
+              for k in (0, 1)]
+    frame = frames[0]
+    files[f"image_{idx:04d}.npy"] = engine.array_bytes(asm.preview(frame))
+    sens_iso = dataclasses.replace(sensor, iso=iso)
+    charge = capture.expected_charge_e(sens_iso, lens, film, band_scale, t_exp)
+    row = {"f_number": c.n, "exposure_time_s": t_exp, "iso": iso, "ev": float(ex.exposure_value(c.n, t_exp)),
+           "render_id": c.render_ids[key], "render_reused": reused,
+           "mean_signal_e": float(capture.signal_rate_e_per_s(sens_iso, lens, film, band_scale).mean() * t_exp),
+           "mean_signal_dn": float(frame.dn.mean() - frame.black_level_dn),
+           "clipped_fraction": ex.clipped_fraction(charge, sensor.full_well_e, sens_iso.gain_dn_per_e,
+                                                   sensor.black_level_dn, sensor.white_level_dn)}
+    _patch_columns(c, row, film, frames, sens_iso, t_exp)
+    _blur_columns(c, row, t_exp)
+    return row
+
+
 def run_cell(task: dict) -> dict:
     """Render, expose and measure the settings of one f-number (``camsim.engine``): their table rows
     (``rows.json``) and developed images (``.npy``)."""
-    from dataclasses import replace
-
-    from camsim.optics.targets import target_outline_world
-    from camsim.sensor import exposure as ex
-
-    from .. import capture, engine, keys, seeds
+    from .. import engine
 
     cfg, study, cam = common.context(task, ExposureStudy)
     before = cam.store.stats.as_dict()
-    asm = cam.asm
-    base_lens, sensor, band_scale = asm.lens, asm.sensor, asm.colour.band_scale
-    R, t = asm.views[0].R, asm.views[0].t
-    targets = [tg.model_dump() for tg in cfg.targets]
-    green = list(sensor.channel_names).index("G") if "G" in sensor.channel_names else 0
-    settings = settings_of(study)
-    # Renders in order of first use over the settings: the seed and the table's render_id.
-    def render_key(f_number, exposure_time_s):
-        return keys.shared_render(cfg, replace(base_lens, f_number=f_number), R, t, asm.colour.bands,
-                                  exposure_time_s)
+    c = _cell(cfg, study, cam, task["cell"]["f_number"])
+    files = {}
+    rows = [{"setting": idx, "row": _run_setting(c, idx, iso, t_exp, files)}
+            for idx, (iso, n_s, t_exp) in enumerate(settings_of(study)) if n_s == c.n]
+    files["rows.json"] = engine.json_bytes({"rows": rows, "renders": len(c.films), "statics": int(c.static is not None),
+                                            "render_s": c.render_s, "variant": cam.mi.variant()})
+    return {"files": files, "renders": common.renders_since(cam, before), "timings": {"render_s": c.render_s}}
 
-    render_ids = {k: i for i, k in enumerate(dict.fromkeys(render_key(n, te) for _, n, te in settings))}
-    n = task["cell"]["f_number"]
-    lens = replace(base_lens, f_number=n)
-    films, files, rows = {}, {}, []
-    render_s = 0.0
-    # Measured motion blur: the first flat patch's left edge against a render without motion (one per N), with a
-    # global shutter (a rolling one adds the rows' offsets to the shift).
-    measure_blur = keys.time_matters(cfg) and study.flat_patches and cfg.sensor.shutter.type == "global"
-    static = None
-    motion_k = study.motion_target if study.motion_target is not None else (0 if targets else None)
-    depth_k = study.depth_target if study.depth_target is not None else (0 if targets else None)
-    # In a scene, the per-pixel chief-ray depth (renderer.truth_maps) gives each f-number's blur-circle map.
-    depth_map = None if cfg.scene is None else np.asarray(cam.truth_maps(base_lens, R, t)["depth_m"], np.float64)
-    coc_limit_px = cfg.camera.circle_of_confusion_um * 1e-6 / base_lens.pixel_pitch_m[0]
-    for idx, (iso, n_s, t_exp) in enumerate(settings):
-        if n_s != n:
-            continue
-        key = render_key(n, t_exp)
-        reused = key in films  # settings sharing a render all have this f-number: the cell sees them in order
-        if not reused:
-            t0 = time.perf_counter()
-            films[key] = cam.film(lens, R, t, seeds.render_seed(cfg.seed, render_ids[key]), t_exp,
-                                  label=f"render_{render_ids[key]:03d}")
-            render_s += time.perf_counter() - t0
-        film = films[key]
-        frames = [cam.expose(film, lens, t_exp, seeds.stage_rng(cfg.seed, "sensor", idx, k), iso=iso) for k in (0, 1)]
-        frame = frames[0]
-        files[f"image_{idx:04d}.npy"] = engine.array_bytes(asm.preview(frame))
-        sens_iso = replace(sensor, iso=iso)
-        charge = capture.expected_charge_e(sens_iso, lens, film, band_scale, t_exp)
-        dof = lens.depth_of_field(cfg.camera.circle_of_confusion_um * 1e-6)
-        row = {"f_number": n, "exposure_time_s": t_exp, "iso": iso, "ev": float(ex.exposure_value(n, t_exp)),
-               "render_id": render_ids[key], "render_reused": reused,
-               "mean_signal_e": float(capture.signal_rate_e_per_s(sens_iso, lens, film, band_scale).mean()
-                                      * t_exp),
-               "mean_signal_dn": float(frame.dn.mean() - frame.black_level_dn),
-               "clipped_fraction": ex.clipped_fraction(charge, sensor.full_well_e, sens_iso.gain_dn_per_e,
-                                                       sensor.black_level_dn, sensor.white_level_dn)}
-        for p in study.flat_patches:
-            rs, cs = patch_pixels(cfg, lens, R, t, targets[p], t_exp, study.margin_px)
-            measured, predicted, mu = flat_patch_snr(frames, sens_iso, rs, cs, green)
-            row.update({f"patch{p}_signal_e": mu, f"patch{p}_snr_measured": measured,
-                        f"patch{p}_snr_predicted": predicted})
-        p0 = study.flat_patches[0] if study.flat_patches else None
-        if p0 is not None:
-            row[f"patch{p0}_motion_blur_px"] = motion_blur_px(cfg, lens, R, t, targets[p0], t_exp)
-            row[f"patch{p0}_motion_blur_measured_px"] = math.nan
-        if measure_blur:
-            if static is None:
-                t0 = time.perf_counter()
-                static = render_static(cam, lens, R, t,
-                                       seeds.render_seed(cfg.seed, 10_000 + study.f_numbers.index(n)))
-                render_s += time.perf_counter() - t0
-            patch = targets[study.flat_patches[0]]
-            rs, _ = patch_pixels(cfg, lens, R, t, patch, t_exp, study.margin_px)
-            u0 = project_points(lens, R, t, target_outline_world(patch))[:, 0].min()
-            reach = motion_blur_px(cfg, lens, R, t, patch, t_exp) + 6.0
-            lo, hi = max(int(u0 - reach), 0), min(int(u0 + reach) + 1, lens.resolution[0] - 1)
-            row[f"patch{p0}_motion_blur_measured_px"] = 2.0 * abs(edge_shift_px(film, static, rs, lo, hi))
-        z = math.nan if depth_k is None else float((np.asarray(targets[depth_k]["position_m"]) @ R.T + t)[2])
-        row.update({"motion_blur_px": math.nan if motion_k is None else
-                    motion_blur_px(cfg, lens, R, t, targets[motion_k], t_exp),
-                    "depth_target_z_m": z,
-                    "defocus_blur_px": math.nan if depth_k is None else
-                    float(lens.blur_diameter_m(z) / lens.pixel_pitch_m[0]),
-                    "dof_near_m": dof["near_m"], "dof_far_m": dof["far_m"]})
-        if depth_map is not None:
-            hit = np.isfinite(depth_map)
-            coc = np.asarray(lens.blur_diameter_m(depth_map[hit])) / lens.pixel_pitch_m[0]
-            row.update({"scene_coc_median_px": float(np.median(coc)), "scene_coc_p90_px": float(np.percentile(coc, 90)),
-                        "scene_sharp_fraction": float(np.mean(coc <= coc_limit_px))})
-        rows.append({"setting": idx, "row": row})
-    files["rows.json"] = engine.json_bytes({"rows": rows, "renders": len(films), "statics": int(static is not None),
-                                            "render_s": render_s, "variant": cam.mi.variant()})
-    return {"files": files, "renders": common.renders_since(cam, before), "timings": {"render_s": render_s}}
+
+def _collect(results) -> dict:
+    """The cells' files gathered: rows and images in setting order, renders (with motion and without), render
+    time and the variant."""
+    entries, images, got = [], {}, {"renders": 0, "statics": 0, "render_s": 0.0, "variant": ""}
+    for files in results:
+        record = files.json("rows.json")
+        entries += record["rows"]
+        got["renders"], got["statics"] = got["renders"] + record["renders"], got["statics"] + record["statics"]
+        got["render_s"], got["variant"] = got["render_s"] + record["render_s"], record["variant"]
+        for e in record["rows"]:
+            images[e["setting"]] = files.array(f"image_{e['setting']:04d}.npy")
+    entries.sort(key=lambda e: e["setting"])
+    got["rows"] = [e["row"] for e in entries]
+    got["sheet"] = [images[e["setting"]] for e in entries]
+    return got
+
+
+def _summary(cfg, got: dict, wall: float) -> str:
+    moving = keys.time_matters(cfg)
+    statics = got["statics"]
+    return (f"{len(got['rows'])} settings, {got['renders']} renders "
+            + (f"+ {statics} without motion (measured blur) " if statics else "")
+            + f"({'exposure time matters: something moves' if moving else 'static scene'}; "
+            "renders keyed by f-number" + (" and exposure time" if moving else "")
+            + ", ISO never re-renders)\n"
+            f"wall time {wall:.1f} s (render {got['render_s']:.1f} s) on {got['variant']}\n")
+
+
+def analyse(cfg, study: ExposureStudy, results, out, t_start: float, inputs=(), variant: str | None = None) -> str:
+    """The study's outputs from its cells' files, all in ``out`` at once; summary.txt's text."""
+    from .. import html_report, outdir
+
+    got = _collect(results)
+    rows = got["rows"]
+    labels = [f"f/{r['f_number']:g} {_time_label(r['exposure_time_s'])} ISO{r['iso']:g}\n"
+              f"EV {r['ev']:.1f} clip {r['clipped_fraction']:.0%}" for r in rows]
+    with outdir.staged(out, "study exposure", inputs) as staging:
+        common.write_csv(staging / "exposure.csv", rows)
+        _plots(rows, study, staging / "exposure.png")
+        common.contact_sheet(got["sheet"], labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
+                             title=f"{cfg.name}: f-number x exposure time x ISO")
+        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, variant), encoding="utf-8")
+        text = _summary(cfg, got, time.perf_counter() - t_start)
+        (staging / "summary.txt").write_text(text)
+        html_report.write(staging, f"camsim study exposure '{cfg.name}'", study=True)
+    return text
 
 
 def main(args) -> int:
-    from .. import html_report, keys, outdir
-
     t_start = time.perf_counter()
     cfg, study = common.load_study(args.config, ExposureStudy, check)
     cells = cells_of(cfg, study)
     summary = []
 
     def write(results, out, session):
-        entries, images, renders, statics, render_s, variant = [], {}, 0, 0, 0.0, ""
-        for files in results:
-            record = files.json("rows.json")
-            entries += record["rows"]
-            renders, statics = renders + record["renders"], statics + record["statics"]
-            render_s, variant = render_s + record["render_s"], record["variant"]
-            for e in record["rows"]:
-                images[e["setting"]] = files.array(f"image_{e['setting']:04d}.npy")
-        entries.sort(key=lambda e: e["setting"])
-        rows = [e["row"] for e in entries]
-        sheet = [images[e["setting"]] for e in entries]
-        labels = [f"f/{r['f_number']:g} {_time_label(r['exposure_time_s'])} ISO{r['iso']:g}\n"
-                  f"EV {r['ev']:.1f} clip {r['clipped_fraction']:.0%}" for r in rows]
-        with outdir.staged(out, "study exposure", [args.config]) as staging:
-            common.write_csv(staging / "exposure.csv", rows)
-            _plots(rows, study, staging / "exposure.png")
-            common.contact_sheet(sheet, labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
-                                 title=f"{cfg.name}: f-number x exposure time x ISO")
-            (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, session.variant),
-                                                           encoding="utf-8")
-            wall = time.perf_counter() - t_start
-            moving = keys.time_matters(cfg)
-            text = (f"{len(rows)} settings, {renders} renders "
-                    + (f"+ {statics} without motion (measured blur) " if statics else "")
-                    + f"({'exposure time matters: something moves' if moving else 'static scene'}; "
-                    "renders keyed by f-number" + (" and exposure time" if moving else "")
-                    + ", ISO never re-renders)\n"
-                    f"wall time {wall:.1f} s (render {render_s:.1f} s) on {variant}\n")
-            (staging / "summary.txt").write_text(text)
-            html_report.write(staging, f"camsim study exposure '{cfg.name}'", study=True)
+        text = analyse(cfg, study, results, out, t_start, [args.config], session.variant)
         summary.append(text + f"results written to {out}/")
 
     renders = common.run_cells(args, "exposure", cfg, cells, write)
@@ -276,8 +351,6 @@ def main(args) -> int:
 def render_static(cam, lens, R, t, seed: int):
     """Film of the scene at t = 0 with nothing moving (the reference for the measured motion blur)."""
     from camsim.renderer import render
-
-    from .. import keys
 
     return render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, cam.spp,
                                                                keys.sampler_of(cam.cfg, cam.spp)), seed)
@@ -330,7 +403,8 @@ def _plots(rows, study, path):
     ax[2].set(xlabel="EV", ylabel="clipped pixels (%)", title="Clipping")
     ax[3].set(xlabel="EV", ylabel="mean DN above black", yscale=_log_if_positive(ax[3]),
               title="Raw level: ISO is gain")
-    ax[4].set(xlabel="exposure time (ms)", ylabel="blur length (px)", title="Motion blur: target (grey), patch: geometry (--), measured (o)")
+    ax[4].set(xlabel="exposure time (ms)", ylabel="blur length (px)",
+              title="Motion blur: target (grey), patch: geometry (--), measured (o)")
     sel = lambda r: r["iso"] == iso0 and r["exposure_time_s"] == study.exposure_times_s[0]  # noqa: E731
     if "scene_coc_median_px" in rows[0]:  # the scene's c map: its median and 90th percentile over the image
         ax[5].plot(col("f_number", sel), col("scene_coc_median_px", sel), "o-", label="scene c, median (px)")
