@@ -22,7 +22,8 @@ the base with the cell's values; its folder is ``cells/cell_NNNN/``, and the tab
 ``results.parquet`` has one row per cell: the cell, the SHA-256 of its resolved config (``config_hash``), its axis
 values, its status and the metrics read from the files the run wrote (calibration error, std and error/std per parameter
 against the truth, RMS errors, clipping, EV, render noise, and what ``camsim.measurements`` measured: the SNR of
-flat patches, the blur and MTF50 of edges, the Delta E 2000 of a colour chart, each with its prediction).
+flat patches, the blur and MTF50 of edges, the Delta E 2000 of a colour chart, each with its prediction;
+``camsim.sweep_results``).
 Timings and where a cell ran are in ``timings.csv``, the one file that differs between two executions.
 
 Execution (``camsim.engine``, ``camsim.distributed``): serially in this process, on an embedded Dask
@@ -35,9 +36,7 @@ whatever the execution.
 from __future__ import annotations
 
 import copy
-import csv
 import hashlib
-import io
 import json
 import math
 import re
@@ -187,12 +186,32 @@ def load(path: str | Path) -> Sweep:
 
 
 def parse(data, source: str, lines: dict | None = None, base_dir: Path | None = None, inputs=()) -> Sweep:
+    """A sweep from its document (``lines``: its keys' line numbers), checked as ``load`` says; ``base_dir``:
+    where a base config file named in it is looked for."""
     lines = lines or {}
     base_dir = Path(base_dir or ".")
 
     def err(key_path: tuple, message: str) -> cfgmod.ConfigError:
         return cfgmod.ConfigError(cfgmod.located(source, lines, key_path, message))
 
+    _check_top_keys(data, source, err)
+    inputs = list(inputs)
+    base, base_source, base_lines, cfg_dir = _base(data["base"], base_dir, source, inputs, err)
+    mode = data.get("mode", "product")
+    if mode not in ("product", "zip"):
+        raise err(("mode",), f"must be product or zip; got {mode!r}")
+    name = data.get("name", Path(source).stem if source.endswith((".yaml", ".yml")) else "sweep")
+    if not isinstance(name, str) or not cfgmod.SAFE_NAME.fullmatch(name):
+        raise err(("name",), f"must be {cfgmod.SAFE_NAME_RULE}; got {name!r}")
+    fixed, axes = _keyed(data, "set", err), _axes(_keyed(data, "axes", err), mode, err)
+    metrics = _metrics(data.get("metrics"), err)
+    plot = _plot(data.get("plot"), axes, err)
+    sweep = Sweep(source, name, cfg_dir, inputs, mode, axes, fixed, metrics, plot)
+    sweep.cells = _cells(sweep, base, base_source, base_lines, err)
+    return sweep
+
+
+def _check_top_keys(data, source: str, err) -> None:
     if not isinstance(data, dict):
         raise cfgmod.ConfigError(f"{source}: a sweep must be a YAML mapping with base: and axes: (and optionally "
                                  f"name, set, mode, metrics, plot)")
@@ -202,11 +221,15 @@ def parse(data, source: str, lines: dict | None = None, base_dir: Path | None = 
     for required in ("base", "axes"):
         if required not in data:
             raise err((), f"{required}: is missing (a sweep needs base: and axes:)")
-    inputs = list(inputs)
-    base = data["base"]
+
+
+def _base(base, base_dir: Path, source: str, inputs: list, err):
+    """(base document, its source, its lines, the folder its relative paths start from): inline, or a config file
+    (added to ``inputs``)."""
     base_lines, base_source, cfg_dir = {}, f"{source}: base", base_dir
     if isinstance(base, str):
-        base_path = (base_dir / base).resolve() if not Path(base).expanduser().is_absolute() else Path(base).expanduser()
+        given = Path(base).expanduser()
+        base_path = given if given.is_absolute() else (base_dir / base).resolve()
         if not base_path.is_file():
             raise err(("base",), f"config file {base!r} not found (looked for {base_path})")
         base, base_lines = cfgmod.read_document(base_path)
@@ -214,29 +237,28 @@ def parse(data, source: str, lines: dict | None = None, base_dir: Path | None = 
         inputs.append(base_path)
     if not isinstance(base, dict):
         raise err(("base",), "must be a config file name or a config mapping")
-    mode = data.get("mode", "product")
-    if mode not in ("product", "zip"):
-        raise err(("mode",), f"must be product or zip; got {mode!r}")
-    name = data.get("name", Path(source).stem if source.endswith((".yaml", ".yml")) else "sweep")
-    if not isinstance(name, str) or not cfgmod.SAFE_NAME.fullmatch(name):
-        raise err(("name",), f"must be {cfgmod.SAFE_NAME_RULE}; got {name!r}")
+    return base, base_source, base_lines, cfg_dir
 
-    def keyed(section: str) -> dict:
-        value = data.get(section) or {}
-        if not isinstance(value, dict):
-            raise err((section,), "must be a mapping of config key paths (camera.f_number: ...)")
-        out = {}
-        for key, v in value.items():
-            if not isinstance(key, str) or not re.fullmatch(r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*", key):
-                raise err((section, key), f"{key!r} is not a config key path (dotted keys: camera.f_number, "
-                          "targets.0.position_m)")
-            problem = schema_problem(split_key(key))
-            if problem:
-                raise err((section, key), problem)
-            out[key] = v
-        return out
 
-    fixed, axes_spec = keyed("set"), keyed("axes")
+def _keyed(data: dict, section: str, err) -> dict:
+    """The ``section`` mapping (set:, axes:), its keys checked as config key paths of the schema."""
+    value = data.get(section) or {}
+    if not isinstance(value, dict):
+        raise err((section,), "must be a mapping of config key paths (camera.f_number: ...)")
+    out = {}
+    for key, v in value.items():
+        if not isinstance(key, str) or not re.fullmatch(r"[A-Za-z0-9_]+(\.[A-Za-z0-9_]+)*", key):
+            raise err((section, key), f"{key!r} is not a config key path (dotted keys: camera.f_number, "
+                      "targets.0.position_m)")
+        problem = schema_problem(split_key(key))
+        if problem:
+            raise err((section, key), problem)
+        out[key] = v
+    return out
+
+
+def _axes(axes_spec: dict, mode: str, err) -> dict:
+    """Every axis' values (lists or ranges), none empty, equal lengths for zip, at most MAX_CELLS cells."""
     if not axes_spec:
         raise err(("axes",), "is empty; give at least one axis (camera.f_number: [2.8, 4])")
     axes = {}
@@ -255,7 +277,11 @@ def parse(data, source: str, lines: dict | None = None, base_dir: Path | None = 
     if count > MAX_CELLS:
         raise err(("axes",), f"gives {count} cells; a sweep has at most {MAX_CELLS} (each cell is a camsim run: "
                   "split the sweep or thin an axis)")
-    metrics = data.get("metrics")
+    return axes
+
+
+def _metrics(metrics, err) -> list[str] | None:
+    """The metrics: list: names, or FILE:KEY.PATH with FILE a relative path inside the cell's run folder."""
     if metrics is not None and not (isinstance(metrics, list) and metrics and all(isinstance(m, str) for m in
                                                                                   metrics)):
         raise err(("metrics",), "must be a list of metric names (columns of results.csv) or FILE:KEY.PATH")
@@ -265,16 +291,18 @@ def parse(data, source: str, lines: dict | None = None, base_dir: Path | None = 
                                  or any(part in ("", ".", "..") for part in file.split("/"))):
             raise err(("metrics", i), f"{file!r} is not a file of the cell's run folder: FILE is a relative path "
                       "inside it (e.g. calibration/geometric.json), without '..', '.' or a leading '/'")
-    plot = data.get("plot")
+    return metrics
+
+
+def _plot(plot, axes: dict, err) -> dict | None:
+    """The plot: block: x and hue among the axes."""
     if plot is not None:
         if not isinstance(plot, dict) or set(plot) - {"x", "y", "hue"} or not {"x", "y"} <= set(plot):
             raise err(("plot",), "must be {x: AXIS KEY, y: METRIC, hue: AXIS KEY (optional)}")
         for k in ("x", "hue"):
             if k in plot and plot[k] not in axes:
                 raise err(("plot", k), f"must be one of the axes ({', '.join(axes)}); got {plot[k]!r}")
-    sweep = Sweep(source, name, cfg_dir, inputs, mode, axes, fixed, metrics, plot)
-    sweep.cells = _cells(sweep, base, base_source, base_lines, err)
-    return sweep
+    return plot
 
 
 def _combinations(sweep: Sweep) -> list[dict]:
@@ -328,210 +356,11 @@ def _cells(sweep: Sweep, base: dict, base_source: str, base_lines: dict, err) ->
     return cells
 
 
-# --- metrics ---------------------------------------------------------------------------------------------------
-
-def _slug(text: str) -> str:
-    text = re.sub(r"\(\d+ views?\)", "", text)
-    return re.sub(r"[^a-z0-9]+", "_", text.lower()).strip("_")
-
-
-def _json(files: dict, name: str):
-    raw = files.get(name)
-    if raw is None:
-        return None
-    try:
-        return json.loads(raw)
-    except ValueError:
-        return None
-
-
-def _lookup(data, dotted: str):
-    for part in dotted.split("."):
-        if isinstance(data, list) and part.isdigit() and int(part) < len(data):
-            data = data[int(part)]
-        elif isinstance(data, dict) and part in data:
-            data = data[part]
-        else:
-            return None
-    return data
-
-
-def _measurement_columns(views: list[dict]) -> dict:
-    """The run's measurements (``camsim.measurements``) as columns, each the mean over the views that measured
-    it: per target k ``snr_target{k}`` and ``snr_predicted_target{k}``, ``blur_px_target{k}``,
-    ``blur_predicted_px_target{k}``, ``mtf50_cy_px_target{k}``; and the chart's ``delta_e_2000_mean`` and
-    ``delta_e_2000_max`` (the worst patch over the views)."""
-    sums: dict[str, list] = {}
-    for view in views:
-        for k, m in (view.get("snr") or {}).items():
-            sums.setdefault(f"snr_target{k}", []).append(m.get("snr_measured"))
-            sums.setdefault(f"snr_predicted_target{k}", []).append(m.get("snr_predicted"))
-        for k, m in (view.get("edges") or {}).items():
-            for key, col in (("blur_px", "blur_px"), ("blur_predicted_px", "blur_predicted_px"),
-                             ("mtf50_cy_px", "mtf50_cy_px")):
-                sums.setdefault(f"{col}_target{k}", []).append(m.get(key))
-        chart = view.get("chart") or {}
-        if "delta_e_2000_mean" in chart:
-            sums.setdefault("delta_e_2000_mean", []).append(chart["delta_e_2000_mean"])
-            sums.setdefault("delta_e_2000_max", []).append(chart["delta_e_2000_max"])
-    out = {}
-    for col, values in sums.items():
-        values = [v for v in values if isinstance(v, (int, float)) and math.isfinite(v)]
-        if values:
-            out[col] = max(values) if col == "delta_e_2000_max" else math.fsum(values) / len(values)
-    return out
-
-
-def metrics_of(files: dict[str, bytes], wanted: list[str] | None = None) -> dict:
-    """The metric columns of one cell from the files its run wrote (relative path -> bytes)."""
-    out: dict = {}
-    status = _json(files, "status.json") or {}
-    out["status"] = status.get("status", "missing")
-    geo = _json(files, "calibration/geometric.json")
-    if isinstance(geo, dict):
-        for row in geo.get("comparison") or []:
-            if not isinstance(row, dict) or "parameter" not in row:
-                continue
-            p = _slug(str(row["parameter"]))
-            for k in ("error", "std", "error_over_std"):
-                if row.get(k) is not None:
-                    out[f"calib_{p}_{k}" if not p.endswith("error") or k != "error" else f"calib_{p}"] = row[k]
-        for k in ("rms_px", "projection_rms_px", "truth_reprojection_rms_px"):
-            if isinstance(geo.get(k), (int, float)):
-                out[f"calib_{k}"] = geo[k]
-        if isinstance(geo.get("outliers"), list):
-            out["calib_outliers"] = len(geo["outliers"])
-    exposure = _json(files, "exposure.json")
-    if isinstance(exposure, dict) and exposure:
-        views = [v for v in exposure.values() if isinstance(v, dict)]
-
-        def col(k):
-            return [v[k] for v in views if isinstance(v.get(k), (int, float))]
-
-        for k, agg in (("clipped_fraction", "mean"), ("clipped_fraction", "max"), ("ev", "mean"),
-                       ("exposure_time_s", "mean"), ("mean_charge_e", "mean")):
-            vals = col(k)
-            if vals:
-                out[f"{k}_{agg}" if k == "clipped_fraction" else k] = max(vals) if agg == "max" else \
-                    math.fsum(vals) / len(vals)
-    measured = _json(files, "measurements.json")
-    if isinstance(measured, dict) and measured:
-        out.update(_measurement_columns([v for v in measured.values() if isinstance(v, dict)]))
-    noise = _json(files, "render/noise_budget.json")
-    if isinstance(noise, dict):
-        if "spp" in noise:
-            out["spp"] = noise["spp"]
-        ratios = noise.get("ratio_per_view")
-        if isinstance(ratios, dict) and ratios:
-            out["render_noise_ratio_max"] = max(ratios.values())
-    if wanted is None:
-        return out
-    picked = {"status": out["status"]}
-    for m in wanted:
-        if ":" in m:
-            file, key = m.split(":", 1)
-            value = _lookup(_json(files, file), key)
-            picked[m] = value if isinstance(value, (int, float, str, bool)) or value is None else json.dumps(value)
-        else:
-            picked[m] = out.get(m)
-    return picked
-
-
-# --- the table -------------------------------------------------------------------------------------------------
-
-def table(sweep: Sweep, metrics: list[dict]) -> tuple[list[str], list[list]]:
-    """(columns, rows): cell, config_hash, the axes, then the metrics in the order they first appear."""
-    columns = ["cell", "config_hash", *sweep.axes]
-    for m in metrics:
-        columns += [k for k in m if k not in columns]
-    rows = [[c.name, c.config_hash, *c.values.values(), *(m.get(k) for k in columns[2 + len(sweep.axes):])]
-            for c, m in zip(sweep.cells, metrics)]
-    return columns, rows
-
-
-def _csv_value(v) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, (list, dict)):
-        return json.dumps(v)
-    return str(v)
-
-
-def csv_bytes(columns, rows) -> bytes:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for r in rows:
-        w.writerow([_csv_value(v) for v in r])
-    return buf.getvalue().encode()
-
-
-def parquet_bytes(columns, rows) -> bytes:
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    arrays = []
-    for j, _ in enumerate(columns):
-        values = [r[j] for r in rows]
-        if any(isinstance(v, (list, dict)) for v in values):
-            values = [None if v is None else json.dumps(v) for v in values]
-        try:
-            arrays.append(pa.array(values))
-        except (pa.ArrowInvalid, pa.ArrowTypeError):
-            arrays.append(pa.array([None if v is None else _csv_value(v) for v in values]))
-    sink = pa.BufferOutputStream()
-    pq.write_table(pa.Table.from_arrays(arrays, names=list(columns)), sink, compression="zstd")
-    return sink.getvalue().to_pybytes()
-
-
-def plot_png(sweep: Sweep, columns, rows) -> bytes | None:
-    """The plot: block's figure (x axis against a metric, one line per hue value) as PNG bytes."""
-    if not sweep.plot:
-        return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    x, y, hue = sweep.plot["x"], sweep.plot["y"], sweep.plot.get("hue")
-    if y not in columns:
-        return None
-    ix, iy = columns.index(x), columns.index(y)
-    ih = columns.index(hue) if hue else None
-    groups: dict = {}
-    for r in rows:
-        if isinstance(r[iy], (int, float)) and r[iy] is not None:
-            groups.setdefault(json.dumps(r[ih]) if ih is not None else "", {}).setdefault(json.dumps(r[ix]),
-                                                                                        []).append(r[iy])
-    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-    for label, by_x in groups.items():
-        xs = sorted(by_x, key=lambda s: json.loads(s))
-        ax.plot([json.loads(s) for s in xs], [math.fsum(by_x[s]) / len(by_x[s]) for s in xs], "o-",
-                label=f"{hue} = {json.loads(label)}" if hue else None)
-        for s in xs:
-            if len(by_x[s]) > 1:
-                ax.plot([json.loads(s)] * len(by_x[s]), by_x[s], ".", color=ax.lines[-1].get_color(), alpha=0.4)
-    ax.set_xlabel(x)
-    ax.set_ylabel(y)
-    ax.set_title(f"camsim sweep {sweep.name}" + (" (mean over the other axes; dots: cells)" if len(sweep.axes) >
-                                                  (2 if hue else 1) else ""), fontsize=9)
-    if hue:
-        ax.legend(fontsize=8)
-    ax.grid(alpha=0.3)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", metadata={"Software": None})
-    plt.close(fig)
-    return buf.getvalue()
-
-
-def sweep_record(sweep: Sweep) -> dict:
-    return {"name": sweep.name, "source": sweep.source, "mode": sweep.mode, "axes": sweep.axes, "set": sweep.fixed,
-            "metrics": sweep.metrics, "plot": sweep.plot,
-            "cells": [{"cell": c.name, "config_hash": c.config_hash, "values": c.values} for c in sweep.cells]}
+def tasks(sweep: Sweep) -> list[dict]:
+    """The engine's tasks (``camsim.engine``): one ``run_cell`` per cell."""
+    return [{"index": c.index, "name": c.name, "key": c.key, "group": c.group, "data": c.data,
+             "fn": "camsim.sweep:run_cell", "source": f"{sweep.source}: cell {c.index} ({c.label()})",
+             "base_dir": str(sweep.base_dir)} for c in sweep.cells]
 
 
 # --- one cell ---------------------------------------------------------------------------------------------------

@@ -515,20 +515,20 @@ def test_a_damaged_or_odd_entry_is_rendered_again_and_reported(damage, tmp_path,
 def test_resume_runs_again_the_cells_whose_files_changed(tmp_path, capsys, monkeypatch):
     """A sweep interrupted once its cells are in the journal: --resume keeps them all; interrupted again, then its
     sensitivity file edited in place (one digit, the size kept): --resume runs every cell again and names them."""
-    from camsim import sweep as sweep_mod
+    from camsim import sweep_results
     from camsim.cli import main
 
     csv = tmp_path / "qe.csv"
     csv.write_text(_sensitivity_csv())
     write_config(tmp_path / "base.yaml", tiny_config(**{"render.spp": 2, "sensor.sensitivities": "qe.csv"}))
     (tmp_path / "sweep.yaml").write_text("base: base.yaml\naxes:\n  camera.f_number: [2.8, 5.6]\n")
-    real = sweep_mod.metrics_of
+    real = sweep_results.metrics_of
 
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
 
     def sweep(out, *extra, interrupt=False):
-        monkeypatch.setattr(sweep_mod, "metrics_of", interrupted if interrupt else real)  # after the cells ran
+        monkeypatch.setattr(sweep_results, "metrics_of", interrupted if interrupt else real)  # after the cells ran
         code = main(["sweep", str(tmp_path / "sweep.yaml"), "--out", str(tmp_path / out), "--serial", "--quiet",
                      "--no-cache", *extra])
         captured = capsys.readouterr()

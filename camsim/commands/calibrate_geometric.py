@@ -2,8 +2,8 @@
 photos of a checkerboard (JPEG/PNG/TIFF or camera raw), no renderer needed; with ``--truth camera.json`` the
 estimate is compared with a known camera. ``--model`` picks the distortion model (default auto: least BIC among
 the models the data determine; calibrate.models), ``--fix`` holds parameters. Writes geometric.json, camera.json,
-with ``--plots`` the plots (residuals.png, uncertainty.png, with a truth error_vs_truth.png) and the YAML of ``--yaml`` (camera.yml,
-OpenCV FileStorage; camera_ros.yaml, ROS camera_info; default both) to ``--out``."""
+with ``--plots`` the plots (residuals.png, uncertainty.png, with a truth error_vs_truth.png) and the YAML of
+``--yaml`` (camera.yml, OpenCV FileStorage; camera_ros.yaml, ROS camera_info; default both) to ``--out``."""
 from __future__ import annotations
 
 import argparse
