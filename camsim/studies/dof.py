@@ -163,8 +163,13 @@ class _Cell:
     ref_exposure_s: float
 
     def lens(self, st: Setting):
-        return dataclasses.replace(self.cam.asm.lens, focal_length_m=st.focal_length_mm * 1e-3, f_number=st.f_number,
-                                   focus_distance_m=st.focus_distance_m)
+        return _lens(self.cam.asm.lens, st)
+
+
+def _lens(lens0, st: Setting):
+    """The camera's lens at the setting's focal length, f-number and focus distance."""
+    return dataclasses.replace(lens0, focal_length_m=st.focal_length_mm * 1e-3, f_number=st.f_number,
+                               focus_distance_m=st.focus_distance_m)
 
 
 def _gray_weights(cfg, asm) -> np.ndarray:
@@ -189,14 +194,12 @@ def _cell(cfg, study, cam) -> _Cell:
     view = cam.asm.views[0]
     edges = [(k, tg) for k, tg in enumerate(cfg.targets) if tg.type == "edge"]
     settings = settings_of(cfg, study)
-    cell = _Cell(cfg, study, cam, settings, _gray_weights(cfg, cam.asm), edges,
+    ref_gain = _lens(cam.asm.lens, settings[0]).irradiance_factor
+    return _Cell(cfg, study, cam, settings, _gray_weights(cfg, cam.asm), edges,
                  {k: target_outline_world(tg.model_dump()) for k, tg in edges},
                  {k: float((np.asarray(tg.position_m) @ view.R.T + view.t)[2]) for k, tg in edges},
                  _ordinals(st.render_key for st in settings), _ordinals(st.render_key[::2] for st in settings),
-                 0.0, 0.0)
-    cell.ref_gain = cell.lens(settings[0]).irradiance_factor
-    cell.ref_exposure_s = _exposure_s(cfg, study, cell.ref_gain, cell.ref_gain, settings[0].iso)
-    return cell
+                 ref_gain, _exposure_s(cfg, study, ref_gain, ref_gain, settings[0].iso))
 
 
 def _render(c: _Cell, st: Setting, lens, state: dict, files: dict) -> None:
