@@ -12,7 +12,7 @@ squares hold ArUco markers of side m centred in them, marker k in the k-th white
     chessboard corner k = (i, j), i = k mod (X - 1), j = k div (X - 1):  ((i + 1) s, (j + 1) s, 0)
     marker k in square (a, b):  corners (a s + (s -/+ m)/2, b s + (s -/+ m)/2, 0) clockwise from top-left
 
-as ``CharucoBoard.getChessboardCorners()`` and ``getObjPoints()`` return them (tests/test_boards.py checks).
+as ``CharucoBoard.getChessboardCorners()`` and ``getObjPoints()`` return them (tests/optics/test_boards.py checks).
 
 AprilGrid (Kalibr's ``GridCalibrationTargetAprilgrid`` [2]): ``tags`` = (C, R) AprilTag 36h11 tags of side T
 (edge to edge of the black border: 8 cells of T/8, 6 x 6 data bits inside a one-cell black border), spacing

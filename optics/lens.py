@@ -47,7 +47,7 @@ import numpy as np
 LAMBDA_D_NM = 587.5618   # helium d line: design wavelength of n_d, V_d and f_d
 LAMBDA_F_NM = 486.1327   # hydrogen F line
 LAMBDA_C_NM = 656.2725   # hydrogen C line
-NEWTON_STEPS = 6         # fixed count; tests/test_lens.py shows convergence to < 1e-6 px for every preset
+NEWTON_STEPS = 6         # fixed count; tests/optics/test_lens.py shows convergence to < 1e-6 px for every preset
 
 # Realistic Brown-Conrady coefficients [k1, k2, p1, p2, k3] (OpenCV order) from published calibrations. They are
 # in normalised coordinates, so they keep their meaning on another sensor; the field of view decides how much of
@@ -266,7 +266,7 @@ def vignetting_fraction(tan_field, pupil_radius_m: float, focus_distance_m: floa
 # [8] S. F. Ray, Applied Photographic Optics, 3rd ed., sec. 44 (illumination of fisheye images; the cos^4 law as
 #     the rectilinear case of image irradiance = L x pupil area x dOmega / dA).
 
-KB_NEWTON_STEPS = 8      # fixed count; tests/test_fisheye.py shows convergence to < 1e-9 rad for every preset
+KB_NEWTON_STEPS = 8      # fixed count; tests/optics/test_projection_fisheye.py: < 1e-9 rad for every preset
 
 # Published Kannala-Brandt calibrations [k1, k2, k3, k4] (cv2.fisheye / Kalibr "equidistant" order).
 FISHEYE_PRESETS: dict[str, dict] = {

@@ -1,8 +1,8 @@
 """Rendering one view to channel integrals (specfilm bands) or to a spectral radiance cube.
 
 Samplers (Mitsuba 3.9.1, llvm_ad_spectral, through camsim's camera; benchmarks/sampler_bias.py measures the bias
-of renders and the correlation of dimensions, tests/test_sampler_bias.py checks it). A sampler is unbiased for an
-integrand when the dimensions that integrand reads are independent of each other within one sample;
+of renders and the correlation of dimensions, tests/renderer/test_render_sampler_bias.py checks it). A sampler
+is unbiased for an integrand when the dimensions that integrand reads are independent of each other within one sample;
 stratification across a pixel's samples only lowers the variance. The dimensions, in the order they are drawn:
 the pixel position (2D), the lens (2D), the wavelength (1D; camsim's camera places a ray's four wavelengths by
 quarters of it), then per bounce the light (2D), the BSDF's lobe choice (1D) and direction (2D) and Russian

@@ -10,7 +10,7 @@ Methods live in a registry (``METHODS``); a later method registers itself with `
   which OpenCV implements for 8-bit input only, so the data are quantised to 256 levels: lossy on purpose.
 
 OpenCV's two-letter Bayer codes name the pattern by the second row's second and third pixels, not by the top-left
-2x2 block, so sensor RGGB is OpenCV "BG" (found empirically and checked in tests/test_sensor.py).
+2x2 block, so sensor RGGB is OpenCV "BG" (found empirically and checked in tests/sensor/test_model.py).
 Float input goes to OpenCV as integers through an affine map of its range, which is undone afterwards.
 """
 

@@ -1,4 +1,4 @@
-"""Bias of Mitsuba's samplers as camsim uses them, measured: shared by tests/test_sampler_bias.py and
+"""Bias of Mitsuba's samplers as camsim uses them, measured: shared by tests/renderer/test_render_sampler_bias.py and
 benchmarks/sampler_bias.py.
 
 A scene is a small camsim config: the Cornell box with camsim's camera in it (from the box's viewpoint, its

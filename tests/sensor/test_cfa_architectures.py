@@ -8,7 +8,7 @@ from camsim.assemble import sensor_of
 from camsim.sensor import cfa, demosaic, demosaic_generic, sensitivities
 from camsim.sensor.model import SensorModel
 
-from conftest import small_calibration_config
+from conftest import ROOT, small_calibration_config
 
 WL = np.arange(380.0, 781.0, 5.0)
 
@@ -96,7 +96,7 @@ def test_silicon_model_sensitivities():
 def test_sensor_presets_load_and_explicit_keys_win():
     assert set(cfgmod.sensor_presets()) >= {"imx250_global_shutter", "imx363_phone", "imx157_full_frame"}
     for name in cfgmod.sensor_presets():
-        text = (cfgmod.Path(cfgmod.__file__).parents[1] / "sensor" / "presets" / f"{name}.yaml").read_text()
+        text = (ROOT / "sensor" / "presets" / f"{name}.yaml").read_text()
         assert "Source" in text or "Sources" in text
         data = small_calibration_config(**{"sensor": {"preset": name}})
         del data["camera"]["resolution"], data["camera"]["pixel_pitch_um"]

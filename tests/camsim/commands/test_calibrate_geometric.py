@@ -6,7 +6,7 @@ import pytest
 
 from camsim.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 
 
 def _validate(tmp_path, capsys, calibration: str) -> tuple[int, list[str]]:

@@ -17,7 +17,7 @@ from camsim.calibrate.camera_model import CameraModel  # noqa: E402
 from camsim.calibrate.pipeline import calibrate_detections  # noqa: E402
 from camsim.optics.thin_lens import ThinLensCamera  # noqa: E402
 from conftest import ROOT, small_calibration_config  # noqa: E402
-from test_calibrate_unit import PATTERN, SIZE, SQUARE_M, model_with_everything, synthetic_views  # noqa: E402
+from calibration_support import PATTERN, SIZE, SQUARE_M, model_with_everything, synthetic_views  # noqa: E402
 
 
 @pytest.fixture(scope="module")

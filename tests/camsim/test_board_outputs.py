@@ -47,7 +47,7 @@ def test_charuco_run_writes_corners_exports_and_calibrates_from_partial_views(tm
     assert rec["coverage"]["fraction"] >= 0.6
     rows = list(csv.DictReader((out / "calibration" / "corners.csv").open()))
     assert {r["view"] for r in rows} == {v["name"] for v in rec["views"]}
-    # exports of the truth read back with the consumers' conventions (tests/test_exports.py checks projections)
+    # exports of the truth read back with the consumers' conventions (tests/calibrate/test_exports.py)
     (_, (model, w, h, params)), = exports.read_colmap_cameras_txt((out / "truth" / "cameras.txt").read_text()).items()
     assert (model, w, h) == ("OPENCV", 640, 480) and params[2] == K[0, 2] + 0.5
     cam = yaml.safe_load((out / "truth" / "camchain.yaml").read_text())["cam0"]

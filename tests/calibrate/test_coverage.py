@@ -11,7 +11,7 @@ import pytest
 from camsim.calibrate import coverage
 from camsim.cli import main
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TRIALS = 12
 CONFIG = """name: coverage_ci
 seed: 3

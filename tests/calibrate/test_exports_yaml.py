@@ -16,7 +16,7 @@ from camsim.calibrate.camera_model import CameraModel, View
 from camsim.calibrate.pipeline import calibrate_detections
 from camsim.calibrate.report import YAML_FILES, write_report
 from camsim.cli import main
-from test_calibrate_unit import PATTERN, SIZE, SQUARE_M, synthetic_views
+from calibration_support import PATTERN, SIZE, SQUARE_M, synthetic_views
 
 # Floats that a short printed form would not give back exactly.
 K_ODD = np.array([[1000.0 / 3.0, 0.0, 655.1], [0.0, 1004.0 + 1e-9, 470.0 + 2.0 / 7.0], [0.0, 0.0, 1.0]])

@@ -16,7 +16,7 @@ import yaml
 from camsim import resume
 from conftest import write_config
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 TIMED = {"summary.txt"}  # the wall time; report.html lists its size
 
 

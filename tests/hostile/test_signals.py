@@ -47,7 +47,7 @@ def test_signal_mid_run_cleans_up(tmp_path, sig):
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + sig, err
     lines = err.strip().splitlines()
-    journal = tmp_path / ".out.camsim-resume"  # the renders it finished, for --resume (tests/test_resume.py)
+    journal = tmp_path / ".out.camsim-resume"  # the renders it finished, for --resume (tests/camsim/test_resume.py)
     assert len(lines) == 1 and lines[0].startswith(
         f"camsim: error: interrupted by {sig.name}; nothing was written (an earlier output at --out is kept as it "
         f"was); ") and lines[0].endswith(f"renders kept in {journal}/: the same command with --resume continues "

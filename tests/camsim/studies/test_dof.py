@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from camsim.cli import main
-from tests.conftest import ROOT
+from conftest import ROOT
 
 
 def _study(tmp_path, **study):

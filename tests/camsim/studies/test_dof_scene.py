@@ -19,7 +19,7 @@ import yaml
 
 from camsim.cli import main
 from camsim.studies import depth_edges
-from tests.conftest import ROOT, write_config
+from conftest import ROOT, write_config
 
 
 def _lab_study(tmp_path, study: dict, kind="dof"):

@@ -137,7 +137,7 @@ def test_a_failing_run_keeps_the_earlier_output(work, capsys, monkeypatch):
     refused(["run", "cfg/scene.yaml", "--out", "out", "--quiet"], capsys,
             "interrupted by SIGINT; nothing was written (an earlier output at --out is kept as it was)", status=130)
     after = snapshot(work)
-    journal = ".out.camsim-resume"  # the renders it made, kept for --resume (tests/test_resume.py)
+    journal = ".out.camsim-resume"  # the renders it made, kept for --resume (tests/camsim/test_resume.py)
     assert journal in after
     assert {k: v for k, v in after.items() if k.split("/")[0] != journal} == before  # the earlier run whole, no staging
 
@@ -148,8 +148,8 @@ def test_a_failing_run_removes_the_parents_it_created(work, capsys, monkeypatch)
     monkeypatch.setattr(run_module, "_write_view", lambda *a, **k: 1 / 0)
     refused(["run", "cfg/scene.yaml", "--out", "new/deeper/out", "--quiet"], capsys, "internal error "
             "(ZeroDivisionError", status=1)
-    # What it had rendered is kept for --resume (tests/test_resume.py) in its journal beside --out, and with it the
-    # parents it needs; nothing else.
+    # What it had rendered is kept for --resume (tests/camsim/test_resume.py) in its journal beside --out, and
+    # with it the parents it needs; nothing else.
     assert sorted(p.name for p in work.iterdir()) == ["cfg", "new"]
     assert sorted(p.relative_to(work).as_posix() for p in (work / "new").rglob("*") if cache.SUBDIR not in p.parts) == [
         "new/deeper", "new/deeper/.out.camsim-resume", "new/deeper/.out.camsim-resume/journal.json"]

@@ -19,7 +19,8 @@ import yaml
 from camsim.calibrate import stereo
 from camsim.cli import main
 from camsim.optics import poses
-from tests.conftest import ROOT, refused, write_config
+from conftest import ROOT, refused, write_config
+from stereo_support import central_differences, rig_views
 
 OBJ = np.array([[i * 0.025, j * 0.025, 0.0] for j in range(6) for i in range(9)])
 KA = np.array([[1070.0, 0, 322], [0, 1068, 238], [0, 0, 1]])
@@ -28,27 +29,6 @@ KB = np.array([[1095.0, 0, 318], [0, 1096, 243], [0, 0, 1]])
 DB = np.array([-0.08, 0.03, 0.0, 0.0, 0.0])
 RIG_R, RIG_T = poses.yaw_pitch_roll([0.08, 0.0, 0.0], [-3.0, 0.5, 0.2])
 TRIALS = 40
-
-
-def central_differences(f, theta: np.ndarray) -> np.ndarray:
-    """The Jacobian of ``f`` at ``theta`` by central differences, steps 1e-6 of each parameter (at least 1e-8)."""
-    columns = []
-    for i in range(theta.size):
-        h = 1e-6 * max(abs(theta[i]), 1e-2)
-        up, down = theta.copy(), theta.copy()
-        up[i] += h
-        down[i] -= h
-        columns.append((f(up) - f(down)) / (2 * h))
-    return np.stack(columns, axis=1)
-
-
-def rig_views(rng, n=8, spread_m=0.2, distance_m=(0.5, 0.7)):
-    """``n`` random rig poses looking at the board's middle from ``distance_m`` in front, ``spread_m`` aside."""
-    out = []
-    for _ in range(n):
-        centre = np.array([0.1, 0.06, 0.0]) + np.r_[rng.uniform(-spread_m, spread_m, 2), -rng.uniform(*distance_m)]
-        out.append(poses.look_at(centre, [0.1 + rng.normal(0, 0.02), 0.06 + rng.normal(0, 0.02), 0.0]))
-    return out
 
 
 def _project(K, d, R, t):

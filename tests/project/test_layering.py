@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 # Installed package -> folder (pyproject.toml's package-dir): the stages and optics sit beside camsim/.
 PACKAGES = {"camsim": "camsim", "camsim.renderer": "renderer", "camsim.sensor": "sensor",
             "camsim.calibrate": "calibrate", "camsim.optics": "optics"}

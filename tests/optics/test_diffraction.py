@@ -110,7 +110,7 @@ def test_camsim_run_with_diffraction_blurs_channels_and_cube(tmp_path, diffracti
     from camsim.calibrate import mtf
     from camsim.cli import main
     from camsim.renderer import exr
-    from tests.conftest import write_config
+    from conftest import write_config
 
     cfg = {"seed": 1, "camera": {"resolution": [96, 64], "f_number": 22.0, "focus_distance_m": 0.6,
                                  "diffraction": diffraction_on},
