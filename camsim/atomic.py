@@ -2,7 +2,7 @@
 atomic within a file system), so a reader, a crash or Ctrl-C never finds a half-written file under the real name;
 the temporary file goes when the writing fails.
 
-A leaf: it imports nothing of camsim, so every layer uses it (tests/test_layering.py), the stages included.
+A leaf: it imports nothing of camsim, so every layer uses it (tests/project/test_layering.py), the stages included.
 """
 from __future__ import annotations
 

@@ -1,7 +1,7 @@
 """Bayer demosaicing by Malvar-He-Cutler (2004) and Menon et al. (2007, DDFAPD), float32 on OpenCV filters.
 
 Both follow colour-demosaicing's reference implementations (same kernels, the same border handling, the same
-order of updates) so their outputs agree with it to float32 rounding (tests/test_demosaic.py); they are faster
+order of updates) so their outputs agree with it to float32 rounding (tests/sensor/test_dng_demosaic.py); they are faster
 because every filter is an OpenCV float32 convolution and each result is written only to the photosites of the
 2x2 phase that needs it (strided slices) instead of masked ``np.where`` over whole float64 planes
 (``benchmarks/demosaic.py`` prints the ratio).
