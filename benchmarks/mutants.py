@@ -656,7 +656,7 @@ KEYS = [
     {"id": "scene-file-size-not-bytes", "path": "renderer/user_scene.py",
      "old": "files[key] = hashlib.sha256(path.read_bytes()).hexdigest()",
      "new": "files[key] = str(path.stat().st_size)",
-     "tests": ["tests/camsim/test_keys.py::test_every_file_mitsuba_reads_is_in_the_scene_key"],
+     "tests": ["tests/camsim/test_keys_user_scene.py::test_every_file_mitsuba_reads_is_in_the_scene_key"],
      "what": "a scene's files keyed by their size: a texture or mesh edited in place serves the old films"},
     {"id": "inputs-file-size-not-bytes", "path": "camsim/keys.py",
      "old": "        return cache.file_digest(path)",
