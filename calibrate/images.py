@@ -5,6 +5,7 @@ told not to flip (user_flip=0), so calibrated intrinsics refer to the sensor as 
 """
 from __future__ import annotations
 
+import hashlib
 import os
 from pathlib import Path
 
@@ -68,3 +69,21 @@ def _load_raw(path: Path) -> np.ndarray:
     except (rawpy.LibRawError, OSError) as e:
         raise ValueError(f"{path}: cannot be read as a camera raw file ({e}); {_ALLOWED}") from e
     return cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+
+
+def check_images(paths: list[Path]) -> None:
+    """ValueError for a missing file, a folder, an empty file, or the same image given twice (by path or by
+    content): every view must be its own photo."""
+    seen: dict[str, Path] = {}
+    for path in paths:
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such file")
+        if not path.is_file():
+            raise ValueError(f"{path}: not a file")
+        if path.stat().st_size == 0:
+            raise ValueError(f"{path}: the file is empty")
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        if digest in seen:
+            same = "the same file" if seen[digest].resolve() == path.resolve() else "identical images"
+            raise ValueError(f"{seen[digest]} and {path} are {same}; each view must be a different photo")
+        seen[digest] = path

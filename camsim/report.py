@@ -1,5 +1,5 @@
-"""A run's summary: what it prints at the end (the accuracy table and where things went) and the line its
-report.html opens with, both from the same counts (views, image size, spp used)."""
+"""A run's summary: what it prints at the end (the accuracy table and where things went, the renders made and
+reused) and the line its report.html opens with, both from the same counts (views, image size, spp used)."""
 from __future__ import annotations
 
 from .log import clean
@@ -48,3 +48,11 @@ def run_summary(cfg, result) -> str:
                         f"after the render)")
     lines += ["", "time: " + ", ".join(parts)]
     return "\n".join(lines)
+
+
+def renders_line(renders: dict, cache) -> str:
+    """What a run printed about its renders: made, reused from the cache (and where), damaged entries redone."""
+    made, hits = renders.get("misses", 0), renders.get("hits", 0)
+    where = f" (cache {cache.root})" if cache is not None else ""
+    bad = f", {renders['corrupt']} damaged cache entries rendered again" if renders.get("corrupt") else ""
+    return f"renders: {made} made, {hits} reused{where}{bad}"

@@ -7,7 +7,6 @@ with ``--plots`` the plots (residuals.png, uncertainty.png, with a truth error_v
 from __future__ import annotations
 
 import argparse
-import hashlib
 import re
 from pathlib import Path
 
@@ -67,31 +66,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quiet", action="store_true")
 
 
-def check_images(paths: list[Path]) -> None:
-    """ValueError for a missing file, a folder, an empty file, or the same image given twice (by path or by
-    content): every view must be its own photo."""
-    seen: dict[str, Path] = {}
-    for path in paths:
-        if not path.exists():
-            raise FileNotFoundError(f"{path}: no such file")
-        if not path.is_file():
-            raise ValueError(f"{path}: not a file")
-        if path.stat().st_size == 0:
-            raise ValueError(f"{path}: the file is empty")
-        digest = hashlib.sha256(path.read_bytes()).hexdigest()
-        if digest in seen:
-            same = "the same file" if seen[digest].resolve() == path.resolve() else "identical images"
-            raise ValueError(f"{seen[digest]} and {path} are {same}; each view must be a different photo")
-        seen[digest] = path
-
-
 def main(args) -> int:
-    from camsim.calibrate import pipeline
+    from camsim.calibrate import images, pipeline
     from camsim.calibrate.camera_model import CameraModel
 
     from .. import outdir
 
-    check_images(list(args.images))
+    images.check_images(list(args.images))
     truth = None if args.truth is None else CameraModel.read_json(args.truth)
     inputs = list(args.images) + ([args.truth] if args.truth else [])
     out = outdir.check(args.out, inputs)

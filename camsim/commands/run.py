@@ -24,17 +24,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "uninterrupted run")
 
 
-def renders_line(renders: dict, cache) -> str:
-    made, hits = renders.get("misses", 0), renders.get("hits", 0)
-    where = f" (cache {cache.root})" if cache is not None else ""
-    bad = f", {renders['corrupt']} damaged cache entries rendered again" if renders.get("corrupt") else ""
-    return f"renders: {made} made, {hits} reused{where}{bad}"
-
-
 def main(args) -> int:
     from .. import config
     from ..cache import of_arguments
-    from ..report import run_summary
+    from ..report import renders_line, run_summary
     from ..runner import run
     from ..studies import check_study
 
