@@ -41,7 +41,7 @@ def run_summary(cfg, result) -> str:
                         if meter else f"lights x{sc['emission_scale']:g}")
                      + (f"; brightest visible luminance {max(lum.values()):.4g} cd/m^2" if lum else ""))
     if result.calibration is not None:
-        lines += ["", result.calibration.summary()]
+        lines += ["", result.calibration_summary]
     parts = [f"{k[:-2]} {v:.1f} s" for k, v in t.items() if k not in ("sensor_s", "sensor_wait_s")]
     if "sensor_s" in t:  # worker threads, overlapping the render: only the wait after it adds to the total
         parts.insert(1, f"sensor {t['sensor_s']:.1f} s on worker threads ({t.get('sensor_wait_s', 0.0):.1f} s "

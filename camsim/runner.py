@@ -40,6 +40,7 @@ class RunResult:
     render_noise: dict = field(default_factory=dict)
     scene: dict = field(default_factory=dict)  # with a scene: block: its source, unit, integrator, meter, luminance
     renders: dict = field(default_factory=dict)  # render cache and resume journal: hits, misses (renders made)
+    calibration_summary: str = ""  # the calibration's table, formatted once: summary.txt and the printed summary
 
 
 def channel_calibration(asm: assemble.Assembly, corners_per_view, names, out_dir: Path) -> str:
@@ -198,7 +199,7 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
         _write_records(staging, asm, outputs, exposure_records, result.scene)
         _write_noise_budget(staging, camera.noise)
         t0 = time.perf_counter()
-        result.calibration = _calibrate(staging, asm, outputs, per_channel)
+        result.calibration, result.calibration_summary = _calibrate(staging, asm, outputs, per_channel)
         if result.calibration is not None:
             timings["calibrate_s"] = time.perf_counter() - t0
         board_lines = board_outputs.write(staging, asm, outputs, result.calibration)
@@ -323,10 +324,11 @@ def _write_noise_budget(staging: Path, noise: dict) -> None:
 
 
 def _calibrate(staging: Path, asm: assemble.Assembly, outputs, per_channel: bool):
-    """The calibration from the views' detections (a checkerboard, or a coded target's), with its summary.txt;
-    None when the config has no board to calibrate on. A failure is the run's StageFailed."""
+    """(the calibration from the views' detections (a checkerboard, or a coded target's), its summary) with
+    summary.txt written; (None, "") when the config has no board to calibrate on. A failure is the run's
+    StageFailed."""
     cfg = asm.cfg
-    summary = None
+    extra = ""
     try:
         if asm.calibrates:
             board, names = asm.board, [o.path.stem for o in outputs]
@@ -336,18 +338,16 @@ def _calibrate(staging: Path, asm: assemble.Assembly, outputs, per_channel: bool
                 truth=asm.truth, fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
                 model=cfg.calibration.model, fix=tuple(cfg.calibration.fix), plots_out=True)
             warn(calibration.warnings)
-            summary = calibration.summary() + "\n"
             if per_channel:
-                summary += "\n" + channel_calibration(asm, [o.channel_corners for o in outputs], names,
-                                                       staging / "calibration") + "\n"
+                extra = "\n" + channel_calibration(asm, [o.channel_corners for o in outputs], names,
+                                                    staging / "calibration") + "\n"
         elif board_outputs.coded_target(asm) is not None:
             calibration = board_outputs.calibrate(staging, asm, outputs)
             warn(calibration.warnings)
         else:
-            return None
+            return None, ""
     except (ValueError, cv2.error) as exc:
         raise outdir.StageFailed("calibration", str(exc).strip().splitlines()[-1]) from None
-    if summary is None:  # a coded target: its summary is formatted outside the stage
-        summary = calibration.summary() + "\n"
-    (staging / "calibration" / "summary.txt").write_text(summary)
-    return calibration
+    summary = calibration.summary()
+    (staging / "calibration" / "summary.txt").write_text(summary + "\n" + extra)
+    return calibration, summary
