@@ -365,18 +365,11 @@ class RenderStore:
 
 def _link(src: Path, dst: Path) -> bool:
     """Hard-link ``src`` to ``dst`` (replacing it atomically); False where the file system cannot."""
-    tmp = atomic.temp_name(dst, "tmp")
     try:
-        os.link(src, tmp)
+        atomic.write(dst, lambda tmp: os.link(src, tmp), tag="tmp")
     except OSError as exc:
         if exc.errno in (errno.EXDEV, errno.EPERM, errno.EMLINK, errno.ENOTSUP, errno.EOPNOTSUPP, errno.ENOENT):
             return False
-        raise
-    try:
-        os.replace(tmp, dst)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            tmp.unlink()
         raise
     return True
 
