@@ -1,6 +1,6 @@
 """Cost of time in the render.
 
-1. The per-ray rotation of the moving camera: Dr.Jit's quaternions (``renderer.renderer_motion.rotate``: ``dr.rotate``
+1. The per-ray rotation of the moving camera: Dr.Jit's quaternions (``renderer.motion.rotate``: ``dr.rotate``
    to a quaternion, then ``dr.quat_apply``) against a hand-written Rodrigues formula on the same rotation vectors
    (it is no faster, so the library is what the plugin uses).
 2. A whole render of the default checkerboard scene: the static kernel against a panning camera with a rolling

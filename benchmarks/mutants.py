@@ -456,7 +456,7 @@ CALIBRATE = [{'id': 'emva-temporal-var-no-half',
   'path': 'calibrate/projection.py',
   'old': '    return rays / np.linalg.norm(rays, axis=1, keepdims=True)\n',
   'new': '    return rays\n',
-  'tests': ['tests/camsim/commands/test_measure.py::test_rays_and_plane_points_invert_the_projection'],
+  'tests': ['tests/calibrate/test_projection.py::test_rays_and_plane_points_invert_the_projection'],
   'what': 'the ray (x, y, 1) is not normalised: the plane points are unchanged but lambda, reported as the '
           'distance from the camera centre, is |(x, y, 1)| times too short off-axis.'},
  {'id': 'compare-rotation-error-missing-transpose',

@@ -5,12 +5,13 @@
 
 ``record`` makes a small version of each config in scenes/ (and of the shipped sweep), runs it with the command a
 user would (``camsim run``; ``camsim study dof|exposure|dolly`` for a study; ``camsim calibrate radiometric`` for
-the flat field and ``camsim calibrate colour`` on the ColorChecker run; ``camsim sweep``), all serially and
-without the render cache, in one folder whatever the checkout (``$TMPDIR/camsim-output-hashes``: outputs that
-name a file agree), and writes {job: {relative path: SHA-256}}. ``--python`` runs the commands with another
-checkout's interpreter (its editable install), so the same jobs give the hashes of that checkout: a refactoring
-that must not change a byte records both and compares them. ``compare`` prints each job's files that differ, are
-new or are missing, and exits 1 if any.
+the flat field, ``camsim calibrate colour`` on the ColorChecker run, ``camsim calibrate coverage`` (2 trials, one
+render) on the checkerboard's config, and ``camsim calibrate``, ``undistort`` and ``measure`` on the distorted run's
+images and cameras; ``camsim sweep``), all serially and without the render cache, in one folder whatever the
+checkout (``$TMPDIR/camsim-output-hashes``: outputs that name a file agree), and writes {job: {relative path:
+SHA-256}}. ``--python`` runs the commands with another checkout's interpreter (its editable install), so the same
+jobs give the hashes of that checkout: a refactoring that must not change a byte records both and compares them.
+``compare`` prints each job's files that differ, are new or are missing, and exits 1 if any.
 
 Small: the image at a quarter of its width (at least 64 px; pixels 4x larger, exposure 16x shorter: the same
 field of view and electrons per pixel), at most 3 generated views, spp 8 (spp: auto capped at its 32-spp pilot),
@@ -96,6 +97,23 @@ def jobs(work: Path) -> list[tuple[str, list[str], Path]]:
         if name == "colorchecker":
             out.append((f"{name}.colour", ["calibrate", "colour", str(work / "out" / name)],
                         work / "out" / f"{name}.colour"))
+        if name == "calibration_checkerboard":
+            out.append((f"{name}.coverage", ["calibrate", "coverage", str(config), "--trials", "2",
+                                             "--shared-render", "--quiet"], work / "out" / f"{name}.coverage"))
+        if name == "calibration_distorted":  # the commands that take a run's files
+            run = work / "out" / name
+            gray = [str(run / "images" / "gray" / f"view_{k:03d}.png") for k in range(3)]
+            out.append((f"{name}.calibrate", ["calibrate", "geometric", *gray, "--board", "9x6", "--square-mm", "25",
+                                              "--truth", str(run / "truth" / "camera.json"), "--plots"],
+                        work / "out" / f"{name}.calibrate"))
+            out.append((f"{name}.undistort", ["undistort", str(run / "images" / "view_000.png"), "--camera",
+                                              str(run / "calibration" / "camera.json"), "--quiet"],
+                        work / "out" / f"{name}.undistort"))
+            measured = work / "out" / f"{name}.measure"
+            out.append((f"{name}.measure", ["measure", "--camera", str(run / "truth" / "camera.json"), "--view",
+                                            "view_000", "--pixels", "100.5,80", "200,150.25", "300,200",
+                                            "--json", str(measured / "points.json"), "--csv",
+                                            str(measured / "points.csv")], measured))
     for path in sorted((ROOT / "scenes" / "sweeps").glob("*.yaml")):
         sweep = yaml.safe_load(path.read_text())
         base = yaml.safe_load((path.parent / sweep["base"]).read_text())
@@ -140,7 +158,9 @@ def record(path: Path, python: str, only, keep: Path | None) -> int:
             if only and name.split(".")[0] not in only and name not in only:
                 continue
             cache = ["--no-cache"] if argv[0] in ("run", "study", "sweep") else []  # the others render uncached
-            cmd = [python, "-m", "camsim.cli", *argv, *cache, "--out", str(out)]
+            if argv[0] == "measure":  # it writes the files its arguments name
+                out.mkdir(parents=True)
+            cmd = [python, "-m", "camsim.cli", *argv, *cache, *([] if argv[0] == "measure" else ["--out", str(out)])]
             proc = subprocess.run(cmd, capture_output=True, text=True, cwd=work,
                                   env={**__import__("os").environ, "CAMSIM_NO_CACHE": "1"})
             print(f"{name}: exit {proc.returncode}", file=sys.stderr)

@@ -1,6 +1,6 @@
-"""Camera model shared by ground truth and estimates: camera.json (camsim schema) and the YAML files other tools
-read: OpenCV FileStorage with the node names of OpenCV's calibration sample (camera.yml), and ROS's camera_info
-YAML as camera_calibration_parsers writes it (camera_ros.yaml).
+"""Camera model shared by ground truth and estimates: camera.json (camsim schema) and OpenCV FileStorage YAML with
+the node names of OpenCV's calibration sample (camera.yml); the other tools' formats (ROS camera_info, Kalibr,
+mrcal, COLMAP) are written by ``calibrate.exports``.
 
 Pinhole camera with OpenCV's 5-coefficient Brown-Conrady distortion [1, 2] (``distortion_model``
 brown_conrady, the default: a file without the key is one), dist = [k1, k2, p1, p2, k3]:
@@ -30,13 +30,11 @@ from __future__ import annotations
 
 import json
 import os
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
-import yaml
 
 from camsim.optics import projection
 

@@ -128,8 +128,9 @@ class GeometricResult:
 
 
 def board_object_points(pattern: tuple[int, int], square_m: float) -> np.ndarray:
-    """Inner corner (i, j) at (i * square, j * square, 0) m, row-major: index k = j * nx + i (float32, N x 3;
-    camsim.optics.boards.object_points)."""
+    """Inner corner (i, j) at (i * square, j * square, 0) m, row-major: index k = j * nx + i (N x 3;
+    camsim.optics.boards.object_points) in float32, the type OpenCV's calibration takes; every calibration and
+    comparison uses these rounded points, so the estimates do not depend on who built the board."""
     return object_points(pattern, square_m).astype(np.float32)
 
 

@@ -1,4 +1,5 @@
-"""Loading photos as single-channel images for target detection.
+"""Loading photos as single-channel images for target detection, and checking that the photos of a calibration
+are distinct files.
 
 Both paths keep the sensor's pixel grid: cv2's IMREAD_UNCHANGED ignores the EXIF orientation tag and rawpy is
 told not to flip (user_flip=0), so calibrated intrinsics refer to the sensor as read out, not a rotated view.

@@ -117,13 +117,14 @@ def _uncertainty_lines(u: dict) -> list[str]:
 
 
 def calibrate_images(paths: list[str | os.PathLike], pattern: tuple[int, int] = (9, 6), square_mm: float = 25.0,
-                     out_dir: str | os.PathLike | None = None, truth_path: str | os.PathLike | None = None,
+                     out_dir: str | os.PathLike | None = None,
+                     truth: CameraModel | str | os.PathLike | None = None,
                      fix_aspect_ratio: bool = False, detector: str = "sb", progress: bool = True,
                      flags: int = 0, yaml: str = "both", model: str = "k1k2p1p2k3", fix=(),
                      plots_out: bool = False) -> CalibrationRun:
     """Load each image (calibrate.images.load_gray), detect the board (``detector`` "sb" or "classic"),
-    calibrate from the images where it was found and compare with the camera.json at ``truth_path``; ``yaml``,
-    ``model``, ``fix`` and ``plots_out`` as in ``calibrate_detections``."""
+    calibrate from the images where it was found and compare with ``truth`` (a CameraModel, or a camera.json
+    path); ``yaml``, ``model``, ``fix`` and ``plots_out`` as in ``calibrate_detections``."""
     paths = [Path(p) for p in paths]
     if not paths:
         raise ValueError("no images given")
@@ -137,7 +138,7 @@ def calibrate_images(paths: list[str | os.PathLike], pattern: tuple[int, int] = 
         image_size = size
         corners.append(detect_checkerboard(image, pattern, detector))
     return calibrate_detections(corners, image_size, pattern, square_mm, names=[p.stem for p in paths],
-                                out_dir=out_dir, truth=truth_path, fix_aspect_ratio=fix_aspect_ratio, flags=flags,
+                                out_dir=out_dir, truth=truth, fix_aspect_ratio=fix_aspect_ratio, flags=flags,
                                 yaml=yaml, model=model, fix=fix, plots_out=plots_out)
 
 

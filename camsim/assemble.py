@@ -334,8 +334,8 @@ def steps_of(cfg: cfgmod.Config, sensor: SensorModel) -> list[dict]:
 
 def dng_tags_of(cfg: cfgmod.Config, lens: ThinLensCamera, sensor: SensorModel, colour: Colour) -> dict | None:
     """The DNG tags every view shares, or None when no DNG is written (output.dng off, or a CFA the writer does not
-    export); the per-view ones (exposure time, ISO, NoiseProfile) come with each frame (``sensor.dng.write_frame``). Model and UniqueCameraModel
-    name the sensor: "camsim PRESET" for a sensor.preset, else "camsim SENSITIVITIES CFA PITCH um". WhiteLevel is
+    export); the per-view ones (exposure time, ISO, NoiseProfile) come with each frame (``sensor.dng.write_frame``).
+    Model and UniqueCameraModel name the sensor: "camsim PRESET" for a sensor.preset, else "camsim SENSITIVITIES CFA PITCH um". WhiteLevel is
     where the pixels saturate (sensor.pipeline.saturation_dn: the full well less 4 sigma of the readout noise when
     it fills before the ADC's maximum), so a raw developer clips, and with it neutralises, what the sensor
     clipped, as camsim's own highlights step does."""

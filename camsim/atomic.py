@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import secrets
 from pathlib import Path
 
@@ -15,6 +16,12 @@ from pathlib import Path
 def temp_name(path: Path, tag: str) -> Path:
     """``.NAME.TAG-PID-TOKEN`` beside ``path``: the writing process's id in it (a stale-temp sweep reads it)."""
     return path.with_name(f".{path.name}.{tag}-{os.getpid()}-{secrets.token_hex(4)}")
+
+
+def temp_pattern(name: str, tag: str) -> re.Pattern:
+    """The names ``temp_name`` gives the files whose names match the regular expression ``name``, with the
+    writer's process id as the group ``pid``."""
+    return re.compile(rf"^\.{name}{re.escape('.' + tag)}-(?P<pid>\d+)-[0-9a-f]{{8}}$")
 
 
 def write(path, write_to, tag: str = "tmp", around_replace=contextlib.nullcontext) -> Path:

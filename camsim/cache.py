@@ -51,7 +51,7 @@ MARKER_TEXT = ("Signature: 8a477f597d28d172789f06886806bc55\n"
                "# For information about cache directory tags see https://bford.info/cachedir/\n")
 DEFAULT_MAX_GB = 5.0
 _ENTRY = re.compile(r"^[0-9a-f]{64}" + re.escape(SUFFIX) + "$")
-_TEMP = re.compile(r"^\.[0-9a-f]{64}" + re.escape(SUFFIX) + r"\.tmp-(?P<pid>\d+)-[0-9a-f]{8}$")
+_TEMP = atomic.temp_pattern(r"[0-9a-f]{64}" + re.escape(SUFFIX), "tmp")
 # Errors that mean "this cache cannot take more": the run goes on without it.
 _FULL = {errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS, errno.EACCES, errno.EPERM}
 

@@ -1,9 +1,12 @@
 """The ``camsim`` command line.
 
-    camsim run | validate | schema
+    camsim run | validate CONFIG | schema
     camsim calibrate [geometric] IMAGES... | calibrate colour (color) SOURCE | calibrate radiometric CONFIG
+        | calibrate coverage CONFIG
     camsim study dof | exposure | dolly CONFIG
+    camsim sweep SWEEP
     camsim undistort IMAGES... | measure
+    camsim cache info | clear
 
 Every refusal is one line on stderr, ``camsim: error: ...``, with exit status 2 (bad input, bad arguments, an
 output folder that cannot be used) and nothing written; a stage that fails after the work is kept exits 1;
@@ -23,8 +26,9 @@ from .log import clean
 USAGE_ERROR = 2
 FAILED = 1
 
-# (words, module with add_arguments(parser) and main(args) -> int, help). Modules are imported when the parser
-# is built; they import their heavy dependencies (Mitsuba, OpenCV, colour-science) inside main.
+# (words, the camsim.commands module with add_arguments(parser) and main(args) -> int, help). Modules are
+# imported when the parser is built; they import their heavy dependencies (Mitsuba, OpenCV, colour-science) inside
+# main.
 COMMANDS = (
     (("run",), "camsim.commands.run", "render, simulate the sensor, write images, calibrate, compare with truth"),
     (("validate",), "camsim.commands.validate", "check a config as a run would, without rendering"),
@@ -36,9 +40,9 @@ COMMANDS = (
      "EMVA 1288 radiometric calibration from rendered flat fields"),
     (("calibrate", "coverage"), "camsim.commands.calibrate_coverage",
      "Monte Carlo check of the reported calibration uncertainty over N noise realisations"),
-    (("study", "dof"), "camsim.studies.dof", "depth-of-field sweep: f-number x focus distance"),
-    (("study", "exposure"), "camsim.studies.exposure", "exposure sweep: f-number x exposure time x ISO"),
-    (("study", "dolly"), "camsim.studies.dolly", "dolly zoom: perspective versus viewpoint"),
+    (("study", "dof"), "camsim.commands.study", "depth-of-field sweep: f-number x focus distance"),
+    (("study", "exposure"), "camsim.commands.study", "exposure sweep: f-number x exposure time x ISO"),
+    (("study", "dolly"), "camsim.commands.study", "dolly zoom: perspective versus viewpoint"),
     (("undistort",), "camsim.commands.undistort", "undistort (and rectify) images with a camera model"),
     (("measure",), "camsim.commands.measure", "pixels -> 3D points on a known plane, and distances"),
     (("sweep",), "camsim.commands.sweep", "sweep config keys (axes): one run per cell, one table; Dask, resumable"),
@@ -68,8 +72,8 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     width = max(len(" ".join(w)) for w, _, _ in COMMANDS) + 8
-    every = "\n".join(f"  camsim {' '.join(w) + (' (' + ', '.join(ALIASES[w]) + ')' if w in ALIASES else ''):<{width}}{h}"
-                      for w, _, h in COMMANDS)
+    names = {w: " ".join(w) + (f" ({', '.join(ALIASES[w])})" if w in ALIASES else "") for w, _, _ in COMMANDS}
+    every = "\n".join(f"  camsim {names[w]:<{width}}{h}" for w, _, h in COMMANDS)
     parser = _Parser(prog="camsim", description="Physically based camera simulator: spectral rendering through a "
                      "physical lens, sensor model, calibration against ground truth.",
                      epilog=f"every command (each has --help):\n{every}",

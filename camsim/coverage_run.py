@@ -177,8 +177,11 @@ def summary_text(result: dict) -> str:
     return "\n".join(lines)
 
 
-def write(staging: Path, result: dict, text: str) -> None:
-    """coverage.json (every trial and the aggregate), coverage.txt (``text``) and coverage.png into ``staging``."""
+def write(staging: Path, cfg, result: dict, text: str) -> None:
+    """config.resolved.yaml, coverage.json (every trial and the aggregate), coverage.txt (``text``) and
+    coverage.png into ``staging``."""
+    (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
+                                                   encoding="utf-8")
     (staging / "coverage.json").write_text(json_text(result), encoding="utf-8")
     (staging / "coverage.txt").write_text(text + "\n", encoding="utf-8")
     coverage_png(staging / "coverage.png", result)

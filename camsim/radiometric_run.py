@@ -235,10 +235,16 @@ def report_text(record: dict) -> str:
         f"variance at mid-grey {100 * record['render_ratio']:.2g} %"
 
 
-def write(staging: Path, record: dict, text: str) -> None:
-    """emva1288.json, truth_vs_recovered.csv, summary.txt (``text``) and the EMVA plots into ``staging``."""
+def write(staging: Path, cfg, record: dict, text: str) -> None:
+    """config.resolved.yaml, emva1288.json, truth_vs_recovered.csv, summary.txt (``text``) and the EMVA plots into
+    ``staging``."""
     from camsim.calibrate import emva1288
 
+    from . import capture
+    from . import config as cfgmod
+
+    (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
+                                                   encoding="utf-8")
     ptc, result = record["ptc"], record["result"]
     (staging / "emva1288.json").write_text(json.dumps(
         {"result": result, "truth": record["truth"], "photons_per_pixel_per_s": record["photon_rate"],

@@ -1,2 +1,2 @@
-"""CLI commands, one module each: its arguments (``add_arguments``) and ``main``, listed in
-``camsim.cli.COMMANDS``."""
+"""CLI commands, one module each (the three studies share ``study``): its arguments (``add_arguments``) and
+``main``, nothing else, listed in ``camsim.cli.COMMANDS``."""

@@ -36,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args) -> int:
-    from .. import capture, coverage_run
+    from .. import coverage_run
     from .. import config as cfgmod
     from .. import outdir
 
@@ -48,9 +48,7 @@ def main(args) -> int:
                                      new_poses=args.new_poses)
     text = coverage_run.summary_text(result)
     with outdir.staged(out, "calibrate coverage", [args.config]) as staging:
-        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
-                                                       encoding="utf-8")
-        coverage_run.write(staging, result, text)
+        coverage_run.write(staging, cfg, result, text)
     print(text)
     print(f"results written to {out}/")
     return 0

@@ -78,7 +78,7 @@ def main(args) -> int:
     out = outdir.check(args.out, inputs)
     with outdir.staged(out, "calibrate", inputs) as staging:
         result = pipeline.calibrate_images(args.images, pattern=args.board, square_mm=args.square_mm,
-                                           out_dir=staging, truth_path=truth, fix_aspect_ratio=args.fix_aspect_ratio,
+                                           out_dir=staging, truth=truth, fix_aspect_ratio=args.fix_aspect_ratio,
                                            detector=args.detector, progress=not args.quiet, yaml=args.yaml,
                                            model=args.model, fix=args.fix, plots_out=args.plots)
     from ..log import warn

@@ -17,7 +17,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args) -> int:
-    from .. import capture
     from .. import config as cfgmod
     from .. import outdir, radiometric_run
 
@@ -26,9 +25,7 @@ def main(args) -> int:
     record = radiometric_run.characterise(cfg, progress=not args.quiet)
     text = radiometric_run.report_text(record)
     with outdir.staged(out, "calibrate radiometric", [args.config]) as staging:
-        (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
-                                                       encoding="utf-8")
-        radiometric_run.write(staging, record, text)
+        radiometric_run.write(staging, cfg, record, text)
     print(text)
     print(f"results written to {out}/")
     return 0

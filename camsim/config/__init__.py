@@ -3,8 +3,8 @@ from YAML with errors that name the file, line and key path, and the checks a sc
 
 Every number is finite (``.nan`` and ``.inf`` are refused), booleans are not numbers, and every physical quantity
 has the range a real camera can have. Files the config names (a sensitivity CSV, a chart correction) resolve
-relative to the config's folder. Checks that need the assembled camera (views in front of it, the board in view,
-memory) are in ``camsim.assemble``.
+relative to the config's folder. Checks that need the assembled camera are run by ``camsim.assemble``: views in
+front of it (``views_of``), the board in view and exposure (``camsim.checks``), memory (``camsim.limits``).
 
 One module per section of the config: ``camera`` (lens, views, motion, rig), ``sensor``, ``scene`` (illumination
 and a Mitsuba scene), ``targets``, ``render`` (render, output, pipeline), ``calibration`` (calibration,

@@ -203,6 +203,7 @@ class CameraConfig(Strict):
                           "vignetting_stop (not implemented for it); remove those")
         if fisheye or any(self.distortion_coefficients):
             px, py = self.pitch_um
+            # the K of camsim.assemble.lens_of, built here because the check belongs to the config's own keys
             K = ThinLensCamera(self.focal_length_mm * 1e-3, self.f_number, self.focus_distance_m,
                                (px * 1e-6, py * 1e-6), (w, h), (ox, oy)).K
             problem = (lens_math.kb_invertibility_error(self.fisheye_coefficients, K, (w, h)) if fisheye else None) \

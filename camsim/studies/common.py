@@ -10,6 +10,7 @@ config's.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 from pathlib import Path
 
@@ -26,6 +27,12 @@ def add_arguments(p) -> None:
     p.add_argument("--out", type=path_argument, help="output folder (default runs/<config name>; replaced only when it "
                                             "holds an earlier camsim output)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def lens_at(lens0, focal_length_mm: float, f_number: float, focus_distance_m: float):
+    """``lens0`` (a ThinLensCamera) at another focal length (mm), f-number and focus distance (m)."""
+    return dataclasses.replace(lens0, focal_length_m=focal_length_mm * 1e-3, f_number=f_number,
+                               focus_distance_m=focus_distance_m)
 
 
 def out_folder(args, cfg: cfgmod.Config) -> Path:

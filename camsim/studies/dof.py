@@ -52,7 +52,6 @@ class DofStudyConfig(cfgmod.Strict):
 
 
 SETTINGS = DofStudyConfig
-add_arguments = common.add_engine_arguments
 
 
 def check(cfg: cfgmod.Config, study: DofStudyConfig) -> None:
@@ -168,8 +167,7 @@ class _Cell:
 
 def _lens(lens0, st: Setting):
     """The camera's lens at the setting's focal length, f-number and focus distance."""
-    return dataclasses.replace(lens0, focal_length_m=st.focal_length_mm * 1e-3, f_number=st.f_number,
-                               focus_distance_m=st.focus_distance_m)
+    return common.lens_at(lens0, st.focal_length_mm, st.f_number, st.focus_distance_m)
 
 
 def _gray_weights(cfg, asm) -> np.ndarray:
@@ -462,7 +460,8 @@ def _scene_probe(cam, lens, R, t, study, seed: int) -> dict:
     return {"depth_m": maps["depth_m"].astype(np.float64), "edges": edges, "half_px": half}
 
 
-def main(args) -> int:
+def run(args) -> list[str]:
+    """The study of ``args.config`` written to its output folder; the lines ``camsim study`` prints."""
     t_start = time.perf_counter()
     cfg, study, study_dict = load(args.config)
     cells = cells_of(cfg, study)
@@ -473,7 +472,5 @@ def main(args) -> int:
                                session.variant))
 
     renders = common.run_cells(args, "dof", cfg, cells, write)
-    print(summary[0])
-    print(renders)
-    print(f"results written to {common.out_folder(args, cfg)}/ (dof_study.csv, targets.csv, plots/)")
-    return 0
+    return [summary[0], renders,
+            f"results written to {common.out_folder(args, cfg)}/ (dof_study.csv, targets.csv, plots/)"]

@@ -2,8 +2,6 @@
 f-number, the scene's depth-edge blur against its c map, the c maps and the contact sheet."""
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 
 from . import common
@@ -79,7 +77,7 @@ def plot_blur(path, long_rows, lens0, study, cfg):
     z = np.geomspace(min(z_all) * 0.8, max(z_all) * 1.25, 400)
     for ax, (f, s) in zip(axes, panels):
         for colour, n in zip(colours, study.f_numbers):
-            lens = dataclasses.replace(lens0, focal_length_m=f * 1e-3, f_number=n, focus_distance_m=s)
+            lens = common.lens_at(lens0, f, n, s)
             ax.plot(z, lens.blur_diameter_m(z) / lens.pixel_pitch_m[0], color=colour, lw=1.2, label=f"f/{n:g}")
             pts = [r for r in long_rows if r["focal_length_mm"] == f and r["focus_distance_m"] == s
                    and r["f_number"] == n and r["iso"] == iso0]

@@ -42,7 +42,6 @@ class DollyStudy(cfgmod.Strict):
 
 
 SETTINGS = DollyStudy
-add_arguments = common.add_engine_arguments
 
 
 def dolly_distances_m(focal_lengths_m, f0_m: float, d0_m: float) -> np.ndarray:
@@ -118,7 +117,8 @@ def run_cell(task: dict) -> dict:
             "renders": common.renders_since(cam, before)}
 
 
-def main(args) -> int:
+def run(args) -> list[str]:
+    """The study of ``args.config`` written to its output folder; the lines ``camsim study`` prints."""
     from camsim.sensor import io as sensor_io
 
     from .. import html_report, outdir
@@ -157,9 +157,7 @@ def main(args) -> int:
         summary.append(text + f"results written to {out}/")
 
     renders = common.run_cells(args, "dolly", cfg, [{"frame": k} for k in range(study.frames)], write)
-    print(summary[0])
-    print(renders)
-    return 0
+    return [summary[0], renders]
 
 
 def _measure(cfg, lens, R, t, film, subj, back, D, gap) -> dict:

@@ -54,7 +54,6 @@ class ExposureStudy(cfgmod.Strict):
 
 
 SETTINGS = ExposureStudy
-add_arguments = common.add_engine_arguments
 
 
 def check(cfg, study):
@@ -332,7 +331,8 @@ def analyse(cfg, study: ExposureStudy, results, out, t_start: float, inputs=(), 
     return text
 
 
-def main(args) -> int:
+def run(args) -> list[str]:
+    """The study of ``args.config`` written to its output folder; the lines ``camsim study`` prints."""
     t_start = time.perf_counter()
     cfg, study = common.load_study(args.config, ExposureStudy, check)
     cells = cells_of(cfg, study)
@@ -343,9 +343,7 @@ def main(args) -> int:
         summary.append(text + f"results written to {out}/")
 
     renders = common.run_cells(args, "exposure", cfg, cells, write)
-    print(summary[0])
-    print(renders)
-    return 0
+    return [summary[0], renders]
 
 
 def render_static(cam, lens, R, t, seed: int):

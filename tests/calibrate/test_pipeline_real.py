@@ -56,7 +56,7 @@ def truth_json(tmp_path_factory) -> Path:
 def runs(tmp_path_factory, truth_json):
     pub = published()
     assert pub["flags"] == cv2.CALIB_FIX_ASPECT_RATIO
-    return {det: (calibrate_images(PATHS, (9, 6), 25.0, out_dir=tmp_path_factory.mktemp(det), truth_path=truth_json,
+    return {det: (calibrate_images(PATHS, (9, 6), 25.0, out_dir=tmp_path_factory.mktemp(det), truth=truth_json,
                                    fix_aspect_ratio=True, detector=det, progress=False))
             for det in ("classic", "sb")}
 

@@ -26,7 +26,7 @@ from scipy import stats
 from camsim.calibrate import stereo
 from camsim.cli import main
 from camsim.optics import poses
-from conftest import ROOT, ci_sized_config, write_config
+from conftest import ci_sized_config, write_config
 from stereo_support import central_differences, rig_views
 
 OBJ = np.array([[i * 0.025, j * 0.025, 0.0] for j in range(6) for i in range(9)])

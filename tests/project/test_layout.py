@@ -42,8 +42,8 @@ def test_the_readme_layout_table_has_one_row_per_module():
 
 
 def _module_names(folder: Path) -> set[str]:
-    return {p.stem for p in folder.glob("*.py") if p.name != "__init__.py"} | \
-           {p.name for p in folder.iterdir() if (p / "__init__.py").is_file()}
+    """The modules of a source folder (a subpackage's tests are in its own mirror folder, not named after it)."""
+    return {p.stem for p in folder.glob("*.py") if p.name != "__init__.py"}
 
 
 def misplaced_tests(tests: Path, root: Path) -> list[str]:

@@ -3,7 +3,6 @@ merging, which gave shapes that share a material one id and an invalid bounding 
 size, and a resolved config that renders what its run rendered, naming the variant that ran."""
 from __future__ import annotations
 
-import re
 
 import numpy as np
 import pytest
