@@ -10,7 +10,7 @@ import pytest
 from camsim.calibrate import projection
 from camsim.calibrate.camera_model import CameraModel, View
 
-from projection_support import CAMERA_POSITION_M, GROUND, K, distorted_model, ground_view  # noqa: F401 (fixture)
+from projection_support import BOARD, CAMERA_POSITION_M, GROUND, K, distorted_model, ground_view  # noqa: F401 (fixture)
 
 
 def test_rays_and_plane_points_invert_the_projection():
