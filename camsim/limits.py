@@ -13,7 +13,8 @@ Memory, per pixel, one view at a time (views are rendered and written one after 
 * diffraction: the FFT of the padded film in float64 and its transfer function, about 64 B per band;
 
 plus BASE_BYTES for the interpreter, Mitsuba, Dr.Jit's LLVM backend and the libraries. Measured peaks are below
-the estimate (1280x960: 0.6 GiB measured, 0.8 GiB estimated; ``tests/camsim/test_assemble.py`` checks a run's peak).
+the estimate (one 1280x960 view: 0.42 GiB peak resident, VmHWM, against 0.77 GiB estimated;
+``tests/camsim/test_assemble.py`` checks a run's peak).
 
 Disk, on the file system of --out: the outputs, uncompressed, and the renders the resume journal keeps beside
 them (``camsim.resume``) until they are in place.

@@ -103,14 +103,16 @@ def test_studies_project_through_the_distortion():
 
 def test_memory_rule_bounds_a_real_run(tmp_path):
     """limits.memory_needed is above the peak resident memory of a 1280x960 run (measured in a process of its
-    own)."""
+    own: VmHWM of its own address space; getrusage's ru_maxrss would keep the high-water mark of the image it was
+    forked from, the test process's, across the exec)."""
     cfg = ci_sized_config("calibration_checkerboard.yaml", **{"camera.resolution": [1280, 960],
                                                               "camera.pixel_pitch_um": 3.75, "views.generate.count": 1,
                                                               "calibration.enabled": False, "render.spp": 2})
     path = write_config(tmp_path / "big.yaml", cfg)
-    code = ("import resource, sys\nfrom camsim.cli import main\n"
+    code = ("import re, sys\nfrom camsim.cli import main\n"
             f"code = main(['run', {str(path)!r}, '--out', {str(tmp_path / 'o')!r}, '--quiet'])\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)\nsys.exit(code)")
+            "status = open('/proc/self/status').read()\n"
+            "print(int(re.search(r'VmHWM:\\s+(\\d+) kB', status).group(1)) * 1024)\nsys.exit(code)")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     peak = int(proc.stdout.strip().splitlines()[-1])
