@@ -235,14 +235,13 @@ def _scene_record(cfg, camera) -> dict:
                                          "meter": camera.meter}
 
 
-def _render_view(staging: Path, asm: assemble.Assembly, camera, i: int, view, scene_record: dict):
-    """Render view ``i`` and write what is written beside the render (spectral cube, truth maps; the scene's
-    brightest luminance into ``scene_record``): (integrals, exposure time, exposure record)."""
+def _render_view(staging: Path, asm: assemble.Assembly, camera, i: int, view, scene_record: dict, cube_centres):
+    """Render view ``i`` and write what is written beside the render (the spectral cube at ``cube_centres``, truth
+    maps; the scene's brightest luminance into ``scene_record``): (integrals, exposure time, exposure record)."""
     cfg, lens = asm.cfg, asm.lens
     integrals, exposure_time_s, record = camera.capture(lens, view.R, view.t, seeds.render_seed(cfg.seed, i),
                                                         label=view.name)
-    if cfg.render.spectral_cube is not None:
-        cube_centres, _ = render.spectral_cube_bands(cfg.render.spectral_cube.range_nm, cfg.render.spectral_cube.bands)
+    if cube_centres is not None:
         exr.write_spectral(staging / "render" / f"{view.name}_spectral.exr",
                            camera.cube(lens, view.R, view.t, i, exposure_time_s), cube_centres)
     if cfg.scene is not None:
@@ -260,6 +259,8 @@ def _render_and_expose(staging, asm, camera, chart_truth, scene_record, timings,
     bounds memory. Each view's noise has its own seed stream, so the order of completion does not change a byte."""
     cfg, views = asm.cfg, asm.views
     exposure_records, pending, black = {}, [], []
+    cube = cfg.render.spectral_cube
+    cube_centres = None if cube is None else render.spectral_cube_bands(cube.range_nm, cube.bands)[0]
     bar = tqdm(views, desc=f"render {camera.mi.variant()}", unit="view", disable=None if progress else True,
                file=sys.stderr)
     with ThreadPoolExecutor(max_workers=WORKERS, thread_name_prefix="camsim-sensor") as pool:
@@ -267,7 +268,7 @@ def _render_and_expose(staging, asm, camera, chart_truth, scene_record, timings,
             for i, view in enumerate(bar):
                 t0 = time.perf_counter()
                 integrals, exposure_time_s, exposure_records[view.name] = _render_view(staging, asm, camera, i, view,
-                                                                                       scene_record)
+                                                                                       scene_record, cube_centres)
                 if cfg.scene is not None and not integrals.any():
                     black.append(view.name)
                 timings["render_s"] += time.perf_counter() - t0
