@@ -26,7 +26,7 @@ from camsim.sensor import exposure as exposure_math
 from camsim.sensor import radiometry
 from camsim.sensor.cfa import mosaic
 
-from . import cache, diffraction, keys, noise_budget, seeds
+from . import adaptive, cache, diffraction, keys, noise_budget, seeds
 from . import config as cfgmod
 from .assemble import Assembly
 
@@ -55,6 +55,35 @@ def render_view(mi, scene, request: keys.FilmRequest, targets: list[dict], scene
                                     unit_m=rq.unit_m)
         film = render.render(mi, scene, sensor, rq.seed if k == 0 else (rq.seed + 7919 * k) & 0x7FFFFFFF)
         total = film if total is None else total + film
+    if moving:
+        scene_builder.place_targets(mi, scene_params, scene_dict, 0.0)
+    return total
+
+
+def render_view_pixels(mi, scene, request: keys.FilmRequest, targets: list[dict], pixels, scene_params=None):
+    """The film values [len(pixels), C] of the flat pixel indices ``pixels`` of ``request`` (``render_view`` on
+    those pixels only: ``renderer.wavefront``)."""
+    from camsim.renderer import wavefront
+
+    rq = request
+    if rq.time is None:
+        sensor = render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler, rq.irradiance_weight,
+                                    unit_m=rq.unit_m)
+        return wavefront.render_pixels(mi, scene, sensor, pixels, rq.spp, rq.seed)
+    moving = any(any(tg.get("velocity_m_per_s", (0.0, 0.0, 0.0))) for tg in targets)
+    scene_dict = {"targets": targets}
+    if moving and scene_params is None:
+        scene_params = mi.traverse(scene)
+    total = None
+    for k, window in enumerate(rq.time.shutter.subframe_windows(rq.time.subframes)):
+        if moving:
+            scene_builder.place_targets(mi, scene_params, scene_dict, 0.5 * (window[0] + window[1]))
+        sensor = render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler, rq.irradiance_weight,
+                                    motion=plugin_properties(rq.time.camera_motion, rq.time.shutter, window),
+                                    unit_m=rq.unit_m)
+        part = wavefront.render_pixels(mi, scene, sensor, pixels, rq.spp,
+                                       rq.seed if k == 0 else (rq.seed + 7919 * k) & 0x7FFFFFFF)
+        total = part if total is None else total + part
     if moving:
         scene_builder.place_targets(mi, scene_params, scene_dict, 0.0)
     return total
@@ -149,8 +178,9 @@ class Camera:
     """An assembly with its Mitsuba scene: renders (honouring render.spp, the noise budget's two passes and
     spp: auto), diffraction, auto exposure and the sensor, for any lens setting and pose.
 
-    ``noise`` collects the render-noise record: the spp used, the pilot of spp: auto, and per rendered film the
-    ratio of render variance to photon shot-noise variance at mid-grey (``camsim.noise_budget``)."""
+    ``noise`` collects the render-noise record: the spp used, and per rendered film the ratio of render variance
+    to photon shot-noise variance at mid-grey (``camsim.noise_budget``), or with spp: auto the allocation's
+    record (``camsim.adaptive``) and its median ratio at each pixel's own signal."""
 
     asm: Assembly
     mi: object
@@ -162,6 +192,8 @@ class Camera:
     meter: dict | None = None     # the lux meter's record
     store: object = None          # camsim.cache.Stores: renders looked up and kept by their render key
     _scene_key: dict | None = None
+    samples: int = 0              # camera rays drawn by film renders (throughput)
+    last_adaptive: object = None  # the last spp: auto film's camsim.adaptive.AdaptiveFilm (spp map, halves)
 
     @classmethod
     def create(cls, asm: Assembly, store=None) -> "Camera":
@@ -231,6 +263,7 @@ class Camera:
         if film is None:
             film = render_view(self.mi, self.scene, request, keys.scene_parts(self.cfg)[0]["targets"],
                                self.scene_params)
+            self.samples += int(spp) * lens.resolution[0] * lens.resolution[1]
             if key is not None:
                 self.store.put(key, {"film": film})
         return film if self.emission_scale == 1.0 else film * np.float32(self.emission_scale)
@@ -271,13 +304,12 @@ class Camera:
 
     def film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None):
         """The channel film of one exposure, undiffracted: render.spp samples, as two passes whose difference
-        measures the render noise when the budget is on (recorded under ``label``); spp: auto resolves on the
-        first film from a pilot."""
-        if self.spp is None:
-            self.spp, self.noise["pilot"] = noise_budget.choose_spp(self._passes(lens, R, t, seed, exposure_time_s),
-                                                                    self.mid_grey_e, self.cfg.render.max_spp)
-            self.noise["spp"] = self.spp
+        measures the render noise when the budget is on (recorded under ``label``); spp: auto samples each pixel
+        as its shot noise needs (``adaptive_film``)."""
+        if self.cfg.render.spp == "auto":
+            return self.adaptive_film(lens, R, t, seed, exposure_time_s, label).film
         self.noise["sampler"] = keys.sampler_of(self.cfg, self.spp // noise_budget.PASSES if self.budget else self.spp)
+        self.noise["alpha2"] = self.cfg.render.budget_fraction
         if not self.budget:
             return self.render_pass(lens, R, t, self.spp, seed, exposure_time_s)
         film, _, ratio, ratio_mean = noise_budget.render_with_budget(self._passes(lens, R, t, seed, exposure_time_s),
@@ -286,6 +318,78 @@ class Camera:
             self.noise.setdefault("ratio_per_view", {})[label] = ratio
             self.noise.setdefault("ratio_incl_edges_per_view", {})[label] = ratio_mean
         return film
+
+    def _electrons_per_unit(self, lens, exposure_time_s):
+        """k [C]: expected electrons per unit of film value in each channel, at ``exposure_time_s`` or, with auto
+        exposure, at the time it meters from the pilot's film (the sensor's camera equation is linear)."""
+        sensor, band_scale = self.asm.sensor, self.asm.colour.band_scale
+
+        def k_of(pilot_mean):
+            t_exp = exposure_time_s
+            if self.cfg.sensor.auto_exposure is not None:
+                t_exp = auto_exposure_time(self.cfg, sensor, lens, pilot_mean.astype(np.float32), band_scale)
+            eye = np.eye(pilot_mean.shape[-1])[:, None, :]
+            return np.diagonal(channel_rate_e_per_s(sensor, lens, eye, band_scale)[:, 0, :]) * t_exp
+        return k_of
+
+    def _channel_map(self, lens):
+        """[H, W] the channel index each pixel records through the CFA, None without one."""
+        names = self.asm.sensor.channel_names
+        if self.asm.sensor.cfa_pattern is None or self.asm.colour.to_rgb is not None:
+            return None
+        w, h = lens.resolution
+        return mosaic(np.broadcast_to(np.arange(len(names), dtype=np.int64), (h, w, len(names))),
+                      self.asm.sensor.cfa_pattern, names)
+
+    def adaptive_film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None):
+        """``camsim.adaptive.AdaptiveFilm`` of one exposure (spp: auto), from the render cache when it holds it;
+        its record goes into ``noise`` under ``label``."""
+        cfg = self.cfg
+        alpha2, rc = cfg.render.budget_fraction, cfg.render
+        request = keys.film_request(cfg, lens, R, t, self.asm.colour.bands, 0, seed, exposure_time_s)
+        least = render.MULTIJITTER_MIN[render.dimensions_read(cfg.integrator, cfg.area_lights)]
+        square = keys.sampler_of(cfg, least) != "independent"
+        n0 = adaptive.base_pass("multijitter" if square else "independent", least if square else 1, rc.min_spp)
+        settings = {"alpha2": alpha2, "n0": n0, "max_spp": rc.max_spp, "method": adaptive.METHOD,
+                    "cfa": self.asm.sensor.cfa_pattern, "channels": list(self.asm.sensor.channel_names),
+                    "sensor": cfg.sensor.model_dump(mode="json"), "exposure_time_s": exposure_time_s,
+                    "band_scale": np.asarray(self.asm.colour.band_scale, dtype=np.float64)}
+        key = None
+        if self.store is not None:
+            key = self.render_key_of("adaptive", request=request, settings=settings)
+            hit = self.store.get(key)
+            if hit is not None:
+                result = adaptive.AdaptiveFilm(hit["film"], hit["half_a"], hit["half_b"], hit["spp"], hit["ratio"],
+                                               json.loads(hit["record"].tobytes().decode()))
+                return self._record_adaptive(result, label)
+        targets = keys.scene_parts(cfg)[0]["targets"]
+        scale = np.float32(self.emission_scale)
+
+        def render_pixels(pixels, spp, pass_seed):
+            rq = dataclasses.replace(request, spp=int(spp), seed=int(pass_seed), sampler=keys.sampler_of(cfg, spp))
+            values = render_view_pixels(self.mi, self.scene, rq, targets, pixels, self.scene_params)
+            return values if scale == 1.0 else values * scale
+
+        w, h = lens.resolution
+        result = adaptive.render(render_pixels, (h, w), self._electrons_per_unit(lens, exposure_time_s), alpha2, n0,
+                                 rc.max_spp, lambda name: seeds.pass_seed(seed, name), self._channel_map(lens),
+                                 square)
+        if key is not None:
+            self.store.put(key, {"film": result.film, "half_a": result.half_a, "half_b": result.half_b,
+                                 "spp": result.spp_map, "ratio": result.ratio_map,
+                                 "record": np.frombuffer(json.dumps(result.record).encode(), dtype=np.uint8)})
+        return self._record_adaptive(result, label)
+
+    def _record_adaptive(self, result, label):
+        self.noise["spp"] = "auto"
+        self.noise["sampler"] = keys.sampler_of(self.cfg, result.record["base_pass_spp"])
+        self.noise["alpha2"] = result.record["alpha2"]
+        self.samples += result.record["samples"] + result.record["pilot_samples"]
+        if label is not None:
+            self.noise.setdefault("adaptive_per_view", {})[label] = result.record
+            self.noise.setdefault("ratio_per_view", {})[label] = result.record["ratio_median"]
+        self.last_adaptive = result
+        return result
 
     def diffracted(self, lens, film):
         """``film`` convolved with each channel's Airy PSF when ``camera.diffraction`` is on."""

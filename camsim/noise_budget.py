@@ -10,27 +10,19 @@ with c the typical r: the median of r over the lit pixels divided by the median 
 two-pass estimate of a variance is chi^2-distributed; 0.455 for P = 2). The median describes the flat regions
 where noise is measured; pixels on edges (sub-pixel coverage noise) are reported separately as the
 signal-weighted mean c_mean = sum Var[B] / sum B^2.
-rho < 0.1 keeps render noise under sqrt(1.1) - 1 = 4.9 % of the total noise standard deviation.
-``render.spp: auto`` renders a pilot of the first view at PILOT_SPP = 32 samples (two passes of 16) and picks
-the smallest spp = 2 x 4^k (two passes of a power of 4: a count every sampler uses as given, 2^k x 2^k for
-multijitter, and the fastest for Mitsuba's permutations) with PILOT_SPP rho_pilot / spp < 0.1, within
-[PILOT_SPP, render.max_spp]. Monte Carlo variance falls at least as 1 / spp (stratified sampling of a smooth
-integrand, such as the wavelength dimension, falls faster: spp^-3 for the camera's quarter-placed wavelengths),
-so the choice errs towards more samples. With ``render.sampler: auto`` and a path tracer the pilot's passes of 16
-render with the independent sampler and passes of 36 or more with multijitter (camsim.renderer.render): the
-pilot's ratio is then the larger, and the choice errs further the same way.
+rho < alpha^2 (``render.noise_budget``, 0.1 by default) keeps render noise under sqrt(1 + alpha^2) - 1 of the
+total noise standard deviation (4.9 % at 0.1). This is the check of a fixed ``render.spp``; ``spp: auto`` samples
+each pixel against its own shot noise instead (``camsim.adaptive``).
 Measured on the default checkerboard scene at 320x240 (2 views, benchmarks/sampler_noise.py), render.sampler
-auto: 8 spp (two passes of 4, independent) gives rho = 4.7, the 32-spp pilot (multijitter) 0.010 (0.20 including
-edge pixels), which auto keeps; the stratified sampler, refused now for its bias, gave 0.52 and 0.011 (0.32); before
-the camera placed its wavelengths by quarters, 16 spp gave 1.2, the pilot 0.13 and auto 128 spp.
+auto: 8 spp (two passes of 4, independent) gives rho = 4.7, 32 spp (two of 16, multijitter) 0.010 (0.20
+including edge pixels); the stratified sampler, refused now for its bias, gave 0.52 and 0.011 (0.32).
 """
 from __future__ import annotations
 
 import numpy as np
 
-TARGET_RATIO = 0.1
+TARGET_RATIO = 0.1  # alpha^2 of render.noise_budget: true
 MID_GREY_FRACTION = 0.18
-PILOT_SPP = 32
 PASSES = 2
 
 
@@ -60,22 +52,6 @@ def relative_variance(passes) -> tuple[float, float]:
 def shot_noise_ratio(c, mid_grey_e) -> float:
     """rho = c S_mid: render variance over photon shot-noise variance at mid-grey."""
     return float(c * mid_grey_e)
-
-
-def auto_spp(pilot_ratio, pilot_spp=PILOT_SPP, max_spp=1024) -> int:
-    """Smallest 2 x 4^k >= PILOT_SPP with pilot_spp pilot_ratio / spp < TARGET_RATIO, at most ``max_spp``."""
-    per_pass = 1
-    while PASSES * per_pass < pilot_spp or pilot_spp * pilot_ratio / (PASSES * per_pass) >= TARGET_RATIO:
-        if PASSES * per_pass * 4 > max_spp:
-            break
-        per_pass *= 4
-    return int(PASSES * per_pass)
-
-
-def choose_spp(render_pass, mid_grey_e, max_spp=1024):
-    """spp: auto (module docstring): (spp, pilot record)."""
-    rho = render_with_budget(render_pass, PILOT_SPP, mid_grey_e)[2]
-    return auto_spp(rho, PILOT_SPP, max_spp), {"spp": PILOT_SPP, "ratio": rho}
 
 
 def render_with_budget(render_pass, spp, mid_grey_e):

@@ -10,27 +10,57 @@ def _views(n: int) -> str:
 
 
 def _spp(cfg, noise: dict):
-    """The spp the renders used (spp: auto resolved), else the configured one."""
+    """The spp the renders used: spp: auto's mean over the views, else the configured one."""
+    per_view = noise.get("adaptive_per_view")
+    if per_view:
+        return f"adaptive {sum(r['spp_mean'] for r in per_view.values()) / len(per_view):.1f}"
     return noise.get("spp", cfg.render.spp)
+
+
+def _draft(cfg) -> str:
+    return "DRAFT (render.quality: draft, 4 spp, no noise budget: a first look, not a measurement) " \
+        if cfg.render.quality == "draft" else ""
 
 
 def html_summary(cfg, n_views: int, noise: dict, variant: str) -> str:
     """The run's line in report.html (``camsim.html_report``)."""
     (w, h) = cfg.camera.resolution
-    return f"{_views(n_views)} of {w}x{h} px, {_spp(cfg, noise)} spp, seed {cfg.seed}, renderer {variant}"
+    return f"{_draft(cfg)}{_views(n_views)} of {w}x{h} px, {_spp(cfg, noise)} spp, seed {cfg.seed}, renderer {variant}"
+
+
+def adaptive_lines(noise: dict) -> list[str]:
+    """What spp: auto did (``camsim.adaptive``): samples per pixel, the budget met, the pixels at max_spp."""
+    per_view = noise.get("adaptive_per_view")
+    if not per_view:
+        return []
+    recs = list(per_view.values())
+    pixels = sum(r["pixels"] for r in recs)
+    unmet = sum(r["hit_max_unmet"] for r in recs)
+    lines = [f"adaptive sampling (spp: auto, render variance <= {100 * recs[0]['alpha2']:.0f} % of each pixel's "
+             f"shot-noise variance): {sum(r['samples'] for r in recs) / pixels:.1f} spp per pixel on average "
+             f"({recs[0]['base_pass_spp']}-{max(r['spp_max'] for r in recs)}) + "
+             f"{sum(r['pilot_samples'] for r in recs) / pixels:.1f} of pilot; budget met in "
+             f"{100 * sum(r['fraction_met'] * r['pixels'] for r in recs) / pixels:.1f} % of pixels (worst view "
+             f"{100 * min(r['fraction_met'] for r in recs):.1f} %)"]
+    if unmet:
+        lines.append(f"{unmet} pixels ({100 * unmet / pixels:.2f} %) reached max_spp {recs[0]['tiers_spp'][-1]} "
+                     f"without meeting the budget (edges: their render noise a median "
+                     f"{max(r['unmet_ratio_median'] for r in recs) ** 0.5:.2g}x their shot noise); render.max_spp "
+                     "raises the cap")
+    return lines
 
 
 def run_summary(cfg, result) -> str:
     t = result.timings_s
     noise = result.render_noise
     sampler = f" ({noise['sampler']} sampler)" if "sampler" in noise else ""
-    lines = [f"camsim run '{cfg.name}': {_views(len(result.views))}, {cfg.camera.resolution[0]}x"
+    lines = [f"{_draft(cfg)}camsim run '{cfg.name}': {_views(len(result.views))}, {cfg.camera.resolution[0]}x"
              f"{cfg.camera.resolution[1]} px, {_spp(cfg, noise)} spp{sampler} -> {clean(result.out_dir)}/"]
-    if noise.get("max_ratio") is not None:
+    if noise.get("adaptive_per_view"):
+        lines += adaptive_lines(noise)
+    elif noise.get("max_ratio") is not None:
         lines.append(f"render noise: variance / photon shot-noise variance at mid-grey = "
-                     f"{100 * noise['max_ratio']:.2f} % (worst view; limit 10 %)"
-                     + (f"; spp auto from a {noise['pilot']['spp']}-spp pilot at {100 * noise['pilot']['ratio']:.1f} %"
-                        if "pilot" in noise else ""))
+                     f"{100 * noise['max_ratio']:.2f} % (worst view; limit {100 * noise.get('alpha2', 0.1):.0f} %)")
     sc = result.scene
     if sc:
         meter = sc.get("meter")
@@ -46,6 +76,9 @@ def run_summary(cfg, result) -> str:
     if "sensor_s" in t:  # worker threads, overlapping the render: only the wait after it adds to the total
         parts.insert(1, f"sensor {t['sensor_s']:.1f} s on worker threads ({t.get('sensor_wait_s', 0.0):.1f} s "
                         f"after the render)")
+    rays = getattr(result, "render_rays", 0)
+    if rays and t.get("render_s"):
+        parts[0] += f" at {rays / t['render_s'] / 1e6:.2f} Mrays/s ({rays / 1e6:.0f} M camera rays)"
     lines += ["", "time: " + ", ".join(parts)]
     return "\n".join(lines)
 

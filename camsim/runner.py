@@ -38,6 +38,7 @@ class RunResult:
     timings_s: dict = field(default_factory=dict)
     calibration: object | None = None
     render_noise: dict = field(default_factory=dict)
+    render_rays: int = 0   # camera rays the film renders drew (their throughput: render_rays / render_s)
     scene: dict = field(default_factory=dict)  # with a scene: block: its source, unit, integrator, meter, luminance
     renders: dict = field(default_factory=dict)  # render cache and resume journal: hits, misses (renders made)
     calibration_summary: str = ""  # the calibration's table, formatted once: summary.txt and the printed summary
@@ -210,6 +211,7 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
                           summary=report.html_summary(cfg, len(views), camera.noise, camera.mi.variant()))
     timings["total_s"] = time.perf_counter() - t_start
     result.timings_s = timings
+    result.render_rays = camera.samples
     if camera.store is not None:
         result.renders = {**camera.store.stats.as_dict(), "corrupt": camera.store.corrupt}
     return result
@@ -247,6 +249,12 @@ def _render_view(staging: Path, asm: assemble.Assembly, camera, i: int, view, sc
     if cfg.scene is not None:
         scene_record.setdefault("brightest_luminance_cd_m2", {})[view.name] = \
             camera.brightest_luminance(lens, view.R, view.t, seeds.render_seed(cfg.seed, i), exposure_time_s)
+    if cfg.render.spp == "auto":
+        af = camera.last_adaptive
+        sensor_io.write_exr(staging / "render" / f"{view.name}_samples.exr",
+                            np.stack([af.spp_map.astype(np.float32), af.ratio_map], axis=-1), ("spp", "budget_ratio"),
+                            attributes={"camsim": "spp: samples per pixel in the estimate; budget_ratio: render "
+                                                  "variance / photon shot-noise variance achieved, pooled 5x5"})
     if cfg.writes_truth_maps:
         truth_maps.write_truth_exr(staging / "truth" / f"{view.name}_truth.exr",
                                    camera.truth_maps(lens, view.R, view.t))
@@ -309,18 +317,23 @@ def _write_records(staging: Path, asm: assemble.Assembly, outputs, exposure_reco
 
 
 def _write_noise_budget(staging: Path, noise: dict) -> None:
-    """render/noise_budget.json, warning about the views whose render variance is over the budget."""
+    """render/noise_budget.json, warning about the views whose render variance is over the budget (a fixed spp;
+    spp: auto reports per view what it met: report.run_summary)."""
     ratios = noise.get("ratio_per_view")
     if not ratios:
         return
     noise["max_ratio"] = max(ratios.values())
-    over = [r for r in ratios.values() if r > noise_budget.TARGET_RATIO]
+    alpha2 = noise.get("alpha2", noise_budget.TARGET_RATIO)
+    if "adaptive_per_view" in noise:
+        (staging / "render" / "noise_budget.json").write_text(json.dumps(noise, indent=2))
+        return
+    over = [r for r in ratios.values() if r > alpha2]
     if over:
         span = f"{100 * min(over):.0f}" if round(100 * min(over)) == round(100 * max(over)) else \
             f"{100 * min(over):.0f}-{100 * max(over):.0f}"
         warn([f"in {len(over)} of {len(ratios)} views the render's own variance is "
               f"{span} % of the photon shot-noise variance at mid-grey "
-              f"(limit {100 * noise_budget.TARGET_RATIO:.0f} %); raise render.spp or use spp: auto"])
+              f"(limit {100 * alpha2:.0f} %); raise render.spp or use spp: auto"])
     (staging / "render" / "noise_budget.json").write_text(json.dumps(noise, indent=2))
 
 

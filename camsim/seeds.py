@@ -23,3 +23,11 @@ def render_seed(seed: int, view_index: int) -> int:
 def trial_seed(seed: int, trial: int) -> int:
     """A config seed of its own for one Monte Carlo trial (``camsim calibrate coverage --new-poses``)."""
     return int(stage_sequence(seed, "coverage", trial).generate_state(1, np.uint64)[0] & np.uint64(2**63 - 1))
+
+
+def pass_seed(view_seed: int, name: str) -> int:
+    """A 31-bit Mitsuba sampler seed for the pass ``name`` of a view rendered with ``view_seed``."""
+    import zlib
+
+    return int(np.random.SeedSequence([view_seed, STAGES["render"], zlib.crc32(name.encode())])
+               .generate_state(1)[0] & 0x7FFFFFFF)

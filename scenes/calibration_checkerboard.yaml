@@ -38,6 +38,8 @@ views:
     look_at_jitter_m: 0.06
     margin_px: 10
 render:
-  spp: 128                     # two passes of 64; their difference measures the render noise. At 32
-                               # the render's own noise at the board's edges (7x the sensor's there) made 0.042 px
-                               # of corner noise; at 128, 0.025 px: the projection error vs truth 0.110 -> 0.071 px
+  spp: auto                    # adaptive: each pixel as many samples as keep the render's variance under 10 % of
+                               # its own photon shot-noise variance (16 in flat regions, up to max_spp at the
+                               # board's edges, where the corners are measured)
+  max_spp: 338                 # edges reach it (they would need ~2700): there the render's noise is ~0.7x the
+                               # sensor's own; 128 spp everywhere (the default before) gave 1.3-2x

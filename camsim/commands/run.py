@@ -17,6 +17,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "run is done)")
     p.add_argument("--seed", type=int, help="override the config's seed")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument("--preview", action="store_true",
+                   help="a first look in seconds: render.quality: draft (4 spp, one pass, no noise budget), every "
+                        "output marked draft")
     cache.add_arguments(p)
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted run of the same --out: the renders it finished are kept beside "
@@ -31,7 +34,7 @@ def main(args) -> int:
     from ..runner import run
     from ..studies import check_study
 
-    cfg = config.load(args.config)
+    cfg = config.load(args.config, draft=args.preview)
     check_study(cfg)  # a study block the run ignores is still checked, as validate does
     if args.seed is not None:
         cfg = config.with_seed(cfg, args.seed)

@@ -52,9 +52,12 @@ def read_document(path: str | Path) -> tuple[object, dict]:
         raise ConfigError(f"{where}: {exc}") from None
 
 
-def load(path: str | Path, seed: int | None = None) -> Config:
-    """Read and validate a scene config file; ``seed`` (a command's --seed) replaces its seed."""
+def load(path: str | Path, seed: int | None = None, draft: bool = False) -> Config:
+    """Read and validate a scene config file; ``seed`` (a command's --seed) replaces its seed; ``draft`` (``camsim
+    run --preview``) sets render.quality: draft."""
     data, lines = read_document(path)
+    if draft and isinstance(data, dict) and isinstance(data.get("render") or {}, dict):
+        data["render"] = {**(data.get("render") or {}), "quality": "draft"}  # anything else: parse names it
     config = parse(data, str(path), lines, Path(path).parent)
     return config if seed is None else with_seed(config, seed)
 

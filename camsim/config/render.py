@@ -41,17 +41,30 @@ class IntegratorConfig(Strict):
         5, description="Depth at which Russian roulette starts ending paths (path and volpath).")
 
 
+DRAFT_SPP = 4
+
+
 class RenderConfig(Strict):
     spp: Annotated[int, Field(ge=1, le=65536)] | Literal["auto"] = Field(
         32, description="Samples per pixel for the channel integrals, the total of both passes when noise_budget "
         "is on (each pass must be a count the sampler uses as it is: stratified a square, ldsampler a power of 4, "
-        "multijitter a product a x b with a = floor(sqrt(n)); any for auto and independent); auto: the fewest that "
-        "keep the render's Monte Carlo variance below 10 % of the photon shot-noise variance at mid-grey "
-        "(camsim.noise_budget).")
-    noise_budget: bool = Field(True, description="Render each view as two independent half-spp passes (their "
-                               "mean is the film) and report render variance / shot-noise variance at mid-grey per "
-                               "view, warning above 10 % (always on with spp: auto).")
-    max_spp: Annotated[int, Field(ge=2, le=65536)] = Field(1024, description="Upper limit of spp: auto.")
+        "multijitter a product a x b with a = floor(sqrt(n)); any for independent); auto: adaptive sampling, each "
+        "pixel as many samples as keep its render variance below noise_budget x its own photon shot-noise "
+        "variance, from min_spp to max_spp (camsim.adaptive).")
+    noise_budget: bool | Annotated[float, Field(gt=0, le=1)] = Field(
+        True, description="The render's variance allowed, as a fraction alpha^2 of the photon shot-noise variance "
+        "(true: 0.1, render noise under 4.9 % of the shot noise); with a fixed spp each view renders as two "
+        "independent half-spp passes (their mean is the film) and the ratio at mid-grey is reported per view, "
+        "warning above it; false: one pass, nothing measured. spp: auto allocates samples to it per pixel.")
+    min_spp: Annotated[int, Field(ge=1, le=65536)] = Field(
+        16, description="Fewest samples per pixel of spp: auto (raised to the sampler's fewest unbiased samples per "
+        "pass and to a square: multijitter's strata).")
+    max_spp: Annotated[int, Field(ge=2, le=65536)] = Field(1024, description="Most samples per pixel of spp: auto "
+                                                                             "(pixels that reach it unmet are "
+                                                                             "counted).")
+    quality: Literal["final", "draft"] = Field(
+        "final", description="draft: a first look in seconds (4 spp, one pass, no noise budget; every output is "
+        "marked draft); `camsim run --preview` sets it.")
     sampler: Literal["auto", "independent", "stratified", "multijitter", "ldsampler"] = Field(
         "auto", description="Mitsuba sampler. auto: multijitter where the dimensions the render reads are "
         "independent (from 16 samples per pass under camsim's distant light, 20 with area lights and the direct "
@@ -65,6 +78,22 @@ class RenderConfig(Strict):
                                                                        "cube (OpenEXR, Fichet et al. 2021 layout).")
     integrator: IntegratorConfig = Field(IntegratorConfig(), description="Light transport (Mitsuba integrator).")
 
+    @property
+    def budget_fraction(self) -> float | None:
+        """alpha^2: the render variance allowed per unit of shot-noise variance (None: noise_budget false)."""
+        if self.noise_budget is False:
+            return None
+        return 0.1 if self.noise_budget is True else float(self.noise_budget)
+
+    @model_validator(mode="after")
+    def _draft(self):
+        """quality: draft renders 4 spp in one pass (the independent sampler with sampler: auto), nothing
+        measured."""
+        if self.quality == "draft":
+            object.__setattr__(self, "spp", DRAFT_SPP)
+            object.__setattr__(self, "noise_budget", False)
+        return self
+
     @model_validator(mode="after")
     def _sample_counts(self):
         from camsim.renderer.render import BIASED, sample_count_problem
@@ -72,6 +101,8 @@ class RenderConfig(Strict):
         def counts(n):  # a biased sampler is refused above 1 per pass (Config.sampler_problems): no count advice
             return None if self.sampler in BIASED and n > 1 else sample_count_problem(self.sampler, n)
 
+        if self.spp == "auto" and self.min_spp > self.max_spp:
+            raise Problem(("min_spp",), f"must be at most max_spp ({self.max_spp}); got {self.min_spp}")
         if self.spp != "auto":
             passes = 2 if self.noise_budget else 1
             if self.spp % passes:

@@ -117,12 +117,14 @@ class Config(Documented):
         return self
 
     def render_pass_counts(self) -> list[int]:
-        """Samples per pass of the renders the config asks for: the film's passes (with spp: auto, the pilot's,
-        the fewest auto renders) and the spectral cube's single pass."""
-        from camsim.noise_budget import PASSES, PILOT_SPP
+        """Samples per pass of the renders the config asks for: the film's passes (with spp: auto, its fewest:
+        min_spp raised to the fewest that the sampler's dimensions read here need, camsim.adaptive.base_pass) and
+        the spectral cube's single pass."""
+        from camsim.renderer.render import MULTIJITTER_MIN, dimensions_read
 
         r = self.render
-        counts = [PILOT_SPP // PASSES if r.spp == "auto" else r.spp // (PASSES if r.noise_budget else 1)]
+        least = MULTIJITTER_MIN[dimensions_read(self.integrator, self.area_lights)]
+        counts = [max(r.min_spp, least) if r.spp == "auto" else r.spp // (2 if r.noise_budget else 1)]
         return counts + ([r.spectral_cube.spp] if r.spectral_cube is not None else [])
 
     @property

@@ -1,0 +1,194 @@
+"""Adaptive sampling (``render.spp: auto``): each pixel gets the samples its own photon shot noise asks for.
+
+Target. A pixel expecting mu_e electrons in a channel has shot-noise variance mu_e; the render's Monte Carlo
+variance of that pixel, in electrons, must stay below alpha^2 mu_e, alpha^2 = ``render.noise_budget`` (0.1:
+render noise under sqrt(1.1) - 1 = 4.9 % of the shot noise's standard deviation). With k_c the electrons per unit
+of film value in channel c (the camera equation, QE and the exposure: ``capture.channel_rate_e_per_s`` x t) and
+V_c the variance of one pass of the film, the ratio is r_c = k_c V_c / B_c (B_c the film value), and a pixel
+needs N >= n_0 max_c r_c / alpha^2 samples, for passes of n_0 samples.
+
+1. Pilot (decides, is not kept). Every ``PILOT_STRIDE``-th pixel in x and y renders two independent passes of
+   n_0 samples, A and B; per channel V = (A - B)^2 / 2 (an unbiased estimate of one pass's variance, but
+   chi^2 with one degree of freedom: it scatters by 100 %), pooled as the ratio of the WINDOW x WINDOW sums of
+   k V and of B (the pilot grid's neighbours, 6 px across), then the largest of the 3 x 3 neighbours on the grid
+   (the dilation: an edge or a defocused edge that one pilot pixel misses its neighbour sees). That costs
+   2 n_0 / PILOT_STRIDE^2 samples per pixel (8 for n_0 = 16).
+2. Final (the estimate). Each pixel takes the smallest tier of the ladder that meets its need, up to
+   ``render.max_spp``: tier 0 is one pass of n_0; tier j >= 1 two independent passes of n_0 j^2 (each a square
+   count for multijitter, whose strata refine with j), their mean the pixel's value. Each tier is one wavefront
+   of only its pixels (``renderer.wavefront``), so converged pixels cost nothing.
+
+Unbiased by construction: the allocation is a function of the pilot's samples only and the final passes are
+independent of them, so E[value | allocation] is the pixel's integral for every allocation (a stopping rule
+that looks at the samples it keeps is biased: tests/camsim/test_adaptive_bias.py measures one, and this one).
+Same config and seed, the same bytes: every pass has its own derived seed, every wavefront is laid out in pixel
+order, and the per-pixel sums run one thread per pixel.
+
+What is reported (``record``): the samples per pixel (``spp_map``, in the estimate; the pilot's are counted
+apart), and the achieved ratio per pixel, measured where the pixel has two passes ((A - B)^2 / 4 for their
+mean) and, for tier 0, the pilot's estimate of a pass of n_0 (independent of the value it describes), pooled as
+in 1. A pixel meets the budget when its pooled ratio is <= alpha^2; those at the maximum tier that do not are
+counted. The two halves (``half_a``, ``half_b``; tier 0's single pass in both) let a calibration measure how
+much of its corner noise is the render's.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+PILOT_STRIDE = 3
+SIMILAR = 0.1       # pilot neighbours pool when their signals differ by at most this fraction
+REPORT_WINDOW = 5   # pooling window of the achieved ratio (pixels)
+METHOD = "pilot-v1"  # the allocation's version, part of the render cache's key
+
+
+@dataclass
+class AdaptiveFilm:
+    film: np.ndarray        # [H, W, C] float32, the estimate
+    half_a: np.ndarray      # [H, W, C] the first pass of each pixel (tier 0: its only pass)
+    half_b: np.ndarray      # [H, W, C] the second (tier 0: the same pass)
+    spp_map: np.ndarray     # [H, W] uint32, samples in the estimate
+    ratio_map: np.ndarray   # [H, W] float32, pooled render variance / shot-noise variance achieved (max channel)
+    record: dict = field(default_factory=dict)
+
+
+def base_pass(sampler: str, least: int, min_spp: int) -> int:
+    """n_0: the smallest square count >= ``min_spp`` and >= ``least`` (the fewest samples per pass from which
+    the sampler's dimensions that the render reads are independent; 1 for the independent sampler)."""
+    a = math.isqrt(max(min_spp, least) - 1) + 1
+    return a * a if sampler != "independent" else max(min_spp, 1)
+
+
+def ladder(n0: int, max_spp: int, square: bool = True) -> list[tuple[int, int]]:
+    """The tiers up to ``max_spp`` (at least tier 0), each (passes, samples per pass), in increasing samples:
+    single passes from n_0 to 4 n_0 (flat regions: stratification lowers their variance faster than 1 / n,
+    measured x1.8 per doubling on the default scene), then two independent passes (edges, whose variance falls
+    as 1 / n: their halves measure it). Square passes a^2, a growing by about 12 % (multijitter's a x a strata);
+    ``square`` False (the independent sampler) the same counts."""
+    counts = (lambda a: int(round(a)) ** 2) if square else (lambda a: max(1, int(round(a * a))))
+    singles = sorted({counts(a) for a in _sides(math.sqrt(n0), 2 * math.sqrt(n0), square)})
+    doubles = sorted({counts(a) for a in _sides(math.sqrt(2 * n0) + 1e-9, math.sqrt(max_spp / 2), square)})
+    tiers = [(1, n) for n in singles if n <= max(max_spp, n0)]
+    tiers += [(2, n) for n in doubles if 2 * n > tiers[-1][1] and 2 * n <= max_spp]
+    return tiers
+
+
+def _sides(lo, hi, square):
+    """Sides from ``lo`` to ``hi`` growing by at least 12 % (and by at least one for square counts)."""
+    a = math.ceil(lo - 1e-9) if square else lo
+    while a <= hi + 1e-9:
+        yield a
+        a = max(a + 1, round(a * 1.12)) if square else a * 1.12
+
+
+def _pooled_ratio(var_e, signal, size):
+    """Per channel (window sum of var_e) / (window sum of signal) (both [h, w, C]): render variance over
+    shot-noise variance, 0 where nothing is lit."""
+    num = ndimage.uniform_filter(var_e, size=(size, size, 1), mode="nearest")
+    den = ndimage.uniform_filter(signal, size=(size, size, 1), mode="nearest")
+    # a window sum's rounding leaves ~1e-17 of the peak where nothing is lit: treat that as unlit
+    lit = den > 1e-9 * max(float(den.max()), 1e-300)
+    return np.where(lit, num / np.where(lit, den, 1.0), 0.0)
+
+
+def _recorded(ratio, channel_map):
+    """[H, W] the ratio of the channel each pixel records (``channel_map``, the CFA's), or the largest of the
+    channels (no CFA: a pixel records them all)."""
+    if channel_map is None:
+        return ratio.max(axis=-1)
+    return np.take_along_axis(ratio, channel_map[..., None], axis=-1)[..., 0]
+
+
+def _similar_pooled_ratio(var_e, signal, tolerance=SIMILAR):
+    """Per channel the pooled ratio sum var_e / sum signal over the 3 x 3 grid neighbours whose signal
+    (all channels) is within ``tolerance`` of the centre's: flat regions pool nine pixels (a chi^2 of about nine
+    degrees of freedom instead of one); at an edge, the pixels of the same coverage along it, not the flat
+    pixels beside it (whose low ratio would dilute the edge's and whose own need would rise to it)."""
+    total = signal.sum(axis=-1)
+    pad = lambda a: np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), mode="edge")
+    pv, ps, pt = pad(var_e), pad(signal), pad(total)
+    h, w = total.shape
+    num, den = np.zeros_like(var_e), np.zeros_like(signal)
+    for dy in range(3):
+        for dx in range(3):
+            t = pt[dy:dy + h, dx:dx + w]
+            near = (np.abs(t - total) <= tolerance * np.maximum(t, total))[..., None]
+            num += np.where(near, pv[dy:dy + h, dx:dx + w], 0.0)
+            den += np.where(near, ps[dy:dy + h, dx:dx + w], 0.0)
+    return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+
+
+def _corner_max(grid):
+    """Each grid point's value raised to the largest of it and its neighbours right, below and diagonally: the
+    pixels between grid points (PILOT_STRIDE = 2) then take the largest of the pilot pixels at their corners."""
+    out = grid.copy()
+    out[:, :-1] = np.maximum(out[:, :-1], grid[:, 1:])
+    out[:-1, :] = np.maximum(out[:-1, :], np.maximum(grid[1:, :], np.pad(grid[1:, 1:], ((0, 0), (0, 1)), mode="edge")))
+    return out
+
+
+def _upsample(grid, shape):
+    h, w = shape
+    return grid.repeat(PILOT_STRIDE, 0).repeat(PILOT_STRIDE, 1)[:h, :w]
+
+
+def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max_spp: int, seeds,
+           channel_map=None, square: bool = True) -> AdaptiveFilm:
+    """Adaptive film of one view (module docstring). ``render_pixels(pixels, spp, seed)`` -> [len(pixels), C]
+    renders flat pixel indices; ``shape`` (H, W); ``electrons_per_unit(pilot_mean [h, w, C])`` -> k [C]
+    (electrons per film unit, after any exposure the pilot decides); ``seeds(name)`` -> a sampler seed per
+    pass; ``channel_map`` [H, W] the channel each pixel records (a CFA), None for all; ``square``: passes of
+    square counts (multijitter)."""
+    h, w = shape
+    gy, gx = np.mgrid[0:h:PILOT_STRIDE, 0:w:PILOT_STRIDE]
+    grid = (gy * w + gx).ravel().astype(np.uint32)
+    a = render_pixels(grid, n0, seeds("pilot_a")).astype(np.float64)
+    b = render_pixels(grid, n0, seeds("pilot_b")).astype(np.float64)
+    gshape = gy.shape + (a.shape[-1],)
+    mean, var_pass = ((a + b) / 2).reshape(gshape), (np.square(a - b) / 2).reshape(gshape)
+    k = np.asarray(electrons_per_unit(mean), dtype=np.float64)
+    need_c = _similar_pooled_ratio(var_pass * k * k, mean * k) / alpha2
+    need = _recorded(_upsample(np.stack([_corner_max(need_c[..., c]) for c in range(gshape[-1])], -1), shape),
+                     channel_map)
+    tiers = ladder(n0, max_spp, square)
+    tier_of = np.minimum(np.searchsorted(np.array([p * n for p, n in tiers], dtype=np.float64) / n0, need.ravel(),
+                                         side="left"), len(tiers) - 1)
+
+    channels = gshape[-1]
+    half_a = np.zeros((h * w, channels), np.float32)
+    half_b = np.zeros((h * w, channels), np.float32)
+    spp_map = np.zeros(h * w, np.uint32)
+    samples = 0
+    for j, (passes, per) in enumerate(tiers):
+        pixels = np.flatnonzero(tier_of == j).astype(np.uint32)
+        if not len(pixels):
+            continue
+        first = render_pixels(pixels, per, seeds(f"tier{j}_a"))
+        half_a[pixels] = first
+        half_b[pixels] = render_pixels(pixels, per, seeds(f"tier{j}_b")) if passes == 2 else first
+        spp_map[pixels] = passes * per
+        samples += len(pixels) * passes * per
+    film = half_a + half_b
+    film *= np.float32(0.5)
+    shape3 = (h, w, channels)
+    half_a, half_b, film = half_a.reshape(shape3), half_b.reshape(shape3), film.reshape(shape3)
+    spp_map, two = spp_map.reshape(h, w), (np.array([p for p, _ in tiers]) == 2)[tier_of].reshape(h, w)
+
+    # Achieved: two passes measure their mean's variance; one pass of n takes the pilot's of n_0 x n_0 / n.
+    achieved = np.square(half_a.astype(np.float64) - half_b) / 4
+    achieved[~two] = (_upsample(var_pass, shape) * (n0 / np.maximum(spp_map, 1))[..., None])[~two]
+    ratio = _recorded(_pooled_ratio(achieved * k * k, film * k, REPORT_WINDOW), channel_map).astype(np.float32)
+    met = ratio <= alpha2
+    top = tiers[-1][0] * tiers[-1][1]
+    unmet = (spp_map == top) & ~met
+    record = {"alpha2": alpha2, "base_pass_spp": n0, "pixels": int(h * w), "tiers_spp": [p * n for p, n in tiers],
+              "spp_mean": float(spp_map.mean()), "spp_max": int(spp_map.max()),
+              "samples": int(samples), "pilot_samples": int(2 * n0 * len(grid)),
+              "fraction_met": float(met.mean()), "worst_ratio": float(ratio.max()),
+              "hit_max_unmet": int(unmet.sum()),
+              "unmet_ratio_median": float(np.median(ratio[unmet])) if unmet.any() else 0.0,
+              "ratio_median": float(np.median(ratio[film.max(axis=-1) > 0])) if film.max() > 0 else 0.0}
+    return AdaptiveFilm(film, half_a, half_b, spp_map, ratio, record)
