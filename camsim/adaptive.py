@@ -40,6 +40,7 @@ import numpy as np
 from scipy import ndimage
 
 PILOT_STRIDE = 3
+CHI2_1_MEDIAN = 0.454936  # median of chi^2 with one degree of freedom
 SIMILAR = 0.1       # pilot neighbours pool when their signals differ by at most this fraction
 REPORT_WINDOW = 5   # pooling window of the achieved ratio (pixels)
 METHOD = "pilot-v1"  # the allocation's version, part of the render cache's key
@@ -103,19 +104,27 @@ def _recorded(ratio, channel_map):
 
 
 def _similar_pooled_ratio(var_e, signal, tolerance=SIMILAR):
-    """Per channel the pooled ratio sum var_e / sum signal over the 3 x 3 grid neighbours whose signal
-    (all channels) is within ``tolerance`` of the centre's: flat regions pool nine pixels (a chi^2 of about nine
-    degrees of freedom instead of one); at an edge, the pixels of the same coverage along it, not the flat
-    pixels beside it (whose low ratio would dilute the edge's and whose own need would rise to it)."""
+    """Per channel the pooled ratio sum var_e / sum signal over the 3 x 3 grid neighbours whose signal (all
+    channels; electrons of the pilot's mean, whose variance is var_e / 2) differs from the centre's by at most
+    ``tolerance`` of the larger or three standard deviations of the difference (the variance from the median of
+    the 3 x 3 neighbours' estimates over chi^2_1's median 0.455: one estimate alone scatters by 100 % and would
+    shut out its own neighbours): flat regions pool nine pixels (a
+    chi^2 of about nine degrees of freedom instead of one); at an edge, the pixels of the same coverage along
+    it, not the flat pixels beside it (whose low ratio would dilute the edge's and whose own need would rise to
+    it)."""
     total = signal.sum(axis=-1)
-    pad = lambda a: np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), mode="edge")
-    pv, ps, pt = pad(var_e), pad(signal), pad(total)
+    spread = ndimage.median_filter(var_e.sum(axis=-1) / 2, size=3, mode="nearest") / CHI2_1_MEDIAN
+    def pad(a, value=0.0):  # outside the image: no neighbour (NaN compares false)
+        return np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), constant_values=value)
+
+    pv, ps, pt, pd = pad(var_e), pad(signal), pad(total, np.nan), pad(spread)
     h, w = total.shape
     num, den = np.zeros_like(var_e), np.zeros_like(signal)
     for dy in range(3):
         for dx in range(3):
             t = pt[dy:dy + h, dx:dx + w]
-            near = (np.abs(t - total) <= tolerance * np.maximum(t, total))[..., None]
+            bound = tolerance * np.maximum(t, total) + 3 * np.sqrt(2 * np.maximum(pd[dy:dy + h, dx:dx + w], spread))
+            near = (np.abs(t - total) <= bound)[..., None]
             num += np.where(near, pv[dy:dy + h, dx:dx + w], 0.0)
             den += np.where(near, ps[dy:dy + h, dx:dx + w], 0.0)
     return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)

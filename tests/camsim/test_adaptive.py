@@ -1,0 +1,155 @@
+"""Adaptive sampling's allocation (camsim/adaptive.py) on a synthetic renderer whose pixel integrals are known
+exactly: unbiased on flat, edge and dark pixels where a stopping rule that keeps its own samples is not, the
+samples go where the variance is, the tiers and the report."""
+import math
+import zlib
+
+import numpy as np
+import pytest
+
+from camsim import adaptive
+
+H, W = 48, 64
+WHITE = 1.0
+K_E = 400.0  # electrons per unit of film value: a white pixel expects 400 e-
+
+
+def coverage():
+    """Per-pixel fraction c of a white surface seen: flat white (c = 1) left, an edge ramp, a dark strip (c = 2 %)
+    and black (0). Each sample sees white with probability c, times a Gamma(4, 1/4) factor (the spectral
+    sampling's scatter, relative std 0.5): the integral is exactly WHITE c."""
+    c = np.zeros((H, W))
+    c[:, :24] = 1.0
+    c[:, 24:34] = np.linspace(1.0, 0.0, 10)
+    c[:, 40:52] = 0.02
+    return c
+
+
+C = coverage()
+REGIONS = {"flat": (slice(None), slice(2, 22)), "edge": (slice(None), slice(25, 33)),
+           "dark": (slice(None), slice(42, 50))}
+
+
+def synthetic(seed_offset=0):
+    """render_pixels for ``adaptive.render``: the mean of ``spp`` samples per pixel, drawn from the pass's seed."""
+    def render_pixels(pixels, spp, seed):
+        rng = np.random.default_rng([seed, seed_offset])
+        c = C.ravel()[pixels]
+        hits = rng.binomial(spp, c)
+        total = rng.gamma(np.maximum(4.0 * hits, 1e-300), 0.25) * (hits > 0)
+        value = WHITE * total / spp
+        return np.stack([value, value, value], axis=-1).astype(np.float32)
+    return render_pixels
+
+
+def seeds_of(k):
+    return lambda name: zlib.crc32(f"{k}/{name}".encode()) & 0x7FFFFFFF
+
+
+def k_of(_mean):
+    return np.full(3, K_E)
+
+
+def adaptive_mean(k, **kw):
+    return adaptive.render(synthetic(k), (H, W), k_of, 0.1, 16, 512, seeds_of(k), **kw)
+
+
+def keep_the_pilot(k):
+    """A deliberately biased rule: stop a pixel when its own two pilot halves agree within 10 % and keep their
+    mean, else render 256 more samples; the decision looks at the samples it keeps."""
+    rp = synthetic(k)
+    pixels = np.arange(H * W, dtype=np.uint32)
+    a, b = rp(pixels, 16, 2 * k), rp(pixels, 16, 2 * k + 1)
+    agree = np.abs(a - b) <= 0.1 * np.maximum((a + b) / 2, 1e-30)
+    more = rp(pixels, 256, 10**6 + k)
+    return np.where(agree, (a + b) / 2, more)[:, 0].reshape(H, W)
+
+
+def region_z(films):
+    """Per region (z, relative bias): the region's summed error of the renders' mean against the exact integral
+    over its standard error (the pixels are independent: the square root of the summed squared standard errors,
+    from the renders' own spread), N(0, 1) for an unbiased estimator; a per-pixel t mean would not be (its
+    numerator and denominator correlate for skewed samples)."""
+    films = np.asarray(films, dtype=np.float64)
+    mean, var_of_mean = films.mean(axis=0), films.var(axis=0, ddof=1) / len(films)
+    out = {}
+    for name, sl in REGIONS.items():
+        truth = WHITE * C[sl]
+        out[name] = (float((mean[sl] - truth).sum() / math.sqrt(var_of_mean[sl].sum())),
+                     float((mean[sl] - truth).sum() / truth.sum()))
+    return out
+
+
+RENDERS = 300
+
+
+def test_unbiased_on_flat_edge_and_dark_pixels_where_keeping_the_pilot_is_not():
+    ours = region_z([adaptive_mean(k).film[..., 0] for k in range(RENDERS)])
+    biased = region_z([keep_the_pilot(k) for k in range(RENDERS)])
+    for name, (z, rel) in ours.items():
+        assert abs(z) < 4.5, (name, z, rel)  # 4.5 sigma: a false alarm below 1e-5 per region
+    # keeping the pilot where its halves agree favours the halves that drew few white samples (dark: low by
+    # half) and, at the edge, the halves of similar coverage: both far outside the same bound
+    assert biased["dark"][0] < -4.5 and biased["dark"][1] < -0.1
+    assert abs(biased["edge"][0]) > 4.5
+
+
+def test_samples_follow_the_variance_and_the_budget_is_met():
+    result = adaptive_mean(0)
+    spp, rec = result.spp_map, result.record
+    # A pixel needs N >= 16 r / alpha^2 samples, r = K_E V / B the ratio of one pass of 16 (V its variance, B
+    # the value). One sample's variance is WHITE^2 (E[g^2] c - c^2) = WHITE^2 (1.25 c - c^2), so r = K_E WHITE
+    # (1.25 - c) / 16: the flat white (c = 1) 6.25, N = 1000, above max_spp 512: the top tier.
+    r16 = K_E * WHITE * 0.25 / 16
+    # (the pilot's pooled estimate of r scatters as chi^2 with about nine degrees of freedom: a few per cent of
+    # the pixels draw a lower tier)
+    assert 16 * r16 / 0.1 > 512 and np.mean(spp[:, 2:22] == rec["tiers_spp"][-1]) > 0.9
+    # black (c = 0): no variance, tier 0, from two pilot cells (6 px) beside the dark strip (the pilot's pooling
+    # takes in a neighbour whose difference its noise explains, and each pixel the largest of its cell's corners)
+    assert np.all(spp[:, 58:] == 16)
+    # the dark strip (c = 2 %): r = 30.8, N = 4930: the top tier too
+    r_dark = K_E * WHITE * (1.25 - 0.02) / 16
+    assert 16 * r_dark / 0.1 > 512 and np.median(spp[:, 42:50]) == rec["tiers_spp"][-1]
+    assert rec["samples"] == int(spp.sum()) and rec["pilot_samples"] == 2 * 16 * math.ceil(H / 3) * math.ceil(W / 3)
+
+
+def test_a_pixel_that_needs_few_samples_gets_few():
+    # K_E small: the flat white needs 16 r / alpha^2 = 16 x 4 x 0.25 / 16 / 0.1 = 10 samples: tier 0 (16)
+    result = adaptive.render(synthetic(0), (H, W), lambda m: np.full(3, 4.0), 0.1, 16, 512, seeds_of(0))
+    # A pilot cell's pooled estimate is about chi^2_9 / 9 times the truth: above 1 / 0.625 (a second tier) with
+    # probability 1 - chi2.cdf(14.4, 9) = 0.11; a pixel takes the largest of its cell's four corners, so at least
+    # 1 - 4 x 0.11 = 0.56 of the pixels stay at tier 0 (union bound), and none needs more than two tiers up.
+    from scipy import stats
+
+    p_up = 1 - stats.chi2.cdf(9 * 1 / 0.625, 9)
+    flat = result.spp_map[:, 2:22]
+    assert np.mean(flat == 16) > 1 - 4 * p_up - 0.05 and flat.max() <= 36
+    # The reported ratio of a one-pass pixel is the pilot's estimate scaled to its tier: at tier 0 the truth is
+    # r = 4 x 0.25 / 16 = 0.0625; the region's mean of it averages its pilot cells' chi^2_1 estimates (about
+    # 7 x 16 of them in the region's tier-0 pixels): relative standard error sqrt(2 / 112) = 0.13, 4 sigma.
+    at0 = flat == 16
+    assert result.ratio_map[:, 2:22][at0].mean() == pytest.approx(0.0625, rel=4 * math.sqrt(2 / 112))
+
+
+@pytest.mark.parametrize("n0,max_spp", [(16, 1024), (16, 338), (25, 800), (36, 8192)])
+def test_ladder_tiers_are_square_passes_increasing_to_max(n0, max_spp):
+    tiers = adaptive.ladder(n0, max_spp)
+    totals = [p * n for p, n in tiers]
+    assert tiers[0] == (1, n0) and totals == sorted(set(totals)) and totals[-1] <= max_spp
+    assert all(math.isqrt(n) ** 2 == n for _, n in tiers)  # multijitter's a x a strata
+    assert all((p == 1) == (p * n <= 4 * n0) for p, n in tiers)  # single passes to 4 n0, then two
+    # consecutive tiers at most x2.3 apart (the allocation overshoots a pixel's need by at most that)
+    assert max(b / a for a, b in zip(totals, totals[1:])) < 2.3
+
+
+def test_base_pass_is_the_least_square_at_or_above_the_samplers_floor():
+    assert adaptive.base_pass("multijitter", 16, 16) == 16
+    assert adaptive.base_pass("multijitter", 20, 16) == 25
+    assert adaptive.base_pass("multijitter", 36, 40) == 49
+    assert adaptive.base_pass("independent", 1, 8) == 8
+
+
+def test_same_seeds_same_bytes():
+    a, b = adaptive_mean(3), adaptive_mean(3)
+    assert a.film.tobytes() == b.film.tobytes() and a.spp_map.tobytes() == b.spp_map.tobytes()
+    assert adaptive_mean(4).film.tobytes() != a.film.tobytes()
