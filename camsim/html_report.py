@@ -3,7 +3,8 @@
 Built only from the files in the output folder (so it shows what was written, not what was meant): the
 contact sheet of the developed views (linked, relative), the truth-vs-estimate table with standard deviations,
 the per-view reprojection error, the error in standard deviations of each parameter, the exposure and
-render-noise figures, a study's plots and tables, the image files (DNG, EXR, PNG) and the resolved config.
+render-noise figures, with ``render.spp: auto`` the samples per pixel (``camsim.adaptive``: a map per view, their
+histogram, a table), a study's plots and tables, the image files (DNG, EXR, PNG) and the resolved config.
 Plots are inlined as PNG (data URIs), so the page needs nothing but its folder. A small script marks the
 page once every image has loaded (``data-images-loaded`` / ``data-images-failed`` on ``<body>``), which the
 browser test reads.
@@ -20,6 +21,8 @@ from pathlib import Path
 REPORT = "report.html"
 MAX_TABLE_ROWS = 200  # a study table longer than this is cut in the page (the CSV holds all of it)
 MAX_SHEET_VIEWS = 60
+MAX_SPP_MAPS = 24   # spp maps shown (the rest stay in render/*_samples.exr)
+MAX_MAP_PX = 240    # a spp map's longer side in the page: larger images are shown as block means
 
 _STYLE = """
 body { font: 14px/1.45 system-ui, sans-serif; margin: 24px auto; max-width: 1200px; color: #222; }
@@ -144,14 +147,122 @@ def _exposure_section(out: Path) -> str:
         noise = json.loads(budget.read_text())
         ratios = noise.get("ratio_per_view", {})
         ax = fig.add_subplot(1, 2, 2)
-        ax.bar(range(len(ratios)), [100 * v for v in ratios.values()])
-        ax.axhline(10, color="tab:red", ls="--", label="limit 10 %")
-        ax.set(xlabel="view", ylabel="% of shot-noise variance", title=f"Render noise at mid-grey "
-                                                                        f"({noise.get('spp', '?')} spp)")
-        ax.legend(loc="upper right")
+        per_view = noise.get("adaptive_per_view")
+        if per_view:
+            # spp: auto has no mid-grey figure: its ratio_per_view is each view's median over the pixels, each at
+            # its own signal; what it aims at is the fraction of pixels that meet the budget
+            alpha2 = next(iter(per_view.values()))["alpha2"]
+            ax.bar(range(len(per_view)), [100 * r["fraction_met"] for r in per_view.values()])
+            ax.set(xlabel="view", ylabel="% of pixels", ylim=(0, 100),
+                   title=f"Pixels with render variance <= {100 * alpha2:.0f} % of shot (spp: auto)")
+            if ratios:
+                parts.append(f"<p>Render variance / photon shot-noise variance at each pixel's own signal, median "
+                             f"over the pixels of a view: {100 * min(ratios.values()):.2f}-"
+                             f"{100 * max(ratios.values()):.2f} % (limit {100 * alpha2:.0f} %).</p>")
+        else:
+            ax.bar(range(len(ratios)), [100 * v for v in ratios.values()])
+            ax.axhline(10, color="tab:red", ls="--", label="limit 10 %")
+            ax.set(xlabel="view", ylabel="% of shot-noise variance", title=f"Render noise at mid-grey "
+                                                                            f"({noise.get('spp', '?')} spp)")
+            ax.legend(loc="upper right")
         _integer_ticks(ax)
     fig.tight_layout()
     parts.append(_plot(_figure_uri(fig), "exposure and render noise"))
+    return "\n".join(parts)
+
+
+def _block_mean(image, longest: int):
+    """``image`` [H, W] as the means of s x s blocks, s the smallest stride that makes its longer side <=
+    ``longest`` (the rows and columns past the last whole block dropped)."""
+    s = -(-max(image.shape) // longest)
+    h, w = image.shape[0] // s * s, image.shape[1] // s * s
+    return image[:h, :w].reshape(h // s, s, w // s, s).mean(axis=(1, 3))
+
+
+def _log_ticks(axis) -> None:
+    """1-2-5 ticks, written as plain numbers, on a log axis (spp spans 16-8192, often within one decade)."""
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(ScalarFormatter())
+    axis.set_minor_formatter(NullFormatter())
+
+
+def _samples_section(out: Path) -> str:
+    """spp: auto's samples per pixel, from ``render/<view>_samples.exr`` (channels ``spp``, ``budget_ratio``)
+    and noise_budget.json's ``adaptive_per_view``: a map per view (log colour scale), the histogram over all
+    views' pixels (one bin per sample count, log x), and per view the mean and largest spp, the pilot's samples
+    per pixel (pilot_samples / pixels: they decide the allocation and are not in the estimate), the pixels whose
+    budget_ratio is <= alpha^2 and those at the top tier that are not."""
+    budget = out / "render" / "noise_budget.json"
+    per_view = json.loads(budget.read_text()).get("adaptive_per_view") if budget.is_file() else None
+    if not per_view:
+        return ""
+    import numpy as np
+    import OpenEXR
+    from matplotlib.colors import LogNorm
+    from matplotlib.figure import Figure
+
+    maps, rows, missing, counts = {}, [], [], np.zeros(1, np.int64)
+    for view, rec in per_view.items():
+        path = out / "render" / f"{view}_samples.exr"
+        if not path.is_file():
+            missing.append(f"render/{view}_samples.exr")
+            continue
+        channels = OpenEXR.File(str(path)).channels()
+        spp, ratio = channels["spp"].pixels, channels["budget_ratio"].pixels
+        met = ratio <= rec["alpha2"]
+        rows.append([view, f"{spp.mean(dtype=np.float64):.1f}", int(spp.max()),
+                     f"{rec['pilot_samples'] / rec['pixels']:.2f}", f"{100 * met.mean():.2f}",
+                     int(np.count_nonzero((spp >= rec["tiers_spp"][-1]) & ~met))])
+        if len(maps) < MAX_SPP_MAPS:
+            maps[view] = _block_mean(spp, MAX_MAP_PX)
+        c = np.bincount(spp.astype(np.int64).ravel())
+        counts = np.pad(counts, (0, max(0, len(c) - len(counts))))
+        counts[:len(c)] += c
+    parts = ["<h2>Samples per pixel</h2>",
+             f"<p>render.spp: auto: each pixel takes the samples that keep its render variance under "
+             f"{100 * next(iter(per_view.values()))['alpha2']:.0f} % of its own photon shot-noise variance, up to "
+             f"the top tier; a sparse pilot decides and is not part of the estimate. Per-pixel counts and achieved "
+             f"ratios in render/&lt;view&gt;_samples.exr.</p>"]
+    if missing:
+        parts.append(f"<p class='bad'>Missing: {_esc(', '.join(missing))}.</p>")
+    if not rows:
+        return "\n".join(parts)
+    values = np.flatnonzero(counts)
+    lo, hi = float(values[0]), float(max(values[-1], values[0] + 1))
+    norm = LogNorm(vmin=lo, vmax=hi)
+    cols = min(len(maps), 4)
+    fig = Figure(figsize=(11, 2.3 * -(-len(maps) // cols) + 0.2), layout="constrained")
+    axes = [fig.add_subplot(-(-len(maps) // cols), cols, k + 1) for k in range(len(maps))]
+    for ax, (view, image) in zip(axes, maps.items()):
+        shown = ax.imshow(image, norm=norm, cmap="viridis", interpolation="nearest")
+        ax.set_title(view, fontsize=9)
+        ax.set_axis_off()
+    bar = fig.colorbar(shown, ax=axes, label="samples per pixel", shrink=0.9)
+    _log_ticks(bar.ax.yaxis)
+    parts.append(_plot(_figure_uri(fig), "samples per pixel, per view"))
+    if len(per_view) - len(missing) > len(maps):
+        parts.append(f"<p>{len(per_view) - len(missing) - len(maps)} more views in render/.</p>")
+
+    # one bin per sample count (the tiers), its edges halfway between neighbours on the log axis
+    logs = np.log(values)
+    mid = (logs[1:] + logs[:-1]) / 2
+    ends = (mid[0] - logs[0], logs[-1] - mid[-1]) if len(mid) else (0.1, 0.1)
+    edges = np.exp(np.concatenate([[logs[0] - ends[0]], mid, [logs[-1] + ends[1]]]))
+    total = counts.sum()
+    fig = Figure(figsize=(11, 3.0))
+    ax = fig.add_subplot(1, 1, 1)
+    ax.stairs(100 * counts[values] / total, edges, fill=True)
+    ax.axvline(values @ counts[values] / total, color="tab:red", ls="--", label="mean")
+    ax.set(xscale="log", yscale="log", xlabel="samples per pixel in the estimate", ylabel="% of pixels",
+           title=f"Samples per pixel over {len(rows)} views ({total} pixels)")
+    _log_ticks(ax.xaxis)
+    ax.legend(loc="upper right")
+    fig.tight_layout()
+    parts.append(_plot(_figure_uri(fig), "histogram of samples per pixel"))
+    parts.append(_table(["view", "mean spp", "max spp", "pilot spp per pixel", "% pixels meeting the budget",
+                         "pixels at max spp, unmet"], rows, numeric={1, 2, 3, 4, 5}))
     return "\n".join(parts)
 
 
@@ -207,7 +318,8 @@ def write(out: Path, title: str, summary: str = "", study: bool = False) -> Path
     if study:
         sections = [_study_section(out), _files_section(out)]
     else:
-        sections = [_contact_sheet(out), _calibration_section(out), _exposure_section(out), _files_section(out)]
+        sections = [_contact_sheet(out), _calibration_section(out), _exposure_section(out), _samples_section(out),
+                    _files_section(out)]
     if config.is_file():
         sections.append(f"<h2>Config</h2><pre>{_esc(config.read_text(encoding='utf-8'))}</pre>")
     page = (f"<!DOCTYPE html>\n<html lang='en'><head><meta charset='utf-8'><title>{_esc(title)}</title>"
