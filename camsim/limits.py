@@ -90,14 +90,15 @@ def journal_needed(cfg, channels: int, views: int) -> int:
     """Upper bound [bytes] of the renders a run keeps in its resume journal beside --out (``camsim.resume``: on
     the file system of --out, until the outputs are in place): per view its film passes of float32 channels (two
     with the noise budget, once more at the metered time when auto exposure meets motion), the spectral cube and
-    the truth maps; spp: auto adds the first view's pilot passes; a scene, each view's luminance render (about
-    160 px across); each entry a header of at most ENTRY_HEADER_BYTES."""
+    the truth maps; spp: auto keeps its film, its two halves, the samples and ratio maps (``camsim.adaptive``); a
+    scene, each view's luminance render (about 160 px across); each entry a header of at most ENTRY_HEADER_BYTES."""
     from .keys import time_matters
 
     w, h = cfg.camera.resolution
     budget = cfg.render.noise_budget or cfg.render.spp == "auto"
-    films = (2 if budget else 1) * (2 if cfg.sensor.auto_exposure is not None and time_matters(cfg) else 1)
-    per_pixel = 4 * channels * films + TRUTH_BYTES_PER_PIXEL * cfg.writes_truth_maps
+    films = (3 if cfg.render.spp == "auto" else 2 if budget else 1) * \
+        (2 if cfg.sensor.auto_exposure is not None and time_matters(cfg) else 1)
+    per_pixel = 4 * channels * films + TRUTH_BYTES_PER_PIXEL * cfg.writes_truth_maps + 8 * (cfg.render.spp == "auto")
     entries = films + cfg.writes_truth_maps
     if cfg.render.spectral_cube is not None:
         per_pixel, entries = per_pixel + 4 * cfg.render.spectral_cube.bands, entries + 1
@@ -105,8 +106,7 @@ def journal_needed(cfg, channels: int, views: int) -> int:
     if cfg.scene is not None:
         f = max(1, round(w / 160))  # as capture.Camera.brightest_luminance
         per_view, entries = per_view + 4 * max(1, w // f) * max(1, h // f), entries + 1
-    pilot = 2 * 4 * channels * w * h if cfg.render.spp == "auto" else 0
-    return (per_view + ENTRY_HEADER_BYTES * entries) * views + pilot
+    return (per_view + ENTRY_HEADER_BYTES * entries) * views
 
 
 def check_disk(cfg, channels: int, views: int, folder: Path, journal: bool = False) -> None:

@@ -21,7 +21,7 @@ camera:
 sensor:
   exposure_time_s: 0.01
 render:
-  spp: auto                    # path tracing: the noise budget picks the samples (a pilot, then enough)
+  spp: auto                    # path tracing: adaptive, each pixel as many samples as its shot noise needs
   max_spp: 8192
   integrator: {type: path, max_depth: 8}
 calibration:

@@ -14,9 +14,9 @@
 # z = 0.001, so a target at z = 0 with rotation_deg [0, 0, 0] lies face up on it (targets face -z of their frame).
 # Render noise: two area lights (a window and a ceiling light, each giving the board about half its light) and
 # the walls' interreflection make the path-traced film far noisier than the default scene's distant light. spp:
-# auto measures it on a 32-spp pilot (two passes of 16: the independent sampler, as render.sampler auto path traces
-# below 36 per pass) and takes as many as the 10 % budget needs, up to max_spp 512 (two passes of 256, multijitter:
-# 72 spp measured 50 % of the photon shot-noise variance at mid-grey, so 512 about 7 %). So that this takes minutes,
+# auto samples each pixel as its own photon shot noise needs (a sparse pilot of two passes of 36, then one or two
+# passes of the count it asks for, multijitter: path tracing reads every dimension), up to max_spp 512 (uniform
+# 72 spp measured 50 % of the photon shot-noise variance at mid-grey). So that this takes minutes,
 # not an hour, the camera is the default one at half the pixels: 640x480 of 7.5 um (the same field of view), a
 # quarter of the exposure time for the same electrons per pixel.
 name: lab_bench
@@ -62,7 +62,7 @@ views:
     look_at_jitter_m: 0.06
     margin_px: 10
 render:
-  spp: auto                        # a 32-spp pilot (two passes of 16), then up to max_spp
+  spp: auto                        # adaptive: each pixel as many samples as its shot noise needs, up to max_spp
   max_spp: 512
   integrator: {type: path, max_depth: 5}
 calibration:

@@ -285,7 +285,7 @@ def test_command_refuses_a_mosaic_or_missing_emitter(tmp_path, capsys):
     assert main(["calibrate", "radiometric", str(tmp_path / "none.yaml"), "--out", str(tmp_path / "o")]) == 2
 
 
-def test_noise_budget_relative_variance_and_auto_spp():
+def test_noise_budget_relative_variance():
     from camsim import noise_budget
 
     rng = np.random.default_rng(0)
@@ -302,5 +302,3 @@ def test_noise_budget_relative_variance_and_auto_spp():
     assert typical == pytest.approx(np.median(var / mean**2) / 0.454936423119572, rel=1e-4)  # chi2(1) median
     assert weighted == pytest.approx(var.sum() / np.square(mean).sum(), rel=1e-4)
     assert noise_budget.shot_noise_ratio(1e-4, 1800.0) == pytest.approx(0.18)
-    assert noise_budget.auto_spp(0.5, 32, 1024) == 512  # needs spp > 32 x 0.5 / 0.1 = 160: 2 x 4^4
-    assert noise_budget.auto_spp(0.01, 32, 1024) == 32 and noise_budget.auto_spp(100.0, 32, 256) == 128

@@ -42,15 +42,15 @@ RENDER_FREE = [
 STATIC_FREE = [r"sensor\.exposure_time_s", r"sensor\.shutter\..*", r"motion\.subframes", r"motion\.camera\.end_time_s"]
 # Changes that keep the physics of every base: pose 0 of each looks along the z axis from a point on it, so its
 # look-at point moved along z, or its up vector scaled or tilted toward z, is the same pose; max_spp is a bound
-# of spp: auto, and every base gives spp as a number.
-SAME_PHYSICS = [r"views\.poses\.0\.(look_at_m\.2|up\.[12])", r"views\.poses\.\d+\.up\.1", r"render\.max_spp"]
+# of spp: auto, as is min_spp, and every base gives spp as a number.
+SAME_PHYSICS = [r"views\.poses\.0\.(look_at_m\.2|up\.[12])", r"views\.poses\.\d+\.up\.1", r"render\.(max|min)_spp"]
 # Values a generic change cannot produce (free text, or a choice the default resolves to): the other value to try.
 ALTERNATES = {"sensor.cfa": "BGGR", "sensor.sensitivities": "Sigma SDMerill (NPL)", "illumination.illuminant": "A",
               "targets.0.illuminant": "A", "targets.1.illuminant": "A", "name": "other",
               "views.poses.0.name": "other", "views.poses.1.name": "other", "pipeline.demosaic": "bilinear",
               "output.datetime_original": "2001:02:03 04:05:06",
               # auto renders the bases' passes of 1 with the independent sampler: the other choice is multijitter
-              "render.sampler": "multijitter"}
+              "render.sampler": "multijitter", "render.quality": "draft"}
 # Leaves no change of their own can make valid: a target's type (the other types need other keys), a fisheye
 # coefficient of a Brown-Conrady lens, the scene's file (another scene is another base) and camera_from_scene (it
 # has no sensor), a rolling shutter's type (the others refuse its line time), calibration (the bases have no

@@ -1,6 +1,9 @@
 """Monte Carlo noise budget in a run: per-view render variance vs photon shot noise, spp: auto, the warning."""
 import json
 
+import numpy as np
+import pytest
+
 
 from camsim import config as cfgmod
 from camsim import noise_budget
@@ -16,24 +19,28 @@ def small(**keys):
                                                     **keys}))
 
 
-def test_auto_spp_keeps_render_noise_below_a_tenth_of_shot_noise(tmp_path, mi, capsys):
-    cfg = small(**{"render.spp": "auto"})
+def test_spp_auto_samples_each_pixel_and_says_what_it_met(tmp_path, mi):
+    cfg = small(**{"render.spp": "auto", "render.max_spp": 128})
     result = run(cfg, tmp_path / "auto", progress=False)
     noise = result.render_noise
-    assert noise["spp"] >= noise_budget.PILOT_SPP
-    # The rule written out (camsim/noise_budget.py, README "render.spp: auto"), not noise_budget.auto_spp: the
-    # smallest spp = 2 x 4^k (two passes of a square power of two) that is at least the 32-spp pilot and whose
-    # predicted ratio 32 rho_pilot / spp is below 0.1, else the largest such spp within render.max_spp = 1024.
-    pilot_spp, rho = noise["pilot"]["spp"], noise["pilot"]["ratio"]
-    assert pilot_spp == 32 and cfg.render.max_spp == 1024
-    allowed = [2 * 4 ** k for k in range(8) if 32 <= 2 * 4 ** k <= 1024]  # 32, 128, 512
-    assert noise["spp"] == next((spp for spp in allowed if pilot_spp * rho / spp < 0.1), allowed[-1])
-    assert noise["max_ratio"] < noise_budget.TARGET_RATIO  # every view within the budget at the chosen spp
+    records = noise["adaptive_per_view"]
+    assert set(records) == {"view_000", "view_001"} and noise["spp"] == "auto"
     saved = json.loads((tmp_path / "auto" / "render" / "noise_budget.json").read_text())
-    assert set(saved["ratio_per_view"]) == {"view_000", "view_001"}
+    assert saved["adaptive_per_view"] == records
+    import OpenEXR
+
+    for name, rec in records.items():
+        with OpenEXR.File(str(tmp_path / "auto" / "render" / f"{name}_samples.exr")) as f:
+            spp, ratio = f.channels()["spp"].pixels, f.channels()["budget_ratio"].pixels
+        # the samples file is the record: its mean, the samples drawn, the fraction that met the budget
+        assert spp.shape == (240, 320) and set(np.unique(spp)) <= set(rec["tiers_spp"])
+        assert spp.mean() == pytest.approx(rec["spp_mean"]) and spp.sum() == rec["samples"]
+        assert np.mean(ratio <= rec["alpha2"]) == pytest.approx(rec["fraction_met"])
+        assert 16 <= rec["spp_mean"] < 128 and rec["alpha2"] == noise_budget.TARGET_RATIO
     summary = run_summary(cfg, result)
-    assert "render noise: variance / photon shot-noise variance at mid-grey" in summary
-    assert f"{noise['spp']} spp" in summary
+    assert "adaptive sampling (spp: auto" in summary and "Mrays/s" in summary
+    rays = sum(r["samples"] + r["pilot_samples"] for r in records.values())
+    assert result.render_rays == rays  # the throughput's rays are the samples drawn, pilot included
 
 
 def test_low_spp_warns(tmp_path, mi, caplog):

@@ -1,0 +1,151 @@
+"""Adaptive sampling (``render.spp: auto``, camsim/adaptive.py) against uniform sampling, same machine, one run.
+
+Main job: ``camsim run`` of the default scene three ways, each in a fresh process, one after the other:
+  * baseline: the commit ``--baseline`` (default 4f4d3d9: 128 spp everywhere, the default the issue measured),
+    exported with ``git archive`` (benchmarks/main_job.py);
+  * uniform: this checkout with render.spp 128 (two passes of 64, multijitter: today's sampler, uniform);
+  * adaptive: this checkout as shipped (spp: auto).
+For each: wall and render time, camera rays drawn and Mrays/s (the baseline's rays are views x pixels x spp),
+the corners' RMS distance from the truth's projection, the estimate's projection error vs truth, warnings; then
+render-time ratios adaptive / baseline and adaptive / uniform. Per region of the adaptive run's views (flat:
+the 7 x 7 neighbourhood within 2 % of the view's white; edges: a 3 x 3 step over 30 %; dark: flat and below 10 %
+of white), the samples per pixel (the pilot's share added) against the uniform 128, and the fraction of pixels
+whose render variance met the budget.
+
+Cornell box (``--cornell``): scenes/cornell_box.yaml as shipped (spp: auto, path traced, max_spp 8192): the
+fraction of pixels that met the budget and the samples drawn against uniform 8192 spp (8192 x pixels, the
+count the uniform render would draw).
+
+    python benchmarks/adaptive.py [--views 20] [--baseline 4f4d3d9] [--no-baseline] [--cornell]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from main_job import ROOT, export  # noqa: E402
+
+SCENE = "scenes/calibration_checkerboard.yaml"
+
+
+def run(cmd, cwd, env) -> dict:
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        print(f"adaptive: {' '.join(map(str, cmd))} failed ({proc.returncode}):\n{proc.stderr[-2000:]}",
+              file=sys.stderr)
+        sys.exit(2)
+    out = proc.stdout
+    find = lambda pattern: (float(m.group(1)) if (m := re.search(pattern, out)) else float("nan"))
+    return {"wall_s": wall, "render_s": find(r"time: render ([0-9.]+) s"),
+            "rays": find(r"\(([0-9.]+) M camera rays\)") * 1e6,
+            "corners_px": find(r"RMS distance of detected corners from the truth's projection: ([0-9.]+) px"),
+            "projection_px": find(r"projection RMS estimate vs truth over the image \(same camera-frame ray\): "
+                                  r"([0-9.]+) px"),
+            "warnings": [ln for ln in proc.stderr.splitlines() if "warning" in ln],
+            "summary": out}
+
+
+def scene_with(path: Path, views: int, **render) -> Path:
+    import yaml
+
+    cfg = yaml.safe_load((ROOT / SCENE).read_text())
+    cfg["views"]["generate"]["count"] = views
+    cfg["render"] = {**cfg["render"], **render}
+    for k in [k for k, v in render.items() if v is None]:
+        del cfg["render"][k]
+    path.write_text(yaml.safe_dump(cfg, sort_keys=False))
+    return path
+
+
+def regions(out: Path):
+    """Per region (flat, edges, dark): (pixels, spp sum, pixels meeting the budget), over every view."""
+    import OpenEXR
+    from scipy import ndimage
+
+    record = json.loads((out / "render" / "noise_budget.json").read_text())["adaptive_per_view"]
+    totals = {name: np.zeros(3) for name in ("flat", "edges", "dark")}
+    for view, rec in record.items():
+        with OpenEXR.File(str(out / "render" / f"{view}.exr")) as f:
+            film = np.sum([c.pixels for c in f.channels().values()], axis=0)
+        with OpenEXR.File(str(out / "render" / f"{view}_samples.exr")) as f:
+            spp, ratio = f.channels()["spp"].pixels, f.channels()["budget_ratio"].pixels
+        white = np.percentile(film, 99)
+        flat = ndimage.maximum_filter(film, 7) - ndimage.minimum_filter(film, 7) < 0.02 * white
+        edges = ndimage.maximum_filter(film, 3) - ndimage.minimum_filter(film, 3) > 0.3 * white
+        dark = flat & (film < 0.1 * white) & (film > 0)
+        pilot = rec["pilot_samples"] / rec["pixels"]
+        for name, mask in (("flat", flat & (film >= 0.1 * white)), ("edges", edges), ("dark", dark)):
+            totals[name] += [mask.sum(), (spp[mask] + pilot).sum(), (ratio[mask] <= rec["alpha2"]).sum()]
+    return totals
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--views", type=int, default=20, help="views of the default scene (20 as shipped)")
+    ap.add_argument("--baseline", default="4f4d3d9")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the baseline commit's run")
+    ap.add_argument("--cornell", action="store_true", help="also the path-traced Cornell box")
+    a = ap.parse_args()
+    python, env = sys.executable, dict(os.environ, CAMSIM_NO_CACHE="1")
+    cli = [python, "-P", "-m", "camsim.cli", "run"]
+    with tempfile.TemporaryDirectory(prefix="camsim-adaptive-") as tmp:
+        tmp = Path(tmp)
+        runs = {}
+        if not a.no_baseline:
+            tree = export(a.baseline, tmp / "baseline")
+            scene = scene_with(tree / "scene.yaml", a.views)
+            runs[f"baseline {a.baseline}"] = run([*cli, scene, "--quiet", "--out", tmp / "b"], tree,
+                                                 {**env, "PYTHONPATH": str(tmp / "baseline" / "site")})
+            runs[f"baseline {a.baseline}"]["rays"] = a.views * 1280 * 960 * 128
+        runs["uniform 128"] = run([*cli, scene_with(tmp / "u.yaml", a.views, spp=128, max_spp=None), "--quiet",
+                                   "--out", tmp / "u"], ROOT, env)
+        runs["adaptive"] = run([*cli, scene_with(tmp / "a.yaml", a.views), "--quiet", "--out", tmp / "a"], ROOT, env)
+        region = regions(tmp / "a")
+        cornell = None
+        if a.cornell:
+            cornell = run([*cli, "scenes/cornell_box.yaml", "--quiet", "--out", tmp / "c"], ROOT, env)
+            cornell["record"] = json.loads((tmp / "c" / "render" / "noise_budget.json").read_text())
+    print(f"{SCENE}, {a.views} views of 1280x960, {os.cpu_count()} cores, one run after the other")
+    print(f"{'':<18} {'wall s':>7} {'render s':>9} {'Mrays':>7} {'Mrays/s':>8} {'corners px':>11} "
+          f"{'proj px':>8} warnings")
+    for label, r in runs.items():
+        print(f"{label:<18} {r['wall_s']:7.1f} {r['render_s']:9.1f} {r['rays'] / 1e6:7.0f} "
+              f"{r['rays'] / r['render_s'] / 1e6:8.2f} {r['corners_px']:11.4f} {r['projection_px']:8.4f} "
+              f"{len(r['warnings'])}")
+    ad = runs["adaptive"]
+    for label, r in runs.items():
+        if label != "adaptive":
+            print(f"render time adaptive / {label}: {ad['render_s'] / r['render_s']:.3f} "
+                  f"(rays {ad['rays'] / r['rays']:.3f})")
+    print("adaptive run, per region (all views): pixels, samples per pixel with the pilot's, x fewer than 128, "
+          "budget met")
+    for name, (n, spp, met) in region.items():
+        if n:
+            print(f"  {name:<6} {int(n):9d} px  {spp / n:7.1f} spp  {128 / (spp / n):5.2f}x  {100 * met / n:6.2f} %")
+    for line in ad["summary"].splitlines():
+        if line.startswith(("adaptive sampling", "time:")) or "max_spp" in line:
+            print("  " + line)
+    if cornell is not None:
+        recs = cornell["record"]["adaptive_per_view"].values()
+        pixels = sum(r["pixels"] for r in recs)
+        drawn = sum(r["samples"] + r["pilot_samples"] for r in recs)
+        met = sum(r["fraction_met"] * r["pixels"] for r in recs) / pixels
+        print(f"Cornell box: budget met in {100 * met:.2f} % of pixels with {drawn / (8192 * pixels):.3f}x the "
+              f"samples of uniform 8192 spp ({drawn / pixels:.0f} per pixel); render {cornell['render_s']:.1f} s at "
+              f"{cornell['rays'] / cornell['render_s'] / 1e6:.2f} Mrays/s")
+
+
+if __name__ == "__main__":
+    main()
