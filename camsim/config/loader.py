@@ -56,8 +56,9 @@ def load(path: str | Path, seed: int | None = None, draft: bool = False) -> Conf
     """Read and validate a scene config file; ``seed`` (a command's --seed) replaces its seed; ``draft`` (``camsim
     run --preview``) sets render.quality: draft."""
     data, lines = read_document(path)
-    if draft and isinstance(data, dict) and isinstance(data.get("render") or {}, dict):
-        data["render"] = {**(data.get("render") or {}), "quality": "draft"}  # anything else: parse names it
+    render = data.get("render", {}) if isinstance(data, dict) else None
+    if draft and isinstance(render, dict) and render.get("quality", "final") in ("final", "draft"):
+        data["render"] = {**render, "quality": "draft"}  # anything else (render: null, a bad quality): parse names it
     config = parse(data, str(path), lines, Path(path).parent)
     return config if seed is None else with_seed(config, seed)
 

@@ -12,6 +12,7 @@ import numpy as np
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
 from camsim.calibrate import jsonio
+from camsim.noise_budget import TARGET_RATIO
 
 from .base import Problem, Strict, config_file
 
@@ -51,11 +52,15 @@ class RenderConfig(Strict):
         "multijitter a product a x b with a = floor(sqrt(n)); any for independent); auto: adaptive sampling, each "
         "pixel as many samples as keep its render variance below noise_budget x its own photon shot-noise "
         "variance, from min_spp to max_spp (camsim.adaptive).")
-    noise_budget: bool | Annotated[float, Field(gt=0, le=1)] = Field(
-        True, description="The render's variance allowed, as a fraction alpha^2 of the photon shot-noise variance "
-        "(true: 0.1, render noise under 4.9 % of the shot noise); with a fixed spp each view renders as two "
-        "independent half-spp passes (their mean is the film) and the ratio at mid-grey is reported per view, "
-        "warning above it; false: one pass, nothing measured. spp: auto allocates samples to it per pixel.")
+    # A strict bool: 0 and 1 are numbers, not false and true (as true is never a number), nor is "yes" (a quoted
+    # word) true. The number is read as every other one (1e-3, which YAML 1.1 reads as a string, too).
+    noise_budget: Annotated[bool, Field(strict=True)] | Annotated[float, Field(gt=0, le=1)] = Field(
+        True, description="The render's variance allowed, as a fraction alpha^2 in (0, 1] of the photon shot-noise "
+        "variance; true: 0.1 (render noise at most 0.32x the shot noise, the total noise up by at most 4.9 %); a "
+        "number is the fraction itself (1 is alpha^2 = 1.0, not true; 0 is refused: false turns it off). With a "
+        "fixed spp each view renders as two independent half-spp passes (their mean is the film) and the ratio at "
+        "mid-grey is reported per view, warning above it; false: one pass, nothing measured (not with spp: auto, "
+        "which allocates samples to the budget per pixel).")
     min_spp: Annotated[int, Field(ge=1, le=65536)] = Field(
         16, description="Fewest samples per pixel of spp: auto (raised to the sampler's fewest unbiased samples per "
         "pass and to a square: multijitter's strata).")
@@ -83,7 +88,7 @@ class RenderConfig(Strict):
         """alpha^2: the render variance allowed per unit of shot-noise variance (None: noise_budget false)."""
         if self.noise_budget is False:
             return None
-        return 0.1 if self.noise_budget is True else float(self.noise_budget)
+        return TARGET_RATIO if self.noise_budget is True else float(self.noise_budget)
 
     @model_validator(mode="after")
     def _draft(self):
@@ -101,8 +106,13 @@ class RenderConfig(Strict):
         def counts(n):  # a biased sampler is refused above 1 per pass (Config.sampler_problems): no count advice
             return None if self.sampler in BIASED and n > 1 else sample_count_problem(self.sampler, n)
 
-        if self.spp == "auto" and self.min_spp > self.max_spp:
-            raise Problem(("min_spp",), f"must be at most max_spp ({self.max_spp}); got {self.min_spp}")
+        if self.spp == "auto" and self.noise_budget is False:
+            raise Problem(("noise_budget",), "spp: auto allocates samples to the noise budget, so it cannot be false "
+                          "(give true, a fraction in (0, 1], or a fixed spp)")
+        if self.spp == "auto" and self.min_spp > self.max_spp:  # named: the one the config sets (min_spp if both)
+            if "min_spp" in self.model_fields_set:
+                raise Problem(("min_spp",), f"must be at most max_spp ({self.max_spp}); got {self.min_spp}")
+            raise Problem(("max_spp",), f"must be at least min_spp ({self.min_spp}, its default); got {self.max_spp}")
         if self.spp != "auto":
             passes = 2 if self.noise_budget else 1
             if self.spp % passes:
