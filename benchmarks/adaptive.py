@@ -49,7 +49,7 @@ def run(cmd, cwd, env) -> dict:
     out = proc.stdout
     find = lambda pattern: (float(m.group(1)) if (m := re.search(pattern, out)) else float("nan"))
     return {"wall_s": wall, "render_s": find(r"time: render ([0-9.]+) s"),
-            "rays": find(r"\(([0-9.]+) M camera rays\)") * 1e6,
+            "rays": find(r"\(([0-9.e+]+) M camera rays\)") * 1e6,
             "corners_px": find(r"RMS distance of detected corners from the truth's projection: ([0-9.]+) px"),
             "projection_px": find(r"projection RMS estimate vs truth over the image \(same camera-frame ray\): "
                                   r"([0-9.]+) px"),
@@ -78,7 +78,7 @@ def regions(out: Path):
     totals = {name: np.zeros(3) for name in ("flat", "edges", "dark")}
     for view, rec in record.items():
         with OpenEXR.File(str(out / "render" / f"{view}.exr")) as f:
-            film = np.sum([c.pixels for c in f.channels().values()], axis=0)
+            film = sum(c.pixels.reshape(*c.pixels.shape[:2], -1).sum(axis=-1) for c in f.channels().values())
         with OpenEXR.File(str(out / "render" / f"{view}_samples.exr")) as f:
             spp, ratio = f.channels()["spp"].pixels, f.channels()["budget_ratio"].pixels
         white = np.percentile(film, 99)

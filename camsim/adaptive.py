@@ -2,7 +2,7 @@
 
 Target. A pixel expecting mu_e electrons in a channel has shot-noise variance mu_e; the render's Monte Carlo
 variance of that pixel, in electrons, must stay below alpha^2 mu_e, alpha^2 = ``render.noise_budget`` (0.1:
-render noise under sqrt(1.1) - 1 = 4.9 % of the shot noise's standard deviation). With k_c the electrons per unit
+the render's noise at most 0.32x the shot noise, raising the total by at most sqrt(1.1) - 1 = 4.9 %). With k_c the electrons per unit
 of film value in channel c (the camera equation, QE and the exposure: ``capture.channel_rate_e_per_s`` x t) and
 V_c the variance of one pass of the film, the ratio is r_c = k_c V_c / B_c (B_c the film value), and a pixel
 needs N >= n_0 max_c r_c / alpha^2 samples, for passes of n_0 samples.
@@ -90,8 +90,8 @@ def _pooled_ratio(var_e, signal, size):
     shot-noise variance, 0 where nothing is lit."""
     num = ndimage.uniform_filter(var_e, size=(size, size, 1), mode="nearest")
     den = ndimage.uniform_filter(signal, size=(size, size, 1), mode="nearest")
-    # a window sum's rounding leaves ~1e-17 of the peak where nothing is lit: treat that as unlit
-    lit = den > 1e-9 * max(float(den.max()), 1e-300)
+    # a window sum's rounding leaves a residue of the peak (float32: ~1e-7) where nothing is lit: unlit
+    lit = den > 1e-5 * max(float(den.max()), 1e-30)
     return np.where(lit, num / np.where(lit, den, 1.0), 0.0)
 
 
@@ -139,18 +139,36 @@ def _corner_max(grid):
     return out
 
 
+def corner_caps(shape, corners_px, radius_px: float, max_spp: int, corner_max_spp: int) -> np.ndarray:
+    """[H, W] each pixel's most samples: ``corner_max_spp`` within ``radius_px`` of a corner (where its detection
+    reads), ``max_spp`` elsewhere."""
+    h, w = shape
+    caps = np.full((h, w), max_spp, dtype=np.int64)
+    r = int(math.ceil(radius_px))
+    dy, dx = np.mgrid[-r:r + 1, -r:r + 1]
+    for x, y in np.asarray(corners_px, dtype=np.float64).reshape(-1, 2):
+        if not (np.isfinite(x) and np.isfinite(y)):
+            continue
+        cx, cy = int(round(x)), int(round(y))
+        ys, xs = cy + dy, cx + dx
+        inside = (np.square(xs - x) + np.square(ys - y) <= radius_px ** 2) & (ys >= 0) & (ys < h) & (xs >= 0) & (xs < w)
+        caps[ys[inside], xs[inside]] = corner_max_spp
+    return caps
+
+
 def _upsample(grid, shape):
     h, w = shape
     return grid.repeat(PILOT_STRIDE, 0).repeat(PILOT_STRIDE, 1)[:h, :w]
 
 
 def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max_spp: int, seeds,
-           channel_map=None, square: bool = True) -> AdaptiveFilm:
+           channel_map=None, square: bool = True, cap_map=None) -> AdaptiveFilm:
     """Adaptive film of one view (module docstring). ``render_pixels(pixels, spp, seed)`` -> [len(pixels), C]
     renders flat pixel indices; ``shape`` (H, W); ``electrons_per_unit(pilot_mean [h, w, C])`` -> k [C]
     (electrons per film unit, after any exposure the pilot decides); ``seeds(name)`` -> a sampler seed per
     pass; ``channel_map`` [H, W] the channel each pixel records (a CFA), None for all; ``square``: passes of
-    square counts (multijitter)."""
+    square counts (multijitter); ``cap_map`` [H, W] each pixel's own most samples (None: ``max_spp`` for all).
+    """
     h, w = shape
     gy, gx = np.mgrid[0:h:PILOT_STRIDE, 0:w:PILOT_STRIDE]
     grid = (gy * w + gx).ravel().astype(np.uint32)
@@ -162,9 +180,11 @@ def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max
     need_c = _similar_pooled_ratio(var_pass * k * k, mean * k) / alpha2
     need = _recorded(_upsample(np.stack([_corner_max(need_c[..., c]) for c in range(gshape[-1])], -1), shape),
                      channel_map)
-    tiers = ladder(n0, max_spp, square)
-    tier_of = np.minimum(np.searchsorted(np.array([p * n for p, n in tiers], dtype=np.float64) / n0, need.ravel(),
-                                         side="left"), len(tiers) - 1)
+    tiers = ladder(n0, max_spp if cap_map is None else max(max_spp, int(cap_map.max())), square)
+    totals = np.array([p * n for p, n in tiers], dtype=np.float64)
+    top_of = np.full(h * w, len(tiers) - 1) if cap_map is None else \
+        np.maximum(np.searchsorted(totals, cap_map.ravel(), side="right") - 1, 0)
+    tier_of = np.minimum(np.searchsorted(totals / n0, need.ravel(), side="left"), top_of)
 
     channels = gshape[-1]
     half_a = np.zeros((h * w, channels), np.float32)
@@ -187,13 +207,15 @@ def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max
     spp_map, two = spp_map.reshape(h, w), (np.array([p for p, _ in tiers]) == 2)[tier_of].reshape(h, w)
 
     # Achieved: two passes measure their mean's variance; one pass of n takes the pilot's of n_0 x n_0 / n.
-    achieved = np.square(half_a.astype(np.float64) - half_b) / 4
-    achieved[~two] = (_upsample(var_pass, shape) * (n0 / np.maximum(spp_map, 1))[..., None])[~two]
-    ratio = _recorded(_pooled_ratio(achieved * k * k, film * k, REPORT_WINDOW), channel_map).astype(np.float32)
+    achieved = np.square(half_a - half_b) * np.float32(0.25)
+    achieved[~two] = (_upsample(var_pass.astype(np.float32), shape) *
+                      (np.float32(n0) / np.maximum(spp_map, 1).astype(np.float32))[..., None])[~two]
+    k32 = k.astype(np.float32)
+    ratio = _recorded(_pooled_ratio(achieved * (k32 * k32), film * k32, REPORT_WINDOW), channel_map).astype(np.float32)
     met = ratio <= alpha2
-    top = tiers[-1][0] * tiers[-1][1]
-    unmet = (spp_map == top) & ~met
+    unmet = (tier_of.reshape(h, w) == top_of.reshape(h, w)) & ~met
     record = {"alpha2": alpha2, "base_pass_spp": n0, "pixels": int(h * w), "tiers_spp": [p * n for p, n in tiers],
+              "cap_spp": sorted({int(v) for v in np.unique(totals[top_of])}),
               "spp_mean": float(spp_map.mean()), "spp_max": int(spp_map.max()),
               "samples": int(samples), "pilot_samples": int(2 * n0 * len(grid)),
               "fraction_met": float(met.mean()), "worst_ratio": float(ratio.max()),

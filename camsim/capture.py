@@ -30,6 +30,7 @@ from . import adaptive, cache, diffraction, keys, noise_budget, seeds
 from . import config as cfgmod
 from .assemble import Assembly
 
+CORNER_RADIUS_PX = 12  # a board corner's detection reads this far (cornerSubPix's half window 11 px, + 1)
 PASS_SEED_STRIDE = 0x2545F49  # pass k of a view renders with its seed ^ (k x this): independent passes
 
 
@@ -302,12 +303,12 @@ class Camera:
     def _passes(self, lens, R, t, seed, exposure_time_s):
         return lambda n, k: self.render_pass(lens, R, t, n, seed ^ (PASS_SEED_STRIDE * k), exposure_time_s)
 
-    def film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None):
+    def film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None, corners_px=None):
         """The channel film of one exposure, undiffracted: render.spp samples, as two passes whose difference
         measures the render noise when the budget is on (recorded under ``label``); spp: auto samples each pixel
-        as its shot noise needs (``adaptive_film``)."""
+        as its shot noise needs (``adaptive_film``; ``corners_px``: a calibration board's corners)."""
         if self.cfg.render.spp == "auto":
-            return self.adaptive_film(lens, R, t, seed, exposure_time_s, label).film
+            return self.adaptive_film(lens, R, t, seed, exposure_time_s, label, corners_px).film
         self.noise["sampler"] = keys.sampler_of(self.cfg, self.spp // noise_budget.PASSES if self.budget else self.spp)
         self.noise["alpha2"] = self.cfg.render.budget_fraction
         if not self.budget:
@@ -341,11 +342,18 @@ class Camera:
         return mosaic(np.broadcast_to(np.arange(len(names), dtype=np.int64), (h, w, len(names))),
                       self.asm.sensor.cfa_pattern, names)
 
-    def adaptive_film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None):
+    def adaptive_film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None,
+                      corners_px=None):
         """``camsim.adaptive.AdaptiveFilm`` of one exposure (spp: auto), from the render cache when it holds it;
-        its record goes into ``noise`` under ``label``."""
+        its record goes into ``noise`` under ``label``. Pixels within CORNER_RADIUS_PX of ``corners_px`` (a
+        calibration board's projected inner corners, [N, 2]) may take up to render.corner_max_spp samples, the
+        others up to render.max_spp."""
         cfg = self.cfg
         alpha2, rc = cfg.render.budget_fraction, cfg.render
+        w, h = lens.resolution
+        cap_map = None
+        if corners_px is not None and rc.corner_max_spp is not None and rc.corner_max_spp != rc.max_spp:
+            cap_map = adaptive.corner_caps((h, w), corners_px, CORNER_RADIUS_PX, rc.max_spp, rc.corner_max_spp)
         request = keys.film_request(cfg, lens, R, t, self.asm.colour.bands, 0, seed, exposure_time_s)
         least = render.MULTIJITTER_MIN[render.dimensions_read(cfg.integrator, cfg.area_lights)]
         square = keys.sampler_of(cfg, least) != "independent"
@@ -353,7 +361,8 @@ class Camera:
         settings = {"alpha2": alpha2, "n0": n0, "max_spp": rc.max_spp, "method": adaptive.METHOD,
                     "cfa": self.asm.sensor.cfa_pattern, "channels": list(self.asm.sensor.channel_names),
                     "sensor": cfg.sensor.model_dump(mode="json"), "exposure_time_s": exposure_time_s,
-                    "band_scale": np.asarray(self.asm.colour.band_scale, dtype=np.float64)}
+                    "band_scale": np.asarray(self.asm.colour.band_scale, dtype=np.float64),
+                    "caps": None if cap_map is None else cache.digest(cap_map)}
         key = None
         if self.store is not None:
             key = self.render_key_of("adaptive", request=request, settings=settings)
@@ -370,10 +379,9 @@ class Camera:
             values = render_view_pixels(self.mi, self.scene, rq, targets, pixels, self.scene_params)
             return values if scale == 1.0 else values * scale
 
-        w, h = lens.resolution
         result = adaptive.render(render_pixels, (h, w), self._electrons_per_unit(lens, exposure_time_s), alpha2, n0,
                                  rc.max_spp, lambda name: seeds.pass_seed(seed, name), self._channel_map(lens),
-                                 square)
+                                 square, cap_map)
         if key is not None:
             self.store.put(key, {"film": result.film, "half_a": result.half_a, "half_b": result.half_b,
                                  "spp": result.spp_map, "ratio": result.ratio_map,
@@ -398,16 +406,17 @@ class Camera:
         return diffraction.apply_to_channels(self.cfg, lens, film, self.asm.colour.wavelengths,
                                              self.asm.colour.band_weights)
 
-    def capture(self, lens, R, t, seed: int, label: str | None = None):
+    def capture(self, lens, R, t, seed: int, label: str | None = None, corners_px=None):
         """(film, exposure time, exposure record) of one view: render, meter (auto exposure; a second render at
-        the chosen time when time matters), and EV, shutter and clipping for the record."""
+        the chosen time when time matters), and EV, shutter and clipping for the record; ``corners_px``: a
+        calibration board's projected corners (spp: auto samples them up to render.corner_max_spp)."""
         cfg, sensor, band_scale = self.cfg, self.asm.sensor, self.asm.colour.band_scale
         t_exp = cfg.sensor.exposure_time_s
-        film = self.diffracted(lens, self.film(lens, R, t, seed, t_exp, label))
+        film = self.diffracted(lens, self.film(lens, R, t, seed, t_exp, label, corners_px))
         if cfg.sensor.auto_exposure is not None:
             t_exp = auto_exposure_time(cfg, sensor, lens, film, band_scale)
             if keys.time_matters(cfg):
-                film = self.diffracted(lens, self.film(lens, R, t, seed, t_exp, label))
+                film = self.diffracted(lens, self.film(lens, R, t, seed, t_exp, label, corners_px))
         return film, t_exp, exposure_record(cfg, lens, sensor, film, band_scale, t_exp, R, t)
 
     def cube(self, lens, R, t, view_index: int, exposure_time_s: float):

@@ -2,6 +2,8 @@
 reused) and the line its report.html opens with, both from the same counts (views, image size, spp used)."""
 from __future__ import annotations
 
+import numpy as np
+
 from .log import clean
 
 
@@ -43,10 +45,18 @@ def adaptive_lines(noise: dict) -> list[str]:
              f"{100 * sum(r['fraction_met'] * r['pixels'] for r in recs) / pixels:.1f} % of pixels (worst view "
              f"{100 * min(r['fraction_met'] for r in recs):.1f} %)"]
     if unmet:
-        lines.append(f"{unmet} pixels ({100 * unmet / pixels:.2f} %) reached max_spp {recs[0]['tiers_spp'][-1]} "
+        caps = "/".join(str(c) for c in sorted({c for r in recs for c in r.get("cap_spp", [r["tiers_spp"][-1]])}))
+        lines.append(f"{unmet} pixels ({100 * unmet / pixels:.2f} %) reached their cap ({caps} spp) "
                      f"without meeting the budget (edges: their render noise a median "
                      f"{max(r['unmet_ratio_median'] for r in recs) ** 0.5:.2g}x their shot noise); render.max_spp "
-                     "raises the cap")
+                     "(and corner_max_spp) raise the cap")
+    noise_px = [r["corner_noise"] for r in recs if r.get("corner_noise")]
+    if noise_px:
+        render, sensor = (np.median([c[k] for c in noise_px]) for k in ("render_px", "sensor_px"))
+        below = sum(c["render_px"] < c["sensor_px"] for c in noise_px)
+        lines.append(f"corner noise (camsim.corner_noise): the render's {render:.4f} px RMS, the sensor's own "
+                     f"{sensor:.4f} px (medians of {len(noise_px)} views); the render's below the sensor's in "
+                     f"{below} of {len(noise_px)} views")
     return lines
 
 
@@ -78,7 +88,7 @@ def run_summary(cfg, result) -> str:
                         f"after the render)")
     rays = getattr(result, "render_rays", 0)
     if rays and t.get("render_s"):
-        parts[0] += f" at {rays / t['render_s'] / 1e6:.2f} Mrays/s ({rays / 1e6:.0f} M camera rays)"
+        parts[0] += f" at {rays / t['render_s'] / 1e6:.3g} Mrays/s ({rays / 1e6:.4g} M camera rays)"
     lines += ["", "time: " + ", ".join(parts)]
     return "\n".join(lines)
 

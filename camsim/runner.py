@@ -17,11 +17,13 @@ from camsim.calibrate import camera_model, exports, pipeline
 from camsim.calibrate import per_channel as per_channel_mod
 from camsim.calibrate.detect import detect_checkerboard
 from camsim.optics import lens as lens_math
+from camsim.optics.targets import target_points_world
 from camsim.renderer import exr, render, truth_maps
 from camsim.sensor import dng, noise_model
 from camsim.sensor import io as sensor_io
 
-from . import assemble, board_outputs, capture, html_report, keys, limits, measurements, noise_budget, outdir
+from . import assemble, board_outputs, capture, corner_noise, html_report, keys, limits, measurements, noise_budget
+from . import outdir
 from . import report, seeds
 from . import resume as journals
 from .log import warn
@@ -80,9 +82,8 @@ def _write_view(staging: Path, asm: assemble.Assembly, name: str, integrals, fra
     # Geometry is measured on linear gray from white-balanced camera RGB: the colour correction's negative terms
     # amplify demosaicing error at sharp edges (corner error 0.17 px RMS on the sRGB image, 0.05 px on this one,
     # measured on the default scene).
-    gray = state.camera_rgb.mean(axis=2)
     path = staging / "images" / "gray" / f"{name}.png"
-    gray16 = np.clip(gray * 65535.0 + 0.5, 0, 65535).astype(np.uint16)
+    gray16 = corner_noise.gray16(state)
     sensor_io.write_png16(path, gray16)
     return gray16, path, state
 
@@ -98,12 +99,14 @@ class ViewOutput:
     seconds: float = 0.0
     detection: object | None = None   # a ChArUco / AprilGrid board's corners (camsim.board_outputs)
     measurements: dict | None = None  # SNR, blur and MTF50, Delta E of the view's targets (camsim.measurements)
+    corner_noise: dict | None = None  # the render's and the sensor's corner noise (camsim.corner_noise)
 
 
 def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly, index: int, name: str, integrals,
-                  exposure_time_s: float, per_channel: bool, chart_polygons=None) -> ViewOutput:
+                  exposure_time_s: float, per_channel: bool, chart_polygons=None, halves=None) -> ViewOutput:
     """Expose, develop and write one view, and find the board in it: all of it numpy, OpenCV and encoders that
-    release the GIL, so it runs on a worker thread while the next view renders."""
+    release the GIL, so it runs on a worker thread while the next view renders. ``halves``: spp: auto's two half
+    films, for the render's share of the corner noise (``camsim.corner_noise``)."""
     t0 = time.perf_counter()
     cfg = asm.cfg
     # One noise thread: the run's parallelism is the worker threads and the render (same draws for any count).
@@ -117,6 +120,9 @@ def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly,
     if asm.calibrates:
         # The array the PNG holds (lossless): what calibrate_images would read back from the file.
         out.corners = detect_checkerboard(gray16, tuple(asm.board.inner_corners), cfg.calibration.detector)
+        if halves is not None:
+            out.corner_noise = corner_noise.view_corner_noise(asm, index, integrals, halves, exposure_time_s,
+                                                              out.corners)
         if per_channel:
             out.channel_corners = per_channel_mod.detect_channels(integrals, tuple(asm.board.inner_corners),
                                                                   cfg.calibration.detector)
@@ -197,6 +203,9 @@ def _run_views(cfg, out_dir, progress, inputs, asm, camera, t_start) -> RunResul
         outputs, exposure_records = _render_and_expose(staging, asm, camera, chart_truth, result.scene, timings,
                                                        per_channel, progress)
         timings["sensor_s"] = sum(o.seconds for o in outputs)
+        for view, o in zip(views, outputs):
+            if o.corner_noise is not None:
+                camera.noise["adaptive_per_view"][view.name]["corner_noise"] = o.corner_noise
         _write_records(staging, asm, outputs, exposure_records, result.scene)
         _write_noise_budget(staging, camera.noise)
         t0 = time.perf_counter()
@@ -241,8 +250,11 @@ def _render_view(staging: Path, asm: assemble.Assembly, camera, i: int, view, sc
     """Render view ``i`` and write what is written beside the render (the spectral cube at ``cube_centres``, truth
     maps; the scene's brightest luminance into ``scene_record``): (integrals, exposure time, exposure record)."""
     cfg, lens = asm.cfg, asm.lens
+    corners_px = None
+    if asm.calibrates and cfg.render.spp == "auto":
+        corners_px = asm.truth.project(target_points_world(asm.board.model_dump()), i)
     integrals, exposure_time_s, record = camera.capture(lens, view.R, view.t, seeds.render_seed(cfg.seed, i),
-                                                        label=view.name)
+                                                        label=view.name, corners_px=corners_px)
     if cube_centres is not None:
         exr.write_spectral(staging / "render" / f"{view.name}_spectral.exr",
                            camera.cube(lens, view.R, view.t, i, exposure_time_s), cube_centres)
@@ -284,9 +296,13 @@ def _render_and_expose(staging, asm, camera, chart_truth, scene_record, timings,
                     bar.set_postfix_str(f"{camera.store.stats.hits} cached", refresh=False)
                 while len(busy := [f for f in pending if not f.done()]) > WORKERS:
                     wait(busy, return_when=FIRST_COMPLETED)
+                halves = None
+                if asm.calibrates and cfg.render.spp == "auto":
+                    af = camera.last_adaptive
+                    halves = (camera.diffracted(asm.lens, af.half_a), camera.diffracted(asm.lens, af.half_b))
                 pending.append(pool.submit(_sensor_stage, staging, camera, asm, i, view.name, integrals,
                                            exposure_time_s, per_channel,
-                                           chart_truth["views"][view.name] if chart_truth else None))
+                                           chart_truth["views"][view.name] if chart_truth else None, halves))
                 for f in pending:
                     if f.done() and f.exception() is not None:
                         raise f.exception()
@@ -325,6 +341,12 @@ def _write_noise_budget(staging: Path, noise: dict) -> None:
     noise["max_ratio"] = max(ratios.values())
     alpha2 = noise.get("alpha2", noise_budget.TARGET_RATIO)
     if "adaptive_per_view" in noise:
+        loud = [v for v, r in noise["adaptive_per_view"].items()
+                if r.get("corner_noise") and r["corner_noise"]["render_px"] >= r["corner_noise"]["sensor_px"]]
+        if loud:
+            warn([f"in {len(loud)} views ({', '.join(loud[:3])}{' ...' if len(loud) > 3 else ''}) the render's own "
+                  "corner noise is at least the sensor's (render/noise_budget.json, corner_noise): raise "
+                  "render.max_spp"])
         (staging / "render" / "noise_budget.json").write_text(json.dumps(noise, indent=2))
         return
     over = [r for r in ratios.values() if r > alpha2]

@@ -39,7 +39,6 @@ views:
     margin_px: 10
 render:
   spp: auto                    # adaptive: each pixel as many samples as keep the render's variance under 10 % of
-                               # its own photon shot-noise variance (16 in flat regions, up to max_spp at the
-                               # board's edges, where the corners are measured)
-  max_spp: 338                 # edges reach it (they would need ~2700): there the render's noise is ~0.7x the
-                               # sensor's own; 128 spp everywhere (the default before) gave 1.3-2x
+                               # its own photon shot-noise variance: 16-25 in flat regions, more at the edges
+  max_spp: 128                 # the edges would need ~2700; near the corners, where they are measured,
+  corner_max_spp: 1024         # up to 1024, so the render's corner noise stays below the sensor's own

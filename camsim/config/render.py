@@ -67,6 +67,10 @@ class RenderConfig(Strict):
     max_spp: Annotated[int, Field(ge=2, le=65536)] = Field(1024, description="Most samples per pixel of spp: auto "
                                                                              "(pixels that reach it unmet are "
                                                                              "counted).")
+    corner_max_spp: Annotated[int, Field(ge=2, le=65536)] | None = Field(
+        None, description="Most samples per pixel of spp: auto within 12 px of a calibration board's projected inner "
+        "corners, where the corners are detected (the render's share of the corner noise: "
+        "render/noise_budget.json corner_noise); default max_spp.")
     quality: Literal["final", "draft"] = Field(
         "final", description="draft: a first look in seconds (4 spp, one pass, no noise budget; every output is "
         "marked draft); `camsim run --preview` sets it.")
@@ -92,11 +96,13 @@ class RenderConfig(Strict):
 
     @model_validator(mode="after")
     def _draft(self):
-        """quality: draft renders 4 spp in one pass (the independent sampler with sampler: auto), nothing
-        measured."""
+        """quality: draft renders 4 spp in one pass (the independent sampler with sampler: auto), the spectral
+        cube too, nothing measured."""
         if self.quality == "draft":
             object.__setattr__(self, "spp", DRAFT_SPP)
             object.__setattr__(self, "noise_budget", False)
+            if self.spectral_cube is not None:
+                object.__setattr__(self.spectral_cube, "spp", DRAFT_SPP)
         return self
 
     @model_validator(mode="after")

@@ -114,6 +114,12 @@ class Config(Documented):
         for kind, message in self.sampler_problems():
             if kind == "error":
                 raise Problem(("render", "sampler"), message)
+        fewest = self.render_pass_counts()[0]
+        if self.render.spp == "auto" and self.render.max_spp < fewest and self.render.sampler != "independent":
+            raise Problem(("render", "max_spp"), f"must be at least {fewest} here: spp: auto's fewest samples per "
+                          f"pixel, one pass of the fewest that the sampler renders without correlated dimensions "
+                          f"for this integrator and lights (render.sampler: independent allows fewer); got "
+                          f"{self.render.max_spp}")
         return self
 
     def render_pass_counts(self) -> list[int]:
