@@ -57,10 +57,11 @@ def run(cmd, cwd, env) -> dict:
             "summary": out}
 
 
-def scene_with(path: Path, views: int, **render) -> Path:
+def scene_with(path: Path, views: int, source: Path = ROOT, **render) -> Path:
+    """The default scene of the checkout at ``source`` with ``views`` views and render keys set (None: removed)."""
     import yaml
 
-    cfg = yaml.safe_load((ROOT / SCENE).read_text())
+    cfg = yaml.safe_load((source / SCENE).read_text())
     cfg["views"]["generate"]["count"] = views
     cfg["render"] = {**cfg["render"], **render}
     for k in [k for k, v in render.items() if v is None]:
@@ -105,11 +106,12 @@ def main():
         runs = {}
         if not a.no_baseline:
             tree = export(a.baseline, tmp / "baseline")
-            scene = scene_with(tree / "scene.yaml", a.views)
+            scene = scene_with(tree / "scene.yaml", a.views, tree)
             runs[f"baseline {a.baseline}"] = run([*cli, scene, "--quiet", "--out", tmp / "b"], tree,
                                                  {**env, "PYTHONPATH": str(tmp / "baseline" / "site")})
             runs[f"baseline {a.baseline}"]["rays"] = a.views * 1280 * 960 * 128
-        runs["uniform 128"] = run([*cli, scene_with(tmp / "u.yaml", a.views, spp=128, max_spp=None), "--quiet",
+        runs["uniform 128"] = run([*cli, scene_with(tmp / "u.yaml", a.views, spp=128, max_spp=None,
+                                                             corner_max_spp=None), "--quiet",
                                    "--out", tmp / "u"], ROOT, env)
         runs["adaptive"] = run([*cli, scene_with(tmp / "a.yaml", a.views), "--quiet", "--out", tmp / "a"], ROOT, env)
         region = regions(tmp / "a")

@@ -1,35 +1,39 @@
 """Adaptive sampling (``render.spp: auto``): each pixel gets the samples its own photon shot noise asks for.
 
 Target. A pixel expecting mu_e electrons in a channel has shot-noise variance mu_e; the render's Monte Carlo
-variance of that pixel, in electrons, must stay below alpha^2 mu_e, alpha^2 = ``render.noise_budget`` (0.1:
-the render's noise at most 0.32x the shot noise, raising the total by at most sqrt(1.1) - 1 = 4.9 %). With k_c the electrons per unit
-of film value in channel c (the camera equation, QE and the exposure: ``capture.channel_rate_e_per_s`` x t) and
-V_c the variance of one pass of the film, the ratio is r_c = k_c V_c / B_c (B_c the film value), and a pixel
-needs N >= n_0 max_c r_c / alpha^2 samples, for passes of n_0 samples.
+variance of that pixel, in electrons, must stay below alpha^2 mu_e, alpha^2 = ``render.noise_budget`` (0.1: the
+render's noise at most 0.32x the shot noise, raising the total by at most sqrt(1.1) - 1 = 4.9 %). With k_c the
+electrons per unit of film value in channel c (the camera equation, QE and the exposure:
+``capture.channel_rate_e_per_s`` x t) and V_c the variance of one pass of n_0 samples, the ratio is
+r_c = k_c V_c / B_c (B_c the film value), and a pixel needs N >= n_0 r_c / alpha^2 samples (variance falling at
+least as 1 / N), c the channel it records through the CFA (every channel, the largest, without one).
 
 1. Pilot (decides, is not kept). Every ``PILOT_STRIDE``-th pixel in x and y renders two independent passes of
-   n_0 samples, A and B; per channel V = (A - B)^2 / 2 (an unbiased estimate of one pass's variance, but
-   chi^2 with one degree of freedom: it scatters by 100 %), pooled as the ratio of the WINDOW x WINDOW sums of
-   k V and of B (the pilot grid's neighbours, 6 px across), then the largest of the 3 x 3 neighbours on the grid
-   (the dilation: an edge or a defocused edge that one pilot pixel misses its neighbour sees). That costs
-   2 n_0 / PILOT_STRIDE^2 samples per pixel (8 for n_0 = 16).
-2. Final (the estimate). Each pixel takes the smallest tier of the ladder that meets its need, up to
-   ``render.max_spp``: tier 0 is one pass of n_0; tier j >= 1 two independent passes of n_0 j^2 (each a square
-   count for multijitter, whose strata refine with j), their mean the pixel's value. Each tier is one wavefront
-   of only its pixels (``renderer.wavefront``), so converged pixels cost nothing.
+   n_0 samples, A and B; per channel V = (A - B)^2 / 2, an unbiased estimate of one pass's variance but chi^2
+   with one degree of freedom (it scatters by 100 %). It is pooled, as the ratio of the sums of k V and of B,
+   over the 3 x 3 pilot neighbours whose signal its noise or 10 % explains (``_similar_pooled_ratio``: a flat
+   region pools nine, an edge the pixels of the same coverage along it), and each pixel takes the largest need
+   of the four pilot pixels at its cell's corners (``_corner_max``: the dilation that catches an edge between
+   pilot pixels). That costs 2 n_0 / PILOT_STRIDE^2 samples per pixel (3.6 for n_0 = 16).
+2. Final (the estimate). Each pixel takes the smallest tier of ``ladder`` that meets its need, up to its cap
+   (``render.max_spp``; with ``cap_map``, its own: ``render.corner_max_spp`` near a calibration board's corners,
+   ``corner_caps``): single passes of n_0 to 4 n_0 (flat regions, whose variance stratification lowers faster than
+   1 / n: x1.8 per doubling measured on the default scene's white squares), then two independent passes of a^2
+   (edges, whose variance falls as 1 / n; the halves measure it). Each tier is one wavefront of only its pixels
+   (``renderer.wavefront``), so converged pixels cost nothing.
 
 Unbiased by construction: the allocation is a function of the pilot's samples only and the final passes are
-independent of them, so E[value | allocation] is the pixel's integral for every allocation (a stopping rule
-that looks at the samples it keeps is biased: tests/camsim/test_adaptive_bias.py measures one, and this one).
+independent of them, so E[value | allocation] is the pixel's integral for every allocation (a stopping rule that
+looks at the samples it keeps is biased: tests/camsim/test_adaptive.py and test_adaptive_render.py catch one).
 Same config and seed, the same bytes: every pass has its own derived seed, every wavefront is laid out in pixel
 order, and the per-pixel sums run one thread per pixel.
 
 What is reported (``record``): the samples per pixel (``spp_map``, in the estimate; the pilot's are counted
-apart), and the achieved ratio per pixel, measured where the pixel has two passes ((A - B)^2 / 4 for their
-mean) and, for tier 0, the pilot's estimate of a pass of n_0 (independent of the value it describes), pooled as
-in 1. A pixel meets the budget when its pooled ratio is <= alpha^2; those at the maximum tier that do not are
-counted. The two halves (``half_a``, ``half_b``; tier 0's single pass in both) let a calibration measure how
-much of its corner noise is the render's.
+apart), and the achieved ratio per pixel (``ratio_map``): measured where the pixel has two passes ((A - B)^2 / 4
+for their mean), for one pass of n the pilot's estimate x n_0 / n (independent of the value it describes), pooled
+over REPORT_WINDOW x REPORT_WINDOW pixels. A pixel meets the budget when its pooled ratio is <= alpha^2; those at
+their cap that do not are counted. The two halves (``half_a``, ``half_b``; a single pass in both) let a
+calibration measure how much of its corner noise is the render's (``camsim.corner_noise``).
 """
 from __future__ import annotations
 
@@ -49,8 +53,8 @@ METHOD = "pilot-v1"  # the allocation's version, part of the render cache's key
 @dataclass
 class AdaptiveFilm:
     film: np.ndarray        # [H, W, C] float32, the estimate
-    half_a: np.ndarray      # [H, W, C] the first pass of each pixel (tier 0: its only pass)
-    half_b: np.ndarray      # [H, W, C] the second (tier 0: the same pass)
+    half_a: np.ndarray      # [H, W, C] the first pass of each pixel (a one-pass tier: its only pass)
+    half_b: np.ndarray      # [H, W, C] the second (a one-pass tier: the same pass)
     spp_map: np.ndarray     # [H, W] uint32, samples in the estimate
     ratio_map: np.ndarray   # [H, W] float32, pooled render variance / shot-noise variance achieved (max channel)
     record: dict = field(default_factory=dict)

@@ -358,11 +358,14 @@ class Camera:
         least = render.MULTIJITTER_MIN[render.dimensions_read(cfg.integrator, cfg.area_lights)]
         square = keys.sampler_of(cfg, least) != "independent"
         n0 = adaptive.base_pass("multijitter" if square else "independent", least if square else 1, rc.min_spp)
+        k_of = self._electrons_per_unit(lens, exposure_time_s)
+        # What the allocation depends on besides the film request: the electrons per film unit (with auto
+        # exposure, the metering that sets them from the pilot), what each pixel records, the caps.
+        electrons = cfg.sensor.model_dump(mode="json") if cfg.sensor.auto_exposure is not None else \
+            np.asarray(k_of(np.zeros((1, 1, len(self.asm.sensor.channel_names)))), dtype=np.float64)
         settings = {"alpha2": alpha2, "n0": n0, "max_spp": rc.max_spp, "method": adaptive.METHOD,
                     "cfa": self.asm.sensor.cfa_pattern, "channels": list(self.asm.sensor.channel_names),
-                    "sensor": cfg.sensor.model_dump(mode="json"), "exposure_time_s": exposure_time_s,
-                    "band_scale": np.asarray(self.asm.colour.band_scale, dtype=np.float64),
-                    "caps": None if cap_map is None else cache.digest(cap_map)}
+                    "electrons": electrons, "caps": None if cap_map is None else cache.digest(cap_map)}
         key = None
         if self.store is not None:
             key = self.render_key_of("adaptive", request=request, settings=settings)
@@ -379,9 +382,9 @@ class Camera:
             values = render_view_pixels(self.mi, self.scene, rq, targets, pixels, self.scene_params)
             return values if scale == 1.0 else values * scale
 
-        result = adaptive.render(render_pixels, (h, w), self._electrons_per_unit(lens, exposure_time_s), alpha2, n0,
-                                 rc.max_spp, lambda name: seeds.pass_seed(seed, name), self._channel_map(lens),
-                                 square, cap_map)
+        result = adaptive.render(render_pixels, (h, w), k_of, alpha2, n0, rc.max_spp,
+                                 lambda name: seeds.pass_seed(seed, name), self._channel_map(lens), square, cap_map)
+        self.samples += result.record["samples"] + result.record["pilot_samples"]
         if key is not None:
             self.store.put(key, {"film": result.film, "half_a": result.half_a, "half_b": result.half_b,
                                  "spp": result.spp_map, "ratio": result.ratio_map,
@@ -392,7 +395,6 @@ class Camera:
         self.noise["spp"] = "auto"
         self.noise["sampler"] = keys.sampler_of(self.cfg, result.record["base_pass_spp"])
         self.noise["alpha2"] = result.record["alpha2"]
-        self.samples += result.record["samples"] + result.record["pilot_samples"]
         if label is not None:
             self.noise.setdefault("adaptive_per_view", {})[label] = result.record
             self.noise.setdefault("ratio_per_view", {})[label] = result.record["ratio_median"]

@@ -8,8 +8,8 @@ the corner positions' scatter, each from a pair of detections that differ in one
   the render's noise alone (the same noise draws would not do: a Poisson draw's rejection sampling takes a
   different path for a slightly different mean, so a 1e-5 change of the film moved the corners by 0.014 px RMS,
   the whole sensor noise); that of the mean film has variance Var(c_A - c_B) / 4, so sigma_render =
-  rms|c_A - c_B| / 2. Pixels of one pass (tier 0: flat regions, far from
-  the corners) are the same in both halves and add nothing: the estimate is of the noise the edges carry.
+  rms|c_A - c_B| / 2. Pixels of one pass (flat regions) are the same in both halves and add nothing: the
+  estimate is of the noise the edges carry (near the corners, the pixels their detection reads).
 * sensor: the film exposed twice with independent sensor noise: sigma_sensor = rms|c_1 - c_2| / sqrt(2).
 
 rms is over the corners of the 2D distance (as the corners' RMS distance from the truth's projection). The

@@ -19,7 +19,8 @@ def _spp(cfg, noise: dict):
     return noise.get("spp", cfg.render.spp)
 
 
-def _draft(cfg) -> str:
+def draft_mark(cfg) -> str:
+    """The mark a draft run's summary and report open with (render.quality: draft), else nothing."""
     return "DRAFT (render.quality: draft, 4 spp, no noise budget: a first look, not a measurement) " \
         if cfg.render.quality == "draft" else ""
 
@@ -27,7 +28,8 @@ def _draft(cfg) -> str:
 def html_summary(cfg, n_views: int, noise: dict, variant: str) -> str:
     """The run's line in report.html (``camsim.html_report``)."""
     (w, h) = cfg.camera.resolution
-    return f"{_draft(cfg)}{_views(n_views)} of {w}x{h} px, {_spp(cfg, noise)} spp, seed {cfg.seed}, renderer {variant}"
+    return (f"{draft_mark(cfg)}{_views(n_views)} of {w}x{h} px, {_spp(cfg, noise)} spp, seed {cfg.seed}, "
+            f"renderer {variant}")
 
 
 def adaptive_lines(noise: dict) -> list[str]:
@@ -64,7 +66,7 @@ def run_summary(cfg, result) -> str:
     t = result.timings_s
     noise = result.render_noise
     sampler = f" ({noise['sampler']} sampler)" if "sampler" in noise else ""
-    lines = [f"{_draft(cfg)}camsim run '{cfg.name}': {_views(len(result.views))}, {cfg.camera.resolution[0]}x"
+    lines = [f"{draft_mark(cfg)}camsim run '{cfg.name}': {_views(len(result.views))}, {cfg.camera.resolution[0]}x"
              f"{cfg.camera.resolution[1]} px, {_spp(cfg, noise)} spp{sampler} -> {clean(result.out_dir)}/"]
     if noise.get("adaptive_per_view"):
         lines += adaptive_lines(noise)

@@ -26,7 +26,7 @@ from camsim.optics import poses
 from camsim.optics.boards import object_points
 from camsim.optics.targets import target_points_world
 
-from . import assemble, capture, keys, outdir, seeds
+from . import assemble, capture, keys, outdir, report, seeds
 from . import config as cfgmod
 
 
@@ -132,7 +132,8 @@ def _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store) -> RigRe
         corners = [[c.corners[c.names.index(n)] if n in c.names else None for n in used] for c in calibs]
         joint = stereo.rig_calibrate(obj, corners, [(c.K, c.dist) for c in calibs], cfg.camera.resolution,
                                      names=used, cameras=[cam.name for cam in cameras])
-        lines = [f"camsim run '{cfg.name}': a rig of {len(cameras)} cameras",  # the file names no folder
+        # the file names no folder
+        lines = [f"{report.draft_mark(cfg)}camsim run '{cfg.name}': a rig of {len(cameras)} cameras",
                  f"joint solve of {len(cameras)} cameras over {len(used)} views: residual {joint.rms_px:.3f} px "
                  f"RMS, condition {joint.condition:.3g}"]
         for k, cam in enumerate(cameras[1:], start=1):
