@@ -542,7 +542,7 @@ AUDIT = [
     {"id": "adaptive-variance-of-the-mean", "path": "camsim/adaptive.py",
      "old": "mean, var_pass = ((a + b) / 2).reshape(gshape), (np.square(a - b) / 2).reshape(gshape)",
      "new": "mean, var_pass = ((a + b) / 2).reshape(gshape), (np.square(a - b) / 4).reshape(gshape)",
-     "tests": ["tests/camsim/test_adaptive.py::test_a_pixel_that_needs_few_samples_gets_few"],
+     "tests": ["tests/camsim/test_adaptive.py::test_the_reported_ratio_is_the_true_one"],
      "what": "the pilot's two-pass variance taken as that of their mean, not of one pass: half the samples "
              "needed, the render's ratio reported 2x low"},
     {"id": "compare-error-sign", "path": "calibrate/compare.py",

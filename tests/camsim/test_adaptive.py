@@ -124,11 +124,22 @@ def test_a_pixel_that_needs_few_samples_gets_few():
     p_up = 1 - stats.chi2.cdf(9 * 1 / 0.625, 9)
     flat = result.spp_map[:, 2:22]
     assert np.mean(flat == 16) > 1 - 4 * p_up - 0.05 and flat.max() <= 36
-    # The reported ratio of a one-pass pixel is the pilot's estimate scaled to its tier: at tier 0 the truth is
-    # r = 4 x 0.25 / 16 = 0.0625; the region's mean of it averages its pilot cells' chi^2_1 estimates (about
-    # 7 x 16 of them in the region's tier-0 pixels): relative standard error sqrt(2 / 112) = 0.13, 4 sigma.
-    at0 = flat == 16
-    assert result.ratio_map[:, 2:22][at0].mean() == pytest.approx(0.0625, rel=4 * math.sqrt(2 / 112))
+
+
+def test_the_reported_ratio_is_the_true_one():
+    # A flat white field of 120 x 120 px (1600 pilot cells) at K = 1 e- per unit: one pass of 16 has the ratio
+    # r = K WHITE 0.25 / 16 = 0.0156 (test above), a need of 0.16 of a pass: every pixel at tier 0, whose reported
+    # ratio is the pilot's estimate (the one that chose the tier: near a tier's limit it reads low, so the field
+    # is far below it here). The mean of the pooled map averages the cells' chi^2_1 estimates: relative standard
+    # error sqrt(2 / 1600) = 3.5 %; 4.5 sigma.
+    global C
+    saved, C = C, np.ones((120, 120))
+    try:
+        result = adaptive.render(synthetic(0), (120, 120), lambda m: np.full(3, 1.0), 0.1, 16, 512, seeds_of(5))
+    finally:
+        C = saved
+    assert np.all(result.spp_map == 16)
+    assert result.ratio_map.mean() == pytest.approx(0.25 / 16, rel=4.5 * math.sqrt(2 / 1600))
 
 
 @pytest.mark.parametrize("n0,max_spp", [(16, 1024), (16, 338), (25, 800), (36, 8192)])
