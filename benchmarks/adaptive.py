@@ -12,11 +12,15 @@ the 7 x 7 neighbourhood within 2 % of the view's white; edges: a 3 x 3 step over
 of white), the samples per pixel (the pilot's share added) against the uniform 128, and the fraction of pixels
 whose render variance met the budget.
 
+Depth-of-field study in the lab scene (``--dof``): ``camsim study dof scenes/dof_lab.yaml`` as shipped (144 spp
+uniform) and with spp: auto (noise budget 0.1), wall time and the measured / predicted blur ratios of its depth
+edges (depth_edges.csv, settings with c >= 2 px: range and median).
+
 Cornell box (``--cornell``): scenes/cornell_box.yaml as shipped (spp: auto, path traced, max_spp 8192): the
 fraction of pixels that met the budget and the samples drawn against uniform 8192 spp (8192 x pixels, the
 count the uniform render would draw).
 
-    python benchmarks/adaptive.py [--views 20] [--baseline 4f4d3d9] [--no-baseline] [--cornell]
+    python benchmarks/adaptive.py [--views 20] [--baseline 4f4d3d9] [--no-baseline] [--no-main] [--cornell] [--dof]
 """
 from __future__ import annotations
 
@@ -92,33 +96,78 @@ def regions(out: Path):
     return totals
 
 
+def dof_lab(tmp: Path, env, cli) -> dict:
+    """{label: (wall s, blur ratios)} of the lab depth-of-field study, uniform as shipped and adaptive."""
+    import csv
+
+    import yaml
+
+    cfg = yaml.safe_load((ROOT / "scenes" / "dof_lab.yaml").read_text())
+    out = {}
+    for label, render in (("uniform 144", {}), ("adaptive", {"spp": "auto", "noise_budget": True})):
+        path = tmp / f"dof_{label.split()[0]}.yaml"
+        path.write_text(yaml.safe_dump({**cfg, "render": {**cfg["render"], **render}}, sort_keys=False))
+        for name in ("lab",):  # the scene's files, relative to the config
+            link = tmp / name
+            if not link.exists():
+                link.symlink_to(ROOT / "scenes" / name)
+        t0 = time.perf_counter()
+        proc = subprocess.run([*cli[:-1], "study", "dof", path, "--quiet", "--out", tmp / f"dof_{label[:3]}"],
+                              cwd=ROOT, env=env, capture_output=True, text=True)
+        if proc.returncode != 0:
+            print(f"adaptive: the dof study ({label}) failed:\n{proc.stderr[-2000:]}", file=sys.stderr)
+            sys.exit(2)
+        rows = list(csv.DictReader(open(tmp / f"dof_{label[:3]}" / "depth_edges.csv")))
+        ratios = np.array([float(r["measured_over_predicted"]) for r in rows], dtype=float)
+        out[label] = (time.perf_counter() - t0, ratios[np.isfinite(ratios)])
+    return out
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--views", type=int, default=20, help="views of the default scene (20 as shipped)")
     ap.add_argument("--baseline", default="4f4d3d9")
     ap.add_argument("--no-baseline", action="store_true", help="skip the baseline commit's run")
+    ap.add_argument("--no-main", action="store_true", help="skip the main job's runs")
     ap.add_argument("--cornell", action="store_true", help="also the path-traced Cornell box")
+    ap.add_argument("--dof", action="store_true", help="also the lab depth-of-field study")
     a = ap.parse_args()
     python, env = sys.executable, dict(os.environ, CAMSIM_NO_CACHE="1")
     cli = [python, "-P", "-m", "camsim.cli", "run"]
     with tempfile.TemporaryDirectory(prefix="camsim-adaptive-") as tmp:
         tmp = Path(tmp)
-        runs = {}
-        if not a.no_baseline:
+        runs, region, dof = {}, None, None
+        if not a.no_main and not a.no_baseline:
             tree = export(a.baseline, tmp / "baseline")
             scene = scene_with(tree / "scene.yaml", a.views, tree)
             runs[f"baseline {a.baseline}"] = run([*cli, scene, "--quiet", "--out", tmp / "b"], tree,
                                                  {**env, "PYTHONPATH": str(tmp / "baseline" / "site")})
             runs[f"baseline {a.baseline}"]["rays"] = a.views * 1280 * 960 * 128
-        runs["uniform 128"] = run([*cli, scene_with(tmp / "u.yaml", a.views, spp=128, max_spp=None,
-                                                             corner_max_spp=None), "--quiet",
-                                   "--out", tmp / "u"], ROOT, env)
-        runs["adaptive"] = run([*cli, scene_with(tmp / "a.yaml", a.views), "--quiet", "--out", tmp / "a"], ROOT, env)
-        region = regions(tmp / "a")
+        if not a.no_main:
+            runs["uniform 128"] = run([*cli, scene_with(tmp / "u.yaml", a.views, spp=128, max_spp=None,
+                                                                 corner_max_spp=None), "--quiet",
+                                       "--out", tmp / "u"], ROOT, env)
+            runs["adaptive"] = run([*cli, scene_with(tmp / "a.yaml", a.views), "--quiet", "--out", tmp / "a"], ROOT,
+                                   env)
+            region = regions(tmp / "a")
+        if a.dof:
+            dof = dof_lab(tmp, env, cli)
         cornell = None
         if a.cornell:
             cornell = run([*cli, "scenes/cornell_box.yaml", "--quiet", "--out", tmp / "c"], ROOT, env)
             cornell["record"] = json.loads((tmp / "c" / "render" / "noise_budget.json").read_text())
+    if runs:
+        show_main(a, runs, region)
+    if dof is not None:
+        (tu, ru), (ta, ra) = dof["uniform 144"], dof["adaptive"]
+        print(f"lab depth-of-field study: uniform 144 spp {tu:.0f} s, blur ratios {ru.min():.3f}-{ru.max():.3f} "
+              f"(median {np.median(ru):.3f}, {len(ru)} edges); adaptive {ta:.0f} s ({ta / tu:.3f}x), "
+              f"{ra.min():.3f}-{ra.max():.3f} (median {np.median(ra):.3f}, {len(ra)} edges)")
+    if cornell is not None:
+        show_cornell(cornell)
+
+
+def show_main(a, runs, region):
     print(f"{SCENE}, {a.views} views of 1280x960, {os.cpu_count()} cores, one run after the other")
     print(f"{'':<18} {'wall s':>7} {'render s':>9} {'Mrays':>7} {'Mrays/s':>8} {'corners px':>11} "
           f"{'proj px':>8} warnings")
@@ -137,16 +186,18 @@ def main():
         if n:
             print(f"  {name:<6} {int(n):9d} px  {spp / n:7.1f} spp  {128 / (spp / n):5.2f}x  {100 * met / n:6.2f} %")
     for line in ad["summary"].splitlines():
-        if line.startswith(("adaptive sampling", "time:")) or "max_spp" in line:
+        if line.startswith(("adaptive sampling", "time:", "corner noise")) or "their cap" in line:
             print("  " + line)
-    if cornell is not None:
-        recs = cornell["record"]["adaptive_per_view"].values()
-        pixels = sum(r["pixels"] for r in recs)
-        drawn = sum(r["samples"] + r["pilot_samples"] for r in recs)
-        met = sum(r["fraction_met"] * r["pixels"] for r in recs) / pixels
-        print(f"Cornell box: budget met in {100 * met:.2f} % of pixels with {drawn / (8192 * pixels):.3f}x the "
-              f"samples of uniform 8192 spp ({drawn / pixels:.0f} per pixel); render {cornell['render_s']:.1f} s at "
-              f"{cornell['rays'] / cornell['render_s'] / 1e6:.2f} Mrays/s")
+
+
+def show_cornell(cornell):
+    recs = cornell["record"]["adaptive_per_view"].values()
+    pixels = sum(r["pixels"] for r in recs)
+    drawn = sum(r["samples"] + r["pilot_samples"] for r in recs)
+    met = sum(r["fraction_met"] * r["pixels"] for r in recs) / pixels
+    print(f"Cornell box: budget met in {100 * met:.2f} % of pixels with {drawn / (8192 * pixels):.3f}x the "
+          f"samples of uniform 8192 spp ({drawn / pixels:.0f} per pixel); render {cornell['render_s']:.1f} s at "
+          f"{cornell['rays'] / cornell['render_s'] / 1e6:.2f} Mrays/s")
 
 
 if __name__ == "__main__":

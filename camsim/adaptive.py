@@ -30,8 +30,10 @@ order, and the per-pixel sums run one thread per pixel.
 
 What is reported (``record``): the samples per pixel (``spp_map``, in the estimate; the pilot's are counted
 apart), and the achieved ratio per pixel (``ratio_map``): measured where the pixel has two passes ((A - B)^2 / 4
-for their mean), for one pass of n the pilot's estimate x n_0 / n (independent of the value it describes), pooled
-over REPORT_WINDOW x REPORT_WINDOW pixels. A pixel meets the budget when its pooled ratio is <= alpha^2; those at
+for their mean), for one pass of n the pilot's estimate x n_0 / n (independent of the value it describes, but the
+one that chose the tier: a prediction, low where a pixel's need is near its tier's limit, by 17 % on a synthetic
+flat field whose need was 0.6 of a pass: tests/camsim/test_adaptive.py), pooled over REPORT_WINDOW x REPORT_WINDOW
+pixels. A pixel meets the budget when its pooled ratio is <= alpha^2; those at
 their cap that do not are counted. The two halves (``half_a``, ``half_b``; a single pass in both) let a
 calibration measure how much of its corner noise is the render's (``camsim.corner_noise``).
 """
