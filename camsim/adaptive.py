@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
-PILOT_STRIDE = 3
+PILOT_STRIDE = 2
 CHI2_1_MEDIAN = 0.454936  # median of chi^2 with one degree of freedom
 SIMILAR = 0.1       # pilot neighbours pool when their signals differ by at most this fraction
 REPORT_WINDOW = 5   # pooling window of the achieved ratio (pixels)
@@ -136,6 +136,38 @@ def _similar_pooled_ratio(var_e, signal, tolerance=SIMILAR):
     return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
 
 
+def _cell_range(grid, span):
+    """Per cell (the pixels between grid points i..i+1, j..j+1) the range max - min of ``grid`` [h, w] over the
+    span x span grid points from (i - (span - 2) / 2, j - ...) (span 2: the cell's four corners; 4: and the ring
+    of grid points around them), the image's edge repeated."""
+    lo = (span - 2) // 2
+    pad = np.pad(grid, ((lo, span - 1 - lo), (lo, span - 1 - lo)), mode="edge")
+    win = np.lib.stride_tricks.sliding_window_view(pad, (span, span))
+    return win.max(axis=(-1, -2)) - win.min(axis=(-1, -2))
+
+
+def step_need(mean_e, var_e, n0: int, alpha2: float):
+    """[h, w, C] the need, in passes of n_0, of a pixel that a sharp edge between pilot pixels crosses (an
+    in-focus edge is one pixel wide: it can lie between the grid points, which then both see flat regions).
+    A pixel straddling a step of S electrons has per-sample variance at most S^2 / 4 (a coverage p, p (1 - p) <=
+    1/4), so one pass of n_0 has ratio r <= S^2 / (4 n_0 B), B the cell's mean signal. A step is sharp when the
+    cell's four corners hold at least half the range of the 4 x 4 grid points around it (a defocused ramp spreads
+    its range over many cells, and its grid points measure its variance themselves); S is the corners' range less
+    three standard deviations of the pilot's noise."""
+    total = mean_e.sum(axis=-1)
+    sharp = _cell_range(total, 2) >= 0.5 * _cell_range(total, 4)
+    noise = 3 * np.sqrt(np.sum(var_e, axis=-1))  # the pilot mean's variance is var / 2: two corners' difference
+    need = np.zeros_like(mean_e)
+    for c in range(mean_e.shape[-1]):
+        s_e = np.maximum(_cell_range(mean_e[..., c], 2) - noise, 0.0)
+        corners = np.stack([np.pad(mean_e[..., c], ((0, 1), (0, 1)), mode="edge")[dy:dy + total.shape[0],
+                                                                                    dx:dx + total.shape[1]]
+                            for dy in (0, 1) for dx in (0, 1)])
+        b = corners.mean(axis=0)
+        need[..., c] = np.where(sharp & (b > 0), np.square(s_e) / (4 * n0 * np.where(b > 0, b, 1.0)), 0.0) / alpha2
+    return need
+
+
 def _corner_max(grid):
     """Each grid point's value raised to the largest of it and its neighbours right, below and diagonally: the
     pixels between grid points (PILOT_STRIDE = 2) then take the largest of the pilot pixels at their corners."""
@@ -184,8 +216,9 @@ def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max
     mean, var_pass = ((a + b) / 2).reshape(gshape), (np.square(a - b) / 2).reshape(gshape)
     k = np.asarray(electrons_per_unit(mean), dtype=np.float64)
     need_c = _similar_pooled_ratio(var_pass * k * k, mean * k) / alpha2
-    need = _recorded(_upsample(np.stack([_corner_max(need_c[..., c]) for c in range(gshape[-1])], -1), shape),
-                     channel_map)
+    need_c = np.maximum(np.stack([_corner_max(need_c[..., c]) for c in range(gshape[-1])], -1),
+                        step_need(mean * k, var_pass * k * k, n0, alpha2))
+    need = _recorded(_upsample(need_c, shape), channel_map)
     tiers = ladder(n0, max_spp if cap_map is None else max(max_spp, int(cap_map.max())), square)
     totals = np.array([p * n for p, n in tiers], dtype=np.float64)
     top_of = np.full(h * w, len(tiers) - 1) if cap_map is None else \

@@ -34,30 +34,36 @@ CORNER_RADIUS_PX = 12  # a board corner's detection reads this far (cornerSubPix
 PASS_SEED_STRIDE = 0x2545F49  # pass k of a view renders with its seed ^ (k x this): independent passes
 
 
-def render_view(mi, scene, request: keys.FilmRequest, targets: list[dict], scene_params=None):
-    """The film [H, W, C] of ``request`` in ``scene`` (whose camsim targets are ``targets``, as the scene was built
-    from): a single static render when nothing moves (the kernel without any time dependence), else the sum of
-    the sub-frame renders of its time window (1 when only the camera moves)."""
+def _sensors(mi, scene, request: keys.FilmRequest, targets: list[dict], scene_params=None):
+    """(sensor, seed) of each render whose films sum to ``request``'s: one static render when nothing moves (the
+    kernel without any time dependence), else one per sub-frame of its time window (1 when only the camera
+    moves), the moving targets placed at the sub-frame's middle while it renders (and back at 0 after)."""
     rq = request
     if rq.time is None:
-        return render.render(mi, scene, render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler,
-                                                           rq.irradiance_weight, unit_m=rq.unit_m), rq.seed)
+        yield render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler, rq.irradiance_weight,
+                                 unit_m=rq.unit_m), rq.seed
+        return
     moving = any(any(tg.get("velocity_m_per_s", (0.0, 0.0, 0.0))) for tg in targets)
-    windows = rq.time.shutter.subframe_windows(rq.time.subframes)
     scene_dict = {"targets": targets}
     if moving and scene_params is None:
         scene_params = mi.traverse(scene)
-    total = None
-    for k, window in enumerate(windows):
+    for k, window in enumerate(rq.time.shutter.subframe_windows(rq.time.subframes)):
         if moving:
             scene_builder.place_targets(mi, scene_params, scene_dict, 0.5 * (window[0] + window[1]))
-        sensor = render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler, rq.irradiance_weight,
-                                    motion=plugin_properties(rq.time.camera_motion, rq.time.shutter, window),
-                                    unit_m=rq.unit_m)
-        film = render.render(mi, scene, sensor, rq.seed if k == 0 else (rq.seed + 7919 * k) & 0x7FFFFFFF)
-        total = film if total is None else total + film
+        yield (render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler, rq.irradiance_weight,
+                                  motion=plugin_properties(rq.time.camera_motion, rq.time.shutter, window),
+                                  unit_m=rq.unit_m), rq.seed if k == 0 else (rq.seed + 7919 * k) & 0x7FFFFFFF)
     if moving:
         scene_builder.place_targets(mi, scene_params, scene_dict, 0.0)
+
+
+def render_view(mi, scene, request: keys.FilmRequest, targets: list[dict], scene_params=None):
+    """The film [H, W, C] of ``request`` in ``scene`` (whose camsim targets are ``targets``, as the scene was built
+    from): the sum of its renders (``_sensors``)."""
+    total = None
+    for sensor, seed in _sensors(mi, scene, request, targets, scene_params):
+        film = render.render(mi, scene, sensor, seed)
+        total = film if total is None else total + film
     return total
 
 
@@ -66,27 +72,10 @@ def render_view_pixels(mi, scene, request: keys.FilmRequest, targets: list[dict]
     those pixels only: ``renderer.wavefront``)."""
     from camsim.renderer import wavefront
 
-    rq = request
-    if rq.time is None:
-        sensor = render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler, rq.irradiance_weight,
-                                    unit_m=rq.unit_m)
-        return wavefront.render_pixels(mi, scene, sensor, pixels, rq.spp, rq.seed)
-    moving = any(any(tg.get("velocity_m_per_s", (0.0, 0.0, 0.0))) for tg in targets)
-    scene_dict = {"targets": targets}
-    if moving and scene_params is None:
-        scene_params = mi.traverse(scene)
     total = None
-    for k, window in enumerate(rq.time.shutter.subframe_windows(rq.time.subframes)):
-        if moving:
-            scene_builder.place_targets(mi, scene_params, scene_dict, 0.5 * (window[0] + window[1]))
-        sensor = render.make_sensor(mi, rq.lens, rq.R, rq.t, rq.bands, rq.spp, rq.sampler, rq.irradiance_weight,
-                                    motion=plugin_properties(rq.time.camera_motion, rq.time.shutter, window),
-                                    unit_m=rq.unit_m)
-        part = wavefront.render_pixels(mi, scene, sensor, pixels, rq.spp,
-                                       rq.seed if k == 0 else (rq.seed + 7919 * k) & 0x7FFFFFFF)
+    for sensor, seed in _sensors(mi, scene, request, targets, scene_params):
+        part = wavefront.render_pixels(mi, scene, sensor, pixels, request.spp, seed)
         total = part if total is None else total + part
-    if moving:
-        scene_builder.place_targets(mi, scene_params, scene_dict, 0.0)
     return total
 
 

@@ -110,7 +110,7 @@ def test_samples_follow_the_variance_and_the_budget_is_met():
     # the dark strip (c = 2 %): r = 30.8, N = 4930: the top tier too
     r_dark = K_E * WHITE * (1.25 - 0.02) / 16
     assert 16 * r_dark / 0.1 > 512 and np.median(spp[:, 42:50]) == rec["tiers_spp"][-1]
-    assert rec["samples"] == int(spp.sum()) and rec["pilot_samples"] == 2 * 16 * math.ceil(H / 3) * math.ceil(W / 3)
+    assert rec["samples"] == int(spp.sum()) and rec["pilot_samples"] == 2 * 16 * math.ceil(H / adaptive.PILOT_STRIDE) * math.ceil(W / adaptive.PILOT_STRIDE)
 
 
 def test_a_pixel_that_needs_few_samples_gets_few():

@@ -75,3 +75,26 @@ def test_the_allocation_settings_are_in_the_cache_key(mi, tmp_path):
         hits = stores.stats.hits
         capture.Camera(asm, mi, study.scene, store=stores).adaptive_film(lens, view.R, view.t, 3, 0.04)
         assert stores.stats.hits == hits, change  # a new render, not the first one's
+
+
+def test_a_moving_camera_is_sampled_over_its_shutter(mi):
+    # The camera pans at 200 deg/s (11 px of blur) during the 40 ms exposure under a rolling shutter: the
+    # adaptive film is the time average, as a uniform render of the same request is (within their Monte Carlo
+    # noise), and not the static film.
+    cfg = board_config(48)
+    cfg["render"].update(spp="auto", max_spp=64)
+    cfg["motion"] = {"camera": {"angular_velocity_deg_per_s": [0.0, 200.0, 0.0]}}
+    cfg["sensor"]["shutter"] = {"type": "rolling", "line_time_s": 2e-5}
+    study = Study(mi, cfg, pilot_spp=4, pilot_renders=1)
+    cam = capture.Camera(study.asm, mi, study.scene)
+    lens, view = study.asm.lens, study.view
+    t_exp = study.asm.cfg.sensor.exposure_time_s
+    moving = cam.adaptive_film(lens, view.R, view.t, 11, t_exp).film
+    request = capture.keys.film_request(study.asm.cfg, lens, view.R, view.t, study.asm.colour.bands, 256, 12, t_exp)
+    uniform = capture.render_view(mi, study.scene, request, capture.keys.scene_parts(study.asm.cfg)[0]["targets"])
+    static_cfg = board_config(48)
+    static_cfg["render"].update(spp="auto", max_spp=64)
+    static = Study(mi, static_cfg, pilot_spp=4, pilot_renders=1)
+    still = capture.Camera(static.asm, mi, static.scene).adaptive_film(lens, view.R, view.t, 11, t_exp).film
+    rel = lambda x, y: np.abs(x - y).mean() / y.mean()
+    assert rel(moving, uniform) < 0.02 < rel(still, uniform)
