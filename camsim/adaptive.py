@@ -13,8 +13,11 @@ least as 1 / N), c the channel it records through the CFA (every channel, the la
    with one degree of freedom (it scatters by 100 %). It is pooled, as the ratio of the sums of k V and of B,
    over the 3 x 3 pilot neighbours whose signal its noise or 10 % explains (``_similar_pooled_ratio``: a flat
    region pools nine, an edge the pixels of the same coverage along it), and each pixel takes the largest need
-   of the four pilot pixels at its cell's corners (``_corner_max``: the dilation that catches an edge between
-   pilot pixels). That costs 2 n_0 / PILOT_STRIDE^2 samples per pixel (3.6 for n_0 = 16).
+   of the four pilot pixels at its cell's corners (``_corner_max``: the dilation that catches a blurred edge
+   between pilot pixels). An in-focus edge is one pixel wide and can lie between the pilot pixels, which then both
+   see flat regions: a cell whose corners hold a sharp step gets the bound of a pixel straddling it
+   (``step_need``). That costs 2 n_0 / PILOT_STRIDE^2 samples per pixel (8 for n_0 = 16). Without the bound, on
+   every third pixel, 40 % of the default scene's edge pixels got 16 spp and the corners lost 0.004-0.01 px.
 2. Final (the estimate). Each pixel takes the smallest tier of ``ladder`` that meets its need, up to its cap
    (``render.max_spp``; with ``cap_map``, its own: ``render.corner_max_spp`` near a calibration board's corners,
    ``corner_caps``): single passes of n_0 to 4 n_0 (flat regions, whose variance stratification lowers faster than

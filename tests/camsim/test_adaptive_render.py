@@ -2,6 +2,7 @@
 uniform reference's at 16x the samples on flat, edge and dark pixels, where a stopping rule that keeps the
 samples it decided on is not; the allocation settings are part of the render cache's key."""
 import numpy as np
+import pytest
 
 import dataclasses
 
@@ -79,8 +80,9 @@ def test_the_allocation_settings_are_in_the_cache_key(mi, tmp_path):
 
 def test_a_moving_camera_is_sampled_over_its_shutter(mi):
     # The camera pans at 200 deg/s (11 px of blur) during the 40 ms exposure under a rolling shutter: the
-    # adaptive film is the time average, as a uniform render of the same request is (within their Monte Carlo
-    # noise), and not the static film.
+    # adaptive film (16-64 spp) is the time average, as a uniform render of the same request is: it differs from
+    # a 256-spp uniform render by about what a 64-spp uniform render does (their Monte Carlo noise), and from the
+    # static film by several times that.
     cfg = board_config(48)
     cfg["render"].update(spp="auto", max_spp=64)
     cfg["motion"] = {"camera": {"angular_velocity_deg_per_s": [0.0, 200.0, 0.0]}}
@@ -91,10 +93,14 @@ def test_a_moving_camera_is_sampled_over_its_shutter(mi):
     t_exp = study.asm.cfg.sensor.exposure_time_s
     moving = cam.adaptive_film(lens, view.R, view.t, 11, t_exp).film
     request = capture.keys.film_request(study.asm.cfg, lens, view.R, view.t, study.asm.colour.bands, 256, 12, t_exp)
-    uniform = capture.render_view(mi, study.scene, request, capture.keys.scene_parts(study.asm.cfg)[0]["targets"])
+    targets = capture.keys.scene_parts(study.asm.cfg)[0]["targets"]
+    uniform = capture.render_view(mi, study.scene, request, targets)
+    at_cap = capture.render_view(mi, study.scene, dataclasses.replace(request, spp=64, seed=13), targets)
     static_cfg = board_config(48)
     static_cfg["render"].update(spp="auto", max_spp=64)
     static = Study(mi, static_cfg, pilot_spp=4, pilot_renders=1)
     still = capture.Camera(static.asm, mi, static.scene).adaptive_film(lens, view.R, view.t, 11, t_exp).film
     rel = lambda x, y: np.abs(x - y).mean() / y.mean()
-    assert rel(moving, uniform) < 0.02 < rel(still, uniform)
+    noise = rel(at_cap, uniform)
+    assert rel(moving, uniform) < 1.5 * noise and rel(still, uniform) > 3 * noise
+    assert moving.mean() == pytest.approx(uniform.mean(), rel=0.01)  # the same light, blurred

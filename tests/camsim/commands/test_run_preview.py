@@ -34,7 +34,7 @@ def test_preview_is_marked_draft(tmp_path, capsys):
     assert "DRAFT (render.quality: draft" in (out / "report.html").read_text(encoding="utf-8")
     render = yaml.safe_load((out / "config.resolved.yaml").read_text())["render"]
     assert (render["quality"], render["spp"], render["noise_budget"]) == ("draft", 4, False)
-    assert render["max_spp"] == 338  # the scene's own keys stay
+    assert render["max_spp"] == _preview_scene()["render"]["max_spp"]  # the scene's own keys stay
     assert not (out / "render" / "noise_budget.json").exists()  # nothing measured
 
     final = _preview_scene()
