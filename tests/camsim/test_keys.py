@@ -43,7 +43,8 @@ STATIC_FREE = [r"sensor\.exposure_time_s", r"sensor\.shutter\..*", r"motion\.sub
 # Changes that keep the physics of every base: pose 0 of each looks along the z axis from a point on it, so its
 # look-at point moved along z, or its up vector scaled or tilted toward z, is the same pose; max_spp is a bound
 # of spp: auto, as is min_spp, and every base gives spp as a number.
-SAME_PHYSICS = [r"views\.poses\.0\.(look_at_m\.2|up\.[12])", r"views\.poses\.\d+\.up\.1", r"render\.(max|min)_spp"]
+SAME_PHYSICS = [r"views\.poses\.0\.(look_at_m\.2|up\.[12])", r"views\.poses\.\d+\.up\.1",
+                r"render\.(max|min|corner_max)_spp"]
 # Values a generic change cannot produce (free text, or a choice the default resolves to): the other value to try.
 ALTERNATES = {"sensor.cfa": "BGGR", "sensor.sensitivities": "Sigma SDMerill (NPL)", "illumination.illuminant": "A",
               "targets.0.illuminant": "A", "targets.1.illuminant": "A", "name": "other",
