@@ -213,7 +213,8 @@ class Camera:
 
     @property
     def budget(self) -> bool:
-        return self.cfg.render.noise_budget or self.cfg.render.spp == "auto"
+        """Two passes for a fixed spp (spp: auto has its own: ``adaptive_film``)."""
+        return self.cfg.render.noise_budget is not False
 
     @property
     def mid_grey_e(self) -> float:
