@@ -78,21 +78,30 @@ def detect_checkerboard(image: np.ndarray, pattern: tuple[int, int] = (9, 6), me
         found, corners = cv2.findChessboardCornersSB(img8, (nx, ny), flags=flags)
         if not found:
             found, corners = cv2.findChessboardCornersSB(img8, (nx, ny), flags=flags | NORMALIZE)
-        if found and sb_refine:
-            corners = refine_saddles(image, corners.reshape(-1, 2), subpix_half_window_px)
     else:
         found, corners = cv2.findChessboardCorners(img8, (nx, ny), flags=CLASSIC_FLAGS)
-        if found:
-            if subpix_half_window_px < 1:
-                raise ValueError(f"subpix_half_window_px must be >= 1, got {subpix_half_window_px}")
-            half = int(subpix_half_window_px)
-            refine_on = img8 if image.dtype == np.uint8 else image.astype(np.float32)
-            criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, subpix_max_iter, subpix_eps_px)
-            corners = cv2.cornerSubPix(refine_on, corners.reshape(-1, 1, 2).astype(np.float32),
-                                       (half, half), (-1, -1), criteria)
+    if found and (method == "classic" or sb_refine):
+        corners = refine_corners(image, corners, method, subpix_half_window_px=subpix_half_window_px,
+                                 subpix_eps_px=subpix_eps_px, subpix_max_iter=subpix_max_iter)
     if not found or corners is None or corners.size != 2 * nx * ny:
         return None
     return canonical_corner_order(corners.reshape(-1, 2).astype(np.float64), (nx, ny), image)
+
+
+def refine_corners(image: np.ndarray, corners: np.ndarray, method: str = "sb", *, subpix_half_window_px: int = 11,
+                   subpix_eps_px: float = 0.1, subpix_max_iter: int = 30) -> np.ndarray:
+    """The sub-pixel step of ``detect_checkerboard``'s ``method`` from the corners (N, 2) it starts at, in their
+    order: "sb" ``refine_saddles``, "classic" cornerSubPix on the original values (module docstring). Started at
+    one image's corners on another image of the same board, it measures how that image's differences move them."""
+    if method == "sb":
+        return refine_saddles(image, np.asarray(corners).reshape(-1, 2), subpix_half_window_px)
+    if subpix_half_window_px < 1:
+        raise ValueError(f"subpix_half_window_px must be >= 1, got {subpix_half_window_px}")
+    half = int(subpix_half_window_px)
+    refine_on = image if image.dtype == np.uint8 else image.astype(np.float32)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, subpix_max_iter, subpix_eps_px)
+    return cv2.cornerSubPix(refine_on, np.asarray(corners, dtype=np.float32).reshape(-1, 1, 2).copy(),
+                            (half, half), (-1, -1), criteria).reshape(-1, 2)
 
 
 def refine_saddles(image: np.ndarray, corners: np.ndarray, max_half_window_px: int = 11,

@@ -8,16 +8,22 @@ electrons per unit of film value in channel c (the camera equation, QE and the e
 r_c = k_c V_c / B_c (B_c the film value), and a pixel needs N >= n_0 r_c / alpha^2 samples (variance falling at
 least as 1 / N), c the channel it records through the CFA (every channel, the largest, without one).
 
-1. Pilot (decides, is not kept). Every ``PILOT_STRIDE``-th pixel in x and y renders two independent passes of
-   n_0 samples, A and B; per channel V = (A - B)^2 / 2, an unbiased estimate of one pass's variance but chi^2
-   with one degree of freedom (it scatters by 100 %). It is pooled, as the ratio of the sums of k V and of B,
-   over the 3 x 3 pilot neighbours whose signal its noise or 10 % explains (``_similar_pooled_ratio``: a flat
-   region pools nine, an edge the pixels of the same coverage along it), and each pixel takes the largest need
-   of the four pilot pixels at its cell's corners (``_corner_max``: the dilation that catches a blurred edge
-   between pilot pixels). An in-focus edge is one pixel wide and can lie between the pilot pixels, which then both
-   see flat regions: a cell whose corners hold a sharp step gets the bound of a pixel straddling it
-   (``step_need``). That costs 2 n_0 / PILOT_STRIDE^2 samples per pixel (8 for n_0 = 16). Without the bound, on
-   every third pixel, 40 % of the default scene's edge pixels got 16 spp and the corners lost 0.004-0.01 px.
+1. Pilot (decides, is not kept). Pilot pixels render two independent passes of n_0 samples, A and B; per
+   channel V = (A - B)^2 / 2, an unbiased estimate of one pass's variance but chi^2 with one degree of freedom
+   (it scatters by 100 %; a flat region's per-sample distribution has long tails besides, the wavelength's: one
+   pilot pixel's estimate reached 10x the mean). First every ``COARSE``-th pixel in x and y, then the pixels of
+   the ``PILOT_STRIDE`` grid between them only where the coarse points of the 3 x 3 around are not alike (an edge,
+   a ramp; ``_pilot``); elsewhere the coarse points stand for the grid. V is pooled, as the ratio of the sums of
+   k V and of B: over all FLAT_WINDOW x FLAT_WINDOW grid points where they are alike (a flat region, 25 degrees of
+   freedom), else over the 3 x 3 neighbours whose signal its noise or 10 % explains (``_similar_pooled_ratio``:
+   an edge pools the pixels of the same coverage along it). Each pixel takes the largest need of the four grid
+   points at its cell's corners (``_corner_max``: the dilation that catches a blurred edge between them). An
+   in-focus edge is one pixel wide and can lie between grid points, which then both see flat regions: a cell whose
+   corners hold a sharp step gets the bound of a pixel straddling it (``step_need``). A feature narrower than the
+   coarse grid's spacing that lies wholly between its points (a thin line in a flat region) is not seen: 16 spp
+   and reported as its surroundings. The pilot costs 2 n_0 / COARSE^2 samples per pixel (2 for n_0 = 16), and
+   2 n_0 / PILOT_STRIDE^2 (8) near edges. Without the step bound, on every third pixel, 40 % of the default
+   scene's edge pixels got 16 spp and the corners lost 0.004-0.01 px.
 2. Final (the estimate). Each pixel takes the smallest tier of ``ladder`` that meets its need, up to its cap
    (``render.max_spp``; with ``cap_map``, its own: ``render.corner_max_spp`` near a calibration board's corners,
    ``corner_caps``): single passes of n_0 to 4 n_0 (flat regions, whose variance stratification lowers faster than
@@ -32,25 +38,29 @@ Same config and seed, the same bytes: every pass has its own derived seed, every
 order, and the per-pixel sums run one thread per pixel.
 
 What is reported (``record``): the samples per pixel (``spp_map``, in the estimate; the pilot's are counted
-apart), and the achieved ratio per pixel (``ratio_map``): measured where the pixel has two passes ((A - B)^2 / 4
-for their mean), for one pass of n the pilot's estimate x n_0 / n (independent of the value it describes, but the
-one that chose the tier: a prediction, low where a pixel's need is near its tier's limit, by 17 % on a synthetic
-flat field whose need was 0.6 of a pass: tests/camsim/test_adaptive.py), pooled over REPORT_WINDOW x REPORT_WINDOW
-pixels. A pixel meets the budget when its pooled ratio is <= alpha^2; those at
-their cap that do not are counted. The two halves (``half_a``, ``half_b``; a single pass in both) let a
-calibration measure how much of its corner noise is the render's (``camsim.corner_noise``).
+apart), and the achieved ratio per pixel in the channel it records (``ratio_map``): measured where the pixel has
+two passes ((A - B)^2 / 4 for their mean), for one pass of n the pilot's pooled estimate of its cell x n_0 / n
+(independent of the value it describes, but the one that chose the tier: a prediction, low where a pixel's need is
+near its tier's limit, by 17 % on a synthetic flat field whose need was 0.6 of a pass:
+tests/camsim/test_adaptive.py), pooled over the pixels of a REPORT_WINDOW x REPORT_WINDOW window that record the same channel. A pixel meets the budget
+when its pooled ratio is <= alpha^2; those at their cap that do not are counted. The two halves (``half_a``,
+``half_b``; a single pass in both) let a calibration measure how much of its corner noise is the render's
+(``camsim.corner_noise``).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 from scipy import ndimage
 
 PILOT_STRIDE = 2
+COARSE = 4          # the pilot's first grid: every COARSE-th pixel (the PILOT_STRIDE grid only where it is needed)
 CHI2_1_MEDIAN = 0.454936  # median of chi^2 with one degree of freedom
 SIMILAR = 0.1       # pilot neighbours pool when their signals differ by at most this fraction
+FLAT_WINDOW = 5     # pilot points pooled where all of them are alike (a flat region)
 REPORT_WINDOW = 5   # pooling window of the achieved ratio (pixels)
 METHOD = "pilot-v1"  # the allocation's version, part of the render cache's key
 
@@ -94,11 +104,21 @@ def _sides(lo, hi, square):
         a = max(a + 1, round(a * 1.12)) if square else a * 1.12
 
 
-def _pooled_ratio(var_e, signal, size):
+def _box_mean(a, size: int, mode: str):
+    """[h, w, C] float32 the mean over size x size windows of each channel (scipy.ndimage.uniform_filter's,
+    ``mode`` "nearest" or "constant"; OpenCV's box filter, 10x faster)."""
+    border = cv2.BORDER_REPLICATE if mode == "nearest" else cv2.BORDER_CONSTANT
+    a = np.ascontiguousarray(a, dtype=np.float32)
+    box = lambda x: cv2.boxFilter(x, -1, (size, size), normalize=True, borderType=border)
+    if a.shape[-1] <= 4:
+        return box(a).reshape(a.shape)
+    return np.stack([box(a[..., c]) for c in range(a.shape[-1])], axis=-1)
+
+
+def _pooled_ratio(var_e, signal, size, mode="nearest"):
     """Per channel (window sum of var_e) / (window sum of signal) (both [h, w, C]): render variance over
-    shot-noise variance, 0 where nothing is lit."""
-    num = ndimage.uniform_filter(var_e, size=(size, size, 1), mode="nearest")
-    den = ndimage.uniform_filter(signal, size=(size, size, 1), mode="nearest")
+    shot-noise variance, 0 where nothing is lit (``mode``: scipy's, outside the image)."""
+    num, den = _box_mean(var_e, size, mode), _box_mean(signal, size, mode)
     # a window sum's rounding leaves a residue of the peak (float32: ~1e-7) where nothing is lit: unlit
     lit = den > 1e-5 * max(float(den.max()), 1e-30)
     return np.where(lit, num / np.where(lit, den, 1.0), 0.0)
@@ -112,7 +132,7 @@ def _recorded(ratio, channel_map):
     return np.take_along_axis(ratio, channel_map[..., None], axis=-1)[..., 0]
 
 
-def _similar_pooled_ratio(var_e, signal, tolerance=SIMILAR):
+def _similar_pooled_ratio(var_e, signal, tolerance=SIMILAR, where=None):
     """Per channel the pooled ratio sum var_e / sum signal over the 3 x 3 grid neighbours whose signal (all
     channels; electrons of the pilot's mean, whose variance is var_e / 2) differs from the centre's by at most
     ``tolerance`` of the larger or three standard deviations of the difference (the variance from the median of
@@ -120,33 +140,53 @@ def _similar_pooled_ratio(var_e, signal, tolerance=SIMILAR):
     shut out its own neighbours): flat regions pool nine pixels (a
     chi^2 of about nine degrees of freedom instead of one); at an edge, the pixels of the same coverage along
     it, not the flat pixels beside it (whose low ratio would dilute the edge's and whose own need would rise to
-    it)."""
-    total = signal.sum(axis=-1)
-    spread = ndimage.median_filter(var_e.sum(axis=-1) / 2, size=3, mode="nearest") / CHI2_1_MEDIAN
-    def pad(a, value=0.0):  # outside the image: no neighbour (NaN compares false)
+    it). ``where`` [h, w]: the grid points whose ratio is wanted (None: all; the others hold the flat pooling)."""
+    total, spread = signal.sum(axis=-1), _spread(var_e)
+    # Where all FLAT_WINDOW^2 neighbours are alike, pool them all: 25 degrees of freedom, not 9 (a flat region's
+    # per-sample distribution has long tails, the wavelength's: one pilot pixel's estimate reached 10x the mean)
+    alike = _alike(total, spread, FLAT_WINDOW, tolerance)
+    out = _pooled_ratio(var_e, signal, FLAT_WINDOW, mode="constant")
+    iy, ix = np.nonzero(~alike if where is None else ~alike & where)  # the others: their similar 3 x 3 neighbours, outside the image none
+
+    def pad(a, value=0.0):
         return np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), constant_values=value)
 
-    pv, ps, pt, pd = pad(var_e), pad(signal), pad(total, np.nan), pad(spread)
-    h, w = total.shape
-    num, den = np.zeros_like(var_e), np.zeros_like(signal)
+    pv, ps, pt, pd = pad(var_e), pad(signal), pad(total, np.nan), pad(spread)  # NaN compares false
+    centre, centre_spread = total[iy, ix], spread[iy, ix]
+    num = np.zeros((len(iy), var_e.shape[-1]), var_e.dtype)
+    den = np.zeros_like(num)
     for dy in range(3):
         for dx in range(3):
-            t = pt[dy:dy + h, dx:dx + w]
-            bound = tolerance * np.maximum(t, total) + 3 * np.sqrt(2 * np.maximum(pd[dy:dy + h, dx:dx + w], spread))
-            near = (np.abs(t - total) <= bound)[..., None]
-            num += np.where(near, pv[dy:dy + h, dx:dx + w], 0.0)
-            den += np.where(near, ps[dy:dy + h, dx:dx + w], 0.0)
-    return np.where(den > 0, num / np.where(den > 0, den, 1.0), 0.0)
+            y, x = iy + dy, ix + dx
+            t = pt[y, x]
+            bound = tolerance * np.maximum(t, centre) + 3 * np.sqrt(2 * np.maximum(pd[y, x], centre_spread))
+            near = (np.abs(t - centre) <= bound)[:, None]
+            num += pv[y, x] * near
+            den += ps[y, x] * near
+    out[iy, ix] = np.where(den > 0, num / np.where(den > 0, den, 1), 0)
+    return out
+
+
+def _spread(var_e):
+    """[h, w] the variance of the pilot's mean signal (all channels: var_e / 2), robustly: the 3 x 3 median of
+    the estimates over chi^2_1's median."""
+    return ndimage.median_filter(var_e.sum(axis=-1) / 2, size=3, mode="nearest") / CHI2_1_MEDIAN
+
+
+def _alike(total, spread, size: int, tolerance=SIMILAR):
+    """[h, w] whether the size x size grid points around each hold one signal: their range within ``tolerance``
+    of the largest or three standard deviations of a difference (``_similar_pooled_ratio``'s test)."""
+    hi, lo = ndimage.maximum_filter(total, size, mode="nearest"), ndimage.minimum_filter(total, size, mode="nearest")
+    return hi - lo <= tolerance * hi + 3 * np.sqrt(2 * ndimage.maximum_filter(spread, size, mode="nearest"))
 
 
 def _cell_range(grid, span):
     """Per cell (the pixels between grid points i..i+1, j..j+1) the range max - min of ``grid`` [h, w] over the
     span x span grid points from (i - (span - 2) / 2, j - ...) (span 2: the cell's four corners; 4: and the ring
     of grid points around them), the image's edge repeated."""
-    lo = (span - 2) // 2
-    pad = np.pad(grid, ((lo, span - 1 - lo), (lo, span - 1 - lo)), mode="edge")
-    win = np.lib.stride_tricks.sliding_window_view(pad, (span, span))
-    return win.max(axis=(-1, -2)) - win.min(axis=(-1, -2))
+    # scipy's even window of origin -1 reaches from -(span - 2) / 2 to span / 2 (checked against the windows)
+    return (ndimage.maximum_filter(grid, size=span, mode="nearest", origin=-1) -
+            ndimage.minimum_filter(grid, size=span, mode="nearest", origin=-1))
 
 
 def step_need(mean_e, var_e, n0: int, alpha2: float):
@@ -163,10 +203,7 @@ def step_need(mean_e, var_e, n0: int, alpha2: float):
     need = np.zeros_like(mean_e)
     for c in range(mean_e.shape[-1]):
         s_e = np.maximum(_cell_range(mean_e[..., c], 2) - noise, 0.0)
-        corners = np.stack([np.pad(mean_e[..., c], ((0, 1), (0, 1)), mode="edge")[dy:dy + total.shape[0],
-                                                                                    dx:dx + total.shape[1]]
-                            for dy in (0, 1) for dx in (0, 1)])
-        b = corners.mean(axis=0)
+        b = ndimage.uniform_filter(mean_e[..., c], size=2, mode="nearest", origin=-1)  # the cell's corners' mean
         need[..., c] = np.where(sharp & (b > 0), np.square(s_e) / (4 * n0 * np.where(b > 0, b, 1.0)), 0.0) / alpha2
     return need
 
@@ -197,9 +234,63 @@ def corner_caps(shape, corners_px, radius_px: float, max_spp: int, corner_max_sp
     return caps
 
 
-def _upsample(grid, shape):
+def _upsample(grid, shape, factor=PILOT_STRIDE):
     h, w = shape
-    return grid.repeat(PILOT_STRIDE, 0).repeat(PILOT_STRIDE, 1)[:h, :w]
+    return grid.repeat(factor, 0).repeat(factor, 1)[:h, :w]
+
+
+def _pilot(render_pixels, shape, n0: int, seeds, electrons_per_unit):
+    """The pilot on the grid of every PILOT_STRIDE-th pixel (module docstring, step 1): (mean [h, w, C], one
+    pass's variance [h, w, C], its pooled ratio [h, w, C], k [C], pilot samples). Two passes of n_0 on every
+    COARSE-th pixel first; the grid points between them only where the coarse points around are not alike (3 x
+    3): elsewhere the coarse points' values stand for them and their flat pooling (FLAT_WINDOW^2 coarse points)
+    gives the ratio."""
+    h, w = shape
+
+    def passes(ys, xs, name):
+        pixels = (ys * w + xs).ravel().astype(np.uint32)
+        a, b = render_pixels(pixels, n0, seeds(f"{name}_a")), render_pixels(pixels, n0, seeds(f"{name}_b"))
+        return (a + b) * np.float32(0.5), np.square(a - b) * np.float32(0.5), len(pixels)
+
+    cy, cx = np.mgrid[0:h:COARSE, 0:w:COARSE]
+    mean_c, var_c, n_coarse = passes(cy, cx, "pilot")
+    mean_c, var_c = mean_c.reshape(cy.shape + (-1,)), var_c.reshape(cy.shape + (-1,))
+    k = np.asarray(electrons_per_unit(mean_c), dtype=np.float32)
+    busy_c = ~_alike((mean_c * k).sum(axis=-1), _spread(var_c * k * k), 3)
+    fine = (-(-h // PILOT_STRIDE), -(-w // PILOT_STRIDE))
+    up = COARSE // PILOT_STRIDE
+    busy = _upsample(_corner_max(busy_c.astype(np.uint8)), fine, up).astype(bool)
+    mean, var = _upsample(mean_c, fine, up).copy(), _upsample(var_c, fine, up).copy()
+    gy, gx = np.mgrid[0:fine[0], 0:fine[1]]
+    todo = busy & ((gy % up != 0) | (gx % up != 0))
+    m, v, n_fine = passes(PILOT_STRIDE * gy[todo], PILOT_STRIDE * gx[todo], "pilot_fine")
+    mean[todo], var[todo] = m, v
+    pooled = np.where(busy[..., None], _similar_pooled_ratio(var * k * k, mean * k, where=busy),
+                      _upsample(_similar_pooled_ratio(var_c * k * k, mean_c * k), fine, up))
+    return mean, var, pooled, k, 2 * n0 * (n_coarse + n_fine)
+
+
+def _achieved_ratio(half_a, half_b, film, pooled, spp_map, two, k, n0: int, channel_map):
+    """[H, W] float32 the render variance / shot-noise variance each pixel achieved in the channel it records
+    (module docstring, "What is reported"), pooled over REPORT_WINDOW^2 pixels that record the same channel
+    (their tiers were its need). Two passes measure their mean's variance, (A - B)^2 / 4; one pass of n takes the
+    pilot's pooled ratio of its cell (``pooled`` [H, W, C]) x n_0 / n, as a variance ratio x film / k."""
+    if channel_map is None:
+        pick, k = (lambda a: a), k.astype(np.float32)
+    else:  # only the recorded channel: [H, W, 1]
+        pick, k = (lambda a: np.take_along_axis(a, channel_map[..., None], axis=-1)), \
+            k.astype(np.float32)[channel_map][..., None]
+    a, b, f = pick(half_a), pick(half_b), pick(film)
+    per_k = np.float32(n0) / np.maximum(spp_map, 1).astype(np.float32)[..., None] / np.where(k > 0, k, 1)
+    achieved = np.where(two[..., None], np.square(a - b) * np.float32(0.25), pick(pooled) * per_k * f)
+    var_e, signal = achieved * (k * k), f * k
+    if channel_map is None:
+        return _pooled_ratio(var_e, signal, REPORT_WINDOW).max(axis=-1).astype(np.float32)
+    ratio = np.zeros(channel_map.shape, np.float32)
+    for c in range(film.shape[-1]):
+        mine = (channel_map == c)[..., None]
+        ratio = np.where(mine[..., 0], _pooled_ratio(var_e * mine, signal * mine, REPORT_WINDOW)[..., 0], ratio)
+    return ratio
 
 
 def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max_spp: int, seeds,
@@ -211,24 +302,17 @@ def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max
     square counts (multijitter); ``cap_map`` [H, W] each pixel's own most samples (None: ``max_spp`` for all).
     """
     h, w = shape
-    gy, gx = np.mgrid[0:h:PILOT_STRIDE, 0:w:PILOT_STRIDE]
-    grid = (gy * w + gx).ravel().astype(np.uint32)
-    a = render_pixels(grid, n0, seeds("pilot_a")).astype(np.float64)
-    b = render_pixels(grid, n0, seeds("pilot_b")).astype(np.float64)
-    gshape = gy.shape + (a.shape[-1],)
-    mean, var_pass = ((a + b) / 2).reshape(gshape), (np.square(a - b) / 2).reshape(gshape)
-    k = np.asarray(electrons_per_unit(mean), dtype=np.float64)
-    need_c = _similar_pooled_ratio(var_pass * k * k, mean * k) / alpha2
-    need_c = np.maximum(np.stack([_corner_max(need_c[..., c]) for c in range(gshape[-1])], -1),
+    mean, var_pass, pooled, k, pilot_samples = _pilot(render_pixels, shape, n0, seeds, electrons_per_unit)
+    channels = mean.shape[-1]
+    need_c = np.maximum(np.stack([_corner_max(pooled[..., c] / alpha2) for c in range(channels)], -1),
                         step_need(mean * k, var_pass * k * k, n0, alpha2))
-    need = _recorded(_upsample(need_c, shape), channel_map)
+    need = _recorded(_upsample(need_c.astype(np.float32), shape), channel_map)
     tiers = ladder(n0, max_spp if cap_map is None else max(max_spp, int(cap_map.max())), square)
     totals = np.array([p * n for p, n in tiers], dtype=np.float64)
     top_of = np.full(h * w, len(tiers) - 1) if cap_map is None else \
         np.maximum(np.searchsorted(totals, cap_map.ravel(), side="right") - 1, 0)
     tier_of = np.minimum(np.searchsorted(totals / n0, need.ravel(), side="left"), top_of)
 
-    channels = gshape[-1]
     half_a = np.zeros((h * w, channels), np.float32)
     half_b = np.zeros((h * w, channels), np.float32)
     spp_map = np.zeros(h * w, np.uint32)
@@ -248,18 +332,13 @@ def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max
     half_a, half_b, film = half_a.reshape(shape3), half_b.reshape(shape3), film.reshape(shape3)
     spp_map, two = spp_map.reshape(h, w), (np.array([p for p, _ in tiers]) == 2)[tier_of].reshape(h, w)
 
-    # Achieved: two passes measure their mean's variance; one pass of n takes the pilot's of n_0 x n_0 / n.
-    achieved = np.square(half_a - half_b) * np.float32(0.25)
-    achieved[~two] = (_upsample(var_pass.astype(np.float32), shape) *
-                      (np.float32(n0) / np.maximum(spp_map, 1).astype(np.float32))[..., None])[~two]
-    k32 = k.astype(np.float32)
-    ratio = _recorded(_pooled_ratio(achieved * (k32 * k32), film * k32, REPORT_WINDOW), channel_map).astype(np.float32)
+    ratio = _achieved_ratio(half_a, half_b, film, _upsample(pooled, shape), spp_map, two, k, n0, channel_map)
     met = ratio <= alpha2
     unmet = (tier_of.reshape(h, w) == top_of.reshape(h, w)) & ~met
     record = {"alpha2": alpha2, "base_pass_spp": n0, "pixels": int(h * w), "tiers_spp": [p * n for p, n in tiers],
-              "cap_spp": sorted({int(v) for v in np.unique(totals[top_of])}),
+              "cap_spp": [int(totals[j]) for j in np.flatnonzero(np.bincount(top_of, minlength=len(tiers)))],
               "spp_mean": float(spp_map.mean()), "spp_max": int(spp_map.max()),
-              "samples": int(samples), "pilot_samples": int(2 * n0 * len(grid)),
+              "samples": int(samples), "pilot_samples": int(pilot_samples),
               "fraction_met": float(met.mean()), "worst_ratio": float(ratio.max()),
               "hit_max_unmet": int(unmet.sum()),
               "unmet_ratio_median": float(np.median(ratio[unmet])) if unmet.any() else 0.0,

@@ -12,6 +12,11 @@ the corner positions' scatter, each from a pair of detections that differ in one
   estimate is of the noise the edges carry (near the corners, the pixels their detection reads).
 * sensor: the film exposed twice with independent sensor noise: sigma_sensor = rms|c_1 - c_2| / sqrt(2).
 
+c_A, c_B and c_2 are the detector's sub-pixel step (``calibrate.detect.refine_corners``) started at the view's
+own detected corners c_1: the coarse detection does not move a refined corner (it converges to the image's
+saddle point: on a default-scene view the two agree within 6e-5 px, and the noise estimates within 1e-6 px), and
+skipping it takes the three detections from 0.62 s to 0.016 s a view.
+
 rms is over the corners of the 2D distance (as the corners' RMS distance from the truth's projection). The
 render's share is below the sensor's own when sigma_render < sigma_sensor: the run says so per view.
 """
@@ -22,7 +27,7 @@ import math
 
 import numpy as np
 
-from camsim.calibrate.detect import detect_checkerboard
+from camsim.calibrate.detect import refine_corners
 
 from . import seeds
 
@@ -40,20 +45,20 @@ def _rms(d) -> float:
 
 
 def view_corner_noise(asm, index: int, film, halves, exposure_time_s: float, first_corners) -> dict | None:
-    """{"render_px", "sensor_px"} of one view (module docstring), None when the board is not found in every
-    image. ``first_corners``: the corners of the view's own frame (the film with its own sensor draws)."""
+    """{"render_px", "sensor_px"} of one view (module docstring), None when the board was not found in the view.
+    ``first_corners``: the corners of the view's own frame (the film with its own sensor draws)."""
     cfg = asm.cfg
     quiet = dataclasses.replace(asm.sensor, shot_noise=False, dark_noise=False, read_noise=False)
+
+    if first_corners is None:
+        return None
 
     def corners(integrals, sensor, stream):
         frame = sensor.expose(integrals, asm.colour.band_scale, asm.lens.irradiance_factor, exposure_time_s,
                               seeds.stage_rng(cfg.seed, "sensor", index, stream), keep_electrons_mean=False,
                               threads=1)
-        return detect_checkerboard(gray16(asm.develop(frame)), tuple(asm.board.inner_corners),
-                                   cfg.calibration.detector)
+        return refine_corners(gray16(asm.develop(frame)), first_corners, cfg.calibration.detector)
 
-    found = [corners(halves[0], quiet, 0), corners(halves[1], quiet, 0), corners(film, asm.sensor, SECOND_DRAWS)]
-    if first_corners is None or any(c is None for c in found):
-        return None
-    a, b, second = found
+    a, b = corners(halves[0], quiet, 0), corners(halves[1], quiet, 0)
+    second = corners(film, asm.sensor, SECOND_DRAWS)
     return {"render_px": _rms(a - b) / 2, "sensor_px": _rms(first_corners - second) / math.sqrt(2)}

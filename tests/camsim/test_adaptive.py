@@ -104,13 +104,16 @@ def test_samples_follow_the_variance_and_the_budget_is_met():
     # (the pilot's pooled estimate of r scatters as chi^2 with about nine degrees of freedom: a few per cent of
     # the pixels draw a lower tier)
     assert 16 * r16 / 0.1 > 512 and np.mean(spp[:, 2:22] == rec["tiers_spp"][-1]) > 0.9
-    # black (c = 0): no variance, tier 0, from two pilot cells (6 px) beside the dark strip (the pilot's pooling
-    # takes in a neighbour whose difference its noise explains, and each pixel the largest of its cell's corners)
-    assert np.all(spp[:, 58:] == 16)
+    # black (c = 0): no variance, tier 0, from 8 px beside the dark strip (the dark strip's 8 e- are within the
+    # pilot's noise of black: the flat pooling of 5 x 5 coarse points, 4 px apart, takes in the strip two of them
+    # away, and each pixel the largest of its cell's corners)
+    assert np.all(spp[:, 60:] == 16)
     # the dark strip (c = 2 %): r = 30.8, N = 4930: the top tier too
     r_dark = K_E * WHITE * (1.25 - 0.02) / 16
     assert 16 * r_dark / 0.1 > 512 and np.median(spp[:, 42:50]) == rec["tiers_spp"][-1]
-    assert rec["samples"] == int(spp.sum()) and rec["pilot_samples"] == 2 * 16 * math.ceil(H / adaptive.PILOT_STRIDE) * math.ceil(W / adaptive.PILOT_STRIDE)
+    # the pilot: every 4th pixel, and every 2nd where the coarse points around differ (the ramp and the strip)
+    coarse, fine = (2 * 16 * math.ceil(H / s) * math.ceil(W / s) for s in (adaptive.COARSE, adaptive.PILOT_STRIDE))
+    assert rec["samples"] == int(spp.sum()) and coarse < rec["pilot_samples"] < fine
 
 
 def test_a_pixel_that_needs_few_samples_gets_few():

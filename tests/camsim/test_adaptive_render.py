@@ -29,7 +29,9 @@ def test_adaptive_mean_is_the_uniform_reference_where_keeping_the_pilot_is_biase
     study = _study(mi)
     cam = capture.Camera(study.asm, mi, study.scene)
     lens, view = study.asm.lens, study.view
-    t_exp = study.asm.cfg.sensor.exposure_time_s
+    # A short exposure (the white squares ~2.5e4 e-), at which the flat pixels' need is below the cap and the
+    # allocation varies from pixel to pixel (at the scene's own, ~10^7 e-, nearly every pixel sits at its cap)
+    t_exp = 6e-5
     results = [cam.adaptive_film(lens, view.R, view.t, s, t_exp) for s in seed_list("test", 12, salt=26)]
     spp_mean = np.mean([r.record["spp_mean"] for r in results])
     assert 16 < spp_mean < 128  # it did allocate: more than its floor, less than its cap on average
