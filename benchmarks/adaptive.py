@@ -1,13 +1,15 @@
 """Adaptive sampling (``render.spp: auto``, camsim/adaptive.py) against uniform sampling, same machine, one run.
 
-Main job: ``camsim run`` of the default scene three ways, each in a fresh process, one after the other:
+Main job: ``camsim run`` of the default scene, each run in a fresh process, one after the other:
   * baseline: the commit ``--baseline`` (default 4f4d3d9: 128 spp everywhere, the default the issue measured),
     exported with ``git archive`` (benchmarks/main_job.py);
-  * uniform: this checkout with render.spp 128 (two passes of 64, multijitter: today's sampler, uniform);
-  * adaptive: this checkout as shipped (spp: auto).
-For each: wall and render time, camera rays drawn and Mrays/s (the baseline's rays are views x pixels x spp),
-the corners' RMS distance from the truth's projection, the estimate's projection error vs truth, warnings; then
-render-time ratios adaptive / baseline and adaptive / uniform. Per region of the adaptive run's views (flat:
+  * adaptive: this checkout as shipped (spp: auto);
+  * with ``--uniform``: this checkout with render.spp 128 (two passes of 64, multijitter: today's sampler).
+in the order baseline, adaptive, [uniform,] adaptive, baseline: a machine's speed drifts (the same kernel ran at
+6.2 Mrays/s at noon and 4.4 an hour later on one machine), and the mirrored order cancels a steady drift from the
+ratio of the summed times. For each run: wall and render time, camera rays drawn and Mrays/s (the baseline's rays
+are views x pixels x spp), the corners' RMS distance from the truth's projection, the estimate's projection error
+vs truth, warnings; then render-time ratios adaptive / baseline (and / uniform) of the summed times. Per region of the adaptive run's views (flat:
 the 7 x 7 neighbourhood within 2 % of the view's white; edges: a 3 x 3 step over 30 %; dark: flat and below 10 %
 of white), the samples per pixel (the pilot's share added) against the uniform 128, and the fraction of pixels
 whose render variance met the budget.
@@ -20,7 +22,8 @@ Cornell box (``--cornell``): scenes/cornell_box.yaml as shipped (spp: auto, path
 fraction of pixels that met the budget and the samples drawn against uniform 8192 spp (8192 x pixels, the
 count the uniform render would draw).
 
-    python benchmarks/adaptive.py [--views 20] [--baseline 4f4d3d9] [--no-baseline] [--no-main] [--cornell] [--dof]
+    python benchmarks/adaptive.py [--views 20] [--baseline 4f4d3d9] [--no-baseline] [--uniform] [--no-main]
+                                  [--cornell] [--dof]
 """
 from __future__ import annotations
 
@@ -52,7 +55,7 @@ def run(cmd, cwd, env) -> dict:
         sys.exit(2)
     out = proc.stdout
     find = lambda pattern: (float(m.group(1)) if (m := re.search(pattern, out)) else float("nan"))
-    return {"wall_s": wall, "render_s": find(r"time: render ([0-9.]+) s"),
+    return {"started": t0, "wall_s": wall, "render_s": find(r"time: render ([0-9.]+) s"),
             "rays": find(r"\(([0-9.e+]+) M camera rays\)") * 1e6,
             "corners_px": find(r"RMS distance of detected corners from the truth's projection: ([0-9.]+) px"),
             "projection_px": find(r"projection RMS estimate vs truth over the image \(same camera-frame ray\): "
@@ -127,7 +130,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--views", type=int, default=20, help="views of the default scene (20 as shipped)")
     ap.add_argument("--baseline", default="4f4d3d9")
-    ap.add_argument("--no-baseline", action="store_true", help="skip the baseline commit's run")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the baseline commit's runs")
+    ap.add_argument("--uniform", action="store_true", help="also this checkout at uniform 128 spp")
     ap.add_argument("--no-main", action="store_true", help="skip the main job's runs")
     ap.add_argument("--cornell", action="store_true", help="also the path-traced Cornell box")
     ap.add_argument("--dof", action="store_true", help="also the lab depth-of-field study")
@@ -137,19 +141,23 @@ def main():
     with tempfile.TemporaryDirectory(prefix="camsim-adaptive-") as tmp:
         tmp = Path(tmp)
         runs, region, dof = {}, None, None
-        if not a.no_main and not a.no_baseline:
-            tree = export(a.baseline, tmp / "baseline")
-            scene = scene_with(tree / "scene.yaml", a.views, tree)
-            runs[f"baseline {a.baseline}"] = run([*cli, scene, "--quiet", "--out", tmp / "b"], tree,
-                                                 {**env, "PYTHONPATH": str(tmp / "baseline" / "site")})
-            runs[f"baseline {a.baseline}"]["rays"] = a.views * 1280 * 960 * 128
         if not a.no_main:
-            runs["uniform 128"] = run([*cli, scene_with(tmp / "u.yaml", a.views, spp=128, max_spp=None,
-                                                                 corner_max_spp=None), "--quiet",
-                                       "--out", tmp / "u"], ROOT, env)
-            runs["adaptive"] = run([*cli, scene_with(tmp / "a.yaml", a.views), "--quiet", "--out", tmp / "a"], ROOT,
-                                   env)
-            region = regions(tmp / "a")
+            order = (["baseline"] if not a.no_baseline else []) + ["adaptive"] + (["uniform"] if a.uniform else [])
+            tree = None if a.no_baseline else export(a.baseline, tmp / "baseline")
+            # mirrored: baseline adaptive adaptive baseline; the uniform run (12 min for 20 views) once, between
+            for k, which in enumerate(order + order[::-1][1 if a.uniform else 0:]):
+                out = tmp / f"{which}{k}"
+                if which == "baseline":
+                    r = run([*cli, scene_with(tree / "scene.yaml", a.views, tree), "--quiet", "--out", out], tree,
+                            {**env, "PYTHONPATH": str(tmp / "baseline" / "site")})
+                    r["rays"] = a.views * 1280 * 960 * 128
+                elif which == "uniform":
+                    r = run([*cli, scene_with(tmp / "u.yaml", a.views, spp=128, max_spp=None, corner_max_spp=None),
+                             "--quiet", "--out", out], ROOT, env)
+                else:
+                    r = run([*cli, scene_with(tmp / "a.yaml", a.views), "--quiet", "--out", out], ROOT, env)
+                    region = region or regions(out)
+                runs.setdefault(which, []).append(r)
         if a.dof:
             dof = dof_lab(tmp, env, cli)
         cornell = None
@@ -168,24 +176,27 @@ def main():
 
 
 def show_main(a, runs, region):
-    print(f"{SCENE}, {a.views} views of 1280x960, {os.cpu_count()} cores, one run after the other")
+    print(f"{SCENE}, {a.views} views of 1280x960, {os.cpu_count()} cores, one run after the other, in this order")
     print(f"{'':<18} {'wall s':>7} {'render s':>9} {'Mrays':>7} {'Mrays/s':>8} {'corners px':>11} "
           f"{'proj px':>8} warnings")
-    for label, r in runs.items():
-        print(f"{label:<18} {r['wall_s']:7.1f} {r['render_s']:9.1f} {r['rays'] / 1e6:7.0f} "
+    rows = sorted(((k, label, r) for label, rs in runs.items() for k, r in enumerate(rs)),
+                  key=lambda x: x[2]["started"])
+    for k, label, r in rows:
+        name = label if label == "uniform" else f"{label} {a.baseline}" if label == "baseline" else label
+        print(f"{name + f' ({k + 1})':<18} {r['wall_s']:7.1f} {r['render_s']:9.1f} {r['rays'] / 1e6:7.0f} "
               f"{r['rays'] / r['render_s'] / 1e6:8.2f} {r['corners_px']:11.4f} {r['projection_px']:8.4f} "
               f"{len(r['warnings'])}")
-    ad = runs["adaptive"]
-    for label, r in runs.items():
+    total = {label: (sum(r["render_s"] for r in rs), sum(r["rays"] for r in rs)) for label, rs in runs.items()}
+    ad = total["adaptive"]
+    for label, (t, rays) in total.items():
         if label != "adaptive":
-            print(f"render time adaptive / {label}: {ad['render_s'] / r['render_s']:.3f} "
-                  f"(rays {ad['rays'] / r['rays']:.3f})")
+            print(f"render time adaptive / {label} (summed over their runs): {ad[0] / t:.3f} (rays {ad[1] / rays:.3f})")
     print("adaptive run, per region (all views): pixels, samples per pixel with the pilot's, x fewer than 128, "
           "budget met")
     for name, (n, spp, met) in region.items():
         if n:
             print(f"  {name:<6} {int(n):9d} px  {spp / n:7.1f} spp  {128 / (spp / n):5.2f}x  {100 * met / n:6.2f} %")
-    for line in ad["summary"].splitlines():
+    for line in runs["adaptive"][0]["summary"].splitlines():
         if line.startswith(("adaptive sampling", "time:", "corner noise")) or "their cap" in line:
             print("  " + line)
 

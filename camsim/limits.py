@@ -95,7 +95,7 @@ def journal_needed(cfg, channels: int, views: int) -> int:
     from .keys import time_matters
 
     w, h = cfg.camera.resolution
-    budget = cfg.render.noise_budget or cfg.render.spp == "auto"
+    budget = cfg.render.noise_budget  # spp: auto requires it (config.root)
     films = (3 if cfg.render.spp == "auto" else 2 if budget else 1) * \
         (2 if cfg.sensor.auto_exposure is not None and time_matters(cfg) else 1)
     per_pixel = 4 * channels * films + TRUTH_BYTES_PER_PIXEL * cfg.writes_truth_maps + 8 * (cfg.render.spp == "auto")

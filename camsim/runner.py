@@ -103,12 +103,20 @@ class ViewOutput:
 
 
 def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly, index: int, name: str, integrals,
-                  exposure_time_s: float, per_channel: bool, chart_polygons=None, halves=None) -> ViewOutput:
+                  exposure_time_s: float, per_channel: bool, chart_polygons=None, halves=None,
+                  adaptive=None) -> ViewOutput:
     """Expose, develop and write one view, and find the board in it: all of it numpy, OpenCV and encoders that
     release the GIL, so it runs on a worker thread while the next view renders. ``halves``: spp: auto's two half
-    films, for the render's share of the corner noise (``camsim.corner_noise``)."""
+    films, for the render's share of the corner noise (``camsim.corner_noise``); ``adaptive``: its
+    ``AdaptiveFilm``, whose samples and ratio maps it writes."""
     t0 = time.perf_counter()
     cfg = asm.cfg
+    if adaptive is not None:
+        sensor_io.write_exr(staging / "render" / f"{name}_samples.exr",
+                            np.stack([adaptive.spp_map.astype(np.float32), adaptive.ratio_map], axis=-1),
+                            ("spp", "budget_ratio"),
+                            attributes={"camsim": "spp: samples per pixel in the estimate; budget_ratio: render "
+                                                  "variance / photon shot-noise variance achieved, pooled 5x5"})
     # One noise thread: the run's parallelism is the worker threads and the render (same draws for any count).
     frame = camera.expose(integrals, asm.lens, exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", index),
                           keep_electrons_mean=False, threads=1)
@@ -261,12 +269,6 @@ def _render_view(staging: Path, asm: assemble.Assembly, camera, i: int, view, sc
     if cfg.scene is not None:
         scene_record.setdefault("brightest_luminance_cd_m2", {})[view.name] = \
             camera.brightest_luminance(lens, view.R, view.t, seeds.render_seed(cfg.seed, i), exposure_time_s)
-    if cfg.render.spp == "auto":
-        af = camera.last_adaptive
-        sensor_io.write_exr(staging / "render" / f"{view.name}_samples.exr",
-                            np.stack([af.spp_map.astype(np.float32), af.ratio_map], axis=-1), ("spp", "budget_ratio"),
-                            attributes={"camsim": "spp: samples per pixel in the estimate; budget_ratio: render "
-                                                  "variance / photon shot-noise variance achieved, pooled 5x5"})
     if cfg.writes_truth_maps:
         truth_maps.write_truth_exr(staging / "truth" / f"{view.name}_truth.exr",
                                    camera.truth_maps(lens, view.R, view.t))
@@ -296,13 +298,13 @@ def _render_and_expose(staging, asm, camera, chart_truth, scene_record, timings,
                     bar.set_postfix_str(f"{camera.store.stats.hits} cached", refresh=False)
                 while len(busy := [f for f in pending if not f.done()]) > WORKERS:
                     wait(busy, return_when=FIRST_COMPLETED)
+                af = camera.last_adaptive if cfg.render.spp == "auto" else None
                 halves = None
-                if asm.calibrates and cfg.render.spp == "auto":
-                    af = camera.last_adaptive
+                if asm.calibrates and af is not None:
                     halves = (camera.diffracted(asm.lens, af.half_a), camera.diffracted(asm.lens, af.half_b))
                 pending.append(pool.submit(_sensor_stage, staging, camera, asm, i, view.name, integrals,
                                            exposure_time_s, per_channel,
-                                           chart_truth["views"][view.name] if chart_truth else None, halves))
+                                           chart_truth["views"][view.name] if chart_truth else None, halves, af))
                 for f in pending:
                     if f.done() and f.exception() is not None:
                         raise f.exception()
