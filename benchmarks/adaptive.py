@@ -5,11 +5,11 @@ Main job: ``camsim run`` of the default scene, each run in a fresh process, one 
     exported with ``git archive`` (benchmarks/main_job.py);
   * adaptive: this checkout as shipped (spp: auto);
   * with ``--uniform``: this checkout with render.spp 128 (two passes of 64, multijitter: today's sampler).
-in the order baseline, adaptive, [uniform,] adaptive, baseline: a machine's speed drifts (the same kernel ran at
+in the order baseline, adaptive, [uniform,] adaptive, baseline (``--order``): a machine's speed drifts (the same kernel ran at
 6.2 Mrays/s at noon and 4.4 an hour later on one machine), and the mirrored order cancels a steady drift from the
-ratio of the summed times. For each run: wall and render time, camera rays drawn and Mrays/s (the baseline's rays
+ratio of the mean times. For each run: wall and render time, camera rays drawn and Mrays/s (the baseline's rays
 are views x pixels x spp), the corners' RMS distance from the truth's projection, the estimate's projection error
-vs truth, warnings; then render-time ratios adaptive / baseline (and / uniform) of the summed times. Per region of the adaptive run's views (flat:
+vs truth, warnings; then render-time ratios adaptive / baseline (and / uniform) of the mean times. Per region of the adaptive run's views (flat:
 the 7 x 7 neighbourhood within 2 % of the view's white; edges: a 3 x 3 step over 30 %; dark: flat and below 10 %
 of white), the samples per pixel (the pilot's share added) against the uniform 128, and the fraction of pixels
 whose render variance met the budget.
@@ -22,8 +22,8 @@ Cornell box (``--cornell``): scenes/cornell_box.yaml as shipped (spp: auto, path
 fraction of pixels that met the budget and the samples drawn against uniform 8192 spp (8192 x pixels, the
 count the uniform render would draw).
 
-    python benchmarks/adaptive.py [--views 20] [--baseline 4f4d3d9] [--no-baseline] [--uniform] [--no-main]
-                                  [--cornell] [--dof]
+    python benchmarks/adaptive.py [--views 20] [--baseline 4f4d3d9] [--no-baseline] [--uniform] [--order ...]
+                                  [--no-main] [--cornell] [--dof]
 """
 from __future__ import annotations
 
@@ -132,6 +132,9 @@ def main():
     ap.add_argument("--baseline", default="4f4d3d9")
     ap.add_argument("--no-baseline", action="store_true", help="skip the baseline commit's runs")
     ap.add_argument("--uniform", action="store_true", help="also this checkout at uniform 128 spp")
+    ap.add_argument("--order", default="baseline,adaptive,adaptive,baseline",
+                    help="the runs, mirrored so that a steady drift of the machine's speed cancels (e.g. "
+                         "adaptive,baseline,adaptive)")
     ap.add_argument("--no-main", action="store_true", help="skip the main job's runs")
     ap.add_argument("--cornell", action="store_true", help="also the path-traced Cornell box")
     ap.add_argument("--dof", action="store_true", help="also the lab depth-of-field study")
@@ -142,10 +145,11 @@ def main():
         tmp = Path(tmp)
         runs, region, dof = {}, None, None
         if not a.no_main:
-            order = (["baseline"] if not a.no_baseline else []) + ["adaptive"] + (["uniform"] if a.uniform else [])
+            order = [w for w in a.order.split(",") if not (a.no_baseline and w == "baseline")]
+            if a.uniform:  # once, in the middle (12 min for 20 views)
+                order.insert(len(order) // 2, "uniform")
             tree = None if a.no_baseline else export(a.baseline, tmp / "baseline")
-            # mirrored: baseline adaptive adaptive baseline; the uniform run (12 min for 20 views) once, between
-            for k, which in enumerate(order + order[::-1][1 if a.uniform else 0:]):
+            for k, which in enumerate(order):
                 out = tmp / f"{which}{k}"
                 if which == "baseline":
                     r = run([*cli, scene_with(tree / "scene.yaml", a.views, tree), "--quiet", "--out", out], tree,
@@ -186,11 +190,11 @@ def show_main(a, runs, region):
         print(f"{name + f' ({k + 1})':<18} {r['wall_s']:7.1f} {r['render_s']:9.1f} {r['rays'] / 1e6:7.0f} "
               f"{r['rays'] / r['render_s'] / 1e6:8.2f} {r['corners_px']:11.4f} {r['projection_px']:8.4f} "
               f"{len(r['warnings'])}")
-    total = {label: (sum(r["render_s"] for r in rs), sum(r["rays"] for r in rs)) for label, rs in runs.items()}
-    ad = total["adaptive"]
-    for label, (t, rays) in total.items():
+    mean = {label: (np.mean([r["render_s"] for r in rs]), np.mean([r["rays"] for r in rs])) for label, rs in runs.items()}
+    ad = mean["adaptive"]
+    for label, (t, rays) in mean.items():
         if label != "adaptive":
-            print(f"render time adaptive / {label} (summed over their runs): {ad[0] / t:.3f} (rays {ad[1] / rays:.3f})")
+            print(f"render time adaptive / {label} (means of their runs): {ad[0] / t:.3f} (rays {ad[1] / rays:.3f})")
     print("adaptive run, per region (all views): pixels, samples per pixel with the pilot's, x fewer than 128, "
           "budget met")
     for name, (n, spp, met) in region.items():

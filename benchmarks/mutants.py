@@ -535,13 +535,13 @@ AUDIT = [
      "what": "the mono / clear curve S_R + S_G + S_B scaled by the largest single channel's peak instead of its "
              "own: the clear channel's QE peaks at 1.44 x peak_qe (above 1 for peak_qe > 0.7)"},
     {"id": "adaptive-budget-ignored", "path": "camsim/adaptive.py",
-     "old": "need_c = _similar_pooled_ratio(var_pass * k * k, mean * k) / alpha2",
-     "new": "need_c = _similar_pooled_ratio(var_pass * k * k, mean * k)",
+     "old": "_corner_max(pooled[..., c] / alpha2) for c in range(channels)",
+     "new": "_corner_max(pooled[..., c]) for c in range(channels)",
      "tests": ["tests/camsim/test_adaptive.py::test_samples_follow_the_variance_and_the_budget_is_met"],
      "what": "spp: auto allocates as if the budget were the whole shot-noise variance: 10x too few samples"},
     {"id": "adaptive-variance-of-the-mean", "path": "camsim/adaptive.py",
-     "old": "mean, var_pass = ((a + b) / 2).reshape(gshape), (np.square(a - b) / 2).reshape(gshape)",
-     "new": "mean, var_pass = ((a + b) / 2).reshape(gshape), (np.square(a - b) / 4).reshape(gshape)",
+     "old": "return (a + b) * np.float32(0.5), np.square(a - b) * np.float32(0.5), len(pixels)",
+     "new": "return (a + b) * np.float32(0.5), np.square(a - b) * np.float32(0.25), len(pixels)",
      "tests": ["tests/camsim/test_adaptive.py::test_the_reported_ratio_is_the_true_one"],
      "what": "the pilot's two-pass variance taken as that of their mean, not of one pass: half the samples "
              "needed, the render's ratio reported 2x low"},

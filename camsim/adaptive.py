@@ -8,22 +8,22 @@ electrons per unit of film value in channel c (the camera equation, QE and the e
 r_c = k_c V_c / B_c (B_c the film value), and a pixel needs N >= n_0 r_c / alpha^2 samples (variance falling at
 least as 1 / N), c the channel it records through the CFA (every channel, the largest, without one).
 
-1. Pilot (decides, is not kept). Pilot pixels render two independent passes of n_0 samples, A and B; per
-   channel V = (A - B)^2 / 2, an unbiased estimate of one pass's variance but chi^2 with one degree of freedom
-   (it scatters by 100 %; a flat region's per-sample distribution has long tails besides, the wavelength's: one
-   pilot pixel's estimate reached 10x the mean). First every ``COARSE``-th pixel in x and y, then the pixels of
-   the ``PILOT_STRIDE`` grid between them only where the coarse points of the 3 x 3 around are not alike (an edge,
-   a ramp; ``_pilot``); elsewhere the coarse points stand for the grid. V is pooled, as the ratio of the sums of
-   k V and of B: over all FLAT_WINDOW x FLAT_WINDOW grid points where they are alike (a flat region, 25 degrees of
-   freedom), else over the 3 x 3 neighbours whose signal its noise or 10 % explains (``_similar_pooled_ratio``:
-   an edge pools the pixels of the same coverage along it). Each pixel takes the largest need of the four grid
-   points at its cell's corners (``_corner_max``: the dilation that catches a blurred edge between them). An
-   in-focus edge is one pixel wide and can lie between grid points, which then both see flat regions: a cell whose
-   corners hold a sharp step gets the bound of a pixel straddling it (``step_need``). A feature narrower than the
-   coarse grid's spacing that lies wholly between its points (a thin line in a flat region) is not seen: 16 spp
-   and reported as its surroundings. The pilot costs 2 n_0 / COARSE^2 samples per pixel (2 for n_0 = 16), and
-   2 n_0 / PILOT_STRIDE^2 (8) near edges. Without the step bound, on every third pixel, 40 % of the default
-   scene's edge pixels got 16 spp and the corners lost 0.004-0.01 px.
+1. Pilot (decides, is not kept). Pilot pixels render two independent passes of n_0 samples, A and B; per channel V
+   = (A - B)^2 / 2, an unbiased estimate of one pass's variance but chi^2 with one degree of freedom (it scatters
+   by 100 %; in the red and blue channels of the default scene's white squares the estimates of four passes have
+   long tails besides: 1 % above 9x the mean, against 3.8x for chi^2 with three degrees of freedom). First every
+   ``COARSE``-th pixel in x and y, then the pixels of the ``PILOT_STRIDE`` grid between them only where the coarse
+   points of the 3 x 3 around are not alike (an edge, a ramp; ``_pilot``); elsewhere the coarse points stand for
+   the grid. V is pooled, as the ratio of the sums of k V and of B: over all FLAT_WINDOW x FLAT_WINDOW grid points
+   where they are alike (a flat region, 25 degrees of freedom), else over the 3 x 3 neighbours whose signal its
+   noise or 10 % explains (``_similar_pooled_ratio``: an edge pools the pixels of the same coverage along it). Each
+   pixel takes the largest need of the four grid points at its cell's corners (``_corner_max``: the dilation that
+   catches a blurred edge between them). An in-focus edge is one pixel wide and can lie between grid points, which
+   then both see flat regions: a cell whose corners hold a sharp step gets the bound of a pixel straddling it
+   (``step_need``). A feature narrower than the coarse grid's spacing that lies wholly between its points (a thin
+   line in a flat region) is not seen: 16 spp and reported as its surroundings. The pilot costs 2 n_0 / COARSE^2
+   samples per pixel (2 for n_0 = 16), and 2 n_0 / PILOT_STRIDE^2 (8) near edges. Without the step bound, on every
+   third pixel, 40 % of the default scene's edge pixels got 16 spp and the corners lost 0.004-0.01 px.
 2. Final (the estimate). Each pixel takes the smallest tier of ``ladder`` that meets its need, up to its cap
    (``render.max_spp``; with ``cap_map``, its own: ``render.corner_max_spp`` near a calibration board's corners,
    ``corner_caps``): single passes of n_0 to 4 n_0 (flat regions, whose variance stratification lowers faster than
@@ -37,14 +37,14 @@ looks at the samples it keeps is biased: tests/camsim/test_adaptive.py and test_
 Same config and seed, the same bytes: every pass has its own derived seed, every wavefront is laid out in pixel
 order, and the per-pixel sums run one thread per pixel.
 
-What is reported (``record``): the samples per pixel (``spp_map``, in the estimate; the pilot's are counted
-apart), and the achieved ratio per pixel in the channel it records (``ratio_map``): measured where the pixel has
-two passes ((A - B)^2 / 4 for their mean), for one pass of n the pilot's pooled estimate of its cell x n_0 / n
-(independent of the value it describes, but the one that chose the tier: a prediction, low where a pixel's need is
-near its tier's limit, by 17 % on a synthetic flat field whose need was 0.6 of a pass:
-tests/camsim/test_adaptive.py), pooled over the pixels of a REPORT_WINDOW x REPORT_WINDOW window that record the same channel. A pixel meets the budget
-when its pooled ratio is <= alpha^2; those at their cap that do not are counted. The two halves (``half_a``,
-``half_b``; a single pass in both) let a calibration measure how much of its corner noise is the render's
+What is reported (``record``): the samples per pixel (``spp_map``, in the estimate; the pilot's are counted apart),
+and the achieved ratio per pixel in the channel it records (``ratio_map``): measured where the pixel has two passes
+((A - B)^2 / 4 for their mean), for one pass of n the pilot's pooled estimate of its cell x n_0 / n (independent of
+the value it describes, but the one that chose the tier: a prediction, low where a pixel's need is near its tier's
+limit, by 17 % on a synthetic flat field whose need was 0.6 of a pass: tests/camsim/test_adaptive.py), pooled over
+the pixels of a REPORT_WINDOW x REPORT_WINDOW window that record the same channel. A pixel meets the budget when
+its pooled ratio is <= alpha^2; those at their cap that do not are counted. The two halves (``half_a``, ``half_b``;
+a single pass in both) let a calibration measure how much of its corner noise is the render's
 (``camsim.corner_noise``).
 """
 from __future__ import annotations
@@ -62,7 +62,7 @@ CHI2_1_MEDIAN = 0.454936  # median of chi^2 with one degree of freedom
 SIMILAR = 0.1       # pilot neighbours pool when their signals differ by at most this fraction
 FLAT_WINDOW = 5     # pilot points pooled where all of them are alike (a flat region)
 REPORT_WINDOW = 5   # pooling window of the achieved ratio (pixels)
-METHOD = "pilot-v1"  # the allocation's version, part of the render cache's key
+METHOD = "pilot-v2"  # the allocation's version, part of the render cache's key (v2: the two-level pilot)
 
 
 @dataclass
@@ -143,10 +143,11 @@ def _similar_pooled_ratio(var_e, signal, tolerance=SIMILAR, where=None):
     it). ``where`` [h, w]: the grid points whose ratio is wanted (None: all; the others hold the flat pooling)."""
     total, spread = signal.sum(axis=-1), _spread(var_e)
     # Where all FLAT_WINDOW^2 neighbours are alike, pool them all: 25 degrees of freedom, not 9 (a flat region's
-    # per-sample distribution has long tails, the wavelength's: one pilot pixel's estimate reached 10x the mean)
+    # estimates have long tails: module docstring)
     alike = _alike(total, spread, FLAT_WINDOW, tolerance)
     out = _pooled_ratio(var_e, signal, FLAT_WINDOW, mode="constant")
-    iy, ix = np.nonzero(~alike if where is None else ~alike & where)  # the others: their similar 3 x 3 neighbours, outside the image none
+    # the others: their similar 3 x 3 neighbours (outside the image none)
+    iy, ix = np.nonzero(~alike if where is None else ~alike & where)
 
     def pad(a, value=0.0):
         return np.pad(a, [(1, 1), (1, 1)] + [(0, 0)] * (a.ndim - 2), constant_values=value)

@@ -116,7 +116,8 @@ def _sensor_stage(staging: Path, camera: capture.Camera, asm: assemble.Assembly,
                             np.stack([adaptive.spp_map.astype(np.float32), adaptive.ratio_map], axis=-1),
                             ("spp", "budget_ratio"),
                             attributes={"camsim": "spp: samples per pixel in the estimate; budget_ratio: render "
-                                                  "variance / photon shot-noise variance achieved, pooled 5x5"})
+                                                  "variance / photon shot-noise variance achieved, pooled over 5x5 "
+                                                  "pixels of the same CFA channel"})
     # One noise thread: the run's parallelism is the worker threads and the render (same draws for any count).
     frame = camera.expose(integrals, asm.lens, exposure_time_s, seeds.stage_rng(cfg.seed, "sensor", index),
                           keep_electrons_mean=False, threads=1)

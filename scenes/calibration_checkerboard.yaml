@@ -41,4 +41,4 @@ render:
   spp: auto                    # adaptive: each pixel as many samples as keep the render's variance under 10 % of
                                # its own photon shot-noise variance: 16-25 in flat regions, more at the edges
   max_spp: 128                 # the edges would need ~2700; near the corners, where they are measured,
-  corner_max_spp: 512          # up to 512: the render's corner noise 0.008 px, the sensor's own 0.012 px
+  corner_max_spp: 768          # up to 768, so the render's corner noise stays below the sensor's own

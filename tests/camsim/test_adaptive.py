@@ -101,8 +101,8 @@ def test_samples_follow_the_variance_and_the_budget_is_met():
     # the value). One sample's variance is WHITE^2 (E[g^2] c - c^2) = WHITE^2 (1.25 c - c^2), so r = K_E WHITE
     # (1.25 - c) / 16: the flat white (c = 1) 6.25, N = 1000, above max_spp 512: the top tier.
     r16 = K_E * WHITE * 0.25 / 16
-    # (the pilot's pooled estimate of r scatters as chi^2 with about nine degrees of freedom: a few per cent of
-    # the pixels draw a lower tier)
+    # (the pilot's pooled estimate of r scatters as chi^2 with 9 to 25 degrees of freedom: a few per cent of the
+    # pixels draw a lower tier)
     assert 16 * r16 / 0.1 > 512 and np.mean(spp[:, 2:22] == rec["tiers_spp"][-1]) > 0.9
     # black (c = 0): no variance, tier 0, from 8 px beside the dark strip (the dark strip's 8 e- are within the
     # pilot's noise of black: the flat pooling of 5 x 5 coarse points, 4 px apart, takes in the strip two of them
@@ -119,7 +119,8 @@ def test_samples_follow_the_variance_and_the_budget_is_met():
 def test_a_pixel_that_needs_few_samples_gets_few():
     # K_E small: the flat white needs 16 r / alpha^2 = 16 x 4 x 0.25 / 16 / 0.1 = 10 samples: tier 0 (16)
     result = adaptive.render(synthetic(0), (H, W), lambda m: np.full(3, 4.0), 0.1, 16, 512, seeds_of(0))
-    # A pilot cell's pooled estimate is about chi^2_9 / 9 times the truth: above 1 / 0.625 (a second tier) with
+    # A pilot cell's pooled estimate is chi^2_9 / 9 times the truth or better (chi^2_25 / 25 where the 5 x 5 coarse
+    # points around are flat): above 1 / 0.625 (a second tier) with
     # probability 1 - chi2.cdf(14.4, 9) = 0.11; a pixel takes the largest of its cell's four corners, so at least
     # 1 - 4 x 0.11 = 0.56 of the pixels stay at tier 0 (union bound), and none needs more than two tiers up.
     from scipy import stats
