@@ -106,7 +106,8 @@ def _sides(lo, hi, square):
 
 def _box_mean(a, size: int, mode: str):
     """[h, w, C] float32 the mean over size x size windows of each channel (scipy.ndimage.uniform_filter's,
-    ``mode`` "nearest" or "constant"; OpenCV's box filter, 10x faster)."""
+    ``mode`` "nearest" or "constant", to 4e-8 of the peak; OpenCV's box filter: it did not measurably change
+    the allocation's ~1 s a view, which the neighbour pooling and the full-resolution report dominate)."""
     border = cv2.BORDER_REPLICATE if mode == "nearest" else cv2.BORDER_CONSTANT
     a = np.ascontiguousarray(a, dtype=np.float32)
     box = lambda x: cv2.boxFilter(x, -1, (size, size), normalize=True, borderType=border)
