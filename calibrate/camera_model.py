@@ -238,12 +238,13 @@ class CameraModel:
         except ValueError as e:
             raise ValueError(f"{path}: {e}") from e
 
-    def write_opencv_yaml(self, path: str | os.PathLike, extra: dict | None = None) -> None:
+    def write_opencv_yaml(self, path: str | os.PathLike, extra: dict | None = None, dist=None) -> None:
         """OpenCV FileStorage YAML with the node names of OpenCV's calibration sample: image_width/height,
         board_width/height and square_size (m) when the board is known, fisheye_model 1 for a kannala_brandt
         camera (the sample's flag for cv2.fisheye; absent: Brown-Conrady), camera_matrix,
-        distortion_coefficients (5x1, a fisheye's 4x1), nframes and extrinsic_parameters (one row [rvec, tvec]
-        per view, rad and metres), view_names, then ``extra`` (name -> number or array) as given."""
+        distortion_coefficients (5x1, a fisheye's 4x1; ``dist`` when given: an estimate's own 8 or 12), nframes
+        and extrinsic_parameters (one row [rvec, tvec] per view, rad and metres), view_names, then ``extra``
+        (name -> number or array) as given."""
         Path(path).parent.mkdir(parents=True, exist_ok=True)
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
         try:
@@ -256,7 +257,8 @@ class CameraModel:
             if self.fisheye:
                 fs.write("fisheye_model", 1)
             fs.write("camera_matrix", self.K)
-            fs.write("distortion_coefficients", self.dist.reshape(-1, 1))
+            fs.write("distortion_coefficients", np.asarray(self.dist if dist is None else dist,
+                                                           dtype=np.float64).reshape(-1, 1))
             if self.views:
                 fs.write("nframes", len(self.views))
                 fs.write("extrinsic_parameters", np.array([np.r_[v.rvec, v.t] for v in self.views]))

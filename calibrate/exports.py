@@ -9,19 +9,23 @@ hold the model exactly is not written; ``write_camera_exports`` says why in its 
 - ROS ``camera_info`` YAML (camera_calibration_parsers' layout; ``ros_camera_info``, ``write_ros_yaml``):
   distortion_model ``plumb_bob`` (5 coefficients), ``rational_polynomial`` (8) or ``equidistant`` (the 4 KB
   coefficients, the name ROS's image_geometry uses for cv2.fisheye); P = [K | 0]. Same pixel convention as OpenCV.
+- ROS stereo camera_info (``ros_stereo_camera_info``): a rig's pair as left.yaml and right.yaml, each with its
+  rectification R and P = [K' | (Tx, 0, 0)] from cv2.stereoRectify, Tx = -fx' B on the right.
 - Kalibr camchain YAML [1]: ``cam0`` with camera_model ``pinhole``, intrinsics [fu, fv, pu, pv], resolution
   [W, H], distortion_model ``radtan`` [k1, k2, r1, r2] (OpenCV's k1, k2, p1, p2; no k3, so a model with k3 != 0
   is skipped) or ``equidistant`` [k1, k2, k3, k4] (cv2.fisheye's). Kalibr measures corners with OpenCV (the same
-  pixel convention), as mrcal-from-kalibr's plain conversion also shows.
+  pixel convention), as mrcal-from-kalibr's plain conversion also shows. A rig's chain
+  (``kalibr_rig_camchain``) gives cam1.. their ``T_cn_cnm1`` (camera n-1's coordinates to camera n's).
 - COLMAP ``cameras.txt`` [2]: ``CAMERA_ID MODEL WIDTH HEIGHT PARAMS``, model ``OPENCV`` (fx fy cx cy k1 k2 p1 p2)
   when k3 = 0, ``FULL_OPENCV`` (fx fy cx cy k1 k2 p1 p2 k3 k4 k5 k6, radial (1 + k1 r^2 + k2 r^4 + k3 r^6) /
   (1 + k4 r^2 + k5 r^4 + k6 r^6)) otherwise, ``OPENCV_FISHEYE`` (fx fy cx cy k1 k2 k3 k4) for KB. COLMAP puts the
   centre of the top-left pixel at (0.5, 0.5): cx_colmap = cx + 0.5, cy_colmap = cy + 0.5.
 - mrcal ``.cameramodel`` [3]: a Python dict literal with ``lensmodel`` LENSMODEL_OPENCV4 (k1 k2 p1 p2), _OPENCV5
-  (+ k3) or _OPENCV8 (+ k4 k5 k6), ``intrinsics`` [fx, fy, cx, cy, distortion...], ``imagersize`` [W, H] and
-  ``extrinsics`` rt_cam_ref (Rodrigues vector, translation: reference -> camera; zeros: the camera is the
-  reference). mrcal's OpenCV models are OpenCV's projection with OpenCV's pixel convention (mrcal-from-ros and
-  mrcal-from-kalibr copy the numbers unchanged [3]). mrcal has no Kannala-Brandt model: fisheye is skipped.
+  (+ k3), _OPENCV8 (+ k4 k5 k6) or _OPENCV12 (+ the thin-prism s1 s2 s3 s4), ``intrinsics`` [fx, fy, cx, cy,
+  distortion...], ``imagersize`` [W, H] and ``extrinsics`` rt_cam_ref (Rodrigues vector, translation: reference
+  -> camera; zeros: the camera is the reference). mrcal's OpenCV models are OpenCV's projection with OpenCV's pixel
+  convention (mrcal-from-ros and mrcal-from-kalibr copy the numbers unchanged [3]). mrcal has no Kannala-Brandt model:
+  fisheye is skipped.
 
 Corners (``write_corners``): for every view the detected corners (ids, pixels) and the true projection of every
 board corner in front of the camera and inside the image, with the board's object points, as ``corners.json``
@@ -54,9 +58,15 @@ class Unrepresentable(ValueError):
 
 
 def _brown(dist) -> np.ndarray:
+    """The 8 coefficients k1, k2, p1, p2, k3, k4, k5, k6 of OpenCV's 4, 5, 8 or 12 (Unrepresentable: thin-prism
+    terms s1..s4 that are not zero, which none of these formats holds)."""
     d = np.asarray(dist, dtype=np.float64).reshape(-1)
-    if d.size not in (4, 5, 8):
-        raise ValueError(f"Brown-Conrady coefficients are 4, 5 or 8 numbers (OpenCV order); got {d.size}")
+    if d.size not in (4, 5, 8, 12):
+        raise ValueError(f"Brown-Conrady coefficients are 4, 5, 8 or 12 numbers (OpenCV order); got {d.size}")
+    if d.size == 12:
+        if np.any(d[8:]):
+            raise Unrepresentable("the format has no thin-prism terms (s1..s4 of this model are not zero)")
+        d = d[:8]
     return np.r_[d, np.zeros(8 - d.size)] if d.size < 8 else d
 
 
@@ -65,6 +75,12 @@ def _fisheye(dist) -> np.ndarray:
     if d.size != 4:
         raise ValueError(f"Kannala-Brandt coefficients are 4 numbers [k1, k2, k3, k4]; got {d.size}")
     return d
+
+
+def yaml_text(doc: dict) -> str:
+    """``doc`` as the YAML these tools read: block maps, each list on one line in flow style, Python's float repr
+    (reads back to the same float64)."""
+    return yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=100000)
 
 
 def _matrix(m) -> dict:
@@ -93,14 +109,14 @@ def ros_camera_info(K, dist, image_size, camera_name: str = "camsim", fisheye: b
             "projection_matrix": _matrix(np.c_[K, np.zeros(3)])}
 
 
-def write_ros_yaml(path: str | os.PathLike, model: CameraModel, camera_name: str = "camsim") -> None:
-    """``ros_camera_info`` of ``model`` as plain YAML (block maps, each data list on one line in flow style,
-    Python's float repr: reads back to the same float64), the file camera_calibration_parsers and
-    camera_info_manager read (ROS 1 and 2)."""
+def write_ros_yaml(path: str | os.PathLike, model: CameraModel, camera_name: str = "camsim", dist=None) -> None:
+    """``ros_camera_info`` of ``model`` (with ``dist``: those OpenCV coefficients instead of the model's, e.g. an
+    estimate's own 8) as ``yaml_text``, the file camera_calibration_parsers and camera_info_manager read (ROS 1
+    and 2). Unrepresentable (nothing written) for thin-prism terms."""
+    info = ros_camera_info(model.K, model.dist if dist is None else dist, model.image_size, camera_name,
+                           model.fisheye)
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    info = ros_camera_info(model.K, model.dist, model.image_size, camera_name, model.fisheye)
-    Path(path).write_text(yaml.safe_dump(info, sort_keys=False, default_flow_style=None, width=100000),
-                          encoding="utf-8")
+    Path(path).write_text(yaml_text(info), encoding="utf-8")
 
 
 def kalibr_camchain(K, dist, image_size, fisheye: bool = False, rostopic: str = "/cam0/image_raw") -> dict:
@@ -117,6 +133,66 @@ def kalibr_camchain(K, dist, image_size, fisheye: bool = False, rostopic: str = 
                                                                 float(K[1, 2])],
                      "distortion_model": model, "distortion_coeffs": [float(v) for v in d],
                      "resolution": [int(image_size[0]), int(image_size[1])], "rostopic": rostopic}}
+
+
+def kalibr_rig_camchain(cameras: list[dict]) -> dict:
+    """Kalibr camchain of a rig: ``cameras`` in chain order, each {"K", "dist", "image_size", "fisheye" (optional),
+    "R", "T"} with (R, T) the camera relative to the first (X_c = R X_0 + T, metres; the first's the identity).
+    cam0..camN-1 as ``kalibr_camchain`` writes cam0, rostopic /camC/image_raw, and for C >= 1 ``T_cn_cnm1``: the
+    4x4 transform that takes camera C-1's coordinates to camera C's ("always with respect to the last camera in
+    the chain" [1]), [[R_C R_{C-1}^T, T_C - R_C R_{C-1}^T T_{C-1}], [0, 0, 0, 1]] row by row. Unrepresentable
+    when a camera's model is not radtan or equidistant."""
+    chain = {}
+    for c, cam in enumerate(cameras):
+        entry = kalibr_camchain(cam["K"], cam["dist"], cam["image_size"], cam.get("fisheye", False),
+                                f"/cam{c}/image_raw")["cam0"]
+        if c:
+            prev = cameras[c - 1]
+            R = np.asarray(cam["R"], np.float64) @ np.asarray(prev["R"], np.float64).T
+            T = np.asarray(cam["T"], np.float64).reshape(3) - R @ np.asarray(prev["T"], np.float64).reshape(3)
+            entry["T_cn_cnm1"] = [[float(v) for v in row] for row in np.r_[np.c_[R, T], [[0.0, 0.0, 0.0, 1.0]]]]
+        chain[f"cam{c}"] = entry
+    return chain
+
+
+def ros_stereo_camera_info(a: dict, b: dict, image_size) -> dict:
+    """The camera_info pair ROS's stereo tools read (camera_calibration's stereo calibrator writes it;
+    image_geometry's StereoCameraModel uses it) for cameras ``a`` and ``b``, each {"name", "K", "dist", "fisheye"
+    (optional), "R", "T"} relative to a common reference (X = R X_ref + T). cv2.stereoRectify (alpha 0,
+    CALIB_ZERO_DISPARITY; cv2.fisheye's for two fisheye cameras) of b relative to a gives each camera its
+    rectification R_i and projection P_i = [K' | (Tx, 0, 0)]: the left camera's Tx = 0, the right's Tx = -fx' B
+    with B the baseline (image_geometry: baseline = -Tx / fx). The left is whichever of the two lies at smaller x
+    along the rectified baseline. Returns {"left": (name, info), "right": (name, info)}; Unrepresentable for a
+    pair whose baseline is mostly vertical (ROS's stereo model is horizontal)."""
+    import cv2
+
+    size = (int(image_size[0]), int(image_size[1]))
+
+    def rectify(p, q):
+        R = np.asarray(q["R"], np.float64) @ np.asarray(p["R"], np.float64).T
+        T = np.asarray(q["T"], np.float64).reshape(3) - R @ np.asarray(p["T"], np.float64).reshape(3)
+        Kp, Kq = np.asarray(p["K"], np.float64), np.asarray(q["K"], np.float64)
+        dp, dq = (np.asarray(x["dist"], np.float64).reshape(-1, 1) for x in (p, q))
+        if p.get("fisheye", False) and q.get("fisheye", False):
+            return cv2.fisheye.stereoRectify(Kp, dp, Kq, dq, size, R, T.reshape(3, 1), cv2.CALIB_ZERO_DISPARITY)[:4]
+        if p.get("fisheye", False) or q.get("fisheye", False):
+            raise Unrepresentable("a stereo pair of a fisheye and a pinhole camera has no common rectification")
+        return cv2.stereoRectify(Kp, dp, Kq, dq, size, R, T.reshape(3, 1), flags=cv2.CALIB_ZERO_DISPARITY,
+                                 alpha=0)[:4]
+
+    R1, R2, P1, P2 = rectify(a, b)
+    if abs(P2[1, 3]) > abs(P2[0, 3]):
+        raise Unrepresentable(f"the baseline of {a['name']} and {b['name']} is vertical; ROS's stereo camera model "
+                              "is horizontal (Tx only)")
+    if P2[0, 3] > 0:  # b lies to the left of a
+        a, b = b, a
+        R1, R2, P1, P2 = rectify(a, b)
+    out = {}
+    for side, cam, R_rect, P in (("left", a, R1, P1), ("right", b, R2, P2)):
+        info = ros_camera_info(cam["K"], cam["dist"], size, cam["name"], cam.get("fisheye", False))
+        info["rectification_matrix"], info["projection_matrix"] = _matrix(R_rect), _matrix(P)
+        out[side] = (cam["name"], info)
+    return out
 
 
 def colmap_camera(K, dist, image_size, fisheye: bool = False) -> tuple[str, list[float]]:
@@ -156,8 +232,11 @@ def mrcal_cameramodel(K, dist, image_size, fisheye: bool = False) -> dict:
     if fisheye:
         raise Unrepresentable("mrcal has no Kannala-Brandt (cv2.fisheye) lens model")
     K = np.asarray(K, np.float64)
-    d8 = _brown(dist)
-    if np.any(d8[5:]):
+    d = np.asarray(dist, dtype=np.float64).reshape(-1)
+    d8 = _brown(d[:8] if d.size == 12 else d)
+    if d.size == 12 and np.any(d[8:]):
+        model = "LENSMODEL_OPENCV12"
+    elif np.any(d8[5:]):
         model, d = "LENSMODEL_OPENCV8", d8
     elif d8[4] != 0:
         model, d = "LENSMODEL_OPENCV5", d8[:5]
@@ -193,8 +272,8 @@ def write_camera_exports(out_dir: str | os.PathLike, model: CameraModel, name: s
                          skip=()) -> dict:
     """Write camera_ros.yaml (ROS), camchain.yaml (Kalibr), cameras.txt (COLMAP) and camera.cameramodel (mrcal)
     into ``out_dir`` for ``model`` (its distortion_model: Brown-Conrady, or the kannala_brandt fisheye; with
-    ``dist``, 4-8 Brown-Conrady coefficients instead of a Brown-Conrady model's dist), leaving out the file
-    names in ``skip``. Returns {"files": {name: path}, "skipped": {name: reason}}."""
+    ``dist``, 4-12 Brown-Conrady coefficients in OpenCV's order instead of a Brown-Conrady model's dist), leaving
+    out the file names in ``skip``. Returns {"files": {name: path}, "skipped": {name: reason}}."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     fisheye = model.fisheye
@@ -204,10 +283,8 @@ def write_camera_exports(out_dir: str | os.PathLike, model: CameraModel, name: s
     dist = model.dist if dist is None else dist
     files, skipped = {}, {}
     writers = {
-        "camera_ros.yaml": lambda: yaml.safe_dump(ros_camera_info(K, dist, size, name, fisheye), sort_keys=False,
-                                                  default_flow_style=None, width=100000),
-        "camchain.yaml": lambda: yaml.safe_dump(kalibr_camchain(K, dist, size, fisheye), sort_keys=False,
-                                                default_flow_style=None, width=100000),
+        "camera_ros.yaml": lambda: yaml_text(ros_camera_info(K, dist, size, name, fisheye)),
+        "camchain.yaml": lambda: yaml_text(kalibr_camchain(K, dist, size, fisheye)),
         "cameras.txt": lambda: colmap_cameras_txt(K, dist, size, fisheye),
         "camera.cameramodel": lambda: mrcal_text(mrcal_cameramodel(K, dist, size, fisheye)),
     }

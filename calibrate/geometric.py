@@ -107,6 +107,13 @@ class GeometricResult:
         return dict(zip(self.parameter_names, map(float, np.r_[self.K[0, 0], self.K[1, 1], self.K[0, 2],
                                                                self.K[1, 2], self.coefficients])))
 
+    @property
+    def opencv_dist(self) -> np.ndarray:
+        """The fit's own distortion as OpenCV's distCoeffs: 5, 8 or 12 Brown-Conrady coefficients (k1, k2, p1, p2,
+        k3 [, k4, k5, k6 [, s1, s2, s3, s4]]) or a fisheye's 4 Kannala-Brandt ones. cv2's functions project with
+        it exactly as the fit does; ``dist`` is the nearest 5-coefficient model (camera.json's)."""
+        return np.asarray(self.coefficients, dtype=np.float64).reshape(-1).copy()
+
     def to_camera_model(self) -> CameraModel:
         """camera.json of the estimate: a fisheye fit as kannala_brandt with its own 4 coefficients, any other as
         Brown-Conrady ``dist``."""

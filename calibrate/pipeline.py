@@ -33,6 +33,7 @@ class CalibrationRun:
     truth_reprojection_rms_px: float | None = None   # detected corners against the truth's projection
     skipped: list[str] = field(default_factory=list)   # views without a detected board
     files: dict[str, Path] = field(default_factory=dict)
+    not_written: dict[str, str] = field(default_factory=dict)   # a file the format of which cannot hold the fit: why
     uncertainty: dict | None = None   # calibrate.uncertainty.summary (maps included)
 
     @property
@@ -65,6 +66,7 @@ class CalibrationRun:
                   for n, e, o in zip(r.names, r.per_view_rms_px, r.outliers)]
         if self.skipped:
             lines.append(f"no board found in: {', '.join(self.skipped)}")
+        lines += [f"{name} not written: {why}" for name, why in self.not_written.items()]
         lines += [f"warning: {w}" for w in self.warnings]
         shown = [name for name in plots.PLOTS if name in self.files]
         if shown:
@@ -121,7 +123,7 @@ def calibrate_images(paths: list[str | os.PathLike], pattern: tuple[int, int] = 
                      truth: CameraModel | str | os.PathLike | None = None,
                      fix_aspect_ratio: bool = False, detector: str = "sb", progress: bool = True,
                      flags: int = 0, yaml: str = "both", model: str = "k1k2p1p2k3", fix=(),
-                     plots_out: bool = False) -> CalibrationRun:
+                     plots_out: bool = False, camera_name: str = "camsim") -> CalibrationRun:
     """Load each image (calibrate.images.load_gray), detect the board (``detector`` "sb" or "classic"),
     calibrate from the images where it was found and compare with ``truth`` (a CameraModel, or a camera.json
     path); ``yaml``, ``model``, ``fix`` and ``plots_out`` as in ``calibrate_detections``."""
@@ -139,7 +141,7 @@ def calibrate_images(paths: list[str | os.PathLike], pattern: tuple[int, int] = 
         corners.append(detect_checkerboard(image, pattern, detector))
     return calibrate_detections(corners, image_size, pattern, square_mm, names=[p.stem for p in paths],
                                 out_dir=out_dir, truth=truth, fix_aspect_ratio=fix_aspect_ratio, flags=flags,
-                                yaml=yaml, model=model, fix=fix, plots_out=plots_out)
+                                yaml=yaml, model=model, fix=fix, plots_out=plots_out, camera_name=camera_name)
 
 
 def calibrate_detections(corners_per_view: list[np.ndarray | None], image_size: tuple[int, int],
@@ -147,7 +149,7 @@ def calibrate_detections(corners_per_view: list[np.ndarray | None], image_size: 
                          out_dir: str | os.PathLike | None = None,
                          truth: CameraModel | str | os.PathLike | None = None, fix_aspect_ratio: bool = False,
                          flags: int = 0, yaml: str = "both", model: str = "k1k2p1p2k3", fix=(),
-                         plots_out: bool = False) -> CalibrationRun:
+                         plots_out: bool = False, camera_name: str = "camsim") -> CalibrationRun:
     """Calibrate from corners found elsewhere ((nx * ny, 2) px in canonical order, None where no board was
     found); ``truth`` is a CameraModel or a camera.json path; ``yaml``: which YAML conventions of the estimate
     ``out_dir`` gets (report.write_report: "opencv", "ros" or "both"); ``model`` the distortion model
@@ -164,7 +166,7 @@ def calibrate_detections(corners_per_view: list[np.ndarray | None], image_size: 
     result = calibrate_camera([c for _, c in used], image_size, pattern, square_mm * 1e-3, flags=flags,
                               fix_aspect_ratio=fix_aspect_ratio, names=[n for n, _ in used], model=model,
                               fix=fix)
-    return _finish(CalibrationRun(result, skipped=skipped), truth, out_dir, yaml, plots_out)
+    return _finish(CalibrationRun(result, skipped=skipped), truth, out_dir, yaml, plots_out, camera_name)
 
 
 def calibrate_point_detections(detections: list, image_size: tuple[int, int], names: list[str] | None = None,
@@ -172,7 +174,7 @@ def calibrate_point_detections(detections: list, image_size: tuple[int, int], na
                                truth: CameraModel | str | os.PathLike | None = None, fix_aspect_ratio: bool = False,
                                yaml: str = "both", model: str = "k1k2p1p2k3", fix=(), plots_out: bool = False,
                                min_points: int = 6, pattern: tuple[int, int] = (0, 0),
-                               square_mm: float = 0.0) -> CalibrationRun:
+                               square_mm: float = 0.0, camera_name: str = "camsim") -> CalibrationRun:
     """calibrate_detections for boards seen in part (ChArUco, AprilGrid): per view a detection with
     ``object_points`` (N, 3) m and ``corners`` (N, 2) px (calibrate.boards.BoardDetection), or None; views with
     fewer than ``min_points`` corners are skipped. ``pattern``, ``square_mm`` describe the board in the files."""
@@ -187,10 +189,11 @@ def calibrate_point_detections(detections: list, image_size: tuple[int, int], na
     result = calibrate_points([d.object_points for _, d in used], [d.corners for _, d in used], image_size,
                               fix_aspect_ratio=fix_aspect_ratio, names=[n for n, _ in used], model=model, fix=fix,
                               pattern=pattern, square_m=square_mm * 1e-3)
-    return _finish(CalibrationRun(result, skipped=skipped), truth, out_dir, yaml, plots_out)
+    return _finish(CalibrationRun(result, skipped=skipped), truth, out_dir, yaml, plots_out, camera_name)
 
 
-def _finish(run: CalibrationRun, truth, out_dir, yaml: str, plots_out: bool) -> CalibrationRun:
+def _finish(run: CalibrationRun, truth, out_dir, yaml: str, plots_out: bool,
+            camera_name: str = "camsim") -> CalibrationRun:
     """The comparison with the truth, the uncertainty and the files of a calibration."""
     result = run.result
     truth_model = None
@@ -205,7 +208,8 @@ def _finish(run: CalibrationRun, truth, out_dir, yaml: str, plots_out: bool) -> 
     if out_dir is not None:
         figures = None if run.uncertainty is None else uncertainty_mod.figures_dict(run.uncertainty)
         run.files = write_report(out_dir, result, run.rows, run.projection_rms_px, run.truth_reprojection_rms_px,
-                                 yaml=yaml, uncertainty=figures)
+                                 yaml=yaml, uncertainty=figures, camera_name=camera_name,
+                                 not_written=run.not_written)
         if plots_out:
             out = Path(out_dir)
             run.files["residuals.png"] = plots.residuals_png(out / "residuals.png", result)

@@ -6,8 +6,10 @@
   parameters (``covariance``), ``auto``'s model selection table, the projection uncertainty (``uncertainty``:
   calibrate.uncertainty), per-view errors and outlier flags, and, when a truth was given, the comparison rows
   (error and error/std per parameter) and the projection RMS.
-- camera.yml: OpenCV FileStorage, the node names of OpenCV's calibration sample.
-- camera_ros.yaml: ROS camera_info YAML (camera_calibration_parsers' keys and order; exports.write_ros_yaml).
+- camera.yml: OpenCV FileStorage, the node names of OpenCV's calibration sample; distortion_coefficients are the
+  fit's own (5, 8 for rational, 12 for thin_prism: what cv2's functions take).
+- camera_ros.yaml: ROS camera_info YAML (camera_calibration_parsers' keys and order; exports.write_ros_yaml):
+  plumb_bob, rational_polynomial (a rational fit's 8) or equidistant; not written for a thin-prism fit.
 """
 from __future__ import annotations
 
@@ -74,9 +76,13 @@ def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
 def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list[Row] | None = None,
                  projection_rms_px: float | None = None,
                  truth_reprojection_rms_px: float | None = None, yaml: str = "both",
-                 uncertainty: dict | None = None) -> dict[str, Path]:
+                 uncertainty: dict | None = None, camera_name: str = "camsim",
+                 not_written: dict | None = None) -> dict[str, Path]:
     """Write geometric.json and the estimate's YAML (``yaml``: "opencv" camera.yml, "ros" camera_ros.yaml, or
-    "both") into ``out_dir``; return their paths by name."""
+    "both") into ``out_dir``; return their paths by name. Both YAML files hold the fit's own coefficients
+    (``GeometricResult.opencv_dist``: a rational fit's 8 as ROS's rational_polynomial), not camera.json's
+    5-coefficient approximation; a file that cannot hold the fit is left out and ``not_written`` gets its name
+    and why."""
     if yaml not in YAML_CHOICES:
         raise ValueError(f"yaml must be one of {', '.join(YAML_CHOICES)}; got {yaml!r}")
     out = Path(out_dir)
@@ -84,9 +90,10 @@ def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list
     write_json(paths["geometric.json"], geometric_dict(result, rows, projection_rms_px, truth_reprojection_rms_px,
                                                              uncertainty))
     model = result.to_camera_model()
+    dist = None if result.model_spec.fisheye else result.opencv_dist
     if yaml in ("opencv", "both"):
         paths["camera.yml"] = out / YAML_FILES["opencv"]
-        model.write_opencv_yaml(paths["camera.yml"], extra={
+        model.write_opencv_yaml(paths["camera.yml"], dist=dist, extra={
             "flags": result.flags,
             "avg_reprojection_error": result.rms_px,
             "per_view_reprojection_errors": result.per_view_rms_px.reshape(-1, 1),
@@ -94,6 +101,10 @@ def write_report(out_dir: str | os.PathLike, result: GeometricResult, rows: list
             "model_coefficients": np.asarray(result.coefficients, dtype=np.float64).reshape(-1, 1),
         })
     if yaml in ("ros", "both"):
-        paths["camera_ros.yaml"] = out / YAML_FILES["ros"]
-        exports.write_ros_yaml(paths["camera_ros.yaml"], model)
+        try:
+            exports.write_ros_yaml(out / YAML_FILES["ros"], model, camera_name, dist=dist)
+            paths["camera_ros.yaml"] = out / YAML_FILES["ros"]
+        except exports.Unrepresentable as exc:
+            if not_written is not None:
+                not_written[YAML_FILES["ros"]] = f"ROS camera_info: {exc}"
     return paths

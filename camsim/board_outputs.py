@@ -38,17 +38,6 @@ def _truth_uv(asm, target: dict) -> list[np.ndarray]:
     return out
 
 
-def _estimate_dist(result) -> np.ndarray | None | str:
-    """The Brown-Conrady coefficients (up to 8) of a GeometricResult for the exporters, None for a fisheye fit
-    (its camera.json model holds them), or why it cannot be exported."""
-    if result.model_spec.fisheye:
-        return None
-    coeffs = np.asarray(result.coefficients, float).reshape(-1)
-    if coeffs.size > 8 and np.any(coeffs[8:]):
-        return "thin-prism coefficients s1..s4 have no counterpart in these formats"
-    return coeffs[:8]
-
-
 def write(staging: Path, asm, outputs, calibration=None, grid=(8, 6)) -> list[str]:
     """Write the board outputs (module docstring) into the run's staging folder; returns summary lines."""
     cfg, lens = asm.cfg, asm.lens
@@ -70,14 +59,12 @@ def write(staging: Path, asm, outputs, calibration=None, grid=(8, 6)) -> list[st
     lines.append(f"corners: {sum(f is not None for f in found)} of {len(found)} views with corners, coverage "
                  f"{100 * records['coverage']['fraction']:.0f} % of a {grid[0]}x{grid[1]} image grid "
                  "(calibration/corners.json, corners.csv)")
-    if calibration is not None:
-        got = _estimate_dist(calibration.result)
-        if isinstance(got, str):
-            lines.append(f"exports of the estimate skipped: {got}")
-        else:
-            done = exports.write_camera_exports(staging / "calibration", calibration.result.to_camera_model(),
-                                                cfg.name, dist=got, skip=("camera_ros.yaml",))
-            lines += [f"{name} not written: {why}" for name, why in done["skipped"].items()]
+    if calibration is not None:  # the fit's own coefficients (a fisheye's are its camera.json model's)
+        result = calibration.result
+        done = exports.write_camera_exports(staging / "calibration", result.to_camera_model(), cfg.name,
+                                            dist=None if result.model_spec.fisheye else result.opencv_dist,
+                                            skip=("camera_ros.yaml",))
+        lines += [f"{name} not written: {why}" for name, why in done["skipped"].items()]
     return lines
 
 
@@ -92,5 +79,5 @@ def calibrate(staging: Path, asm, outputs):
         [o.detection for o in outputs], tuple(lens.resolution), names=[o.path.stem for o in outputs],
         out_dir=staging / "calibration", truth=asm.truth,
         fix_aspect_ratio=cfg.calibration.fix_aspect_ratio, model=cfg.calibration.model,
-        fix=tuple(cfg.calibration.fix), plots_out=True)
+        fix=tuple(cfg.calibration.fix), plots_out=True, camera_name=cfg.name)
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -182,7 +183,8 @@ class Camera:
     meter: dict | None = None     # the lux meter's record
     store: object = None          # camsim.cache.Stores: renders looked up and kept by their render key
     _scene_key: dict | None = None
-    samples: int = 0              # camera rays drawn by film renders (throughput)
+    samples: int = 0              # camera rays drawn by film renders (throughput: samples / render_s)
+    render_s: float = 0.0         # seconds spent drawing them (renders from the cache take none)
     last_adaptive: object = None  # the last spp: auto film's camsim.adaptive.AdaptiveFilm (spp map, halves)
 
     @classmethod
@@ -252,8 +254,10 @@ class Camera:
             hit = self.store.get(key)
             film = None if hit is None else hit["film"]
         if film is None:
+            t0 = time.perf_counter()
             film = render_view(self.mi, self.scene, request, keys.scene_parts(self.cfg)[0]["targets"],
                                self.scene_params)
+            self.render_s += time.perf_counter() - t0
             self.samples += int(spp) * lens.resolution[0] * lens.resolution[1]
             if key is not None:
                 self.store.put(key, {"film": film})
@@ -372,8 +376,10 @@ class Camera:
             values = render_view_pixels(self.mi, self.scene, rq, targets, pixels, self.scene_params)
             return values if scale == 1.0 else values * scale
 
+        t0 = time.perf_counter()
         result = adaptive.render(render_pixels, (h, w), k_of, alpha2, n0, rc.max_spp,
                                  lambda name: seeds.pass_seed(seed, name), self._channel_map(lens), square, cap_map)
+        self.render_s += time.perf_counter() - t0
         self.samples += result.record["samples"] + result.record["pilot_samples"]
         if key is not None:
             self.store.put(key, {"film": result.film, "half_a": result.half_a, "half_b": result.half_b,

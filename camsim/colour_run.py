@@ -102,10 +102,10 @@ def demosaic_study(run_dir: Path, view: str, progress: bool):
     and at the run's noise. Truth: the run's sensor model applied to the rendered channel integrals
     (render/VIEW.exr) without noise, in white-balanced camera RGB normalised to the white level; the noisy mosaic
     is the run's own frame (same seed stream). Delta E through the sensitivities' CCM to linear sRGB."""
-    import OpenEXR
     from tqdm import tqdm
 
     from camsim.calibrate import colour as cc
+    from camsim.sensor import io as sensor_io
     from camsim.sensor import isp
     from camsim.sensor.cfa import mosaic
     from camsim.sensor.demosaic import demosaic
@@ -115,10 +115,7 @@ def demosaic_study(run_dir: Path, view: str, progress: bool):
     cfg = config.load(run_dir / "config.resolved.yaml")
     asm = assemble.assemble(cfg)
     lens, sensor = asm.lens, asm.sensor
-    channels = OpenEXR.File(str(run_dir / "render" / f"{view}.exr")).channels()
-    key = "".join(sensor.channel_names)  # OpenEXR 3 groups R, G, B into one "RGB" entry
-    integrals = (channels[key].pixels if key in channels else
-                 np.stack([channels[c].pixels for c in sensor.channel_names], axis=2)).astype(np.float32)
+    integrals = sensor_io.read_channel_integrals(run_dir / "render" / f"{view}.exr", sensor.channel_names)
     index = [v.name for v in asm.views].index(view)
     frame = sensor.expose(integrals, 1.0, lens.irradiance_factor, cfg.sensor.exposure_time_s,
                           seeds.stage_rng(cfg.seed, "sensor", index))

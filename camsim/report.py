@@ -88,11 +88,17 @@ def run_summary(cfg, result) -> str:
     if "sensor_s" in t:  # worker threads, overlapping the render: only the wait after it adds to the total
         parts.insert(1, f"sensor {t['sensor_s']:.1f} s on worker threads ({t.get('sensor_wait_s', 0.0):.1f} s "
                         f"after the render)")
-    rays = getattr(result, "render_rays", 0)
-    if rays and t.get("render_s"):
-        parts[0] += f" at {rays / t['render_s'] / 1e6:.3g} Mrays/s ({rays / 1e6:.4g} M camera rays)"
+    parts[0] += throughput_text(t.get("render_s", 0.0), getattr(result, "render_rays", 0))
     lines += ["", "time: " + ", ".join(parts)]
     return "\n".join(lines)
+
+
+def throughput_text(render_s: float, rays: int) -> str:
+    """" at R Mrays/s (N M camera rays)" after a render time: the machine's throughput, so that a time read on
+    one machine can be scaled to another (empty when nothing was drawn: every render came from the cache)."""
+    if not rays or not render_s:
+        return ""
+    return f" at {rays / render_s / 1e6:.3g} Mrays/s ({rays / 1e6:.4g} M camera rays)"
 
 
 def renders_line(renders: dict, cache) -> str:

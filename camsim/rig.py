@@ -157,6 +157,7 @@ def _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store) -> RigRe
                 record = _record(joint.pair(j, k), R, cam_k.t - R @ cam_j.t)
                 between[f"{cam_k.name} from {cam_j.name}"] = record
                 lines.append(f"{cam_k.name} from {cam_j.name} (derived): {_line(record)}")
+        lines += _rig_files(staging, cameras, joint)
         summary = "\n".join(lines)
         solve = {"cameras": joint.cameras, "views": joint.views, "rms_px": joint.rms_px,
                  "condition": joint.condition, "seen": {c: [n for n, s in zip(joint.views, row) if s]
@@ -169,6 +170,44 @@ def _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store) -> RigRe
     results = {k: dataclasses.replace(r, out_dir=Path(out_dir) / k) for k, r in results.items()}
     summary = summary.replace("\n", f" -> {out_dir}/\n", 1)
     return RigResult(Path(out_dir), results, pairs, summary, between)
+
+
+def _rig_files(staging: Path, cameras: list[RigCamera], joint) -> list[str]:
+    """The rig in the formats that hold more than one camera, in ``calibration/`` (the joint solve's intrinsics
+    and extrinsics) and ``truth/`` (each camera's truth/camera.json and its configured pose): Kalibr's
+    camchain.yaml of all the cameras and, for the first camera with each other one, ROS's stereo camera_info
+    (``ros_stereo_LEFT_RIGHT/left.yaml``, ``right.yaml``). The summary's line: what was written, what not and why."""
+    import cv2
+
+    from camsim.calibrate import exports
+    from camsim.calibrate.camera_model import CameraModel
+
+    truth = [CameraModel.read_json(staging / cam.name / "truth" / "camera.json") for cam in cameras]
+    size = truth[0].image_size
+    sets = {"calibration": [{"name": cam.name, "K": K, "dist": d, "image_size": size, "R": cv2.Rodrigues(r)[0],
+                             "T": T} for cam, (K, d), r, T in zip(cameras, joint.intrinsics, joint.rvecs, joint.T)],
+            "truth": [{"name": cam.name, "K": m.K, "dist": m.dist, "fisheye": m.fisheye, "image_size": m.image_size,
+                       "R": cam.R, "T": cam.t} for cam, m in zip(cameras, truth)]}
+    written, missing = [], []
+    for folder, cams in sets.items():
+        docs = {}
+        try:
+            docs["camchain.yaml"] = exports.kalibr_rig_camchain(cams)
+        except exports.Unrepresentable as exc:
+            missing.append(f"{folder}/camchain.yaml: {exc}")
+        for other in cams[1:]:
+            try:
+                pair = exports.ros_stereo_camera_info(cams[0], other, size)
+            except exports.Unrepresentable as exc:
+                missing.append(f"{folder}/ros_stereo of {cams[0]['name']} and {other['name']}: {exc}")
+                continue
+            sub = f"ros_stereo_{pair['left'][0]}_{pair['right'][0]}"
+            docs.update({f"{sub}/{side}.yaml": info for side, (_, info) in pair.items()})
+        for name, doc in docs.items():
+            (staging / folder / name).parent.mkdir(parents=True, exist_ok=True)
+            (staging / folder / name).write_text(exports.yaml_text(doc), encoding="utf-8")
+            written.append(f"{folder}/{name}")
+    return ([f"rig files: {', '.join(written)}"] if written else []) + [f"not written: {m}" for m in missing]
 
 
 def _record(res, R_true: np.ndarray, T_true: np.ndarray) -> dict:

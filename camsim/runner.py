@@ -375,7 +375,8 @@ def _calibrate(staging: Path, asm: assemble.Assembly, outputs, per_channel: bool
                 [o.corners for o in outputs], tuple(asm.lens.resolution), tuple(board.inner_corners),
                 board.square_mm, names=names, out_dir=staging / "calibration",
                 truth=asm.truth, fix_aspect_ratio=cfg.calibration.fix_aspect_ratio,
-                model=cfg.calibration.model, fix=tuple(cfg.calibration.fix), plots_out=True)
+                model=cfg.calibration.model, fix=tuple(cfg.calibration.fix), plots_out=True,
+                camera_name=cfg.name)
             warn(calibration.warnings)
             if per_channel:
                 extra = "\n" + channel_calibration(asm, [o.channel_corners for o in outputs], names,

@@ -364,7 +364,7 @@ def run_cell(task: dict) -> dict:
     try:
         try:
             result = runner.run(cfg, work / "run", progress=False, cache=distributed.render_store(task))
-            renders, timings = result.renders, result.timings_s
+            renders, timings = result.renders, {**result.timings_s, "render_rays": result.render_rays}
         except outdir.RunFailed:  # a stage failed after the renders: the cell's folder says so (status.json)
             renders, timings = {}, {}
         files = {p.relative_to(work / "run").as_posix(): p.read_bytes()

@@ -223,7 +223,7 @@ def sweep_record(sweep: Sweep) -> dict:
             "cells": [{"cell": c.name, "config_hash": c.config_hash, "values": c.values} for c in sweep.cells]}
 
 
-TIMING_KEYS = ["worker", "seconds", "render_s", "sensor_s", "calibrate_s", "total_s", "renders_made",
+TIMING_KEYS = ["worker", "seconds", "render_s", "render_rays", "sensor_s", "calibrate_s", "total_s", "renders_made",
                "renders_reused", "resumed"]
 
 
@@ -264,10 +264,16 @@ def write(out: Path, sweep: Sweep, session) -> list[dict]:
 
 
 def summary_line(sweep: Sweep, session, metrics: list[dict], out: Path, wall_s: float) -> str:
+    from .report import throughput_text
+
     failed = sum(1 for m in metrics if m.get("status") != "ok")
     done = session.resumed
+    records = [session.records.get(c.name, {}) for c in sweep.cells]
+    render_s = sum(r.get("render_s") or 0.0 for r in records)  # summed over the cells, which may run side by side
+    rays = sum(r.get("render_rays") or 0 for r in records)
     return (f"camsim sweep '{sweep.name}': {len(sweep.cells)} cells"
             + (f" ({done} from the interrupted sweep)" if done else "")
             + (f", {failed} failed (status column)" if failed else "")
             + f", renders: {session.made} made, {session.reused} reused -> {out}/ (results.csv, results.parquet"
-            + (", plot.png" if sweep.plot else "") + f"); wall time {wall_s:.1f} s")
+            + (", plot.png" if sweep.plot else "") + f"); wall time {wall_s:.1f} s (render {render_s:.1f} s"
+            + throughput_text(render_s, rays) + ")")

@@ -81,7 +81,9 @@ def write_exr(path, image, channel_names=("R", "G", "B"), attributes=None):
 
 
 # What render/view_NNN.exr holds: the sensor's channel integrals (README "What a run does"), not colour, so the
-# file carries no ``chromaticities``; the three string attributes say what it is instead.
+# file carries no ``chromaticities``; the three string attributes say what it is instead. Its channels are named
+# sensor_R, sensor_G, ...: channels named R, G, B (or Y) without chromaticities are Rec. 709 colour (luminance) to
+# OpenEXR's readers, which group and display them as such.
 CHANNEL_INTEGRAL_QUANTITY = ("sensor channel integrals B_c = integral of L(lambda) cos^4(theta) QE_c(lambda) "
                              "lambda / (h c) dlambda (L spectral radiance, QE_c the channel's quantum efficiency); "
                              "not colour")
@@ -95,10 +97,27 @@ def channel_integral_attributes(channel_names):
             "sensorChannels": ",".join(channel_names)}
 
 
+def channel_integral_names(channel_names) -> tuple[str, ...]:
+    """The EXR channel of each sensor channel: sensor_R for R (not R, which readers take for Rec. 709 red)."""
+    return tuple(f"sensor_{name}" for name in channel_names)
+
+
 def write_channel_integrals(path, integrals, channel_names):
     """The rendered channel integrals B_c [H, W, C] (electrons s^-1 m^-2 sr^-1), one EXR channel per sensor
-    channel, with ``channel_integral_attributes``."""
-    return write_exr(path, integrals, tuple(channel_names), attributes=channel_integral_attributes(channel_names))
+    channel (``channel_integral_names``), with ``channel_integral_attributes``."""
+    return write_exr(path, integrals, channel_integral_names(channel_names),
+                     attributes=channel_integral_attributes(channel_names))
+
+
+def read_channel_integrals(path, channel_names) -> np.ndarray:
+    """The channel integrals [H, W, C] float32 of ``write_channel_integrals``'s file, in ``channel_names``' order;
+    ValueError naming the channels a file lacks."""
+    channels = OpenEXR.File(str(path), separate_channels=True).channels()
+    names = channel_integral_names(channel_names)
+    missing = [n for n in names if n not in channels]
+    if missing:
+        raise ValueError(f"{path}: no channel {', '.join(missing)} (has {', '.join(sorted(channels))})")
+    return np.stack([channels[n].pixels for n in names], axis=2).astype(np.float32)
 
 
 def exr_chromaticities(colourspace):

@@ -172,6 +172,22 @@ def context(task: dict, study_model, prepare=None):
     return _CONTEXT["value"]
 
 
+def drawn(camera, since: dict | None = None) -> dict:
+    """The render seconds and camera rays ``camera`` has drawn (since an earlier ``drawn``): a cell's share of
+    the study's throughput."""
+    since = since or {"render_s": 0.0, "rays": 0}
+    return {"render_s": camera.render_s - since["render_s"], "rays": camera.samples - since["rays"]}
+
+
+def render_time_text(records) -> str:
+    """"render T s at R Mrays/s (N M camera rays)" of the cells' ``drawn`` records (summed: cells that ran on
+    workers side by side add their seconds)."""
+    from ..report import throughput_text
+
+    render_s, rays = sum(r["render_s"] for r in records), sum(r["rays"] for r in records)
+    return f"render {render_s:.1f} s" + throughput_text(render_s, rays)
+
+
 def renders_since(camera, before: dict) -> dict:
     """The render counts (hits, misses) of ``camera``'s store since ``before`` (its stats then)."""
     now = camera.store.stats.as_dict()

@@ -349,24 +349,27 @@ def run_cell(task: dict) -> dict:
     from .. import engine
 
     cfg, study, cam = common.context(task, DofStudyConfig, _prepare)
-    before = cam.store.stats.as_dict()
+    before, start = cam.store.stats.as_dict(), common.drawn(cam)
     c = _cell(cfg, study, cam)
     files, state = {}, {}
     out = [_run_setting(c, c.settings[i], state, files) for i in task["cell"]["settings"]]
-    files["settings.json"] = engine.json_bytes({"spp": cam.spp, "settings": out})
+    files["settings.json"] = engine.json_bytes({"spp": cam.spp, "settings": out, "drawn": common.drawn(cam, start)})
     return {"files": files, "renders": common.renders_since(cam, before)}
 
 
 def _collect(settings, cells, results) -> dict:
     """The cells' files gathered: the table's rows (with the measured exposure change against the first setting
-    that has a signal), the targets' and depth edges' rows, thumbnails, c maps, the last focus's edges, spp."""
+    that has a signal), the targets' and depth edges' rows, thumbnails, c maps, the last focus's edges, spp, the
+    cells' render seconds and rays."""
     from types import SimpleNamespace
 
-    got = {"rows": [], "long_rows": [], "edge_rows": [], "thumbs": {}, "coc_maps": [], "edges": [], "spp": None}
+    got = {"rows": [], "long_rows": [], "edge_rows": [], "thumbs": {}, "coc_maps": [], "edges": [], "spp": None,
+           "drawn": []}
     ref_signal = None
     for cell, files in zip(cells, results):
         record = files.json("settings.json")
         got["spp"] = record["spp"]
+        got["drawn"].append(record["drawn"])
         for entry in record["settings"]:
             row = entry["row"]
             if entry["signal"] is not None:
@@ -416,7 +419,8 @@ def _summary(cfg, settings, cells, got: dict, wall: float) -> str:
     return (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
             f"({len(settings) - renders} reused){scene_part}, {n_edges} edge targets, "
             f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {got['spp']} spp, "
-            f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s")
+            f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s "
+            f"({common.render_time_text(got['drawn'])})")
 
 
 def analyse(cfg: cfgmod.Config, study: DofStudyConfig, cells: list[dict], results, out_dir: Path, t_start: float,

@@ -102,7 +102,7 @@ def run_cell(task: dict) -> dict:
     from .. import engine, seeds
 
     cfg, study, cam = common.context(task, DollyStudy)
-    before = cam.store.stats.as_dict()
+    before, start = cam.store.stats.as_dict(), common.drawn(cam)
     g = geometry(cfg, study)
     k = task["cell"]["frame"]
     f, D = float(g["focal"][k]), float(g["distances"][k])
@@ -113,7 +113,8 @@ def run_cell(task: dict) -> dict:
     subj, back = cfg.targets[study.subject_target], cfg.targets[study.background_target]
     row = _measure(cfg, lens, R, t, film, subj, back, D, g["gap"]) | {"frame": k}
     return {"files": {"frame.npy": engine.array_bytes(cam.asm.preview(frame)),
-                      "row.json": engine.json_bytes({"row": row, "variant": cam.mi.variant()})},
+                      "row.json": engine.json_bytes({"row": row, "variant": cam.mi.variant(),
+                                                     "drawn": common.drawn(cam, start)})},
             "renders": common.renders_since(cam, before)}
 
 
@@ -151,7 +152,8 @@ def run(args) -> list[str]:
                     f"{np.abs(s / s[0] - 1).max() * 100:.3f} %)\n"
                     f"background width {b[0]:.2f} -> {b[-1]:.2f} px (magnification x{b[-1] / b[0]:.3f})\n"
                     f"horizontal field of view {rows[0]['fov_h_deg']:.2f} -> {rows[-1]['fov_h_deg']:.2f} deg\n"
-                    f"wall time {time.perf_counter() - t_start:.1f} s on {records[0]['variant']}\n")
+                    f"wall time {time.perf_counter() - t_start:.1f} s "
+                    f"({common.render_time_text([r['drawn'] for r in records])}) on {records[0]['variant']}\n")
             (staging / "summary.txt").write_text(text)
             html_report.write(staging, f"camsim study dolly '{cfg.name}'", study=True)
         summary.append(text + f"results written to {out}/")

@@ -145,7 +145,6 @@ class _Cell:
     coc_limit_px: float
     films: dict = dataclasses.field(default_factory=dict)
     static: np.ndarray | None = None
-    render_s: float = 0.0
 
     @property
     def view(self):
@@ -181,10 +180,8 @@ def _film(c: _Cell, t_exp: float):
     key = c.key(c.n, t_exp)
     reused = key in c.films
     if not reused:
-        t0 = time.perf_counter()
         c.films[key] = c.cam.film(c.lens, c.view.R, c.view.t, seeds.render_seed(c.cfg.seed, c.render_ids[key]), t_exp,
                                   label=f"render_{c.render_ids[key]:03d}")
-        c.render_s += time.perf_counter() - t0
     return key, c.films[key], reused
 
 
@@ -210,10 +207,8 @@ def _measured_motion_blur(c: _Cell, film, t_exp: float) -> float:
 
     lens, v, study = c.lens, c.view, c.study
     if c.static is None:
-        t0 = time.perf_counter()
         c.static = render_static(c.cam, lens, v.R, v.t,
                                  seeds.render_seed(c.cfg.seed, 10_000 + study.f_numbers.index(c.n)))
-        c.render_s += time.perf_counter() - t0
     patch = c.targets[study.flat_patches[0]]
     rs, _ = patch_pixels(c.cfg, lens, v.R, v.t, patch, t_exp, study.margin_px)
     u0 = project_points(lens, v.R, v.t, target_outline_world(patch))[:, 0].min()
@@ -273,25 +268,27 @@ def run_cell(task: dict) -> dict:
     from .. import engine
 
     cfg, study, cam = common.context(task, ExposureStudy)
-    before = cam.store.stats.as_dict()
+    before, start = cam.store.stats.as_dict(), common.drawn(cam)
     c = _cell(cfg, study, cam, task["cell"]["f_number"])
     files = {}
     rows = [{"setting": idx, "row": _run_setting(c, idx, iso, t_exp, files)}
             for idx, (iso, n_s, t_exp) in enumerate(settings_of(study)) if n_s == c.n]
+    drawn = common.drawn(cam, start)
     files["rows.json"] = engine.json_bytes({"rows": rows, "renders": len(c.films), "statics": int(c.static is not None),
-                                            "render_s": c.render_s, "variant": cam.mi.variant()})
-    return {"files": files, "renders": common.renders_since(cam, before), "timings": {"render_s": c.render_s}}
+                                            "drawn": drawn, "variant": cam.mi.variant()})
+    return {"files": files, "renders": common.renders_since(cam, before), "timings": {"render_s": drawn["render_s"]}}
 
 
 def _collect(results) -> dict:
     """The cells' files gathered: rows and images in setting order, renders (with motion and without), render
     time and the variant."""
-    entries, images, got = [], {}, {"renders": 0, "statics": 0, "render_s": 0.0, "variant": ""}
+    entries, images, got = [], {}, {"renders": 0, "statics": 0, "drawn": [], "variant": ""}
     for files in results:
         record = files.json("rows.json")
         entries += record["rows"]
         got["renders"], got["statics"] = got["renders"] + record["renders"], got["statics"] + record["statics"]
-        got["render_s"], got["variant"] = got["render_s"] + record["render_s"], record["variant"]
+        got["variant"] = record["variant"]
+        got["drawn"].append(record["drawn"])
         for e in record["rows"]:
             images[e["setting"]] = files.array(f"image_{e['setting']:04d}.npy")
     entries.sort(key=lambda e: e["setting"])
@@ -308,7 +305,7 @@ def _summary(cfg, got: dict, wall: float) -> str:
             + f"({'exposure time matters: something moves' if moving else 'static scene'}; "
             "renders keyed by f-number" + (" and exposure time" if moving else "")
             + ", ISO never re-renders)\n"
-            f"wall time {wall:.1f} s (render {got['render_s']:.1f} s) on {got['variant']}\n")
+            f"wall time {wall:.1f} s ({common.render_time_text(got['drawn'])}) on {got['variant']}\n")
 
 
 def analyse(cfg, study: ExposureStudy, results, out, t_start: float, inputs=(), variant: str | None = None) -> str:
@@ -347,11 +344,16 @@ def run(args) -> list[str]:
 
 
 def render_static(cam, lens, R, t, seed: int):
-    """Film of the scene at t = 0 with nothing moving (the reference for the measured motion blur)."""
+    """Film of the scene at t = 0 with nothing moving (the reference for the measured motion blur); its rays and
+    seconds count in the camera's throughput."""
     from camsim.renderer import render
 
-    return render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, cam.spp,
+    t0 = time.perf_counter()
+    film = render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, cam.spp,
                                                                keys.sampler_of(cam.cfg, cam.spp)), seed)
+    cam.render_s += time.perf_counter() - t0
+    cam.samples += cam.spp * lens.resolution[0] * lens.resolution[1]
+    return film
 
 
 def _time_label(t: float) -> str:

@@ -76,15 +76,16 @@ def _colmap_project(model, params, points):
 
 
 def _mrcal_project(intrinsics, lensmodel, points):
-    """mrcal lensmodels.html, LENSMODEL_OPENCV4/5/8: OpenCV's model, pixel (0, 0) the top-left pixel's centre."""
+    """mrcal lensmodels.html, LENSMODEL_OPENCV4/5/8/12: OpenCV's model (12: with the thin-prism terms s1 r^2 + s2
+    r^4 added to x'', s3 r^2 + s4 r^4 to y''), pixel (0, 0) the top-left pixel's centre."""
     fx, fy, cx, cy, *d = intrinsics
-    d = list(d) + [0.0] * (8 - len(d))
-    k1, k2, p1, p2, k3, k4, k5, k6 = d
+    d = list(d) + [0.0] * (12 - len(d))
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
     x, y = points[:, 0] / points[:, 2], points[:, 1] / points[:, 2]
     r2 = x * x + y * y
     radial = (1 + k1 * r2 + k2 * r2 ** 2 + k3 * r2 ** 3) / (1 + k4 * r2 + k5 * r2 ** 2 + k6 * r2 ** 3)
-    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-    yd = y * radial + 2 * p2 * x * y + p1 * (r2 + 2 * y * y)
+    xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r2 ** 2
+    yd = y * radial + 2 * p2 * x * y + p1 * (r2 + 2 * y * y) + s3 * r2 + s4 * r2 ** 2
     return np.stack([fx * xd + cx, fy * yd + cy], 1)
 
 
@@ -143,6 +144,79 @@ def test_mrcal_cameramodel_reads_as_a_python_literal_and_projects_like_opencv(na
     pts = _points()
     np.testing.assert_allclose(_mrcal_project(m["intrinsics"], m["lensmodel"], pts), _opencv(pts, dist),
                                atol=TOL_PX, rtol=0)
+
+
+def test_thin_prism_goes_to_mrcal_opencv12_and_is_refused_where_a_format_has_no_such_terms():
+    dist = BROWN["rational"] + [0.002, -0.0004, -0.0015, 0.0003]  # OpenCV's 12: ..., s1, s2, s3, s4
+    m = ast.literal_eval("\n".join(line for line in exports.mrcal_text(exports.mrcal_cameramodel(K, dist, SIZE))
+                                   .splitlines() if not line.startswith("#")))
+    assert m["lensmodel"] == "LENSMODEL_OPENCV12" and len(m["intrinsics"]) == 16
+    pts = _points()
+    np.testing.assert_allclose(_mrcal_project(m["intrinsics"], m["lensmodel"], pts), _opencv(pts, dist),
+                               atol=TOL_PX, rtol=0)
+    for write in (exports.ros_camera_info, exports.colmap_camera, exports.kalibr_camchain):
+        with pytest.raises(exports.Unrepresentable, match="thin-prism"):
+            write(K, dist, SIZE)
+    # Thin-prism terms at zero are the rational model: written as such.
+    assert exports.ros_camera_info(K, BROWN["rational"] + [0.0] * 4, SIZE)["distortion_model"] == "rational_polynomial"
+
+
+def _rig_camera(name, R, T, dist=None, f=1100.0):
+    return {"name": name, "K": np.array([[f, 0, 640.5], [0, f * 1.001, 479.0], [0, 0, 1]]),
+            "dist": [-0.12, 0.05, 0.0004, -0.0002] if dist is None else dist, "image_size": SIZE,
+            "R": np.asarray(R, float), "T": np.asarray(T, float)}
+
+
+def test_kalibr_rig_camchain_chains_each_camera_to_the_one_before():
+    rng = np.random.default_rng(3)
+    cams = [_rig_camera("a", np.eye(3), np.zeros(3))] + [
+        _rig_camera(n, cv2.Rodrigues(rng.normal(0, 0.05, 3))[0], rng.normal(0, 0.1, 3)) for n in ("b", "c")]
+    chain = yaml.safe_load(exports.yaml_text(exports.kalibr_rig_camchain(cams)))
+    assert list(chain) == ["cam0", "cam1", "cam2"] and "T_cn_cnm1" not in chain["cam0"]
+    X0 = rng.normal(0, 1, (20, 3)) + [0, 0, 3]                       # points in camera 0's frame
+    frames = [X0 @ c["R"].T + c["T"] for c in cams]                  # the same points in each camera's frame
+    for n in (1, 2):
+        T = np.array(chain[f"cam{n}"]["T_cn_cnm1"])
+        assert T.shape == (4, 4) and T[3].tolist() == [0, 0, 0, 1]
+        np.testing.assert_allclose(np.c_[frames[n - 1], np.ones(20)] @ T.T, np.c_[frames[n], np.ones(20)],
+                                   atol=1e-12)
+        assert chain[f"cam{n}"]["rostopic"] == f"/cam{n}/image_raw"
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_ros_stereo_pair_puts_tx_minus_f_b_on_the_right_camera(side):
+    """b 0.12 m to the right (side 1) or left (-1) of a, turned 2 deg: the right camera's P has Tx = -fx' B and
+    a point seen by both lands on one rectified row with disparity fx' B / Z (Z in the left's rectified frame)."""
+    B = 0.12
+    R = cv2.Rodrigues(np.array([0.002, np.radians(2.0), -0.001]))[0]
+    a = _rig_camera("a", np.eye(3), np.zeros(3))
+    b = _rig_camera("b", R, -R @ [side * B, 0.003, -0.002], dist=[-0.1, 0.04, 0.0, 0.0], f=1090.0)
+    pair = exports.ros_stereo_camera_info(a, b, SIZE)
+    assert [pair["left"][0], pair["right"][0]] == (["a", "b"] if side > 0 else ["b", "a"])
+    P = {k: np.array(v[1]["projection_matrix"]["data"]).reshape(3, 4) for k, v in pair.items()}
+    Rr = {k: np.array(v[1]["rectification_matrix"]["data"]).reshape(3, 3) for k, v in pair.items()}
+    baseline = float(np.linalg.norm([B, 0.003, -0.002]))
+    assert P["left"][0, 3] == 0 and P["right"][0, 3] == pytest.approx(-P["right"][0, 0] * baseline, rel=1e-12)
+    assert P["right"][1, 3] == 0 and np.allclose(P["left"][:, :3], P["right"][:, :3])
+    cams = {"left": pair["left"][0], "right": pair["right"][0]}
+    by_name = {"a": a, "b": b}
+    X = np.random.default_rng(4).uniform([-0.3, -0.2, 1.5], [0.3, 0.2, 3.0], (30, 3))  # camera a's frame
+    rect = {}
+    for k, name in cams.items():
+        c = by_name[name]
+        uv = cv2.projectPoints(X @ c["R"].T + c["T"], np.zeros(3), np.zeros(3), c["K"], np.asarray(c["dist"]))[0]
+        rect[k] = cv2.undistortPoints(uv, c["K"], np.asarray(c["dist"]), R=Rr[k], P=P[k]).reshape(-1, 2)
+    left = by_name[cams["left"]]
+    Z = ((X @ left["R"].T + left["T"]) @ Rr["left"].T)[:, 2]
+    np.testing.assert_allclose(rect["left"][:, 1], rect["right"][:, 1], atol=1e-6)
+    np.testing.assert_allclose(rect["left"][:, 0] - rect["right"][:, 0], P["left"][0, 0] * baseline / Z, rtol=1e-7)
+
+
+def test_ros_stereo_refuses_a_vertical_pair():
+    a = _rig_camera("a", np.eye(3), np.zeros(3))
+    b = _rig_camera("b", np.eye(3), [0.0, -0.1, 0.0])
+    with pytest.raises(exports.Unrepresentable, match="vertical"):
+        exports.ros_stereo_camera_info(a, b, SIZE)
 
 
 def test_mrcal_and_kalibr_refuse_what_they_cannot_hold():

@@ -234,3 +234,39 @@ def test_a_run_writes_both_yaml_files_of_its_estimate(small_run):
     np.testing.assert_array_equal(fs.getNode("camera_matrix").mat(), model.K)
     np.testing.assert_array_equal(fs.getNode("distortion_coefficients").mat().reshape(-1), model.dist)
     fs.release()
+
+
+@pytest.mark.parametrize("model", ["rational", "thin_prism"])
+def test_a_fit_beyond_five_coefficients_is_written_as_itself_not_its_approximation(tmp_path, model):
+    """camera.yml and camera_ros.yaml hold the fit's own coefficients: OpenCV's projection with the file's numbers
+    is the fit's own projection (calibrate.models), to rounding. camera.json keeps the nearest 5-coefficient
+    model, which differs from the fit; ROS has no thin-prism terms, so that fit's camera_ros.yaml is not written
+    and the summary says why."""
+    from camsim.calibrate import models
+
+    truth, corners = synthetic_views(12)
+    run = calibrate_detections(corners, SIZE, PATTERN, SQUARE_M * 1e3, names=[v.name for v in truth.views],
+                               out_dir=tmp_path, model=model, camera_name="bench_cam")
+    r = run.result
+    own = r.opencv_dist
+    assert own.size == {"rational": 8, "thin_prism": 12}[model]
+    rng = np.random.default_rng(5)
+    points = np.c_[rng.uniform(-0.35, 0.35, (200, 2)), np.ones(200)]  # rays inside the image's field
+    fit_px = models.project(r.model_spec, r.K, r.coefficients, points)
+    fs = cv2.FileStorage(str(tmp_path / "camera.yml"), cv2.FILE_STORAGE_READ)
+    D_yml = fs.getNode("distortion_coefficients").mat().reshape(-1)
+    fs.release()
+    files = {"camera.yml": D_yml}
+    if model == "rational":
+        doc = yaml.safe_load((tmp_path / "camera_ros.yaml").read_text())
+        assert doc["distortion_model"] == "rational_polynomial" and doc["camera_name"] == "bench_cam"
+        files["camera_ros.yaml"] = np.array(doc["distortion_coefficients"]["data"])
+    else:
+        assert not (tmp_path / "camera_ros.yaml").exists() and "camera_ros.yaml" not in run.files
+        assert "camera_ros.yaml not written: ROS camera_info: the format has no thin-prism terms" in run.summary()
+    for name, D in files.items():
+        np.testing.assert_array_equal(D, own, err_msg=name)
+        got = cv2.projectPoints(points, np.zeros(3), np.zeros(3), r.K, D)[0].reshape(-1, 2)
+        np.testing.assert_allclose(got, fit_px, atol=1e-9, rtol=0, err_msg=name)
+    approx = cv2.projectPoints(points, np.zeros(3), np.zeros(3), r.K, r.dist)[0].reshape(-1, 2)
+    assert np.abs(approx - fit_px).max() > 1e-6  # camera.json's 5 coefficients are not the fit

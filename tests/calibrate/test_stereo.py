@@ -120,6 +120,22 @@ def test_rendered_rig_recovers_the_extrinsics(tmp_path, capsys):
     assert rect["rectified_row_rms_px"] < 4 * math.sqrt(2) * pair["rms_px"]
     allowed = math.hypot(rect["depth_rel_error_expected_rms"], std["baseline_m"] / 0.1)
     assert rect["depth_rel_error_rms"] < 4 * allowed
+    # The rig in the formats that hold more than one camera. Kalibr's chain: cam1's T_cn_cnm1 takes camera a's
+    # coordinates to b's, the truth's from the config (as above), the estimate's from rig.json.
+    for folder, R, T in (("truth", c2w.T, -c2w.T @ [0.1, 0, 0]),
+                         ("calibration", cv2.Rodrigues(np.array(est["rvec_rad"]))[0], est["T_m"])):
+        chain = yaml.safe_load((out / folder / "camchain.yaml").read_text())
+        assert list(chain) == ["cam0", "cam1"]
+        T_cn = np.array(chain["cam1"]["T_cn_cnm1"])
+        np.testing.assert_allclose(T_cn[:3, :3], R, atol=1e-12)
+        np.testing.assert_allclose(T_cn[:3, 3], T, atol=1e-12)
+        # ROS's stereo pair: the right camera's Tx = -fx' B (B: the pair's baseline), the left's 0.
+        pair_dir = out / folder / "ros_stereo_left_right"
+        P = {side: np.array(yaml.safe_load((pair_dir / f"{side}.yaml").read_text())["projection_matrix"]["data"])
+             .reshape(3, 4) for side in ("left", "right")}
+        assert P["left"][0, 3] == 0
+        assert P["right"][0, 3] == pytest.approx(-P["right"][0, 0] * np.linalg.norm(T), rel=1e-9)
+    assert "rig files: calibration/camchain.yaml" in (out / "summary.txt").read_text()
 
 
 @pytest.mark.parametrize("changes, words", [

@@ -5,6 +5,7 @@ resumes to the same bytes."""
 from __future__ import annotations
 
 import hashlib
+import re
 import signal
 import subprocess
 import sys
@@ -81,6 +82,10 @@ def test_a_serial_sweep_writes_one_row_per_cell(tmp_path, capsys):
     out = capsys.readouterr().out
     # Two f-numbers render (2 passes each); the ISO cells reuse those renders.
     assert "4 cells, renders: 4 made, 4 reused" in out, out
+    # Its throughput counts the rays drawn: two f-numbers' renders of 32 x 24 pixels at 2 spp (the ISO cells drew
+    # none).
+    assert re.search(r"wall time [0-9.]+ s \(render [0-9.]+ s at [0-9.e+]+ Mrays/s \(0\.003072 M camera rays\)\)",
+                     out), out
     lines = (tmp_path / "out" / "results.csv").read_text().splitlines()
     header = lines[0].split(",")
     assert header[:5] == ["cell", "config_hash", "camera.f_number", "sensor.iso", "status"]

@@ -105,11 +105,10 @@ def test_run_applies_the_channel_psf_weighted_by_the_scene_illuminant():
 def test_camsim_run_with_diffraction_blurs_channels_and_cube(tmp_path, diffraction_on):
     """camera.diffraction in a run: the channel integrals and the spectral cube both get the Airy blur (f/22:
     MTF50 of the in-focus edge drops from the pixel-limited ~0.6 cy/px to ~0.13)."""
-    import OpenEXR
-
     from camsim.calibrate import mtf
     from camsim.cli import main
     from camsim.renderer import exr
+    from camsim.sensor import io as sensor_io
     from conftest import write_config
 
     cfg = {"seed": 1, "camera": {"resolution": [96, 64], "f_number": 22.0, "focus_distance_m": 0.6,
@@ -120,7 +119,7 @@ def test_camsim_run_with_diffraction_blurs_channels_and_cube(tmp_path, diffracti
            "calibration": {"enabled": False}}
     out = tmp_path / "run"
     assert main(["run", str(write_config(tmp_path / "c.yaml", cfg)), "--out", str(out), "--quiet"]) == 0
-    green = OpenEXR.File(str(out / "render" / "view_000.exr")).channels()["RGB"].pixels[..., 1]
+    green = sensor_io.read_channel_integrals(out / "render" / "view_000.exr", ("R", "G", "B"))[..., 1]
     _, cube, _ = exr.read_spectral(out / "render" / "view_000_spectral.exr")
     for image in (green, cube[..., 1]):
         mtf50 = mtf.slanted_edge_mtf(image).mtf50_cy_px

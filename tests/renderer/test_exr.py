@@ -39,9 +39,15 @@ def test_channel_integral_exr_says_what_it_holds(tmp_path, names):
                                          "QE_c(lambda) lambda / (h c) dlambda")
     assert header["sensorChannels"] == ",".join(names)
     assert "chromaticities" not in header
+    # Named by the sensor's channels, not R, G, B: a reader would take those for Rec. 709 colour (OpenEXR's own
+    # groups them into one "RGB" image).
+    assert set(OpenEXR.File(str(path)).channels()) == {f"sensor_{n}" for n in names}
     f = OpenEXR.File(str(path), separate_channels=True)
     for c, name in enumerate(names):
-        np.testing.assert_array_equal(f.channels()[name].pixels, values[..., c])
+        np.testing.assert_array_equal(f.channels()[f"sensor_{name}"].pixels, values[..., c])
+    np.testing.assert_array_equal(sensor_io.read_channel_integrals(path, names), values)
+    with pytest.raises(ValueError, match="no channel sensor_X"):
+        sensor_io.read_channel_integrals(path, ("R", "X"))
 
 
 def test_write_exr_without_attributes_writes_none_and_refuses_its_own_keys(tmp_path):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 
 import pytest
 import yaml
@@ -49,6 +50,10 @@ def test_small_sweep_writes_table_and_plots_and_reuses_renders(tmp_path, capsys)
     out = tmp_path / "dof"
     assert main(["study", "dof", str(_study(tmp_path)), "--serial", "--out", str(out), "--quiet"]) == 0
     assert "4 settings, 2 renders (2 reused)" in capsys.readouterr().out
+    # The render time's throughput counts the rays the 2 renders drew: 320 x 240 pixels at 16 spp each.
+    m = re.search(r"render [0-9.]+ s at [0-9.e+]+ Mrays/s \(([0-9.e+]+) M camera rays\)",
+                  (out / "summary.txt").read_text())
+    assert m and float(m.group(1)) * 1e6 == pytest.approx(2 * 320 * 240 * 16, rel=5e-4)  # 4 digits printed
     for name in ("dof_study.csv", "targets.csv", "summary.txt", "config.resolved.yaml", "plots/blur_vs_distance.png",
                  "plots/mtf50_vs_f_number.png", "plots/contact_sheet.png"):
         assert (out / name).stat().st_size > 0, name

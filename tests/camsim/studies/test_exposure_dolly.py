@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 
 import numpy as np
 import pytest
@@ -18,6 +19,14 @@ def _small(name: str, **study) -> dict:
     cfg["render"]["spp"] = 9  # one pass of a square (the scenes have noise_budget: false)
     cfg["study"].update(study)
     return cfg
+
+
+def _rays(summary: str):
+    """The camera rays a study's summary gives beside its render time (and its throughput), to the 4 significant
+    digits it prints."""
+    m = re.search(r"render [0-9.]+ s at [0-9.e+]+ Mrays/s \(([0-9.e+]+) M camera rays\)", summary)
+    assert m, summary
+    return pytest.approx(float(m.group(1)) * 1e6, rel=5e-4)
 
 
 def _rows(path):
@@ -46,7 +55,12 @@ def test_exposure_study_outputs_and_reuse(exposure_study):
     # The camera pans, so time matters: one render per (N, t); the ISO 400 settings reuse them.
     assert len({r["render_id"] for r in rows}) == 4
     assert [r["render_reused"] for r in rows] == ["False"] * 4 + ["True"] * 4
-    assert "8 settings, 4 renders" in (out / "summary.txt").read_text()
+    summary = (out / "summary.txt").read_text()
+    assert "8 settings, 4 renders" in summary
+    # The throughput counts every ray drawn: 4 renders and the statics (one per f-number without motion), 64 spp.
+    statics = int(re.search(r"\+ (\d+) without motion", summary).group(1))
+    assert statics == 2
+    assert _rays(summary) == (4 + statics) * 160 * 120 * 64
 
 
 def test_exposure_study_physics(exposure_study):
@@ -126,6 +140,7 @@ def test_dolly_zoom_keeps_the_subject_size(tmp_path):
     assert len(list((tmp_path / "o" / "frames").glob("frame_*.png"))) == 4
     assert Image.open(tmp_path / "o" / "dolly.gif").n_frames == 4
     assert (tmp_path / "o" / "dolly.png").stat().st_size > 0
+    assert _rays((tmp_path / "o" / "summary.txt").read_text()) == 4 * 160 * 120 * 9  # 4 frames of 9 spp
 
 
 @pytest.mark.parametrize("study, edit, message", [
