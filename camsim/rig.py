@@ -158,9 +158,6 @@ def _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store) -> RigRe
                 between[f"{cam_k.name} from {cam_j.name}"] = record
                 lines.append(f"{cam_k.name} from {cam_j.name} (derived): {_line(record)}")
         lines += _rig_files(staging, cameras, joint)
-        render_s = sum(r.timings_s.get("render_s", 0.0) for r in results.values())
-        lines.append(f"time: render {render_s:.1f} s" + report.throughput_text(
-            render_s, sum(r.render_rays for r in results.values())) + f" for the {len(cameras)} cameras")
         summary = "\n".join(lines)
         solve = {"cameras": joint.cameras, "views": joint.views, "rms_px": joint.rms_px,
                  "condition": joint.condition, "seen": {c: [n for n, s in zip(joint.views, row) if s]
@@ -171,7 +168,11 @@ def _run(cfg, cameras, out_dir, inputs, progress, cache, journal_store) -> RigRe
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, capture.variant_of(cfg)),
                                                        encoding="utf-8")
     results = {k: dataclasses.replace(r, out_dir=Path(out_dir) / k) for k, r in results.items()}
-    summary = summary.replace("\n", f" -> {out_dir}/\n", 1)
+    # The time goes to the terminal only, as a run's does: summary.txt stays the same bytes for the same config.
+    render_s = sum(r.timings_s.get("render_s", 0.0) for r in results.values())
+    summary = (summary.replace("\n", f" -> {out_dir}/\n", 1) + f"\ntime: render {render_s:.1f} s"
+               + report.throughput_text(render_s, sum(r.render_rays for r in results.values()))
+               + f" for the {len(cameras)} cameras")
     return RigResult(Path(out_dir), results, pairs, summary, between)
 
 

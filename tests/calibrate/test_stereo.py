@@ -136,12 +136,13 @@ def test_rendered_rig_recovers_the_extrinsics(tmp_path, capsys):
              .reshape(3, 4) for side in ("left", "right")}
         assert P["left"][0, 3] == 0
         assert P["right"][0, 3] == pytest.approx(-P["right"][0, 0] * np.linalg.norm(T), rel=1e-9)
-    summary = (out / "summary.txt").read_text()
-    assert "rig files: calibration/camchain.yaml" in summary
-    # The render time with its throughput, over both cameras: 8 views of 640 x 480 pixels at 8 spp each.
+    assert "rig files: calibration/camchain.yaml" in (out / "summary.txt").read_text()
+    # The render time with its throughput, over both cameras (8 views of 640 x 480 pixels at 8 spp each), on the
+    # terminal only: summary.txt keeps the same bytes.
     m = re.search(r"time: render [0-9.]+ s at [0-9.e+]+ Mrays/s \(([0-9.e+]+) M camera rays\) for the 2 cameras",
-                  summary)
-    assert m and float(m.group(1)) * 1e6 == pytest.approx(2 * 8 * 640 * 480 * 8, rel=5e-4), summary
+                  text.out)
+    assert m and float(m.group(1)) * 1e6 == pytest.approx(2 * 8 * 640 * 480 * 8, rel=5e-4), text.out
+    assert "time:" not in (out / "summary.txt").read_text()
 
 
 @pytest.mark.parametrize("changes, words", [
