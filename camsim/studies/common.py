@@ -181,9 +181,11 @@ def drawn(camera, since: dict | None = None) -> dict:
 
 def render_time_text(records) -> str:
     """"render T s at R Mrays/s (N M camera rays)" of the cells' ``drawn`` records (summed: cells that ran on
-    workers side by side add their seconds)."""
+    workers side by side add their seconds; None: a cell resumed from a journal that an earlier camsim wrote
+    without one, not counted)."""
     from ..report import throughput_text
 
+    records = [r for r in records if r is not None]
     render_s, rays = sum(r["render_s"] for r in records), sum(r["rays"] for r in records)
     return f"render {render_s:.1f} s" + throughput_text(render_s, rays)
 

@@ -369,7 +369,7 @@ def _collect(settings, cells, results) -> dict:
     for cell, files in zip(cells, results):
         record = files.json("settings.json")
         got["spp"] = record["spp"]
-        got["drawn"].append(record["drawn"])
+        got["drawn"].append(record.get("drawn"))
         for entry in record["settings"]:
             row = entry["row"]
             if entry["signal"] is not None:

@@ -153,7 +153,7 @@ def run(args) -> list[str]:
                     f"background width {b[0]:.2f} -> {b[-1]:.2f} px (magnification x{b[-1] / b[0]:.3f})\n"
                     f"horizontal field of view {rows[0]['fov_h_deg']:.2f} -> {rows[-1]['fov_h_deg']:.2f} deg\n"
                     f"wall time {time.perf_counter() - t_start:.1f} s "
-                    f"({common.render_time_text([r['drawn'] for r in records])}) on {records[0]['variant']}\n")
+                    f"({common.render_time_text([r.get('drawn') for r in records])}) on {records[0]['variant']}\n")
             (staging / "summary.txt").write_text(text)
             html_report.write(staging, f"camsim study dolly '{cfg.name}'", study=True)
         summary.append(text + f"results written to {out}/")

@@ -288,7 +288,7 @@ def _collect(results) -> dict:
         entries += record["rows"]
         got["renders"], got["statics"] = got["renders"] + record["renders"], got["statics"] + record["statics"]
         got["variant"] = record["variant"]
-        got["drawn"].append(record["drawn"])
+        got["drawn"].append(record.get("drawn"))
         for e in record["rows"]:
             images[e["setting"]] = files.array(f"image_{e['setting']:04d}.npy")
     entries.sort(key=lambda e: e["setting"])
