@@ -135,6 +135,13 @@ def kalibr_camchain(K, dist, image_size, fisheye: bool = False, rostopic: str = 
                      "resolution": [int(image_size[0]), int(image_size[1])], "rostopic": rostopic}}
 
 
+def _relative(p: dict, q: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(R, T) of camera ``q`` relative to camera ``p``, both given relative to one reference (X = R X_ref + T):
+    X_q = R X_p + T with R = R_q R_p^T, T = T_q - R T_p."""
+    R = np.asarray(q["R"], np.float64) @ np.asarray(p["R"], np.float64).T
+    return R, np.asarray(q["T"], np.float64).reshape(3) - R @ np.asarray(p["T"], np.float64).reshape(3)
+
+
 def kalibr_rig_camchain(cameras: list[dict]) -> dict:
     """Kalibr camchain of a rig: ``cameras`` in chain order, each {"K", "dist", "image_size", "fisheye" (optional),
     "R", "T"} with (R, T) the camera relative to the first (X_c = R X_0 + T, metres; the first's the identity).
@@ -147,9 +154,7 @@ def kalibr_rig_camchain(cameras: list[dict]) -> dict:
         entry = kalibr_camchain(cam["K"], cam["dist"], cam["image_size"], cam.get("fisheye", False),
                                 f"/cam{c}/image_raw")["cam0"]
         if c:
-            prev = cameras[c - 1]
-            R = np.asarray(cam["R"], np.float64) @ np.asarray(prev["R"], np.float64).T
-            T = np.asarray(cam["T"], np.float64).reshape(3) - R @ np.asarray(prev["T"], np.float64).reshape(3)
+            R, T = _relative(cameras[c - 1], cam)
             entry["T_cn_cnm1"] = [[float(v) for v in row] for row in np.r_[np.c_[R, T], [[0.0, 0.0, 0.0, 1.0]]]]
         chain[f"cam{c}"] = entry
     return chain
@@ -169,8 +174,7 @@ def ros_stereo_camera_info(a: dict, b: dict, image_size) -> dict:
     size = (int(image_size[0]), int(image_size[1]))
 
     def rectify(p, q):
-        R = np.asarray(q["R"], np.float64) @ np.asarray(p["R"], np.float64).T
-        T = np.asarray(q["T"], np.float64).reshape(3) - R @ np.asarray(p["T"], np.float64).reshape(3)
+        R, T = _relative(p, q)
         Kp, Kq = np.asarray(p["K"], np.float64), np.asarray(q["K"], np.float64)
         dp, dq = (np.asarray(x["dist"], np.float64).reshape(-1, 1) for x in (p, q))
         if p.get("fisheye", False) and q.get("fisheye", False):

@@ -187,6 +187,12 @@ class Camera:
     render_s: float = 0.0         # seconds spent drawing them (renders from the cache take none)
     last_adaptive: object = None  # the last spp: auto film's camsim.adaptive.AdaptiveFilm (spp map, halves)
 
+    def count_render(self, started: float, rays: int) -> None:
+        """A fresh render begun at ``started`` (time.perf_counter()) that drew ``rays`` camera rays: its seconds
+        and rays join the throughput (render_s, samples)."""
+        self.render_s += time.perf_counter() - started
+        self.samples += int(rays)
+
     @classmethod
     def create(cls, asm: Assembly, store=None) -> "Camera":
         """``store``: a ``camsim.cache.Stores`` that renders are looked up in and kept in (None: render all)."""
@@ -257,8 +263,7 @@ class Camera:
             t0 = time.perf_counter()
             film = render_view(self.mi, self.scene, request, keys.scene_parts(self.cfg)[0]["targets"],
                                self.scene_params)
-            self.render_s += time.perf_counter() - t0
-            self.samples += int(spp) * lens.resolution[0] * lens.resolution[1]
+            self.count_render(t0, int(spp) * lens.resolution[0] * lens.resolution[1])
             if key is not None:
                 self.store.put(key, {"film": film})
         return film if self.emission_scale == 1.0 else film * np.float32(self.emission_scale)
@@ -379,8 +384,7 @@ class Camera:
         t0 = time.perf_counter()
         result = adaptive.render(render_pixels, (h, w), k_of, alpha2, n0, rc.max_spp,
                                  lambda name: seeds.pass_seed(seed, name), self._channel_map(lens), square, cap_map)
-        self.render_s += time.perf_counter() - t0
-        self.samples += result.record["samples"] + result.record["pilot_samples"]
+        self.count_render(t0, result.record["samples"] + result.record["pilot_samples"])
         if key is not None:
             self.store.put(key, {"film": result.film, "half_a": result.half_a, "half_b": result.half_b,
                                  "spp": result.spp_map, "ratio": result.ratio_map,

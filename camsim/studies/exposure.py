@@ -351,8 +351,7 @@ def render_static(cam, lens, R, t, seed: int):
     t0 = time.perf_counter()
     film = render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, cam.spp,
                                                                keys.sampler_of(cam.cfg, cam.spp)), seed)
-    cam.render_s += time.perf_counter() - t0
-    cam.samples += cam.spp * lens.resolution[0] * lens.resolution[1]
+    cam.count_render(t0, cam.spp * lens.resolution[0] * lens.resolution[1])
     return film
 
 
