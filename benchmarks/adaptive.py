@@ -14,9 +14,10 @@ the 7 x 7 neighbourhood within 2 % of the view's white; edges: a 3 x 3 step over
 of white), the samples per pixel (the pilot's share added) against the uniform 128, and the fraction of pixels
 whose render variance met the budget.
 
-Depth-of-field study in the lab scene (``--dof``): ``camsim study dof scenes/dof_lab.yaml`` as shipped (144 spp
-uniform) and with spp: auto (noise budget 0.1), wall time and the measured / predicted blur ratios of its depth
-edges (depth_edges.csv, settings with c >= 2 px: range and median).
+Depth-of-field study in the lab scene (``--dof``): ``camsim study dof scenes/dof_lab.yaml`` with 144 spp uniform
+(as shipped before spp: auto), then as shipped (spp: auto, the measured depth edges up to max_spp, the rest a
+preview), wall and render time with the throughput, and the measured / predicted blur ratios of its depth edges
+(depth_edges.csv, settings with c >= 2 px: range and median).
 
 Cornell box (``--cornell``): scenes/cornell_box.yaml as shipped (spp: auto, path traced, max_spp 8192): the
 fraction of pixels that met the budget and the samples drawn against uniform 8192 spp (8192 x pixels, the
@@ -107,7 +108,7 @@ def dof_lab(tmp: Path, env, cli) -> dict:
 
     cfg = yaml.safe_load((ROOT / "scenes" / "dof_lab.yaml").read_text())
     out = {}
-    for label, render in (("uniform 144", {}), ("adaptive", {"spp": "auto", "noise_budget": True})):
+    for label, render in (("uniform 144", {"spp": 144, "noise_budget": False}), ("adaptive", {})):
         path = tmp / f"dof_{label.split()[0]}.yaml"
         path.write_text(yaml.safe_dump({**cfg, "render": {**cfg["render"], **render}}, sort_keys=False))
         for name in ("lab",):  # the scene's files, relative to the config
@@ -122,7 +123,11 @@ def dof_lab(tmp: Path, env, cli) -> dict:
             sys.exit(2)
         rows = list(csv.DictReader(open(tmp / f"dof_{label[:3]}" / "depth_edges.csv")))
         ratios = np.array([float(r["measured_over_predicted"]) for r in rows], dtype=float)
-        out[label] = (time.perf_counter() - t0, ratios[np.isfinite(ratios)])
+        summary = (tmp / f"dof_{label[:3]}" / "summary.txt").read_text()
+        render = re.search(r"render [0-9.]+ s at [0-9.]+ Mrays/s \([^)]*\)", summary)
+        spp = re.search(r"px, (.*?), diffraction", summary)
+        out[label] = (time.perf_counter() - t0, ratios[np.isfinite(ratios)], render.group(0) if render else "?",
+                      spp.group(1) if spp else "?")
     return out
 
 
@@ -171,10 +176,10 @@ def main():
     if runs:
         show_main(a, runs, region)
     if dof is not None:
-        (tu, ru), (ta, ra) = dof["uniform 144"], dof["adaptive"]
-        print(f"lab depth-of-field study: uniform 144 spp {tu:.0f} s, blur ratios {ru.min():.3f}-{ru.max():.3f} "
-              f"(median {np.median(ru):.3f}, {len(ru)} edges); adaptive {ta:.0f} s ({ta / tu:.3f}x), "
-              f"{ra.min():.3f}-{ra.max():.3f} (median {np.median(ra):.3f}, {len(ra)} edges)")
+        print(f"lab depth-of-field study ({os.cpu_count()} cores, one after the other):")
+        for label, (t, r, render, spp) in dof.items():
+            print(f"  {label:<12} wall {t:.0f} s ({t / dof['uniform 144'][0]:.3f}x), {render}; {spp}; blur ratios "
+                  f"{r.min():.3f}-{r.max():.3f} (median {np.median(r):.3f}, {len(r)} measured)")
     if cornell is not None:
         show_cornell(cornell)
 

@@ -31,6 +31,16 @@ least as 1 / N), c the channel it records through the CFA (every channel, the la
    (edges, whose variance falls as 1 / n; the halves measure it). Each tier is one wavefront of only its pixels
    (``renderer.wavefront``), so converged pixels cost nothing.
 
+3. Previews. Pixels nothing is measured on (``preview``: a depth-of-field study's image outside the depth edges
+   it measures) take ``preview_spp`` samples per pixel and no pilot: one pixel of each PREVIEW_BLOCK^2 block (its
+   top left) renders PREVIEW_BLOCK^2 x ``preview_spp`` samples in one pass and the block's preview pixels take
+   its value (a half-resolution image: 64 samples a pixel stratify the wavelengths with multijitter where 16
+   independent ones leave colour noise four times the variance and more), unless the top left is measured,
+   whose estimate they then take. The pilot runs only within PREVIEW_MARGIN of
+   the other pixels, as far as a pixel's need reads pilot points (their pooling and the cells' corners), so the
+   measured pixels get the samples the full pilot gives them (tests/camsim/test_adaptive.py). Their ratio is not
+   estimated (NaN) and the record counts only the measured pixels.
+
 Unbiased by construction: the allocation is a function of the pilot's samples only and the final passes are
 independent of them, so E[value | allocation] is the pixel's integral for every allocation (a stopping rule that
 looks at the samples it keeps is biased: tests/camsim/test_adaptive.py and test_adaptive_render.py catch one).
@@ -62,6 +72,10 @@ CHI2_1_MEDIAN = 0.454936  # median of chi^2 with one degree of freedom
 SIMILAR = 0.1       # pilot neighbours pool when their signals differ by at most this fraction
 FLAT_WINDOW = 5     # pilot points pooled where all of them are alike (a flat region)
 REPORT_WINDOW = 5   # pooling window of the achieved ratio (pixels)
+# How far a pixel's need reads the pilot (px): its cells' corners and the step bound (4), a coarse point's pooling
+# and likeness test with its spread (12), the coarse point it is upsampled from and the busy test (8)
+PREVIEW_MARGIN = 24
+PREVIEW_BLOCK = 2   # a preview renders one pixel of each 2 x 2 block (module docstring, step 3)
 METHOD = "pilot-v2"  # the allocation's version, part of the render cache's key (v2: the two-level pilot)
 
 
@@ -241,23 +255,28 @@ def _upsample(grid, shape, factor=PILOT_STRIDE):
     return grid.repeat(factor, 0).repeat(factor, 1)[:h, :w]
 
 
-def _pilot(render_pixels, shape, n0: int, seeds, electrons_per_unit):
+def _pilot(render_pixels, shape, n0: int, seeds, electrons_per_unit, wanted=None):
     """The pilot on the grid of every PILOT_STRIDE-th pixel (module docstring, step 1): (mean [h, w, C], one
     pass's variance [h, w, C], its pooled ratio [h, w, C], k [C], pilot samples). Two passes of n_0 on every
     COARSE-th pixel first; the grid points between them only where the coarse points around are not alike (3 x
     3): elsewhere the coarse points' values stand for them and their flat pooling (FLAT_WINDOW^2 coarse points)
-    gives the ratio."""
+    gives the ratio. ``wanted`` [H, W]: the pixels whose pilot is rendered (None: all; the others read 0, and
+    with auto exposure the meter reads only the wanted ones)."""
     h, w = shape
 
     def passes(ys, xs, name):
-        pixels = (ys * w + xs).ravel().astype(np.uint32)
-        a, b = render_pixels(pixels, n0, seeds(f"{name}_a")), render_pixels(pixels, n0, seeds(f"{name}_b"))
-        return (a + b) * np.float32(0.5), np.square(a - b) * np.float32(0.5), len(pixels)
+        keep = np.ones(ys.shape, bool) if wanted is None else wanted[ys, xs]
+        pixels = (ys * w + xs)[keep].astype(np.uint32)
+        mean, var = np.zeros(ys.shape + (0,), np.float32), np.zeros(ys.shape + (0,), np.float32)
+        if len(pixels):
+            a, b = render_pixels(pixels, n0, seeds(f"{name}_a")), render_pixels(pixels, n0, seeds(f"{name}_b"))
+            mean, var = (np.zeros(ys.shape + a.shape[-1:], np.float32) for _ in range(2))
+            mean[keep], var[keep] = (a + b) * np.float32(0.5), np.square(a - b) * np.float32(0.5)
+        return mean, var, keep, len(pixels)
 
     cy, cx = np.mgrid[0:h:COARSE, 0:w:COARSE]
-    mean_c, var_c, n_coarse = passes(cy, cx, "pilot")
-    mean_c, var_c = mean_c.reshape(cy.shape + (-1,)), var_c.reshape(cy.shape + (-1,))
-    k = np.asarray(electrons_per_unit(mean_c), dtype=np.float32)
+    mean_c, var_c, keep_c, n_coarse = passes(cy, cx, "pilot")
+    k = np.asarray(electrons_per_unit(mean_c if wanted is None else mean_c[keep_c][None]), dtype=np.float32)
     busy_c = ~_alike((mean_c * k).sum(axis=-1), _spread(var_c * k * k), 3)
     fine = (-(-h // PILOT_STRIDE), -(-w // PILOT_STRIDE))
     up = COARSE // PILOT_STRIDE
@@ -265,18 +284,20 @@ def _pilot(render_pixels, shape, n0: int, seeds, electrons_per_unit):
     mean, var = _upsample(mean_c, fine, up).copy(), _upsample(var_c, fine, up).copy()
     gy, gx = np.mgrid[0:fine[0], 0:fine[1]]
     todo = busy & ((gy % up != 0) | (gx % up != 0))
-    m, v, n_fine = passes(PILOT_STRIDE * gy[todo], PILOT_STRIDE * gx[todo], "pilot_fine")
-    mean[todo], var[todo] = m, v
+    m, v, keep, n_fine = passes(PILOT_STRIDE * gy[todo], PILOT_STRIDE * gx[todo], "pilot_fine")
+    if n_fine:
+        mean[todo], var[todo] = m, v
     pooled = np.where(busy[..., None], _similar_pooled_ratio(var * k * k, mean * k, where=busy),
                       _upsample(_similar_pooled_ratio(var_c * k * k, mean_c * k), fine, up))
     return mean, var, pooled, k, 2 * n0 * (n_coarse + n_fine)
 
 
-def _achieved_ratio(half_a, half_b, film, pooled, spp_map, two, k, n0: int, channel_map):
+def _achieved_ratio(half_a, half_b, film, pooled, spp_map, two, k, n0: int, channel_map, measured):
     """[H, W] float32 the render variance / shot-noise variance each pixel achieved in the channel it records
     (module docstring, "What is reported"), pooled over REPORT_WINDOW^2 pixels that record the same channel
     (their tiers were its need). Two passes measure their mean's variance, (A - B)^2 / 4; one pass of n takes the
-    pilot's pooled ratio of its cell (``pooled`` [H, W, C]) x n_0 / n, as a variance ratio x film / k."""
+    pilot's pooled ratio of its cell (``pooled`` [H, W, C]) x n_0 / n, as a variance ratio x film / k. Only the
+    ``measured`` pixels [H, W] pool (the others: NaN)."""
     if channel_map is None:
         pick, k = (lambda a: a), k.astype(np.float32)
     else:  # only the recorded channel: [H, W, 1]
@@ -285,26 +306,32 @@ def _achieved_ratio(half_a, half_b, film, pooled, spp_map, two, k, n0: int, chan
     a, b, f = pick(half_a), pick(half_b), pick(film)
     per_k = np.float32(n0) / np.maximum(spp_map, 1).astype(np.float32)[..., None] / np.where(k > 0, k, 1)
     achieved = np.where(two[..., None], np.square(a - b) * np.float32(0.25), pick(pooled) * per_k * f)
-    var_e, signal = achieved * (k * k), f * k
+    var_e, signal = achieved * (k * k) * measured[..., None], f * k * measured[..., None]
     if channel_map is None:
-        return _pooled_ratio(var_e, signal, REPORT_WINDOW).max(axis=-1).astype(np.float32)
-    ratio = np.zeros(channel_map.shape, np.float32)
-    for c in range(film.shape[-1]):
-        mine = (channel_map == c)[..., None]
-        ratio = np.where(mine[..., 0], _pooled_ratio(var_e * mine, signal * mine, REPORT_WINDOW)[..., 0], ratio)
-    return ratio
+        ratio = _pooled_ratio(var_e, signal, REPORT_WINDOW).max(axis=-1).astype(np.float32)
+    else:
+        ratio = np.zeros(channel_map.shape, np.float32)
+        for c in range(film.shape[-1]):
+            mine = (channel_map == c)[..., None]
+            ratio = np.where(mine[..., 0], _pooled_ratio(var_e * mine, signal * mine, REPORT_WINDOW)[..., 0], ratio)
+    return np.where(measured, ratio, np.float32(np.nan))
 
 
 def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max_spp: int, seeds,
-           channel_map=None, square: bool = True, cap_map=None) -> AdaptiveFilm:
+           channel_map=None, square: bool = True, cap_map=None, preview=None, preview_spp: int = 1) -> AdaptiveFilm:
     """Adaptive film of one view (module docstring). ``render_pixels(pixels, spp, seed)`` -> [len(pixels), C]
     renders flat pixel indices; ``shape`` (H, W); ``electrons_per_unit(pilot_mean [h, w, C])`` -> k [C]
     (electrons per film unit, after any exposure the pilot decides); ``seeds(name)`` -> a sampler seed per
     pass; ``channel_map`` [H, W] the channel each pixel records (a CFA), None for all; ``square``: passes of
-    square counts (multijitter); ``cap_map`` [H, W] each pixel's own most samples (None: ``max_spp`` for all).
+    square counts (multijitter); ``cap_map`` [H, W] each pixel's own most samples (None: ``max_spp`` for all);
+    ``preview`` [H, W] bool: pixels nothing is measured on, ``preview_spp`` samples per pixel in blocks without a
+    pilot (module docstring, step 3), their ratio not estimated (NaN) and left out of what the record counts.
     """
     h, w = shape
-    mean, var_pass, pooled, k, pilot_samples = _pilot(render_pixels, shape, n0, seeds, electrons_per_unit)
+    if preview is not None and preview.all():
+        return _preview_only(render_pixels, shape, preview_spp, seeds, alpha2, n0)
+    wanted = None if preview is None else preview_pilot(preview)
+    mean, var_pass, pooled, k, pilot_samples = _pilot(render_pixels, shape, n0, seeds, electrons_per_unit, wanted)
     channels = mean.shape[-1]
     need_c = np.maximum(np.stack([_corner_max(pooled[..., c] / alpha2) for c in range(channels)], -1),
                         step_need(mean * k, var_pass * k * k, n0, alpha2))
@@ -314,6 +341,8 @@ def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max
     top_of = np.full(h * w, len(tiers) - 1) if cap_map is None else \
         np.maximum(np.searchsorted(totals, cap_map.ravel(), side="right") - 1, 0)
     tier_of = np.minimum(np.searchsorted(totals / n0, need.ravel(), side="left"), top_of)
+    if preview is not None:
+        tier_of[preview.ravel()] = -1
 
     half_a = np.zeros((h * w, channels), np.float32)
     half_b = np.zeros((h * w, channels), np.float32)
@@ -328,21 +357,70 @@ def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max
         half_b[pixels] = render_pixels(pixels, per, seeds(f"tier{j}_b")) if passes == 2 else first
         spp_map[pixels] = passes * per
         samples += len(pixels) * passes * per
+    if preview is not None:
+        samples += _preview_blocks(render_pixels, preview, preview_spp, seeds, half_a, half_b, spp_map)
     film = half_a + half_b
     film *= np.float32(0.5)
     shape3 = (h, w, channels)
     half_a, half_b, film = half_a.reshape(shape3), half_b.reshape(shape3), film.reshape(shape3)
     spp_map, two = spp_map.reshape(h, w), (np.array([p for p, _ in tiers]) == 2)[tier_of].reshape(h, w)
 
-    ratio = _achieved_ratio(half_a, half_b, film, _upsample(pooled, shape), spp_map, two, k, n0, channel_map)
-    met = ratio <= alpha2
-    unmet = (tier_of.reshape(h, w) == top_of.reshape(h, w)) & ~met
+    measured = np.ones((h, w), bool) if preview is None else ~preview
+    ratio = _achieved_ratio(half_a, half_b, film, _upsample(pooled, shape), spp_map, two, k, n0, channel_map,
+                            measured)
+    met = ratio[measured] <= alpha2
+    unmet = ((tier_of.reshape(h, w) == top_of.reshape(h, w)) & ~(ratio <= alpha2))[measured]
+    lit = (film.max(axis=-1) > 0)[measured]
     record = {"alpha2": alpha2, "base_pass_spp": n0, "pixels": int(h * w), "tiers_spp": [p * n for p, n in tiers],
-              "cap_spp": [int(totals[j]) for j in np.flatnonzero(np.bincount(top_of, minlength=len(tiers)))],
+              "cap_spp": [int(totals[j]) for j in np.flatnonzero(np.bincount(top_of[measured.ravel()],
+                                                                              minlength=len(tiers)))],
               "spp_mean": float(spp_map.mean()), "spp_max": int(spp_map.max()),
               "samples": int(samples), "pilot_samples": int(pilot_samples),
-              "fraction_met": float(met.mean()), "worst_ratio": float(ratio.max()),
+              "fraction_met": float(met.mean()), "worst_ratio": float(ratio[measured].max()),
               "hit_max_unmet": int(unmet.sum()),
-              "unmet_ratio_median": float(np.median(ratio[unmet])) if unmet.any() else 0.0,
-              "ratio_median": float(np.median(ratio[film.max(axis=-1) > 0])) if film.max() > 0 else 0.0}
+              "unmet_ratio_median": float(np.median(ratio[measured][unmet])) if unmet.any() else 0.0,
+              "ratio_median": float(np.median(ratio[measured][lit])) if lit.any() else 0.0}
+    if preview is not None:
+        record.update(preview_pixels=int(preview.sum()), preview_spp=int(preview_spp))
     return AdaptiveFilm(film, half_a, half_b, spp_map, ratio, record)
+
+
+def preview_pilot(preview):
+    """[H, W] the pixels whose pilot a film with ``preview`` pixels renders: the others dilated by PREVIEW_MARGIN,
+    so that every measured pixel's need comes from pilot points that were rendered."""
+    size = 2 * PREVIEW_MARGIN + 1
+    return cv2.dilate((~preview).astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
+
+
+def _preview_blocks(render_pixels, preview, spp: int, seeds, half_a, half_b, spp_map) -> int:
+    """Fill the ``preview`` pixels of the flat films and samples map (module docstring, step 3); the samples
+    drawn."""
+    w, b = preview.shape[1], PREVIEW_BLOCK
+    ys, xs = np.nonzero(preview)
+    pixels, top_left = ys * w + xs, (ys - ys % b) * w + (xs - xs % b)
+    render = np.unique(top_left[preview.ravel()[top_left]]).astype(np.uint32)
+    if len(render):
+        half_a[render] = half_b[render] = render_pixels(render, b * b * spp, seeds("preview"))
+        spp_map[render] = b * b * spp
+    copies = pixels != top_left
+    half_a[pixels[copies]], half_b[pixels[copies]] = half_a[top_left[copies]], half_b[top_left[copies]]
+    spp_map[pixels[copies]] = 0
+    return len(render) * b * b * spp
+
+
+def _preview_only(render_pixels, shape, spp: int, seeds, alpha2: float, n0: int) -> AdaptiveFilm:
+    """A film all of whose pixels are a preview (``render``): its blocks, nothing estimated."""
+    h, w = shape
+    b = PREVIEW_BLOCK
+    top_left = np.zeros((h, w), bool)
+    top_left[::b, ::b] = True
+    values = render_pixels(np.flatnonzero(top_left).astype(np.uint32), b * b * spp, seeds("preview"))
+    film = values.reshape(-(-h // b), -(-w // b), -1).repeat(b, 0).repeat(b, 1)[:h, :w]
+    spp_map = np.where(top_left, b * b * spp, 0).astype(np.uint32)
+    samples = int(spp_map.astype(np.int64).sum())
+    record = {"alpha2": alpha2, "base_pass_spp": n0, "pixels": int(h * w), "tiers_spp": [], "cap_spp": [],
+              "spp_mean": float(samples / (h * w)), "spp_max": int(spp_map.max()), "samples": samples,
+              "pilot_samples": 0, "fraction_met": float("nan"), "worst_ratio": float("nan"), "hit_max_unmet": 0,
+              "unmet_ratio_median": 0.0, "ratio_median": float("nan"), "preview_pixels": int(h * w),
+              "preview_spp": int(spp)}
+    return AdaptiveFilm(film, film, film, spp_map, np.full((h, w), np.nan, np.float32), record)

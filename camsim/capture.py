@@ -302,12 +302,14 @@ class Camera:
     def _passes(self, lens, R, t, seed, exposure_time_s):
         return lambda n, k: self.render_pass(lens, R, t, n, seed ^ (PASS_SEED_STRIDE * k), exposure_time_s)
 
-    def film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None, corners_px=None):
+    def film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None, corners_px=None,
+             preview=None):
         """The channel film of one exposure, undiffracted: render.spp samples, as two passes whose difference
         measures the render noise when the budget is on (recorded under ``label``); spp: auto samples each pixel
-        as its shot noise needs (``adaptive_film``; ``corners_px``: a calibration board's corners)."""
+        as its shot noise needs (``adaptive_film``; ``corners_px``: a calibration board's corners; ``preview``:
+        the pixels nothing is measured on)."""
         if self.cfg.render.spp == "auto":
-            return self.adaptive_film(lens, R, t, seed, exposure_time_s, label, corners_px).film
+            return self.adaptive_film(lens, R, t, seed, exposure_time_s, label, corners_px, preview).film
         self.noise["sampler"] = keys.sampler_of(self.cfg, self.spp // noise_budget.PASSES if self.budget else self.spp)
         self.noise["alpha2"] = self.cfg.render.budget_fraction
         if not self.budget:
@@ -342,16 +344,17 @@ class Camera:
                       self.asm.sensor.cfa_pattern, names)
 
     def adaptive_film(self, lens, R, t, seed: int, exposure_time_s: float, label: str | None = None,
-                      corners_px=None):
+                      corners_px=None, preview=None):
         """``camsim.adaptive.AdaptiveFilm`` of one exposure (spp: auto), from the render cache when it holds it;
         its record goes into ``noise`` under ``label``. Pixels within CORNER_RADIUS_PX of ``corners_px`` (a
         calibration board's projected inner corners, [N, 2]) may take up to render.corner_max_spp samples, the
-        others up to render.max_spp."""
+        others up to render.max_spp; ``preview`` [H, W] bool: pixels nothing is measured on, render.min_spp
+        samples per pixel in blocks (``adaptive.render``)."""
         cfg = self.cfg
         alpha2, rc = cfg.render.budget_fraction, cfg.render
         w, h = lens.resolution
         cap_map = None
-        if corners_px is not None and rc.corner_max_spp is not None and rc.corner_max_spp != rc.max_spp:
+        if corners_px is not None and rc.corner_max_spp not in (None, rc.max_spp):
             cap_map = adaptive.corner_caps((h, w), corners_px, CORNER_RADIUS_PX, rc.max_spp, rc.corner_max_spp)
         request = keys.film_request(cfg, lens, R, t, self.asm.colour.bands, 0, seed, exposure_time_s)
         least = render.MULTIJITTER_MIN[render.dimensions_read(cfg.integrator, cfg.area_lights)]
@@ -365,6 +368,8 @@ class Camera:
         settings = {"alpha2": alpha2, "n0": n0, "max_spp": rc.max_spp, "method": adaptive.METHOD,
                     "cfa": self.asm.sensor.cfa_pattern, "channels": list(self.asm.sensor.channel_names),
                     "electrons": electrons, "caps": None if cap_map is None else cache.digest(cap_map)}
+        if preview is not None:  # only then: the keys of films without one stay as they were
+            settings["preview"] = [cache.digest(np.asarray(preview, bool)), rc.min_spp, adaptive.PREVIEW_BLOCK]
         key = None
         if self.store is not None:
             key = self.render_key_of("adaptive", request=request, settings=settings)
@@ -383,7 +388,8 @@ class Camera:
 
         t0 = time.perf_counter()
         result = adaptive.render(render_pixels, (h, w), k_of, alpha2, n0, rc.max_spp,
-                                 lambda name: seeds.pass_seed(seed, name), self._channel_map(lens), square, cap_map)
+                                 lambda name: seeds.pass_seed(seed, name), self._channel_map(lens), square, cap_map,
+                                 preview, rc.min_spp)
         self.count_render(t0, result.record["samples"] + result.record["pilot_samples"])
         if key is not None:
             self.store.put(key, {"film": result.film, "half_a": result.half_a, "half_b": result.half_b,

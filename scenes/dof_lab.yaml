@@ -34,8 +34,8 @@ views:
   poses:
     - {name: case, position_m: [0.05, 1.0, -0.12], look_at_m: [0.05, 0.18, -0.11], up: [0.0698, 0.0, -0.9976]}
 render:
-  spp: 144
-  noise_budget: false
+  spp: auto               # the depth edges the study measures as their shot noise needs, the rest a preview
+  max_spp: 162            # (study.sampling: measured); the measured edges' cap: at least the 144 spp of a uniform study
   integrator: {type: path, max_depth: 5}
 calibration:
   enabled: false

@@ -26,7 +26,7 @@ import dataclasses
 import math
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
@@ -49,6 +49,12 @@ class DofStudyConfig(cfgmod.Strict):
     keep_exposure: bool = Field(True, description="Keep the image brightness of the first setting: the exposure "
                                                   "time scales with (N d_1 / f)^2 / ISO (a higher ISO then "
                                                   "collects less light, with more noise).")
+    sampling: Literal["measured", "image"] = Field(
+        "measured", description="With render.spp: auto in a scene: 'measured' samples the depth-edge regions "
+                                "the study measures as their shot noise needs (up to render.max_spp) and the "
+                                "rest of the image, which only the contact sheet shows, as a preview "
+                                "(render.min_spp samples per pixel, one pixel of each 2 x 2 block rendered); "
+                                "'image' every pixel as its shot noise needs.")
 
 
 SETTINGS = DofStudyConfig
@@ -215,11 +221,26 @@ def _render(c: _Cell, st: Setting, lens, state: dict, files: dict) -> None:
                                                  for e in state["probe"]["edges"]])
     n = c.render_no[st.render_key]
     state["integrals"] = cam.diffracted(lens, cam.film(lens, view.R, view.t, seeds.render_seed(cfg.seed, n),
-                                                       cfg.sensor.exposure_time_s, label=f"render_{n:03d}"))
+                                                       cfg.sensor.exposure_time_s, label=f"render_{n:03d}",
+                                                       preview=_preview(c, lens, state)))
     state["key"] = st.render_key
     if state.get("probe") is not None:  # the film's channel sum: every channel carries the same defocus disc
         film_gray = np.asarray(state["integrals"], np.float64).sum(axis=2)
         state["edge_measures"] = {j: depth_edges.measure(film_gray, e) for j, e in enumerate(state["probe"]["edges"])}
+
+
+def _preview(c: _Cell, lens, state):
+    """spp: auto with ``study.sampling`` 'measured' in a scene: [H, W] the pixels outside the depth-edge regions
+    the study measures, a preview (render.min_spp samples per pixel in 2 x 2 blocks, ``camsim.adaptive``: the
+    contact sheet); else None (every pixel as its shot noise needs; so too with edge targets, which are measured
+    wherever they project)."""
+    if c.cfg.render.spp != "auto" or c.study.sampling != "measured" or state.get("probe") is None or c.edges:
+        return None
+    w, h = lens.resolution
+    preview = np.ones((h, w), bool)
+    for e in state["probe"]["edges"]:
+        preview[e.rows, e.cols] = False
+    return preview
 
 
 def _measure_targets(c: _Cell, lens, gray) -> tuple[dict, dict]:
@@ -353,7 +374,12 @@ def run_cell(task: dict) -> dict:
     c = _cell(cfg, study, cam)
     files, state = {}, {}
     out = [_run_setting(c, c.settings[i], state, files) for i in task["cell"]["settings"]]
-    files["settings.json"] = engine.json_bytes({"spp": cam.spp, "settings": out, "drawn": common.drawn(cam, start)})
+    labels = {f"render_{c.render_no[c.settings[i].render_key]:03d}" for i in task["cell"]["settings"]}
+    adaptive = [{k: r[k] for k in ("pixels", "samples", "pilot_samples", "spp_max", "preview_pixels", "preview_spp")
+                 if k in r}
+                for label, r in cam.noise.get("adaptive_per_view", {}).items() if label in labels]
+    files["settings.json"] = engine.json_bytes({"spp": cam.spp, "settings": out, "drawn": common.drawn(cam, start),
+                                                "adaptive": adaptive})
     return {"files": files, "renders": common.renders_since(cam, before)}
 
 
@@ -364,12 +390,13 @@ def _collect(settings, cells, results) -> dict:
     from types import SimpleNamespace
 
     got = {"rows": [], "long_rows": [], "edge_rows": [], "thumbs": {}, "coc_maps": [], "edges": [], "spp": None,
-           "drawn": []}
+           "drawn": [], "adaptive": []}
     ref_signal = None
     for cell, files in zip(cells, results):
         record = files.json("settings.json")
         got["spp"] = record["spp"]
         got["drawn"].append(record.get("drawn"))
+        got["adaptive"] += record.get("adaptive", [])
         for entry in record["settings"]:
             row = entry["row"]
             if entry["signal"] is not None:
@@ -403,7 +430,22 @@ def _plots(folder: Path, cfg, study, settings, got: dict) -> None:
         dof_plots.plot_coc_maps(folder / "coc_maps.png", got["coc_maps"], got["edges"], cfg)
 
 
-def _summary(cfg, settings, cells, got: dict, wall: float) -> str:
+def _spp_text(cfg, study, got: dict) -> str:
+    """The samples per pixel: render.spp, or with spp: auto the settings' renders' mean (the pilot's apart) and
+    where they went."""
+    if got["spp"] is not None or not got["adaptive"]:
+        return f"{got['spp'] if got['spp'] is not None else cfg.render.spp} spp"
+    recs = got["adaptive"]
+    pixels = sum(r["pixels"] for r in recs)
+    preview = [r for r in recs if r.get("preview_pixels")]
+    where = (f"the measured depth edges up to {cfg.render.max_spp} spp, the other "
+             f"{100 * sum(r['preview_pixels'] for r in preview) / pixels:.0f} % a preview of "
+             f"{preview[0]['preview_spp']} spp in 2 x 2 blocks" if preview else f"up to {cfg.render.max_spp}")
+    return (f"spp: auto ({where}): {sum(r['samples'] for r in recs) / pixels:.1f} spp + "
+            f"{sum(r['pilot_samples'] for r in recs) / pixels:.1f} of pilot on average")
+
+
+def _summary(cfg, study, settings, cells, got: dict, wall: float) -> str:
     renders = len(dict.fromkeys(st.render_key for st in settings))
     sharp_renders = len(cells) if cfg.scene is not None else 0
     n_edges = sum(1 for tg in cfg.targets if tg.type == "edge")
@@ -418,7 +460,7 @@ def _summary(cfg, settings, cells, got: dict, wall: float) -> str:
                          " (none: no straight occlusion edge between uniform surfaces)"))
     return (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
             f"({len(settings) - renders} reused){scene_part}, {n_edges} edge targets, "
-            f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {got['spp']} spp, "
+            f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {_spp_text(cfg, study, got)}, "
             f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s "
             f"({common.render_time_text(got['drawn'])})")
 
@@ -439,7 +481,7 @@ def analyse(cfg: cfgmod.Config, study: DofStudyConfig, cells: list[dict], result
             (staging / "depth_edges.csv").write_text(common.csv_text(got["edge_rows"]))
         (staging / "plots").mkdir()
         _plots(staging / "plots", cfg, study, settings, got)
-        summary = _summary(cfg, settings, cells, got, time.perf_counter() - t_start)
+        summary = _summary(cfg, study, settings, cells, got, time.perf_counter() - t_start)
         (staging / "summary.txt").write_text(summary + "\n")
         html_report.write(staging, f"camsim study dof '{cfg.name}'", study=True)
     return summary

@@ -2,6 +2,7 @@
 exactly: unbiased on flat, edge and dark pixels where a stopping rule that keeps its own samples is not, the
 samples go where the variance is, the tiers and the report."""
 import math
+import sys
 import zlib
 
 import numpy as np
@@ -168,3 +169,86 @@ def test_same_seeds_same_bytes():
     a, b = adaptive_mean(3), adaptive_mean(3)
     assert a.film.tobytes() == b.film.tobytes() and a.spp_map.tobytes() == b.spp_map.tobytes()
     assert adaptive_mean(4).film.tobytes() != a.film.tobytes()
+
+
+def per_pixel(seed_offset=0):
+    """``synthetic``'s pixels, each from its own generator: a pixel's value does not depend on which other pixels
+    a pass renders (so a film whose pilot renders fewer pixels can be compared pixel by pixel)."""
+    one = synthetic(seed_offset)
+    return lambda pixels, spp, seed: np.concatenate(
+        [one(np.array([p], np.uint32), spp, seed * 65537 + int(p)) for p in pixels]).reshape(-1, 3)
+
+
+def spying(render_pixels, seeds, calls):
+    """``render_pixels`` that appends (pass name, pixels, spp) of every pass to ``calls``."""
+    names = {seeds(n): n for n in ("pilot_a", "pilot_b", "pilot_fine_a", "pilot_fine_b", "preview")}
+
+    def spy(pixels, spp, seed):
+        calls.append((names.get(seed, "tier"), pixels.copy(), spp))
+        return render_pixels(pixels, spp, seed)
+    return spy
+
+
+def structured():
+    """A larger coverage map with structure on every side of a box: ``coverage``'s flat, ramp and dark columns,
+    a grey band, a bright bar and a thin line."""
+    c = np.zeros((96, 128))
+    c[:, :40], c[:, 40:60], c[:, 70:90] = 1.0, np.linspace(1.0, 0.0, 20), 0.02
+    c[20:24, :], c[70:72, 30:100], c[:, 95:97] = 0.5, 1.0, 0.8
+    return c
+
+
+SHIPPED_MARGIN = adaptive.PREVIEW_MARGIN
+
+
+@pytest.mark.parametrize("margin", [SHIPPED_MARGIN, 2])
+def test_preview_pixels_take_one_pass_and_no_pilot_and_leave_the_measured_ones_alone(monkeypatch, margin):
+    monkeypatch.setattr(adaptive, "PREVIEW_MARGIN", margin)
+    monkeypatch.setattr(sys.modules[__name__], "C", structured())
+    h, w = C.shape
+    preview = np.ones((h, w), bool)
+    preview[37:61, 45:85] = False  # the measured box: over the ramp's foot, the black and the dark strip (odd
+    # corners: 2 x 2 blocks whose top left is measured and others not)
+    seeds, calls = seeds_of(0), []
+    film = adaptive.render(spying(per_pixel(), seeds, calls), (h, w), k_of, 0.1, 16, 512, seeds,
+                           preview=preview, preview_spp=4)
+    full = adaptive.render(per_pixel(), (h, w), k_of, 0.1, 16, 512, seeds)
+    same = np.array_equal(film.spp_map[~preview], full.spp_map[~preview])
+    if margin < SHIPPED_MARGIN:  # a pilot cut too close changes the measured pixels' allocation
+        assert not same
+        return
+    # the measured pixels' samples and values are the full allocation's (the pilot points their need reads
+    # were all rendered)
+    assert same and np.array_equal(film.film[~preview], full.film[~preview])
+    # one pass of 2 x 2 x 4 samples on the preview pixels at even rows and columns (each 2 x 2 block's top
+    # left), whose value its block's preview pixels take (the measured top left's estimate where it is
+    # measured); nothing estimated
+    (_, pixels, spp), = [c for c in calls if c[0] == "preview"]
+    top_left = np.zeros((h, w), bool)
+    top_left[::2, ::2] = True
+    assert spp == 16 and np.array_equal(np.sort(pixels), np.flatnonzero((preview & top_left).ravel()))
+    blocks = film.film[::2, ::2].repeat(2, 0).repeat(2, 1)
+    assert np.array_equal(film.film[preview], blocks[preview])
+    assert np.array_equal(film.film[preview & top_left], per_pixel()(np.flatnonzero((preview & top_left).ravel()),
+                                                                      16, seeds("preview")))
+    assert (film.spp_map[preview] == np.where(top_left, 16, 0)[preview]).all()
+    assert np.isnan(film.ratio_map[preview]).all()
+    # the pilot only within PREVIEW_MARGIN of the box
+    pilot = np.concatenate([p for name, p, _ in calls if name.startswith("pilot")])
+    near = np.zeros((h, w), bool)
+    near[37 - margin:61 + margin, 45 - margin:85 + margin] = True
+    assert near.ravel()[pilot].all() and not near.all()
+    rec = film.record  # the record counts only the measured pixels
+    assert rec["preview_pixels"] == preview.sum() and rec["preview_spp"] == 4
+    assert rec["samples"] == int(film.spp_map.astype(np.int64).sum())
+    assert rec["fraction_met"] == pytest.approx(np.mean(film.ratio_map[~preview] <= 0.1), abs=1e-12)
+    assert rec["pilot_samples"] < full.record["pilot_samples"]
+
+
+def test_a_film_all_preview_is_one_pass():
+    seeds, calls = seeds_of(1), []
+    film = adaptive.render(spying(synthetic(1), seeds, calls), (H, W), k_of, 0.1, 16, 512, seeds,
+                           preview=np.ones((H, W), bool), preview_spp=9)
+    assert [(name, spp) for name, _, spp in calls] == [("preview", 36)]  # 2 x 2 x 9 on each block's top left
+    assert np.array_equal(film.film, film.film[::2, ::2].repeat(2, 0).repeat(2, 1))
+    assert film.spp_map.mean() == 9 and film.record["samples"] == 9 * H * W and film.record["pilot_samples"] == 0

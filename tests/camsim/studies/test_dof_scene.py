@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 
 import numpy as np
 import pytest
@@ -22,12 +23,14 @@ from camsim.studies import depth_edges
 from conftest import ROOT, write_config
 
 
-def _lab_study(tmp_path, study: dict, kind="dof"):
+def _lab_study(tmp_path, study: dict, kind="dof", spp=36):
+    """The shipped lab study at half the resolution; ``spp`` a fixed count (one pass), or "auto" as shipped."""
     cfg = yaml.safe_load((ROOT / "scenes" / "dof_lab.yaml").read_text())
     cfg["scene"]["file"] = str(ROOT / "scenes" / cfg["scene"]["file"])
     cfg["camera"]["resolution"], cfg["camera"]["pixel_pitch_um"] = [320, 240], 15.0   # same field of view
     cfg["sensor"]["exposure_time_s"] /= 4
-    cfg["render"]["spp"] = 36
+    if spp != "auto":
+        cfg["render"] = {"spp": spp, "noise_budget": False, "integrator": cfg["render"]["integrator"]}
     cfg["study"] = study
     return write_config(tmp_path / f"{kind}.yaml", cfg), cfg
 
@@ -37,12 +40,16 @@ def _c_px(f_m, n, s_m, z_m, pitch_m):
     return (f_m / n) * d1 * abs(1.0 / z_m - 1.0 / s_m) / pitch_m
 
 
-def test_depth_edge_blur_matches_the_c_map(tmp_path, capsys):
-    config, cfg = _lab_study(tmp_path, {"f_numbers": [1.4, 2.8], "focus_distances_m": [2.0]})
+@pytest.mark.parametrize("spp", [36, "auto"])
+def test_depth_edge_blur_matches_the_c_map(tmp_path, capsys, spp):
+    config, cfg = _lab_study(tmp_path, {"f_numbers": [1.4, 2.8], "focus_distances_m": [2.0]}, spp=spp)
     out = tmp_path / "dof"
     assert main(["study", "dof", str(config), "--serial", "--out", str(out), "--quiet"]) == 0, capsys.readouterr().err
     summary = capsys.readouterr().out
     assert "measurable depth edges" in summary and "1 sharp reference render" in summary
+    if spp == "auto":  # as shipped: the measured depth edges sampled as they need, the rest one pass of min_spp
+        share = re.search(r"the measured depth edges up to 162 spp, the other ([0-9]+) % a preview of 16 spp in 2 x 2 blocks", summary)
+        assert share and 50 < int(share.group(1)) < 100, summary
     for name in ("depth_edges.csv", "plots/depth_edge_blur.png", "plots/coc_maps.png", "plots/contact_sheet.png",
                  "plots/blur_vs_distance.png", "dof_study.csv"):
         assert (out / name).stat().st_size > 0, name
