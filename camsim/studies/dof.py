@@ -430,7 +430,7 @@ def _plots(folder: Path, cfg, study, settings, got: dict) -> None:
         dof_plots.plot_coc_maps(folder / "coc_maps.png", got["coc_maps"], got["edges"], cfg)
 
 
-def _spp_text(cfg, study, got: dict) -> str:
+def _spp_text(cfg, got: dict) -> str:
     """The samples per pixel: render.spp, or with spp: auto the settings' renders' mean (the pilot's apart) and
     where they went."""
     if got["spp"] is not None or not got["adaptive"]:
@@ -445,7 +445,7 @@ def _spp_text(cfg, study, got: dict) -> str:
             f"{sum(r['pilot_samples'] for r in recs) / pixels:.1f} of pilot on average")
 
 
-def _summary(cfg, study, settings, cells, got: dict, wall: float) -> str:
+def _summary(cfg, settings, cells, got: dict, wall: float) -> str:
     renders = len(dict.fromkeys(st.render_key for st in settings))
     sharp_renders = len(cells) if cfg.scene is not None else 0
     n_edges = sum(1 for tg in cfg.targets if tg.type == "edge")
@@ -460,7 +460,7 @@ def _summary(cfg, study, settings, cells, got: dict, wall: float) -> str:
                          " (none: no straight occlusion edge between uniform surfaces)"))
     return (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
             f"({len(settings) - renders} reused){scene_part}, {n_edges} edge targets, "
-            f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {_spp_text(cfg, study, got)}, "
+            f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {_spp_text(cfg, got)}, "
             f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s "
             f"({common.render_time_text(got['drawn'])})")
 
@@ -481,7 +481,7 @@ def analyse(cfg: cfgmod.Config, study: DofStudyConfig, cells: list[dict], result
             (staging / "depth_edges.csv").write_text(common.csv_text(got["edge_rows"]))
         (staging / "plots").mkdir()
         _plots(staging / "plots", cfg, study, settings, got)
-        summary = _summary(cfg, study, settings, cells, got, time.perf_counter() - t_start)
+        summary = _summary(cfg, settings, cells, got, time.perf_counter() - t_start)
         (staging / "summary.txt").write_text(summary + "\n")
         html_report.write(staging, f"camsim study dof '{cfg.name}'", study=True)
     return summary

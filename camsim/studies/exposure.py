@@ -344,14 +344,19 @@ def run(args) -> list[str]:
 
 
 def render_static(cam, lens, R, t, seed: int):
-    """Film of the scene at t = 0 with nothing moving (the reference for the measured motion blur); its rays and
-    seconds count in the camera's throughput."""
+    """Film of the scene at t = 0 with nothing moving (the reference for the measured motion blur): render.spp
+    samples, or with spp: auto the least square count (multijitter's strata) at or above the mean of the moving
+    film just rendered; its rays and seconds count in the camera's throughput."""
     from camsim.renderer import render
 
+    spp = cam.spp
+    if spp is None:  # spp: auto
+        side = math.isqrt(max(math.ceil(cam.last_adaptive.record["spp_mean"]), 1) - 1) + 1
+        spp = side * side
     t0 = time.perf_counter()
-    film = render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, cam.spp,
-                                                               keys.sampler_of(cam.cfg, cam.spp)), seed)
-    cam.count_render(t0, cam.spp * lens.resolution[0] * lens.resolution[1])
+    film = render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, spp,
+                                                               keys.sampler_of(cam.cfg, spp)), seed)
+    cam.count_render(t0, spp * lens.resolution[0] * lens.resolution[1])
     return film
 
 

@@ -100,6 +100,20 @@ def test_exposure_study_physics(exposure_study):
     assert 1.9 < float(a["depth_target_z_m"]) < 2.1  # the far board (2 m, seen a little off-axis)
 
 
+def test_exposure_study_with_spp_auto_measures_the_motion_blur(tmp_path):
+    """spp: auto: the moving film is adaptive and the reference without motion draws a square count at or above
+    the moving film's mean (it had no samples to draw: an internal error)."""
+    from camsim.cli import main
+
+    cfg = _small("exposure_study.yaml", f_numbers=[4.0], exposure_times_s=[0.004], isos=[100])
+    cfg["render"] = {**cfg["render"], "spp": "auto", "noise_budget": True, "max_spp": 64}
+    out = tmp_path / "out"
+    assert main(["study", "exposure", str(write_config(tmp_path / "s.yaml", cfg)), "--serial", "--out", str(out),
+                 "--quiet"]) == 0
+    r, = _rows(out / "exposure.csv")
+    assert float(r["patch2_motion_blur_measured_px"]) == pytest.approx(float(r["patch2_motion_blur_px"]), abs=0.04)
+
+
 def test_static_scene_renders_once_per_f_number(tmp_path):
     from camsim.cli import main
 
