@@ -179,6 +179,14 @@ def drawn(camera, since: dict | None = None) -> dict:
     return {"render_s": camera.render_s - since["render_s"], "rays": camera.samples - since["rays"]}
 
 
+def draft_line(cfg: cfgmod.Config) -> str:
+    """A draft study's first line (render.quality: draft, ``camsim.report.draft_mark``), else nothing."""
+    from ..report import draft_mark
+
+    mark = draft_mark(cfg).strip()
+    return mark + "\n" if mark else ""
+
+
 def render_time_text(records) -> str:
     """"render T s at R Mrays/s (N M camera rays)" of the cells' ``drawn`` records (summed: cells that ran on
     workers side by side add their seconds; None: a cell resumed from a journal that an earlier camsim wrote

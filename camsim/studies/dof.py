@@ -33,6 +33,7 @@ from pydantic import Field
 
 from .. import assemble, html_report, outdir, seeds
 from .. import config as cfgmod
+from ..report import draft_mark
 from . import common, depth_edges, dof_plots
 
 class DofStudyConfig(cfgmod.Strict):
@@ -458,7 +459,7 @@ def _summary(cfg, settings, cells, got: dict, wall: float) -> str:
                          f"{np.nanmedian(ratios):.3f}, {np.nanmin(ratios):.3f}-{np.nanmax(ratios):.3f})"
                          if np.isfinite(ratios).any() else "" if edges else
                          " (none: no straight occlusion edge between uniform surfaces)"))
-    return (f"camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
+    return (f"{draft_mark(cfg)}camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
             f"({len(settings) - renders} reused){scene_part}, {n_edges} edge targets, "
             f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {_spp_text(cfg, got)}, "
             f"diffraction {'on' if cfg.camera.diffraction else 'off'}; wall time {wall:.1f} s "
@@ -483,7 +484,7 @@ def analyse(cfg: cfgmod.Config, study: DofStudyConfig, cells: list[dict], result
         _plots(staging / "plots", cfg, study, settings, got)
         summary = _summary(cfg, settings, cells, got, time.perf_counter() - t_start)
         (staging / "summary.txt").write_text(summary + "\n")
-        html_report.write(staging, f"camsim study dof '{cfg.name}'", study=True)
+        html_report.write(staging, f"{draft_mark(cfg)}camsim study dof '{cfg.name}'", study=True)
     return summary
 
 

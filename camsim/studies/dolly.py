@@ -21,6 +21,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from .. import config as cfgmod
+from ..report import draft_mark
 from . import common
 
 class DollyStudy(cfgmod.Strict):
@@ -146,8 +147,8 @@ def run(args) -> list[str]:
                                                            encoding="utf-8")
             s = np.array([r["subject_width_px"] for r in rows])
             b = np.array([r["background_width_px"] for r in rows])
-            text = (f"{study.frames} frames, f = {focal[0] * 1e3:g}..{focal[-1] * 1e3:g} mm, camera "
-                    f"{distances[0]:.3f}..{distances[-1]:.3f} m from the subject\n"
+            text = (f"{common.draft_line(cfg)}{study.frames} frames, f = {focal[0] * 1e3:g}..{focal[-1] * 1e3:g} mm, "
+                    f"camera {distances[0]:.3f}..{distances[-1]:.3f} m from the subject\n"
                     f"subject width {s.min():.2f}..{s.max():.2f} px (largest deviation from frame 0: "
                     f"{np.abs(s / s[0] - 1).max() * 100:.3f} %)\n"
                     f"background width {b[0]:.2f} -> {b[-1]:.2f} px (magnification x{b[-1] / b[0]:.3f})\n"
@@ -155,7 +156,8 @@ def run(args) -> list[str]:
                     f"wall time {time.perf_counter() - t_start:.1f} s "
                     f"({common.render_time_text([r.get('drawn') for r in records])}) on {records[0]['variant']}\n")
             (staging / "summary.txt").write_text(text)
-            html_report.write(staging, f"camsim study dolly '{cfg.name}'", study=True)
+            html_report.write(staging, f"{draft_mark(cfg)}camsim study dolly '{cfg.name}'",
+                              study=True)
         summary.append(text + f"results written to {out}/")
 
     renders = common.run_cells(args, "dolly", cfg, [{"frame": k} for k in range(study.frames)], write)

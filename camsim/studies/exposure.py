@@ -25,6 +25,7 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from .. import config as cfgmod
+from ..report import draft_mark
 from .. import keys, seeds
 from ..measurements import patch_pixels, project_points, target_at  # the run measures patches too
 from . import common
@@ -322,9 +323,10 @@ def analyse(cfg, study: ExposureStudy, results, out, t_start: float, inputs=(), 
         common.contact_sheet(got["sheet"], labels, staging / "contact_sheet.png", columns=len(study.exposure_times_s),
                              title=f"{cfg.name}: f-number x exposure time x ISO")
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, variant), encoding="utf-8")
-        text = _summary(cfg, got, time.perf_counter() - t_start)
+        text = common.draft_line(cfg) + _summary(cfg, got, time.perf_counter() - t_start)
         (staging / "summary.txt").write_text(text)
-        html_report.write(staging, f"camsim study exposure '{cfg.name}'", study=True)
+        html_report.write(staging, f"{draft_mark(cfg)}camsim study exposure '{cfg.name}'",
+                          study=True)
     return text
 
 

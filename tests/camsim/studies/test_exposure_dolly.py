@@ -114,6 +114,22 @@ def test_exposure_study_with_spp_auto_measures_the_motion_blur(tmp_path):
     assert float(r["patch2_motion_blur_measured_px"]) == pytest.approx(float(r["patch2_motion_blur_px"]), abs=0.04)
 
 
+@pytest.mark.parametrize("study, edit", [("dolly", {"frames": 3}),
+                                          ("exposure", {"f_numbers": [4.0], "exposure_times_s": [0.004],
+                                                        "isos": [100]})])
+def test_a_draft_study_says_so(tmp_path, study, edit):
+    """render.quality: draft (4 spp, no budget) opens the study's summary and report with the DRAFT mark."""
+    from camsim.cli import main
+
+    cfg = _small({"dolly": "dolly_zoom.yaml", "exposure": "exposure_study.yaml"}[study], **edit)
+    cfg["render"]["quality"] = "draft"
+    out = tmp_path / "out"
+    assert main(["study", study, str(write_config(tmp_path / "s.yaml", cfg)), "--serial", "--out", str(out),
+                 "--quiet"]) == 0
+    assert (out / "summary.txt").read_text().startswith("DRAFT (render.quality: draft")
+    assert "<h1>DRAFT (render.quality: draft" in (out / "report.html").read_text()
+
+
 def test_static_scene_renders_once_per_f_number(tmp_path):
     from camsim.cli import main
 
