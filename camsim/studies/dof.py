@@ -458,7 +458,8 @@ def _summary(cfg, settings, cells, got: dict, wall: float) -> str:
                       + (f" (measured / c map where c >= {depth_edges.MIN_RATIO_BLUR_PX:g} px: median "
                          f"{np.nanmedian(ratios):.3f}, {np.nanmin(ratios):.3f}-{np.nanmax(ratios):.3f})"
                          if np.isfinite(ratios).any() else "" if edges else
-                         " (none: no straight occlusion edge between uniform surfaces)"))
+                         " (none: no straight occlusion edge between uniform surfaces"
+                         + (", or a draft's sharp render too noisy to tell)" if draft_mark(cfg) else ")")))
     return (f"{draft_mark(cfg)}camsim study dof '{cfg.name}': {len(settings)} settings, {renders} renders "
             f"({len(settings) - renders} reused){scene_part}, {n_edges} edge targets, "
             f"{cfg.camera.resolution[0]}x{cfg.camera.resolution[1]} px, {_spp_text(cfg, got)}, "

@@ -106,3 +106,17 @@ def test_scene_study_needs_a_view(tmp_path, capsys):
     assert main(["study", "dof", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "views" in err and "camera_from_scene" in err and not (tmp_path / "o").exists()
+
+
+def test_a_draft_study_says_so(tmp_path, capsys):
+    """render.quality: draft (4 spp in one pass): the summary opens with the DRAFT mark, and where the draft's
+    sharp render finds no depth edge it says the draft may be why."""
+    config, cfg = _lab_study(tmp_path, {"f_numbers": [2], "focus_distances_m": [2.0]}, spp="auto")
+    cfg["render"]["quality"] = "draft"
+    out = tmp_path / "o"
+    assert main(["study", "dof", str(write_config(config, cfg)), "--serial", "--out", str(out), "--quiet"]) == 0
+    summary = (out / "summary.txt").read_text()
+    assert summary.startswith("DRAFT (render.quality: draft") and ", 4 spp," in summary
+    # its 4-spp sharp render is too noisy for the uniformity test: no edge qualifies, and the summary says why
+    assert "0 measurable depth edges (none: no straight occlusion edge between uniform surfaces, or a draft's " \
+           "sharp render too noisy to tell)" in summary
