@@ -271,7 +271,10 @@ def summary_line(sweep: Sweep, session, metrics: list[dict], out: Path, wall_s: 
     records = [session.records.get(c.name, {}) for c in sweep.cells]
     render_s = sum(r.get("render_s") or 0.0 for r in records)  # summed over the cells, which may run side by side
     rays = sum(r.get("render_rays") or 0 for r in records)
-    return (f"camsim sweep '{sweep.name}': {len(sweep.cells)} cells"
+    drafts = sum(1 for c in sweep.cells if (c.data.get("render") or {}).get("quality") == "draft")
+    mark = (f"DRAFT (render.quality: draft in {drafts} of {len(sweep.cells)} cells: a first look, not a "
+            "measurement) " if drafts else "")
+    return (f"{mark}camsim sweep '{sweep.name}': {len(sweep.cells)} cells"
             + (f" ({done} from the interrupted sweep)" if done else "")
             + (f", {failed} failed (status column)" if failed else "")
             + f", renders: {session.made} made, {session.reused} reused -> {out}/ (results.csv, results.parquet"

@@ -103,6 +103,14 @@ def test_a_serial_sweep_writes_one_row_per_cell(tmp_path, capsys):
     assert not resume.journal_dir(tmp_path / "out").exists()
 
 
+def test_a_sweep_with_draft_cells_says_so(tmp_path, capsys):
+    _base(tmp_path)
+    sweep = _sweep(tmp_path, {"base": "base.yaml", "axes": {"render.quality": ["draft", "final"]}})
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--serial", "--quiet", "--no-cache"]) == 0
+    assert "DRAFT (render.quality: draft in 1 of 2 cells: a first look, not a measurement) camsim sweep" in \
+        capsys.readouterr().out
+
+
 def _hash(cell: Path) -> list[str]:
     """The SHA-256 of the cell's resolved config as configured: its config.resolved.yaml with the variant that ran
     put back to the configured one (auto)."""
