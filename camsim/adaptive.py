@@ -358,7 +358,7 @@ def render(render_pixels, shape, electrons_per_unit, alpha2: float, n0: int, max
         spp_map[pixels] = passes * per
         samples += len(pixels) * passes * per
     if preview is not None:
-        samples += _preview_blocks(render_pixels, preview, preview_spp, seeds, half_a, half_b, spp_map)
+        samples += _preview_blocks(render_pixels, preview, preview_spp, seeds, (half_a, half_b, spp_map))[-1]
     film = half_a + half_b
     film *= np.float32(0.5)
     shape3 = (h, w, channels)
@@ -392,34 +392,35 @@ def preview_pilot(preview):
     return cv2.dilate((~preview).astype(np.uint8), np.ones((size, size), np.uint8)).astype(bool)
 
 
-def _preview_blocks(render_pixels, preview, spp: int, seeds, half_a, half_b, spp_map) -> int:
-    """Fill the ``preview`` pixels of the flat films and samples map (module docstring, step 3); the samples
-    drawn."""
+def _preview_blocks(render_pixels, preview, spp: int, seeds, halves=None):
+    """The ``preview`` pixels (module docstring, step 3) filled into ``halves`` (half_a, half_b [H W, C], spp_map
+    [H W], flat, the measured pixels already in them), or, None, into new ones (a film of only preview pixels,
+    both halves one array): (half_a, half_b, spp_map, samples drawn)."""
     w, b = preview.shape[1], PREVIEW_BLOCK
     ys, xs = np.nonzero(preview)
     pixels, top_left = ys * w + xs, (ys - ys % b) * w + (xs - xs % b)
     render = np.unique(top_left[preview.ravel()[top_left]]).astype(np.uint32)
+    values = render_pixels(render, b * b * spp, seeds("preview")) if len(render) else None
+    if halves is None:
+        half = np.zeros((preview.size, values.shape[-1]), np.float32)
+        halves = (half, half, np.zeros(preview.size, np.uint32))
+    half_a, half_b, spp_map = halves
     if len(render):
-        half_a[render] = half_b[render] = render_pixels(render, b * b * spp, seeds("preview"))
+        half_a[render] = half_b[render] = values
         spp_map[render] = b * b * spp
     copies = pixels != top_left
     half_a[pixels[copies]], half_b[pixels[copies]] = half_a[top_left[copies]], half_b[top_left[copies]]
     spp_map[pixels[copies]] = 0
-    return len(render) * b * b * spp
+    return half_a, half_b, spp_map, len(render) * b * b * spp
 
 
 def _preview_only(render_pixels, shape, spp: int, seeds, alpha2: float, n0: int) -> AdaptiveFilm:
     """A film all of whose pixels are a preview (``render``): its blocks, nothing estimated."""
     h, w = shape
-    b = PREVIEW_BLOCK
-    top_left = np.zeros((h, w), bool)
-    top_left[::b, ::b] = True
-    values = render_pixels(np.flatnonzero(top_left).astype(np.uint32), b * b * spp, seeds("preview"))
-    film = values.reshape(-(-h // b), -(-w // b), -1).repeat(b, 0).repeat(b, 1)[:h, :w]
-    spp_map = np.where(top_left, b * b * spp, 0).astype(np.uint32)
-    samples = int(spp_map.astype(np.int64).sum())
+    half, _, spp_map, samples = _preview_blocks(render_pixels, np.ones(shape, bool), spp, seeds)
+    film, spp_map = half.reshape(h, w, -1), spp_map.reshape(h, w)
     record = {"alpha2": alpha2, "base_pass_spp": n0, "pixels": int(h * w), "tiers_spp": [], "cap_spp": [],
-              "spp_mean": float(samples / (h * w)), "spp_max": int(spp_map.max()), "samples": samples,
+              "spp_mean": float(samples / (h * w)), "spp_max": int(spp_map.max()), "samples": int(samples),
               "pilot_samples": 0, "fraction_met": float("nan"), "worst_ratio": float("nan"), "hit_max_unmet": 0,
               "unmet_ratio_median": 0.0, "ratio_median": float("nan"), "preview_pixels": int(h * w),
               "preview_spp": int(spp)}

@@ -156,8 +156,7 @@ def run(args) -> list[str]:
                     f"wall time {time.perf_counter() - t_start:.1f} s "
                     f"({common.render_time_text([r.get('drawn') for r in records])}) on {records[0]['variant']}\n")
             (staging / "summary.txt").write_text(text)
-            html_report.write(staging, f"{draft_mark(cfg)}camsim study dolly '{cfg.name}'",
-                              study=True)
+            html_report.write(staging, f"{draft_mark(cfg)}camsim study dolly '{cfg.name}'", study=True)
         summary.append(text + f"results written to {out}/")
 
     renders = common.run_cells(args, "dolly", cfg, [{"frame": k} for k in range(study.frames)], write)

@@ -25,8 +25,8 @@ import numpy as np
 from pydantic import Field, model_validator
 
 from .. import config as cfgmod
-from ..report import draft_mark
 from .. import keys, seeds
+from ..report import draft_mark
 from ..measurements import patch_pixels, project_points, target_at  # the run measures patches too
 from . import common
 
@@ -325,8 +325,7 @@ def analyse(cfg, study: ExposureStudy, results, out, t_start: float, inputs=(), 
         (staging / "config.resolved.yaml").write_text(cfgmod.resolved_yaml(cfg, variant), encoding="utf-8")
         text = common.draft_line(cfg) + _summary(cfg, got, time.perf_counter() - t_start)
         (staging / "summary.txt").write_text(text)
-        html_report.write(staging, f"{draft_mark(cfg)}camsim study exposure '{cfg.name}'",
-                          study=True)
+        html_report.write(staging, f"{draft_mark(cfg)}camsim study exposure '{cfg.name}'", study=True)
     return text
 
 
@@ -351,10 +350,10 @@ def render_static(cam, lens, R, t, seed: int):
     film just rendered; its rays and seconds count in the camera's throughput."""
     from camsim.renderer import render
 
-    spp = cam.spp
-    if spp is None:  # spp: auto
-        side = math.isqrt(max(math.ceil(cam.last_adaptive.record["spp_mean"]), 1) - 1) + 1
-        spp = side * side
+    from .. import adaptive
+
+    spp = cam.spp if cam.spp is not None else \
+        adaptive.base_pass("multijitter", 1, math.ceil(cam.last_adaptive.record["spp_mean"]))  # spp: auto
     t0 = time.perf_counter()
     film = render.render(cam.mi, cam.scene, render.make_sensor(cam.mi, lens, R, t, cam.asm.colour.bands, spp,
                                                                keys.sampler_of(cam.cfg, spp)), seed)
