@@ -133,11 +133,7 @@ def lens_of(cfg: cfgmod.Config) -> ThinLensCamera:
         lateral_ca_per_100nm=0.0 if ca is None else ca.lateral_ca_per_100nm,
         vignetting_stop_m=None if stop is None else (stop.radius_mm * 1e-3, stop.distance_mm * 1e-3),
         fisheye=cam.fisheye_coefficients)
-    if cam.lens is None:
-        return lens
-    from camsim.optics.real_lens import RealLensCamera
-
-    return RealLensCamera.for_camera(lens, cam.lens.design())
+    return lens if cam.lens is None else cam.lens.camera(lens)
 
 
 def noise_model_of(cfg: cfgmod.Config) -> NoiseModel:

@@ -1,4 +1,4 @@
-"""Truth of a real lens (camera.lens): its ray map, how well each camera model fits it, and how far a calibration's
+"""Truth of a real lens or a lensfun lens (camera.lens): its ray map, how well each camera model fits it, and how far a calibration's
 estimate projects from it.
 
 The ray map: for each pixel, the real chief ray (through the stop's centre, design wavelength) seen from the
@@ -17,26 +17,16 @@ from pathlib import Path
 import numpy as np
 
 from camsim.calibrate import models
-from camsim.optics.real_lens import RealLensCamera, chief_ray_map
+from camsim.optics.real_lens import FittedRadialLens
 
 FIT_MODELS = ("k1k2", "fisheye", "k1k2p1p2k3", "rational", "thin_prism")   # by their free coefficients
 GRID = 48          # fit and scoring grid: GRID x GRID * H / W points over the image, its edges included
 NEEDS_PX = 0.05    # a model "fits" the lens when its worst residual over the image is below this
 
 
-def radial_profile(cam: RealLensCamera, samples: int = 600):
-    """(film radii r, m, and the normalised radius x(r) of the chief ray at the focus distance)."""
-    r = np.linspace(0.0, cam.film_radius_m(), samples)
-    x = np.zeros_like(r)
-    x[1:], alive = chief_ray_map(cam.prescription, r[1:], cam.focus_distance_m - cam.film_distance_m)
-    if not alive.all():
-        raise ValueError("camera.lens: a chief ray does not reach the film inside the image")
-    return r, x
-
-
-def ray_map(cam: RealLensCamera, u, v, profile=None):
+def ray_map(cam: FittedRadialLens, u, v, profile=None):
     """Normalised (x, y) of the real chief ray of pixels (u, v) (OpenCV pixel coordinates)."""
-    r_tab, x_tab = radial_profile(cam) if profile is None else profile
+    r_tab, x_tab = cam.radial_profile() if profile is None else profile
     cx, cy = cam.principal_point_px
     dx, dy = (np.asarray(u, float) - cx) * cam.pixel_pitch_m[0], (np.asarray(v, float) - cy) * cam.pixel_pitch_m[1]
     r = np.hypot(dx, dy)
@@ -44,14 +34,14 @@ def ray_map(cam: RealLensCamera, u, v, profile=None):
     return dx * scale, dy * scale
 
 
-def _grid(cam: RealLensCamera):
+def _grid(cam: FittedRadialLens):
     w, h = cam.resolution
     nu, nv = GRID, max(2, round(GRID * h / w))
     u, v = np.meshgrid(np.linspace(-0.5, w - 0.5, nu), np.linspace(-0.5, h - 0.5, nv))
     return u.ravel(), v.ravel()
 
 
-def fit(cam: RealLensCamera, model_name: str, u, v, x, y) -> dict:
+def fit(cam: FittedRadialLens, model_name: str, u, v, x, y) -> dict:
     """Least squares of ``model_name`` (K and its free coefficients) to the map: pixels (u, v) from (x, y, 1)."""
     from scipy.optimize import least_squares
 
@@ -79,12 +69,12 @@ def fit(cam: RealLensCamera, model_name: str, u, v, x, y) -> dict:
             "residual_rms_px": float(np.sqrt(np.mean(res ** 2))), "residual_max_px": float(res.max())}
 
 
-def fit_all(cam: RealLensCamera) -> dict:
+def fit_all(cam: FittedRadialLens) -> dict:
     u, v = _grid(cam)
     x, y = ray_map(cam, u, v)
     fits = [fit(cam, name, u, v, x, y) for name in FIT_MODELS]
     good = [f["model"] for f in fits if f["residual_max_px"] < NEEDS_PX]
-    return {"lens": cam.prescription.name, "design_wavelength_nm": cam.prescription.first_order().wavelength_nm,
+    return {"lens": cam.lens_name, "design_wavelength_nm": cam.design_wavelength_nm,
             "focus_distance_m": cam.focus_distance_m, "grid_points": int(u.size), "needs_below_px": NEEDS_PX,
             "fits": fits, "fit_within": good, "needs": good[0] if good else None}
 
@@ -95,10 +85,11 @@ def fits_text(result: dict) -> str:
     need = f"within {result['needs_below_px']} px everywhere: {', '.join(result['fit_within'])}, so this lens needs " \
         f"{result['needs']} (the fewest coefficients)" if result["needs"] else \
         f"no model fits it within {result['needs_below_px']} px everywhere"
-    return f"real lens {result['lens']}: each model fitted to its chief rays over the image: {rows}; {need}"
+    lens = result["lens"] if result["lens"].startswith("lensfun") else f"real lens {result['lens']}"
+    return f"{lens}: each model fitted to its chief rays over the image: {rows}; {need}"
 
 
-def score(cam: RealLensCamera, model_name: str, K, coefficients) -> dict:
+def score(cam: FittedRadialLens, model_name: str, K, coefficients) -> dict:
     """Projection error of an estimate against the real lens's ray map over the image (px)."""
     u, v = _grid(cam)
     x, y = ray_map(cam, u, v)
@@ -108,7 +99,7 @@ def score(cam: RealLensCamera, model_name: str, K, coefficients) -> dict:
     return {"model": model_name, "rms_px": float(np.sqrt(np.mean(err ** 2))), "max_px": float(err.max())}
 
 
-def write(truth_dir: Path, cam: RealLensCamera) -> dict:
+def write(truth_dir: Path, cam: FittedRadialLens) -> dict:
     """truth/lens_models.json (every model's fit to the ray map) and truth/ray_map.exr (x, y per pixel)."""
     import OpenEXR
 
@@ -118,10 +109,9 @@ def write(truth_dir: Path, cam: RealLensCamera) -> dict:
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     x, y = ray_map(cam, u, v)
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
-              "truthRay": "the real chief ray of each pixel centre (through the stop's centre, design wavelength "
-                          f"{result['design_wavelength_nm']:.2f} nm), seen from the entrance pupil's centre where it "
-                          f"meets the plane at the focus distance {cam.focus_distance_m:g} m",
-              "cameraFrame": "OpenCV camera frame: x right, y down, z forward; origin the entrance pupil's centre",
+              "truthRay": cam.ray_description.format(wavelength=result["design_wavelength_nm"],
+                                                     focus=cam.focus_distance_m),
+              "cameraFrame": "OpenCV camera frame: x right, y down, z forward; origin " + cam.origin_description,
               "units": "ray.X = X / Z, ray.Y = Y / Z (normalised image coordinates, dimensionless)"}
     channels = {"ray.X": np.ascontiguousarray(x, np.float32), "ray.Y": np.ascontiguousarray(y, np.float32)}
     OpenEXR.File(header, channels).write(str(truth_dir / "ray_map.exr"))

@@ -375,7 +375,7 @@ def _real_lens_lines(staging: Path, asm: assemble.Assembly, calibration) -> str:
     scored = lens_truth.score(asm.lens, r.model, r.K, r.coefficients)
     (staging / "calibration" / "ray_map_error.json").write_text(json.dumps(scored, indent=1) + "\n")
     fits = json.loads((staging / "truth" / "lens_models.json").read_text())
-    return (f"projection error of the estimate ({r.model}) against the real lens's ray map over the image: "
+    return (f"projection error of the estimate ({r.model}) against the lens's ray map over the image: "
             f"{scored['rms_px']:.4f} px RMS, worst {scored['max_px']:.4f} px\n" + lens_truth.fits_text(fits))
 
 

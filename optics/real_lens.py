@@ -83,8 +83,68 @@ def fit_radial(t, r_px, weight, terms: int):
 BROWN_GOOD_PX = 0.05   # the truth keeps OpenCV's radial model unless it leaves more than this and K-B fits better
 
 
+def film_radius_m(cam: ThinLensCamera) -> float:
+    """The largest distance of a pixel's corner from the optical axis."""
+    w, h = cam.resolution
+    cx, cy = cam.principal_point_px
+    dx = max(abs(-0.5 - cx), abs(w - 0.5 - cx)) * cam.pixel_pitch_m[0]
+    dy = max(abs(-0.5 - cy), abs(h - 0.5 - cy)) * cam.pixel_pitch_m[1]
+    return math.hypot(dx, dy)
+
+
+def fit_radial_truth(cam: ThinLensCamera, r, x, what: str) -> dict:
+    """The truth's K and distortion: OpenCV's radial model (k1 k2 k3) fitted to the radial map film radius r (m)
+    -> normalised radius x, weighted by how often each radius occurs among the pixels, or Kannala-Brandt where
+    that leaves more than BROWN_GOOD_PX and K-B fits better; labelled as a fit of ``what``, with its residual."""
+    r_max = film_radius_m(cam)
+    w, h = cam.resolution
+    cx, cy = cam.principal_point_px
+    v, u = np.mgrid[0:h:max(1, h // 200), 0:w:max(1, w // 200)]
+    radii = np.hypot((u - cx) * cam.pixel_pitch_m[0], (v - cy) * cam.pixel_pitch_m[1]).ravel()
+    radii = np.append(radii, r_max)   # the corner pixels' own corners: where the residual is largest
+    weight = np.histogram(radii, bins=np.concatenate([[0.0], 0.5 * (r[1:] + r[:-1]), [r_max]]))[0] + 1e-3
+    pitch = cam.pixel_pitch_m[0]
+    inside = r <= radii.max()
+    fits = {}
+    for name, t, terms in (("k1k2k3", x, 4), ("kannala_brandt", np.arctan(x), 5)):
+        f, *c = fit_radial(t, r / pitch, weight, terms)
+        res = f * t * (1 + sum(ci * t ** (2 * i + 2) for i, ci in enumerate(c))) - r / pitch
+        fits[name] = {"model": f"{name} fit to {what}", "f_m": float(f * pitch),
+                      "coefficients": [float(v) for v in c],
+                      "residual_rms_px": float(np.sqrt(np.average(res ** 2, weights=weight))),
+                      "residual_max_px": float(np.abs(res[inside]).max())}
+    brown, kb = fits["k1k2k3"], fits["kannala_brandt"]
+    fisheye = brown["residual_max_px"] > BROWN_GOOD_PX and kb["residual_max_px"] < brown["residual_max_px"]
+    return {**(kb if fisheye else brown), "other": {k: v["residual_max_px"] for k, v in fits.items()
+                                                   if v is not (kb if fisheye else brown)}}
+
+
+class FittedRadialLens:
+    """K and distortion of a camera whose truth is the fit (``fit_radial_truth``) to its radial ray map: the
+    fitted focal length in K, the fitted coefficients as ``distortion`` or ``fisheye``."""
+
+    def _adopt(self, fit: dict) -> None:
+        object.__setattr__(self, "fit", fit)
+        c = fit["coefficients"]
+        if fit["model"].startswith("kannala_brandt"):
+            object.__setattr__(self, "fisheye", tuple(c))
+            object.__setattr__(self, "distortion", (0.0,) * 5)
+        else:
+            object.__setattr__(self, "fisheye", None)
+            object.__setattr__(self, "distortion", (c[0], c[1], 0.0, 0.0, c[2]))
+
+    @property
+    def K(self) -> np.ndarray:
+        cx, cy = self.principal_point_px
+        f = self.fit["f_m"]
+        return np.array([[f / self.pixel_pitch_m[0], 0.0, cx], [0.0, f / self.pixel_pitch_m[1], cy], [0, 0, 1.0]])
+
+    def film_radius_m(self) -> float:
+        return film_radius_m(self)
+
+
 @dataclass(frozen=True)
-class RealLensCamera(ThinLensCamera):
+class RealLensCamera(FittedRadialLens, ThinLensCamera):
     """The thin-lens camera's sensor and settings (focal length, f-number, focus distance: the sensor's camera
     equation G and the nominal depth of field keep their thin-lens meaning) behind a real lens: ``design`` scaled
     to the focal length, stopped to the f-number and focused at the focus distance (``prescription``, made again
@@ -101,15 +161,7 @@ class RealLensCamera(ThinLensCamera):
                              "glass, lateral CA or vignetting stop cannot be added to it")
         lens = self.design.scaled(self.focal_length_m).stopped_to(self.f_number).focused(self.focus_distance_m)
         object.__setattr__(self, "prescription", lens)
-        fit = self._fit()
-        object.__setattr__(self, "fit", fit)
-        c = fit["coefficients"]
-        if fit["model"].startswith("kannala_brandt"):
-            object.__setattr__(self, "fisheye", tuple(c))
-            object.__setattr__(self, "distortion", (0.0,) * 5)
-        else:
-            object.__setattr__(self, "fisheye", None)
-            object.__setattr__(self, "distortion", (c[0], c[1], 0.0, 0.0, c[2]))
+        self._adopt(self._fit())
 
     @classmethod
     def for_camera(cls, base: ThinLensCamera, design: Prescription) -> "RealLensCamera":
@@ -126,20 +178,6 @@ class RealLensCamera(ThinLensCamera):
         p = self.prescription
         return p.length_m + p.back_distance_m - p.first_order().entrance_pupil_m
 
-    @property
-    def K(self) -> np.ndarray:
-        cx, cy = self.principal_point_px
-        f = self.fit["f_m"]
-        return np.array([[f / self.pixel_pitch_m[0], 0.0, cx], [0.0, f / self.pixel_pitch_m[1], cy], [0, 0, 1.0]])
-
-    def film_radius_m(self) -> float:
-        """The largest distance of a pixel's corner from the optical axis."""
-        w, h = self.resolution
-        cx, cy = self.principal_point_px
-        dx = max(abs(-0.5 - cx), abs(w - 0.5 - cx)) * self.pixel_pitch_m[0]
-        dy = max(abs(-0.5 - cy), abs(h - 0.5 - cy)) * self.pixel_pitch_m[1]
-        return math.hypot(dx, dy)
-
     def _fit(self) -> dict:
         """Fit OpenCV's radial model to the chief rays at the focus distance (see the module doc)."""
         r_max = self.film_radius_m()
@@ -150,27 +188,29 @@ class RealLensCamera(ThinLensCamera):
             raise ValueError(f"camera.lens: no chief ray reaches the film beyond {lost * 1e3:.2f} mm from the axis "
                              f"(the image's corners are {r_max * 1e3:.2f} mm out): the lens does not cover this "
                              f"sensor; use a smaller camera.resolution or pixel pitch, or a longer focal length")
-        # how many pixels lie at each radius: the pixel radii's histogram over the fit's radii
-        w, h = self.resolution
-        cx, cy = self.principal_point_px
-        v, u = np.mgrid[0:h:max(1, h // 200), 0:w:max(1, w // 200)]
-        radii = np.hypot((u - cx) * self.pixel_pitch_m[0], (v - cy) * self.pixel_pitch_m[1]).ravel()
-        radii = np.append(radii, r_max)   # the corner pixels' own corners: where the residual is largest
-        weight = np.histogram(radii, bins=np.concatenate([[0.0], 0.5 * (r[1:] + r[:-1]), [r_max]]))[0] + 1e-3
-        pitch = self.pixel_pitch_m[0]
-        inside = r <= radii.max()
-        fits = {}
-        for name, t, terms in (("k1k2k3", x, 4), ("kannala_brandt", np.arctan(x), 5)):
-            f, *c = fit_radial(t, r / pitch, weight, terms)
-            res = f * t * (1 + sum(ci * t ** (2 * i + 2) for i, ci in enumerate(c))) - r / pitch
-            fits[name] = {"model": f"{name} fit to the real chief rays at the focus distance", "f_m": float(f * pitch),
-                          "coefficients": [float(v) for v in c],
-                          "residual_rms_px": float(np.sqrt(np.average(res ** 2, weights=weight))),
-                          "residual_max_px": float(np.abs(res[inside]).max())}
-        brown, kb = fits["k1k2k3"], fits["kannala_brandt"]
-        fisheye = brown["residual_max_px"] > BROWN_GOOD_PX and kb["residual_max_px"] < brown["residual_max_px"]
-        return {**(kb if fisheye else brown), "other": {k: v["residual_max_px"] for k, v in fits.items()
-                                                       if v is not (kb if fisheye else brown)}}
+        return fit_radial_truth(self, r, x, "the real chief rays at the focus distance")
+
+    def radial_profile(self, samples: int = 600):
+        """(film radii r, m, and the normalised radius x(r) of the chief ray at the focus distance)."""
+        r = np.linspace(0.0, self.film_radius_m(), samples)
+        x = np.zeros_like(r)
+        x[1:], alive = chief_ray_map(self.prescription, r[1:], self.focus_distance_m - self.film_distance_m)
+        if not alive.all():
+            raise ValueError("camera.lens: a chief ray does not reach the film inside the image")
+        return r, x
+
+    @property
+    def lens_name(self) -> str:
+        return self.prescription.name
+
+    @property
+    def design_wavelength_nm(self) -> float:
+        return self.prescription.first_order().wavelength_nm
+
+    ray_description = "the real chief ray of each pixel centre (through the stop's centre, design wavelength " \
+                      "{wavelength:.2f} nm), seen from the entrance pupil's centre where it meets the plane at the " \
+                      "focus distance {focus:g} m"
+    origin_description = "the entrance pupil's centre"
 
     def lens_record(self) -> dict:
         record = super().lens_record()

@@ -30,6 +30,11 @@ the lens) removes the rays that miss it. With distortion or lateral CA the weigh
 (the flux of the ideal lens spread over the distorted, magnified area). Wavelength-dependent geometry needs one
 wavelength per ray: Mitsuba's spectral variants carry four per ray, so with dispersion or lateral CA only the
 first (hero) wavelength keeps a weight, times 4 (an unbiased estimate of the same four-lane mean).
+
+A lensfun lens (``camsim.optics.lensfun``, ``lensfun_*``) on the same path: the film point is the hero wavelength's
+image; the TCA's radial map (its coefficients a parabola in wavelength) is inverted to the green image, lensfun's
+radial distortion to the undistorted chief ray (Newton on the radius, det J = (r_d / r) dr_d/dr for each), and its
+measured relative illumination V at the film point replaces cos^4 / det J as the weight.
 """
 from __future__ import annotations
 
@@ -37,6 +42,7 @@ import drjit as dr
 import mitsuba as mi
 
 from ..optics import lens as lens_math
+from ..optics import lensfun as lensfun_math
 from ..optics import raytrace
 from . import motion as motion_math
 
@@ -113,14 +119,37 @@ class PhysicalCamera(mi.Sensor):
         self.stop = stop_radius > 0.0
         self.stop_radius_sq = dr.opaque(mi.Float, stop_radius ** 2)
         self.stop_distance = dr.opaque(mi.Float, props.get("stop_distance_m", 0.0))
-        self.hero_wavelength = self.dispersion or self.lateral_ca
-        self.aberrated = self.distortion or self.hero_wavelength or self.stop
+        self._init_lensfun(props)
+        self.hero_wavelength = self.dispersion or self.lateral_ca or self.lensfun_tca
+        self.aberrated = self.distortion or self.hero_wavelength or self.stop or self.lensfun_distortion \
+            or self.lensfun_vignetting
         # Fisheye (Kannala-Brandt): a different projection, so a different kernel; off, nothing above changes.
         self.fisheye = props.get("fisheye", False)
         self.kb = [dr.opaque(mi.Float, props.get(k, 0.0)) for k in ("kb1", "kb2", "kb3", "kb4")]
         self.real_lens = props.get("real_lens", False)
         if self.real_lens:
             self._init_real_lens(props)
+
+    def _init_lensfun(self, props):
+        """A lensfun profile in the plugin's units (``optics.lensfun.LensfunCamera.kernel_properties``); each part
+        present is structural, its coefficients opaque."""
+        def coefficients(key):
+            text = props.get(key, "")
+            return [dr.opaque(mi.Float, float(v)) for v in text.split(",")] if text else None
+
+        self.lf_distortion = coefficients("lensfun_distortion")
+        self.lensfun_distortion = self.lf_distortion is not None
+        self.lf_tca = [coefficients("lensfun_tca_b"), coefficients("lensfun_tca_r")]
+        self.lensfun_tca = self.lf_tca[0] is not None
+        self.lf_vignetting = coefficients("lensfun_vignetting")
+        self.lensfun_vignetting = self.lf_vignetting is not None
+
+    def _lensfun_inverse(self, xd, yd, c):
+        """The point (x, y) that the radial map x_d = x sum c_i r^i sends to (xd, yd), and its det J."""
+        rho_d = dr.sqrt(dr.square(xd) + dr.square(yd))
+        rho = lensfun_math.radial_inverse(rho_d, c)
+        factor = lensfun_math.radial_factor(rho, c)
+        return xd / factor, yd / factor, factor * lensfun_math.radial_derivative(rho, c)
 
     def _init_real_lens(self, props):
         """A prescription traced exactly (``renderer.real_lens``): surfaces, glass tables and exit-pupil bounds.
@@ -188,6 +217,19 @@ class PhysicalCamera(mi.Sensor):
         # Distorted normalised OpenCV coordinates of the film point (Mitsuba's x, y are OpenCV's -x, -y).
         xd, yd = -film_xy.x * self.inv_d1, -film_xy.y * self.inv_d1
         area = mi.Float(1.0)
+        if self.lensfun_vignetting:
+            # lensfun's measured fall-off at the film point (it holds the cos^4 and the distortion's area)
+            fall_off = lensfun_math.relative_illumination(dr.sqrt(dr.square(xd) + dr.square(yd)), self.lf_vignetting)
+        if self.lensfun_tca:
+            # the hero wavelength's image against the green one: the parabola through blue, green and red
+            lb, _, lr = lensfun_math.TCA_WAVELENGTHS_NM
+            w_b, w_g, w_r = lensfun_math.lagrange_weights(dr.clip(wavelengths[0], lb, lr))
+            blue, red = self.lf_tca
+            c = [w_b * b + w_g * g + w_r * r for b, g, r in zip(blue, (1.0, 0.0, 0.0), red)] + [0.0, 0.0]
+            xd, yd, area = self._lensfun_inverse(xd, yd, c)
+        if self.lensfun_distortion:
+            xd, yd, det_j = self._lensfun_inverse(xd, yd, self.lf_distortion)
+            area *= det_j
         if self.lateral_ca:
             m = dr.fma(wavelengths[0] - lens_math.LAMBDA_D_NM, self.lateral_per_nm, 1.0)
             xd, yd, area = xd / m, yd / m, dr.square(m)
@@ -213,7 +255,8 @@ class PhysicalCamera(mi.Sensor):
         direction = dr.normalize(mi.Vector3f(slope.x, slope.y, 1.0))
         ray, weight = self._world_ray(time, sample2, lens, direction, wavelengths, weight)
         if self.irradiance_weight:
-            weight *= dr.square(dr.rcp(1.0 + dr.square(x) + dr.square(y))) / area
+            weight *= fall_off if self.lensfun_vignetting else \
+                dr.square(dr.rcp(1.0 + dr.square(x) + dr.square(y))) / area
         if self.hero_wavelength:
             weight *= mi.Spectrum(4.0, 0.0, 0.0, 0.0)
         return ray, weight

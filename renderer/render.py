@@ -165,9 +165,12 @@ def make_sensor(mi, lens: ThinLensCamera, R: np.ndarray, t: np.ndarray, bands: l
 
 def aberration_properties(lens: ThinLensCamera, step_nm: float = 1.0, irradiance_weight: bool = True) -> dict:
     """Camera-plugin properties of the lens aberrations that are configured (none for an ideal lens); a real lens
-    (``optics.real_lens.RealLensCamera``) has only its own."""
+    (``optics.real_lens.RealLensCamera``) and a lensfun lens (``optics.lensfun.LensfunCamera``) have only their
+    own."""
     if getattr(lens, "prescription", None) is not None:
         return real_lens_properties(lens, irradiance_weight)
+    if getattr(lens, "profile", None) is not None:   # a lensfun lens (optics.lensfun.LensfunCamera)
+        return lens.kernel_properties()
     props = {}
     if getattr(lens, "fisheye", None) is not None:
         props.update(fisheye=True, **dict(zip(("kb1", "kb2", "kb3", "kb4"), map(float, lens.fisheye))))

@@ -131,28 +131,51 @@ class VignettingStopConfig(Strict):
 
 
 class RealLensConfig(Strict):
-    """A real lens traced exactly through its surfaces (camsim.optics.prescription): a shipped name
-    (``camsim lens`` lists them in its README section) or a file (pbrt-v4 .dat, ISET .json, Zemax .zmx, camsim
-    .yaml), relative
-    to the config's folder. It is scaled to ``camera.focal_length_mm``, stopped to ``camera.f_number`` and
-    focused (by moving the whole lens) on ``camera.focus_distance_m``, measured from the film."""
+    """A real lens: either a prescription traced exactly through its surfaces (camsim.optics.prescription), a
+    shipped name (``camsim lens`` lists them in its README section) or a file (pbrt-v4 .dat, ISET .json, Zemax
+    .zmx, camsim .yaml) relative to the config's folder, scaled to ``camera.focal_length_mm``, stopped to
+    ``camera.f_number`` and focused (by moving the whole lens) on ``camera.focus_distance_m``, measured from the
+    film; or a lens from lensfun's database (camsim.optics.lensfun), whose measured distortion, TCA and
+    vignetting at those settings the thin-lens camera applies."""
 
-    prescription: str = Field(description="Shipped lens name (dgauss_50mm, wide_22mm, fisheye_10mm, "
-                                          "telephoto_250mm) or a prescription file.")
+    prescription: str | None = Field(None, description="Shipped lens name (dgauss_50mm, wide_22mm, fisheye_10mm, "
+                                                       "telephoto_250mm) or a prescription file.")
+    lensfun: str | None = Field(None, description="A lens model as lensfun's database names it (e.g. 'Canon EF "
+                                                  "50mm f/1.8 MkII'; case-insensitive; needs lensfunpy).")
+    lensfun_maker: str | None = Field(None, description="The lens maker, where lensfun has the model name under "
+                                                        "several makers.")
 
     @field_validator("prescription", mode="after")
     @classmethod
-    def _known(cls, value: str, info: ValidationInfo) -> str:
+    def _known(cls, value: str | None, info: ValidationInfo) -> str | None:
         from camsim import lenses
 
-        if value in lenses.shipped_names():
+        if value is None or value in lenses.shipped_names():
             return value
         return str(config_file(value, info, "prescription file"))
+
+    @model_validator(mode="after")
+    def _one(self):
+        if (self.prescription is None) == (self.lensfun is None):
+            raise Problem(("prescription",), "give exactly one of prescription or lensfun")
+        if self.lensfun_maker is not None and self.lensfun is None:
+            raise Problem(("lensfun_maker",), "names the maker of a lensfun lens; give lensfun too")
+        return self
 
     def design(self):
         from camsim import lenses
 
         return lenses.read(self.prescription)
+
+    def camera(self, base: ThinLensCamera):
+        """The camera with this lens on ``base``'s sensor and settings."""
+        if self.lensfun is not None:
+            from camsim.optics.lensfun import LensfunCamera
+
+            return LensfunCamera.for_camera(base, self.lensfun, self.lensfun_maker)
+        from camsim.optics.real_lens import RealLensCamera
+
+        return RealLensCamera.for_camera(base, self.design())
 
 
 class CameraConfig(Strict):
@@ -219,22 +242,20 @@ class CameraConfig(Strict):
         """A real lens brings its own aberrations; it must reach the f-number, focus at the distance and cover the
         sensor (camsim.optics.real_lens builds the camera the run will use)."""
         own = [k for k in ("distortion", "chromatic_aberration", "vignetting_stop") if getattr(self, k) is not None]
-        if own or self.pinhole:
+        if own or (self.pinhole and self.lens.lensfun is None):
             key = own[0] if own else "pinhole"
             raise Problem((key,), "the real lens (camera.lens) has its own distortion, chromatic aberration and "
                           "vignetting; remove camera." + key)
-        from camsim.optics.real_lens import RealLensCamera
-
         px, py = self.pitch_um
         base = ThinLensCamera(self.focal_length_mm * 1e-3, self.f_number, self.focus_distance_m,
                               (px * 1e-6, py * 1e-6), tuple(self.resolution), tuple(self.principal_point_offset_px))
         try:
-            RealLensCamera.for_camera(base, self.lens.design())
+            self.lens.camera(base)
         except ValueError as exc:
             # the message names the key at fault (camera.f_number, camera.focus_distance_m, camera.lens, ...)
             key, sep, rest = str(exc).partition(": ")
             path = tuple(key.removeprefix("camera.").split(".")) if sep and key.startswith("camera.") else \
-                ("lens", "prescription")
+                ("lens", "prescription" if self.lens.lensfun is None else "lensfun")
             raise Problem(path, rest if sep and key.startswith("camera.") else str(exc)) from None
 
     @model_validator(mode="after")

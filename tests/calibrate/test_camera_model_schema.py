@@ -62,11 +62,20 @@ def test_schema_covers_every_key_the_lens_writes(schema):
     from camsim.optics.real_lens import RealLensCamera
 
     real = RealLensCamera.for_camera(plain, lenses.read("dgauss_50mm")).lens_record()
-    assert set(props["lens"]["properties"]) == set(full.lens_record()) | {"real_lens"}
+    assert set(props["lens"]["properties"]) == set(full.lens_record()) | {"real_lens", "lensfun"}
     assert set(props["lens"]["required"]) == set(plain.lens_record()) == set(real) - {"real_lens"}
     assert set(props["lens"]["properties"]["real_lens"]["properties"]) == set(real["real_lens"])
     assert set(props["lens"]["properties"]["real_lens"]["properties"]["fit"]["properties"]) == \
         set(real["real_lens"]["fit"])
+    lensfunpy = pytest.importorskip("lensfunpy")
+    from camsim.optics.lensfun import LensfunCamera
+
+    assert lensfunpy
+    lf = LensfunCamera.for_camera(ThinLensCamera(0.05, 4.0, 2.0, (30e-6, 30e-6), (1200, 800)),
+                                  "Canon EF 50mm f/1.8 MkII").lens_record()
+    assert set(props["lens"]["properties"]["lensfun"]["properties"]) == set(lf["lensfun"]) == \
+        set(props["lens"]["properties"]["lensfun"]["required"])
+    assert set(lf) - {"lensfun"} == set(plain.lens_record())
     assert set(props["lens"]["properties"]["vignetting_stop"]["properties"]) == set(
         full.lens_record()["vignetting_stop"])
     assert set(props["fov_deg"]["required"]) == set(props["fov_deg"]["properties"]) == set(plain.fov_deg())

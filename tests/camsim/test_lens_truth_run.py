@@ -59,7 +59,7 @@ def test_real_lens_run_truth_is_the_fit_and_the_calibration_recovers_it(tmp_path
     assert fits["needs"] in fits["fit_within"]
     scored = json.loads((out / "calibration" / "ray_map_error.json").read_text())
     assert scored["model"] == "k1k2p1p2k3" and 0 < scored["rms_px"] <= scored["max_px"]
-    assert "against the real lens's ray map" in (out / "calibration" / "summary.txt").read_text()
+    assert "against the lens's ray map" in (out / "calibration" / "summary.txt").read_text()
     import OpenEXR
 
     with OpenEXR.File(str(out / "truth" / "ray_map.exr")) as f:
@@ -88,3 +88,45 @@ def test_a_fisheye_lens_needs_a_fisheye_or_rational_model():
     assert lens_truth.fit_all(cam)["needs"] == "fisheye"
     assert cam.fit["model"].startswith("kannala_brandt") and cam.fit["residual_max_px"] < 0.01
     assert cam.fit["other"]["k1k2k3"] > 1.0 and cam.fisheye is not None and not any(cam.distortion)
+
+
+def test_lensfun_lens_run_truth_is_the_fit_and_the_corners_land_on_it(tmp_path):
+    """camera.lens.lensfun end to end (320x240, 8 views, 32 spp): camera.json records lensfun's calibration and the
+    truth's fit to it (schema-valid), the truth's ray map is lensfun's distortion inverted (numpy, lensfun's own
+    formula), the rendered corners land on the truth's projection as closely as on the calibration's fit, and the
+    estimate is scored against the map."""
+    import pytest
+
+    pytest.importorskip("lensfunpy")
+    import jsonschema
+
+    from camsim import lens_truth
+    from camsim.calibrate.camera_model import json_schema
+    from camsim.cli import main
+
+    model = "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"
+    run = {**RUN, "name": "lensfun_ci", "camera": {**RUN["camera"], "lens": {"lensfun": model}},
+           "render": {"spp": 32}}
+    path = write_config(tmp_path / "c.yaml", run)
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--no-cache"]) == 0
+    doc = json.loads((out / "truth" / "camera.json").read_text())
+    jsonschema.validate(doc, json_schema())
+    record = doc["lens"]["lensfun"]
+    assert record["model"] == model and record["distortion"]["model"] == "ptlens"
+    assert record["vignetting"] is not None and record["tca"] is not None
+    lens = assemble.lens_of(config.load(path))
+    a, b, c = record["distortion"]["terms"]
+    unit = record["unit_mm"] * 1e-3
+    u, v = np.array([0.0, 160.0, 319.0, 37.0]), np.array([0.0, 120.0, 239.0, 201.0])
+    x, y = lens_truth.ray_map(lens, u, v)
+    # forward through lensfun's ptlens formula from the map's point: back on the pixel (x = r_u U / d1)
+    r_u = np.hypot(x, y) * lens.image_distance_m / unit
+    r_d = r_u * (a * r_u ** 3 + b * r_u ** 2 + c * r_u + 1 - a - b - c)
+    film = np.hypot(u - 159.5, v - 119.5) * 15e-6
+    np.testing.assert_allclose(r_d * unit, film, rtol=0, atol=1e-3 * 15e-6)   # 1e-3 px (the map's interpolation)
+    geo = json.loads((out / "calibration" / "geometric.json").read_text())
+    assert geo["truth_reprojection_rms_px"] < 1.5 * geo["rms_px"], (geo["truth_reprojection_rms_px"], geo["rms_px"])
+    scored = json.loads((out / "calibration" / "ray_map_error.json").read_text())
+    assert 0 < scored["rms_px"] <= scored["max_px"]
+    assert "lensfun: Canon PowerShot SX220" in (out / "calibration" / "summary.txt").read_text()

@@ -41,11 +41,26 @@ BROKEN = [
      "camera.distortion: the real lens (camera.lens) has its own distortion"),
     ({"camera.lens": {"prescription": "dgauss_50mm"}, "camera.pinhole": True}, "camera.pinhole: the real lens"),
     ({"camera.lens": {"prescription": "dgauss_50mm", "zoom": 2}}, "camera.lens.zoom: unknown key"),
+    # a lensfun lens (skipped without lensfunpy)
+    ({"camera.lens": {"lensfun": "Canon EF 50mm f/1.8 MkIII"}}, "camera.lens.lensfun: no lens 'Canon EF 50mm f/1.8 MkIII' in lensfun's database"),
+    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"}, "camera.f_number": 2.0}, "camera.f_number: "),
+    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"}, "camera.focal_length_mm": 50.0}, "camera.focal_length_mm: "),
+    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"}, "camera.pixel_pitch_um": [7.5, 8.0]},
+     "camera.pixel_pitch_um: lensfun's models are for square pixels"),
+    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"}, "camera.distortion": "opencv_sample"}, "camera.distortion: the "),
+    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG", "prescription": "dgauss_50mm"}},
+     "camera.lens.prescription: give exactly one of prescription or lensfun"),
+    ({"camera.lens": {"prescription": "dgauss_50mm", "lensfun_maker": "Canon"}},
+     "camera.lens.lensfun_maker: names the maker of a lensfun lens"),
+    ({"camera.lens": {"lensfun": "Nikon AF DX Fisheye-Nikkor 10.5mm f/2.8G ED"}, "camera.focal_length_mm": 10.5},
+     "camera.lens.lensfun: 'Nikon AF DX Fisheye-Nikkor 10.5mm f/2.8G ED' is a fisheye equisolid lens"),
 ]
 
 
 @pytest.mark.parametrize("override,expected", BROKEN, ids=[e[1][:40] for e in BROKEN])
 def test_broken_config_is_refused_cleanly(tmp_path, capsys, override, expected):
+    if "lensfun" in str(override):
+        pytest.importorskip("lensfunpy")
     cfg = small_calibration_config(**override)
     path = write_config(tmp_path / "scene.yaml", cfg)
     out = tmp_path / "out"
