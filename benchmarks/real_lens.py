@@ -1,11 +1,12 @@
-"""Render throughput of the real-lens camera against the thin-lens camera on the default view, in one run.
+"""Render throughput of the real-lens camera (and of a lensfun lens on the thin lens) against the thin-lens camera
+on the default view, in one run.
 
 The default scene's first view (scenes/calibration_checkerboard.yaml: 8 mm f/4 at 0.6 m, 1280x960) rendered by
 the ideal thin lens and through each shipped prescription scaled to 8 mm (the camera.lens of the same config),
 same spp and sampler, interleaved repeats; prints seconds, Mrays/s and the ratio to the thin lens (the issue's
 goal: >= 0.5x), and the fraction of the rays the real-lens kernel traces that the lens blocks (numpy, the
 kernel's own sampling: film points over the sensor, each toward its radius bin's exit-pupil box).
-Usage: python benchmarks/real_lens.py [--spp 16] [--repeats 3] [--lenses dgauss_50mm,wide_22mm]
+Usage: python benchmarks/real_lens.py [--spp 16] [--repeats 3] [--lenses dgauss_50mm,wide_22mm] [--lensfun NAME]
 """
 from __future__ import annotations
 
@@ -45,6 +46,8 @@ def main() -> None:
     ap.add_argument("--spp", type=int, default=16)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--lenses", default="dgauss_50mm,wide_22mm,fisheye_10mm,telephoto_250mm")
+    ap.add_argument("--lensfun", default="Canon PowerShot SX220 HS & compatibles, with CHDK's DNG",
+                    help="a lensfun lens on the thin lens (its distortion, TCA and vignetting), '' for none")
     args = ap.parse_args()
 
     from camsim import config, lenses
@@ -60,6 +63,10 @@ def main() -> None:
             variants[name] = RealLensCamera.for_camera(lens, lenses.read(name))
         except ValueError as exc:
             print(f"{name}: not on this camera ({exc})")
+    if args.lensfun:
+        from camsim.optics.lensfun import LensfunCamera
+
+        variants["lensfun"] = LensfunCamera.for_camera(lens, args.lensfun)
     sensors = {k: render.make_sensor(mi, v, R, t, bands, args.spp, "independent") for k, v in variants.items()}
     for sensor in sensors.values():
         render.render(mi, sc, sensor, seed=0)   # compile
@@ -73,7 +80,7 @@ def main() -> None:
     thin = statistics.median(times["thin lens"])
     for name, ts in times.items():
         m = statistics.median(ts)
-        extra = "" if name == "thin lens" else \
+        extra = "" if name == "thin lens" else "  (TCA: one wavelength per ray)" if name == "lensfun" else \
             f"  blocked {100 * blocked_fraction(variants[name]):.1f} %" + \
             ("  (dispersive: one wavelength per ray)" if render.real_lens_properties(variants[name])
              ["lens_dispersive"] else "")

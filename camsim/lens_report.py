@@ -150,8 +150,7 @@ def _layout(ax, lens: Prescription, top: float) -> None:
     z = lens.vertices_m() / MM
     for i, s in enumerate(lens.surfaces):
         h = np.linspace(-s.semi_aperture_m, s.semi_aperture_m, 41)
-        c = s.curvature
-        sag = c * h ** 2 / (1 + np.sqrt(np.maximum(1 - (c * h) ** 2, 0)))
+        sag = s.sag_m(h)
         ax.plot(z[i] + sag / MM, h / MM, color="k" if not s.stop else "C3", lw=1.0 if not s.stop else 2.0)
     geom = raytrace.Geometry.of(lens)
     n = list(lens.indices())
@@ -170,8 +169,7 @@ def _layout(ax, lens: Prescription, top: float) -> None:
             d = tuple(np.asarray(c, float) for c in direction)
             pts = [(o[2][0], o[1][0])]
             for j in range(len(lens.surfaces)):
-                sub = raytrace.Geometry(geom.z[:j + 1], geom.curvature[:j + 1], geom.radius_sq[:j + 1],
-                                        geom.stop[:j + 1], geom.film_z)
+                sub = geom.part(0, j + 1)
                 oo, dd, alive = raytrace.trace(sub, o, d, n, np.ones(1, bool))
                 if not alive[0]:
                     break

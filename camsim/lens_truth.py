@@ -1,5 +1,5 @@
-"""Truth of a real lens or a lensfun lens (camera.lens): its ray map, how well each camera model fits it, and how far a calibration's
-estimate projects from it.
+"""Truth of a real lens or a lensfun lens (camera.lens): its ray map, how well each camera model fits it, and how
+far a calibration's estimate projects from it.
 
 The ray map: for each pixel, the real chief ray (through the stop's centre, design wavelength) seen from the
 camera's origin (the entrance pupil's centre) where it meets the plane at the focus distance, as the normalised
@@ -7,7 +7,10 @@ point (x, y) = (X / Z, Y / Z) (camsim.optics.real_lens.chief_ray_map; the lens i
 radial profile, interpolated at each pixel's film radius, gives the whole map). Each model of calibrate.models is
 fitted to it (K and the model's free coefficients, least squares on the pixel residuals of a grid over the
 image), so a run tells which model this lens needs and where the others fail; an estimate is scored by projecting
-the map's points with it.
+the map's points with it. Beside it, the centroid of each pixel's blur (camsim.optics.real_lens.centroid_map:
+coma and spherical aberration move it off the chief ray) and, for a lens that disperses, both per sensor channel.
+A lensfun lens's map is its distortion inverted (camsim.optics.lensfun; the thin lens behind it has no blur off
+the chief ray, so its centroid is the chief ray).
 """
 from __future__ import annotations
 
@@ -99,20 +102,56 @@ def score(cam: FittedRadialLens, model_name: str, K, coefficients) -> dict:
     return {"model": model_name, "rms_px": float(np.sqrt(np.mean(err ** 2))), "max_px": float(err.max())}
 
 
-def write(truth_dir: Path, cam: FittedRadialLens) -> dict:
-    """truth/lens_models.json (every model's fit to the ray map) and truth/ray_map.exr (x, y per pixel)."""
+CHANNEL_STEP_NM = 25.0   # the wavelengths a channel's map is averaged over
+
+
+def channel_profiles(cam: FittedRadialLens, channels) -> dict:
+    """{channel: (chief-ray profile, centroid profile)} of a dispersive lens, each the channel's signal-weighted
+    mean over wavelengths CHANNEL_STEP_NM apart of the profile at that wavelength (where a detector finds the
+    channel's image, to first order): ``channels`` is [(name, wavelengths_nm, signal)], signal = the film band's
+    weight times the illuminant."""
+    lo = min(float(wl[np.asarray(w) > 1e-3 * np.max(w)].min()) for _, wl, w in channels)
+    hi = max(float(wl[np.asarray(w) > 1e-3 * np.max(w)].max()) for _, wl, w in channels)
+    grid = np.arange(lo, hi + 0.5 * CHANNEL_STEP_NM, CHANNEL_STEP_NM)
+    per = [(cam.radial_profile(wavelength_nm=float(wl)), cam.centroid_profile(wavelength_nm=float(wl)))
+           for wl in grid]
+    out = {}
+    for name, wl, w in channels:
+        s = np.interp(grid, wl, w)
+        s = s / s.sum()
+        mean = lambda k: (per[0][k][0], sum(si * p[k][1] for si, p in zip(s, per)))  # noqa: E731
+        out[name] = (mean(0), mean(1))
+    return out
+
+
+def write(truth_dir: Path, cam: FittedRadialLens, channels=None) -> dict:
+    """truth/lens_models.json (every model's fit to the ray map) and truth/ray_map.exr: per pixel the chief ray
+    (ray.X, ray.Y) and the blur's centroid (centroid.X, centroid.Y) at the design wavelength, and for a dispersive
+    lens the same per sensor channel (``channels`` as in ``channel_profiles``: R.ray.X, R.centroid.X, ...)."""
     import OpenEXR
 
     result = fit_all(cam)
     (truth_dir / "lens_models.json").write_text(json.dumps(result, indent=1) + "\n")
     w, h = cam.resolution
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
-    x, y = ray_map(cam, u, v)
+    maps = {"ray": cam.radial_profile(), "centroid": cam.centroid_profile()}
+    if channels and cam.dispersive:
+        for name, (chief, centroid) in channel_profiles(cam, channels).items():
+            maps[f"{name}.ray"], maps[f"{name}.centroid"] = chief, centroid
     header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
               "truthRay": cam.ray_description.format(wavelength=result["design_wavelength_nm"],
                                                      focus=cam.focus_distance_m),
+              "truthCentroid": "centroid.*: the centroid of the blur, where the rays that reach the pixel centre "
+                               "come from on that plane, weighted by their share of its irradiance",
+              "truthChannels": ("C.ray.*, C.centroid.*: the same for sensor channel C, the channel's signal-weighted "
+                                f"mean over wavelengths {CHANNEL_STEP_NM:g} nm apart") if len(maps) > 2 else
+                               "the lens does not disperse: every channel's map is the design wavelength's",
               "cameraFrame": "OpenCV camera frame: x right, y down, z forward; origin " + cam.origin_description,
-              "units": "ray.X = X / Z, ray.Y = Y / Z (normalised image coordinates, dimensionless)"}
-    channels = {"ray.X": np.ascontiguousarray(x, np.float32), "ray.Y": np.ascontiguousarray(y, np.float32)}
-    OpenEXR.File(header, channels).write(str(truth_dir / "ray_map.exr"))
+              "units": "*.X = X / Z, *.Y = Y / Z (normalised image coordinates, dimensionless)"}
+    pixels = {}
+    for stem, profile in maps.items():
+        x, y = ray_map(cam, u, v, profile)
+        pixels[f"{stem}.X"] = np.ascontiguousarray(x, np.float32)
+        pixels[f"{stem}.Y"] = np.ascontiguousarray(y, np.float32)
+    OpenEXR.File(header, pixels).write(str(truth_dir / "ray_map.exr"))
     return result

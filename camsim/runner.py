@@ -245,7 +245,10 @@ def _write_truth(staging: Path, asm: assemble.Assembly):
     if cfg.camera.lens is not None:
         from . import lens_truth
 
-        lens_truth.write(staging / "truth", asm.lens)
+        colour = asm.colour
+        lens_truth.write(staging / "truth", asm.lens, [
+            (name, colour.wavelengths, colour.band_weights[:, c] * colour.illuminant)
+            for c, name in enumerate(asm.sensor.channel_names)])
     chart_truth = assemble.colorchecker_truth(cfg, asm.lens, asm.views)
     if chart_truth is not None:
         (staging / "truth" / "colorchecker.json").write_text(json.dumps(chart_truth, indent=1) + "\n")

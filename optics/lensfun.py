@@ -249,8 +249,9 @@ def lookup(model: str, maker: str | None, focal_length_mm: float, f_number: floa
                          f"({len(db.lenses)} lenses){hint}")
     lens = min(found, key=lambda ln: abs(math.log(ln.crop_factor / crop_factor)))
     if lens.type != lensfunpy.LensType.RECTILINEAR:
-        raise ValueError(f"camera.lens.lensfun: {lens.model!r} is a {lens.type.name.lower().replace('_', ' ')} lens; the thin-lens "
-                         "camera takes rectilinear lenses from lensfun only")
+        kind = lens.type.name.lower().replace("_", " ")
+        raise ValueError(f"camera.lens.lensfun: {lens.model!r} is a {kind} lens; the thin-lens camera takes "
+                         "rectilinear lenses from lensfun only")
     lo, hi = lens.min_focal, lens.max_focal
     if lo and hi and not (lo * 0.999 <= focal_length_mm <= hi * 1.001):
         span = f"{lo:g} mm" if lo == hi else f"{lo:g}-{hi:g} mm"
@@ -319,16 +320,26 @@ class LensfunCamera(FittedRadialLens, ThinLensCamera):
     def for_camera(cls, base: ThinLensCamera, model: str, maker: str | None = None) -> "LensfunCamera":
         return cls(**{f: getattr(base, f) for f in base.__dataclass_fields__}, lensfun=model, lensfun_maker=maker)
 
-    def undistorted_radius(self, film_radius_m):
-        """Normalised radius x = tan(field angle) of the ray whose (green) image lies at ``film_radius_m``."""
+    def undistorted_radius(self, film_radius_m, wavelength_nm: float | None = None):
+        """Normalised radius x = tan(field angle) of the ray whose image lies at ``film_radius_m``: the green image
+        (no TCA) by default, else the image at ``wavelength_nm`` (TCA inverted first)."""
         u = self.profile.unit_m
-        return radial_inverse(np.asarray(film_radius_m, np.float64) / u, self.profile.coefficients()) * u \
-            / self.image_distance_m
+        r = np.asarray(film_radius_m, np.float64) / u
+        if wavelength_nm is not None and self.profile.tca_model is not None:
+            r = radial_inverse(r, tca_coefficients(self.profile, wavelength_nm) + (0.0, 0.0))
+        return radial_inverse(r, self.profile.coefficients()) * u / self.image_distance_m
 
-    def radial_profile(self, samples: int = 600):
+    def radial_profile(self, samples: int = 600, wavelength_nm: float | None = None):
         """(film radii r, m, and the normalised radius x(r) of the ray imaged there)."""
         r = np.linspace(0.0, self.film_radius_m(), samples)
-        return r, self.undistorted_radius(r)
+        return r, self.undistorted_radius(r, wavelength_nm)
+
+    # a thin lens images the focus plane sharply: every ray from a film point meets it where the chief ray does
+    centroid_profile = radial_profile
+
+    @property
+    def dispersive(self) -> bool:
+        return self.profile.tca_model is not None
 
     @property
     def lens_name(self) -> str:

@@ -121,10 +121,31 @@ class Surface:
     semi_aperture_m: float
     glass: Glass | None = None
     stop: bool = False
+    # an even asphere: sag z(r) = c r^2 / (1 + sqrt(1 - (1 + k) c^2 r^2)) + sum_i A_2i r^2i, ``conic`` k and
+    # ``aspheric_m`` (A_2, A_4, ...) in m^(1 - 2i) (Zemax's EVENASPH, whose PARM 1 is the r^2 term)
+    conic: float = 0.0
+    aspheric_m: tuple[float, ...] = ()
 
     @property
     def curvature(self) -> float:
         return 0.0 if math.isinf(self.radius_m) else 1.0 / self.radius_m
+
+    @property
+    def aspheric(self) -> bool:
+        return self.conic != 0.0 or any(self.aspheric_m)
+
+    @property
+    def paraxial_curvature(self) -> float:
+        """c + 2 A_2: the curvature of the sag at the vertex (what first-order optics sees)."""
+        return self.curvature + 2.0 * (self.aspheric_m[0] if self.aspheric_m else 0.0)
+
+    def sag_m(self, r):
+        """z(r) of the surface at radius r from the axis (NaN where a conic has no surface)."""
+        r2 = np.asarray(r, np.float64) ** 2
+        c, k = self.curvature, self.conic
+        with np.errstate(invalid="ignore"):
+            z = c * r2 / (1.0 + np.sqrt(1.0 - (1.0 + k) * c * c * r2))
+        return z + sum(a * r2 ** (i + 1) for i, a in enumerate(self.aspheric_m))
 
     def index(self, wavelength_nm) -> np.ndarray:
         lam = np.asarray(wavelength_nm, dtype=np.float64)
@@ -173,7 +194,7 @@ class Prescription:
         for i in range(start, stop):
             if i > start:
                 m = np.array([[1.0, self.surfaces[i - 1].thickness_m / n[i]], [0.0, 1.0]]) @ m
-            m = np.array([[1.0, 0.0], [-(n[i + 1] - n[i]) * self.surfaces[i].curvature, 1.0]]) @ m
+            m = np.array([[1.0, 0.0], [-(n[i + 1] - n[i]) * self.surfaces[i].paraxial_curvature, 1.0]]) @ m
         return m
 
     def first_order(self, wavelength_nm: float = DESIGN_WAVELENGTH_NM) -> "FirstOrder":
@@ -209,8 +230,12 @@ class Prescription:
     def scaled(self, focal_length_m: float) -> "Prescription":
         """Every length times focal_length / EFL: the same design at another focal length."""
         k = focal_length_m / self.first_order().efl_m
+        # z'(r) = k z(r / k): A_2i r^2i scales by k^(1 - 2i)
         return replace(self, surfaces=tuple(replace(s, radius_m=s.radius_m * k, thickness_m=s.thickness_m * k,
-                                                    semi_aperture_m=s.semi_aperture_m * k) for s in self.surfaces))
+                                                    semi_aperture_m=s.semi_aperture_m * k,
+                                                    aspheric_m=tuple(a * k ** (-1 - 2 * i)
+                                                                     for i, a in enumerate(s.aspheric_m)))
+                                            for s in self.surfaces))
 
     def max_stop_radius_m(self) -> float:
         """The largest stop the mount allows: the stop's own clear radius in the file (wide open)."""
@@ -331,9 +356,13 @@ def _check(p: Prescription) -> None:
                              f"{2 * x.semi_aperture_m / MM:g} mm")
         if x.thickness_m < 0 and i < len(s) - 1:
             raise ValueError(f"lens {p.name!r}, surface {i + 1}: negative thickness {x.thickness_m / MM:g} mm")
-        if not math.isinf(x.radius_m) and abs(x.radius_m) < x.semi_aperture_m * (1 - 1e-9):
+        if not all(math.isfinite(v) for v in (x.conic, *x.aspheric_m)):
+            raise ValueError(f"lens {p.name!r}, surface {i + 1}: the conic and aspheric coefficients must be "
+                             f"finite numbers, got {x.conic}, {list(x.aspheric_m)}")
+        if (1 + x.conic) * x.curvature ** 2 * x.semi_aperture_m ** 2 > 1 + 1e-9:
+            what = "a sphere's cap" if x.conic == 0 else f"a conic of k = {x.conic:g}"
             raise ValueError(f"lens {p.name!r}, surface {i + 1}: |radius| {abs(x.radius_m) / MM:g} mm is smaller "
-                             f"than the semi-aperture {x.semi_aperture_m / MM:g} mm (not a sphere's cap)")
+                             f"than the semi-aperture {x.semi_aperture_m / MM:g} mm allows (not {what})")
         if x.glass is not None and not (1.0 < x.glass.n_d < 4.0):
             raise ValueError(f"lens {p.name!r}, surface {i + 1}: index {x.glass.n_d:g} outside (1, 4)")
         if x.glass is not None and not (MIN_ABBE <= x.glass.v_d):
@@ -388,9 +417,10 @@ def from_zemax(text: str, name: str = "lens", where: str = "lens file") -> Presc
     """A sequential Zemax OpticStudio file (.zmx, text): ``UNIT``, then ``SURF`` blocks with ``CURV`` (1 / length),
     ``DISZ`` (thickness to the next surface), ``GLAS`` (a catalogue name, whose n_d and V_d follow it in the file,
     or a model glass ``MODEL``/``___BLANK`` with n_d and V_d), ``CLAP`` (circular aperture: its maximum radius)
-    or else ``DIAM`` (semi-diameter), and ``STOP`` [Zemax OpticStudio User Manual, "ZMX file format"]. Surface 0 is the object and the
-    last the image; the surfaces between are the lens. Only standard spherical surfaces (``TYPE STANDARD``, no
-    ``CONI``) are traced: anything else is refused, as are mirrors and coordinate breaks."""
+    or else ``DIAM`` (semi-diameter), ``STOP``, ``CONI`` (conic constant) and, for ``TYPE EVENASPH``, ``PARM i``
+    (the coefficient of r^2i, i = 1..8) [Zemax OpticStudio User Manual, "ZMX file format", "Even Asphere"]. Surface
+    0 is the object and the last the image; the surfaces between are the lens. Standard (spherical or conic) and
+    even aspheric surfaces are traced; any other type is refused, as are mirrors and coordinate breaks."""
     unit, blocks = 1e-3, []
     for number, line in enumerate(text.splitlines(), 1):
         words = line.split()
@@ -402,6 +432,11 @@ def from_zemax(text: str, name: str = "lens", where: str = "lens file") -> Presc
             unit = ZEMAX_UNITS[words[1]]
         elif words[0] == "SURF":
             blocks.append({"line": number})
+        elif blocks and words[0] == "PARM" and len(words) > 2:
+            try:
+                blocks[-1].setdefault("PARM", {})[int(words[1])] = (number, words[2:])
+            except ValueError:
+                raise ValueError(f"{where}, line {number}: PARM needs an integer index, got {words[1]!r}") from None
         elif blocks:
             blocks[-1].setdefault(words[0], (number, words[1:]))
     if len(blocks) < 4:
@@ -410,11 +445,18 @@ def from_zemax(text: str, name: str = "lens", where: str = "lens file") -> Presc
     for b in blocks[1:-1]:
         at = f"{where}, line {b['line']}"
         kind = b.get("TYPE", (0, ["STANDARD"]))[1]
-        if kind[:1] != ["STANDARD"]:
+        if kind[:1] not in (["STANDARD"], ["EVENASPH"]):
             raise ValueError(f"{at}: surface type {' '.join(kind)!r} is not supported (camsim traces standard "
-                             f"spherical surfaces)")
-        if "CONI" in b and _zemax_number(b["CONI"], at) != 0:
-            raise ValueError(f"{at}: a conic (aspheric) surface is not supported")
+                             f"spherical, conic and even aspheric surfaces)")
+        conic = _zemax_number(b["CONI"], at) if "CONI" in b else 0.0
+        # EVENASPH: PARM i is the coefficient of r^2i in lens units^(1 - 2i)
+        parms = b.get("PARM", {}) if kind[:1] == ["EVENASPH"] else {}
+        if any(not 1 <= i <= 8 for i in parms):
+            raise ValueError(f"{at}: EVENASPH takes PARM 1 to 8 (r^2 to r^16), got PARM {sorted(parms)[-1]}")
+        aspheric = [_zemax_number(parms[i], at) * unit ** (1 - 2 * i) if i in parms else 0.0
+                    for i in range(1, 1 + max(parms, default=0))]
+        while aspheric and aspheric[-1] == 0.0:
+            aspheric.pop()
         curvature = _zemax_number(b.get("CURV", (0, ["0"])), at) / unit
         thickness = _zemax_number(b.get("DISZ", (0, ["0"])), at) * unit
         # a circular aperture (CLAP min max) is the clear radius; else the semi-diameter DIAM
@@ -422,7 +464,7 @@ def from_zemax(text: str, name: str = "lens", where: str = "lens file") -> Presc
                 _zemax_number(b["DIAM"], at) if "DIAM" in b else 0.0) * unit
         glass = _zemax_glass(b["GLAS"], at) if "GLAS" in b else None
         surfaces.append(Surface(math.inf if curvature == 0 else 1.0 / curvature, thickness, semi, glass,
-                                stop="STOP" in b))
+                                stop="STOP" in b, conic=conic, aspheric_m=tuple(aspheric)))
     return Prescription(tuple(surfaces), name=name, source=f"Zemax file {name}")
 
 
@@ -506,7 +548,8 @@ def from_iset_json(text: str, name: str = "lens", where: str = "lens file") -> P
     "surfaces": [{"radius", "thickness", "ior", "semi_aperture"}...]}`` in mm, object side first, the same
     meanings as pbrt's columns (radius 0: the stop; ior after the surface, 0 at the stop). ``ior`` is one number
     (n_d, no dispersion) or ``[[wavelengths nm], [indices]]`` (n_d and V_d of the two-term Cauchy fit to them).
-    Aspheric surfaces (``conic_constant``, ``aspheric_coefficients`` not zero) are refused: camsim traces spheres."""
+    Aspheric surfaces (``conic_constant``, ``aspheric_coefficients`` not zero) are refused: camsim reads even
+    aspheres from Zemax files and its own YAML."""
     try:
         doc = json.loads(text)
     except json.JSONDecodeError as exc:
@@ -526,7 +569,8 @@ def from_iset_json(text: str, name: str = "lens", where: str = "lens file") -> P
             raise ValueError(f"{at}: missing {exc.args[0]!r} (mm)") from None
         if _number(s.get("conic_constant", 0) or 0, f"{at}.conic_constant") != 0 or \
                 any(_number(v, f"{at}.aspheric_coefficients") for v in (s.get("aspheric_coefficients") or [])):
-            raise ValueError(f"{at}: aspheric surfaces are not supported (camsim traces spherical surfaces)")
+            raise ValueError(f"{at}: aspheric surfaces in ISET's JSON are not read (write the lens as a Zemax .zmx, "
+                             "EVENASPH, or camsim's .yaml with conic and aspheric_mm)")
         glass = _iset_glass(s.get("ior", 1.0), at)
         if radius == 0:
             if glass is not None:
@@ -564,11 +608,12 @@ def _iset_glass(ior, where) -> Glass | None:
 def from_dict(doc, where: str = "lens file") -> Prescription:
     """camsim's prescription (its YAML, parsed by the application): ``name``, ``source`` (the patent or
     catalogue), ``surfaces``: a list of ``{radius_mm, thickness_mm, semi_aperture_mm, glass}`` object side first
-    (radius 0: a plane), ``glass`` a catalogue name or ``{n_d, V_d}`` (omitted: air), and ``stop: true`` on the
-    aperture stop."""
+    (radius 0: a plane), ``glass`` a catalogue name or ``{n_d, V_d}`` (omitted: air), ``stop: true`` on the
+    aperture stop, and for an even asphere ``conic`` and ``aspheric_mm`` [A2, A4, ...] (mm^(1 - 2i), Zemax's
+    EVENASPH PARM 1, 2, ...)."""
     if not isinstance(doc, dict) or not isinstance(doc.get("surfaces"), list):
         raise ValueError(f"{where}: a camsim prescription is a mapping with a 'surfaces' list")
-    allowed = {"radius_mm", "thickness_mm", "semi_aperture_mm", "glass", "stop"}
+    allowed = {"radius_mm", "thickness_mm", "semi_aperture_mm", "glass", "stop", "conic", "aspheric_mm"}
     surfaces = []
     for i, s in enumerate(doc["surfaces"], 1):
         at = f"{where}: surfaces[{i}]"
@@ -585,14 +630,20 @@ def from_dict(doc, where: str = "lens file") -> Prescription:
         stop = s.get("stop", False)
         if not isinstance(stop, bool):
             raise ValueError(f"{at}.stop must be true or false")
+        coefficients = s.get("aspheric_mm", [])
+        if not isinstance(coefficients, list) or len(coefficients) > 8:
+            raise ValueError(f"{at}.aspheric_mm must be a list of up to 8 numbers (A2, A4, ... A16 in mm^(1 - 2i))")
         surfaces.append(Surface(radius_m=math.inf if radius == 0 else radius * MM, thickness_m=thickness * MM,
-                                semi_aperture_m=semi * MM, glass=_glass(s.get("glass"), f"{at}.glass"), stop=stop))
+                                semi_aperture_m=semi * MM, glass=_glass(s.get("glass"), f"{at}.glass"), stop=stop,
+                                conic=_number(s.get("conic", 0.0), f"{at}.conic", unit=""),
+                                aspheric_m=tuple(_number(a, f"{at}.aspheric_mm", unit="") * MM ** (-1 - 2 * j)
+                                                 for j, a in enumerate(coefficients))))
     return Prescription(tuple(surfaces), name=str(doc.get("name", "lens")), source=str(doc.get("source", "")))
 
 
-def _number(value, where: str) -> float:
+def _number(value, where: str, unit: str = " (mm)") -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ValueError(f"{where} must be a finite number (mm), got {value!r}")
+        raise ValueError(f"{where} must be a finite number{unit}, got {value!r}")
     return float(value)
 
 

@@ -23,7 +23,7 @@ surfaces, per-ray indices for per-ray wavelengths).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -33,22 +33,46 @@ from .prescription import DESIGN_WAVELENGTH_NM, Prescription
 NUMPY = SimpleNamespace(sqrt=lambda v: np.sqrt(np.maximum(v, 0.0)), where=np.where)
 
 
+ASPHERE_NEWTON_STEPS = 8   # from the base sphere's hit; tests/optics/test_asphere.py: converged to < 1e-12 m
+ASPHERE_TOLERANCE_M = 1e-7  # a ray whose sag equation is not met this closely after them is lost
+
+
 @dataclass(frozen=True)
 class Geometry:
-    """What the tracer needs of a lens, as plain numbers: vertex z, curvature, clear radius^2, stop flags."""
+    """What the tracer needs of a lens, as plain numbers: vertex z, curvature, clear radius^2, stop flags, and
+    for even aspheres (None: all spherical) each surface's conic and (A_2, A_4, ...) coefficients."""
 
     z: tuple[float, ...]
     curvature: tuple[float, ...]
     radius_sq: tuple[float, ...]
     stop: tuple[bool, ...]
     film_z: float
+    conic: tuple | None = None
+    aspheric: tuple | None = None
+    asphere: tuple[bool, ...] | None = None    # which surfaces are aspheric (structural: a kernel per pattern)
 
     @classmethod
     def of(cls, lens: Prescription) -> "Geometry":
         z = lens.vertices_m()
+        aspheric = any(s.aspheric for s in lens.surfaces)
         return cls(tuple(float(v) for v in z), tuple(s.curvature for s in lens.surfaces),
                    tuple(s.semi_aperture_m ** 2 for s in lens.surfaces), tuple(s.stop for s in lens.surfaces),
-                   float(z[-1] + lens.back_distance_m))
+                   float(z[-1] + lens.back_distance_m),
+                   tuple(s.conic for s in lens.surfaces) if aspheric else None,
+                   tuple(tuple(s.aspheric_m) for s in lens.surfaces) if aspheric else None,
+                   tuple(s.aspheric for s in lens.surfaces) if aspheric else None)
+
+    def part(self, start: int = 0, stop: int | None = None, open_apertures: bool = False) -> "Geometry":
+        """Surfaces start..stop - 1 (the same film), their clear apertures removed if ``open_apertures``."""
+        cut = slice(start, stop)
+        n = len(self.z[cut])
+        return Geometry(self.z[cut], self.curvature[cut], (math.inf,) * n if open_apertures else self.radius_sq[cut],
+                        self.stop[cut], self.film_z, None if self.conic is None else self.conic[cut],
+                        None if self.aspheric is None else self.aspheric[cut],
+                        None if self.asphere is None else self.asphere[cut])
+
+    def is_aspheric(self, i: int) -> bool:
+        return self.asphere is not None and self.asphere[i]
 
 
 def trace(geom: Geometry, origin, direction, indices, alive, backward: bool = False, ops=NUMPY):
@@ -73,14 +97,26 @@ def _trace(geom, origin, direction, indices, alive, backward, ops):
         cc = c * (ox * ox + oy * oy + pz * pz) - 2.0 * pz
         disc = b * b - c * cc
         t = cc / (b + sign * ops.sqrt(disc))
-        alive = alive & (disc >= 0.0) & (t >= -1e-12)
-        ox, oy, pz = ox + t * dx, oy + t * dy, pz + t * dz
+        if geom.is_aspheric(i):
+            # from the base sphere's hit (the vertex plane's where the ray misses the sphere), Newton on the sag
+            t = ops.where(disc >= 0.0, t, -pz / dz)
+            (ox, oy, pz), t, slope, ok = _asphere_hit((ox, oy, pz), (dx, dy, dz), t, c, geom.conic[i],
+                                                     geom.aspheric[i], ops)
+            alive = alive & ok & (t >= -1e-12)
+        else:
+            alive = alive & (disc >= 0.0) & (t >= -1e-12)
+            ox, oy, pz = ox + t * dx, oy + t * dy, pz + t * dz
         oz = pz + geom.z[i]
         alive = alive & (ox * ox + oy * oy <= geom.radius_sq[i])
         n1, n2 = (indices[i + 1], indices[i]) if backward else (indices[i], indices[i + 1])
         if geom.stop[i] or (isinstance(n1, float) and isinstance(n2, float) and n1 == n2):
             continue
-        nx, ny, nz = c * ox, c * oy, c * pz - 1.0
+        if geom.is_aspheric(i):
+            # the unit normal (2 z' x, 2 z' y, -1) / |.|, z' = dz/d(r^2): oriented as the sphere's (-z at the vertex)
+            inv = 1.0 / ops.sqrt(4.0 * slope * slope * (ox * ox + oy * oy) + 1.0)
+            nx, ny, nz = 2.0 * slope * ox * inv, 2.0 * slope * oy * inv, -inv
+        else:
+            nx, ny, nz = c * ox, c * oy, c * pz - 1.0
         cos_i = -(nx * dx + ny * dy + nz * dz)
         flip = ops.where(cos_i < 0.0, -1.0, 1.0)
         nx, ny, nz, cos_i = nx * flip, ny * flip, nz * flip, cos_i * flip
@@ -92,11 +128,38 @@ def _trace(geom, origin, direction, indices, alive, backward, ops):
     return (ox, oy, oz), (dx, dy, dz), alive
 
 
+def _sag(r2, c, k, coefficients, ops):
+    """(z, dz/d(r^2), the conic's root sqrt(1 - (1 + k) c^2 r^2)) of an even asphere at r^2 (arithmetic only)."""
+    q = ops.sqrt(1.0 - (1.0 + k) * c * c * r2)
+    z, slope, power = c * r2 / (1.0 + q), 0.5 * c / ops.where(q > 0.0, q, 1.0), 1.0
+    for j, a in enumerate(coefficients):   # A_2(j+1) r^2(j+1), d/d(r^2) = (j + 1) A r^2j
+        slope = slope + (j + 1) * a * power
+        power = power * r2
+        z = z + a * power
+    return z, slope, 1.0 - (1.0 + k) * c * c * r2
+
+
+def _asphere_hit(p, d, t, c, k, coefficients, ops):
+    """Newton's method on F(t) = p_z + t d_z - z(r^2(t)) from ``t``, ASPHERE_NEWTON_STEPS steps: the hit point
+    (relative to the vertex), t, dz/d(r^2) there, and whether it converged inside the conic's domain."""
+    (px, py, pz), (dx, dy, dz) = p, d
+    for _ in range(ASPHERE_NEWTON_STEPS):
+        x, y = px + t * dx, py + t * dy
+        z, slope, _ = _sag(x * x + y * y, c, k, coefficients, ops)
+        f = pz + t * dz - z
+        t = t - f / (dz - 2.0 * slope * (x * dx + y * dy))
+    x, y = px + t * dx, py + t * dy
+    z, slope, domain = _sag(x * x + y * y, c, k, coefficients, ops)
+    f = pz + t * dz - z
+    return (x, y, pz + t * dz), t, slope, (domain >= 0.0) & (f * f <= ASPHERE_TOLERANCE_M * ASPHERE_TOLERANCE_M)
+
+
 def to_plane(origin, direction, z):
     """Where rays (origin, direction) cross the plane at axial position z: (x, y)."""
     (ox, oy, oz), (dx, dy, dz) = origin, direction
-    t = (z - oz) / dz
-    return ox + t * dx, oy + t * dy
+    with np.errstate(all="ignore"):   # a lost ray (NaN, or dz = 0) gives NaN or inf, as in trace
+        t = (z - oz) / dz
+        return ox + t * dx, oy + t * dy
 
 
 # --- analyses (numpy) -----------------------------------------------------------------------------------------
@@ -117,8 +180,7 @@ def chief_rays(lens: Prescription, field_rad, wavelength_nm: float = DESIGN_WAVE
     k = lens.stop_index
     z_stop = float(lens.vertices_m()[k])
     n = _indices(lens, wavelength_nm)
-    front = Geometry(tuple(lens.vertices_m()[:k]), tuple(s.curvature for s in lens.surfaces[:k]),
-                     (math.inf,) * k, (False,) * k, 0.0)
+    front = replace(Geometry.of(lens).part(0, k, open_apertures=True), stop=(False,) * k, film_z=0.0)
 
     def out(alpha):
         alpha = np.asarray(alpha, float)

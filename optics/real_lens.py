@@ -36,7 +36,7 @@ def chief_ray_map(lens: Prescription, film_radius_m, object_distance_m: float,
     geom = raytrace.Geometry.of(lens)
     k = lens.stop_index
     z = lens.vertices_m()
-    behind = raytrace.Geometry(geom.z[k:], geom.curvature[k:], (math.inf,) * (len(z) - k), geom.stop[k:], geom.film_z)
+    behind = geom.part(k, open_apertures=True)
     n = list(lens.indices(wavelength_nm))
 
     def stop_x(aim):
@@ -69,6 +69,27 @@ def chief_ray_map(lens: Prescription, film_radius_m, object_distance_m: float,
         # it must leave toward the object and reach the plane in front (not a ray turned past 90 degrees)
         alive = alive & np.isfinite(rho) & (np.abs(f1) < 1e-9) & (dz < 0) & (t > 0)
     return rho / object_distance_m, alive
+
+
+def centroid_map(lens: Prescription, film_radius_m, object_distance_m: float,
+                 wavelength_nm: float = DESIGN_WAVELENGTH_NM, grid: int = 32):
+    """For film points at radii ``film_radius_m`` (+x axis): the centroid of the blur, where the rays that reach the
+    film point come from on the plane ``object_distance_m`` in front of the entrance pupil, each weighted by its
+    share of the film irradiance (alive cos^4 / dz^2 over the last surface's plane, ``raytrace.rear_rays``),
+    sampled on a ``grid`` x ``grid`` midpoint grid of the passing box (``raytrace.passing_boxes``); normalised as
+    x = X / Z like ``chief_ray_map`` (the centroid's y is 0 by symmetry). NaN where no ray passes."""
+    r = np.atleast_1d(np.asarray(film_radius_m, float))
+    boxes = raytrace.passing_boxes(lens, r, wavelength_nm)
+    s = (np.arange(grid) + 0.5) / grid
+    gx = boxes[:, 0, None, None] + s[None, :, None] * (boxes[:, 2] - boxes[:, 0])[:, None, None]
+    gy = boxes[:, 1, None, None] + s[None, None, :] * (boxes[:, 3] - boxes[:, 1])[:, None, None]
+    (ox, _, oz), (dx, _, dz), alive, w = raytrace.rear_rays(lens, (r[:, None, None], 0.0), (gx, gy), wavelength_nm)
+    z_plane = lens.vertices_m()[0] + lens.first_order(wavelength_nm).entrance_pupil_m - object_distance_m
+    with np.errstate(all="ignore"):
+        t = (z_plane - oz) / dz
+        x = -(ox + t * dx)                                           # the inverted image, as chief_ray_map
+        w = np.where(alive & np.isfinite(x) & (dz < 0) & (t > 0), w, 0.0)
+        return (w * np.nan_to_num(x)).sum((1, 2)) / w.sum((1, 2)) / object_distance_m
 
 
 def fit_radial(t, r_px, weight, terms: int):
@@ -190,14 +211,29 @@ class RealLensCamera(FittedRadialLens, ThinLensCamera):
                              f"sensor; use a smaller camera.resolution or pixel pitch, or a longer focal length")
         return fit_radial_truth(self, r, x, "the real chief rays at the focus distance")
 
-    def radial_profile(self, samples: int = 600):
-        """(film radii r, m, and the normalised radius x(r) of the chief ray at the focus distance)."""
+    def radial_profile(self, samples: int = 600, wavelength_nm: float | None = None):
+        """(film radii r, m, and the normalised radius x(r) of the chief ray at the focus distance), at
+        ``wavelength_nm`` (default the design wavelength)."""
         r = np.linspace(0.0, self.film_radius_m(), samples)
         x = np.zeros_like(r)
-        x[1:], alive = chief_ray_map(self.prescription, r[1:], self.focus_distance_m - self.film_distance_m)
+        x[1:], alive = chief_ray_map(self.prescription, r[1:], self.focus_distance_m - self.film_distance_m,
+                                     wavelength_nm or DESIGN_WAVELENGTH_NM)
         if not alive.all():
             raise ValueError("camera.lens: a chief ray does not reach the film inside the image")
         return r, x
+
+    def centroid_profile(self, samples: int = 150, wavelength_nm: float | None = None):
+        """(film radii r, m, and the normalised radius of the blur's centroid at the focus distance,
+        ``centroid_map`` on a 64 x 64 grid: within 0.01 px of a 128 x 128 one on the double Gauss at f/2.8)."""
+        r = np.linspace(0.0, self.film_radius_m(), samples)
+        x = np.zeros_like(r)
+        x[1:] = centroid_map(self.prescription, r[1:], self.focus_distance_m - self.film_distance_m,
+                             wavelength_nm or DESIGN_WAVELENGTH_NM, grid=64)
+        return r, x
+
+    @property
+    def dispersive(self) -> bool:
+        return any(s.glass is not None and math.isfinite(s.glass.v_d) for s in self.prescription.surfaces)
 
     @property
     def lens_name(self) -> str:

@@ -160,9 +160,17 @@ class PhysicalCamera(mi.Sensor):
 
         z, curvature, radius_sq = floats("lens_z_m"), floats("lens_curvature"), floats("lens_radius_sq_m2")
         stops = [v == "1" for v in props.get("lens_stop").split(",")]
+        aspheric = {}
+        if props.has_property("lens_conic"):   # even aspheres: which surfaces are is structural, values opaque
+            conic = floats("lens_conic")
+            coefficients = [[float(v) for v in a.split(",") if v] for a in props.get("lens_aspheric").split(";")]
+            flags = tuple(k != 0.0 or any(a) for k, a in zip(conic, coefficients))
+            aspheric = {"conic": tuple(dr.opaque(mi.Float, k) for k in conic),
+                        "aspheric": tuple(tuple(dr.opaque(mi.Float, v) for v in a) for a in coefficients),
+                        "asphere": flags}
         self.lens_geometry = raytrace.Geometry(
             tuple(dr.opaque(mi.Float, v) for v in z), tuple(dr.opaque(mi.Float, v) for v in curvature),
-            tuple(dr.opaque(mi.Float, v) for v in radius_sq), tuple(stops), 0.0)
+            tuple(dr.opaque(mi.Float, v) for v in radius_sq), tuple(stops), 0.0, **aspheric)
         self.lens_film_z = dr.opaque(mi.Float, props.get("lens_film_z_m"))
         self.lens_rear_z = dr.opaque(mi.Float, z[-1])
         self.lens_pupil_z = dr.opaque(mi.Float, props.get("lens_pupil_z_m"))

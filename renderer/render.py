@@ -215,6 +215,8 @@ def real_lens_properties(lens, irradiance_weight: bool = True, step_nm: float = 
             "lens_film_z_m": geom.film_z, "lens_pupil_z_m": float(p.first_order().entrance_pupil_m),
             "lens_weight_scale": scale, "lens_dispersive": dispersive, "lens_index_table": join(table),
             "lens_bounds_m": join(bounds.ravel()), "lens_bounds_radius_m": radius,
+            **({"lens_conic": join(geom.conic), "lens_aspheric": ";".join(join(a) for a in geom.aspheric)}
+               if geom.conic is not None else {}),
             **({"lens_table_size": int(grid.size), "lens_table_start_nm": float(grid[0]),
                 "lens_table_step_nm": float(step_nm)} if dispersive else {})}
 

@@ -64,6 +64,8 @@ def test_real_lens_run_truth_is_the_fit_and_the_calibration_recovers_it(tmp_path
 
     with OpenEXR.File(str(out / "truth" / "ray_map.exr")) as f:
         x, y = (f.channels()[c].pixels for c in ("ray.X", "ray.Y"))
+        assert sorted(f.channels()) == ["centroid.X", "centroid.Y", "ray.X", "ray.Y"]   # no dispersion: no channels
+        assert "does not disperse" in f.header()["truthChannels"]
     from camsim import lens_truth
 
     u, v = np.array([0, 160, 319, 37]), np.array([0, 120, 239, 201])
@@ -130,3 +132,34 @@ def test_lensfun_lens_run_truth_is_the_fit_and_the_corners_land_on_it(tmp_path):
     scored = json.loads((out / "calibration" / "ray_map_error.json").read_text())
     assert 0 < scored["rms_px"] <= scored["max_px"]
     assert "lensfun: Canon PowerShot SX220" in (out / "calibration" / "summary.txt").read_text()
+    import OpenEXR
+
+    with OpenEXR.File(str(out / "truth" / "ray_map.exr")) as f:   # the TCA: per-channel maps
+        ch = f.channels()
+        g, red = ch["ray.X"].pixels[0, 0], ch["R.ray.X"].pixels[0, 0]
+        np.testing.assert_array_equal(ch["centroid.X"].pixels, ch["ray.X"].pixels)   # a thin lens: no coma
+    vr = record["tca"]["terms"][0]
+    assert 1 / vr - 1e-4 < red / g < 1.0, (red / g, 1 / vr)   # red imaged larger: its rays come from nearer the axis
+
+
+def test_channel_maps_are_the_signal_weighted_means_of_the_wavelengths_maps():
+    """lens_truth.channel_profiles on the dispersive double Gauss: a channel whose signal sits at one wavelength of
+    the grid gets that wavelength's chief-ray and centroid profiles; one split evenly between two gets their mean;
+    and the blue and red chief rays differ (lateral colour)."""
+    from camsim import lens_truth, lenses
+    from camsim.optics.real_lens import RealLensCamera
+    from camsim.optics.thin_lens import ThinLensCamera
+
+    cam = RealLensCamera.for_camera(ThinLensCamera(0.05, 2.8, 3.0, (120e-6, 120e-6), (240, 160)),
+                                    lenses.read("dgauss_50mm"))
+    wl = np.arange(400.0, 701.0, 5.0)
+    spike = lambda *at: sum(np.where(np.isclose(wl, a), 1.0, 0.0) for a in at)  # noqa: E731
+    # the grid runs from the lowest to the highest wavelength any channel sees, 25 nm apart: 450, 475, ... 650
+    out = lens_truth.channel_profiles(cam, [("B", wl, spike(450.0)), ("R", wl, spike(650.0)),
+                                            ("M", wl, spike(500.0, 550.0))])
+    for name, at in (("B", 450.0), ("R", 650.0)):
+        np.testing.assert_allclose(out[name][0][1], cam.radial_profile(wavelength_nm=at)[1], rtol=1e-12)
+        np.testing.assert_allclose(out[name][1][1], cam.centroid_profile(wavelength_nm=at)[1], rtol=1e-12)
+    mean = 0.5 * (cam.radial_profile(wavelength_nm=500.0)[1] + cam.radial_profile(wavelength_nm=550.0)[1])
+    np.testing.assert_allclose(out["M"][0][1], mean, rtol=1e-12)
+    assert abs(out["R"][0][1][-1] - out["B"][0][1][-1]) * cam.K[0, 0] > 0.01   # pixels of lateral colour

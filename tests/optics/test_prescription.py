@@ -13,6 +13,7 @@ import pytest
 from camsim import lens_report, lenses
 from camsim.optics import prescription as P
 from camsim.optics import raytrace as R
+from lens_support import WL_UM, aspheric_lenses, optiland_lens as _optiland
 
 MM = 1e-3
 
@@ -100,7 +101,7 @@ def test_total_internal_reflection_and_apertures_lose_rays():
     o = (np.zeros(2), np.zeros(2), np.full(2, 1 * MM))
     d = (np.zeros(2), np.sin(inside), np.cos(inside))
     geom = R.Geometry.of(prism)
-    rear = R.Geometry(geom.z[2:], geom.curvature[2:], geom.radius_sq[2:], geom.stop[2:], geom.film_z)
+    rear = geom.part(2)
     _, _, alive = R.trace(rear, o, d, prism.indices()[2:], np.ones(2, bool))
     assert alive.tolist() == [True, False]
     lens = _singlet(semi=8.0)
@@ -170,7 +171,7 @@ def test_binary_and_huge_files_are_refused(tmp_path):
         P.read(tmp_path / "h.dat")
     (tmp_path / "a.json").write_text(json.dumps({"surfaces": [{"radius": 10, "thickness": 1, "ior": 1.5,
                                                                "semi_aperture": 2, "conic_constant": -1}]}))
-    with pytest.raises(ValueError, match="aspheric surfaces are not supported"):
+    with pytest.raises(ValueError, match="aspheric surfaces in ISET.s JSON are not read"):
         P.read(tmp_path / "a.json")
 
 
@@ -207,32 +208,6 @@ def test_every_shipped_lens_cites_its_source_and_reaches_its_focal_length():
 
 # --- against optiland -------------------------------------------------------------------------------------------
 
-WL_UM = P.DESIGN_WAVELENGTH_NM * 1e-3
-
-
-def _optiland(lens: P.Prescription, max_field_deg: float, aiming: str):
-    be = pytest.importorskip("optiland.backend")
-    from optiland.materials import AbbeMaterial, IdealMaterial
-    from optiland.optic import Optic
-    from optiland.physical_apertures import RadialAperture
-
-    op = Optic()
-    op.surfaces.add(index=0, radius=be.inf, thickness=be.inf)
-    for i, s in enumerate(lens.surfaces, 1):
-        g = s.glass
-        material = "air" if g is None else IdealMaterial(g.n_d) if math.isinf(g.v_d) else \
-            AbbeMaterial(g.n_d, g.v_d, model="buchdahl")
-        op.surfaces.add(index=i, radius=be.inf if math.isinf(s.radius_m) else s.radius_m / MM,
-                        thickness=s.thickness_m / MM, material=material, is_stop=s.stop,
-                        aperture=RadialAperture(r_max=s.semi_aperture_m / MM))
-    op.surfaces.add(index=len(lens.surfaces) + 1)
-    op.set_aperture(aperture_type="float_by_stop_size", value=2 * lens.surfaces[lens.stop_index].semi_aperture_m / MM)
-    op.fields.set_type(field_type="angle")
-    op.fields.add(y=0.0)
-    op.fields.add(y=max_field_deg)
-    op.wavelengths.add(value=WL_UM, is_primary=True)
-    op.ray_tracer.set_aiming(aiming)
-    return op
 
 
 def _f(x) -> float:
@@ -241,10 +216,14 @@ def _f(x) -> float:
     return float(np.ravel(be.to_numpy(x))[0])
 
 
-@pytest.fixture(scope="module", params=["dgauss_50mm", "wide_22mm", "fisheye_10mm", "telephoto_250mm"])
+@pytest.fixture(scope="module", params=["dgauss_50mm", "wide_22mm", "fisheye_10mm", "telephoto_250mm",
+                                        "asphere_singlet", "dgauss_asphere"])
 def shipped(request):
-    lens = lenses.read(request.param).focused(math.inf)
-    return request.param, lens, math.degrees(lens_report.max_field_rad(lens)) * lens_report.EDGE
+    lens = (aspheric_lenses()[request.param] if "asphere" in request.param else
+            lenses.read(request.param)).focused(math.inf)
+    top = math.degrees(lens_report.max_field_rad(lens)) * lens_report.EDGE
+    # the singlet passes chief rays to 88 deg, where its rays graze the asphere's rim: test it over 20 deg
+    return request.param, lens, min(top, 20.0) if request.param == "asphere_singlet" else top
 
 
 def test_paraxial_data_against_optiland(shipped):
@@ -258,6 +237,19 @@ def test_paraxial_data_against_optiland(shipped):
             "epd": fo.entrance_pupil_diameter_m, "exp": fo.exit_pupil_m, "xpd": fo.exit_pupil_diameter_m}
     theirs = {"efl": _f(p.f2()), "bfl": z_image + _f(p.F2()) - z_last, "ffl": _f(p.F1()), "enp": _f(p.EPL()),
               "epd": _f(p.EPD()), "exp": z_image + _f(p.XPL()) - z_last, "xpd": _f(p.XPD())}
+    if any(s.aspheric_m and s.aspheric_m[0] for s in lens.surfaces):
+        # optiland's paraxial trace takes the base radius and leaves out an r^2 aspheric term; a real ray near the
+        # axis (1e-4 of the pupil: aberrations ~1e-8 relative) sees the vertex curvature c + 2 A2, as camsim's
+        import optiland.backend as be
+
+        op.trace_generic(Hx=be.array([0.0]), Hy=be.array([0.0]), Px=0.0, Py=1e-4, wavelength=WL_UM)
+        y0 = 1e-4 * _f(p.EPD()) / 2
+        y, m, n = (float(be.to_numpy(a[-2, :])[0]) for a in (op.surfaces.y, op.surfaces.M, op.surfaces.N))
+        theirs = {"efl": -y0 / (m / n), "bfl": -y / (m / n)}
+        assert abs(_f(p.f2()) - theirs["efl"]) > 1e-3 * theirs["efl"]   # the r^2 term matters here
+        for key in theirs:
+            assert ours[key] / MM == pytest.approx(theirs[key], rel=1e-6), (name, key)
+        return
     for key in ours:   # the bar is 0.1 %; both are exact paraxial traces, so they agree to rounding
         assert ours[key] / MM == pytest.approx(theirs[key], rel=1e-9, abs=1e-9), (name, key)
 
@@ -385,10 +377,9 @@ def test_zemax_catalogue_glasses_and_unsupported_surfaces(tmp_path):
     lens = P.read(tmp_path / "s.zmx")
     assert lens.surfaces[1].glass.catalogue == "camsim" and lens.surfaces[1].radius_m == pytest.approx(0.05)
     (tmp_path / "a.zmx").write_text(text.replace("  CURV 0.02\n", "  CURV 0.02\n  CONI -1\n"))
-    with pytest.raises(ValueError, match="conic .aspheric. surface is not supported"):
-        P.read(tmp_path / "a.zmx")
-    (tmp_path / "e.zmx").write_text(text.replace("SURF 2\n  TYPE STANDARD", "SURF 2\n  TYPE EVENASPH"))
-    with pytest.raises(ValueError, match="surface type 'EVENASPH' is not supported"):
+    assert P.read(tmp_path / "a.zmx").surfaces[1].conic == -1.0      # a paraboloid (tests/optics/test_asphere.py)
+    (tmp_path / "e.zmx").write_text(text.replace("SURF 2\n  TYPE STANDARD", "SURF 2\n  TYPE TOROIDAL"))
+    with pytest.raises(ValueError, match="surface type 'TOROIDAL' is not supported"):
         P.read(tmp_path / "e.zmx")
     (tmp_path / "m.zmx").write_text(text.replace("GLAS N-BK7", "GLAS MIRROR"))
     with pytest.raises(ValueError, match="mirrors are not supported"):

@@ -193,3 +193,66 @@ def test_truth_K_and_distortion_fit_the_real_chief_rays():
     assert cam.fit["residual_max_px"] < 0.05
     # a lens with visible distortion: the fit is not the thin lens's
     assert cam.fit["coefficients"][0] != 0 and abs(K[0, 0] - cam.image_distance_m / cam.pixel_pitch_m[0]) > 1.0
+
+
+def _wide_asphere():
+    """wide_22mm with a conic (k = -0.8) and an A4 term on its first surface: the kernel's asphere path."""
+    from dataclasses import replace
+
+    d = lenses.read("wide_22mm")
+    s = list(d.surfaces)
+    s[0] = replace(s[0], conic=-0.8, aspheric_m=(0.0, 1e-6 / 1e-9))
+    return replace(d, surfaces=tuple(s), name="wide_asphere")
+
+
+@pytest.mark.parametrize("aspheric", [False, True], ids=["spherical", "aspheric"])
+def test_plugin_rays_weighted_centre_is_the_blurs_centroid(mi, aspheric):
+    """The wide angle near wide open (f/2.8) near the corner, where coma moves the blur's centroid off the chief ray
+    (a lens without dispersion, so the band's wavelengths share one centroid; and the same with an even asphere on
+    its first surface, the kernel's Newton intersection against numpy's):
+    the kernel's rays of a pixel (20000 pupil samples), each weighted by the plugin's own weight, cross the focus
+    plane on average at the truth's centroid (optics.real_lens.centroid_map) within 4 standard errors plus the
+    centroid grid's error (its 64 x 64 grid against 128 x 128), and measurably off the chief ray (the test sees
+    the difference)."""
+    from camsim import lens_truth
+    from camsim.optics.real_lens import centroid_map
+
+    cam = RealLensCamera.for_camera(ThinLensCamera(0.022, 2.8, 3.0, (PITCH, PITCH), (240, 160)),
+                                    _wide_asphere() if aspheric else lenses.read("wide_22mm"))
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    wl = spectra.wavelength_grid()
+    sensor = render.make_sensor(mi, cam, R, t, [(wl, np.ones_like(wl))], spp=4)
+    w, h = cam.resolution
+    rng = np.random.default_rng(2)
+    z = cam.focus_distance_m - cam.film_distance_m
+    u, v = 228, 150
+    n = 20000
+    ray, weight = sensor.sample_ray(0.0, mi.Float(rng.random(n)), mi.Point2f(np.full(n, (u + 0.5) / w),
+                                                                          np.full(n, (v + 0.5) / h)),
+                                    mi.Point2f(rng.random(n), rng.random(n)))
+    o, d = (np.array(a, np.float64) for a in (ray.o, ray.d))
+    o, d = (o, d) if o.shape[0] == 3 else (o.T, d.T)
+    wgt = np.array(weight, np.float64)
+    wgt = wgt if wgt.ndim == 1 else wgt.reshape(-1, n).sum(0) if wgt.shape[-1] == n else wgt.sum(1)
+    o_c, d_c = R @ o + t[:, None], R @ d
+    s_ = (z - o_c[2]) / d_c[2]
+    x, y = (o_c[0] + s_ * d_c[0]) / z, (o_c[1] + s_ * d_c[1]) / z
+    x, y = np.where(wgt > 0, x, 0.0), np.where(wgt > 0, y, 0.0)
+    # the weighted mean and its standard error (ratio estimator)
+    mx, my = (wgt * x).sum() / wgt.sum(), (wgt * y).sum() / wgt.sum()
+    se = [math.sqrt(((wgt * (q - m)) ** 2).sum()) / wgt.sum() for q, m in ((x, mx), (y, my))]
+    dx, dy = (u - cam.K[0, 2]) * PITCH, (v - cam.K[1, 2]) * PITCH
+    r = math.hypot(dx, dy)
+    fine, coarse = (centroid_map(cam.prescription, [r], z, grid=g)[0] for g in (128, 64))
+    cx_, cy_ = lens_truth.ray_map(cam, np.array([u]), np.array([v]), (np.array([0.0, r]), np.array([0.0, coarse])))
+    xe, ye = lens_truth.ray_map(cam, np.array([u]), np.array([v]))
+    grid_err = abs(fine - coarse)
+    assert abs(mx - cx_[0]) < 4 * se[0] + grid_err * abs(dx) / r + 1e-9, (mx, cx_, se)
+    assert abs(my - cy_[0]) < 4 * se[1] + grid_err * abs(dy) / r + 1e-9, (my, cy_, se)
+    if not aspheric:
+        assert math.hypot(mx - xe[0], my - ye[0]) > 8 * math.hypot(*se), (mx - xe[0], my - ye[0], se)
+    else:   # the asphere moves the point far beyond the noise: a kernel that traced the sphere would fail
+        sphere = RealLensCamera.for_camera(ThinLensCamera(0.022, 2.8, 3.0, (PITCH, PITCH), (240, 160)),
+                                           lenses.read("wide_22mm"))
+        zs = sphere.focus_distance_m - sphere.film_distance_m
+        assert abs(centroid_map(sphere.prescription, [r], zs, grid=64)[0] - coarse) > 8 * math.hypot(*se)
