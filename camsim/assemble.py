@@ -237,7 +237,9 @@ def _why_no_views(cfg, lens, board, outline) -> str:
     Rm = target_geometry.target_to_world(board)[:3, :3]   # facing the board's printed side (its -z)
     R, t = poses.look_at(outline.mean(axis=0) + Rm @ [0.0, 0.0, -gen.distance_m[1]], outline.mean(axis=0),
                          up=Rm @ [0.0, -1.0, 0.0])
-    uv, _ = projection.project_lens(lens, R, t, outline)
+    # its size through K alone: a fitted distortion's polynomial means nothing far outside the image
+    cam = np.asarray(outline, np.float64) @ R.T + np.reshape(t, 3)
+    uv = cam[:, :2] / cam[:, 2:] * np.diag(lens.K)[:2]
     span = uv.max(axis=0) - uv.min(axis=0)
     (w, h), m = lens.resolution, gen.margin_px
     if span[0] > w - 2 * m or span[1] > h - 2 * m:

@@ -313,8 +313,10 @@ class LensfunCamera(FittedRadialLens, ThinLensCamera):
                 raise ValueError(f"camera.lens.lensfun: {self.profile.model!r} at {self.focal_length_m * 1e3:g} mm: "
                                  f"{what}: " + problem)
         r = np.linspace(0.0, r_max, 400)[1:]
+        # lensfun's lens is rectilinear: OpenCV's radial model, whatever it leaves (a Kannala-Brandt fit to the
+        # narrow field of a long lens takes huge coefficients that throw points outside the image anywhere)
         self._adopt(fit_radial_truth(self, r, self.undistorted_radius(r), f"lensfun's {self.profile.model} "
-                                     "distortion"))
+                                     "distortion", fisheye=False))
 
     @classmethod
     def for_camera(cls, base: ThinLensCamera, model: str, maker: str | None = None) -> "LensfunCamera":
@@ -340,6 +342,13 @@ class LensfunCamera(FittedRadialLens, ThinLensCamera):
     @property
     def dispersive(self) -> bool:
         return self.profile.tca_model is not None
+
+    def relative_illumination(self, film_radius_m) -> np.ndarray:
+        """E(r) / E(0): lensfun's measured V (what the kernel renders), or the thin lens's without one."""
+        if self.profile.vignetting_terms is None:
+            return super().relative_illumination(film_radius_m)
+        return relative_illumination(np.asarray(film_radius_m, np.float64) / self.profile.vignetting_unit_m,
+                                     self.profile.vignetting_terms)
 
     @property
     def lens_name(self) -> str:

@@ -106,17 +106,14 @@ BROWN_GOOD_PX = 0.05   # the truth keeps OpenCV's radial model unless it leaves 
 
 def film_radius_m(cam: ThinLensCamera) -> float:
     """The largest distance of a pixel's corner from the optical axis."""
-    w, h = cam.resolution
-    cx, cy = cam.principal_point_px
-    dx = max(abs(-0.5 - cx), abs(w - 0.5 - cx)) * cam.pixel_pitch_m[0]
-    dy = max(abs(-0.5 - cy), abs(h - 0.5 - cy)) * cam.pixel_pitch_m[1]
-    return math.hypot(dx, dy)
+    return cam.corner_radius_m()
 
 
-def fit_radial_truth(cam: ThinLensCamera, r, x, what: str) -> dict:
+def fit_radial_truth(cam: ThinLensCamera, r, x, what: str, fisheye: bool = True) -> dict:
     """The truth's K and distortion: OpenCV's radial model (k1 k2 k3) fitted to the radial map film radius r (m)
-    -> normalised radius x, weighted by how often each radius occurs among the pixels, or Kannala-Brandt where
-    that leaves more than BROWN_GOOD_PX and K-B fits better; labelled as a fit of ``what``, with its residual."""
+    -> normalised radius x, weighted by how often each radius occurs among the pixels, or (``fisheye``) Kannala-
+    Brandt where that leaves more than BROWN_GOOD_PX and K-B fits better; labelled as a fit of ``what``, with its
+    residual."""
     r_max = film_radius_m(cam)
     w, h = cam.resolution
     cx, cy = cam.principal_point_px
@@ -135,7 +132,7 @@ def fit_radial_truth(cam: ThinLensCamera, r, x, what: str) -> dict:
                       "residual_rms_px": float(np.sqrt(np.average(res ** 2, weights=weight))),
                       "residual_max_px": float(np.abs(res[inside]).max())}
     brown, kb = fits["k1k2k3"], fits["kannala_brandt"]
-    fisheye = brown["residual_max_px"] > BROWN_GOOD_PX and kb["residual_max_px"] < brown["residual_max_px"]
+    fisheye = fisheye and brown["residual_max_px"] > BROWN_GOOD_PX and kb["residual_max_px"] < brown["residual_max_px"]
     return {**(kb if fisheye else brown), "other": {k: v["residual_max_px"] for k, v in fits.items()
                                                    if v is not (kb if fisheye else brown)}}
 
@@ -234,6 +231,13 @@ class RealLensCamera(FittedRadialLens, ThinLensCamera):
     @property
     def dispersive(self) -> bool:
         return any(s.glass is not None and math.isfinite(s.glass.v_d) for s in self.prescription.surfaces)
+
+    def relative_illumination(self, film_radius_m) -> np.ndarray:
+        """E(r) / E(0) through the lens (``raytrace.film_irradiance_per_radiance``, a 200 x 200 grid; mechanical
+        vignetting included), at the design wavelength."""
+        r = np.atleast_1d(np.asarray(film_radius_m, np.float64))
+        e = raytrace.film_irradiance_per_radiance(self.prescription, np.r_[0.0, r], grid=200)
+        return e[1:] / e[0]
 
     @property
     def lens_name(self) -> str:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .lens import kb_theta
+from .lens import vignetting_fraction as lens_vignetting
 
 
 def irradiance_factor(f_number, focal_length_m, image_distance_m):
@@ -114,6 +115,22 @@ class ThinLensCamera:
         else:
             fov = lambda d: math.degrees(2.0 * math.atan(d / (2.0 * d1)))  # noqa: E731
         return {"horizontal": fov(w), "vertical": fov(h), "diagonal": fov(math.hypot(w, h))}
+
+    def corner_radius_m(self) -> float:
+        """Distance of the image's farthest pixel corner from the optical axis, on the film."""
+        w, h = self.resolution
+        cx, cy = self.principal_point_px
+        return math.hypot(max(abs(-0.5 - cx), abs(w - 0.5 - cx)) * self.pixel_pitch_m[0],
+                          max(abs(-0.5 - cy), abs(h - 0.5 - cy)) * self.pixel_pitch_m[1])
+
+    def relative_illumination(self, film_radius_m) -> np.ndarray:
+        """E(r) / E(0) at film radius r: cos^4 of the chief ray, tan(theta) = r / d_1 (the natural vignetting of
+        the camera equation), times the vignetting stop's transmitted fraction (distortion left out)."""
+        t = np.asarray(film_radius_m, np.float64) / self.image_distance_m
+        out = 1.0 / (1.0 + t * t) ** 2
+        if self.vignetting_stop_m is not None and not self.pinhole:
+            out = out * lens_vignetting(t, self.aperture_radius_m, self.focus_distance_m, *self.vignetting_stop_m)
+        return out
 
     def blur_diameter_m(self, object_distance_m) -> np.ndarray:
         """Blur-circle diameter on the sensor, c = A d_1 |1/z - 1/s| (0 for a pinhole)."""

@@ -10,9 +10,10 @@ every photosite read the same scene value and the mosaic is a full-resolution gr
 and pixel aperture but without the demosaicing low-pass. What is measured therefore includes diffraction and the
 pixel: near focus the measured blur levels off at their disc-equivalent size while the thin lens predicts 0.
 
-Per setting the CSV holds the thin-lens ground truth (depth-of-field near/far/total and hyperfocal distance for
-``camera.circle_of_confusion_um``, predicted blur per target), the measurements, MTF50 at the focus plane (the
-target nearest the focus distance) and the exposure change in stops relative to the first setting:
+Per setting the CSV holds the focal length in pixels of the truth's K (focus breathing: d_1 / p for the thin
+lens, the fit to the chief rays of a real lens), the thin-lens ground truth (depth-of-field near/far/total and
+hyperfocal distance for ``camera.circle_of_confusion_um``, predicted blur per target), the measurements, MTF50
+at the focus plane (the target nearest the focus distance) and the exposure change in stops relative to the first setting:
 H / H_0 = [(f/d_1)^2 / N^2 t] / [(f_0/d_1,0)^2 / N_0^2 t_0] (camera equation; with ``keep_exposure`` the exposure
 time compensates the aperture and the ISO, so the image brightness stays constant and the lens' change is
 reported on its own).
@@ -274,6 +275,7 @@ def _setting_row(c: _Cell, st: Setting, lens, exposure_s: float, measured: dict)
     row = {"setting": st.index, "focal_length_mm": st.focal_length_mm, "f_number": st.f_number,
            "focus_distance_m": st.focus_distance_m, "iso": st.iso, "exposure_time_s": exposure_s,
            "image_distance_mm": lens.image_distance_m * 1e3, "working_f_number": lens.working_f_number,
+           "focal_length_px": float(lens.K[0, 0]),   # breathing: the truth's fx (a real lens's fitted one)
            "coc_um": cfg.camera.circle_of_confusion_um, "dof_near_m": dof["near_m"], "dof_far_m": dof["far_m"],
            "dof_total_m": dof["total_m"], "hyperfocal_m": dof["hyperfocal_m"],
            "lens_exposure_change_stops": stops_lens, "exposure_change_stops": stops,

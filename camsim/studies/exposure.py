@@ -6,7 +6,9 @@ noise sqrt(var(A - B) / 2)) next to the model's mu / sqrt(mu + mu_dark + sigma_r
 fraction; the motion blur of the motion target and of the first flat patch (image displacement over the
 exposure, from the camera and target motion), and the patch's blur measured on its left edge against a render
 without motion (global shutter); the defocus blur circle c = A d1 |1/z - 1/s| of the depth target and the depth of
-field; patch regions and blur go through the lens's distortion (camsim.optics.projection).
+field; patch regions and blur go through the lens's distortion (camsim.optics.projection); the relative
+illumination at the image's corner for the f-number (the lens's own: cos^4 for the thin lens, traced through a
+real lens, whose mechanical vignetting shrinks as it stops down, lensfun's measured one).
 Plots (``exposure.png``), a contact sheet of the developed images (``contact_sheet.png``), ``summary.txt``.
 
 Settings whose films are the same share one render (``camsim.keys.shared_render``, from their film requests):
@@ -146,10 +148,19 @@ class _Cell:
     coc_limit_px: float
     films: dict = dataclasses.field(default_factory=dict)
     static: np.ndarray | None = None
+    corner: float | None = None
 
     @property
     def view(self):
         return self.cam.asm.views[0]
+
+    @property
+    def corner_illumination(self) -> float:
+        """E / E(0) at the image's corner for this f-number: vignetting against the f-number (a real lens's
+        mechanical vignetting shrinks as it stops down; the thin lens's cos^4 does not change)."""
+        if self.corner is None:   # once per cell (a real lens traces it)
+            self.corner = float(np.ravel(self.lens.relative_illumination(self.lens.corner_radius_m()))[0])
+        return self.corner
 
     def key(self, f_number: float, exposure_time_s: float):
         """The film's key (``keys.shared_render``): the settings with the same key share one render."""
@@ -257,7 +268,8 @@ def _run_setting(c: _Cell, idx: int, iso: float, t_exp: float, files: dict) -> d
            "mean_signal_e": float(capture.signal_rate_e_per_s(sens_iso, lens, film, band_scale).mean() * t_exp),
            "mean_signal_dn": float(frame.dn.mean() - frame.black_level_dn),
            "clipped_fraction": ex.clipped_fraction(charge, sensor.full_well_e, sens_iso.gain_dn_per_e,
-                                                   sensor.black_level_dn, sensor.white_level_dn)}
+                                                   sensor.black_level_dn, sensor.white_level_dn),
+           "corner_relative_illumination": c.corner_illumination}
     _patch_columns(c, row, film, frames, sens_iso, t_exp)
     _blur_columns(c, row, t_exp)
     return row

@@ -136,12 +136,9 @@ def test_truth_fit_and_kernel_units():
     r_u = np.linspace(0.0, 0.99 * math.hypot(599.5, 399.5) * 30e-6 / unit, 500)   # inside the pixel centres
     r_d = r_u * (a_ * r_u ** 3 + b_ * r_u ** 2 + c_ * r_u + 1 - a_ - b_ - c_)
     x = r_u * unit / cam.image_distance_m
-    if cam.fisheye is not None:   # Brown leaves > 0.05 px and Kannala-Brandt fits better: the truth takes it
-        t = np.arctan(x)
-        fitted_px = cam.K[0, 0] * t * (1 + sum(k * t ** (2 * i + 2) for i, k in enumerate(cam.fisheye)))
-    else:
-        k1, k2, _, _, k3 = cam.distortion
-        fitted_px = cam.K[0, 0] * x * (1 + k1 * x ** 2 + k2 * x ** 4 + k3 * x ** 6)
+    assert cam.fisheye is None   # a rectilinear lens: OpenCV's model, whatever it leaves
+    k1, k2, _, _, k3 = cam.distortion
+    fitted_px = cam.K[0, 0] * x * (1 + k1 * x ** 2 + k2 * x ** 4 + k3 * x ** 6)
     worst = np.abs(fitted_px - r_d * unit / 30e-6).max()
     assert 0.05 < worst <= cam.fit["residual_max_px"] * 1.01, (worst, cam.fit)
     props = cam.kernel_properties()

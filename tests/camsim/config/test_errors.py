@@ -8,6 +8,7 @@ import pytest
 from camsim.cli import main
 from conftest import small_calibration_config, write_config
 
+SX220 = "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"   # a lensfun lens with every correction
 BROKEN = [
     # (override, expected text in the message)
     ({"camera.focus_distance_m": 0.005}, "camera.focus_distance_m: must be beyond the focal length"),
@@ -42,13 +43,15 @@ BROKEN = [
     ({"camera.lens": {"prescription": "dgauss_50mm"}, "camera.pinhole": True}, "camera.pinhole: the real lens"),
     ({"camera.lens": {"prescription": "dgauss_50mm", "zoom": 2}}, "camera.lens.zoom: unknown key"),
     # a lensfun lens (skipped without lensfunpy)
-    ({"camera.lens": {"lensfun": "Canon EF 50mm f/1.8 MkIII"}}, "camera.lens.lensfun: no lens 'Canon EF 50mm f/1.8 MkIII' in lensfun's database"),
-    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"}, "camera.f_number": 2.0}, "camera.f_number: "),
-    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"}, "camera.focal_length_mm": 50.0}, "camera.focal_length_mm: "),
-    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"}, "camera.pixel_pitch_um": [7.5, 8.0]},
+    ({"camera.lens": {"lensfun": "Canon EF 50mm f/1.8 MkIII"}},
+     "camera.lens.lensfun: no lens 'Canon EF 50mm f/1.8 MkIII' in lensfun's database"),
+    ({"camera.lens": {"lensfun": SX220}, "camera.f_number": 2.0}, "camera.f_number: "),
+    ({"camera.lens": {"lensfun": SX220},
+      "camera.focal_length_mm": 500.0}, "camera.focal_length_mm: "),
+    ({"camera.lens": {"lensfun": SX220}, "camera.pixel_pitch_um": [7.5, 8.0]},
      "camera.pixel_pitch_um: lensfun's models are for square pixels"),
-    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG"}, "camera.distortion": "opencv_sample"}, "camera.distortion: the "),
-    ({"camera.lens": {"lensfun": "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG", "prescription": "dgauss_50mm"}},
+    ({"camera.lens": {"lensfun": SX220}, "camera.distortion": "opencv_sample"}, "camera.distortion: the "),
+    ({"camera.lens": {"lensfun": SX220, "prescription": "dgauss_50mm"}},
      "camera.lens.prescription: give exactly one of prescription or lensfun"),
     ({"camera.lens": {"prescription": "dgauss_50mm", "lensfun_maker": "Canon"}},
      "camera.lens.lensfun_maker: names the maker of a lensfun lens"),
