@@ -29,12 +29,7 @@ NEEDS_PX = 0.05    # a model "fits" the lens when its worst residual over the im
 
 def ray_map(cam: FittedRadialLens, u, v, profile=None):
     """Normalised (x, y) of the real chief ray of pixels (u, v) (OpenCV pixel coordinates)."""
-    r_tab, x_tab = cam.radial_profile() if profile is None else profile
-    cx, cy = cam.principal_point_px
-    dx, dy = (np.asarray(u, float) - cx) * cam.pixel_pitch_m[0], (np.asarray(v, float) - cy) * cam.pixel_pitch_m[1]
-    r = np.hypot(dx, dy)
-    scale = np.interp(r, r_tab[1:], x_tab[1:] / r_tab[1:], left=x_tab[1] / r_tab[1])
-    return dx * scale, dy * scale
+    return cam.ray_map(u, v, profile)
 
 
 def _grid(cam: FittedRadialLens):

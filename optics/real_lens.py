@@ -160,6 +160,16 @@ class FittedRadialLens:
     def film_radius_m(self) -> float:
         return film_radius_m(self)
 
+    def ray_map(self, u, v, profile=None):
+        """Normalised (x, y) of the ray imaged at pixels (u, v) (OpenCV pixel coordinates): the radial profile
+        (``radial_profile``, or the one given) interpolated at each pixel's film radius, along its azimuth."""
+        r_tab, x_tab = self.radial_profile() if profile is None else profile
+        cx, cy = self.principal_point_px
+        dx = (np.asarray(u, float) - cx) * self.pixel_pitch_m[0]
+        dy = (np.asarray(v, float) - cy) * self.pixel_pitch_m[1]
+        scale = np.interp(np.hypot(dx, dy), r_tab[1:], x_tab[1:] / r_tab[1:], left=x_tab[1] / r_tab[1])
+        return dx * scale, dy * scale
+
 
 @dataclass(frozen=True)
 class RealLensCamera(FittedRadialLens, ThinLensCamera):

@@ -5,7 +5,8 @@ Which ray the truth refers to: for every pixel (u, v) (OpenCV convention, pixel 
 CHIEF RAY through the pixel centre and the lens centre, i.e. the ray from the camera centre C = -R^T t along the
 UNDISTORTED direction of the pixel: the normalised point (x, y) with distort(x, y) = K^-1 (u, v, 1) (the ideal
 thin lens's direction; without distortion simply K^-1 (u, v, 1)), direction R^T (x, y, 1) / |(x, y, 1)| in the
-world. It is the ray the focused lens images onto that pixel centre; the rendered pixel integrates the pixel
+world; a Kannala-Brandt fisheye's at theta = theta_d^-1(|K^-1 (u, v, 1)|); a real (or lensfun) lens's from its ray
+map (the real chief ray, seen from the entrance pupil's centre, not the fitted K and distortion). It is the ray the focused lens images onto that pixel centre; the rendered pixel integrates the pixel
 area and the aperture around it, so edges and blurred regions of the render are not point samples of this truth.
 
 Frames and units: world (scene) coordinates are in scene units, X_scene = X_m / unit_m; every map is in SI and in
@@ -69,12 +70,24 @@ def _redistortion_error_px(x, y, xd, yd, dist, K):
 
 def pixel_directions_camera(lens) -> np.ndarray:
     """[H*W, 3] float64 unit directions in the OpenCV camera frame of the chief rays of all pixel centres, row
-    major (index v*W + u): the undistorted normalised point (x, y, 1) of each pixel, normalised."""
+    major (index v*W + u): the undistorted normalised point (x, y, 1) of each pixel, normalised; for a real or
+    lensfun lens its ray map (``ray_map``: the real chief ray), for a Kannala-Brandt fisheye the direction at
+    theta = theta_d^-1(r_d) along the pixel's azimuth (any theta < pi)."""
     w, h = (int(n) for n in lens.resolution)
     K = np.asarray(lens.K, np.float64)
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    if hasattr(lens, "ray_map"):
+        x, y = lens.ray_map(u.ravel(), v.ravel())
+        d = np.stack([x, y, np.ones_like(x)], axis=1)
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
     xd = ((u - K[0, 2]) / K[0, 0]).ravel()
     yd = ((v - K[1, 2]) / K[1, 1]).ravel()
+    if getattr(lens, "fisheye", None) is not None:
+        theta_d = np.hypot(xd, yd)
+        theta = lens_model.kb_theta(theta_d, tuple(float(c) for c in lens.fisheye), steps=UNDISTORT_STEPS)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.where(theta_d > 0, np.sin(theta) / theta_d, 1.0)
+        return np.stack([xd * ratio, yd * ratio, np.cos(theta)], axis=1)
     dist = tuple(float(c) for c in lens.distortion)
     if any(dist):
         with np.errstate(all="ignore"):

@@ -163,3 +163,43 @@ def test_channel_maps_are_the_signal_weighted_means_of_the_wavelengths_maps():
     mean = 0.5 * (cam.radial_profile(wavelength_nm=500.0)[1] + cam.radial_profile(wavelength_nm=550.0)[1])
     np.testing.assert_allclose(out["M"][0][1], mean, rtol=1e-12)
     assert abs(out["R"][0][1][-1] - out["B"][0][1][-1]) * cam.K[0, 0] > 0.01   # pixels of lateral colour
+
+
+def test_the_fisheyes_moving_pupil_alone_puts_its_calibrated_focal_length_low():
+    """scenes/calibration_real_lens.yaml's fisheye: its calibration put fx, fy 0.16-0.17 px (5-6 std) below the
+    truth. Noise-free corners, each imaged by the real chief ray at its own distance (the views' boards at
+    0.2-0.37 m), calibrated by camsim's solver (Kannala-Brandt) already come out 0.2 px low; imaged instead by the one
+    map of the focus distance (a single-viewpoint camera, what the truth is fitted to) they give K back to 1e-3
+    px. So the bias is the lens (its entrance pupil moves with field, so its ray map depends on distance), not the
+    render or the solver."""
+    import math
+
+    from camsim.calibrate import pipeline
+    from camsim.optics.real_lens import chief_ray_map
+    from camsim.optics.targets import target_points_world
+    from conftest import ROOT
+
+    cfg = config.load(ROOT / "scenes" / "calibration_real_lens.yaml")
+    cam = assemble.lens_of(cfg)
+    views = assemble.views_of(cfg, cam)
+    pts = target_points_world(cfg.targets[0].model_dump())
+    (cx, cy), pitch = cam.principal_point_px, cam.pixel_pitch_m[0]
+    radii = np.linspace(0.0, cam.film_radius_m() * 1.02, 1201)[1:]
+    maps = {}
+
+    def image(X, depth):
+        key = round(depth, 4)   # 0.1 mm: the map moves 1e-3 px over it
+        if key not in maps:
+            maps[key] = chief_ray_map(cam.prescription, radii, key)[0]
+        rho = math.hypot(X[0], X[1])
+        s = np.interp(rho / X[2], maps[key], radii) / pitch / rho
+        return cx + s * X[0], cy + s * X[1]
+
+    def calibrated_K(single_depth):
+        corners = [np.array([image(X, single_depth or X[2]) for X in pts @ v.R.T + v.t]) for v in views]
+        return pipeline.calibrate_detections(corners, tuple(cam.resolution), (9, 6), 25.0, model="fisheye").result.K
+
+    own = calibrated_K(None) - cam.K
+    single = calibrated_K(cam.focus_distance_m - cam.film_distance_m) - cam.K
+    assert np.abs(single).max() < 1e-3, single
+    assert own[0, 0] < -0.1 and own[1, 1] < -0.1, own

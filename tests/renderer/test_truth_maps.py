@@ -195,3 +195,40 @@ def test_folding_distortion_is_refused(pose):
                           resolution=(W, H), distortion=(-1.5, 0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError, match="cannot be inverted at pixel"):
         chief_rays(lens, R, t)
+
+
+def test_fisheye_chief_rays_are_the_kannala_brandt_inverse(pose):
+    """A Kannala-Brandt fisheye (the TUM VI preset, 195 deg lens) on a sensor that reaches 100 deg off the axis:
+    each chief ray, projected by cv2.fisheye with the same K and coefficients, lands on its pixel centre (the
+    pinhole direction would be pixels off, and undefined past 90 deg)."""
+    from camsim.optics.lens import FISHEYE_PRESETS
+
+    R, t = pose
+    kb = FISHEYE_PRESETS["tum_vi_cam0"]["kb"]
+    lens = make_lens(focal_length_m=0.0007, fisheye=kb)
+    o, d = chief_rays(lens, R, t)
+    cam = (o + d) @ R.T + np.asarray(t, float)          # a point on each ray, in the camera frame
+    assert np.degrees(np.arccos(cam[:, 2] / np.linalg.norm(cam, axis=1))).max() > 90
+    ahead = cam[:, 2] > 0.05                              # cv2.fisheye projects points in front of the camera
+    uv, _ = cv2.fisheye.projectPoints(cam[ahead].reshape(-1, 1, 3), np.zeros(3), np.zeros(3), lens.K,
+                                      np.asarray(kb, float))
+    v, u = np.mgrid[0:H, 0:W]
+    expect = np.stack([u.ravel(), v.ravel()], axis=1).astype(float)[ahead]
+    assert np.abs(uv.reshape(-1, 2) - expect).max() < 1e-6
+
+
+def test_a_real_lens_truth_ray_is_its_ray_map(pose):
+    """Through a real lens the truth maps follow the lens's own chief rays (its ray map), not the fitted K and
+    distortion."""
+    from camsim import lens_truth, lenses
+    from camsim.optics.real_lens import RealLensCamera
+
+    R, t = pose
+    lens = RealLensCamera.for_camera(make_lens(focal_length_m=0.003, pixel_pitch_m=(60e-6, 60e-6)),
+                                     lenses.read("fisheye_10mm"))
+    o, d = chief_rays(lens, R, t)
+    cam = d @ R.T
+    v, u = np.mgrid[0:H, 0:W]
+    x, y = lens_truth.ray_map(lens, u.ravel(), v.ravel())
+    np.testing.assert_allclose(cam[:, 0] / cam[:, 2], x, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(cam[:, 1] / cam[:, 2], y, rtol=1e-12, atol=1e-15)
