@@ -33,7 +33,7 @@ from .prescription import DESIGN_WAVELENGTH_NM, Prescription
 NUMPY = SimpleNamespace(sqrt=lambda v: np.sqrt(np.maximum(v, 0.0)), where=np.where)
 
 
-ASPHERE_NEWTON_STEPS = 8   # from the base sphere's hit; tests/optics/test_asphere.py: converged to < 1e-12 m
+ASPHERE_NEWTON_STEPS = 8   # from the base sphere's hit (tests/optics/test_prescription_asphere.py: < 1e-12 m)
 ASPHERE_TOLERANCE_M = 1e-7  # a ray whose sag equation is not met this closely after them is lost
 
 

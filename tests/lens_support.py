@@ -1,4 +1,4 @@
-"""Lenses and optiland models shared by the optics tests (tests/optics/test_prescription.py, test_asphere.py)."""
+"""Lenses and optiland models shared by the optics tests (tests/optics/test_prescription*.py)."""
 from __future__ import annotations
 
 import math

@@ -377,7 +377,7 @@ def test_zemax_catalogue_glasses_and_unsupported_surfaces(tmp_path):
     lens = P.read(tmp_path / "s.zmx")
     assert lens.surfaces[1].glass.catalogue == "camsim" and lens.surfaces[1].radius_m == pytest.approx(0.05)
     (tmp_path / "a.zmx").write_text(text.replace("  CURV 0.02\n", "  CURV 0.02\n  CONI -1\n"))
-    assert P.read(tmp_path / "a.zmx").surfaces[1].conic == -1.0      # a paraboloid (tests/optics/test_asphere.py)
+    assert P.read(tmp_path / "a.zmx").surfaces[1].conic == -1.0      # a paraboloid (test_prescription_asphere.py)
     (tmp_path / "e.zmx").write_text(text.replace("SURF 2\n  TYPE STANDARD", "SURF 2\n  TYPE TOROIDAL"))
     with pytest.raises(ValueError, match="surface type 'TOROIDAL' is not supported"):
         P.read(tmp_path / "e.zmx")

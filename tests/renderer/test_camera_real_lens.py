@@ -143,6 +143,22 @@ def test_a_small_stop_renders_the_paraxial_irradiance(mi):
     assert abs(centre.mean() - expected) < 4 * sem + 3e-3 * expected, (centre.mean(), expected)
 
 
+def _pixel_rays_at_plane(mi, sensor, size, pose_, pixel, n, z, rng):
+    """The plugin's ``n`` rays of one pixel centre (random wavelengths and pupil samples): where each crosses the
+    plane z (OpenCV camera frame) as (x/z, y/z), and its weight summed over the wavelength lanes."""
+    (w, h), (R, t), (u, v) = size, pose_, pixel
+    ray, weight = sensor.sample_ray(0.0, mi.Float(rng.random(n)), mi.Point2f(np.full(n, (u + 0.5) / w),
+                                                                          np.full(n, (v + 0.5) / h)),
+                                    mi.Point2f(rng.random(n), rng.random(n)))
+    o, d = (np.array(a, np.float64) for a in (ray.o, ray.d))
+    o, d = (o, d) if o.shape[0] == 3 else (o.T, d.T)
+    wgt = np.array(weight, np.float64)
+    wgt = wgt if wgt.ndim == 1 else wgt.reshape(-1, n).sum(0) if wgt.shape[-1] == n else wgt.sum(1)
+    o_c, d_c = R @ o + t[:, None], R @ d        # the OpenCV camera frame
+    s_ = (z - o_c[2]) / d_c[2]
+    return (o_c[0] + s_ * d_c[0]) / z, (o_c[1] + s_ * d_c[1]) / z, wgt
+
+
 def test_plugin_rays_meet_the_ray_map_at_the_focus_plane(mi):
     """The kernel's rays of a pixel (its centre, 4000 pupil samples, the passing ones) cross the plane at the focus
     distance around the truth's ray-map point: their mean within 4 standard errors of the map (the bundle's spread
@@ -159,17 +175,9 @@ def test_plugin_rays_meet_the_ray_map_at_the_focus_plane(mi):
     rng = np.random.default_rng(0)
     z = cam.focus_distance_m - cam.film_distance_m
     for u, v in [(20, 30), (250, 170), (150, 100), (290, 10)]:
-        n = 4000
-        ray, weight = sensor.sample_ray(0.0, mi.Float(rng.random(n)), mi.Point2f(np.full(n, (u + 0.5) / w),
-                                                                              np.full(n, (v + 0.5) / h)),
-                                        mi.Point2f(rng.random(n), rng.random(n)))
-        o, d = (np.array(a, np.float64) for a in (ray.o, ray.d))
-        o, d = (o, d) if o.shape[0] == 3 else (o.T, d.T)
-        wgt = np.array(weight, np.float64)
-        alive = (wgt if wgt.ndim == 1 else wgt.reshape(-1, n).sum(0) if wgt.shape[-1] == n else wgt.sum(1)) > 0
-        o_c, d_c = R @ o + t[:, None], R @ d        # the OpenCV camera frame
-        s_ = (z - o_c[2]) / d_c[2]
-        x, y = (o_c[0] + s_ * d_c[0])[alive] / z, (o_c[1] + s_ * d_c[1])[alive] / z
+        x, y, wgt = _pixel_rays_at_plane(mi, sensor, (w, h), (R, t), (u, v), 4000, z, rng)
+        alive = wgt > 0
+        x, y = x[alive], y[alive]
         xe, ye = lens_truth.ray_map(cam, np.array([u]), np.array([v]))
         tol = 4 * np.hypot(x.std(), y.std()) / math.sqrt(alive.sum()) + 1e-5
         assert abs(x.mean() - xe[0]) < tol and abs(y.mean() - ye[0]) < tol, ((u, v), x.mean(), xe, y.mean(), ye)
@@ -226,17 +234,7 @@ def test_plugin_rays_weighted_centre_is_the_blurs_centroid(mi, aspheric):
     rng = np.random.default_rng(2)
     z = cam.focus_distance_m - cam.film_distance_m
     u, v = 228, 150
-    n = 20000
-    ray, weight = sensor.sample_ray(0.0, mi.Float(rng.random(n)), mi.Point2f(np.full(n, (u + 0.5) / w),
-                                                                          np.full(n, (v + 0.5) / h)),
-                                    mi.Point2f(rng.random(n), rng.random(n)))
-    o, d = (np.array(a, np.float64) for a in (ray.o, ray.d))
-    o, d = (o, d) if o.shape[0] == 3 else (o.T, d.T)
-    wgt = np.array(weight, np.float64)
-    wgt = wgt if wgt.ndim == 1 else wgt.reshape(-1, n).sum(0) if wgt.shape[-1] == n else wgt.sum(1)
-    o_c, d_c = R @ o + t[:, None], R @ d
-    s_ = (z - o_c[2]) / d_c[2]
-    x, y = (o_c[0] + s_ * d_c[0]) / z, (o_c[1] + s_ * d_c[1]) / z
+    x, y, wgt = _pixel_rays_at_plane(mi, sensor, (w, h), (R, t), (u, v), 20000, z, rng)
     x, y = np.where(wgt > 0, x, 0.0), np.where(wgt > 0, y, 0.0)
     # the weighted mean and its standard error (ratio estimator)
     mx, my = (wgt * x).sum() / wgt.sum(), (wgt * y).sum() / wgt.sum()
