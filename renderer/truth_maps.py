@@ -6,8 +6,9 @@ CHIEF RAY through the pixel centre and the lens centre, i.e. the ray from the ca
 UNDISTORTED direction of the pixel: the normalised point (x, y) with distort(x, y) = K^-1 (u, v, 1) (the ideal
 thin lens's direction; without distortion simply K^-1 (u, v, 1)), direction R^T (x, y, 1) / |(x, y, 1)| in the
 world; a Kannala-Brandt fisheye's at theta = theta_d^-1(|K^-1 (u, v, 1)|); a real (or lensfun) lens's from its ray
-map (the real chief ray, seen from the entrance pupil's centre, not the fitted K and distortion). It is the ray the focused lens images onto that pixel centre; the rendered pixel integrates the pixel
-area and the aperture around it, so edges and blurred regions of the render are not point samples of this truth.
+map (the real chief ray, seen from the entrance pupil's centre, not the fitted K and distortion). It is the ray
+the focused lens images onto that pixel centre; the rendered pixel integrates the pixel area and the aperture
+around it, so edges and blurred regions of the render are not point samples of this truth.
 
 Frames and units: world (scene) coordinates are in scene units, X_scene = X_m / unit_m; every map is in SI and in
 the OpenCV camera frame (x right, y down, z forward, X_c = R X_m + t).

@@ -13,7 +13,8 @@ pixel: near focus the measured blur levels off at their disc-equivalent size whi
 Per setting the CSV holds the focal length in pixels of the truth's K (focus breathing: d_1 / p for the thin
 lens, the fit to the chief rays of a real lens), the thin-lens ground truth (depth-of-field near/far/total and
 hyperfocal distance for ``camera.circle_of_confusion_um``, predicted blur per target), the measurements, MTF50
-at the focus plane (the target nearest the focus distance) and the exposure change in stops relative to the first setting:
+at the focus plane (the target nearest the focus distance) and the exposure change in stops relative to the first
+setting:
 H / H_0 = [(f/d_1)^2 / N^2 t] / [(f_0/d_1,0)^2 / N_0^2 t_0] (camera equation; with ``keep_exposure`` the exposure
 time compensates the aperture and the ISO, so the image brightness stays constant and the lens' change is
 reported on its own).

@@ -1,6 +1,6 @@
 """The camera plugin with a lensfun lens (optics.lensfun.LensfunCamera) against lensfun's own correction of what it
-renders: a checkerboard through the Canon PowerShot G1X Mark II's lens at 12.5 mm (strong barrel), undistorted by lensfun's
-geometry map, lies where an ideal pinhole puts it; a flat field's fall-off is lensfun's vignetting and lensfun's
+renders: a checkerboard through the Canon PowerShot G1X Mark II's lens at 12.5 mm (strong barrel), undistorted by
+lensfun's geometry map, lies where an ideal pinhole puts it; a flat field's fall-off is lensfun's vignetting and lensfun's
 correction of it leaves the field flat; each ray leaves in the direction the numpy model gives its film point and
 wavelength (TCA and distortion inverted)."""
 from __future__ import annotations
