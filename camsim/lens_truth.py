@@ -25,6 +25,7 @@ from camsim.optics.real_lens import FittedRadialLens
 FIT_MODELS = ("k1k2", "fisheye", "k1k2p1p2k3", "rational", "thin_prism")   # by their free coefficients
 GRID = 48          # fit and scoring grid: GRID x GRID * H / W points over the image, its edges included
 NEEDS_PX = 0.05    # a model "fits" the lens when its worst residual over the image is below this
+RINGS = 8          # rings of the distance from the image centre the residual is reported in
 
 
 def ray_map(cam: FittedRadialLens, u, v, profile=None):
@@ -63,8 +64,18 @@ def fit(cam: FittedRadialLens, model_name: str, u, v, x, y) -> dict:
     sol = least_squares(residual, p0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     K, c = unpack(sol.x)
     res = np.hypot(*residual(sol.x).reshape(2, -1))
+    # where in the image it fails: the largest residual in each of RINGS rings of the distance from the image
+    # centre (the lens is round), and the distance beyond which it leaves more than NEEDS_PX
+    w, h = cam.resolution
+    radius = np.hypot(u - 0.5 * (w - 1), v - 0.5 * (h - 1))
+    edges = np.linspace(0.0, radius.max() * (1 + 1e-12), RINGS + 1)
+    ring = np.digitize(radius, edges) - 1
+    worst = [float(res[ring == k].max()) if np.any(ring == k) else 0.0 for k in range(RINGS)]
+    bad = radius[res > NEEDS_PX]
     return {"model": model_name, "K": K.tolist(), "coefficients": dict(zip(model.coefficients, c.tolist())),
-            "residual_rms_px": float(np.sqrt(np.mean(res ** 2))), "residual_max_px": float(res.max())}
+            "residual_rms_px": float(np.sqrt(np.mean(res ** 2))), "residual_max_px": float(res.max()),
+            "ring_outer_radius_px": [float(e) for e in edges[1:]], "ring_residual_max_px": worst,
+            "fails_beyond_px": float(bad.min()) if bad.size else None}
 
 
 def fit_all(cam: FittedRadialLens) -> dict:
@@ -78,7 +89,9 @@ def fit_all(cam: FittedRadialLens) -> dict:
 
 
 def fits_text(result: dict) -> str:
-    rows = ", ".join(f"{f['model']} {f['residual_rms_px']:.3g} px RMS (worst {f['residual_max_px']:.3g})"
+    rows = ", ".join(f"{f['model']} {f['residual_rms_px']:.3g} px RMS (worst {f['residual_max_px']:.3g}"
+                     + (f", above {result['needs_below_px']} px beyond {f['fails_beyond_px']:.0f} px from the centre"
+                        if f.get("fails_beyond_px") is not None else "") + ")"
                      for f in result["fits"])
     need = f"within {result['needs_below_px']} px everywhere: {', '.join(result['fit_within'])}, so this lens needs " \
         f"{result['needs']} (the fewest coefficients)" if result["needs"] else \
@@ -119,14 +132,36 @@ def channel_profiles(cam: FittedRadialLens, channels) -> dict:
     return out
 
 
+def plot_fits(result: dict, path: Path) -> None:
+    """lens_models.png: each model's largest residual against the distance from the image centre (log scale),
+    the NEEDS_PX line: where in the image each model fails this lens."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), layout="constrained")
+    for f in result["fits"]:
+        ax.semilogy(f["ring_outer_radius_px"], np.maximum(f["ring_residual_max_px"], 1e-6), "o-", label=f["model"])
+    ax.axhline(result["needs_below_px"], color="k", ls="--", lw=0.8, label=f"{result['needs_below_px']} px")
+    ax.set_xlabel("distance from the image centre (outer edge of the ring), px")
+    ax.set_ylabel("largest residual in the ring, px")
+    ax.set_title(f"{result['lens']}: each model fitted to the lens's ray map", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def write(truth_dir: Path, cam: FittedRadialLens, channels=None) -> dict:
-    """truth/lens_models.json (every model's fit to the ray map) and truth/ray_map.exr: per pixel the chief ray
+    """truth/lens_models.json (every model's fit to the ray map; lens_models.png: where each fails) and
+    truth/ray_map.exr: per pixel the chief ray
     (ray.X, ray.Y) and the blur's centroid (centroid.X, centroid.Y) at the design wavelength, and for a dispersive
     lens the same per sensor channel (``channels`` as in ``channel_profiles``: R.ray.X, R.centroid.X, ...)."""
     import OpenEXR
 
     result = fit_all(cam)
     (truth_dir / "lens_models.json").write_text(json.dumps(result, indent=1) + "\n")
+    plot_fits(result, truth_dir / "lens_models.png")
     w, h = cam.resolution
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     maps = {"ray": cam.radial_profile(), "centroid": cam.centroid_profile()}

@@ -57,6 +57,7 @@ def test_real_lens_run_truth_is_the_fit_and_the_calibration_recovers_it(tmp_path
     fits = json.loads((out / "truth" / "lens_models.json").read_text())
     assert [f["model"] for f in fits["fits"]] == ["k1k2", "fisheye", "k1k2p1p2k3", "rational", "thin_prism"]
     assert fits["needs"] in fits["fit_within"]
+    assert (out / "truth" / "lens_models.png").stat().st_size > 10_000
     scored = json.loads((out / "calibration" / "ray_map_error.json").read_text())
     assert scored["model"] == "k1k2p1p2k3" and 0 < scored["rms_px"] <= scored["max_px"]
     assert "against the lens's ray map" in (out / "calibration" / "summary.txt").read_text()
@@ -87,6 +88,12 @@ def test_a_fisheye_lens_needs_a_fisheye_or_rational_model():
     fits = {f["model"]: f for f in lens_truth.fit_all(cam)["fits"]}
     assert fits["k1k2p1p2k3"]["residual_max_px"] > 1.0
     assert fits["fisheye"]["residual_max_px"] < 0.01 and fits["rational"]["residual_max_px"] < 0.01
+    # where each fails: OpenCV's 5, fitted over the whole image, leaves 0.3-0.5 px everywhere and 3 px at the
+    # corners (its worst ring the outermost), K-B nowhere
+    brown = fits["k1k2p1p2k3"]
+    assert fits["fisheye"]["fails_beyond_px"] is None and brown["fails_beyond_px"] < 100
+    assert max(brown["ring_residual_max_px"]) == brown["residual_max_px"] == brown["ring_residual_max_px"][-1]
+    assert min(brown["ring_residual_max_px"]) > lens_truth.NEEDS_PX
     assert lens_truth.fit_all(cam)["needs"] == "fisheye"
     assert cam.fit["model"].startswith("kannala_brandt") and cam.fit["residual_max_px"] < 0.01
     assert cam.fit["other"]["k1k2k3"] > 1.0 and cam.fisheye is not None and not any(cam.distortion)
