@@ -62,12 +62,14 @@ BAD_CAMERAS = [
 
 
 @pytest.mark.parametrize("changes, expected", BAD_CAMERAS, ids=[e for _, e in BAD_CAMERAS])
-@pytest.mark.parametrize("command", ["undistort", "measure"])
+@pytest.mark.parametrize("command", ["undistort", "measure", "score", "score --truth"])
 def test_bad_camera_json(work, capsys, command, changes, expected):
     camera_json(work / "bad.json", **changes)
     before = snapshot(work)
-    argv = (["undistort", "a.png", "--camera", "bad.json", "--out", "u", "--quiet"] if command == "undistort" else
-            ["measure", "--camera", "bad.json", "--pixels", "30,20", "--json", "m.json"])
+    argv = {"undistort": ["undistort", "a.png", "--camera", "bad.json", "--out", "u", "--quiet"],
+            "measure": ["measure", "--camera", "bad.json", "--pixels", "30,20", "--json", "m.json"],
+            "score": ["score", "bad.json", "--truth", "camera.json", "--out", "s"],
+            "score --truth": ["score", "camera.json", "--truth", "bad.json", "--out", "s"]}[command]
     refused(argv, capsys, expected)
     assert snapshot(work) == before
 
