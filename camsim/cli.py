@@ -5,7 +5,7 @@
         | calibrate coverage CONFIG
     camsim study dof | exposure | dolly CONFIG
     camsim sweep SWEEP
-    camsim undistort IMAGES... | measure | lens LENS | score ESTIMATE --truth RUN
+    camsim undistort IMAGES... | measure | lens LENS | score ESTIMATE --truth RUN | dataset SOURCE
     camsim cache info | clear
 
 Every refusal is one line on stderr, ``camsim: error: ...``, with exit status 2 (bad input, bad arguments, an
@@ -46,6 +46,7 @@ COMMANDS = (
     (("undistort",), "camsim.commands.undistort", "undistort (and rectify) images with a camera model"),
     (("lens",), "camsim.commands.lens", "a real lens prescription: first-order data, distortion, illumination, spots"),
     (("score",), "camsim.commands.score", "score a camera estimate (any calibrator's file) against a run's truth"),
+    (("dataset",), "camsim.commands.dataset", "a run's views as Kalibr, mrcal, COLMAP or OpenCV input, with the truth"),
     (("measure",), "camsim.commands.measure", "pixels -> 3D points on a known plane, and distances"),
     (("sweep",), "camsim.commands.sweep", "sweep config keys (axes): one run per cell, one table; Dask, resumable"),
     (("cache", "info"), "camsim.commands.cache", "the render cache: folder, entries, size and limit"),
