@@ -38,6 +38,8 @@ COMMANDS = (
     (("calibrate", "colour"), "camsim.commands.calibrate_colour", "colour calibration from a ColorChecker image"),
     (("calibrate", "radiometric"), "camsim.commands.calibrate_radiometric",
      "EMVA 1288 radiometric calibration from rendered flat fields"),
+    (("calibrate", "rolling-shutter"), "camsim.commands.calibrate_rolling_shutter",
+     "the line delay of a rolling shutter from a run's frames of one steady motion"),
     (("calibrate", "coverage"), "camsim.commands.calibrate_coverage",
      "Monte Carlo check of the reported calibration uncertainty over N noise realisations"),
     (("study", "dof"), "camsim.commands.study", "depth-of-field sweep: f-number x focus distance"),
@@ -53,7 +55,7 @@ COMMANDS = (
     (("cache", "clear"), "camsim.commands.cache", "remove the render cache's entries"),
 )
 ALIASES = {("calibrate", "colour"): ["color"]}
-GROUPS = {"calibrate": "calibrate a camera: geometric (the default), colour, radiometric; coverage",
+GROUPS = {"calibrate": "calibrate a camera: geometric (the default), colour, radiometric, rolling-shutter; coverage",
           "study": "parameter sweeps with tables and plots",
           "cache": "the render cache (renders reused by content): info, clear"}
 

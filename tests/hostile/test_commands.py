@@ -318,3 +318,10 @@ def test_top_help_lists_every_command_and_version(capsys):
     assert all(w in out for w in ("geometric", "colour", "radiometric"))
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.startswith("camsim ")
+
+
+def test_rolling_shutter_bad_input(work, capsys):
+    refused(["calibrate", "rolling-shutter", work, "--frame-period-s", "0.05"], capsys,
+            "not a run folder with calibration/corners.json and exposure.json")
+    refused(["calibrate", "rolling-shutter", work, "--frame-period-s", "0"], capsys, "must be a positive number")
+    refused(["calibrate", "rolling-shutter", work, "--frame-period-s", "nan"], capsys, "must be a positive number")
