@@ -1,7 +1,7 @@
 """The rolling-shutter line delay (calibrate.rolling_shutter) from camsim's own renders: six frames of the board
-while the camera slides sideways at 0.4 m/s 0.8 m in front of it (frames 50 ms apart, rows 30 us apart: 7.8 px of
-skew over the frame, 1 ms exposure), rendered with the rolling shutter, the corners detected by the run; the estimate against the configured line time, within
-3 of its std (Kalibr's synthetic check: 33.97 against 34 us)."""
+while the camera slides sideways at 0.4 m/s 0.8 m in front of it (frames 50 ms apart, rows 30 us apart: 7.8 px
+of skew over the frame, 1 ms exposure), rendered with the rolling shutter, the corners detected by the run; the
+estimate against the configured line time, within 3 of its std (Kalibr's synthetic check: 33.97 against 34 us)."""
 from __future__ import annotations
 
 import json
