@@ -182,19 +182,20 @@ def score_file(estimate_path, truth_path, camera: str | None = None) -> dict:
 
 
 def _score_rig(estimates: list[Estimate], rig: Path, where: str) -> dict:
-    from camsim.calibrate.estimate import read_all as read
-
     truth_chain = rig / "truth" / "camchain.yaml"
-    names = json.loads((rig / "rig.json").read_text())["solve"]["cameras"]
+    try:
+        names = [str(n) for n in json.loads((rig / "rig.json").read_text())["solve"]["cameras"]]
+    except (ValueError, KeyError, TypeError):
+        raise ValueError(f"{rig / 'rig.json'}: not a camsim rig.json (solve.cameras lists the rig's cameras)") from None
     if len(estimates) != len(names):
         raise ValueError(f"{where}: {len(estimates)} cameras, but the rig {rig} has {len(names)} "
                          f"({', '.join(names)})")
-    truths = read(truth_chain) if truth_chain.is_file() else None
+    truths = read_all(truth_chain) if truth_chain.is_file() else None
     cameras, extrinsics = [], []
     for k, (est, name) in enumerate(zip(estimates, names)):
         est.name = name
         cameras.append(score(est, load_truth(rig / name)))
-        if k and truths is not None:
+        if k and truths is not None and len(truths) == len(names) and truths[k].T_cn_cnm1 is not None:
             if est.T_cn_cnm1 is None:
                 raise ValueError(f"{where}: camera {k} has no T_cn_cnm1 (a rig's camchain gives every camera after "
                                  "the first its pose from the one before)")
