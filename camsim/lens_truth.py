@@ -165,6 +165,8 @@ def write(truth_dir: Path, cam: FittedRadialLens, channels=None) -> dict:
     w, h = cam.resolution
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     maps = {"ray": cam.radial_profile(), "centroid": cam.centroid_profile()}
+    if getattr(cam, "prescription", None) is not None:   # a real lens's chief rays depend on the distance
+        maps["infinity.ray"] = cam.radial_profile(at_infinity=True)
     if channels and cam.dispersive:
         for name, (chief, centroid) in channel_profiles(cam, channels).items():
             maps[f"{name}.ray"], maps[f"{name}.centroid"] = chief, centroid
@@ -173,8 +175,11 @@ def write(truth_dir: Path, cam: FittedRadialLens, channels=None) -> dict:
                                                      focus=cam.focus_distance_m),
               "truthCentroid": "centroid.*: the centroid of the blur, where the rays that reach the pixel centre "
                                "come from on that plane, weighted by their share of its irradiance",
+              "truthInfinity": "infinity.ray.*: the chief ray of an object at infinity (its direction)"
+                               if "infinity.ray" in maps else "the lens's rays do not depend on the distance",
               "truthChannels": ("C.ray.*, C.centroid.*: the same for sensor channel C, the channel's signal-weighted "
-                                f"mean over wavelengths {CHANNEL_STEP_NM:g} nm apart") if len(maps) > 2 else
+                                f"mean over wavelengths {CHANNEL_STEP_NM:g} nm apart") if any(
+                                    "." in k and not k.startswith("infinity") for k in maps) else
                                "the lens does not disperse: every channel's map is the design wavelength's",
               "cameraFrame": "OpenCV camera frame: x right, y down, z forward; origin " + cam.origin_description,
               "units": "*.X = X / Z, *.Y = Y / Z (normalised image coordinates, dimensionless)"}

@@ -39,11 +39,13 @@ class Truth:
     model: CameraModel
     where: str
     ray_map: tuple[np.ndarray, np.ndarray] | None = None
+    ray_map_infinity: tuple[np.ndarray, np.ndarray] | None = None   # a real lens's chief rays from infinity
 
-    def rays(self, u, v) -> np.ndarray:
+    def rays(self, u, v, at_infinity: bool = False) -> np.ndarray:
         """(N, 3) camera-frame rays (x, y, 1) of integer pixels (u, v); NaN rows where the truth has none."""
-        if self.ray_map is not None:
-            x, y = (m[v, u].astype(np.float64) for m in self.ray_map)
+        maps = self.ray_map_infinity if at_infinity else self.ray_map
+        if maps is not None:
+            x, y = (m[v, u].astype(np.float64) for m in maps)
         else:
             xy = self.model.unproject(np.stack([u, v], 1).astype(np.float64))
             x, y = xy[:, 0], xy[:, 1]
@@ -72,9 +74,12 @@ def load_truth(path) -> Truth:
         with OpenEXR.File(str(ray_map_path)) as f:
             ch = f.channels()
             ray_map = (np.asarray(ch["ray.X"].pixels), np.asarray(ch["ray.Y"].pixels))
+            infinity = (np.asarray(ch["infinity.ray.X"].pixels), np.asarray(ch["infinity.ray.Y"].pixels)) \
+                if "infinity.ray.X" in ch else None
         if ray_map[0].shape != (model.image_size[1], model.image_size[0]):
             raise ValueError(f"{ray_map_path}: {ray_map[0].shape[1]}x{ray_map[0].shape[0]} px, not the truth's "
                              f"{model.image_size[0]}x{model.image_size[1]}")
+        return Truth(model, str(camera_json), ray_map, infinity)
     return Truth(model, str(camera_json), ray_map)
 
 
@@ -126,12 +131,16 @@ def score(est: Estimate, truth: Truth) -> dict:
         raise ValueError(f"the estimate's image size {est.image_size[0]}x{est.image_size[1]} differs from the "
                          f"truth's {truth.model.image_size[0]}x{truth.model.image_size[1]} ({truth.where})")
     u, v, shape = _grid(truth.model.image_size)
-    rays = truth.rays(u, v)
-    ahead = np.all(np.isfinite(rays), axis=1)
-    uv = np.full((len(u), 2), np.nan)
-    with np.errstate(all="ignore"):
-        uv[ahead] = est.project_camera(rays[ahead])
-    d = uv - np.stack([u, v], 1)
+
+    def errors(at_infinity: bool = False):
+        rays = truth.rays(u, v, at_infinity)
+        ahead = np.all(np.isfinite(rays), axis=1)
+        uv = np.full((len(u), 2), np.nan)
+        with np.errstate(all="ignore"):
+            uv[ahead] = est.project_camera(rays[ahead])
+        return uv - np.stack([u, v], 1)
+
+    d = errors()
     err = np.hypot(d[:, 0], d[:, 1])
     rows, note = _parameter_rows(est, truth.model)
     out = {"estimate": {"source": est.source, "name": est.name, "model": est.model.name},
@@ -142,6 +151,10 @@ def score(est: Estimate, truth: Truth) -> dict:
            "parameters": rows, "note": note,
            "map": {"u": u.tolist(), "v": v.tolist(), "du": d[:, 0].tolist(), "dv": d[:, 1].tolist(),
                    "shape": list(shape)}}
+    if truth.ray_map_infinity is not None:   # a real lens: the same camera ray from infinity differs
+        di = errors(at_infinity=True)
+        out["projection_error"]["same_camera_ray_from_infinity"] = _figures(np.hypot(di[:, 0], di[:, 1]), u, v,
+                                                                            truth.model.image_size)
     shared = [n for n in est.names if n in {view.name for view in truth.model.views}]
     if shared and truth.ray_map is None:
         pixels = np.stack([u, v], 1).astype(np.float64)

@@ -101,6 +101,7 @@ def fit_radial(t, r_px, weight, terms: int):
     return (c[0], *(c[1:] / c[0]))
 
 
+FAR_M = 1e9   # "infinity" for the chief-ray map: x = rho / Z is the direction's tangent to 1e-16
 BROWN_GOOD_PX = 0.05   # the truth keeps OpenCV's radial model unless it leaves more than this and K-B fits better
 
 
@@ -218,13 +219,14 @@ class RealLensCamera(FittedRadialLens, ThinLensCamera):
                              f"sensor; use a smaller camera.resolution or pixel pitch, or a longer focal length")
         return fit_radial_truth(self, r, x, "the real chief rays at the focus distance")
 
-    def radial_profile(self, samples: int = 600, wavelength_nm: float | None = None):
-        """(film radii r, m, and the normalised radius x(r) of the chief ray at the focus distance), at
-        ``wavelength_nm`` (default the design wavelength)."""
+    def radial_profile(self, samples: int = 600, wavelength_nm: float | None = None, at_infinity: bool = False):
+        """(film radii r, m, and the normalised radius x(r) of the chief ray at the focus distance, or with
+        ``at_infinity`` of an object at infinity: its direction's tangent), at ``wavelength_nm`` (default the
+        design wavelength)."""
         r = np.linspace(0.0, self.film_radius_m(), samples)
         x = np.zeros_like(r)
-        x[1:], alive = chief_ray_map(self.prescription, r[1:], self.focus_distance_m - self.film_distance_m,
-                                     wavelength_nm or DESIGN_WAVELENGTH_NM)
+        distance = FAR_M if at_infinity else self.focus_distance_m - self.film_distance_m
+        x[1:], alive = chief_ray_map(self.prescription, r[1:], distance, wavelength_nm or DESIGN_WAVELENGTH_NM)
         if not alive.all():
             raise ValueError("camera.lens: a chief ray does not reach the film inside the image")
         return r, x

@@ -65,14 +65,20 @@ def test_real_lens_run_truth_is_the_fit_and_the_calibration_recovers_it(tmp_path
 
     with OpenEXR.File(str(out / "truth" / "ray_map.exr")) as f:
         x, y = (f.channels()[c].pixels for c in ("ray.X", "ray.Y"))
-        assert sorted(f.channels()) == ["centroid.X", "centroid.Y", "ray.X", "ray.Y"]   # no dispersion: no channels
+        # no dispersion: no channels; a real lens: its chief rays from infinity beside those at the focus distance
+        assert sorted(f.channels()) == ["centroid.X", "centroid.Y", "infinity.ray.X", "infinity.ray.Y", "ray.X",
+                                        "ray.Y"]
         assert "does not disperse" in f.header()["truthChannels"]
+        xi = f.channels()["infinity.ray.X"].pixels
     from camsim import lens_truth
 
     u, v = np.array([0, 160, 319, 37]), np.array([0, 120, 239, 201])
     xe, ye = lens_truth.ray_map(lens, u, v)
     np.testing.assert_allclose(x[v, u], xe, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(y[v, u], ye, rtol=1e-6, atol=1e-9)
+    xi_e, _ = lens_truth.ray_map(lens, u, v, lens.radial_profile(at_infinity=True))
+    np.testing.assert_allclose(xi[v, u], xi_e, rtol=1e-6, atol=1e-9)
+    assert np.abs(xi[v, u] - x[v, u]).max() > 1e-6   # the wide angle's pupil moves: the two maps differ
 
 
 def test_a_fisheye_lens_needs_a_fisheye_or_rational_model():

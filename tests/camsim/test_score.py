@@ -70,20 +70,24 @@ def test_the_truth_itself_scores_zero_through_the_same_ray_and_the_board_frames(
 
 def test_a_real_lens_truth_is_its_ray_map(tmp_path):
     """With truth/ray_map.exr beside camera.json the rays come from the map: a map 0.1 % wider than the camera.json
-    model gives an estimate equal to that model an error of 0.1 % of each pixel's distance from the centre."""
+    model gives an estimate equal to that model an error of 0.1 % of each pixel's distance from the centre, and
+    its map from infinity (a real lens's), 0.2 % wider, twice that."""
     import OpenEXR
 
     truth = CameraModel(SIZE, K, np.zeros(5))
     run = _run(tmp_path, truth)
     v, u = np.mgrid[0:SIZE[1], 0:SIZE[0]].astype(np.float64)
     x, y = (u - 319.5) / 1000 * 1.001, (v - 239.5) / 1000 * 1.001
-    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION}, {"ray.X": x.astype(np.float32),
-                                                           "ray.Y": y.astype(np.float32)}).write(
-        str(run / "truth" / "ray_map.exr"))
+    OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION}, {
+        "ray.X": x.astype(np.float32), "ray.Y": y.astype(np.float32),
+        "infinity.ray.X": (x * 1.002 / 1.001).astype(np.float32),       # from infinity: 0.2 % wider
+        "infinity.ray.Y": (y * 1.002 / 1.001).astype(np.float32)}).write(str(run / "truth" / "ray_map.exr"))
     (cam,) = score.score_file(run / "truth" / "camera.json", run)["cameras"]
     gu, gv = _grid_pixels()
     expected = 1e-3 * np.hypot(gu - 319.5, gv - 239.5)
-    assert cam["projection_error"]["same_camera_ray"]["max_px"] == pytest.approx(expected.max(), rel=1e-4)
+    errs = cam["projection_error"]
+    assert errs["same_camera_ray"]["max_px"] == pytest.approx(expected.max(), rel=1e-4)
+    assert errs["same_camera_ray_from_infinity"]["max_px"] == pytest.approx(2 * expected.max(), rel=1e-4)
     assert "ray map" in cam["truth_rays"]
 
 
