@@ -15,7 +15,6 @@ read camera by camera (``read_all``).
 """
 from __future__ import annotations
 
-import json
 import math
 import re
 from dataclasses import dataclass, field
@@ -181,12 +180,16 @@ def _camsim(path: Path, where: str) -> Estimate:
     std = {}
     geometric = path.with_name("geometric.json")
     if geometric.is_file():   # camsim's own calibration: its full model (rational, thin prism) and its std
-        g = json.loads(geometric.read_text())
-        if np.allclose(np.asarray(g.get("K"), np.float64), model.K, rtol=0, atol=1e-9):
-            spec = models.get(g["model"])
-            named = dict(zip(g["coefficient_names"], g["coefficients"]))
-            coefficients = np.asarray([named.get(n, 0.0) for n in spec.coefficients], np.float64)
-            std = {k: float(v) for k, v in g.get("std", {}).items()}
+        try:
+            g = jsonio.loads(geometric.read_text())
+            if np.allclose(np.asarray(g.get("K"), np.float64), model.K, rtol=0, atol=1e-9):
+                spec = models.get(g["model"])
+                named = dict(zip(g["coefficient_names"], g["coefficients"]))
+                coefficients = np.asarray([named.get(n, 0.0) for n in spec.coefficients], np.float64)
+                std = {k: float(v) for k, v in g.get("std", {}).items()}
+        except (ValueError, KeyError, TypeError, AttributeError):
+            raise ValueError(f"{geometric}: beside {path.name} but not camsim's geometric.json (its model, "
+                             "coefficients and std)") from None
     return Estimate(model.K, spec, coefficients, model.image_size, "camsim camera.json", views=list(model.views),
                     std=std)
 

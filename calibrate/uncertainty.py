@@ -131,7 +131,7 @@ def actual_error(result, truth: CameraModel, pixels: np.ndarray, distance_m: flo
     return result.project_camera(p) - np.asarray(pixels, dtype=np.float64)
 
 
-def _figures(values: np.ndarray, centre_value: float, corner_values: np.ndarray) -> dict:
+def map_figures(values: np.ndarray, centre_value: float, corner_values: np.ndarray) -> dict:
     """Centre, mean, RMS, worst corner and max of a map, over its finite values (a fisheye's pixels past 90
     degrees have no ray (x, y, 1)); NaN where none is finite."""
     v, c = values[np.isfinite(values)], corner_values[np.isfinite(corner_values)]
@@ -158,14 +158,14 @@ def summary(result, truth: CameraModel | None = None, n_x: int = 32) -> dict:
         with np.errstate(invalid="ignore"):
             s = np.sqrt(np.trace(projection_covariance(result, every, dist, poses), axis1=1, axis2=2))
         out["maps"][f"predicted_{key}"] = s[:G].reshape(shape)
-        out["predicted"][key] = _figures(s[:G], s[G], s[G + 1:])
+        out["predicted"][key] = map_figures(s[:G], s[G], s[G + 1:])
     if truth is not None:
         for key, (dist, poses) in cases.items():
             e = np.linalg.norm(actual_error(result, truth, every, dist, frames=poses), axis=1)
             if not np.any(np.isfinite(e)):   # no view shared with the truth
                 continue
             out["maps"][f"actual_{key}"] = e[:G].reshape(shape)
-            out["actual"][key] = _figures(e[:G], e[G], e[G + 1:])
+            out["actual"][key] = map_figures(e[:G], e[G], e[G + 1:])
             pred = out["predicted"][key]["rms_px"]
             out["ratio"][key] = out["actual"][key]["rms_px"] / pred if pred > 0 else float("nan")
     return out

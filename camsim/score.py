@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from camsim.calibrate import uncertainty
+from camsim.calibrate import stereo, uncertainty
 from camsim.calibrate.camera_model import CameraModel
 from camsim.calibrate.estimate import Estimate, read_all
 
@@ -91,15 +91,14 @@ def _grid(size) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
 
 
 def _figures(err: np.ndarray, u, v, size) -> dict:
-    """RMS, mean, worst, centre and worst-corner values of the error magnitudes (finite ones)."""
+    """``uncertainty.map_figures`` of the error magnitudes (centre and corners: the finite grid points nearest
+    them) and how many points have a ray."""
     w, h = size
     ok = np.isfinite(err)
     e, uu, vv = err[ok], u[ok], v[ok]
     centre = int(np.argmin((uu - (w - 1) / 2) ** 2 + (vv - (h - 1) / 2) ** 2))
     corners = [int(np.argmin((uu - cu) ** 2 + (vv - cv) ** 2)) for cu in (0, w - 1) for cv in (0, h - 1)]
-    return {"rms_px": float(np.sqrt(np.mean(e ** 2))), "mean_px": float(e.mean()), "max_px": float(e.max()),
-            "centre_px": float(e[centre]), "worst_corner_px": float(max(e[c] for c in corners)),
-            "points": int(ok.sum())}
+    return {**uncertainty.map_figures(e, e[centre], e[corners]), "points": int(ok.sum())}
 
 
 def _parameter_rows(est: Estimate, truth: CameraModel) -> tuple[list[dict], str | None]:
@@ -169,8 +168,7 @@ def score(est: Estimate, truth: Truth) -> dict:
 
 def _pose_error(est_T: np.ndarray, truth_T: np.ndarray) -> dict:
     R_e, t_e, R_t, t_t = est_T[:3, :3], est_T[:3, 3], truth_T[:3, :3], truth_T[:3, 3]
-    cos = np.clip((np.trace(R_e @ R_t.T) - 1) / 2, -1.0, 1.0)
-    return {"rotation_error_deg": float(np.degrees(np.arccos(cos))),
+    return {"rotation_error_deg": stereo.rotation_angle_deg(R_e, R_t),
             "translation_error_mm": float(np.linalg.norm(t_e - t_t) * 1e3),
             "baseline_error_mm": float((np.linalg.norm(t_e) - np.linalg.norm(t_t)) * 1e3),
             "baseline_truth_mm": float(np.linalg.norm(t_t) * 1e3)}

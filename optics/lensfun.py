@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .real_lens import FittedRadialLens, film_radius_m, fit_radial_truth
+from .real_lens import FittedRadialLens, fit_radial_truth
 from .thin_lens import ThinLensCamera
 
 FULL_FRAME_HALF_DIAGONAL_M = math.hypot(36.0, 24.0) / 2 * 1e-3
@@ -156,14 +156,19 @@ def lagrange_weights(wavelength_nm):
             (lam - lb) * (lam - lg) / ((lr - lb) * (lr - lg)))
 
 
-def tca_coefficients(profile: LensfunProfile, wavelength_nm):
-    """(v, c, b) of the image at ``wavelength_nm`` against the green one: the parabola in wavelength through blue
-    (lensfun's blue terms at TCA_WAVELENGTHS_NM[0]), green (1, 0, 0) and red, the wavelength held to the blue..red
-    span (numpy)."""
+def tca_blend(wavelength_nm, blue, red, clip):
+    """(v, c, b) of the image at ``wavelength_nm`` against the green one: the parabola in wavelength through
+    ``blue`` (at TCA_WAVELENGTHS_NM[0]), green (1, 0, 0) and ``red``, the wavelength held to the blue..red span by
+    ``clip`` (np.clip or dr.clip: numpy and the kernel share it)."""
     lb, _, lr = TCA_WAVELENGTHS_NM
-    w = lagrange_weights(np.clip(np.asarray(wavelength_nm, np.float64), lb, lr))
-    return tuple(w[0] * b + w[1] * g + w[2] * r
-                 for b, g, r in zip(profile.tca_channel("B"), (1.0, 0.0, 0.0), profile.tca_channel("R")))
+    w = lagrange_weights(clip(wavelength_nm, lb, lr))
+    return tuple(w[0] * b + w[1] * g + w[2] * r for b, g, r in zip(blue, (1.0, 0.0, 0.0), red))
+
+
+def tca_coefficients(profile: LensfunProfile, wavelength_nm):
+    """``tca_blend`` of the profile's blue and red terms (numpy)."""
+    return tca_blend(np.asarray(wavelength_nm, np.float64), profile.tca_channel("B"), profile.tca_channel("R"),
+                     np.clip)
 
 
 def relative_illumination(r_v, k):
@@ -222,11 +227,6 @@ def _aspect_ratio(lensfunpy, maker: str, model: str, crop: float) -> float:
                     return max(a, b) / min(a, b)
                 return float(text)
     return 1.5
-
-
-def lens_names() -> list[str]:
-    _, db = _database()
-    return sorted({lens.model for lens in db.lenses})
 
 
 @functools.lru_cache(maxsize=64)
@@ -305,7 +305,7 @@ class LensfunCamera(FittedRadialLens, ThinLensCamera):
         object.__setattr__(self, "profile", lookup(
             self.lensfun, self.lensfun_maker, self.focal_length_m * 1e3, self.f_number, self.focus_distance_m,
             crop_factor_for_lensfun(px, self.resolution)))
-        r_max = film_radius_m(self)
+        r_max = self.corner_radius_m()
         for what, c in (("distortion", self.profile.coefficients()),
                         *((f"TCA ({ch})", self.profile.tca_channel(ch) + (0.0, 0.0)) for ch in "RB")):
             problem = monotone_error(c, r_max / self.profile.unit_m)

@@ -44,6 +44,7 @@ import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -112,6 +113,23 @@ def _catalogue_glass(name: str, catalogue: str):
         return gf.create_glass(name, catalogue)
 
 
+NUMPY_OPS = SimpleNamespace(sqrt=lambda v: np.sqrt(np.maximum(v, 0.0)), where=np.where)
+
+
+def asphere_sag(r2, c, k, coefficients, ops):
+    """(z, dz/d(r^2), 1 - (1 + k) c^2 r^2: the conic's domain where >= 0) of the even asphere
+    z = c r^2 / (1 + sqrt(1 - (1 + k) c^2 r^2)) + sum_i A_2i r^2i at r^2; arithmetic, ``ops.sqrt`` (clamped at 0)
+    and ``ops.where`` only, so numpy and Dr.Jit share it. dz/d(r^2) = c / (2 sqrt(...)) + sum_i i A_2i r^2(i-1)."""
+    domain = 1.0 - (1.0 + k) * c * c * r2
+    q = ops.sqrt(domain)
+    z, slope, power = c * r2 / (1.0 + q), 0.5 * c / ops.where(q > 0.0, q, 1.0), 1.0
+    for j, a in enumerate(coefficients):   # A_2(j+1) r^2(j+1), d/d(r^2) = (j + 1) A r^2j
+        slope = slope + (j + 1) * a * power
+        power = power * r2
+        z = z + a * power
+    return z, slope, domain
+
+
 @dataclass(frozen=True)
 class Surface:
     """One refracting surface (or the stop). Lengths in metres; ``radius_m`` inf for a plane."""
@@ -140,12 +158,10 @@ class Surface:
         return self.curvature + 2.0 * (self.aspheric_m[0] if self.aspheric_m else 0.0)
 
     def sag_m(self, r):
-        """z(r) of the surface at radius r from the axis (NaN where a conic has no surface)."""
+        """z(r) of the surface at radius r from the axis (``asphere_sag``; inside the clear aperture, which
+        ``_check`` keeps within a conic's domain)."""
         r2 = np.asarray(r, np.float64) ** 2
-        c, k = self.curvature, self.conic
-        with np.errstate(invalid="ignore"):
-            z = c * r2 / (1.0 + np.sqrt(1.0 - (1.0 + k) * c * c * r2))
-        return z + sum(a * r2 ** (i + 1) for i, a in enumerate(self.aspheric_m))
+        return asphere_sag(r2, self.curvature, self.conic, self.aspheric_m, NUMPY_OPS)[0]
 
     def index(self, wavelength_nm) -> np.ndarray:
         lam = np.asarray(wavelength_nm, dtype=np.float64)

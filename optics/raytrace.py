@@ -24,13 +24,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from types import SimpleNamespace
 
 import numpy as np
 
-from .prescription import DESIGN_WAVELENGTH_NM, Prescription
-
-NUMPY = SimpleNamespace(sqrt=lambda v: np.sqrt(np.maximum(v, 0.0)), where=np.where)
+from .prescription import DESIGN_WAVELENGTH_NM, NUMPY_OPS as NUMPY, Prescription, asphere_sag
 
 
 ASPHERE_NEWTON_STEPS = 8   # from the base sphere's hit (tests/optics/test_prescription_asphere.py: < 1e-12 m)
@@ -128,28 +125,17 @@ def _trace(geom, origin, direction, indices, alive, backward, ops):
     return (ox, oy, oz), (dx, dy, dz), alive
 
 
-def _sag(r2, c, k, coefficients, ops):
-    """(z, dz/d(r^2), the conic's root sqrt(1 - (1 + k) c^2 r^2)) of an even asphere at r^2 (arithmetic only)."""
-    q = ops.sqrt(1.0 - (1.0 + k) * c * c * r2)
-    z, slope, power = c * r2 / (1.0 + q), 0.5 * c / ops.where(q > 0.0, q, 1.0), 1.0
-    for j, a in enumerate(coefficients):   # A_2(j+1) r^2(j+1), d/d(r^2) = (j + 1) A r^2j
-        slope = slope + (j + 1) * a * power
-        power = power * r2
-        z = z + a * power
-    return z, slope, 1.0 - (1.0 + k) * c * c * r2
-
-
 def _asphere_hit(p, d, t, c, k, coefficients, ops):
     """Newton's method on F(t) = p_z + t d_z - z(r^2(t)) from ``t``, ASPHERE_NEWTON_STEPS steps: the hit point
     (relative to the vertex), t, dz/d(r^2) there, and whether it converged inside the conic's domain."""
     (px, py, pz), (dx, dy, dz) = p, d
     for _ in range(ASPHERE_NEWTON_STEPS):
         x, y = px + t * dx, py + t * dy
-        z, slope, _ = _sag(x * x + y * y, c, k, coefficients, ops)
+        z, slope, _ = asphere_sag(x * x + y * y, c, k, coefficients, ops)
         f = pz + t * dz - z
         t = t - f / (dz - 2.0 * slope * (x * dx + y * dy))
     x, y = px + t * dx, py + t * dy
-    z, slope, domain = _sag(x * x + y * y, c, k, coefficients, ops)
+    z, slope, domain = asphere_sag(x * x + y * y, c, k, coefficients, ops)
     f = pz + t * dz - z
     return (x, y, pz + t * dz), t, slope, (domain >= 0.0) & (f * f <= ASPHERE_TOLERANCE_M * ASPHERE_TOLERANCE_M)
 

@@ -105,17 +105,12 @@ FAR_M = 1e9   # "infinity" for the chief-ray map: x = rho / Z is the direction's
 BROWN_GOOD_PX = 0.05   # the truth keeps OpenCV's radial model unless it leaves more than this and K-B fits better
 
 
-def film_radius_m(cam: ThinLensCamera) -> float:
-    """The largest distance of a pixel's corner from the optical axis."""
-    return cam.corner_radius_m()
-
-
 def fit_radial_truth(cam: ThinLensCamera, r, x, what: str, fisheye: bool = True) -> dict:
     """The truth's K and distortion: OpenCV's radial model (k1 k2 k3) fitted to the radial map film radius r (m)
     -> normalised radius x, weighted by how often each radius occurs among the pixels, or (``fisheye``) Kannala-
     Brandt where that leaves more than BROWN_GOOD_PX and K-B fits better; labelled as a fit of ``what``, with its
     residual."""
-    r_max = film_radius_m(cam)
+    r_max = cam.corner_radius_m()
     w, h = cam.resolution
     cx, cy = cam.principal_point_px
     v, u = np.mgrid[0:h:max(1, h // 200), 0:w:max(1, w // 200)]
@@ -159,7 +154,8 @@ class FittedRadialLens:
         return np.array([[f / self.pixel_pitch_m[0], 0.0, cx], [0.0, f / self.pixel_pitch_m[1], cy], [0, 0, 1.0]])
 
     def film_radius_m(self) -> float:
-        return film_radius_m(self)
+        """The largest distance of a pixel's corner from the optical axis (``corner_radius_m``)."""
+        return self.corner_radius_m()
 
     def ray_map(self, u, v, profile=None):
         """Normalised (x, y) of the ray imaged at pixels (u, v) (OpenCV pixel coordinates): the radial profile

@@ -230,10 +230,7 @@ class PhysicalCamera(mi.Sensor):
             fall_off = lensfun_math.relative_illumination(dr.sqrt(dr.square(xd) + dr.square(yd)), self.lf_vignetting)
         if self.lensfun_tca:
             # the hero wavelength's image against the green one: the parabola through blue, green and red
-            lb, _, lr = lensfun_math.TCA_WAVELENGTHS_NM
-            w_b, w_g, w_r = lensfun_math.lagrange_weights(dr.clip(wavelengths[0], lb, lr))
-            blue, red = self.lf_tca
-            c = [w_b * b + w_g * g + w_r * r for b, g, r in zip(blue, (1.0, 0.0, 0.0), red)] + [0.0, 0.0]
+            c = lensfun_math.tca_blend(wavelengths[0], *self.lf_tca, dr.clip) + (0.0, 0.0)
             xd, yd, area = self._lensfun_inverse(xd, yd, c)
         if self.lensfun_distortion:
             xd, yd, det_j = self._lensfun_inverse(xd, yd, self.lf_distortion)

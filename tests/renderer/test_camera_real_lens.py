@@ -143,6 +143,15 @@ def test_a_small_stop_renders_the_paraxial_irradiance(mi):
     assert abs(centre.mean() - expected) < 4 * sem + 3e-3 * expected, (centre.mean(), expected)
 
 
+def _facing_sensor(mi, cam):
+    """The plugin for ``cam`` at the origin looking along +z (camera frame = world frame), its pose, and the
+    distance of the focus plane from the camera's origin."""
+    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
+    wl = spectra.wavelength_grid()
+    sensor = render.make_sensor(mi, cam, R, t, [(wl, np.ones_like(wl))], spp=4)
+    return sensor, (R, t), cam.focus_distance_m - cam.film_distance_m
+
+
 def _pixel_rays_at_plane(mi, sensor, size, pose_, pixel, n, z, rng):
     """The plugin's ``n`` rays of one pixel centre (random wavelengths and pupil samples): where each crosses the
     plane z (OpenCV camera frame) as (x/z, y/z), and its weight summed over the wavelength lanes."""
@@ -168,12 +177,9 @@ def test_plugin_rays_meet_the_ray_map_at_the_focus_plane(mi):
     from camsim import lens_truth
 
     cam = _camera(name="wide_22mm", f=0.022, n=8.0, s=1.0, resolution=(300, 200), pitch=40e-6)
-    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
-    wl = spectra.wavelength_grid()
-    sensor = render.make_sensor(mi, cam, R, t, [(wl, np.ones_like(wl))], spp=4)
+    sensor, (R, t), z = _facing_sensor(mi, cam)
     w, h = cam.resolution
     rng = np.random.default_rng(0)
-    z = cam.focus_distance_m - cam.film_distance_m
     for u, v in [(20, 30), (250, 170), (150, 100), (290, 10)]:
         x, y, wgt = _pixel_rays_at_plane(mi, sensor, (w, h), (R, t), (u, v), 4000, z, rng)
         alive = wgt > 0
@@ -227,12 +233,9 @@ def test_plugin_rays_weighted_centre_is_the_blurs_centroid(mi, aspheric):
 
     cam = RealLensCamera.for_camera(ThinLensCamera(0.022, 2.8, 3.0, (PITCH, PITCH), (240, 160)),
                                     _wide_asphere() if aspheric else lenses.read("wide_22mm"))
-    R, t = pose.look_at((0, 0, 0), (0, 0, 1))
-    wl = spectra.wavelength_grid()
-    sensor = render.make_sensor(mi, cam, R, t, [(wl, np.ones_like(wl))], spp=4)
+    sensor, (R, t), z = _facing_sensor(mi, cam)
     w, h = cam.resolution
     rng = np.random.default_rng(2)
-    z = cam.focus_distance_m - cam.film_distance_m
     u, v = 228, 150
     x, y, wgt = _pixel_rays_at_plane(mi, sensor, (w, h), (R, t), (u, v), 20000, z, rng)
     x, y = np.where(wgt > 0, x, 0.0), np.where(wgt > 0, y, 0.0)
