@@ -37,7 +37,7 @@ from __future__ import annotations
 import difflib
 import functools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -289,6 +289,9 @@ class LensfunCamera(FittedRadialLens, ThinLensCamera):
 
     lensfun: str | None = None
     lensfun_maker: str | None = None
+    # derived in __post_init__, but a field: the render-cache key (camsim.keys) holds the calibration itself, so a
+    # new lensfun database re-renders
+    profile: LensfunProfile | None = field(default=None, init=False)
 
     def __post_init__(self):
         if self.lensfun is None:

@@ -404,3 +404,23 @@ def test_resume_runs_again_the_cells_whose_files_changed(tmp_path, capsys, monke
     assert "2 of 2 cells to run" in again.err and "interrupted sweep" not in again.out
     assert "2 finished cells of the interrupted command had other inputs" in again.err
     assert "cell_0000, cell_0001" in again.err
+
+
+def test_a_lensfun_lens_keys_its_calibration_not_only_its_name():
+    """The render key holds the lensfun calibration the kernel applies, not only the lens's name: a new lensfun
+    database must re-render."""
+    import dataclasses
+
+    import pytest
+
+    pytest.importorskip("lensfunpy")
+    from camsim import cache
+    from camsim.optics.lensfun import LensfunCamera
+    from camsim.optics.thin_lens import ThinLensCamera
+
+    cam = LensfunCamera.for_camera(ThinLensCamera(0.008, 4.0, 0.6, (7.5e-6, 7.5e-6), (640, 480)),
+                                   "Canon PowerShot SX220 HS & compatibles, with CHDK's DNG")
+    other = dataclasses.replace(cam)
+    object.__setattr__(other, "profile", dataclasses.replace(cam.profile, distortion_terms=(0.0, 0.0, 0.0)))
+    assert cache.digest(cam) == cache.digest(dataclasses.replace(cam))
+    assert cache.digest(cam) != cache.digest(other)
