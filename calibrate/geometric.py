@@ -7,7 +7,8 @@ sum_v sum_i || u_vi - pi(K, dist, R_v, t_v; X_i) ||^2 over K, the distortion mod
 sigma^2 (J^T J)^-1 from the Jacobian at the solution, column-equilibrated and fully inverted, sigma^2 = RSS /
 (2 N - n_free). They assume independent, equal corner noise and say nothing about detector bias; OpenCV's own
 stdDeviationsIntrinsics (a pseudo-inverse of the unscaled normal matrix, which drops the weakest direction) is
-kept as ``std_opencv`` for comparison only. ``model="auto"`` chooses the model by BIC (choose_model).
+kept as ``std_opencv`` for comparison only. ``model="auto"`` chooses the model by BIC, ``"auto_pinhole"`` by what
+leaving terms out could do to the pinhole (choose_model).
 
 RMS errors are per corner: sqrt(sum ||residual||^2 / N), overall and per view (OpenCV's convention).
 
@@ -16,6 +17,7 @@ RMS errors are per corner: sqrt(sum ||residual||^2 / N), overall and per view (O
 from __future__ import annotations
 
 import contextlib
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -80,6 +82,7 @@ class GeometricResult:
     covariance: Covariance | None = None
     object_points: list[np.ndarray] | None = None
     selection: list[dict] | None = None   # model: auto: every candidate's BIC, and which was chosen
+    selection_criterion: str = "bic"   # how auto chose: "bic" (auto) or "pinhole_shift" (auto_pinhole)
     dist_approximation_rms_px: float | None = None
     warnings: list[str] = field(default_factory=list)
 
@@ -214,9 +217,9 @@ def calibrate_points(object_points: list[np.ndarray], image_points: list[np.ndar
     if bad:
         raise ValueError(f"flags {bad} are not supported: choose the distortion model with model= "
                          f"({', '.join(models.MODEL_CHOICES)}); K is initialised from the homographies")
-    if model == "auto":
+    if model in models.AUTO_CHOICES:
         return choose_model(object_points, image_points, image_size, flags, fix_aspect_ratio, names, fix,
-                            pattern, square_m)
+                            pattern, square_m, criterion=models.AUTO_CHOICES[model])
     spec = models.get(model)
     fix = models.check_fix(spec, fix)
     if spec.fisheye and fix_aspect_ratio:
@@ -296,24 +299,64 @@ def bic(result: GeometricResult) -> float:
     return float(m * np.log(rss / m) + len(cov.names) * np.log(m))
 
 
+SHIFT_BOUND = 1.0   # auto keeps a smaller model when its omitted terms move no pinhole parameter by 1 of its std
+
+
+def omitted_shift(small: GeometricResult, big: GeometricResult) -> float:
+    """Bound on how far the terms that ``big`` adds to ``small`` move the pinhole parameters (fx, fy, cx, cy free
+    in both), in ``small``'s own std: max_i (|theta_s,i - theta_b,i| + sqrt(max(V_b,ii - V_s,ii, 0))) / sqrt(V_s,ii).
+    Were the extra terms 0, the difference theta_s - theta_b would have covariance V_b - V_s (Hausman [4]: the
+    smaller model efficient, both consistent), so |difference| plus one std of it bounds the bias that leaving
+    them out puts in theta_s,i. Terms that trade against a pinhole parameter (p1, p2 against cx, cy) inflate
+    V_b,ii and give a large bound even where the residuals cannot tell them from 0; terms that do not (k3 beside
+    k1, k2) give a small one unless the data move K with them.
+
+    [4] J. A. Hausman, "Specification tests in econometrics", Econometrica 46(6), 1251-1271, 1978."""
+    ns, nb = small.covariance.intrinsic_names, big.covariance.intrinsic_names
+    vs, vb = np.diag(small.covariance.intrinsics_cov), np.diag(big.covariance.intrinsics_cov)
+    worst = 0.0
+    for name in models.K_NAMES:
+        if name in ns and name in nb:
+            var_s, var_b = vs[ns.index(name)], vb[nb.index(name)]
+            if not (np.isfinite(var_s) and np.isfinite(var_b) and var_s > 0):
+                return math.inf
+            shift = abs(small.values[name] - big.values[name]) + math.sqrt(max(var_b - var_s, 0.0))
+            worst = max(worst, shift / math.sqrt(var_s))
+    return float(worst)
+
+
 def choose_model(object_points, image_points, image_size, flags: int = 0, fix_aspect_ratio: bool = False,
                  names=None, fix=(), pattern=(0, 0), square_m: float = 0.0,
-                 candidates=models.AUTO_CANDIDATES) -> GeometricResult:
-    """``model: auto``: fit every candidate (models.AUTO_CANDIDATES, the nested Brown-Conrady chain, and the fisheye
-    model when the data are wide-angle: a corner at models.AUTO_FISHEYE_MIN_ANGLE_DEG or more off axis under the
-    fisheye fit, ``max_field_angle_deg``; not with ``fix_aspect_ratio``, which cv2.fisheye cannot hold) and keep
-    the one of least BIC [3] among those whose every free parameter the data determine (no undetermined and no
-    poorly determined parameter, calibrate.covariance); ``fix`` applies to each candidate where it names a free
-    parameter.
+                 candidates=models.AUTO_CANDIDATES, criterion: str = "bic") -> GeometricResult:
+    """``model: auto`` and ``auto_pinhole``: fit every candidate (models.AUTO_CANDIDATES, the nested Brown-Conrady
+    chain, and the fisheye model when the data are wide-angle: a corner at models.AUTO_FISHEYE_MIN_ANGLE_DEG or
+    more off axis under the fisheye fit, ``max_field_angle_deg``; not with ``fix_aspect_ratio``, which cv2.fisheye
+    cannot hold) and keep, among the usable fits (every free parameter determined: no undetermined and no poorly
+    determined parameter, calibrate.covariance), ``fix`` applying to each candidate where it names a free
+    parameter:
 
-    BIC rather than held-out views: it needs no second solve per fold, and its penalty ln(2N) per parameter
-    (7.7 for 20 views of 54 corners) keeps a coefficient only when it lowers the residual sum by more than
-    about 7.7 sigma^2, far beyond what fitting noise does (a chi-square with 1 degree of freedom). A coefficient
-    that only fits noise in the middle of the image is what makes the model extrapolate badly into the corners
-    the views leave empty.
+    * ``criterion="bic"`` (``auto``): the one of least BIC [3]. Its penalty ln(2N) per parameter (7.7 for 20 views
+      of 54 corners) keeps a coefficient only when it lowers the residual sum by more than about 7.7 sigma^2, far
+      beyond what fitting noise does: a coefficient that only fits noise in the middle of the image is what makes
+      the model extrapolate badly into the corners the views leave empty.
+    * ``criterion="pinhole_shift"`` (``auto_pinhole``): walking the chain from the smallest usable fit, the first
+      whose step to the next usable one moves no pinhole parameter by SHIFT_BOUND of its own std
+      (``omitted_shift``), else the largest usable; the fisheye fit replaces it where its BIC is lower (another
+      projection, not nested). BIC drops p1, p2 whenever the residuals barely change without them, while cx, cy
+      absorb them: on a camera with p1 = -5e-4 it chose k1k2 and cy came out 6 of its std from the truth.
+
+    Measured on 30 random cameras (fx 900-1400 px, k1 -0.35..0.05, k2 -0.05..0.15, p1, p2 within 1e-3, k3 within
+    0.05; 0.05 px corner noise, 8 noise draws each): draws with a pinhole parameter beyond 3 std, BIC ->
+    pinhole_shift, 8.8 -> 1.7 % with 20 views at 0.3-0.6 m, 12.1 -> 2.1 % with 8 views, 34.2 -> 1.7 % with the board
+    only near the centre; cameras whose mean projection error exceeds 1.2x the best fixed model's 4 -> 5, 6 -> 4,
+    6 -> 4 of 30. On a lens without tangential terms the price is the other way round: p1, p2 nearly double the
+    principal point's std, and over camsim's rendered benchmark cases (benchmarks/calibrators.py, no decentering)
+    pinhole_shift's projection error is 1.1-5x BIC's where it adds p1, p2.
 
     [3] G. Schwarz, "Estimating the dimension of a model", Annals of Statistics 6(2), 461-464, 1978.
     """
+    if criterion not in models.AUTO_CHOICES.values():
+        raise ValueError(f"criterion {criterion!r}; allowed: {', '.join(models.AUTO_CHOICES.values())}")
     fix = tuple(fix or ())
     every = set().union(*(models.fixable(models.get(c)) for c in candidates))
     bad = [n for n in fix if n not in every]
@@ -339,16 +382,27 @@ def choose_model(object_points, image_points, image_size, flags: int = 0, fix_as
         table.append({"model": name, "bic": bic(fit), "rms_px": fit.rms_px, "n_free": len(fit.covariance.names),
                       "condition_number": fit.covariance.condition, "usable": usable,
                       "reason": "" if usable else "; ".join(fit.covariance.warnings())})
-    usable = [row for row in table if row["usable"]]
-    if not usable:
-        if not table:
-            raise ValueError("no distortion model could be fitted: " + "; ".join(errors))
-        usable = table   # every candidate has a weak parameter: the least BIC, with its warning
-    best = min(usable, key=lambda row: row["bic"])
+    if not table:
+        raise ValueError("no distortion model could be fitted: " + "; ".join(errors))
+    chain = [row for row in table if row["usable"] and not models.get(row["model"]).fisheye]
+    if criterion == "bic" and chain:
+        best = min([row for row in table if row["usable"]], key=lambda row: row["bic"])
+    elif chain:
+        best = chain[0]
+        for row in chain[1:]:
+            best["pinhole_shift_std"] = omitted_shift(fits[best["model"]], fits[row["model"]])
+            if best["pinhole_shift_std"] < SHIFT_BOUND:
+                break
+            best = row
+        wide = [row for row in table if row["usable"] and models.get(row["model"]).fisheye]
+        if wide and wide[0]["bic"] < best["bic"]:
+            best = wide[0]
+    else:   # every candidate has a weak parameter: the least BIC, with its warning
+        best = min([row for row in table if row["usable"]] or table, key=lambda row: row["bic"])
     for row in table:
         row["chosen"] = row is best
     chosen = fits[best["model"]]
-    chosen.selection = table
+    chosen.selection, chosen.selection_criterion = table, criterion
     return chosen
 
 

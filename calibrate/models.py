@@ -59,7 +59,10 @@ MODELS: dict[str, Model] = {m.name: m for m in (
           description="5 coefficients plus thin prism s1-s4"),
     Model("fisheye", FISHEYE_ORDER, FISHEYE_ORDER, fisheye=True, description="Kannala-Brandt k1-k4 (cv2.fisheye)"),
 )}
-MODEL_CHOICES = (*MODELS, "auto")
+# ``auto``'s ways of choosing among the candidates (geometric.choose_model): by BIC, or keeping every term whose
+# omission could move the pinhole parameters (geometric.omitted_shift)
+AUTO_CHOICES = {"auto": "bic", "auto_pinhole": "pinhole_shift"}
+MODEL_CHOICES = (*MODELS, *AUTO_CHOICES)
 # What ``auto`` chooses among: the nested Brown-Conrady chain k1k2 < k1k2p1p2 < k1k2p1p2k3 < rational. Chosen
 # explicitly only: thin_prism (its s1, s3 trade against the principal point and p1, p2: on Zhang's five images BIC
 # prefers it by 5 while it moves cx by 30 px, 6 of its sigma).

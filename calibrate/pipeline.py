@@ -78,10 +78,21 @@ def _model_line(r: GeometricResult) -> str:
     text = f"distortion model: {r.model} ({r.model_spec.description})"
     if r.selection:
         chosen = [c for c in r.selection if c.get("chosen")]
-        rest = ", ".join(f"{c['model']} {c['bic'] - chosen[0]['bic']:+.1f}" + ("" if c["usable"] else " (weak)")
-                         for c in r.selection if not c.get("chosen"))
-        text += f", chosen by calibration.model auto: least BIC among the models whose parameters the data " \
-                f"determine (BIC relative to it: {rest})"
+        if r.selection_criterion == "bic":
+            rest = ", ".join(f"{c['model']} {c['bic'] - chosen[0]['bic']:+.1f}" + ("" if c["usable"] else " (weak)")
+                             for c in r.selection if not c.get("chosen"))
+            text += f", chosen by calibration.model auto: least BIC among the models whose parameters the data " \
+                    f"determine (BIC relative to it: {rest})"
+        else:
+            steps = ", ".join(f"{c['model']} {c['pinhole_shift_std']:.2f}" for c in r.selection
+                              if "pinhole_shift_std" in c)
+            weak = ", ".join(c["model"] for c in r.selection if not c["usable"])
+            text += ", chosen by calibration.model auto_pinhole: the smallest model whose parameters the data " \
+                    "determine and whose left-out terms move no pinhole parameter by 1 of its std (bound, in std, " \
+                    f"of each step to the next model: {steps or 'none'}" + (f"; not determined: {weak}" if weak
+                                                                             else "") + ")"
+            if chosen[0]["model"] == "fisheye":
+                text += "; the fisheye fit's BIC beats it"
     if r.fixed:
         text += f"; held fixed (no std): {', '.join(r.fixed)}"
     cov = r.covariance

@@ -21,6 +21,7 @@ import numpy as np
 from . import exports
 from .camera_model import write_json
 from .compare import Row
+from . import geometric
 from .geometric import GeometricResult
 
 # The YAML conventions of the estimate and their files: ``write_report(yaml=...)`` takes a key or "both".
@@ -59,7 +60,10 @@ def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
         ],
     }
     if result.selection is not None:
-        d["model_selection"] = {"criterion": "BIC", "candidates": result.selection}
+        d["model_selection"] = {"criterion": "BIC", "candidates": result.selection} \
+            if result.selection_criterion == "bic" else {"criterion": "pinhole_shift",
+                                                         "bound_std": geometric.SHIFT_BOUND,
+                                                         "candidates": result.selection}
     if result.dist_approximation_rms_px is not None:
         d["dist_approximation_rms_px"] = result.dist_approximation_rms_px
     if uncertainty is not None:

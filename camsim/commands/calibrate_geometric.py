@@ -31,7 +31,7 @@ def _square(text: str) -> float:
     return value
 
 
-MODEL_CHOICES = ("auto", "k1k2", "k1k2p1p2", "k1k2p1p2k3", "rational", "thin_prism", "fisheye")
+MODEL_CHOICES = ("auto", "auto_pinhole", "k1k2", "k1k2p1p2", "k1k2p1p2k3", "rational", "thin_prism", "fisheye")
 FIXABLE = ("cx", "cy", "k1", "k2", "k3", "k4", "k5", "k6", "p1", "p2", "s1", "s2", "s3", "s4")
 
 
@@ -55,7 +55,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--detector", choices=("sb", "classic"), default="sb")
     p.add_argument("--model", choices=MODEL_CHOICES, default="auto",
                    help="distortion model (default auto: least BIC among the models whose parameters the data "
-                        "determine; k1k2p1p2k3 is OpenCV's default 5 coefficients)")
+                        "determine; auto_pinhole: keeping the terms whose omission could move fx, fy, cx, cy; "
+                        "k1k2p1p2k3 is OpenCV's default 5 coefficients)")
     p.add_argument("--fix", type=_fix, default=(), help="parameters held fixed, comma-separated (e.g. k3, or p1,p2, "
                                                         "or cx,cy: at the image centre)")
     p.add_argument("--yaml", choices=("opencv", "ros", "both"), default="both",

@@ -15,13 +15,16 @@ class CalibrationConfig(Strict):
     fix_aspect_ratio: bool = Field(False, description="Constrain fx / fy.")
     per_channel: bool = Field(False, description="Also calibrate the raw R, G, B planes separately and report "
                                                  "their relative magnification (lateral chromatic aberration).")
-    model: Literal["auto", "k1k2", "k1k2p1p2", "k1k2p1p2k3", "rational", "thin_prism", "fisheye"] = Field(
+    model: Literal["auto", "auto_pinhole", "k1k2", "k1k2p1p2", "k1k2p1p2k3", "rational", "thin_prism",
+                   "fisheye"] = Field(
         "auto", description="Distortion model fitted (calibrate.models): k1k2, k1k2p1p2, k1k2p1p2k3 (OpenCV's 5 "
                             "coefficients), rational (k1-k6, p1, p2), thin_prism (5 coefficients + s1-s4), fisheye "
                             "(Kannala-Brandt k1-k4, cv2.fisheye); auto: the model of least BIC among those whose every "
                             "parameter the data determine (stated in the summary): the Brown-Conrady ones, and "
                             "fisheye too when a corner lies 60 degrees or more off axis under a fisheye fit (the "
-                            "data's, never the truth's, field of view).")
+                            "data's, never the truth's, field of view); auto_pinhole: of the same chain the "
+                            "smallest whose left-out terms move no pinhole parameter (fx, fy, cx, cy) by 1 of its "
+                            "std (keeps p1, p2 that BIC drops while cx, cy absorb them; README, Model choice).")
     fix: list[Literal["cx", "cy", "k1", "k2", "k3", "k4", "k5", "k6", "p1", "p2", "s1", "s2", "s3", "s4"]] = Field(
         [], description="Parameters held fixed (no std, excluded from the covariance): distortion coefficients at "
                         "0, cx with cy at the image centre; p1 only with p2 and s1-s4 together (OpenCV's rule); "
@@ -36,9 +39,9 @@ class CalibrationConfig(Strict):
         if self.model == "fisheye" and self.fix_aspect_ratio:
             raise Problem(("fix_aspect_ratio",), "the fisheye model (cv2.fisheye.calibrate) cannot fix the aspect "
                           "ratio; set it to false or choose another calibration.model")
-        candidates = models.AUTO_CANDIDATES if self.model == "auto" else (self.model,)
+        candidates = models.AUTO_CANDIDATES if self.model in models.AUTO_CHOICES else (self.model,)
         try:
-            if self.model == "auto":
+            if self.model in models.AUTO_CHOICES:
                 every = set().union(*(models.fixable(models.get(c)) for c in candidates))
                 bad = [n for n in self.fix if n not in every]
                 if bad:

@@ -204,9 +204,20 @@ def test_model_choice_fixed_and_undetermined_parameters():
         calibrate_camera(noisy, SIZE, PATTERN, SQUARE_M, model="k1k2", fix=("k3",))
     # distorted: auto keeps the 5 coefficients, and dist stays the 5 OpenCV ones for every model
     truth_d, corners_d = synthetic(K_WIDE, DIST_WIDE, n_views=12, seed=4)
-    auto_d = calibrate_camera([c + rng.normal(0, 0.05, c.shape) for c in corners_d], SIZE, PATTERN, SQUARE_M,
-                              model="auto")
+    noisy_d = [c + rng.normal(0, 0.05, c.shape) for c in corners_d]
+    auto_d = calibrate_camera(noisy_d, SIZE, PATTERN, SQUARE_M, model="auto")
     assert auto_d.model == "k1k2p1p2k3" and auto_d.dist.shape == (5,)
+    # auto_pinhole: the distortion-free lens still gets p1, p2 (any the data allow would move cx, cy by more than
+    # 1 of k1k2's std: they nearly double the principal point's std); on the distorted one k3 (-0.02) moves no
+    # pinhole parameter by 1 std, so it stays out though BIC takes it
+    pin = calibrate_camera(noisy, SIZE, PATTERN, SQUARE_M, model="auto_pinhole")
+    shift = {c["model"]: c.get("pinhole_shift_std") for c in pin.selection}
+    assert pin.model == "k1k2p1p2" and shift["k1k2"] > 1 > shift["k1k2p1p2"] and not pin.warnings
+    assert pin.std["cx"] > 1.5 * auto.std["cx"] and pin.selection_criterion == "pinhole_shift"
+    pin_d = calibrate_camera(noisy_d, SIZE, PATTERN, SQUARE_M, model="auto_pinhole")
+    rows = {c["model"]: c for c in pin_d.selection}
+    assert pin_d.model == "k1k2p1p2" and rows["k1k2p1p2"]["pinhole_shift_std"] < 1
+    assert rows["k1k2p1p2k3"]["bic"] < rows["k1k2p1p2"]["bic"]
     fish = calibrate_camera(noisy, SIZE, PATTERN, SQUARE_M, model="fisheye")
     assert fish.dist.shape == (5,) and fish.dist_approximation_rms_px < 0.05 and len(fish.coefficients) == 4
 

@@ -17,7 +17,7 @@ def _validate(tmp_path, capsys, calibration: str) -> tuple[int, list[str]]:
 
 
 @pytest.mark.parametrize("calibration, key, text", [
-    ("  model: brown\n", "calibration.model", "must be one of 'auto', 'k1k2'"),
+    ("  model: brown\n", "calibration.model", "must be one of 'auto', 'auto_pinhole', 'k1k2'"),
     ("  model: k1k2\n  fix: [k3]\n", "calibration.fix", "cannot fix 'k3' in model 'k1k2'"),
     ("  fix: [p1]\n", "calibration.fix", "p1 can only be fixed together with p2"),
     ("  fix: [k3, k3]\n", "calibration.fix", "twice"),
