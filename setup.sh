@@ -1,8 +1,17 @@
 #!/usr/bin/env bash
 # Sets up camsim on a fresh machine: a libLLVM >= 16 for Dr.Jit's LLVM backend, a virtual environment in .venv,
-# and the package with its test dependencies. Safe to run again.
+# and the package with its test dependencies. Safe to run again. With --mrcal also .venv-mrcal, mrcal for the
+# calibrator benchmark (benchmarks/calibrators.py), under the first Python 3.12+ found (mrcal's wheels need one;
+# its GUI dependency pyfltk does not build, so mrcal goes in --no-deps beside what it imports); none: a note.
 set -euo pipefail
 cd "$(dirname "$0")"
+MRCAL=0
+for arg in "$@"; do
+    case "$arg" in
+        --mrcal) MRCAL=1 ;;
+        *) echo "setup: unknown option $arg (allowed: --mrcal)" >&2; exit 2 ;;
+    esac
+done
 
 have_llvm() {
     for f in /usr/lib/x86_64-linux-gnu/libLLVM.so.{2,1}[0-9]* /usr/lib/x86_64-linux-gnu/libLLVM-{1[6-9],2[0-9]}.so \
@@ -28,3 +37,22 @@ PY=${PYTHON:-python3}
 .venv/bin/python -m pip install -q --upgrade pip >/dev/null
 .venv/bin/python -m pip install -q -e ".[test]"
 .venv/bin/python -c "import camsim.renderer.variant as v; print('setup: camsim ready,', v.describe())"
+
+if [ "$MRCAL" = 1 ]; then
+    MPY=""
+    for c in python3.13 python3.12 "$HOME"/.pyenv/versions/3.1[23]*/bin/python3; do
+        if "$c" -c 'import sys; assert sys.version_info >= (3, 12)' >/dev/null 2>&1; then MPY=$c; break; fi
+    done
+    if [ -z "$MPY" ]; then
+        echo "setup: no Python 3.12+ found; mrcal (benchmarks/calibrators.py) is left out"
+    else
+        [ -x .venv-mrcal/bin/python ] || "$MPY" -m venv .venv-mrcal
+        .venv-mrcal/bin/python -m pip install -q --upgrade pip >/dev/null
+        if ! .venv-mrcal/bin/python -c "import mrcal" >/dev/null 2>&1; then
+            # its dependencies first, then mrcal alone: pip's check would otherwise report the missing pyfltk
+            .venv-mrcal/bin/python -m pip install -q numpy numpysane scipy gnuplotlib shapely pyyaml opencv-python-headless
+            .venv-mrcal/bin/python -m pip install -q --no-deps "mrcal==2.5.*"
+        fi
+        .venv-mrcal/bin/python -c "import mrcal; print('setup: mrcal ready in .venv-mrcal')"
+    fi
+fi

@@ -4,9 +4,14 @@ From a run folder (its images/gray/*.png, the 16-bit linear gray images calibrat
 calibration/corners.json and truth/):
 
 * ``kalibr``: ``data.bag``, a ROS 1 bag (the ``rosbags`` package) of ``/cam0/image_raw`` (sensor_msgs/Image,
-  mono8: the gray image's top 8 bits) and ``/cam0/camera_info`` (the truth's K and distortion) at
-  ``FRAME_PERIOD_S`` apart, and ``checkerboard.yaml``, Kalibr's target file (target_type checkerboard,
-  targetCols / targetRows the inner corners, row/colSpacingMeters the square) [1];
+  mono8: the gray image's top 8 bits) and ``/cam0/camera_info`` (the truth's K and distortion), frame k stamped
+  at its first row's mid-exposure, ``FIRST_STAMP_S + k T + T_exp / 2`` (T the frame period, ``frame_period_s``),
+  and ``checkerboard.yaml``, Kalibr's target file (target_type checkerboard, targetCols / targetRows the inner
+  corners, row/colSpacingMeters the square) [1]; ``rolling_shutter.yaml`` (the line delay) and ``row_times.csv``
+  (every row's mid-exposure time), and ``camchain.yaml``, the truth as Kalibr's camchain with the line delay
+  (where radtan or equidistant can hold it): Kalibr's rolling-shutter model [5] observes a
+  point imaged at row y at stamp + line_delay * y, and camsim's rolling shutter opens row y at y line times
+  after row 0 (exposure.json's line_time_s; 0 for a global shutter, whose rows share the stamp);
 * ``mrcal``: ``corners.vnl``, mrcal's corners file (``# filename x y level``, one row per board corner in the
   board's row-major order, ``- - -`` for a view without detections; level 0: full weight) of camsim's own
   detections, and ``images/`` for mrcal's own detector (mrgingham) [2];
@@ -20,7 +25,10 @@ Every dataset carries ``truth/`` (the run's, copied) so the tool's result can be
 
 [1] Kalibr wiki, "Calibration targets" and "Bag format". [2] mrcal documentation, "mrcal-calibrate-cameras" and
 "Corners". [3] COLMAP documentation, "Command-line interface" (feature_extractor, ImageReader). [4] OpenCV
-samples/cpp/calibration.cpp (imagelist_creator's format).
+samples/cpp/calibration.cpp (imagelist_creator's format). [5] L. Oth, P. Furgale, L. Kneip, R. Siegwart, "Rolling
+shutter camera calibration", CVPR 2013 (Kalibr's kalibr_calibrate_rs_cameras; aslam_cameras' RollingShutter:
+temporal offset = line delay x the keypoint's row; camchain key ``line_delay_nanoseconds`` as the rolling-shutter
+camera-IMU fork of Kalibr reads it).
 """
 from __future__ import annotations
 
@@ -60,8 +68,9 @@ def _copy_images(images: list[Path], out: Path) -> list[str]:
     return names
 
 
-def write(run, fmt: str, out: Path) -> list[str]:
-    """Write the ``fmt`` dataset of ``run`` into ``out`` (an empty staging folder); returns the files written."""
+def write(run, fmt: str, out: Path, frame_period_s: float = FRAME_PERIOD_S) -> list[str]:
+    """Write the ``fmt`` dataset of ``run`` into ``out`` (an empty staging folder); returns the files written.
+    ``frame_period_s``: the time from one view's start to the next's (Kalibr's stamps)."""
     run = Path(run)
     if fmt not in FORMATS:
         raise ValueError(f"--format: {fmt!r}; allowed: {', '.join(FORMATS)}")
@@ -72,7 +81,7 @@ def write(run, fmt: str, out: Path) -> list[str]:
     truth = CameraModel.read_json(run / "truth" / "camera.json")
     board = truth.board or {}
     if fmt == "kalibr":
-        return _kalibr(images, truth, board, out)
+        return _kalibr(images, truth, board, out, _timing(run, images, frame_period_s))
     if fmt == "mrcal":
         names = _copy_images(images, out)
         (out / "corners.vnl").write_text(mrcal_corners(names, corners))
@@ -109,7 +118,32 @@ def mrcal_corners(names: list[str], corners: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _kalibr(images, truth, board, out: Path) -> list[str]:
+def _timing(run: Path, images: list[Path], frame_period_s: float) -> tuple[list[float], float]:
+    """(each image's stamp: its first row's mid-exposure, s; the line delay, s) from the run's exposure.json."""
+    path = run / "exposure.json"
+    shots = json.loads(path.read_text()) if path.is_file() else {}
+    stamps, delays = [], set()
+    for k, image in enumerate(images):
+        shot = shots.get(image.stem) or {}
+        stamps.append(FIRST_STAMP_S + k * frame_period_s + 0.5 * float(shot.get("exposure_time_s") or 0.0))
+        delays.add(float(shot.get("line_time_s") or 0.0))
+    if len(delays) > 1:
+        raise ValueError(f"{path}: the views' line times differ ({sorted(delays)}); one camera has one")
+    if any(b <= a for a, b in zip(stamps, stamps[1:])):
+        raise ValueError(f"--frame-period-s {frame_period_s:g}: the frames' stamps would not increase (a frame "
+                         "period shorter than the exposure times' differences)")
+    return stamps, delays.pop() if delays else 0.0
+
+
+def row_times_csv(names: list[str], stamps: list[float], line_delay_s: float, rows: int) -> str:
+    """row_times.csv: image, row, the row's mid-exposure time (s): stamp + line_delay * row."""
+    lines = ["image,row,mid_exposure_s"]
+    for name, stamp in zip(names, stamps):
+        lines += [f"{name},{y},{stamp + line_delay_s * y:.9f}" for y in range(rows)]
+    return "\n".join(lines) + "\n"
+
+
+def _kalibr(images, truth, board, out: Path, timing: tuple[list[float], float]) -> list[str]:
     try:
         from rosbags.rosbag1 import Writer
         from rosbags.typesys import Stores, get_typestore
@@ -127,7 +161,7 @@ def _kalibr(images, truth, board, out: Path) -> list[str]:
         info_conn = writer.add_connection("/cam0/camera_info", CameraInfo.__msgtype__, typestore=store)
         for k, path in enumerate(images):
             img = _gray8(path)
-            stamp_ns = int(round((FIRST_STAMP_S + k * FRAME_PERIOD_S) * 1e9))
+            stamp_ns = int(round(timing[0][k] * 1e9))
             header = Header(seq=k, stamp=Time(sec=stamp_ns // 10 ** 9, nanosec=stamp_ns % 10 ** 9), frame_id="cam0")
             msg = Image(header=header, height=img.shape[0], width=img.shape[1], encoding="mono8", is_bigendian=0,
                         step=img.shape[1], data=np.ascontiguousarray(img).reshape(-1))
@@ -145,7 +179,20 @@ def _kalibr(images, truth, board, out: Path) -> list[str]:
     (out / "checkerboard.yaml").write_text(exports.yaml_text({
         "target_type": "checkerboard", "targetCols": int(nx), "targetRows": int(ny),
         "rowSpacingMeters": square, "colSpacingMeters": square}))
-    return ["data.bag", "checkerboard.yaml"]
+    written = ["data.bag", "checkerboard.yaml", "rolling_shutter.yaml", "row_times.csv"]
+    delay_ns = round(timing[1] * 1e9, 6)
+    (out / "rolling_shutter.yaml").write_text(exports.yaml_text({
+        "line_delay_nanoseconds": delay_ns, "rows": int(truth.image_size[1]),
+        "stamp": "the first row's mid-exposure", "row_time": "stamp + line_delay * row (Kalibr's RollingShutter)"}))
+    (out / "row_times.csv").write_text(row_times_csv([p.name for p in images], timing[0], timing[1],
+                                                     truth.image_size[1]))
+    try:
+        chain = exports.kalibr_camchain(truth.K, truth.dist, truth.image_size, truth.fisheye)
+    except exports.Unrepresentable:   # k3.. != 0: Kalibr's radtan cannot hold the truth (truth/ still has it)
+        return written
+    chain["cam0"]["line_delay_nanoseconds"] = delay_ns
+    (out / "camchain.yaml").write_text(exports.yaml_text(chain))
+    return [*written, "camchain.yaml"]
 
 
 def _colmap(images, truth, out: Path) -> list[str]:

@@ -13,12 +13,14 @@ models match (Brown-Conrady against Brown-Conrady, the estimate's extra rational
 Kannala-Brandt against Kannala-Brandt), each coefficient; in units of the estimate's std where its file holds
 one. A rig's estimate (a Kalibr camchain of all its cameras) is scored camera by camera against
 RUN/<camera>/truth, and its T_cn_cnm1 against the truth's camchain: rotation angle, translation and baseline
-errors.
+errors, and for camsim's own rig calibration (RIG/calibration/camchain.yaml, rig.json beside its folder) the same
+in units of the joint solve's std.
 """
 from __future__ import annotations
 
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,6 +30,7 @@ from camsim.calibrate import stereo, uncertainty
 from camsim.calibrate.camera_model import CameraModel
 from camsim.calibrate.estimate import Estimate, read_all
 
+MRCAL_PYTHON_ENV = "CAMSIM_MRCAL_PYTHON"
 GRID = 48   # pixels across the image the error is evaluated on (rows in proportion)
 
 
@@ -174,10 +177,47 @@ def _pose_error(est_T: np.ndarray, truth_T: np.ndarray) -> dict:
             "baseline_truth_mm": float(np.linalg.norm(t_t) * 1e3)}
 
 
+def mrcal_solve(python: str, *args: str, timeout_s: float = 600) -> dict:
+    """camsim.mrcal_solve run under ``python`` (a Python that has mrcal) with ``args`` ("std MODEL" or
+    "calibrate ..."): its JSON answer; ValueError with mrcal's own line where it fails."""
+    import subprocess
+
+    script = Path(__file__).with_name("mrcal_solve.py")
+    try:
+        done = subprocess.run([python, str(script), *args], capture_output=True, text=True, timeout=timeout_s)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise ValueError(f"{python}: {exc}") from None
+    lines = done.stdout.strip().splitlines()
+    try:
+        result = json.loads(lines[-1])
+    except (IndexError, ValueError):
+        err = done.stderr.strip().splitlines()
+        raise ValueError(f"{python}: {err[-1] if err else 'no answer from mrcal_solve.py'}") from None
+    if "error" in result:
+        raise ValueError(f"mrcal: {result['error']}")
+    return result
+
+
+def _mrcal_uncertainty(est: Estimate, path) -> str:
+    """Fill an mrcal estimate's std from mrcal itself where ``$CAMSIM_MRCAL_PYTHON`` names a Python with mrcal
+    and the file holds its optimization_inputs; the line that says which."""
+    python = os.environ.get(MRCAL_PYTHON_ENV)
+    if not python:
+        return (f"mrcal's uncertainty not computed: set {MRCAL_PYTHON_ENV} to a Python that has mrcal "
+                "(./setup.sh --mrcal makes .venv-mrcal/bin/python)")
+    try:
+        est.std = {k: v for k, v in mrcal_solve(python, "std", str(path))["std"].items() if k in est.parameters()}
+    except ValueError as exc:
+        return f"mrcal's uncertainty not computed: {exc}"
+    return "std: mrcal's own (its optimization_inputs: sigma^2 (J^T J)^-1 of the solve)"
+
+
 def score_file(estimate_path, truth_path, camera: str | None = None) -> dict:
     """Score every camera the estimate holds against the truth: one camera against a run (``camera`` picks one
-    of several), all of a rig's against a rig folder."""
+    of several), all of a rig's against a rig folder. An mrcal estimate's std is mrcal's own where
+    ``$CAMSIM_MRCAL_PYTHON`` names a Python that has mrcal (``_mrcal_uncertainty``)."""
     estimates = read_all(estimate_path)
+    notes = {id(e): _mrcal_uncertainty(e, estimate_path) for e in estimates if e.source == "mrcal .cameramodel"}
     truth_path = Path(truth_path)
     if camera is not None:
         picked = [e for e in estimates if e.name == camera]
@@ -189,7 +229,10 @@ def score_file(estimate_path, truth_path, camera: str | None = None) -> dict:
     if len(estimates) > 1:
         raise ValueError(f"{estimate_path}: holds {len(estimates)} cameras ({', '.join(e.name for e in estimates)}) "
                          f"and {truth_path} is one camera's truth: give --camera NAME")
-    return {"cameras": [score(estimates[0], load_truth(truth_path))]}
+    scored = score(estimates[0], load_truth(truth_path))
+    if id(estimates[0]) in notes:
+        scored["uncertainty"] = notes[id(estimates[0])]
+    return {"cameras": [scored]}
 
 
 def _score_rig(estimates: list[Estimate], rig: Path, where: str) -> dict:
@@ -202,6 +245,7 @@ def _score_rig(estimates: list[Estimate], rig: Path, where: str) -> dict:
         raise ValueError(f"{where}: {len(estimates)} cameras, but the rig {rig} has {len(names)} "
                          f"({', '.join(names)})")
     truths = read_all(truth_chain) if truth_chain.is_file() else None
+    stds = _rig_std(Path(where))
     cameras, extrinsics = [], []
     for k, (est, name) in enumerate(zip(estimates, names)):
         est.name = name
@@ -210,9 +254,44 @@ def _score_rig(estimates: list[Estimate], rig: Path, where: str) -> dict:
             if est.T_cn_cnm1 is None:
                 raise ValueError(f"{where}: camera {k} has no T_cn_cnm1 (a rig's camchain gives every camera after "
                                  "the first its pose from the one before)")
-            extrinsics.append({"camera": name, "from": names[k - 1],
-                               **_pose_error(est.T_cn_cnm1, truths[k].T_cn_cnm1)})
+            pose = {"camera": name, "from": names[k - 1], **_pose_error(est.T_cn_cnm1, truths[k].T_cn_cnm1)}
+            if stds is not None and k < len(stds):
+                pose.update(_pose_error_over_std(est.T_cn_cnm1, truths[k].T_cn_cnm1, stds[k]))
+            extrinsics.append(pose)
     return {"cameras": cameras, "extrinsics": extrinsics}
+
+
+def _rig_std(estimate: Path) -> list[dict | None] | None:
+    """For camsim's own rig calibration (RIG/calibration/camchain.yaml with RIG/rig.json beside its folder): the
+    std of each chain step's extrinsics (rig.json: camera 1 from the first in ``pairs``, the others ``between``),
+    index = the camera's place in the chain; None for any other estimate."""
+    rig_json = estimate.parent.parent / "rig.json"
+    if estimate.name != "camchain.yaml" or estimate.parent.name != "calibration" or not rig_json.is_file():
+        return None
+    try:
+        doc = json.loads(rig_json.read_text())
+        names = [str(n) for n in doc["solve"]["cameras"]]
+        records = [None, *(doc["pairs"].get(names[1]) if k == 1 else doc["between"].get(f"{names[k]} from "
+                                                                                         f"{names[k - 1]}")
+                           for k in range(1, len(names)))]
+        return [r and r["std"] for r in records]
+    except (ValueError, KeyError, TypeError, IndexError, AttributeError):
+        raise ValueError(f"{rig_json}: not a camsim rig.json (pairs and between hold each pair's std)") from None
+
+
+def _pose_error_over_std(est_T: np.ndarray, truth_T: np.ndarray, std: dict | None) -> dict:
+    """The chain step's errors in the estimate's std (rig.json's convention: the Rodrigues vectors' difference,
+    the translation's, the baseline's)."""
+    import cv2
+
+    if not std:
+        return {}
+    d_r = cv2.Rodrigues(est_T[:3, :3])[0].ravel() - cv2.Rodrigues(truth_T[:3, :3])[0].ravel()
+    d_t = est_T[:3, 3] - truth_T[:3, 3]
+    d_b = float(np.linalg.norm(est_T[:3, 3]) - np.linalg.norm(truth_T[:3, 3]))
+    return {"rvec_error_over_std": (d_r / np.asarray(std["rvec_rad"], np.float64)).tolist(),
+            "translation_error_over_std": (d_t / np.asarray(std["T_m"], np.float64)).tolist(),
+            "baseline_error_over_std": d_b / float(std["baseline_m"])}
 
 
 def text(result: dict) -> str:
@@ -225,8 +304,9 @@ def text(result: dict) -> str:
             lines.append(f"  projection error, {label.replace('_', ' ')}: {f['rms_px']:.4f} px RMS, worst "
                          f"{f['max_px']:.4f} px, centre {f['centre_px']:.4f}, worst corner {f['worst_corner_px']:.4f} "
                          f"({f['points']} points)")
-        if cam["note"]:
-            lines.append("  " + cam["note"])
+        for key in ("note", "uncertainty"):
+            if cam.get(key):
+                lines.append("  " + cam[key])
         lines.append("  parameter |        truth |     estimate |        error |          std | error/std")
         for r in cam["parameters"]:
             std = f"{'held':>12s} | {'':9s}" if r["std"] == 0 else f"{r['std']:12.4g} | {r['error_over_std']:9.3g}"
@@ -235,8 +315,15 @@ def text(result: dict) -> str:
     for x in result.get("extrinsics", []):
         lines.append(f"{x['camera']} from {x['from']}: rotation {x['rotation_error_deg']:.4f} deg, translation "
                      f"{x['translation_error_mm']:.3f} mm, baseline {x['baseline_error_mm']:+.3f} mm of "
-                     f"{x['baseline_truth_mm']:.2f} mm")
+                     f"{x['baseline_truth_mm']:.2f} mm" + (
+                         f"; in its std: rotation vector {_triple(x['rvec_error_over_std'])}, translation "
+                         f"{_triple(x['translation_error_over_std'])}, baseline {x['baseline_error_over_std']:+.2f}"
+                         if "baseline_error_over_std" in x else ""))
     return "\n".join(lines)
+
+
+def _triple(values) -> str:
+    return "(" + ", ".join(f"{v:+.2f}" for v in values) + ")"
 
 
 def plot(result: dict, path: Path) -> None:

@@ -250,3 +250,13 @@ def test_rendered_trinocular_rig_recovers_the_extrinsics(tmp_path, capsys):
     between = rig["between"][f"{names[2]} from {names[1]}"]["truth"]
     np.testing.assert_allclose(between["T_m"], t2 - R2 @ R1.T @ t1, atol=1e-12)
     np.testing.assert_allclose(between["rvec_rad"], cv2.Rodrigues(R2 @ R1.T)[0].ravel(), atol=1e-12)
+    # camsim score of the rig's own camchain: each chain step's errors in the joint solve's std, as rig.json has them
+    from camsim import score
+
+    scored = score.score_file(out / "calibration" / "camchain.yaml", out)["extrinsics"]
+    for step, rec in zip(scored, (rig["pairs"][names[1]], rig["between"][f"{names[2]} from {names[1]}"])):
+        z = rec["error_over_std"]
+        np.testing.assert_allclose(step["rvec_error_over_std"], z["rvec"], rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(step["translation_error_over_std"], z["T"], rtol=1e-6, atol=1e-6)
+        assert step["baseline_error_over_std"] == pytest.approx(z["baseline"], rel=1e-6, abs=1e-6)
+    assert "in its std: rotation vector" in score.text({"cameras": [], "extrinsics": scored})
