@@ -15,7 +15,8 @@ jobs give the hashes of that checkout: a refactoring that must not change a byte
 
 Small: the image at a quarter of its width (at least 64 px; pixels 4x larger, exposure 16x shorter: the same
 field of view and electrons per pixel), at most 3 generated views, spp 8 (spp: auto capped at its 32-spp pilot),
-a study's lists cut to 2 entries and a dolly zoom to 3 frames, the sweep to 2 cells. Files that hold wall times
+a study's lists cut to 2 entries and a dolly zoom to 3 frames, the sweep to 2 cells (spp: auto capped at 36
+where the scene's sampler needs one pass of 36). Files that hold wall times
 (a study's summary.txt and the report.html that lists its size, a sweep's timings.csv) are left out.
 """
 from __future__ import annotations
@@ -36,6 +37,18 @@ ROOT = Path(__file__).resolve().parents[1]
 TIMED = {"summary.txt", "report.html", "timings.csv"}
 
 
+def _fewest_pass(cfg: dict) -> int:
+    """spp: auto's fewest samples per pixel for this config (camsim.config's render_pass_counts)."""
+    from camsim import config
+
+    trial = copy.deepcopy(cfg)
+    trial["render"]["max_spp"] = 4096
+    try:
+        return config.parse(trial).render_pass_counts()[0]
+    except config.ConfigError:   # another problem: the run reports it
+        return 0
+
+
 def small(cfg: dict) -> dict:
     """A shipped config at the small size of the module docstring."""
     cfg = copy.deepcopy(cfg)
@@ -52,8 +65,8 @@ def small(cfg: dict) -> dict:
     if gen:
         gen["count"] = min(gen.get("count", 20), 3)
     render = cfg.setdefault("render", {})
-    if render.get("spp") == "auto":
-        render["max_spp"] = 32
+    if render.get("spp") == "auto":   # capped at its pilot: 32, or one pass of the fewest the sampler allows here
+        render["max_spp"] = max(32, _fewest_pass(cfg))
     else:
         render["spp"] = 8 if render.get("noise_budget", True) else 4
     for cube in [render.get("spectral_cube")] if render.get("spectral_cube") else []:
