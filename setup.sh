@@ -38,6 +38,18 @@ PY=${PYTHON:-python3}
 .venv/bin/python -m pip install -q -e ".[test]"
 .venv/bin/python -c "import camsim.renderer.variant as v; print('setup: camsim ready,', v.describe())"
 
+install_mrcal() {
+    [ -x .venv-mrcal/bin/python ] || "$1" -m venv .venv-mrcal || return 1
+    .venv-mrcal/bin/python -m pip install -q --upgrade pip >/dev/null || return 1
+    if ! .venv-mrcal/bin/python -c "import mrcal" >/dev/null 2>&1; then
+        # its dependencies first, then mrcal alone: pip's check would otherwise report the missing pyfltk
+        .venv-mrcal/bin/python -m pip install -q numpy numpysane scipy gnuplotlib shapely pyyaml \
+            opencv-python-headless || return 1
+        .venv-mrcal/bin/python -m pip install -q --no-deps "mrcal==2.5.*" || return 1
+    fi
+    .venv-mrcal/bin/python -c "import mrcal; print('setup: mrcal ready in .venv-mrcal')"
+}
+
 if [ "$MRCAL" = 1 ]; then
     MPY=""
     for c in python3.13 python3.12 "$HOME"/.pyenv/versions/3.1[23]*/bin/python3; do
@@ -45,14 +57,7 @@ if [ "$MRCAL" = 1 ]; then
     done
     if [ -z "$MPY" ]; then
         echo "setup: no Python 3.12+ found; mrcal (benchmarks/calibrators.py) is left out"
-    else
-        [ -x .venv-mrcal/bin/python ] || "$MPY" -m venv .venv-mrcal
-        .venv-mrcal/bin/python -m pip install -q --upgrade pip >/dev/null
-        if ! .venv-mrcal/bin/python -c "import mrcal" >/dev/null 2>&1; then
-            # its dependencies first, then mrcal alone: pip's check would otherwise report the missing pyfltk
-            .venv-mrcal/bin/python -m pip install -q numpy numpysane scipy gnuplotlib shapely pyyaml opencv-python-headless
-            .venv-mrcal/bin/python -m pip install -q --no-deps "mrcal==2.5.*"
-        fi
-        .venv-mrcal/bin/python -c "import mrcal; print('setup: mrcal ready in .venv-mrcal')"
+    elif ! install_mrcal "$MPY"; then   # optional: camsim works without it; the benchmark's column says so
+        echo "setup: mrcal could not be installed under $MPY; benchmarks/calibrators.py runs without it" >&2
     fi
 fi

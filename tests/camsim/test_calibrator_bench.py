@@ -148,7 +148,7 @@ def test_the_benchmark_script_end_to_end(tmp_path):
     assert {f.name for f in out.iterdir()} >= {"results.json", "results.csv", "table.md", "calibrators.png"}
     assert not (out / "work").exists()
     rows = {(r["case"], r["calibrator"]): r for r in doc["rows"]}
-    mrcal_ok = MRCAL.exists()
+    mrcal_ok = bench.mrcal_python(str(MRCAL) if MRCAL.exists() else None)[0] is not None
     for tool in bench.CALIBRATORS:
         if tool != "mrcal" or mrcal_ok:
             assert not rows["baseline", tool]["error"], rows["baseline", tool]["error"]
