@@ -384,21 +384,20 @@ def choose_model(object_points, image_points, image_size, flags: int = 0, fix_as
                       "reason": "" if usable else "; ".join(fit.covariance.warnings())})
     if not table:
         raise ValueError("no distortion model could be fitted: " + "; ".join(errors))
-    chain = [row for row in table if row["usable"] and not models.get(row["model"]).fisheye]
-    if criterion == "bic" and chain:
-        best = min([row for row in table if row["usable"]], key=lambda row: row["bic"])
-    elif chain:
+    usable = [row for row in table if row["usable"]]
+    chain = [row for row in usable if not models.get(row["model"]).fisheye]
+    if criterion == "pinhole_shift" and chain:
         best = chain[0]
         for row in chain[1:]:
             best["pinhole_shift_std"] = omitted_shift(fits[best["model"]], fits[row["model"]])
             if best["pinhole_shift_std"] < SHIFT_BOUND:
                 break
             best = row
-        wide = [row for row in table if row["usable"] and models.get(row["model"]).fisheye]
+        wide = [row for row in usable if models.get(row["model"]).fisheye]
         if wide and wide[0]["bic"] < best["bic"]:
             best = wide[0]
-    else:   # every candidate has a weak parameter: the least BIC, with its warning
-        best = min([row for row in table if row["usable"]] or table, key=lambda row: row["bic"])
+    else:   # BIC; or no Brown fit usable; every candidate weak: the least BIC, with its warning
+        best = min(usable or table, key=lambda row: row["bic"])
     for row in table:
         row["chosen"] = row is best
     chosen = fits[best["model"]]

@@ -100,29 +100,22 @@ SIZES = {"full": ((640, 480), 7.5, 20, 32), "ci": ((640, 480), 7.5, 8, 32)}
 
 
 def case_config(base: dict, name: str, size: str = "full") -> dict:
-    """The base scene (a dict of scenes/calibration_checkerboard.yaml) made into case ``name`` at ``size``: the
-    resolution and pitch of SIZES (exposure scaled to keep electrons per pixel), views capped, fixed spp (a case
-    may render adaptively instead), no DNG, raw PNG or radiance EXR (the benchmark reads only the corners), then
-    the case's overrides."""
+    """The base scene (a dict of scenes/calibration_checkerboard.yaml) made into case ``name`` at ``size``: fixed
+    spp, then the case's overrides (camsim.overrides.set_path; values for the scene's 3.75 um camera, a case may
+    render adaptively instead), then the resolution and pitch of SIZES (exposure scaled to keep electrons per
+    pixel), views capped, no DNG, raw PNG or radiance EXR (the benchmark reads only the corners)."""
+    from .overrides import set_path
+
     (w, h), pitch, max_views, spp = SIZES[size]
     cfg = copy.deepcopy(base)
-    area = (pitch / cfg["camera"]["pixel_pitch_um"]) ** 2
     cfg["name"] = f"bench_{name}"
-    cfg["camera"].update(resolution=[w, h], pixel_pitch_um=pitch)
-    cfg["sensor"]["exposure_time_s"] = cfg["sensor"]["exposure_time_s"] / area
     cfg["render"] = {"spp": spp}
-    cfg.setdefault("output", {}).update(dng=False, radiance_exr=False, raw_png=False)
-    views = CASES[name].overrides.get("views.generate.count", cfg["views"]["generate"]["count"])
-    cfg["views"]["generate"]["count"] = min(views, max_views)
     for dotted, value in CASES[name].overrides.items():
-        if dotted == "views.generate.count":
-            continue
-        node, (*head, last) = cfg, dotted.split(".")
-        for key in head:
-            node = node.setdefault(key, {})
-        node[last] = copy.deepcopy(value)
-    if "sensor.exposure_time_s" in CASES[name].overrides:
-        cfg["sensor"]["exposure_time_s"] = CASES[name].overrides["sensor.exposure_time_s"] / area
+        set_path(cfg, tuple(dotted.split(".")), copy.deepcopy(value))
+    cfg["sensor"]["exposure_time_s"] /= (pitch / cfg["camera"]["pixel_pitch_um"]) ** 2
+    cfg["camera"].update(resolution=[w, h], pixel_pitch_um=pitch)
+    cfg["views"]["generate"]["count"] = min(cfg["views"]["generate"]["count"], max_views)
+    cfg.setdefault("output", {}).update(dng=False, radiance_exr=False, raw_png=False)
     return cfg
 
 
@@ -157,6 +150,14 @@ def render_run(cfg: dict, seed: int, work: Path) -> tuple[Path | None, str, list
     if not (out / "calibration" / "corners.json").is_file():
         return None, "the run wrote no calibration/corners.json (no board detected)", said
     return out, "", said
+
+
+def _views_for(run: Path, tool: str):
+    """board_observations of a run that a tool needs at least 3 views of, else ValueError saying so."""
+    obj, img, size, doc = board_observations(run)
+    if len(obj) < 3:
+        raise ValueError(f"the board in {len(obj)} views ({tool} needs 3)")
+    return obj, img, size, doc
 
 
 def board_observations(run: Path) -> tuple[list[np.ndarray], list[np.ndarray], tuple[int, int], dict]:
@@ -196,9 +197,7 @@ def calibrate_camsim_pinhole(run: Path, out: Path) -> tuple[Path, dict]:
     from camsim.calibrate import report
     from camsim.calibrate.geometric import calibrate_points
 
-    obj, img, size, _ = board_observations(run)
-    if len(obj) < 3:
-        raise ValueError(f"the board in {len(obj)} views (camsim needs 3)")
+    obj, img, size, _ = _views_for(run, "camsim")
     configured = yaml.safe_load((run / "config.resolved.yaml").read_text()).get("calibration", {}).get("model")
     result = calibrate_points(obj, img, size, model="auto_pinhole" if configured in (None, "auto") else configured)
     out.mkdir(parents=True, exist_ok=True)
@@ -212,9 +211,7 @@ def calibrate_opencv(run: Path, out: Path, rational: bool = False) -> tuple[Path
     as FileStorage with its std_deviations_intrinsics."""
     import cv2
 
-    obj, img, size, _ = board_observations(run)
-    if len(obj) < 3:
-        raise ValueError(f"the board in {len(obj)} views (OpenCV needs 3)")
+    obj, img, size, _ = _views_for(run, "OpenCV")
     flags = cv2.CALIB_RATIONAL_MODEL if rational else 0
     rms, K, dist, _, _, std, _, _ = cv2.calibrateCameraExtended(
         [o.astype(np.float32) for o in obj], [i.astype(np.float32) for i in img], size, None, None, flags=flags)
@@ -227,9 +224,7 @@ def calibrate_opencv_fisheye(run: Path, out: Path) -> tuple[Path, dict]:
     run's corners; it returns no uncertainty."""
     import cv2
 
-    obj, img, size, _ = board_observations(run)
-    if len(obj) < 3:
-        raise ValueError(f"the board in {len(obj)} views (OpenCV needs 3)")
+    obj, img, size, _ = _views_for(run, "OpenCV")
     flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
     criteria = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-10)
     rms, K, D, _, _ = cv2.fisheye.calibrate([o.reshape(-1, 1, 3) for o in obj], [i.reshape(-1, 1, 2) for i in img],
