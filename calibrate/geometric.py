@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -83,6 +83,8 @@ class GeometricResult:
     object_points: list[np.ndarray] | None = None
     selection: list[dict] | None = None   # model: auto: every candidate's BIC, and which was chosen
     selection_criterion: str = "bic"   # how auto chose: "bic" (auto) or "pinhole_shift" (auto_pinhole)
+    omitted_terms_of: str | None = None   # auto: the std includes what this bigger model's terms could do
+    std_own: dict | None = None           # ... and this was the std of the chosen model's fit alone
     dist_approximation_rms_px: float | None = None
     warnings: list[str] = field(default_factory=list)
 
@@ -261,16 +263,7 @@ def _fit(spec: models.Model, fix: tuple[str, ...], object_points, image_points, 
     pose_names = [f"{n}.{p}" for n in names for p in ("rx", "ry", "rz", "tx", "ty", "tz")]
     with single_threaded():   # one summation order: the same bits on any number of cores
         cov = covariance.covariance_from_jacobian(J, residuals, free + pose_names, len(free))
-    std = cov.std
-    param_std = {n: 0.0 for n in (*models.K_NAMES, *spec.coefficients)}
-    param_std.update(dict(zip(free, map(float, std[:len(free)]))))
-    if aspect:
-        param_std["fx"] = param_std["fy"] * K[0, 0] / K[1, 1]
-    if spec.fisheye:
-        std_int = np.r_[[param_std[n] for n in models.K_NAMES], np.full(5, np.nan)]
-    else:
-        std_int = np.array([param_std.get(n, 0.0) for n in INTRINSIC_NAMES])
-    pose_std = std[len(free):].reshape(n_views, 6)
+    param_std, std_int, pose_std = _stds(spec, K, cov, aspect)
     per_view = np.array([np.sqrt(np.mean(np.sum(r ** 2, axis=1))) for r in np.split(
         residuals.reshape(-1, 2), np.cumsum([len(c) for c in img])[:-1])])
     dist5 = models.to_brown5(spec, coeffs)
@@ -288,6 +281,21 @@ def _fit(spec: models.Model, fix: tuple[str, ...], object_points, image_points, 
         dist_approximation_rms_px=approx)
     result.warnings = cov.warnings()
     return result
+
+
+def _stds(spec: models.Model, K: np.ndarray, cov: covariance.Covariance, aspect: bool):
+    """(std of every model parameter, std of INTRINSIC_NAMES, (n_views, 6) pose std) from the covariance."""
+    std = cov.std
+    free = cov.intrinsic_names
+    param_std = {n: 0.0 for n in (*models.K_NAMES, *spec.coefficients)}
+    param_std.update(dict(zip(free, map(float, std[:len(free)]))))
+    if aspect:
+        param_std["fx"] = param_std["fy"] * K[0, 0] / K[1, 1]
+    if spec.fisheye:
+        std_int = np.r_[[param_std[n] for n in models.K_NAMES], np.full(5, np.nan)]
+    else:
+        std_int = np.array([param_std.get(n, 0.0) for n in INTRINSIC_NAMES])
+    return param_std, std_int, std[len(free):].reshape(-1, 6)
 
 
 def bic(result: GeometricResult) -> float:
@@ -325,6 +333,55 @@ def omitted_shift(small: GeometricResult, big: GeometricResult) -> float:
     return float(worst)
 
 
+def include_omitted_terms(small: GeometricResult, big: GeometricResult) -> None:
+    """Widen the covariance of ``small`` (chosen by ``auto``) by what the terms ``big`` adds could do to the
+    parameters both share (intrinsics and poses), so that its std holds the error of leaving them out, not only
+    the noise [5]:
+
+        C_s  <-  C_s + (C_b - C_s)_+ + d d^T       on the shared parameters, d = theta_s - theta_b
+
+    With the extra terms left out, theta_s is biased by b and its mean squared error matrix is C_s + b b^T; d
+    estimates b with covariance C_b - C_s (Hausman [4]: the bigger model consistent, the smaller efficient), so
+    E[d d^T] = b b^T + (C_b - C_s), and the second (C_b - C_s) (its negative eigenvalues, noise of the two fits,
+    dropped, in units of the own std) is the uncertainty of that estimate of b. The poses are part of it: a
+    principal point the left-out terms move comes with the poses that compensate it, so the projection
+    uncertainty at the working distance (uncertainty, mrcal's mean frames) stays what the data support.
+
+    Measured on 30 random cameras x 8 noise draws (the docstring of choose_model), every free intrinsic of BIC's
+    choice within 1/2/3 std: with the fit's own std 62.6/89.6/96.5 % (20 views at 0.3-0.6 m), 63.7/89.7/97.3 %
+    (8 views), 63.3/88.4/94.6 % (the board near the centre); with this one 74.7/95.8/99.7, 74.0/95.0/99.7 and
+    72.9/96.0/99.8 % (68.3/95.4/99.7 % expected); the std 1.01x the own in the median, up to 4-5x for cx, cy
+    where p1, p2 are left out (the default scene).
+
+    [5] H. Leeb, B. M. Poetscher, "Model selection and inference: facts and fiction", Econometric Theory 21(1),
+        21-59, 2005 (inference after model selection that ignores the selection is not honest)."""
+    cs, cb = small.covariance, big.covariance
+    shared = [n for n in cs.names if n in cb.names]
+    i_s = [cs.names.index(n) for n in shared]
+    i_b = [cb.names.index(n) for n in shared]
+    d = _parameter_vector(small, shared) - _parameter_vector(big, shared)
+    own = cs.cov[np.ix_(i_s, i_s)]
+    scale = np.sqrt(np.outer(np.diag(own), np.diag(own)))   # the positive part taken unit-free (in own std)
+    gap = (cb.cov[np.ix_(i_b, i_b)] - own) / scale
+    w, U = np.linalg.eigh(0.5 * (gap + gap.T))
+    widened = cs.cov.copy()
+    widened[np.ix_(i_s, i_s)] += (U * np.clip(w, 0, None)) @ U.T * scale + np.outer(d, d)
+    small.std_own = dict(small.std)
+    small.omitted_terms_of = big.model
+    small.covariance = replace(cs, cov=widened)
+    aspect = bool(small.flags & cv2.CALIB_FIX_ASPECT_RATIO) and not small.model_spec.fisheye
+    small.std_model, small.std_intrinsics, pose_std = _stds(small.model_spec, small.K, small.covariance, aspect)
+    small.std_rvecs, small.std_t = pose_std[:, :3].copy(), pose_std[:, 3:].copy()
+
+
+def _parameter_vector(result: GeometricResult, names: list[str]) -> np.ndarray:
+    """The values of the covariance's parameters ``names``: intrinsics, then 'view.rx' ... 'view.tz'."""
+    values = result.values
+    for view, r, t in zip(result.names, result.rvecs, result.t):
+        values.update({f"{view}.{p}": v for p, v in zip(("rx", "ry", "rz", "tx", "ty", "tz"), (*r, *t))})
+    return np.array([values[n] for n in names])
+
+
 def choose_model(object_points, image_points, image_size, flags: int = 0, fix_aspect_ratio: bool = False,
                  names=None, fix=(), pattern=(0, 0), square_m: float = 0.0,
                  candidates=models.AUTO_CANDIDATES, criterion: str = "bic") -> GeometricResult:
@@ -352,6 +409,12 @@ def choose_model(object_points, image_points, image_size, flags: int = 0, fix_as
     6 -> 4 of 30. On a lens without tangential terms the price is the other way round: p1, p2 nearly double the
     principal point's std, and over camsim's rendered benchmark cases (benchmarks/calibrators.py, no decentering)
     pinhole_shift's projection error is 1.1-5x BIC's where it adds p1, p2.
+
+    Under either criterion the chosen fit's covariance (its std, its projection uncertainty) then includes what the
+    next usable model's terms could do (``include_omitted_terms``): the choice is itself made from noisy data, and
+    the std of a fit that treats its left-out terms as known zeros is not honest about the model it chose. Over
+    the same draws every free parameter of BIC's choice lies beyond 3 of that std in 2.5 / 1.7 / 1.2 % of them,
+    beyond 3 of its own in 20.4 / 16.7 / 34.6 % (an honest std: about 1 - 0.9973^7 = 1.9 %).
 
     [3] G. Schwarz, "Estimating the dimension of a model", Annals of Statistics 6(2), 461-464, 1978.
     """
@@ -401,6 +464,9 @@ def choose_model(object_points, image_points, image_size, flags: int = 0, fix_as
     for row in table:
         row["chosen"] = row is best
     chosen = fits[best["model"]]
+    nested = [row["model"] for row in chain]
+    if best["model"] in nested[:-1]:   # what the next usable model's terms could do goes into the std
+        include_omitted_terms(chosen, fits[nested[nested.index(best["model"]) + 1]])
     chosen.selection, chosen.selection_criterion = table, criterion
     return chosen
 

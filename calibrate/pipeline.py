@@ -16,7 +16,7 @@ from tqdm import tqdm
 from .camera_model import CameraModel
 from .compare import Row, compare, comparison_note, format_table, projection_rms, truth_reprojection_rms
 from .detect import detect_checkerboard
-from . import plots, uncertainty as uncertainty_mod
+from . import models, plots, uncertainty as uncertainty_mod
 from .geometric import INTRINSIC_NAMES, GeometricResult, calibrate_camera, calibrate_points
 from .images import load_gray
 from .report import write_report
@@ -93,6 +93,11 @@ def _model_line(r: GeometricResult) -> str:
                                                                              else "") + ")"
             if chosen[0]["model"] == "fisheye":
                 text += "; the fisheye fit's BIC beats it"
+    if r.omitted_terms_of:
+        extra = [n for n in models.get(r.omitted_terms_of).free if n not in r.model_spec.free]
+        wider = max(r.std[n] / r.std_own[n] for n in r.std_own if r.std_own[n] > 0)
+        text += f"; its std includes what leaving out {r.omitted_terms_of}'s {', '.join(extra)} could do " \
+                f"(up to {wider:.2f}x the fit's own)"
     if r.fixed:
         text += f"; held fixed (no std): {', '.join(r.fixed)}"
     cov = r.covariance

@@ -64,6 +64,9 @@ def geometric_dict(result: GeometricResult, rows: list[Row] | None = None,
             if result.selection_criterion == "bic" else {"criterion": "pinhole_shift",
                                                          "bound_std": geometric.SHIFT_BOUND,
                                                          "candidates": result.selection}
+        # std (and the covariance) hold what the next model's terms could do (geometric.include_omitted_terms)
+        d["model_selection"]["std_includes_omitted_terms_of"] = result.omitted_terms_of
+        d["model_selection"]["std_own"] = result.std_own
     if result.dist_approximation_rms_px is not None:
         d["dist_approximation_rms_px"] = result.dist_approximation_rms_px
     if uncertainty is not None:

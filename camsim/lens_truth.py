@@ -60,8 +60,17 @@ def fit(cam: FittedRadialLens, model_name: str, u, v, x, y) -> dict:
         uv = models.project(model, K, c, pts)
         return np.r_[uv[:, 0] - u, uv[:, 1] - v]
 
+    columns = [6, 7, 8, 9] + [10 + k for k in free]   # fx, fy, cx, cy, the free coefficients
+
+    def jacobian(p):
+        K, c = unpack(p)
+        J = models.project(model, K, c, pts, jacobian=True)[1][:, columns]
+        return np.r_[J[0::2], J[1::2]]
+
+    # the model's analytic Jacobian, not MINPACK's differences: those made the fit of a model the lens leaves
+    # degenerate (rational: numerator and denominator) land on a point that moved with the process's memory layout
     p0 = np.r_[K0[0, 0], K0[1, 1], K0[0, 2], K0[1, 2], np.zeros(len(free))]
-    sol = least_squares(residual, p0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+    sol = least_squares(residual, p0, jac=jacobian, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
     K, c = unpack(sol.x)
     res = np.hypot(*residual(sol.x).reshape(2, -1))
     # where in the image it fails: the largest residual in each of RINGS rings of the distance from the image

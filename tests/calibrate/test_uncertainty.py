@@ -213,7 +213,10 @@ def test_model_choice_fixed_and_undetermined_parameters():
     pin = calibrate_camera(noisy, SIZE, PATTERN, SQUARE_M, model="auto_pinhole")
     shift = {c["model"]: c.get("pinhole_shift_std") for c in pin.selection}
     assert pin.model == "k1k2p1p2" and shift["k1k2"] > 1 > shift["k1k2p1p2"] and not pin.warnings
-    assert pin.std["cx"] > 1.5 * auto.std["cx"] and pin.selection_criterion == "pinhole_shift"
+    assert pin.std_own["cx"] > 1.5 * auto.std_own["cx"] and pin.selection_criterion == "pinhole_shift"
+    # auto's std includes what p1, p2 could do: at least the std of the fit with them free ((C_b - C_s)_+ >= C_b - C_s)
+    assert auto.omitted_terms_of == "k1k2p1p2" and pin.omitted_terms_of == "k1k2p1p2k3"
+    assert all(auto.std[n] >= pin.std_own[n] * (1 - 1e-12) for n in ("fx", "fy", "cx", "cy", "k1", "k2"))
     pin_d = calibrate_camera(noisy_d, SIZE, PATTERN, SQUARE_M, model="auto_pinhole")
     rows = {c["model"]: c for c in pin_d.selection}
     assert pin_d.model == "k1k2p1p2" and rows["k1k2p1p2"]["pinhole_shift_std"] < 1

@@ -49,7 +49,9 @@ def test_opencv_left_images_auto_model_and_files(tmp_path):
     g = json.loads((tmp_path / "geometric.json").read_text())
     assert g["model"] == "k1k2p1p2" and g["std"]["k3"] == 0 and g["std_opencv"]["fx"] > 0
     assert g["model_selection"]["criterion"] == "BIC" and g["covariance"]["condition_number"] > 1
-    assert g["std"]["fx"] == g["std"]["fy"] and g["dist"][4] == 0
+    # the aspect ratio held: fx's std is fy's times fx / fy (1 to the last bits: compared to 1e-15)
+    assert g["std"]["fx"] == pytest.approx(g["std"]["fy"] * g["K"][0][0] / g["K"][1][1], rel=1e-15)
+    assert g["K"][0][0] == pytest.approx(g["K"][1][1], rel=1e-15) and g["dist"][4] == 0
     u = g["uncertainty"]["predicted"]["working"]
     assert 0 < u["centre_px"] < u["rms_px"] < u["worst_corner_px"]
     assert "distortion model: k1k2p1p2" in run.summary() and "OpenCV's stdDeviationsIntrinsics" in run.summary()

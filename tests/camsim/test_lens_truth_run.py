@@ -5,6 +5,7 @@ std. The kernel's rays against the ray map: tests/renderer/test_camera_real_lens
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 
@@ -216,3 +217,22 @@ def test_the_fisheyes_moving_pupil_alone_puts_its_calibrated_focal_length_low():
     single = calibrated_K(cam.focus_distance_m - cam.film_distance_m) - cam.K
     assert np.abs(single).max() < 1e-3, single
     assert own[0, 0] < -0.1 and own[1, 1] < -0.1, own
+
+
+def test_lens_models_are_the_same_bits_whatever_the_memory_layout():
+    """truth/lens_models.json in processes whose memory differs (arrays of other sizes allocated first): the same
+    bytes. The rational fit to a rotationally symmetric lens is degenerate (numerator and denominator trade), and
+    with MINPACK's finite differences its coefficients moved 1e-5 relative with where the arrays happened to lie
+    (0 and 1000 elements allocated first gave two outcomes); the models' analytic Jacobian makes it reproducible."""
+    import subprocess
+    import sys
+
+    script = ("import hashlib, json, sys, numpy as np\n"
+              "from camsim import config, assemble, lens_truth\n"
+              "cam = assemble.lens_of(config.load(sys.argv[2]))\n"
+              "junk = [np.empty(int(sys.argv[1]) + k) for k in range(50)]\n"
+              "print(hashlib.sha256(json.dumps(lens_truth.fit_all(cam)).encode()).hexdigest())\n")
+    scene = str(Path(__file__).resolve().parents[2] / "scenes" / "calibration_real_lens.yaml")
+    digests = {subprocess.run([sys.executable, "-c", script, str(n), scene], capture_output=True, text=True,
+                              check=True).stdout for n in (0, 1000, 100000)}   # 2 results before
+    assert len(digests) == 1, digests
