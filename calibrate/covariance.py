@@ -33,6 +33,7 @@ import numpy as np
 
 from . import models
 
+POSE_PARAMETERS = ("rx", "ry", "rz", "tx", "ty", "tz")   # a view's parameters: 'view.rx' ... 'view.tz'
 RANK_TOL = 1e-13      # eigenvalue of the equilibrated normal matrix below this x the largest: no information
 VIF_LIMIT = 1e4       # std inflated > 100x by correlation with the other parameters: poorly determined
 CORRELATION_LIMIT = 0.95

@@ -260,7 +260,7 @@ def _fit(spec: models.Model, fix: tuple[str, ...], object_points, image_points, 
     aspect = bool(flags & cv2.CALIB_FIX_ASPECT_RATIO) and not spec.fisheye
     free = covariance.free_intrinsics(spec, held, aspect)
     residuals, J = covariance.residual_jacobian(spec, K, coeffs, rvecs, tvecs, obj, img, free, aspect)
-    pose_names = [f"{n}.{p}" for n in names for p in ("rx", "ry", "rz", "tx", "ty", "tz")]
+    pose_names = [f"{n}.{p}" for n in names for p in covariance.POSE_PARAMETERS]
     with single_threaded():   # one summation order: the same bits on any number of cores
         cov = covariance.covariance_from_jacobian(J, residuals, free + pose_names, len(free))
     param_std, std_int, pose_std = _stds(spec, K, cov, aspect)
@@ -378,7 +378,7 @@ def _parameter_vector(result: GeometricResult, names: list[str]) -> np.ndarray:
     """The values of the covariance's parameters ``names``: intrinsics, then 'view.rx' ... 'view.tz'."""
     values = result.values
     for view, r, t in zip(result.names, result.rvecs, result.t):
-        values.update({f"{view}.{p}": v for p, v in zip(("rx", "ry", "rz", "tx", "ty", "tz"), (*r, *t))})
+        values.update({f"{view}.{p}": v for p, v in zip(covariance.POSE_PARAMETERS, (*r, *t))})
     return np.array([values[n] for n in names])
 
 

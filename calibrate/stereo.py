@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .covariance import POSE_PARAMETERS
+
 MIN_POINTS = 4     # corners of a view a camera needs for its own pose (solvePnP, the homography of stereoCalibrate)
 DIST_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tx", "ty")  # OpenCV order
 
@@ -317,9 +319,9 @@ def rig_calibrate(object_points, corners, intrinsics, image_size, names=None, ca
     for cam, free in zip(cameras, layout.free):
         pnames += [f"{cam}.{p}" for p in ("fx", "fy", "cx", "cy")] + [f"{cam}.{DIST_NAMES[i]}" for i in free]
     for cam in cameras[1:]:
-        pnames += [f"{cam}.{p}" for p in ("rx", "ry", "rz", "tx", "ty", "tz")]
+        pnames += [f"{cam}.{p}" for p in POSE_PARAMETERS]
     for view in names:
-        pnames += [f"{view}.{p}" for p in ("rx", "ry", "rz", "tx", "ty", "tz")]
+        pnames += [f"{view}.{p}" for p in POSE_PARAMETERS]
     return RigCalibration(cameras=cameras, views=names, rvecs=np.vstack([np.zeros(3), ext[:, :3]]),
                      T=np.vstack([np.zeros(3), ext[:, 3:]]), intrinsics=fitted, poses=poses,
                      seen=mask.any(axis=2), theta=theta, cov=cov, parameter_names=pnames, sigma2=sigma2,

@@ -43,7 +43,7 @@ from . import dataset, score
 
 CALIBRATORS = ("camsim", "camsim_pinhole", "opencv", "opencv_rational", "opencv_fisheye", "mrcal")
 STOPPED: list[int] = []   # signals the driver received: a failure after one is the signal's, not the case's
-LEVELS = ("1", "2", "3")
+LEVELS = tuple(f"{k:g}" for k in coverage.LEVELS)   # "1", "2", "3": the keys coverage.aggregate writes
 MRCAL_LENSMODEL = "LENSMODEL_OPENCV8"
 
 
