@@ -41,3 +41,16 @@ def test_cli_fix_argument_refuses_unknown_names(tmp_path, capsys):
     assert main(["calibrate", str(img), "--fix", "k9"]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
     assert len(lines) == 1 and "--fix" in lines[0] and "k9" in lines[0], lines
+
+
+def test_the_cli_and_the_config_offer_the_models_calibrate_knows():
+    """--model's and calibration.model's lists are written out (--help stays light, without cv2; the config's is a
+    Literal for its schema); they must name exactly calibrate.models.MODEL_CHOICES."""
+    import typing
+
+    from camsim.calibrate import models
+    from camsim.commands import calibrate_geometric
+    from camsim.config.calibration import CalibrationConfig
+
+    assert set(calibrate_geometric.MODEL_CHOICES) == set(models.MODEL_CHOICES)
+    assert set(typing.get_args(CalibrationConfig.model_fields["model"].annotation)) == set(models.MODEL_CHOICES)
